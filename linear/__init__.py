@@ -1,0 +1,1 @@
+"""Linear theory of cross-linked filament bundles (Coy & Gadelha 2017)."""

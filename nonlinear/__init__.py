@@ -1,0 +1,1 @@
+"""Nonlinear discrete-segment simulator."""
