@@ -1,1 +1,15 @@
-"""Linear theory of cross-linked filament bundles (Coy & Gadelha 2017)."""
+"""Linear theory of cross-linked filament bundles (Coy & Gadelha 2017).
+
+Exact eigen-solutions of ``zeta_perp theta_t = -E theta_ssss + a^2 k theta_ss`` with the
+pinned/clamped base, the basal spring and the free tip; the yardstick the nonlinear
+simulator is validated against.  All quantities are dimensionless (see ``physics.md``).
+"""
+from ._actuation import PAPER_AMPLITUDE, ActuationSolution, actuation, propulsive_force
+
+__all__ = ["PAPER_AMPLITUDE", "ActuationSolution", "actuation", "propulsive_force"]
+from ._relaxation import RelaxationMode, relaxation_eigenvalues, relaxation_mode, relaxation_time
+
+__all__ += ["RelaxationMode", "relaxation_eigenvalues", "relaxation_mode", "relaxation_time"]
+from ._landscape import Extremum, SignMap, extremum_sign_map, force_extrema, force_zeros
+
+__all__ += ["Extremum", "SignMap", "extremum_sign_map", "force_extrema", "force_zeros"]

@@ -1,3 +1,40 @@
-def main(argv=None):
-    print("hi")
-    return 0
+"""The ``counterbend`` command: one entry point, one subcommand per job.
+
+User errors (bad parameters, unreadable files) exit with status 2 and a one-line
+reason on stderr, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from counterbend.linear import cli as linear_cli
+
+    parser = argparse.ArgumentParser(
+        prog="counterbend",
+        description="Cross-linked filament bundles (flagella, cilia) in viscous fluid: "
+                    "linear theory and nonlinear simulation.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    linear_cli.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(args.handler(args) or 0)
+    except ValueError as exc:          # bad user input: one line, no traceback
+        print(f"counterbend: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:            # output piped into `head` and closed
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,289 @@
+r"""Angular actuation of the cross-linked bundle (paper: "counter travelling waves").
+
+Dimensionless (arclength in units of ``L``, time in units of ``1/omega``):
+
+.. math::
+
+    Sp^4\,\theta_t = -\theta_{ssss} + \mu\,\theta_{ss},\qquad
+    \theta(0,t) = A\cos t,\quad -\theta_{sss}(0) + \mu\theta_s(0) = 0,\quad
+    \theta_s(1) = 0,\quad -\theta_{ss}(1) + F(1) = 0,
+
+with the shear force ``F(s) = mu [(theta - theta(0)) - gamma int_0^1 (theta - theta(0)) ds]``.
+The periodic state is ``theta = Re{theta~(s) e^{-it}}`` with
+``theta~'''' - mu theta~'' - i Sp^4 theta~ = 0`` (roots of ``r^4 - mu r^2 - i Sp^4 = 0``).
+Written ``theta = A(s) cos(t - Phi(s))``, the wave speed is ``v_p = 1/Phi'(s)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _basis, _system, _quadrature
+from ._checks import check_amplitude, check_arclength, check_gamma, check_mu, check_sp
+
+#: Base-angle amplitude used in the paper (rad).
+PAPER_AMPLITUDE = 0.4362
+
+#: Above this mu the propulsive force uses the rigid-rotation split with quadrature
+#: (~1e-13 against high-precision mpmath); below it the closed boundary form (~1e-12
+#: for 1e-3 <= Sp <= 100, see tests/test_linear_actuation.py), which loses ~eps*sqrt(mu)
+#: in thin boundary layers.
+MU_SPLIT = 1e5
+
+
+def _solve(Sp, mu, gamma):
+    """Unit-amplitude weights ``w (P,4)`` and basis kinds for flat parameter arrays."""
+    q = 1j * Sp ** 4
+    kind = _basis.kinds(mu, q)
+    B = _basis.evaluate(mu, q, [0.0, 1.0], kind)
+    rows = _system.condition_rows(B, mu, gamma)
+    M, b0 = _system.reduced_system(rows, B.f0)
+    # Equilibrate rows: the base row scales like r^3, the tip-force row like mu.
+    scale = np.maximum(np.max(np.abs(M), axis=2), np.abs(b0))
+    scale = np.where(scale > 0, scale, 1.0)
+    M = M / scale[:, :, None]
+    b0 = b0 / scale
+    c = np.linalg.solve(M, -b0[:, :, None])[:, :, 0]
+    w = _system.weights_from_coefficients(c, B.f0)
+    return w, kind, B
+
+
+def _boundary_upsilon(Sp, mu, gamma, w, B):
+    r"""Closed form of ``Upsilon_x/A^2`` from boundary values (valid and exact for all Sp).
+
+    Using ``Sp^4 y_t = n_s`` with the normal force ``n = -theta_ss + F`` and integrating by
+    parts (``n(1) = theta_s(1) = 0``)
+
+    .. math::
+        \int_0^1 y_t\theta\,ds = Sp^{-4}\Big[-n(0)\theta(0) - \tfrac12\theta_s(0)^2
+            - \tfrac{\mu}{2} D^2 + \mu\gamma I D\Big],
+
+    ``D = theta(1) - theta(0)``; time-averaging products of harmonics gives
+    ``Upsilon_x = -2 pi Sp^{-2} [ -Re(n~0 conj theta~0)/2 - |theta~_s(0)|^2/4
+    - mu |D~|^2/4 + mu gamma Re(I~ conj D~)/2 ]``.  The real part of the base force
+    ``n~0`` is taken from the force balance ``n~0 = i Sp^4 int_0^1 y~ ds``.
+    """
+    d1_0 = np.sum(w * B.d1[:, :, 0], axis=1)
+    D = np.sum(w * B.hat[:, :, 1], axis=1)
+    I = np.sum(w * B.Fhat[:, :, 1], axis=1)
+    # Re n~(0): from the force balance n(0) = -Sp^4 int_0^1 y_t ds, i.e.
+    # n~0 = i Sp^4 int_0^1 y~ = i Sp^4 (1/2 + sum_k w_k G_k(1)); its real part comes from the
+    # small deviation alone, so no cancellation against the large imaginary part.
+    re_n0 = -Sp ** 4 * np.sum(w * B.G[:, :, 1], axis=1).imag
+    bracket = (-0.5 * re_n0 - 0.25 * np.abs(d1_0) ** 2 - 0.25 * mu * np.abs(D) ** 2
+               + 0.5 * mu * gamma * (I * np.conj(D)).real)
+    return -2.0 * np.pi * bracket / Sp ** 2
+
+
+def _split_upsilon(Sp, mu, gamma, w, kind, B):
+    r"""Low-Sp form of ``Upsilon_x/A^2``, exact in relative precision as ``Sp -> 0``.
+
+    With ``y = A s cos t + w(s,t)`` (rigid rotation plus deviation) the time average is
+    ``<int y_t theta> = L + Q``, ``L = (A/2) Im int_0^1 (1 - 2s) dtheta~ ds`` (closed form,
+    linear in the deviation ``dtheta~ = theta~ - A``) and
+    ``Q = (1/2) Im int_0^1 w~ conj(dtheta~) ds`` (quadratic, graded Gauss quadrature);
+    ``Upsilon_x = -2 pi Sp^2 (L + Q)``.
+    """
+    lin = 0.5 * np.sum(w * (2.0 * B.G[:, :, 1] - B.Fhat[:, :, 1]), axis=1).imag
+    rho_big, _ = _basis.roots(mu, 1j * Sp ** 4)
+    width = 1.0 / np.sqrt(np.abs(rho_big))
+    quad = np.empty(Sp.shape)
+    order = np.argsort(width)
+    for chunk in np.array_split(order, max(1, Sp.size // 64)):
+        # one graded rule per chunk, resolving the thinnest boundary layer in it
+        nodes, weights = _quadrature.graded_rule(float(width[chunk].min()))
+        Bq = _basis.evaluate(mu[chunk], 1j * Sp[chunk] ** 4, nodes, kind[chunk])
+        dth = _system.combine(w[chunk], Bq.hat)
+        wt = _system.combine(w[chunk], Bq.Fhat)
+        quad[chunk] = (0.5 * (wt * np.conj(dth)) @ weights).imag
+    return -2.0 * np.pi * Sp ** 2 * (lin + quad)
+
+
+def propulsive_force(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE):
+    r"""Propulsive force scaling function ``Upsilon_x(Sp, mu, gamma)`` (broadcasts).
+
+    Defined through the period-averaged x-force of the fluid on the bundle,
+
+    .. math:: \bar F_x = -(\zeta_\perp - \zeta_\parallel)\,\frac{\omega}{2\pi}
+              \sqrt{\frac{E}{\omega\zeta_\perp}}\;\Upsilon_x,\qquad
+              \Upsilon_x = -Sp^2 \int_0^{2\pi}\!\!\int_0^1 y_t\,y_s\,ds\,dt
+              = -\pi Sp^2 \int_0^1 \mathrm{Re}(-i\,\tilde y\,\overline{\tilde\theta})\,ds .
+
+    Sign convention: ``Upsilon_x > 0`` when the fluid pushes the bundle towards its base
+    (``-x``); the Euler–Bernoulli filament (``mu = 0``) gives ``Upsilon_x > 0`` at every Sp.
+    ``Upsilon_x`` scales with ``amplitude**2``.  Limits: ``(7 pi/360) A^2 Sp^6`` as
+    ``Sp -> 0`` at ``mu = 0``; ``pi (1 - 1/sqrt 2) A^2`` as ``Sp -> infinity``.
+
+    Evaluated in closed form (boundary values, no quadrature) for ``mu <= MU_SPLIT``
+    and by the rigid-rotation split with graded quadrature above it;
+    relative accuracy ~1e-12 throughout ``1e-3 <= Sp <= 100, 0 <= mu <= 1e8``.
+    """
+    Sp = check_sp(Sp); mu = check_mu(mu); gamma = check_gamma(gamma)
+    A = check_amplitude(amplitude)
+    Sp, mu, gamma, A = np.broadcast_arrays(Sp, mu, gamma, A)
+    shape = Sp.shape
+    Sp, mu, gamma, A = (np.ascontiguousarray(x, dtype=float).ravel() for x in (Sp, mu, gamma, A))
+    out = np.empty(Sp.shape)
+    w, kind, B = _solve(Sp, mu, gamma)
+    hi = mu <= MU_SPLIT
+    if np.all(hi):
+        out[:] = _boundary_upsilon(Sp, mu, gamma, w, B)
+    elif np.any(hi):
+        Bh = _subset(B, hi)
+        out[hi] = _boundary_upsilon(Sp[hi], mu[hi], gamma[hi], w[hi], Bh)
+    lo = ~hi
+    if np.any(lo):
+        Bl = _subset(B, lo)
+        out[lo] = _split_upsilon(Sp[lo], mu[lo], gamma[lo], w[lo], kind[lo], Bl)
+    out *= A * A
+    out = out.reshape(shape)
+    return float(out) if out.ndim == 0 else out
+
+
+def _subset(B, mask):
+    sub = _basis.Basis(int(mask.sum()), B.hat.shape[2])
+    for name in B.fields + ("f0", "base_row", "rho_other"):
+        setattr(sub, name, getattr(B, name)[mask])
+    return sub
+
+
+@dataclass(frozen=True)
+class ActuationSolution:
+    r"""Periodic linear solution for one parameter set; evaluate it on any ``s`` (and ``t``).
+
+    ``theta(s, t) = Re{theta_tilde(s) e^{-it}} = A(s) cos(t - Phi(s))``; ``s`` and ``t``
+    broadcast with numpy rules (``s[None, :], t[:, None]`` gives a space–time grid).
+    """
+
+    Sp: float
+    mu: float
+    gamma: float
+    amplitude: float
+    _w: np.ndarray = field(repr=False)
+    _kind: int = field(repr=False)
+
+    # -- complex amplitudes ------------------------------------------------------
+    def _basis_at(self, s):
+        s = check_arclength(s)
+        flat = s.ravel()
+        B = _basis.evaluate([self.mu], [1j * self.Sp ** 4], flat, [self._kind])
+        return s.shape, B
+
+    def _field(self, s, name):
+        shape, B = self._basis_at(s)
+        return _system.combine(self._w[None], getattr(B, name))[0].reshape(shape)
+
+    def theta_tilde(self, s):
+        """Complex amplitude ``theta~(s)`` of the tangent angle."""
+        return self.amplitude * (1.0 + self._field(s, "hat"))
+
+    def dtheta_tilde(self, s):
+        """``d theta~/ds`` (complex amplitude of the curvature)."""
+        return self.amplitude * self._field(s, "d1")
+
+    def derivative(self, s, order):
+        """``d^k theta~/ds^k`` for ``order`` k in 0..3."""
+        if order not in (0, 1, 2, 3):
+            raise ValueError(f"order must be 0, 1, 2 or 3, got {order!r}")
+        if order == 0:
+            return self.theta_tilde(s)
+        return self.amplitude * self._field(s, ("d1", "d2", "d3")[order - 1])
+
+    def y_tilde(self, s):
+        """Complex amplitude of the displacement, ``y~(s) = int_0^s theta~`` (pinned base)."""
+        s_arr = check_arclength(s)
+        return self.amplitude * (s_arr + self._field(s_arr, "Fhat"))
+
+    def sliding_tilde(self, s):
+        """Complex amplitude of ``Delta(s)/a = Delta0/a + theta - theta(0)`` (basal part included)."""
+        return self.amplitude * (self._field(s, "hat") - self.gamma * self._integral())
+
+    def _integral(self):
+        """``int_0^1 (theta~ - theta~(0)) ds`` for unit amplitude."""
+        return complex(self._field(np.array([1.0]), "Fhat")[0])
+
+    def basal_sliding_tilde(self):
+        """Complex amplitude of the basal sliding ``Delta0/a = -gamma int_0^1 (theta - theta(0))``."""
+        return -self.gamma * self.amplitude * self._integral()
+
+    # -- real fields -------------------------------------------------------------
+    @staticmethod
+    def _real(amp_fn, s, t):
+        s_b, t_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(t, float))
+        uniq, inv = np.unique(s_b, return_inverse=True)
+        amp = amp_fn(uniq)[inv.reshape(s_b.shape)]
+        return np.real(amp * np.exp(-1j * t_b))
+
+    def theta(self, s, t):
+        """Tangent angle ``theta(s, t)``."""
+        return self._real(self.theta_tilde, s, t)
+
+    def y(self, s, t):
+        """Transverse displacement ``y(s, t)`` (linear theory: ``x = s``)."""
+        return self._real(self.y_tilde, s, t)
+
+    def sliding(self, s, t):
+        """Sliding displacement ``Delta(s, t)/a`` including the basal sliding."""
+        return self._real(self.sliding_tilde, s, t)
+
+    def basal_sliding(self, t):
+        """Basal sliding ``Delta0(t)/a``."""
+        return np.real(self.basal_sliding_tilde() * np.exp(-1j * np.asarray(t, float)))
+
+    # -- amplitude, phase, wave speed ------------------------------------------
+    def amplitude_profile(self, s):
+        """``A(s) = |theta~(s)|``."""
+        return np.abs(self.theta_tilde(s))
+
+    def phase(self, s):
+        """Unwrapped phase ``Phi(s) = arg theta~(s)`` continuous from ``Phi(0) = 0``."""
+        s = check_arclength(s)
+        unit = 1.0 + self._field(s, "hat")
+        raw = np.angle(unit)
+        ref_s, ref_phase = self._phase_reference()
+        cont = np.interp(s, ref_s, ref_phase)
+        return raw + 2.0 * np.pi * np.round((cont - raw) / (2.0 * np.pi))
+
+    def _phase_reference(self):
+        rho_big, _ = _basis.roots(self.mu, 1j * self.Sp ** 4)
+        nodes, _ = _quadrature.graded_rule(1.0 / np.sqrt(abs(complex(rho_big))))
+        n_uniform = int(min(2e5, 200 + 40 * self.Sp))
+        grid = np.unique(np.concatenate([[0.0, 1.0], nodes, np.linspace(0, 1, n_uniform)]))
+        ph = np.unwrap(np.angle(1.0 + self._field(grid, "hat")))
+        return grid, ph
+
+    def phase_gradient(self, s):
+        """``Phi'(s) = Im(theta~'/theta~)``."""
+        s = check_arclength(s)
+        return np.imag(self._field(s, "d1") / (1.0 + self._field(s, "hat")))
+
+    def wave_speed(self, s):
+        """Phase velocity ``v_p = 1/Phi'(s)`` (units ``L omega``); negative values are counter-waves."""
+        with np.errstate(divide="ignore"):
+            return 1.0 / self.phase_gradient(s)
+
+    def propulsive_force(self):
+        """``Upsilon_x`` of this solution (see :func:`propulsive_force`)."""
+        return propulsive_force(self.Sp, self.mu, self.gamma, self.amplitude)
+
+
+def actuation(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE) -> ActuationSolution:
+    """Periodic linear response to the base angle ``theta(0,t) = amplitude cos t``.
+
+    Pinned base (``y(0,t) = 0``), free tip.  Parameters are scalars: ``Sp > 0`` sperm
+    number, ``mu >= 0`` sliding resistance, ``0 <= gamma <= 1`` basal compliance,
+    ``amplitude >= 0`` base angle (rad).
+    """
+    Sp_a = check_sp(Sp); mu_a = check_mu(mu); g_a = check_gamma(gamma)
+    A_a = check_range_nonneg(amplitude)
+    for name, v in (("Sp", Sp_a), ("mu", mu_a), ("gamma", g_a), ("amplitude", A_a)):
+        if v.ndim != 0:
+            raise ValueError(f"{name} must be a scalar for actuation(); use propulsive_force for arrays")
+    w, kind, _ = _solve(Sp_a.reshape(1), mu_a.reshape(1), g_a.reshape(1))
+    return ActuationSolution(float(Sp_a), float(mu_a), float(g_a), float(A_a), w[0], int(kind[0]))
+
+
+def check_range_nonneg(amplitude):
+    from ._checks import check_range
+    return check_range(amplitude, "amplitude (base angle, rad)", low=0.0)

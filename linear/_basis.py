@@ -1,0 +1,252 @@
+r"""Well-conditioned solution bases of the bundle equation.
+
+Both linear problems of the paper reduce to the constant-coefficient ODE
+
+.. math::  f'''' - \mu f'' - q f = 0,\qquad s\in[0,1],
+
+with ``q = i Sp^4`` (angular actuation, time factor ``e^{-it}``) or ``q = lambda^4``
+(relaxation).  With ``rho`` a root of ``rho^2 - mu rho - q = 0`` the solutions are
+``exp(+-sqrt(rho) s)``.  We never use ``cosh``/``sinh`` of a large argument; instead each
+root pair gets the basis that is bounded and well separated on ``[0, 1]``:
+
+* ``E`` pair (``Re r > 1``): scaled exponentials ``e^{-r s}`` and ``e^{r (s-1)}`` (both
+  at most 1 in modulus, so ``mu = 1e8`` cannot overflow);
+* ``CS`` pair (``Re r <= 1``): ``cosh(r s)`` and ``sinh(r s)/r`` written through entire
+  functions of ``z = rho s^2`` (exact as ``r -> 0``);
+* ``Taylor`` (both pairs small, ``|r| <= 1.5``): the fundamental solutions ``Y_k`` with
+  ``Y_k^{(j)}(0) = delta_jk`` from their power series, because there the four
+  exponentials are nearly linearly dependent.
+
+Every basis function ``f`` is delivered together with its value at the base ``f(0)``
+and its *increment* ``fhat(s) = f(s) - f(0)``, computed without cancellation
+(``expm1`` and the entire functions below).  The solutions are then written as
+``theta = A phi_0 + sum_k c_k psi_k`` with ``phi_0(0) = 1`` and ``psi_k(0) = 0``, so the
+small deviation ``theta - theta(0)`` that drives the propulsive force at low Sp keeps
+its full relative precision.
+
+Index 0 of every basis is ``phi_0``; the functions are returned as arrays with shape
+``(P, 4, ns)`` for ``P`` parameter points and ``ns`` arclengths.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+TAYLOR_RADIUS = 1.5   # use the power-series basis when every |r| <= this
+_SERIES_Z = 4.0       # entire functions by series for |z| <= this
+_N_SERIES = 22        # terms of those series (4**22 / 44! ~ 1e-41)
+_N_TAYLOR = 48        # Taylor terms of the fundamental solutions (1.5**48/48! ~ 1e-53)
+
+KIND_TAYLOR, KIND_CS_E, KIND_E_E = 0, 1, 2
+
+# 1/(2n+2k)! and 1/(2n+2k+1)! for the entire functions below.
+_INV_EVEN = np.array([[1.0 / math.factorial(2 * (n + k)) for n in range(_N_SERIES)] for k in range(3)])
+_INV_ODD = np.array([[1.0 / math.factorial(2 * (n + k) + 1) for n in range(_N_SERIES)] for k in range(3)])
+
+
+def roots(mu, q):
+    """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``.
+
+    ``rho_big = (mu + sqrt(mu^2 + 4 q))/2`` has no cancellation for ``mu >= 0`` and
+    ``Re q >= 0``; ``rho_small = -q / rho_big`` avoids the cancellation of the other sign.
+    """
+    mu = np.asarray(mu, dtype=complex)
+    q = np.asarray(q, dtype=complex)
+    rho_big = 0.5 * (mu + np.sqrt(mu * mu + 4.0 * q))
+    rho_small = -q / rho_big
+    return rho_big, rho_small
+
+
+def _series(z, table):
+    """Horner evaluation of ``sum_n z^n table[n]``."""
+    out = np.full(z.shape, table[-1], dtype=complex)
+    for c in table[-2::-1]:
+        out = out * z + c
+    return out
+
+
+def _entire(x, z):
+    r"""``C0 = cosh x``, ``C1 = (cosh x - 1)/z``, ``C2 = (cosh x - 1 - z/2)/z^2``,
+    ``S0 = sinh x / x``, ``S1 = (S0 - 1)/z`` with ``z = x^2``; exact for small ``z``."""
+    small = np.abs(z) <= _SERIES_Z
+    C0 = np.empty(z.shape, complex); C1 = np.empty_like(C0); C2 = np.empty_like(C0)
+    S0 = np.empty_like(C0); S1 = np.empty_like(C0)
+    if np.any(small):
+        zs = z[small]
+        C0[small] = _series(zs, _INV_EVEN[0]); C1[small] = _series(zs, _INV_EVEN[1])
+        C2[small] = _series(zs, _INV_EVEN[2])
+        S0[small] = _series(zs, _INV_ODD[0]); S1[small] = _series(zs, _INV_ODD[1])
+    big = ~small
+    if np.any(big):
+        xb, zb = x[big], z[big]
+        ch = np.cosh(xb)
+        s0 = np.sinh(xb) / xb
+        c1 = (ch - 1.0) / zb
+        C0[big] = ch; C1[big] = c1; C2[big] = (c1 - 0.5) / zb
+        S0[big] = s0; S1[big] = (s0 - 1.0) / zb
+    return C0, C1, C2, S0, S1
+
+
+class Basis:
+    """Four basis functions of the ODE for ``P`` parameter points, evaluated at ``s``.
+
+    Attributes (complex arrays): ``hat, d1, d2, d3, Fhat, G`` with shape ``(P, 4, ns)``
+    — increment ``f - f(0)``, the first three derivatives, ``int_0^s fhat`` and
+    ``int_0^s int_0^s' fhat``; ``f0`` with shape ``(P, 4)``; and ``base_row``, the pinned
+    base condition ``-f'''(0) + mu f'(0)`` with shape ``(P, 4)``.
+    """
+
+    fields = ("hat", "d1", "d2", "d3", "Fhat", "G")
+
+    def __init__(self, P, ns):
+        for name in self.fields:
+            setattr(self, name, np.zeros((P, 4, ns), complex))
+        self.f0 = np.zeros((P, 4), complex)
+        self.base_row = np.zeros((P, 4), complex)
+        self.rho_other = np.full((P, 4), np.nan, complex)   # mu - rho of the slot's pair
+
+    def assign(self, mask, other: "Basis"):
+        for name in self.fields + ("f0", "base_row", "rho_other"):
+            getattr(self, name)[mask] = getattr(other, name)
+
+
+def _pair_cs(rho, rho_other, s, out, j):
+    """``cosh(r s)`` (slot j) and ``sinh(r s)/r`` (slot j+1) for the root pair ``rho``.
+
+    With ``z = rho s^2``: ``c = C0``, ``c - 1 = z C1``, ``c' = rho s S0``, ``c'' = rho C0``,
+    ``int(c-1) = s z S1``, ``iint(c-1) = s^2 z C2``; ``sigma = s S0``, ``sigma' = C0``,
+    ``int sigma = s^2 C1``, ``iint sigma = s^3 S1``.  Both satisfy ``f''' = rho f'``,
+    so the pinned-base row is ``-f''' + mu f' = rho_other f'(0)``.
+    """
+    rho_ = rho[:, None]
+    r = np.sqrt(rho_)
+    z = rho_ * s * s
+    C0, C1, C2, S0, S1 = _entire(r * s, z)
+    out.hat[:, j] = z * C1
+    out.d1[:, j] = rho_ * s * S0
+    out.d2[:, j] = rho_ * C0
+    out.d3[:, j] = rho_ * rho_ * s * S0
+    out.Fhat[:, j] = s * z * S1
+    out.G[:, j] = s * s * z * C2
+    out.f0[:, j] = 1.0
+    out.base_row[:, j] = 0.0                        # c'(0) = 0
+    out.hat[:, j + 1] = s * S0
+    out.d1[:, j + 1] = C0
+    out.d2[:, j + 1] = rho_ * s * S0
+    out.d3[:, j + 1] = rho_ * C0
+    out.Fhat[:, j + 1] = s * s * C1
+    out.G[:, j + 1] = s * s * s * S1
+    out.f0[:, j + 1] = 0.0
+    out.base_row[:, j + 1] = rho_other              # sigma'(0) = 1
+    out.rho_other[:, j] = out.rho_other[:, j + 1] = rho_other
+
+
+def _pair_e(rho, rho_other, s, out, j):
+    """``e^{-r s}`` (slot j) and ``e^{r(s-1)}`` (slot j+1), ``Re r > 1``: bounded by 1."""
+    r = np.sqrt(rho)[:, None]
+    em = np.expm1(-r * s)
+    e1 = em + 1.0
+    out.hat[:, j] = em
+    out.d1[:, j] = -r * e1
+    out.d2[:, j] = r * r * e1
+    out.d3[:, j] = -r * r * r * e1
+    out.Fhat[:, j] = -em / r - s
+    out.G[:, j] = s / r + em / (r * r) - 0.5 * s * s
+    out.f0[:, j] = 1.0
+    out.base_row[:, j] = -(rho_other * np.sqrt(rho))
+    e2 = np.exp(r * (s - 1.0))
+    e20 = np.exp(-r)
+    h = e2 - e20
+    out.hat[:, j + 1] = h
+    out.d1[:, j + 1] = r * e2
+    out.d2[:, j + 1] = r * r * e2
+    out.d3[:, j + 1] = r * r * r * e2
+    out.Fhat[:, j + 1] = h / r - s * e20
+    out.G[:, j + 1] = h / (r * r) - s * e20 / r - 0.5 * s * s * e20
+    out.f0[:, j + 1] = e20[:, 0]
+    out.base_row[:, j + 1] = (rho_other * np.sqrt(rho)) * e20[:, 0]
+    out.rho_other[:, j] = out.rho_other[:, j + 1] = rho_other
+
+
+def _taylor(mu, q, s, out):
+    r"""Fundamental solutions ``Y_0..Y_3`` by their Taylor series.
+
+    With ``Y = sum a_n s^n`` the ODE gives
+    ``(n+4)(n+3)(n+2)(n+1) a_{n+4} = mu (n+2)(n+1) a_{n+2} + q a_n``.
+    """
+    P = mu.shape[0]
+    a = np.zeros((P, 4, _N_TAYLOR), complex)
+    for k in range(4):
+        a[:, k, k] = 1.0 / math.factorial(k)
+    for n in range(_N_TAYLOR - 4):
+        a[:, :, n + 4] = (mu[:, None] * ((n + 2) * (n + 1)) * a[:, :, n + 2] + q[:, None] * a[:, :, n]) / (
+            (n + 4) * (n + 3) * (n + 2) * (n + 1))
+    n = np.arange(_N_TAYLOR)
+    # Horner on s for each needed derivative/antiderivative of the series without a_0.
+    ah = a.copy(); ah[:, :, 0] = 0.0
+
+    def poly(coef, shift):  # sum coef_n s^(n+shift), shift may be negative for derivatives
+        res = np.zeros((P, 4, s.size), complex)
+        for m in range(_N_TAYLOR - 1, -1, -1):
+            res = res * s + coef[:, :, m, None]
+        if shift > 0:
+            res = res * s ** shift
+        return res
+
+    out.hat[:] = poly(ah, 0)
+    d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * n[1:]
+    d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * n[1:]
+    d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * n[1:]
+    out.d1[:] = poly(d1, 0)
+    out.d2[:] = poly(d2, 0)
+    out.d3[:] = poly(d3, 0)
+    out.Fhat[:] = poly(ah / (n + 1), 1)
+    out.G[:] = poly(ah / ((n + 1) * (n + 2)), 2)
+    out.f0[:] = a[:, :, 0]
+    out.base_row[:] = -6.0 * a[:, :, 3] + mu[:, None] * a[:, :, 1]
+
+
+def kinds(mu, q):
+    """Basis kind for each parameter point (see module docstring)."""
+    rho_big, rho_small = roots(mu, q)
+    r_small = np.sqrt(rho_small)
+    kind = np.where(np.real(r_small) > 1.0, KIND_E_E, KIND_CS_E)
+    taylor = np.maximum(np.abs(rho_big), np.abs(rho_small)) <= TAYLOR_RADIUS ** 2
+    return np.where(taylor, KIND_TAYLOR, kind)
+
+
+def evaluate(mu, q, s, kind=None) -> Basis:
+    """Evaluate the basis for parameter points ``mu, q`` (1-D) at arclengths ``s`` (1-D).
+
+    ``kind`` (array of KIND_*) forces the basis kind; by default it is chosen per point.
+    """
+    mu = np.asarray(mu, float).ravel()
+    q = np.asarray(q, complex).ravel()
+    s = np.asarray(s, float).ravel()
+    P = mu.size
+    if kind is None:
+        kind = kinds(mu, q)
+    kind = np.broadcast_to(np.asarray(kind), (P,))
+    rho_big, rho_small = roots(mu, q)
+    present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E) if np.any(kind == k)]
+    if len(present) == 1:                       # common case: no gather/scatter copies
+        out = Basis(P, s.size)
+        _fill(present[0], mu, q, rho_big, rho_small, s, out)
+        return out
+    out = Basis(P, s.size)
+    for k in present:
+        m = np.flatnonzero(kind == k)           # integer scatter is much faster than a mask
+        part = Basis(m.size, s.size)
+        _fill(k, mu[m], q[m], rho_big[m], rho_small[m], s, part)
+        out.assign(m, part)
+    return out
+
+
+def _fill(kind, mu, q, rho_big, rho_small, s, out):
+    if kind == KIND_TAYLOR:
+        _taylor(mu, q, s, out)
+    else:
+        small_pair = _pair_cs if kind == KIND_CS_E else _pair_e
+        small_pair(rho_small, rho_big, s, out, 0)
+        _pair_e(rho_big, rho_small, s, out, 2)

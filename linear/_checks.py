@@ -1,0 +1,68 @@
+"""Input validation shared by the linear theory: clear errors naming the argument."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_float_array(value, name: str) -> np.ndarray:
+    """Convert ``value`` to a float array, rejecting non-numeric input by name."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number or array of real numbers, got {value!r}") from None
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"{name} must not be NaN, got {value!r}")
+    return arr
+
+
+def check_range(value, name: str, low=None, high=None, low_open=False, high_open=False,
+                allow_inf=False) -> np.ndarray:
+    """Return ``value`` as a float array after checking ``low (<|<=) value (<|<=) high``.
+
+    The error message names the argument and the allowed range, e.g.
+    ``gamma must be in [0, 1], got 1.5``.
+    """
+    arr = as_float_array(value, name)
+    if not allow_inf and np.any(np.isinf(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    bad = np.zeros(arr.shape, dtype=bool)
+    if low is not None:
+        bad |= (arr <= low) if low_open else (arr < low)
+    if high is not None:
+        bad |= (arr >= high) if high_open else (arr > high)
+    if np.any(bad):
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        lo_txt = f"{low:g}" if low is not None else "-inf"
+        hi_txt = f"{high:g}" if high is not None else "inf"
+        first = arr[bad].flat[0]
+        raise ValueError(f"{name} must be in {lo}{lo_txt}, {hi_txt}{hi}, got {first:g}")
+    return arr
+
+
+def check_mu(mu) -> np.ndarray:
+    return check_range(mu, "mu (sliding resistance)", low=0.0)
+
+
+def check_gamma(gamma) -> np.ndarray:
+    return check_range(gamma, "gamma (basal compliance)", low=0.0, high=1.0)
+
+
+def check_sp(sp) -> np.ndarray:
+    return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True)
+
+
+def check_amplitude(amplitude) -> np.ndarray:
+    return check_range(amplitude, "amplitude (base angle, rad)")
+
+
+def check_positive_int(n, name: str) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
+    if n < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {n}")
+    return int(n)
+
+
+def check_arclength(s) -> np.ndarray:
+    return check_range(s, "s (arclength, units of L)", low=0.0, high=1.0)

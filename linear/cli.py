@@ -1,0 +1,198 @@
+"""``counterbend linear ...``: tables (or JSON) from the linear theory."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from . import (PAPER_AMPLITUDE, actuation, extremum_sign_map, force_extrema, force_zeros,
+               propulsive_force, relaxation_eigenvalues, relaxation_mode, relaxation_time)
+
+PAPER_DEFAULT = dict(Sp=4.0, mu=100.0, gamma=0.0, amplitude=PAPER_AMPLITUDE)
+
+
+def _floats(text):
+    """``1,2,4`` or ``0:5:11`` (start:stop:count, inclusive) → list of floats."""
+    if ":" in text:
+        a, b, n = text.split(":")
+        return list(np.linspace(float(a), float(b), int(n)))
+    return [float(x) for x in text.split(",")]
+
+
+def add_parser(sub):
+    p = sub.add_parser("linear", help="linear theory (Coy & Gadelha 2017): tables or JSON",
+                       description="Linear theory of the cross-linked bundle. Without a "
+                                   "subcommand prints a summary of the paper's default case.")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    lsub = p.add_subparsers(dest="linear_command")
+
+    a = lsub.add_parser("actuation", help="periodic waveform: A(s), Phi(s), v_p(s), sliding amplitude")
+    a.add_argument("--Sp", type=float, default=PAPER_DEFAULT["Sp"])
+    a.add_argument("--mu", type=float, default=PAPER_DEFAULT["mu"])
+    a.add_argument("--gamma", type=float, default=PAPER_DEFAULT["gamma"])
+    a.add_argument("--amplitude", type=float, default=PAPER_AMPLITUDE)
+    a.add_argument("--points", type=int, default=11, help="number of arclength points (default 11)")
+    a.add_argument("--json", action="store_true", default=argparse.SUPPRESS)
+
+    f = lsub.add_parser("force", help="propulsive force Upsilon_x(Sp), extrema and zeros")
+    f.add_argument("--Sp", type=_floats, default=_floats("0.5:10:20"),
+                   help="Sp values: comma list or start:stop:count (default 0.5:10:20)")
+    f.add_argument("--mu", type=float, default=PAPER_DEFAULT["mu"])
+    f.add_argument("--gamma", type=float, default=PAPER_DEFAULT["gamma"])
+    f.add_argument("--amplitude", type=float, default=PAPER_AMPLITUDE)
+    f.add_argument("--map", action="store_true",
+                   help="instead: sign map of the extremum over mu in [0,100], gamma in [0,1] (Fig. 5)")
+    f.add_argument("--json", action="store_true", default=argparse.SUPPRESS)
+
+    r = lsub.add_parser("relaxation", help="relaxation eigenvalues, modes, tau_1(L)")
+    r.add_argument("--mu", type=float, default=PAPER_DEFAULT["mu"])
+    r.add_argument("--gamma", type=float, default=PAPER_DEFAULT["gamma"])
+    r.add_argument("-n", type=int, default=3, help="number of modes (default 3)")
+    r.add_argument("--L", type=_floats, default=_floats("1,3,10,30,100"),
+                   help="lengths L/L0 for tau_1 (mu0 = --mu), default 1,3,10,30,100")
+    r.add_argument("--json", action="store_true", default=argparse.SUPPRESS)
+    p.set_defaults(handler=run)
+    return p
+
+
+def _table(headers, rows):
+    widths = [max(len(h), *(len(c) for c in col)) for h, col in zip(headers, zip(*rows))] if rows else [len(h) for h in headers]
+    line = "  ".join(h.rjust(w) for h, w in zip(headers, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
+    return "\n".join(out)
+
+
+def _g(x):
+    return f"{x:.10g}"
+
+
+def actuation_report(Sp, mu, gamma, amplitude, points):
+    sol = actuation(Sp, mu, gamma, amplitude)
+    s = np.linspace(0, 1, points)
+    return {
+        "parameters": dict(Sp=Sp, mu=mu, gamma=gamma, amplitude=amplitude),
+        "upsilon_x": sol.propulsive_force(),
+        "s": s.tolist(),
+        "amplitude_profile": sol.amplitude_profile(s).tolist(),
+        "phase": sol.phase(s).tolist(),
+        "wave_speed": sol.wave_speed(s).tolist(),
+        "sliding_amplitude": np.abs(sol.sliding_tilde(s)).tolist(),
+    }
+
+
+def force_report(Sp, mu, gamma, amplitude):
+    sp = np.asarray(Sp, float)
+    return {
+        "parameters": dict(mu=mu, gamma=gamma, amplitude=amplitude),
+        "Sp": sp.tolist(),
+        "upsilon_x": np.atleast_1d(propulsive_force(sp, mu, gamma, amplitude)).tolist(),
+        "extrema_Sp_0_5": [e.__dict__ for e in force_extrema(mu, gamma, amplitude)],
+        "zeros_Sp_0_20": force_zeros(mu, gamma),
+    }
+
+
+def relaxation_report(mu, gamma, n, L):
+    lam = relaxation_eigenvalues(mu, gamma, n)
+    s = np.linspace(0, 1, 11)
+    modes = [relaxation_mode(mu, gamma, k + 1) for k in range(n)]
+    tau, zeta = relaxation_time(np.asarray(L, float), mu, gamma)
+    return {
+        "parameters": dict(mu=mu, gamma=gamma),
+        "eigenvalues": lam.tolist(),
+        "decay_rates": (lam ** 4).tolist(),
+        "s": s.tolist(),
+        "mode_shapes": [m.shape(s).tolist() for m in modes],
+        "mode_sliding": [m.sliding(s).tolist() for m in modes],
+        "relaxation_time": {"mu0": mu, "L": list(L), "tau1": np.atleast_1d(tau).tolist(),
+                            "exponent": np.atleast_1d(zeta).tolist()},
+    }
+
+
+def summary_report():
+    d = PAPER_DEFAULT
+    force = force_report([1, 2, 4, 8], d["mu"], d["gamma"], d["amplitude"])
+    rel = relaxation_report(d["mu"], d["gamma"], 3, [1, 10, 100])
+    act = actuation_report(d["Sp"], d["mu"], d["gamma"], d["amplitude"], 6)
+    return {"actuation": act, "force": force, "relaxation": rel}
+
+
+def _print_actuation(rep):
+    p = rep["parameters"]
+    print(f"Angular actuation, pinned base, theta(0,t) = {p['amplitude']:g} cos t: "
+          f"Sp = {p['Sp']:g}, mu = {p['mu']:g}, gamma = {p['gamma']:g}")
+    print(f"Upsilon_x = {rep['upsilon_x']:.10g}")
+    rows = [(f"{s:.3f}", _g(a), _g(ph), _g(v), _g(sl)) for s, a, ph, v, sl in
+            zip(rep["s"], rep["amplitude_profile"], rep["phase"], rep["wave_speed"], rep["sliding_amplitude"])]
+    print(_table(["s", "A(s)", "Phi(s)", "v_p(s)", "|Delta~/a|"], rows))
+
+
+def _print_force(rep):
+    p = rep["parameters"]
+    print(f"Propulsive force Upsilon_x: mu = {p['mu']:g}, gamma = {p['gamma']:g}, amplitude = {p['amplitude']:g}")
+    print(_table(["Sp", "Upsilon_x"], [(_g(s), _g(u)) for s, u in zip(rep["Sp"], rep["upsilon_x"])]))
+    ext = ", ".join(f"{e['kind']} {e['upsilon_x']:.6g} at Sp = {e['Sp']:.6g}" for e in rep["extrema_Sp_0_5"]) or "none"
+    zeros = ", ".join(f"{z:.8g}" for z in rep["zeros_Sp_0_20"]) or "none"
+    print(f"local extrema in (0, 5]: {ext}")
+    print(f"zero crossings in (0, 20]: {zeros}")
+
+
+def _print_relaxation(rep):
+    p = rep["parameters"]
+    print(f"Clamped relaxation: mu = {p['mu']:g}, gamma = {p['gamma']:g}")
+    print(_table(["n", "lambda_n", "lambda_n^4"],
+                 [(str(k + 1), _g(l), _g(r)) for k, (l, r) in enumerate(zip(rep["eigenvalues"], rep["decay_rates"]))]))
+    rt = rep["relaxation_time"]
+    print(f"tau_1(L) = (L/lambda_1(mu0 L^2))^4 with mu0 = {rt['mu0']:g}:")
+    print(_table(["L", "tau_1", "d ln tau_1/d ln L"],
+                 [(_g(L), _g(t), _g(z)) for L, t, z in zip(rt["L"], rt["tau1"], rt["exponent"])]))
+
+
+def _print_map(m):
+    print("Sign of Upsilon_x at its extremum in Sp (0, 5] (+ forward, - reversed, . none)")
+    print("gamma \\ mu " + " ".join(f"{x:5.0f}" for x in m.mu))
+    for i, g in enumerate(m.gamma):
+        row = ["    .    " if np.isnan(v) else ("    +    " if v > 0 else "    -    ") for v in m.value[i]]
+        print(f"{g:9.2f}  " + "".join(c.strip().rjust(6) for c in row))
+    print("separatrix (mu, gamma): " + ", ".join(f"({a:.4g}, {b:.4g})" for a, b in zip(m.separatrix_mu, m.separatrix_gamma)))
+
+
+def run(args) -> int:
+    cmd = args.linear_command
+    if cmd is None:
+        rep = summary_report()
+        if args.json:
+            print(json.dumps(rep, indent=2))
+        else:
+            print("counterbend linear theory — the paper's default case\n")
+            _print_actuation(rep["actuation"]); print()
+            _print_force(rep["force"]); print()
+            _print_relaxation(rep["relaxation"])
+        return 0
+    if cmd == "actuation":
+        if args.points < 2:
+            raise ValueError(f"--points must be an integer >= 2, got {args.points}")
+        rep = actuation_report(args.Sp, args.mu, args.gamma, args.amplitude, args.points)
+        printer = _print_actuation
+    elif cmd == "force" and args.map:
+        m = extremum_sign_map(np.linspace(0, 100, 11), np.linspace(0, 1, 11), args.amplitude)
+        if args.json:
+            print(json.dumps({k: np.asarray(v).tolist() for k, v in m.__dict__.items()}, allow_nan=True))
+        else:
+            _print_map(m)
+        return 0
+    elif cmd == "force":
+        rep = force_report(args.Sp, args.mu, args.gamma, args.amplitude)
+        printer = _print_force
+    else:
+        if args.n < 1:
+            raise ValueError(f"-n must be an integer >= 1, got {args.n}")
+        rep = relaxation_report(args.mu, args.gamma, args.n, args.L)
+        printer = _print_relaxation
+    if args.json:
+        print(json.dumps(rep, indent=2))
+    else:
+        printer(rep)
+    return 0
