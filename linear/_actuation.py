@@ -32,21 +32,32 @@ PAPER_AMPLITUDE = 0.4362
 MU_SPLIT = 1e5
 
 
-def _solve(Sp, mu, gamma):
-    """Unit-amplitude weights ``w (P,4)`` and basis kinds for flat parameter arrays."""
-    q = 1j * Sp ** 4
-    kind = _basis.kinds(mu, q)
-    B = _basis.evaluate(mu, q, [0.0, 1.0], kind)
-    rows = _system.condition_rows(B, mu, gamma)
-    M, b0 = _system.reduced_system(rows, B.f0)
+def _solve(Sp, mu, gamma, full_shape=None):
+    """Unit-amplitude weights ``w (P,4)``, basis kinds and boundary values.
+
+    ``Sp, mu`` are laid out in a shape that broadcasts to ``full_shape`` (the shape of
+    ``gamma``); by default all three are flat arrays of equal length.
+    """
+    Sp_b, mu_b = np.broadcast_arrays(Sp, mu)
+    q = 1j * Sp_b.ravel() ** 4
+    kind = _basis.kinds(mu_b.ravel(), q)
+    E = _basis.ends(mu_b.ravel(), q, kind)
+    if full_shape is not None and tuple(full_shape) != Sp_b.shape:
+        E = E.broadcast(Sp_b.shape, full_shape)
+        kind = np.broadcast_to(kind.reshape(Sp_b.shape), full_shape).ravel()
+        Sp_b, mu_b = (np.broadcast_to(x, full_shape) for x in (Sp_b, mu_b))
+    mu_f = np.ascontiguousarray(mu_b).ravel()
+    gamma_f = np.broadcast_to(gamma, Sp_b.shape).ravel()
+    rows = _system.condition_rows(E, mu_f, gamma_f)
+    M, b0 = _system.reduced_system(rows, E.f0)
     # Equilibrate rows: the base row scales like r^3, the tip-force row like mu.
     scale = np.maximum(np.max(np.abs(M), axis=2), np.abs(b0))
     scale = np.where(scale > 0, scale, 1.0)
     M = M / scale[:, :, None]
     b0 = b0 / scale
     c = np.linalg.solve(M, -b0[:, :, None])[:, :, 0]
-    w = _system.weights_from_coefficients(c, B.f0)
-    return w, kind, B
+    w = _system.weights_from_coefficients(c, E.f0)
+    return w, kind, E
 
 
 def _boundary_upsilon(Sp, mu, gamma, w, B):
@@ -64,13 +75,13 @@ def _boundary_upsilon(Sp, mu, gamma, w, B):
     - mu |D~|^2/4 + mu gamma Re(I~ conj D~)/2 ]``.  The real part of the base force
     ``n~0`` is taken from the force balance ``n~0 = i Sp^4 int_0^1 y~ ds``.
     """
-    d1_0 = np.sum(w * B.d1[:, :, 0], axis=1)
-    D = np.sum(w * B.hat[:, :, 1], axis=1)
-    I = np.sum(w * B.Fhat[:, :, 1], axis=1)
+    d1_0 = np.sum(w * B.slope0, axis=1)
+    D = np.sum(w * B.hat1, axis=1)
+    I = np.sum(w * B.Fhat1, axis=1)
     # Re n~(0): from the force balance n(0) = -Sp^4 int_0^1 y_t ds, i.e.
     # n~0 = i Sp^4 int_0^1 y~ = i Sp^4 (1/2 + sum_k w_k G_k(1)); its real part comes from the
     # small deviation alone, so no cancellation against the large imaginary part.
-    re_n0 = -Sp ** 4 * np.sum(w * B.G[:, :, 1], axis=1).imag
+    re_n0 = -Sp ** 4 * np.sum(w * B.G1, axis=1).imag
     bracket = (-0.5 * re_n0 - 0.25 * np.abs(d1_0) ** 2 - 0.25 * mu * np.abs(D) ** 2
                + 0.5 * mu * gamma * (I * np.conj(D)).real)
     return -2.0 * np.pi * bracket / Sp ** 2
@@ -85,7 +96,7 @@ def _split_upsilon(Sp, mu, gamma, w, kind, B):
     ``Q = (1/2) Im int_0^1 w~ conj(dtheta~) ds`` (quadratic, graded Gauss quadrature);
     ``Upsilon_x = -2 pi Sp^2 (L + Q)``.
     """
-    lin = 0.5 * np.sum(w * (2.0 * B.G[:, :, 1] - B.Fhat[:, :, 1]), axis=1).imag
+    lin = 0.5 * np.sum(w * (2.0 * B.G1 - B.Fhat1), axis=1).imag
     rho_big, _ = _basis.roots(mu, 1j * Sp ** 4)
     width = 1.0 / np.sqrt(np.abs(rho_big))
     quad = np.empty(Sp.shape)
@@ -121,31 +132,26 @@ def propulsive_force(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE):
     """
     Sp = check_sp(Sp); mu = check_mu(mu); gamma = check_gamma(gamma)
     A = check_amplitude(amplitude)
-    Sp, mu, gamma, A = np.broadcast_arrays(Sp, mu, gamma, A)
-    shape = Sp.shape
-    Sp, mu, gamma, A = (np.ascontiguousarray(x, dtype=float).ravel() for x in (Sp, mu, gamma, A))
+    shape = np.broadcast_shapes(Sp.shape, mu.shape, gamma.shape, A.shape)
+    nd = len(shape)
+    Sp, mu = (x.reshape((1,) * (nd - x.ndim) + x.shape) for x in (Sp, mu))
+    w, kind, B = _solve(Sp, mu, gamma, shape)
+    Sp, mu, gamma, A = (np.ascontiguousarray(np.broadcast_to(x, shape), dtype=float).ravel()
+                        for x in (Sp, mu, gamma, A))
     out = np.empty(Sp.shape)
-    w, kind, B = _solve(Sp, mu, gamma)
     hi = mu <= MU_SPLIT
     if np.all(hi):
         out[:] = _boundary_upsilon(Sp, mu, gamma, w, B)
     elif np.any(hi):
-        Bh = _subset(B, hi)
+        Bh = B.take(hi)
         out[hi] = _boundary_upsilon(Sp[hi], mu[hi], gamma[hi], w[hi], Bh)
     lo = ~hi
     if np.any(lo):
-        Bl = _subset(B, lo)
+        Bl = B.take(lo)
         out[lo] = _split_upsilon(Sp[lo], mu[lo], gamma[lo], w[lo], kind[lo], Bl)
     out *= A * A
     out = out.reshape(shape)
     return float(out) if out.ndim == 0 else out
-
-
-def _subset(B, mask):
-    sub = _basis.Basis(int(mask.sum()), B.hat.shape[2])
-    for name in B.fields + ("f0", "base_row", "rho_other"):
-        setattr(sub, name, getattr(B, name)[mask])
-    return sub
 
 
 @dataclass(frozen=True)

@@ -250,3 +250,44 @@ def _fill(kind, mu, q, rho_big, rho_small, s, out):
         small_pair = _pair_cs if kind == KIND_CS_E else _pair_e
         small_pair(rho_small, rho_big, s, out, 0)
         _pair_e(rho_big, rho_small, s, out, 2)
+
+
+class Ends:
+    """Boundary values of the four basis functions, each an array of shape ``(P, 4)``.
+
+    ``f0`` value at the base, ``base_row`` = ``-f'''(0) + mu f'(0)``, ``slope0 = f'(0)``,
+    ``hat1 = f(1) - f(0)``, ``slope1 = f'(1)``, ``curv1 = f''(1)``, ``Fhat1 = int_0^1 fhat``,
+    ``G1 = int_0^1 int_0^s fhat``, and ``rho_other`` (NaN for Taylor slots).
+    """
+
+    fields = ("f0", "base_row", "rho_other", "slope0", "hat1", "slope1", "curv1", "Fhat1", "G1")
+
+    def __init__(self, **arrays):
+        for name in self.fields:
+            setattr(self, name, arrays[name])
+
+    def take(self, idx):
+        return Ends(**{name: getattr(self, name)[idx] for name in self.fields})
+
+
+    def broadcast(self, shape, full_shape):
+        """Fields for points laid out in ``shape``, broadcast to ``full_shape`` and flattened.
+
+        The basis depends on ``(mu, q)`` only, not on ``gamma``: a grid over ``gamma`` is
+        evaluated once per ``(mu, Sp)`` and expanded here.
+        """
+        def expand(a):
+            a = a.reshape(tuple(shape) + (4,))
+            a = a.reshape((1,) * (len(full_shape) - len(shape)) + a.shape)
+            return np.broadcast_to(a, tuple(full_shape) + (4,)).reshape(-1, 4)
+        return Ends(**{name: expand(getattr(self, name)) for name in self.fields})
+
+
+def ends(mu, q, kind=None) -> Ends:
+    """Boundary values for parameter points ``mu, q`` (1-D)."""
+    mu = np.asarray(mu, float).ravel()
+    q = np.asarray(q, complex).ravel()
+    B = evaluate(mu, q, [0.0, 1.0], kind)
+    return Ends(f0=B.f0, base_row=B.base_row, rho_other=B.rho_other, slope0=B.d1[:, :, 0],
+                hat1=B.hat[:, :, 1], slope1=B.d1[:, :, 1], curv1=B.d2[:, :, 1],
+                Fhat1=B.Fhat[:, :, 1], G1=B.G[:, :, 1])

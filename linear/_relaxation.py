@@ -34,10 +34,10 @@ def _matrix(lam4, mu, gamma):
     lam4 = np.atleast_1d(np.asarray(lam4, float))
     mu_v = np.full(lam4.shape, float(mu))
     g_v = np.full(lam4.shape, float(gamma))
-    B = _basis.evaluate(mu_v, lam4.astype(complex), [0.0, 1.0], _KIND)
-    rows = _system.condition_rows(B, mu_v, g_v)
-    M, _ = _system.reduced_system(rows, B.f0)
-    return M, B
+    E = _basis.ends(mu_v, lam4.astype(complex), _KIND)
+    rows = _system.condition_rows(E, mu_v, g_v)
+    M, _ = _system.reduced_system(rows, E.f0)
+    return M, E
 
 
 def _determinant(q1, mu, gamma):

@@ -19,23 +19,20 @@ import numpy as np
 from . import _basis
 
 
-def condition_rows(B: _basis.Basis, mu, gamma):
+def condition_rows(E: _basis.Ends, mu, gamma):
     """The three boundary rows for each of the four basis functions, shape ``(P, 3, 4)``.
 
-    ``B`` must be evaluated at ``s = [0, 1]``.  For exponential-type slots the tip
-    force uses ``-f'' + mu fhat = (mu - rho) f - mu f(0)``, which avoids subtracting
-    ``rho ~ mu`` from ``mu`` when the boundary layer is thin.
+    For exponential-type slots the tip force uses ``-f'' + mu fhat = (mu - rho) f - mu f(0)``,
+    which avoids subtracting ``rho ~ mu`` from ``mu`` when the boundary layer is thin.
     """
     mu = np.asarray(mu, float)[:, None]
     gamma = np.asarray(gamma, float)[:, None]
-    f0 = B.f0
-    hat1 = B.hat[:, :, 1]
-    direct = -B.d2[:, :, 1] + mu * hat1
+    direct = -E.curv1 + mu * E.hat1
     with np.errstate(invalid="ignore"):
-        identity = B.rho_other * (hat1 + f0) - mu * f0
-    tip_elastic = np.where(np.isnan(B.rho_other), direct, identity)
-    tip_force = tip_elastic - mu * gamma * B.Fhat[:, :, 1]
-    return np.stack([B.base_row, B.d1[:, :, 1], tip_force], axis=1)
+        identity = E.rho_other * (E.hat1 + E.f0) - mu * E.f0
+    tip_elastic = np.where(np.isnan(E.rho_other), direct, identity)
+    tip_force = tip_elastic - mu * gamma * E.Fhat1
+    return np.stack([E.base_row, E.slope1, tip_force], axis=1)
 
 
 def reduced_system(rows, f0):
