@@ -7,12 +7,9 @@ import numpy as np
 def as_float_array(value, name: str) -> np.ndarray:
     """Convert ``value`` to a float array, rejecting non-numeric input by name."""
     try:
-        arr = np.asarray(value, dtype=float)
+        return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number or array of real numbers, got {value!r}") from None
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"{name} must not be NaN, got {value!r}")
-    return arr
 
 
 def check_range(value, name: str, low=None, high=None, low_open=False, high_open=False,
@@ -23,20 +20,22 @@ def check_range(value, name: str, low=None, high=None, low_open=False, high_open
     ``gamma must be in [0, 1], got 1.5``.
     """
     arr = as_float_array(value, name)
+    lo = "(" if (low_open or low is None) else "["
+    hi = ")" if (high_open or high is None) else "]"
+    lo_txt = f"{low:g}" if low is not None else "-inf"
+    hi_txt = f"{high:g}" if high is not None else "inf"
+    allowed = f"{lo}{lo_txt}, {hi_txt}{hi}"
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"{name} must be a number in {allowed}, got NaN")
     if not allow_inf and np.any(np.isinf(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, in {allowed}, got {arr[np.isinf(arr)].flat[0]:g}")
     bad = np.zeros(arr.shape, dtype=bool)
     if low is not None:
         bad |= (arr <= low) if low_open else (arr < low)
     if high is not None:
         bad |= (arr >= high) if high_open else (arr > high)
     if np.any(bad):
-        lo = "(" if low_open else "["
-        hi = ")" if high_open else "]"
-        lo_txt = f"{low:g}" if low is not None else "-inf"
-        hi_txt = f"{high:g}" if high is not None else "inf"
-        first = arr[bad].flat[0]
-        raise ValueError(f"{name} must be in {lo}{lo_txt}, {hi_txt}{hi}, got {first:g}")
+        raise ValueError(f"{name} must be in {allowed}, got {arr[bad].flat[0]:g}")
     return arr
 
 
