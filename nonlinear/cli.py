@@ -18,7 +18,22 @@ def build_parser() -> argparse.ArgumentParser:
                     "linear theory and nonlinear simulation.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     linear_cli.add_parser(sub)
+    fig = sub.add_parser("figures", help="regenerate the paper's figures (PNG + caption files)",
+                         description="Counterparts of the paper's Figs. 2-6 from the linear theory.")
+    fig.add_argument("--out", default="figures", help="output directory (default: figures)")
+    fig.add_argument("--only", nargs="+", metavar="NAME",
+                     help="subset of fig2 fig3 fig4 fig5 fig6 (default: all)")
+    fig.add_argument("--quick", action="store_true", help="coarser grids, a few seconds")
+    fig.set_defaults(handler=_figures)
     return parser
+
+
+def _figures(args) -> int:
+    from counterbend.validation.paper_figures import make_figures
+
+    for path in make_figures(args.out, which=args.only, quick=args.quick):
+        print(path)
+    return 0
 
 
 def main(argv=None) -> int:
