@@ -1,0 +1,97 @@
+"""Dimensionless material and fluid parameters of a cross-linked bundle."""
+from dataclasses import dataclass, field
+from typing import Optional
+import math
+
+
+def _check_range(name, value, lo, hi, lo_open=False, hi_open=False):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    lb = "(" if lo_open else "["
+    rb = ")" if hi_open else "]"
+    hi_s = "inf" if hi == math.inf else f"{hi:g}"
+    ok = math.isfinite(v)
+    ok = ok and (v > lo if lo_open else v >= lo)
+    ok = ok and (v < hi if hi_open else v <= hi)
+    if not ok:
+        raise ValueError(f"{name} must be in {lb}{lo:g}, {hi_s}{rb}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class BundleParameters:
+    """Dimensionless groups of the bundle (lengths in L, stiffness in E).
+
+    mu : sliding resistance a^2 L^2 k / E, in [0, inf)
+    gamma : basal compliance k L / (k L + kappa_e), in [0, 1]
+    Sp : sperm number L (zeta_perp omega / E)^(1/4), in (0, inf); only
+        actuated scenes use it
+    drag_ratio : zeta_par / zeta_perp, in (0, 10]
+    dimensional : the dimensional inputs when built by from_dimensional
+        (informational, not compared)
+    """
+
+    mu: float = 0.0
+    gamma: float = 0.0
+    Sp: float = 4.0
+    drag_ratio: float = 0.5
+    dimensional: Optional[dict] = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", _check_range("mu", self.mu, 0.0, math.inf, hi_open=True))
+        object.__setattr__(self, "gamma", _check_range("gamma", self.gamma, 0.0, 1.0))
+        object.__setattr__(self, "Sp", _check_range("Sp", self.Sp, 0.0, math.inf, lo_open=True, hi_open=True))
+        object.__setattr__(self, "drag_ratio",
+                           _check_range("drag_ratio", self.drag_ratio, 0.0, 10.0, lo_open=True))
+
+    @classmethod
+    def from_dimensional(cls, E, a, k, kappa_e, zeta_perp, zeta_par, L, omega=None):
+        """Build from dimensional quantities (any consistent unit system).
+
+        E bending stiffness, a filament spacing, k cross-link stiffness per
+        length, kappa_e basal spring (math.inf: no basal sliding), zeta_perp,
+        zeta_par RFT drag coefficients, L length, omega angular frequency
+        (None for unactuated scenes; Sp is then left at its default).
+        """
+        for name, val in (("E", E), ("a", a), ("L", L), ("zeta_perp", zeta_perp),
+                          ("zeta_par", zeta_par)):
+            _check_range(name, val, 0.0, math.inf, lo_open=True, hi_open=True)
+        _check_range("k", k, 0.0, math.inf, hi_open=True)
+        if not (kappa_e == math.inf):
+            _check_range("kappa_e", kappa_e, 0.0, math.inf, hi_open=True)
+        mu = a * a * L * L * k / E
+        if kappa_e == math.inf:
+            gamma = 0.0
+        elif k * L + kappa_e == 0.0:
+            raise ValueError("k and kappa_e must not both be 0 (gamma undefined)")
+        else:
+            gamma = k * L / (k * L + kappa_e)
+        kw = dict(mu=mu, gamma=gamma, drag_ratio=zeta_par / zeta_perp)
+        if omega is not None:
+            _check_range("omega", omega, 0.0, math.inf, lo_open=True, hi_open=True)
+            kw["Sp"] = L * (zeta_perp * omega / E) ** 0.25
+        kw["dimensional"] = dict(E=E, a=a, k=k, kappa_e=kappa_e, zeta_perp=zeta_perp,
+                                 zeta_par=zeta_par, L=L, omega=omega)
+        return cls(**kw)
+
+    def as_dict(self):
+        """Dimensionless groups, derived lengths (in units of L) and, if known,
+        the dimensional inputs (key "dimensional") with the time units
+        1/omega (actuation) and zeta_perp L^4 / E (relaxation)."""
+        out = {
+            "mu": self.mu,
+            "gamma": self.gamma,
+            "Sp": self.Sp,
+            "drag_ratio": self.drag_ratio,
+            "crosslink_length": (1.0 / math.sqrt(self.mu)) if self.mu > 0 else math.inf,
+            "penetration_length": 1.0 / self.Sp,
+        }
+        if self.dimensional is not None:
+            d = dict(self.dimensional)
+            d["relaxation_time_unit"] = d["zeta_perp"] * d["L"] ** 4 / d["E"]
+            if d.get("omega") is not None:
+                d["actuation_time_unit"] = 1.0 / d["omega"]
+            out["dimensional"] = d
+        return out

@@ -1,0 +1,193 @@
+"""Declarative scenes: what is prescribed (base angle, initial shape, time span).
+
+A scene knows which dimensionless groups it needs (``needs``), the drag
+coefficient in its own time unit, the base angle theta_b(t), the time span and
+the initial segment angles. It knows nothing of solvers or files.
+"""
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+
+def segment_midpoints(N):
+    """s_i = (i - 1/2) h, i = 1..N: where the segment angles live."""
+    return (np.arange(N) + 0.5) / N
+
+
+def _positive(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be in (0, inf), got {value!r}")
+    return v
+
+
+def _finite(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def linear_actuation(Sp, mu, gamma, amplitude):
+    """The linear periodic solution (counterbend.linear.actuation), with .theta(s, t)."""
+    from counterbend.linear import actuation  # lazy: keeps scene construction cheap
+    return actuation(Sp, mu, gamma, amplitude)
+
+
+def linear_relaxation_shape(mu, gamma, n):
+    """Callable S_n(s) of linear relaxation mode n, max |S| = 1."""
+    from counterbend.linear import relaxation_mode  # lazy
+    return relaxation_mode(mu, gamma, n).shape
+
+
+class CosineBase:
+    """theta_b(t) = A cos t (picklable callable)."""
+
+    def __init__(self, amplitude):
+        self.amplitude = float(amplitude)
+
+    def __call__(self, t):
+        return self.amplitude * math.cos(t)
+
+
+class ConstantBase:
+    """theta_b(t) = alpha (clamped base)."""
+
+    def __init__(self, angle):
+        self.angle = float(angle)
+
+    def __call__(self, t):
+        return self.angle
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """Pinned base driven in angle, theta_b = A cos t, free tip.
+
+    Time unit 1/omega, so zeta_perp = Sp^4 and one beat lasts 2 pi.
+
+    amplitude : A in rad (paper: 0.4362)
+    periods : number of beats to simulate, > 0
+    start : "rest" (straight bundle along the clamp at t = 0) or "linear"
+        (the linear periodic solution at t = 0, from counterbend.linear)
+    """
+
+    amplitude: float = 0.4362
+    periods: float = 3.0
+    start: str = "rest"
+    needs = ("mu", "gamma", "Sp", "drag_ratio")
+
+    def __post_init__(self):
+        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude))
+        object.__setattr__(self, "periods", _positive("periods", self.periods))
+        if self.start not in ("rest", "linear"):
+            raise ValueError(f"start must be one of 'rest', 'linear', got {self.start!r}")
+
+    def zeta_perp(self, params):
+        return params.Sp ** 4
+
+    def base_angle(self):
+        return CosineBase(self.amplitude)
+
+    @property
+    def t_span(self):
+        return (0.0, 2.0 * math.pi * self.periods)
+
+    def initial_state(self, params, N):
+        s = segment_midpoints(N)
+        if self.start == "rest":
+            return np.full(N, self.amplitude)
+        lin = linear_actuation(params.Sp, params.mu, params.gamma, self.amplitude)
+        return np.asarray(lin.theta(s, 0.0), dtype=float).reshape(N)
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    """Clamped base (theta_b = clamp_angle), free tip, relaxing from a shape.
+
+    Time unit zeta_perp L^4 / E, so zeta_perp = 1 (Sp is not used).
+
+    initial : the initial shape, measured from the clamp direction
+        (theta - clamp_angle), one of
+        ("mode", n, amplitude): linear relaxation mode n (counterbend.linear),
+            normalised to max |S| = 1, times amplitude;
+        ("arc", curvature): constant curvature, theta = curvature * s;
+        an array of N segment angles (at the midpoints s_i = (i - 1/2)/N);
+        a callable theta(s) evaluated at the midpoints.
+    duration : simulated time, > 0
+    clamp_angle : alpha, rad
+    """
+
+    initial: object = ("arc", 1.0)
+    duration: float = 0.1
+    clamp_angle: float = 0.0
+    needs = ("mu", "gamma", "drag_ratio")
+
+    def __post_init__(self):
+        object.__setattr__(self, "duration", _positive("duration", self.duration))
+        object.__setattr__(self, "clamp_angle", _finite("clamp_angle", self.clamp_angle))
+        ini = self.initial
+        if isinstance(ini, tuple) and ini and isinstance(ini[0], str):
+            kind = ini[0]
+            if kind == "mode":
+                if len(ini) != 3:
+                    raise ValueError("initial ('mode', n, amplitude) needs 3 entries, "
+                                     f"got {ini!r}")
+                if int(ini[1]) != ini[1] or ini[1] < 1:
+                    raise ValueError(f"initial mode number must be an integer >= 1, got {ini[1]!r}")
+                _finite("initial mode amplitude", ini[2])
+            elif kind == "arc":
+                if len(ini) != 2:
+                    raise ValueError(f"initial ('arc', curvature) needs 2 entries, got {ini!r}")
+                _finite("initial arc curvature", ini[1])
+            else:
+                raise ValueError(f"initial kind must be 'mode' or 'arc', got {kind!r}")
+        elif callable(ini):
+            pass
+        else:
+            try:
+                arr = np.asarray(ini, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError("initial must be ('mode', n, amplitude), ('arc', curvature), "
+                                 f"an array of N angles or a callable theta(s), got {ini!r}") from None
+            if arr.ndim != 1 or arr.size == 0:
+                raise ValueError(f"initial must be a 1-D array of segment angles, got shape {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError("initial must contain only finite values")
+            object.__setattr__(self, "initial", arr)
+
+    def zeta_perp(self, params):
+        return 1.0
+
+    def base_angle(self):
+        return ConstantBase(self.clamp_angle)
+
+    @property
+    def t_span(self):
+        return (0.0, self.duration)
+
+    def initial_state(self, params, N):
+        s = segment_midpoints(N)
+        ini = self.initial
+        if isinstance(ini, tuple) and isinstance(ini[0], str):
+            if ini[0] == "arc":
+                shape = float(ini[1]) * s
+            else:
+                mode_shape = linear_relaxation_shape(params.mu, params.gamma, int(ini[1]))
+                shape = float(ini[2]) * np.asarray(mode_shape(s), dtype=float)
+        elif callable(ini):
+            shape = np.asarray(ini(s), dtype=float)
+            if shape.shape != (N,) or not np.all(np.isfinite(shape)):
+                raise ValueError(f"initial callable must return {N} finite values at the midpoints")
+        else:
+            if ini.size != N:
+                raise ValueError(f"initial array length must equal N = {N}, got {ini.size}")
+            shape = ini
+        return self.clamp_angle + shape

@@ -1,0 +1,67 @@
+"""Bad inputs raise ValueError naming the field and the allowed range."""
+import numpy as np
+import pytest
+
+from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(gamma=1.5), r"gamma must be in \[0, 1\], got 1.5"),
+    (dict(gamma=-0.1), r"gamma must be in \[0, 1\]"),
+    (dict(mu=-1.0), r"mu must be in \[0, inf\)"),
+    (dict(mu=float("nan")), r"mu must be"),
+    (dict(mu=float("inf")), r"mu must be"),
+    (dict(Sp=0.0), r"Sp must be in \(0, inf\)"),
+    (dict(drag_ratio=0.0), r"drag_ratio must be in \(0, 10\]"),
+    (dict(drag_ratio=11.0), r"drag_ratio must be in \(0, 10\]"),
+    (dict(mu="abc"), r"mu must be a real number"),
+])
+def test_parameter_validation(kw, match):
+    with pytest.raises(ValueError, match=match):
+        BundleParameters(**kw)
+
+
+def test_from_dimensional_roundtrip():
+    E, a, k, kappa_e, zp, zpar, L, omega = 2.0, 0.1, 50.0, 30.0, 3.0, 1.5, 2.0, 5.0
+    p = BundleParameters.from_dimensional(E, a, k, kappa_e, zp, zpar, L, omega)
+    assert np.isclose(p.mu, a * a * L * L * k / E)
+    assert np.isclose(p.gamma, k * L / (k * L + kappa_e))
+    assert np.isclose(p.Sp, L * (zp * omega / E) ** 0.25)
+    assert np.isclose(p.drag_ratio, 0.5)
+    d = p.as_dict()
+    assert d["mu"] == p.mu and np.isclose(d["crosslink_length"], 1 / np.sqrt(p.mu))
+    assert BundleParameters.from_dimensional(E, a, k, float("inf"), zp, zpar, L).gamma == 0.0
+    with pytest.raises(ValueError, match="zeta_perp"):
+        BundleParameters.from_dimensional(E, a, k, kappa_e, -1.0, zpar, L, omega)
+    with pytest.raises(ValueError, match="omega"):
+        BundleParameters.from_dimensional(E, a, k, kappa_e, zp, zpar, L, 0.0)
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda: Actuation(periods=0), r"periods must be in \(0, inf\)"),
+    (lambda: Actuation(amplitude=float("nan")), r"amplitude must be finite"),
+    (lambda: Actuation(start="periodic"), r"start must be one of"),
+    (lambda: Relaxation(duration=-1.0), r"duration must be in \(0, inf\)"),
+    (lambda: Relaxation(clamp_angle=float("inf")), r"clamp_angle must be finite"),
+    (lambda: Relaxation(initial=("spiral", 1.0)), r"initial kind must be"),
+    (lambda: Relaxation(initial=("mode", 0, 0.1)), r"initial mode number"),
+    (lambda: Relaxation(initial=[0.0, np.nan]), r"initial must contain only finite"),
+    (lambda: Relaxation(initial=["arc", 3.0]), r"initial must be \(.mode., n, amplitude\)"),
+])
+def test_scene_validation(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_simulate_validation():
+    p = BundleParameters()
+    with pytest.raises(ValueError, match=r"initial array length must equal N = 10, got 3"):
+        simulate(p, Relaxation(initial=[0.1, 0.2, 0.3]), N=10)
+    with pytest.raises(ValueError, match="N must be an integer >= 2"):
+        simulate(p, Relaxation(), N=1)
+    with pytest.raises(ValueError, match="method must be one of"):
+        simulate(p, Relaxation(), N=10, method="RK45")
+    with pytest.raises(ValueError, match="rtol must be in"):
+        simulate(p, Relaxation(), N=10, rtol=-1)
+    with pytest.raises(ValueError, match="n_frames"):
+        simulate(p, Relaxation(), N=10, n_frames=1)

@@ -1,0 +1,123 @@
+"""Discrete model internals: O(N) resistance solve, exact Jacobian, energy."""
+import numpy as np
+import pytest
+
+from counterbend.nonlinear import BundleModel, elastic_hessian, resistance_matrix_dense
+from counterbend.nonlinear import kernels as K
+
+CASES = [(0.0, 0.0, 1.0, 0.5), (100.0, 0.0, 256.0, 0.5), (37.0, 0.6, 3.0, 1.7), (5.0, 1.0, 1.0, 0.2)]
+
+
+def _model(N, mu, gamma, zp, ratio, A=0.3):
+    return BundleModel(N, mu, gamma, zp, ratio, lambda t: A * np.cos(t))
+
+
+def _state(N, seed=0, scale=1.0):
+    rng = np.random.default_rng(seed)
+    return scale * rng.normal(size=N) + np.linspace(0.0, 2.0, N)
+
+
+@pytest.mark.parametrize("mu,gamma,zp,ratio", CASES)
+@pytest.mark.parametrize("N", [1, 2, 17])
+def test_chain_solve_matches_dense_resistance(N, mu, gamma, zp, ratio):
+    m = _model(N, mu, gamma, zp, ratio)
+    th = _state(N)
+    g = m.gradient(0.4, th)
+    R = resistance_matrix_dense(th, zp, ratio * zp)
+    assert np.allclose(R, R.T)
+    assert np.all(np.linalg.eigvalsh(R) > 0)
+    w_dense = np.linalg.solve(R, -g)
+    w = m.rhs(0.4, th)
+    assert np.max(np.abs(w - w_dense)) <= 1e-10 * np.max(np.abs(w_dense))
+    # many right-hand sides at once
+    G = np.random.default_rng(1).normal(size=(N, 5))
+    W = K.chain_solve(th, G, 1.0 / N, zp, ratio * zp)
+    assert np.allclose(W, np.linalg.solve(R, -G), rtol=1e-10, atol=1e-12 * np.abs(W).max())
+
+
+@pytest.mark.parametrize("mu,gamma,zp,ratio", CASES)
+def test_analytic_jacobian_matches_finite_differences(mu, gamma, zp, ratio):
+    N = 12
+    m = _model(N, mu, gamma, zp, ratio)
+    th = _state(N, seed=3, scale=0.7)
+    J = m.jac(0.9, th)
+    eps = 1e-6
+    Jfd = np.empty((N, N))
+    for k in range(N):
+        e = np.zeros(N)
+        e[k] = eps
+        Jfd[:, k] = (m.rhs(0.9, th + e) - m.rhs(0.9, th - e)) / (2 * eps)
+    assert np.linalg.norm(J - Jfd) <= 1e-6 * np.linalg.norm(J)
+
+
+@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (100.0, 0.3), (10.0, 1.0)])
+def test_gradient_and_hessian_of_elastic_energy(mu, gamma):
+    N = 9
+    m = _model(N, mu, gamma, 1.0, 0.5)
+    th = _state(N, seed=5)
+    t = 0.3
+    U = lambda x: sum(m.energies(t, x))
+    eps = 1e-5
+    gfd = np.array([(U(th + eps * e) - U(th - eps * e)) / (2 * eps) for e in np.eye(N)])
+    g = m.gradient(t, th)
+    assert np.allclose(g, gfd, rtol=1e-7, atol=1e-7 * np.abs(g).max())
+    Hfd = np.array([(m.gradient(t, th + eps * e) - m.gradient(t, th - eps * e)) / (2 * eps)
+                    for e in np.eye(N)]).T
+    assert np.allclose(m.hessian, Hfd, atol=1e-6 * np.abs(m.hessian).max())
+    assert np.allclose(elastic_hessian(N, mu, gamma), m.hessian)
+
+
+def test_sliding_energy_closed_form():
+    """U_s + U_0 = (mu h / 2)[sum phi^2 - gamma N mean(phi)^2]."""
+    N, mu, gamma, tb = 11, 50.0, 0.4, 0.2
+    th = _state(N, seed=7)
+    us, u0 = K.sliding_energy(th, tb, 1.0 / N, mu, gamma)
+    phi = th - tb
+    assert np.isclose(us + u0, mu / (2 * N) * (np.sum(phi**2) - gamma * N * phi.mean() ** 2))
+    d, d0 = K.sliding_displacement(th, tb, gamma)
+    assert np.isclose(d0, -gamma * phi.mean())
+    assert np.allclose(d, d0 + phi)
+
+
+def test_dissipation_balances_energy_rate():
+    """dU/dt = grad U . thetadot = fluid power = -thetadot . R thetadot < 0
+    (clamped base, theta_b constant)."""
+    N = 15
+    m = BundleModel(N, 80.0, 0.5, 1.0, 0.5, lambda t: 0.1)
+    th = _state(N, seed=2)
+    w = m.rhs(0.0, th)
+    f, tq = K.drag_forces(th, w, 1.0 / N, 1.0, 0.5)
+    v = K.midpoint_velocities(th, w, 1.0 / N)
+    power = np.sum(f * v) + np.sum(tq * w)
+    dUdt = m.gradient(0.0, th) @ w
+    assert dUdt < 0
+    assert np.isclose(power, dUdt, rtol=1e-10)
+
+
+@pytest.mark.parametrize("exact", [True, False])
+@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (100.0, 0.0), (40.0, 0.7), (10.0, 1.0)])
+@pytest.mark.parametrize("N", [1, 2, 23])
+def test_chain_newton_matrix_matches_dense(N, mu, gamma, exact):
+    """ChainBDF's O(N) banded solve of (I - c J) x = b against dense algebra:
+    exact J (the analytic Jacobian) or its elastic part -R^{-1} H."""
+    from counterbend.nonlinear.solvers import _ChainJacobian, _ChainNewtonMatrix
+    zp, ratio, c, t = 7.0, 0.5, 0.013, 0.7
+    m = _model(N, mu, gamma, zp, ratio)
+    th = _state(N, seed=11)
+    if exact:
+        J = m.jac(t, th)
+    else:
+        J = -np.linalg.solve(resistance_matrix_dense(th, zp, ratio * zp), m.hessian)
+    b = np.random.default_rng(4).normal(size=N)
+    x_dense = np.linalg.solve(np.eye(N) - c * J, b)
+    x = _ChainNewtonMatrix(_ChainJacobian(m, t, th, exact), c).solve(b)
+    assert np.allclose(x, x_dense, rtol=1e-9, atol=1e-9 * np.abs(x_dense).max())
+
+
+def test_elastic_jacobian_is_exact_at_rest():
+    """At rest (thetadot = 0) the drag-geometry term vanishes: J = -R^{-1} H."""
+    N = 10
+    m = BundleModel(N, 30.0, 0.4, 1.0, 0.5, lambda t: 0.2)
+    th = np.full(N, 0.2)
+    R = resistance_matrix_dense(th, 1.0, 0.5)
+    assert np.allclose(m.jac(0.0, th), -np.linalg.solve(R, m.hessian), atol=1e-9)

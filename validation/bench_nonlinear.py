@@ -1,0 +1,127 @@
+"""Benchmark of the nonlinear simulator against the linear theory.
+
+Actuation at Sp = 4, A = 0.05 (mu = 0 and mu = 100, gamma = 0): for each N,
+the periodic state is found by shooting (find_periodic, started from the
+linear solution, start="linear"), then one beat is timed from that state
+(median of repeats, after numba compilation). Accuracy: relative error of
+the first-harmonic amplitude of the last segment's angle (s = 1 - h/2)
+against the linear theory at the same s.
+
+    python validation/bench_nonlinear.py [--json PATH] [--N 20 40 ...]
+        [--method auto LSODA ChainBDF] [--rtol 1e-6] [--repeats 3]
+"""
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
+from counterbend.nonlinear.scenes import linear_actuation, segment_midpoints
+
+SP = 4.0
+AMPLITUDE = 0.05
+CASES = ((0.0, 0.0), (100.0, 0.0))
+NS = (20, 40, 80, 160, 320, 1000)
+
+
+def tip_reference_amplitude(mu, gamma, N):
+    """Linear first-harmonic amplitude at the last segment midpoint."""
+    lin = linear_actuation(SP, mu, gamma, AMPLITUDE)
+    s = segment_midpoints(N)[-1:]
+    t = 2 * np.pi * np.arange(256) / 256
+    th = np.array([np.asarray(lin.theta(s, tt), float)[0] for tt in t])
+    return math.hypot(2 * np.mean(th * np.cos(t)), 2 * np.mean(th * np.sin(t)))
+
+
+def run_case(mu, gamma, N, method, rtol, repeats):
+    p = BundleParameters(mu=mu, gamma=gamma, Sp=SP)
+    atol = rtol * AMPLITUDE  # absolute scale of theta; tighter trips LSODA at N = 1000
+    t0 = time.perf_counter()
+    # shooting: integrator tolerance 1e-7 (tighter fails at N = 1000: the
+    # right-hand side's round-off is amplified by the stiffness ~ N^4/Sp^4),
+    # residual target 2e-6 A
+    rtol_p = min(rtol, 1e-7)
+    per, info = find_periodic(p, Actuation(amplitude=AMPLITUDE, periods=1, start="linear"),
+                              N=N, rtol=rtol_p, atol=rtol_p * AMPLITUDE,
+                              tol=2e-6 * AMPLITUDE, method=method, n_frames=2)
+    wall_periodic = time.perf_counter() - t0
+    x0 = per.theta[0]
+    beat = Actuation(amplitude=AMPLITUDE, periods=1)
+    walls, res = [], None
+    for _ in range(repeats):
+        res = simulate(p, beat, N=N, rtol=rtol, atol=atol, method=method, n_frames=2,
+                       initial=x0)
+        walls.append(res.stats.wall_s)
+    ref = tip_reference_amplitude(mu, gamma, N)
+    return dict(N=N, mu=mu, gamma=gamma, Sp=SP, amplitude=AMPLITUDE, method=res.stats.method,
+                method_requested=method,
+                rtol=rtol, wall_s_per_beat=float(np.median(walls)),
+                wall_s_periodic=wall_periodic, periodic_residual=info["residual"],
+                map_evaluations=info["map_evaluations"],
+                rel_error=abs(res.harmonic_amplitude[-1] / ref - 1.0),
+                upsilon_x=res.upsilon_x, nfev=res.stats.nfev, njev=res.stats.njev,
+                nlu=res.stats.nlu, steps=res.stats.steps)
+
+
+def cost_exponent(records, n_min=80):
+    """Least-squares slope of log(wall per beat) vs log N for N >= n_min,
+    over the records of the integrator used at the largest N."""
+    if not records:
+        return float("nan")
+    method = max(records, key=lambda x: x["N"])["method"]
+    r = [x for x in records if x["N"] >= n_min and x["method"] == method]
+    if len(r) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log([x["N"] for x in r]),
+                            np.log([x["wall_s_per_beat"] for x in r]), 1)[0])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the records to this path")
+    ap.add_argument("--N", type=int, nargs="+", default=list(NS))
+    ap.add_argument("--method", nargs="+", default=["auto"],
+                    help="one or more of auto, LSODA, BDF, Radau, ChainBDF")
+    ap.add_argument("--rtol", type=float, default=1e-6)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore", RuntimeWarning)
+    # compile / load the numba cache outside the timings
+    for method in args.method:
+        for n in (8, 200):
+            simulate(BundleParameters(Sp=SP), Actuation(amplitude=AMPLITUDE, periods=1), N=n,
+                     n_frames=2, method=method)
+    records = []
+    print(f"{'method':>8} {'mu':>5} {'gamma':>5} {'N':>5} {'rel_error':>10} {'s/beat':>9} "
+          f"{'s periodic':>10} {'nlu':>5} {'njev':>5} {'nfev':>6}")
+    for method in args.method:
+        for mu, gamma in CASES:
+            rows = []
+            for N in args.N:
+                try:
+                    r = run_case(mu, gamma, N, method, args.rtol, args.repeats)
+                except RuntimeError as exc:   # e.g. LSODA at N = 1000
+                    print(f"{method:>8} {mu:5g} {gamma:5g} {N:5d}  failed: {exc}", flush=True)
+                    records.append(dict(N=N, mu=mu, gamma=gamma, method=method,
+                                        failed=str(exc)))
+                    continue
+                rows.append(r)
+                print(f"{r['method']:>8} {mu:5g} {gamma:5g} {N:5d} {r['rel_error']:10.2e} "
+                      f"{r['wall_s_per_beat']:9.4f} {r['wall_s_periodic']:10.3f} {r['nlu']:5d} "
+                      f"{r['njev']:5d} {r['nfev']:6d}", flush=True)
+            last = rows[-1]["method"] if rows else "-"
+            print(f"  cost exponent (wall per beat ~ N^p, N >= 80, {last}): "
+                  f"p = {cost_exponent(rows):.2f}")
+            records.extend(rows)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(records, fh, indent=2)
+    return records
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
