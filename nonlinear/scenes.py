@@ -82,7 +82,12 @@ class Actuation:
     amplitude: float = 0.4362
     periods: float = 3.0
     start: str = "rest"
+    kind = "actuation"
     needs = ("mu", "gamma", "Sp", "drag_ratio")
+    #: the run never stops early
+    stop_tolerance = None
+    #: the scene analysis needs the dense solution over the last beat
+    analysis_window = 2.0 * math.pi
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude))
@@ -95,6 +100,18 @@ class Actuation:
 
     def base_angle(self):
         return CosineBase(self.amplitude)
+
+    def build_model(self, params, N):
+        from .model import BundleModel
+        return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
+                           params.drag_ratio, self.base_angle())
+
+    def analyse(self, params, model, sample):
+        """Period averages over the last beat (needs at least one simulated beat)."""
+        if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
+            return {}
+        from .simulation import periodic_analysis
+        return periodic_analysis(params, model, sample)
 
     @property
     def t_span(self):
@@ -128,7 +145,10 @@ class Relaxation:
     initial: object = ("arc", 1.0)
     duration: float = 0.1
     clamp_angle: float = 0.0
+    kind = "relaxation"
     needs = ("mu", "gamma", "drag_ratio")
+    stop_tolerance = None
+    analysis_window = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "duration", _positive("duration", self.duration))
@@ -168,6 +188,14 @@ class Relaxation:
 
     def base_angle(self):
         return ConstantBase(self.clamp_angle)
+
+    def build_model(self, params, N):
+        from .model import BundleModel
+        return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
+                           params.drag_ratio, self.base_angle())
+
+    def analyse(self, params, model, sample):
+        return {}
 
     @property
     def t_span(self):

@@ -1,37 +1,75 @@
-"""Entry points: simulate a scene, find the periodic state of an actuation."""
+"""Entry points: simulate a scene, find the periodic state of an actuation.
+
+:func:`simulate` steps a stiff integrator (:mod:`.solvers`) over the scene's time span,
+samples output frames from its dense output, and hands them in blocks to observers
+(:mod:`.observers`: in-memory recorder, progress bar, HDF5 writer).  The loop knows
+nothing of files; a failed or interrupted run still finishes every observer, so what was
+written stays readable and is marked ``failed: <reason>``.
+"""
 import math
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from .model import BundleModel
+from .observers import FRAME_FIELDS, OBSERVABLES, FrameBlock, FrameRecorder, RunInfo
 from .parameters import BundleParameters
 from .result import SimulationResult
-from .scenes import Actuation, Relaxation
-from .solvers import DEFAULT_METHOD, StiffIntegrator
+from .scenes import Actuation
+from .solvers import DEFAULT_METHOD, SolverStats, StiffIntegrator
 
 #: samples per period for the last-period averages (trapezoid rule on a
 #: periodic function converges spectrally)
 PERIOD_SAMPLES = 128
+#: frames handed to observers at a time (HDF5 appends in blocks: 64 frames 0.5 s,
+#: one at a time 25 s for the same 2000 frames of N = 500)
+BLOCK_SIZE = 64
+
+
+class SimulationFailed(RuntimeError):
+    """The integrator failed or the run was interrupted; ``result`` holds the frames so far."""
+
+    def __init__(self, message, result=None):
+        super().__init__(message)
+        self.result = result
 
 
 def _check_inputs(params, scene, N, n_frames):
     if not isinstance(params, BundleParameters):
         raise ValueError(f"params must be a BundleParameters, got {type(params).__name__}")
-    if not isinstance(scene, (Actuation, Relaxation)):
-        raise ValueError(f"scene must be an Actuation or Relaxation, got {type(scene).__name__}")
-    if int(N) != N or N < 2:
+    for hook in ("build_model", "initial_state", "analyse", "t_span"):
+        if not hasattr(scene, hook):
+            raise ValueError(f"scene must be a counterbend scene (Actuation, Relaxation, Probe, "
+                             f"TransverseDrive), got {type(scene).__name__}")
+    if isinstance(N, bool) or int(N) != N or N < 2:
         raise ValueError(f"N must be an integer >= 2, got {N!r}")
-    if int(n_frames) != n_frames or n_frames < 2:
+    if n_frames is not None and (int(n_frames) != n_frames or n_frames < 2):
         raise ValueError(f"n_frames must be an integer >= 2, got {n_frames!r}")
 
 
 def build_model(params, scene, N):
-    """The BundleModel a scene defines for these parameters."""
-    return BundleModel(N, params.mu, params.gamma, scene.zeta_perp(params),
-                       params.drag_ratio, scene.base_angle())
+    """The model a scene defines for these parameters."""
+    return scene.build_model(params, int(N))
 
 
+def frame_schedule(t_span, n_frames=None, frame_interval=None):
+    """Output times: ``n_frames`` uniform over ``t_span`` or every ``frame_interval``
+    (the end time is always a frame)."""
+    t0, t1 = t_span
+    if frame_interval is not None:
+        if not (np.isfinite(frame_interval) and frame_interval > 0):
+            raise ValueError(f"frame_interval must be in (0, inf), got {frame_interval!r}")
+        k = np.arange(int(math.floor((t1 - t0) / frame_interval * (1 + 1e-12))) + 1)
+        times = t0 + k * frame_interval
+        if t1 - times[-1] > 1e-9 * max(1.0, abs(t1)):
+            times = np.append(times, t1)
+        return times
+    return np.linspace(t0, t1, int(n_frames))
+
+
+# ---------------------------------------------------------------------------
+# scene analysis helpers
+# ---------------------------------------------------------------------------
 def first_harmonic(t, theta):
     """theta(t) ~ c0 + A cos(t - Phi) from uniform samples over one period
     (t[0] included, t[-1] = t[0] + 2 pi excluded). Returns (A, Phi)."""
@@ -78,82 +116,225 @@ def period_mean_force(model, t, y):
     return f / (t.size - 1)
 
 
-def _frames(model, t, y):
-    F = t.size
-    N = model.N
-    pos = np.empty((F, N + 1, 2))
-    sl = np.empty((F, N))
-    s0 = np.empty(F)
-    eb = np.empty(F)
-    es = np.empty(F)
-    e0 = np.empty(F)
-    force = np.empty((F, 2))
-    torque = np.empty(F)
-    for i in range(F):
-        th = y[:, i]
-        pos[i] = model.positions(th)
-        sl[i], s0[i] = model.sliding(t[i], th)
-        eb[i], es[i], e0[i] = model.energies(t[i], th)
-        force[i], torque[i] = model.fluid_load(t[i], th)
-    return dict(positions=pos, sliding=sl, basal_sliding=s0, energy_bending=eb,
-                energy_sliding=es, energy_basal=e0, fluid_force=force, fluid_torque=torque)
+def periodic_analysis(params, model, sample):
+    """Last-beat results of a periodically driven scene.
+
+    Returns ``upsilon_x`` (period-averaged propulsive force, normalised as
+    ``counterbend.linear.propulsive_force``), ``mean_fluid_force``, the first harmonic
+    ``harmonic_amplitude``/``harmonic_phase`` of theta at each segment and
+    ``periodicity`` = max |theta(t_end) - theta(t_end - 2 pi)|.
+    """
+    t1 = sample.t_end
+    tp = t1 - 2.0 * math.pi + 2.0 * math.pi * np.arange(PERIOD_SAMPLES + 1) / PERIOD_SAMPLES
+    tp[-1] = t1
+    yp = sample(tp)
+    fbar = period_mean_force(model, tp, yp)
+    amp, phase = first_harmonic(tp[:-1], yp[:-1])
+    ups = float(propulsive_force(fbar[0], params)) if params.drag_ratio != 1.0 else math.nan
+    return dict(upsilon_x=ups, mean_fluid_force=fbar, harmonic_amplitude=amp,
+                harmonic_phase=phase, periodicity=float(np.max(np.abs(yp[-1] - yp[0]))))
+
+
+class DenseSample:
+    """States at arbitrary times inside the analysis window, from the kept dense outputs."""
+
+    def __init__(self, t_start, t_end, stopped):
+        self.t_start, self.t_end, self.stopped = t_start, t_end, stopped
+        self.pieces = []              # (t_old, t_new, dense) in time order
+
+    def add(self, t_old, t_new, dense):
+        self.pieces.append((t_old, t_new, dense))
+
+    def __call__(self, times):
+        times = np.atleast_1d(np.asarray(times, float))
+        ends = np.array([p[1] for p in self.pieces])
+        idx = np.minimum(np.searchsorted(ends, times), len(self.pieces) - 1)
+        out = np.empty((times.size, self.pieces[0][2](self.pieces[0][1]).size))
+        for j in np.unique(idx):
+            sel = idx == j
+            out[sel] = np.atleast_2d(self.pieces[j][2](times[sel]).T)
+        return out
+
+
+# ---------------------------------------------------------------------------
+# frames
+# ---------------------------------------------------------------------------
+def observe(model, t, theta, observables):
+    """Per-frame quantities of one state (only the requested observables)."""
+    out = {"theta": np.array(theta, dtype=float)}
+    if "positions" in observables:
+        pos = getattr(model, "joint_positions", None)
+        out["positions"] = pos(t, theta) if pos is not None else model.positions(theta)
+    if "sliding" in observables:
+        out["sliding"], out["basal_sliding"] = model.sliding(t, theta)
+    if "energies" in observables:
+        out["energy_bending"], out["energy_sliding"], out["energy_basal"] = model.energies(t, theta)
+    if "fluid" in observables:
+        out["fluid_force"], out["fluid_torque"] = model.fluid_load(t, theta)
+    return out
+
+
+class _Frames:
+    """Collects frames and hands full blocks to the observers."""
+
+    def __init__(self, trackers, model, observables, block_size):
+        self.trackers, self.model, self.observables = trackers, model, observables
+        self.block_size = block_size
+        self.t, self.rows = [], []
+
+    def add(self, t, theta):
+        self.t.append(float(t))
+        self.rows.append(observe(self.model, t, theta, self.observables))
+        if len(self.t) >= self.block_size:
+            self.flush()
+
+    def flush(self):
+        if not self.t:
+            return
+        data = {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
+        block = FrameBlock(np.array(self.t), data)
+        self.t, self.rows = [], []
+        for tr in self.trackers:
+            tr.frames(block)
+
+
+def _check_observables(observables):
+    observables = tuple(observables)
+    for name in observables:
+        if name not in OBSERVABLES:
+            raise ValueError(f"observables must be a subset of {OBSERVABLES}, got {name!r}")
+    return observables
 
 
 def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
-             n_frames=101, initial=None):
+             n_frames=101, initial=None, *, frame_interval=None, observables=OBSERVABLES,
+             trackers=(), output=None, t_start=None, progress=False, block_size=BLOCK_SIZE,
+             restart_of=None, first_frame=0):
     """Simulate ``scene`` for the bundle ``params`` with N segments.
 
-    rtol, atol : integrator tolerances (the accuracy knob)
-    method : "auto" (default: LSODA below 150 segments, ChainBDF from
-        there), "LSODA", "BDF", "Radau" or "ChainBDF" (O(N) Newton solves)
-    n_frames : number of uniformly spaced output frames over the time span
+    rtol, atol : integrator tolerances (the accuracy knob; there is no time step)
+    method : "auto" (default: LSODA below 150 segments, ChainBDF from there), "LSODA",
+        "BDF", "Radau" or "ChainBDF" (O(N) Newton solves)
+    n_frames : number of uniformly spaced output frames over the scene's time span
+        (or ``frame_interval``: one frame every so much simulated time)
+    observables : per-frame outputs besides theta, a subset of
+        ("positions", "sliding", "energies", "fluid"); those not asked for are not computed
     initial : optional state (N angles) overriding the scene's initial shape
-        (used by find_periodic and for continuation)
-    Returns a SimulationResult.
+    t_start : start time (with ``initial``: continue a run; frames before it are skipped)
+    trackers : observers (see :mod:`.observers`); ``output=PATH`` adds an HDF5 (H5MD)
+        trajectory writer, ``progress=True`` a progress bar on stderr (terminal only)
+    Returns a SimulationResult; raises SimulationFailed (with ``.result``, the frames so
+    far) if the integrator fails or the run is interrupted.
     """
-    _check_inputs(params, scene, N, n_frames)
+    _check_inputs(params, scene, N, n_frames if frame_interval is None else None)
+    observables = _check_observables(observables)
     N = int(N)
-    model = build_model(params, scene, N)
+    integ = StiffIntegrator(method, rtol, atol)
+    model = scene.build_model(params, N)
+    t0, t1 = scene.t_span
+    times = frame_schedule((t0, t1), n_frames, frame_interval)
+    if t_start is None:
+        t_start = t0
     if initial is None:
         y0 = scene.initial_state(params, N)
     else:
         y0 = np.asarray(initial, dtype=float)
         if y0.shape != (N,) or not np.all(np.isfinite(y0)):
             raise ValueError(f"initial must be {N} finite angles")
-    t0, t1 = scene.t_span
-    t_frames = np.linspace(t0, t1, int(n_frames))
-    periodic = isinstance(scene, Actuation) and (t1 - t0) >= 2.0 * math.pi * (1 - 1e-12)
-    if periodic:
-        t_per = t1 - 2.0 * math.pi + 2.0 * math.pi * np.arange(PERIOD_SAMPLES + 1) / PERIOD_SAMPLES
-        t_per[-1] = t1
-        t_eval = np.union1d(t_frames, t_per)
-    else:
-        t_eval = t_frames
-    integ = StiffIntegrator(method, rtol, atol)
-    sol, stats = integ.integrate(model, (t0, t1), y0, t_eval=t_eval, dense_output=True)
-    idx = np.searchsorted(sol.t, t_frames)
-    idx = np.minimum(idx, sol.t.size - 1)
-    t = sol.t[idx]
-    y = sol.y[:, idx]
-    out = _frames(model, t, y)
-    res = SimulationResult(t=t, theta=y.T.copy(), stats=stats, params=params, scene=scene,
-                           N=N, **out)
-    if periodic:
-        ip = np.searchsorted(sol.t, t_per)
-        tp = sol.t[ip]
-        yp = sol.y[:, ip].T
-        fbar = period_mean_force(model, tp, yp)
-        res.mean_fluid_force = fbar
-        res.upsilon_x = (float(propulsive_force(fbar[0], params)) if params.drag_ratio != 1.0
-                         else math.nan)
-        res.harmonic_amplitude, res.harmonic_phase = first_harmonic(tp[:-1], yp[:-1])
-        res.periodicity = float(np.max(np.abs(yp[-1] - yp[0])))
+    if not (t0 <= t_start < t1):
+        raise ValueError(f"t_start must be in [{t0:g}, {t1:g}), got {t_start!r}")
+    skip = int(np.searchsorted(times, t_start, side="right")) if t_start > t0 else 0
+    trackers = list(trackers)
+    if output is not None:
+        from .h5md import H5MDWriter
+        trackers.append(H5MDWriter(output, append=restart_of is not None))
+    if progress:
+        from .observers import ProgressBar
+        trackers.append(ProgressBar())
+    recorder = FrameRecorder()
+    trackers.insert(0, recorder)
+    run = RunInfo(params=params, scene=scene, N=N, method=integ.resolved_method(N),
+                  rtol=integ.rtol, atol=integ.atol, t_span=(t0, t1), frame_times=times,
+                  observables=observables, t_start=float(t_start),
+                  first_frame=first_frame + skip, restart_of=restart_of)
+    for tr in trackers:
+        tr.start(run)
+
+    frames = _Frames(trackers, model, observables, block_size)
+    window = getattr(scene, "analysis_window", 0.0)
+    sample = DenseSample(t_start, t1, False)
+    stop_tol = getattr(scene, "stop_tolerance", None)
+    k = skip
+    if k < times.size and times[k] <= t_start:      # fresh run: frame at t0
+        frames.add(times[k], y0)
+        k += 1
+    wall0 = time.perf_counter()
+    status = "complete"
+    solver = None
+    n_steps = 0
+    try:
+        with threadpool_limits(1):
+            solver = integ.make_solver(model, t_start, y0, t1)
+            while solver.status == "running":
+                t_old = solver.t
+                message = solver.step()
+                n_steps += 1
+                if solver.status == "failed":
+                    status = f"failed: {integ.resolved_method(N)} integration failed: {message}"
+                    break
+                dense = solver.dense_output()
+                if window and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
+                    sample.add(t_old, solver.t, dense)
+                while k < times.size and times[k] <= solver.t * (1 + 1e-14) + 1e-14:
+                    frames.add(times[k], dense(times[k]) if times[k] < solver.t else solver.y)
+                    k += 1
+                for tr in trackers:
+                    tr.progress(solver.t, time.perf_counter() - wall0)
+                if stop_tol is not None and solver.status == "running":
+                    if np.max(np.abs(model.rhs(solver.t, solver.y))) < stop_tol:
+                        if not (frames.t and frames.t[-1] == solver.t):
+                            frames.add(solver.t, solver.y)
+                        status = f"stopped: static, max |dtheta/dt| < {stop_tol:g} at t = {solver.t:.6g}"
+                        sample.t_end, sample.stopped = solver.t, True
+                        break
+    except KeyboardInterrupt:
+        status = "failed: interrupted"
+    except Exception as exc:              # numerical failure inside the model or solver
+        status = f"failed: {type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - wall0
+    frames.flush()
+    stats = _stats(integ, N, solver, n_steps, wall, status)
+    t_arr, data = recorder.arrays()
+    res = SimulationResult(t=t_arr, theta=data.get("theta"), stats=stats, params=params,
+                           scene=scene, N=N, status=status,
+                           **{k: data.get(k) for name in observables for k in FRAME_FIELDS[name]})
+    if status.startswith("failed"):
+        for tr in trackers:
+            tr.finish(status, res)
+        if status == "failed: interrupted":
+            raise KeyboardInterrupt
+        raise SimulationFailed(status[len("failed: "):], res)
+    if not sample.stopped:
+        sample.t_end = solver.t
+    if window == 0.0 or sample.pieces:
+        for key, value in scene.analyse(params, model, sample).items():
+            res.set_scene_output(key, value)
+    for tr in trackers:
+        tr.finish(status, res)
     return res
 
 
+def _stats(integ, N, solver, steps, wall, status):
+    if solver is None:
+        return SolverStats(integ.resolved_method(N), 0, 0, 0, 0, wall, False, status)
+    return SolverStats(integ.resolved_method(N), int(solver.nfev), int(getattr(solver, "njev", 0)),
+                       int(getattr(solver, "nlu", 0)), int(steps), wall,
+                       not status.startswith("failed"), status)
+
+
 def period_map(params, scene, N, theta0, rtol=1e-8, atol=1e-10, method=DEFAULT_METHOD):
-    """Integrate one beat of an actuation from t = 0: theta(2 pi; theta0)."""
-    model = build_model(params, scene, N)
+    """Integrate one beat of a periodic drive from t = 0: theta(2 pi; theta0)."""
+    model = scene.build_model(params, int(N))
     integ = StiffIntegrator(method, rtol, atol)
     sol, _ = integ.integrate(model, (0.0, 2.0 * math.pi), theta0, t_eval=[2.0 * math.pi])
     return sol.y[:, -1]
@@ -162,7 +343,7 @@ def period_map(params, scene, N, theta0, rtol=1e-8, atol=1e-10, method=DEFAULT_M
 def find_periodic(params, scene, N=80, rtol=1e-9, atol=1e-11, method=DEFAULT_METHOD,
                   tol=1e-7, maxiter=50, initial=None, n_frames=101, warmup=None,
                   solver="anderson"):
-    """Periodic orbit of an actuation by shooting on the one-beat map P.
+    """Periodic orbit of a periodic drive by shooting on the one-beat map P.
 
     Solves F(theta0) = P(theta0) - theta0 = 0 (max-norm residual <= ``tol``)
     from the scene's initial state (start="linear" is a good guess) after
@@ -182,10 +363,13 @@ def find_periodic(params, scene, N=80, rtol=1e-9, atol=1e-11, method=DEFAULT_MET
     with residual (= that beat's periodicity), converged, map_evaluations,
     wall_s).
     """
+    from dataclasses import replace
+
     from scipy.optimize import NoConvergence, anderson, newton_krylov
 
-    if not isinstance(scene, Actuation):
-        raise ValueError("find_periodic needs an Actuation scene")
+    if getattr(scene, "analysis_window", 0.0) != 2.0 * math.pi or not hasattr(scene, "periods"):
+        raise ValueError(f"find_periodic needs a periodically driven scene (Actuation, "
+                         f"TransverseDrive), got {type(scene).__name__}")
     if solver not in ("anderson", "newton_krylov"):
         raise ValueError(f"solver must be 'anderson' or 'newton_krylov', got {solver!r}")
     _check_inputs(params, scene, N, n_frames)
@@ -199,7 +383,7 @@ def find_periodic(params, scene, N=80, rtol=1e-9, atol=1e-11, method=DEFAULT_MET
         return period_map(params, scene, N, x, rtol, atol, method) - x
 
     if warmup is None:
-        warmup = 0 if (initial is not None or scene.start == "linear") else 2
+        warmup = 0 if (initial is not None or getattr(scene, "start", "rest") == "linear") else 2
     for _ in range(int(warmup)):
         x0 = period_map(params, scene, N, x0, rtol, atol, method)
     try:
@@ -213,7 +397,7 @@ def find_periodic(params, scene, N=80, rtol=1e-9, atol=1e-11, method=DEFAULT_MET
         x = np.asarray(exc.args[0])
         converged = False
     wall = time.perf_counter() - wall0
-    one = Actuation(amplitude=scene.amplitude, periods=1.0, start=scene.start)
+    one = replace(scene, periods=1.0)
     res = simulate(params, one, N=N, rtol=rtol, atol=atol, method=method,
                    n_frames=n_frames, initial=x)
     info = dict(residual=res.periodicity, converged=converged, map_evaluations=count[0],

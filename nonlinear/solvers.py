@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 from scipy.integrate import BDF as _ScipyBDF
-from scipy.integrate import solve_ivp
+from scipy.integrate import LSODA, Radau, solve_ivp
 from scipy.linalg import lapack as _lapack
 from threadpoolctl import threadpool_limits
 
@@ -211,6 +211,18 @@ class StiffIntegrator:
         if self.method == "auto":
             return "ChainBDF" if N >= AUTO_CHAIN_N else "LSODA"
         return self.method
+
+    def make_solver(self, model, t0, y0, t_bound):
+        """A scipy OdeSolver stepping thetadot = model.rhs(t, theta) from t0 to t_bound.
+
+        The caller steps it (``solver.step()``) and owns the BLAS thread limit.
+        """
+        name = self.resolved_method(model.N)
+        y0 = np.asarray(y0, float)
+        if name == "ChainBDF":
+            return ChainBDF(model.rhs, t0, y0, t_bound, model=model, rtol=self.rtol, atol=self.atol)
+        cls = {"LSODA": LSODA, "BDF": _ScipyBDF, "Radau": Radau}[name]
+        return cls(model.rhs, t0, y0, t_bound, rtol=self.rtol, atol=self.atol, jac=model.jac)
 
     def integrate(self, model, t_span, y0, t_eval=None, dense_output=False):
         """Integrate thetadot = model.rhs(t, theta); returns (OdeResult, SolverStats)."""

@@ -1,0 +1,149 @@
+"""Observers of a run (py-pde's *trackers*): the simulation loop knows nothing of files.
+
+The loop calls, on every tracker,
+
+* ``start(run)`` once, with the :class:`RunInfo` (parameters, scene, solver settings),
+* ``progress(t, wall_s)`` after integrator steps (throttled by the tracker itself),
+* ``frames(block)`` with a :class:`FrameBlock` of up to ``block_size`` output frames,
+* ``finish(status, result)`` once, with ``"complete"``, ``"stopped: <why>"`` or
+  ``"failed: <reason>"`` and the :class:`SimulationResult` (``None`` if failed).
+
+Trackers: :class:`FrameRecorder` (keeps frames in memory for the result object),
+:class:`ProgressBar`, and ``counterbend.nonlinear.h5md.H5MDWriter`` (trajectory files).
+"""
+from __future__ import annotations
+
+import datetime
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: optional per-frame observables (theta and t are always recorded)
+OBSERVABLES = ("positions", "sliding", "energies", "fluid")
+
+#: frame datasets belonging to each observable
+FRAME_FIELDS = {
+    "theta": ("theta",),
+    "positions": ("positions",),
+    "sliding": ("sliding", "basal_sliding"),
+    "energies": ("energy_bending", "energy_sliding", "energy_basal"),
+    "fluid": ("fluid_force", "fluid_torque"),
+}
+
+
+def package_version():
+    try:
+        from importlib.metadata import version
+        return version("counterbend")
+    except Exception:                      # running from a source tree without metadata
+        return "unknown"
+
+
+@dataclass
+class RunInfo:
+    """What a run is: inputs, settings, schedule; handed to every tracker at start."""
+
+    params: object
+    scene: object
+    N: int
+    method: str
+    rtol: float
+    atol: float
+    t_span: tuple
+    frame_times: np.ndarray
+    observables: tuple
+    t_start: float
+    first_frame: int = 0          # index of this run's first frame in the full schedule
+    restart_of: str | None = None
+    started: str = field(default_factory=lambda: datetime.datetime.now(datetime.timezone.utc)
+                         .isoformat(timespec="seconds"))
+    version: str = field(default_factory=package_version)
+
+
+@dataclass
+class FrameBlock:
+    """Consecutive output frames: ``t`` (F,) and the requested per-frame arrays."""
+
+    t: np.ndarray
+    data: dict
+
+    def __len__(self):
+        return self.t.size
+
+
+class Tracker:
+    """Base class: every hook is optional."""
+
+    def start(self, run: RunInfo):
+        pass
+
+    def progress(self, t: float, wall_s: float):
+        pass
+
+    def frames(self, block: FrameBlock):
+        pass
+
+    def finish(self, status: str, result):
+        pass
+
+
+class FrameRecorder(Tracker):
+    """Keeps every frame in memory; :meth:`arrays` concatenates them."""
+
+    def __init__(self):
+        self.blocks = []
+
+    def frames(self, block):
+        self.blocks.append(block)
+
+    def arrays(self):
+        if not self.blocks:
+            return np.empty(0), {}
+        t = np.concatenate([b.t for b in self.blocks])
+        names = self.blocks[0].data.keys()
+        return t, {k: np.concatenate([b.data[k] for b in self.blocks]) for k in names}
+
+
+class ProgressBar(Tracker):
+    """One status line: simulated time, wall time, estimated remaining.
+
+    Quiet unless ``stream`` is a terminal (or ``force=True``), so logs and pipes stay clean.
+    """
+
+    def __init__(self, stream=None, interval=0.25, force=False, width=28):
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
+        self.interval = interval
+        self.width = width
+        self._last = -math.inf
+
+    def start(self, run):
+        self.t0, self.t1 = float(run.t_start), float(run.t_span[1])
+        self._t = self.t0
+        self.wall0 = time.perf_counter()
+
+    def _line(self, t, wall):
+        frac = 0.0 if self.t1 <= self.t0 else min(max((t - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
+        bar = "#" * int(round(frac * self.width))
+        eta = wall * (1 - frac) / frac if frac > 0 else math.nan
+        eta_txt = f"{eta:7.1f} s" if math.isfinite(eta) else "      ? "
+        return (f"\r[{bar:<{self.width}}] {100 * frac:5.1f} %  t = {t:.4g} / {self.t1:.4g}  "
+                f"wall {wall:6.1f} s  remaining {eta_txt}")
+
+    def progress(self, t, wall_s):
+        self._t = t
+        if not self.enabled or wall_s - self._last < self.interval:
+            return
+        self._last = wall_s
+        self.stream.write(self._line(t, wall_s))
+        self.stream.flush()
+
+    def finish(self, status, result):
+        if self.enabled:
+            wall = time.perf_counter() - self.wall0
+            self.stream.write(self._line(self._t, wall)
+                              + f"  {status}\n")
+            self.stream.flush()
