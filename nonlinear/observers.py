@@ -57,6 +57,7 @@ class RunInfo:
     observables: tuple
     t_start: float
     first_frame: int = 0          # index of this run's first frame in the full schedule
+    frame_interval: float | None = None
     restart_of: str | None = None
     started: str = field(default_factory=lambda: datetime.datetime.now(datetime.timezone.utc)
                          .isoformat(timespec="seconds"))

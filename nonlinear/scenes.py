@@ -219,3 +219,21 @@ class Relaxation:
                 raise ValueError(f"initial array length must equal N = {N}, got {ini.size}")
             shape = ini
         return self.clamp_angle + shape
+
+
+def scene_class(kind):
+    """The scene class for a ``kind`` name (as stored in trajectory files and scene files)."""
+    classes = {"actuation": Actuation, "relaxation": Relaxation}
+    try:
+        from .probe import Probe
+        classes["probe"] = Probe
+    except ImportError:
+        pass
+    try:
+        from .transverse import TransverseDrive
+        classes["transverse"] = TransverseDrive
+    except ImportError:
+        pass
+    if kind not in classes:
+        raise ValueError(f"scene kind must be one of {sorted(classes)}, got {kind!r}")
+    return classes[kind]

@@ -209,7 +209,7 @@ def _check_observables(observables):
 def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
              n_frames=101, initial=None, *, frame_interval=None, observables=OBSERVABLES,
              trackers=(), output=None, t_start=None, progress=False, block_size=BLOCK_SIZE,
-             restart_of=None, first_frame=0):
+             restart_of=None, first_frame=0, overwrite=False):
     """Simulate ``scene`` for the bundle ``params`` with N segments.
 
     rtol, atol : integrator tolerances (the accuracy knob; there is no time step)
@@ -247,7 +247,7 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
     trackers = list(trackers)
     if output is not None:
         from .h5md import H5MDWriter
-        trackers.append(H5MDWriter(output, append=restart_of is not None))
+        trackers.append(H5MDWriter(output, append=restart_of is not None, overwrite=overwrite))
     if progress:
         from .observers import ProgressBar
         trackers.append(ProgressBar())
@@ -256,7 +256,8 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
     run = RunInfo(params=params, scene=scene, N=N, method=integ.resolved_method(N),
                   rtol=integ.rtol, atol=integ.atol, t_span=(t0, t1), frame_times=times,
                   observables=observables, t_start=float(t_start),
-                  first_frame=first_frame + skip, restart_of=restart_of)
+                  first_frame=first_frame + skip, restart_of=restart_of,
+                  frame_interval=frame_interval)
     for tr in trackers:
         tr.start(run)
 

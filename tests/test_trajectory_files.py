@@ -1,0 +1,167 @@
+"""Streamed H5MD trajectory files: layout, load, kill -9, restart, failure, no overwrite."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+import pytest
+
+from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
+from counterbend.nonlinear.h5md import H5MDWriter, NotATrajectory, load, restart
+from counterbend.nonlinear.simulation import SimulationFailed
+
+P = BundleParameters(mu=100.0, gamma=0.0, Sp=4.0)
+
+
+def test_complete_run_round_trips(tmp_path):
+    path = tmp_path / "run.h5"
+    res = simulate(P, Actuation(periods=1.5), N=24, n_frames=97, output=path, block_size=16)
+    back = load(path)
+    assert back.status == "complete" and res.status == "complete"
+    for name in ("t", "theta", "positions", "sliding", "basal_sliding", "energy_bending",
+                 "energy_sliding", "energy_basal", "fluid_force", "fluid_torque"):
+        assert np.array_equal(getattr(back, name), getattr(res, name)), name
+    assert back.upsilon_x == res.upsilon_x
+    assert np.array_equal(back.harmonic_amplitude, res.harmonic_amplitude)
+    assert back.scene == res.scene and back.params == res.params and back.N == 24
+    assert back.stats.nfev == res.stats.nfev and back.stats.method == res.stats.method
+    with h5py.File(path, "r") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["particles/bundle/position/value"].shape == (97, 25, 2)
+        assert f["observables/theta/value"].chunks[0] == 64
+        assert f["observables/theta/value"].compression == "gzip"
+        assert f["observables/theta/time"] == f["particles/bundle/position/time"]  # hard link
+        assert f["parameters"].attrs["mu"] == 100.0
+        assert "Sp" in f["parameters"].attrs["needs"]
+        assert f["counterbend"].attrs["time_unit"] == "1/omega"
+        assert f["counterbend"].attrs["ended"] >= f["counterbend"].attrs["started"]
+    xdmf = ET.parse(tmp_path / "run.xdmf").getroot()
+    grids = xdmf.findall(".//Grid[@GridType='Uniform']")
+    assert len(grids) == 97
+    assert grids[-1].find("Time").get("Value") == f"{res.t[-1]:.17g}"
+
+
+def test_observables_not_asked_for_are_not_written(tmp_path):
+    path = tmp_path / "thin.h5"
+    res = simulate(P, Relaxation(initial=("arc", 1.0), duration=0.01), N=12, n_frames=5,
+                   observables=("energies",), output=path)
+    assert res.positions is None and res.sliding is None and res.energy_bending is not None
+    with h5py.File(path, "r") as f:
+        assert "observables/sliding" not in f and "particles/bundle/position/value" not in f
+        assert f["observables/theta/value"].shape == (5, 12)
+    back = load(path)
+    assert back.positions is None and np.array_equal(back.energy, res.energy)
+    assert back.params.Sp == P.Sp and back.scene.kind == "relaxation"
+
+
+def test_existing_output_is_never_overwritten(tmp_path):
+    path = tmp_path / "keep.h5"
+    path.write_bytes(b"precious")
+    with pytest.raises(ValueError, match="exists"):
+        simulate(P, Relaxation(duration=0.01), N=8, n_frames=3, output=path)
+    assert path.read_bytes() == b"precious"
+
+
+def test_failed_run_keeps_its_frames_and_says_why(tmp_path, monkeypatch):
+    from counterbend.nonlinear import model as model_mod
+    path = tmp_path / "fail.h5"
+    orig = model_mod.BundleModel.rhs
+
+    def exploding(self, t, theta):
+        if t > 0.005:
+            raise FloatingPointError("synthetic blow-up")
+        return orig(self, t, theta)
+
+    monkeypatch.setattr(model_mod.BundleModel, "rhs", exploding)
+    with pytest.raises(SimulationFailed, match="synthetic blow-up") as info:
+        simulate(P, Relaxation(initial=("arc", 1.0), duration=0.01), N=10, n_frames=41,
+                 output=path, block_size=4, method="LSODA")
+    back = load(path)
+    assert back.status.startswith("failed: ") and "synthetic blow-up" in back.status
+    assert 4 <= back.t.size < 41 and np.all(back.t <= 0.0051)
+    assert info.value.result.t.size == back.t.size
+
+
+def test_not_a_trajectory(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1
+    with pytest.raises(NotATrajectory, match="not a counterbend trajectory"):
+        load(other)
+    junk = tmp_path / "junk.h5"
+    junk.write_text("hello")
+    with pytest.raises(NotATrajectory, match="not a readable HDF5 file"):
+        load(junk)
+    with pytest.raises(NotATrajectory, match="no such file"):
+        load(tmp_path / "missing.h5")
+
+
+LONG_RUN = textwrap.dedent("""
+    import sys
+    from counterbend.nonlinear import Actuation, BundleParameters, simulate
+    simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=30,
+             n_frames=4001, output=sys.argv[1], block_size=8)
+""")
+
+
+def _frames_in(path):
+    try:
+        with h5py.File(path, "r", swmr=True) as f:
+            return f["observables/theta/value"].shape[0]
+    except (OSError, KeyError):
+        return 0
+
+
+def _start_and_kill(path, min_frames):
+    proc = subprocess.Popen([sys.executable, "-c", LONG_RUN, str(path)])
+    deadline = time.time() + 120
+    while _frames_in(path) < min_frames:
+        assert proc.poll() is None, "the run ended before it could be killed"
+        assert time.time() < deadline
+        time.sleep(0.02)
+    time.sleep(np.random.default_rng().uniform(0, 0.05))   # kill at an arbitrary moment
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def test_killed_run_leaves_readable_file_and_restart_completes_it(tmp_path):
+    path = tmp_path / "killed.h5"
+    _start_and_kill(path, 24)
+    back = load(path)
+    assert back.status == "running"
+    n = back.t.size
+    assert n >= 24 and n < 4001
+    assert np.all(np.diff(back.t) > 0) and np.all(np.isfinite(back.theta))
+    assert back.theta.shape == (n, 30) and back.positions.shape == (n, 31, 2)
+    # restart continues from the last frame to the end, appending
+    res = restart(path)
+    assert res.status == "complete"
+    full = load(path)
+    assert full.status == "complete" and full.t.size == 4001
+    assert np.allclose(full.t, np.linspace(0, 80 * np.pi, 4001))
+    assert np.array_equal(full.theta[:n], back.theta)
+    assert full.upsilon_x is not None and np.isfinite(full.upsilon_x)
+    with h5py.File(path, "r") as f:
+        assert f["counterbend"].attrs["restarts"] == 1
+    # the continued trajectory is the uninterrupted one, to the integrator's tolerance
+    ref = simulate(P, Actuation(periods=40), N=30, n_frames=4001, observables=())
+    assert np.max(np.abs(full.theta[-1] - ref.theta[-1])) < 1e-4
+    with pytest.raises(ValueError, match="already complete"):
+        restart(path)
+
+
+def test_repair_keeps_everything_and_the_shared_time_axis(tmp_path):
+    from counterbend.nonlinear.h5md import repair
+    path = tmp_path / "r.h5"
+    res = simulate(P, Relaxation(initial=("arc", 1.0), duration=0.01), N=10, n_frames=9, output=path)
+    repair(path)
+    back = load(path)
+    assert back.status == "complete" and np.array_equal(back.theta, res.theta)
+    with h5py.File(path, "r") as f:
+        assert f["observables/theta/time"] == f["particles/bundle/position/time"]
+        assert f["observables/sliding/step"] == f["particles/bundle/position/step"]
