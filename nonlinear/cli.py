@@ -18,6 +18,25 @@ def build_parser() -> argparse.ArgumentParser:
                     "linear theory and nonlinear simulation.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     linear_cli.add_parser(sub)
+
+    run = sub.add_parser("run", help="run a scene file (default: the shipped actuation scene)",
+                         description="Simulate the scene described by a TOML file and stream "
+                                     "the trajectory into an HDF5 (H5MD) file.")
+    run.add_argument("scene", nargs="?", help="scene file (default: the shipped 'actuation' scene; "
+                                              "see `counterbend scenes`)")
+    run.add_argument("-o", "--output", help="trajectory file (default: [output] file of the scene, "
+                                            "else <scene name>.h5)")
+    run.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    run.add_argument("--restart", metavar="FILE",
+                     help="continue an incomplete trajectory file from its last frame")
+    run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    run.set_defaults(handler=_run)
+
+    sc = sub.add_parser("scenes", help="list, show or copy the shipped example scenes")
+    sc.add_argument("name", nargs="?", help="scene to print (or copy with --copy)")
+    sc.add_argument("--copy", metavar="DEST", help="write the scene to this file or directory")
+    sc.set_defaults(handler=_scenes)
+
     fig = sub.add_parser("figures", help="regenerate the paper's figures (PNG + caption files)",
                          description="Counterparts of the paper's Figs. 2-6 from the linear theory.")
     fig.add_argument("--out", default="figures", help="output directory (default: figures)")
@@ -26,6 +45,110 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--quick", action="store_true", help="coarser grids, a few seconds")
     fig.set_defaults(handler=_figures)
     return parser
+
+
+class UserError(ValueError):
+    """Bad command-line input (exit status 2)."""
+
+
+def _scene_text(name):
+    from .scenefile import examples
+    ex = examples()
+    if name not in ex:
+        raise UserError(f"no shipped scene {name!r}; available: {', '.join(ex)}")
+    return ex[name][1]
+
+
+def _scenes(args) -> int:
+    import os
+
+    from .scenefile import examples
+    if args.name is None:
+        if args.copy:
+            raise UserError("--copy needs a scene name")
+        print("Shipped scenes (counterbend scenes NAME to print, --copy DEST to copy):")
+        for name, (desc, _) in examples().items():
+            print(f"  {name:12s} {desc}")
+        return 0
+    text = _scene_text(args.name)
+    if args.copy is None:
+        print(text, end="")
+        return 0
+    dest = os.path.join(args.copy, f"{args.name}.toml") if os.path.isdir(args.copy) else args.copy
+    if os.path.exists(dest):
+        raise UserError(f"{dest} exists; not overwritten")
+    with open(dest, "w") as fh:
+        fh.write(text)
+    print(dest)
+    return 0
+
+
+def _summary(res, path):
+    st = res.stats
+    lines = [f"{res.status}: {res.t.size} frames to t = {res.t[-1]:.6g} written to {path}",
+             f"solver {st.method}: {st.steps} steps, {st.nfev} RHS and {st.njev} Jacobian "
+             f"evaluations, {st.nlu} factorisations, {st.wall_s:.2f} s"]
+    out = res.scene_output
+    if "upsilon_x" in out:
+        lines.append(f"propulsive force over the last beat: Upsilon_x = {out['upsilon_x']:.6g}; "
+                     f"periodicity max|theta(T) - theta(T - 2 pi)| = {out['periodicity']:.2e}")
+        lines.append(f"tip first harmonic: A = {out['harmonic_amplitude'][-1]:.6g} rad, "
+                     f"Phi = {out['harmonic_phase'][-1]:.6g} rad")
+    for key in ("curvature_sign_changes", "counterbend", "static_residual"):
+        if key in out:
+            lines.append(f"{key}: {out[key]}")
+    return "\n".join(lines)
+
+
+def _run(args) -> int:
+    import os
+    import tempfile
+
+    from .h5md import H5MDWriter, restart
+    from .scenefile import DEFAULT_SCENE, load_scene_file
+    from .simulation import SimulationFailed, simulate
+
+    if args.restart:
+        if args.scene or args.output:
+            raise UserError("--restart FILE takes no scene file and no -o (the file holds the run)")
+        try:
+            res = restart(args.restart, progress=not args.quiet)
+        except SimulationFailed as exc:
+            print(f"counterbend: error: the solver failed: {exc} (frames so far kept in "
+                  f"{args.restart})", file=sys.stderr)
+            return 3
+        if not args.quiet:
+            print(_summary(res, args.restart))
+        return 0
+    if args.scene is None:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, f"{DEFAULT_SCENE}.toml")
+            with open(path, "w") as fh:
+                fh.write(_scene_text(DEFAULT_SCENE))
+            spec = load_scene_file(path)
+        spec.path = f"(shipped scene '{DEFAULT_SCENE}')"
+        stem = DEFAULT_SCENE
+    else:
+        spec = load_scene_file(args.scene)
+        stem = os.path.splitext(os.path.basename(args.scene))[0]
+    out = args.output or spec.output or f"{stem}.h5"
+    if os.path.exists(out) and not args.force:
+        raise UserError(f"output file {out} exists; use --force to overwrite it or "
+                        f"--restart {out} to continue it")
+    writer = H5MDWriter(out, scene_file=spec.text, overwrite=args.force)
+    if not args.quiet:
+        print(f"running {spec.scene.kind} scene from {spec.path}: N = {spec.N}, "
+              f"method {spec.method}, rtol {spec.rtol:g} -> {out}", file=sys.stderr)
+    try:
+        res = simulate(spec.params, spec.scene, trackers=[writer], progress=not args.quiet,
+                       **spec.simulate_kwargs())
+    except SimulationFailed as exc:
+        print(f"counterbend: error: the solver failed: {exc} (frames so far kept in {out})",
+              file=sys.stderr)
+        return 3
+    if not args.quiet:
+        print(_summary(res, out))
+    return 0
 
 
 def _figures(args) -> int:
@@ -47,6 +170,9 @@ def main(argv=None) -> int:
     except ValueError as exc:          # bad user input: one line, no traceback
         print(f"counterbend: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:          # the trajectory file is already marked failed: interrupted
+        print("counterbend: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:            # output piped into `head` and closed
         return 0
 

@@ -1,0 +1,297 @@
+"""Scene files: one TOML file describes one run, checked completely before anything runs.
+
+Tables (``[scene] kind`` is the only key every file must have)::
+
+    [bundle]                 # dimensionless groups ...
+    mu = 100.0               #   sliding resistance a^2 L^2 k / E   (required)
+    gamma = 0.0              #   basal compliance kL/(kL + kappa_e) (required)
+    Sp = 4.0                 #   sperm number (required by actuated scenes only)
+    drag_ratio = 0.5         #   zeta_par / zeta_perp (optional, default 0.5)
+    # ... or, instead of the above, the dimensional quantities (any consistent units):
+    # [bundle.dimensional]   E, a, k, kappa_e ("inf" = no basal sliding), zeta_perp, zeta_par, L, omega
+
+    [scene]
+    kind = "actuation"       # actuation | relaxation | probe | transverse
+    ...                      # the fields of that scene (see ``counterbend scenes``)
+
+    [numerics]               # optional: N = 80, rtol = 1e-6, atol = 1e-8, method = "auto"
+    [output]                 # optional: frames = 101 or interval = 0.1 (simulated time),
+                             # observables = ["positions", "sliding", "energies", "fluid"],
+                             # file = "run.h5"
+
+Errors name the file, the table and key, what was expected, and for a misspelt key the
+nearest valid one (:class:`SceneFileError`, a ``ValueError``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .observers import OBSERVABLES
+from .parameters import BundleParameters
+from .scenes import scene_class
+from .solvers import METHODS
+
+BUNDLE_KEYS = ("mu", "gamma", "Sp", "drag_ratio")
+DIMENSIONAL_KEYS = ("E", "a", "k", "kappa_e", "zeta_perp", "zeta_par", "L", "omega")
+NUMERICS = {"N": 80, "rtol": 1e-6, "atol": 1e-8, "method": "auto"}
+OUTPUT_KEYS = ("frames", "interval", "observables", "file")
+TABLES = ("bundle", "scene", "numerics", "output")
+
+
+class SceneFileError(ValueError):
+    """A scene file is invalid; the message names the file and the key."""
+
+
+@dataclass
+class SceneSpec:
+    """Everything a scene file says: inputs of :func:`counterbend.nonlinear.simulate`."""
+
+    params: BundleParameters
+    scene: object
+    N: int
+    rtol: float
+    atol: float
+    method: str
+    n_frames: int | None
+    frame_interval: float | None
+    observables: tuple
+    output: str | None
+    text: str
+    path: str
+
+    def simulate_kwargs(self):
+        return dict(N=self.N, rtol=self.rtol, atol=self.atol, method=self.method,
+                    n_frames=self.n_frames if self.n_frames is not None else 101,
+                    frame_interval=self.frame_interval, observables=self.observables)
+
+
+class _Reader:
+    def __init__(self, path):
+        self.path = os.fspath(path)
+
+    def fail(self, where, msg):
+        raise SceneFileError(f"{self.path}: {where}: {msg}")
+
+    def check_keys(self, table, data, allowed, why=None):
+        for key in data:
+            if key not in allowed:
+                close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                allowed_txt = ", ".join(allowed) if allowed else "none"
+                extra = f" ({why(key)})" if why and why(key) else ""
+                self.fail(f"[{table}] {key}", f"unknown key{extra}{hint} (allowed: {allowed_txt})")
+
+    def number(self, where, value, integer=False):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            kind = "an integer" if integer else "a number"
+            self.fail(where, f"expected {kind}, got {type(value).__name__} {value!r}")
+        if integer and not isinstance(value, int):
+            self.fail(where, f"expected an integer, got {value!r}")
+        return value
+
+    def string(self, where, value, choices=None):
+        if not isinstance(value, str):
+            self.fail(where, f"expected a string, got {type(value).__name__} {value!r}")
+        if choices is not None and value not in choices:
+            close = difflib.get_close_matches(value, list(choices), n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            self.fail(where, f"expected one of {', '.join(map(repr, choices))}, got {value!r}{hint}")
+        return value
+
+
+def _scene_value(reader, where, field, value):
+    """Convert one TOML value to the scene field's Python value."""
+    default = field.default if field.default is not dataclasses.MISSING else None
+    if field.name == "initial":           # Relaxation: {mode, amplitude} | {arc} | [angles]
+        if isinstance(value, dict):
+            if set(value) == {"mode", "amplitude"}:
+                return ("mode", reader.number(where + ".mode", value["mode"], integer=True),
+                        reader.number(where + ".amplitude", value["amplitude"]))
+            if set(value) == {"arc"}:
+                return ("arc", reader.number(where + ".arc", value["arc"]))
+            reader.fail(where, "expected {mode = n, amplitude = A}, {arc = curvature} or an "
+                               f"array of segment angles, got keys {sorted(value)}")
+        if isinstance(value, list):
+            return np.array([reader.number(f"{where}[{i}]", v) for i, v in enumerate(value)], float)
+        reader.fail(where, f"expected a table or an array, got {type(value).__name__} {value!r}")
+    if isinstance(default, str):
+        return reader.string(where, value)
+    if isinstance(default, tuple) or isinstance(value, list):
+        if not isinstance(value, list):
+            reader.fail(where, f"expected an array of numbers, got {type(value).__name__} {value!r}")
+        return tuple(reader.number(f"{where}[{i}]", v) for i, v in enumerate(value))
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            reader.fail(where, f"expected true or false, got {value!r}")
+        return value
+    if isinstance(default, (int, float)) or default is None:
+        return reader.number(where, value)
+    return value
+
+
+def _wrap(reader, where, exc):
+    reader.fail(where, str(exc))
+
+
+def load_scene_file(path) -> SceneSpec:
+    """Parse and validate a scene file (nothing runs)."""
+    reader = _Reader(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise SceneFileError(f"{os.fspath(path)}: cannot read the scene file ({exc.strerror})") from None
+    text = raw.decode("utf-8", errors="replace")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneFileError(f"{reader.path}: not valid TOML: {exc}") from None
+    return parse_scene(data, reader, text)
+
+
+def parse_scene(data, reader, text=""):
+    reader.check_keys("file", data, TABLES)
+    for t in TABLES:
+        if t in data and not isinstance(data[t], dict):
+            reader.fail(f"[{t}]", f"expected a table, got {type(data[t]).__name__}")
+    # -- scene -------------------------------------------------------------
+    sc = dict(data.get("scene", {}))
+    if "kind" not in sc:
+        reader.fail("[scene] kind", "missing key (one of actuation, relaxation, probe, transverse)")
+    try:
+        kinds = _known_kinds()
+        cls = scene_class(reader.string("[scene] kind", sc.pop("kind"), kinds))
+    except ValueError as exc:
+        if isinstance(exc, SceneFileError):
+            raise
+        reader.fail("[scene] kind", str(exc))
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    reader.check_keys("scene", sc, tuple(fields))
+    for name, f in fields.items():
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and name not in sc:
+            reader.fail(f"[scene] {name}", f"missing key (required by a {cls.kind} scene)")
+    kwargs = {k: _scene_value(reader, f"[scene] {k}", fields[k], v) for k, v in sc.items()}
+    try:
+        scene = cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        key = next((k for k in kwargs if str(exc).startswith(k)), None)
+        _wrap(reader, f"[scene] {key}" if key else "[scene]", exc)
+    # -- bundle ------------------------------------------------------------
+    needs = tuple(scene.needs)
+    b = dict(data.get("bundle", {}))
+    dim = b.pop("dimensional", None)
+    allowed_b = tuple(k for k in BUNDLE_KEYS if k in needs)
+
+    def why_not(key):
+        if key in BUNDLE_KEYS:
+            return f"a {scene.kind} scene does not use {key}"
+        return None
+
+    if dim is not None:
+        if not isinstance(dim, dict):
+            reader.fail("[bundle.dimensional]", "expected a table")
+        if b:
+            reader.fail(f"[bundle] {next(iter(b))}", "give either the dimensionless groups in "
+                        "[bundle] or the dimensional quantities in [bundle.dimensional], not both")
+        allowed_d = tuple(k for k in DIMENSIONAL_KEYS if k != "omega" or "Sp" in needs)
+        reader.check_keys("bundle.dimensional", dim, allowed_d,
+                          lambda k: "an unactuated scene has no frequency" if k == "omega" else None)
+        vals = {}
+        for k in allowed_d:
+            if k not in dim:
+                reader.fail(f"[bundle.dimensional] {k}", "missing key")
+            v = dim[k]
+            if k == "kappa_e" and v == "inf":
+                vals[k] = math.inf
+            else:
+                vals[k] = reader.number(f"[bundle.dimensional] {k}", v)
+        try:
+            params = BundleParameters.from_dimensional(**vals)
+        except ValueError as exc:
+            key = next((k for k in vals if str(exc).startswith(k)), None)
+            _wrap(reader, f"[bundle.dimensional] {key}" if key else "[bundle.dimensional]", exc)
+    else:
+        reader.check_keys("bundle", b, allowed_b, why_not)
+        for k in allowed_b:
+            if k != "drag_ratio" and k not in b:
+                reader.fail(f"[bundle] {k}", f"missing key (required by a {scene.kind} scene)")
+        vals = {k: reader.number(f"[bundle] {k}", v) for k, v in b.items()}
+        try:
+            params = BundleParameters(**vals)
+        except ValueError as exc:
+            key = next((k for k in vals if str(exc).startswith(k)), None)
+            _wrap(reader, f"[bundle] {key}" if key else "[bundle]", exc)
+    # -- numerics ----------------------------------------------------------
+    num = dict(NUMERICS)
+    given = data.get("numerics", {})
+    reader.check_keys("numerics", given, tuple(NUMERICS))
+    for k, v in given.items():
+        if k == "method":
+            num[k] = reader.string("[numerics] method", v, METHODS)
+        else:
+            num[k] = reader.number(f"[numerics] {k}", v, integer=(k == "N"))
+    if num["N"] < 2:
+        reader.fail("[numerics] N", f"must be an integer >= 2, got {num['N']}")
+    for k in ("rtol", "atol"):
+        if not (math.isfinite(num[k]) and num[k] > 0):
+            reader.fail(f"[numerics] {k}", f"must be in (0, inf), got {num[k]!r}")
+    # -- output ------------------------------------------------------------
+    out = data.get("output", {})
+    reader.check_keys("output", out, OUTPUT_KEYS)
+    if "frames" in out and "interval" in out:
+        reader.fail("[output] interval", "give either frames or interval, not both")
+    n_frames = reader.number("[output] frames", out["frames"], integer=True) if "frames" in out else None
+    if n_frames is not None and n_frames < 2:
+        reader.fail("[output] frames", f"must be an integer >= 2, got {n_frames}")
+    interval = reader.number("[output] interval", out["interval"]) if "interval" in out else None
+    if interval is not None and not (math.isfinite(interval) and interval > 0):
+        reader.fail("[output] interval", f"must be in (0, inf), got {interval!r}")
+    obs = out.get("observables", list(OBSERVABLES))
+    if not isinstance(obs, list):
+        reader.fail("[output] observables", f"expected an array of strings, got {obs!r}")
+    obs = tuple(reader.string(f"[output] observables[{i}]", o, OBSERVABLES) for i, o in enumerate(obs))
+    file = reader.string("[output] file", out["file"]) if "file" in out else None
+    return SceneSpec(params=params, scene=scene, N=num["N"], rtol=float(num["rtol"]),
+                     atol=float(num["atol"]), method=num["method"],
+                     n_frames=n_frames if interval is None else None, frame_interval=interval,
+                     observables=obs, output=file, text=text, path=reader.path)
+
+
+def _known_kinds():
+    kinds = []
+    for k in ("actuation", "relaxation", "probe", "transverse"):
+        try:
+            scene_class(k)
+            kinds.append(k)
+        except ValueError:
+            pass
+    return tuple(kinds)
+
+
+# ---------------------------------------------------------------------------
+# shipped example scenes
+# ---------------------------------------------------------------------------
+def example_dir():
+    from importlib.resources import files
+    return files("counterbend.nonlinear") / "examples"
+
+
+def examples():
+    """``{name: (description, text)}`` of the shipped scenes (first comment line = description)."""
+    out = {}
+    for entry in sorted(example_dir().iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".toml"):
+            text = entry.read_text()
+            first = text.splitlines()[0].lstrip("# ").strip() if text else ""
+            out[entry.name[:-5]] = (first, text)
+    return out
+
+
+DEFAULT_SCENE = "actuation"
