@@ -22,6 +22,13 @@ _EXPORTS = {
     "period_map": "simulation",
     "first_harmonic": "simulation",
     "build_model": "simulation",
+    "SimulationFailed": "simulation",
+    "load": "h5md",
+    "restart": "h5md",
+    "H5MDWriter": "h5md",
+    "load_scene_file": "scenefile",
+    "ProgressBar": "observers",
+    "Tracker": "observers",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -165,3 +165,21 @@ def test_repair_keeps_everything_and_the_shared_time_axis(tmp_path):
     with h5py.File(path, "r") as f:
         assert f["observables/theta/time"] == f["particles/bundle/position/time"]
         assert f["observables/sliding/step"] == f["particles/bundle/position/step"]
+
+
+def test_progress_bar_on_a_terminal_and_quiet_otherwise():
+    import io
+
+    from counterbend.nonlinear import ProgressBar, load as load_api
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Tty(), io.StringIO()
+    simulate(P, Relaxation(duration=0.01), N=8, n_frames=3,
+             trackers=[ProgressBar(stream=tty, interval=0.0), ProgressBar(stream=pipe, interval=0.0)])
+    text = tty.getvalue()
+    assert "t = " in text and "wall" in text and "remaining" in text and text.endswith("complete\n")
+    assert pipe.getvalue() == ""
+    assert load_api is load
