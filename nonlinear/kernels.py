@@ -13,6 +13,13 @@ Kinematics (base point pinned at the origin)::
     u_i = u_{i-1} + h thetadot_i n_i,  u_0 = 0   (joint velocities)
     v_i = u_{i-1} + (h/2) thetadot_i n_i         (segment midpoint velocities)
 
+A prescribed base motion (transverse drive) replaces u_0 = 0 by the base
+velocity in the ``*_moving`` kernels (r_0(t) is then added by the model); a
+hinged base slaves theta_b to the segments (:func:`hinged_base_angle`); a
+lab-fixed point force enters through :func:`point_load`. The kernels without
+these arguments are the fixed-base special case and compute exactly what
+they did before.
+
 Resistive force theory integrated exactly over a rigid segment::
 
     F_i = -h Z_i v_i,      Z_i = zeta_par I + (zeta_perp - zeta_par) n_i n_i^T
@@ -125,7 +132,14 @@ def elastic_gradient(theta, theta_b, h, mu, gamma):
 # --------------------------------------------------------------------------
 @njit(cache=True)
 def chain_solve(theta, g, h, zeta_perp, zeta_par):
-    """Solve R(theta) W = -G for a pinned-base overdamped chain in O(N M).
+    """Pinned, fixed base: :func:`chain_solve_moving` with u_0 = 0."""
+    return chain_solve_moving(theta, g, h, zeta_perp, zeta_par, 0.0, 0.0)
+
+
+@njit(cache=True)
+def chain_solve_moving(theta, g, h, zeta_perp, zeta_par, ux0, uy0):
+    """Solve R(theta) W = -G for a pinned-base overdamped chain in O(N M),
+    the base joint moving at the prescribed velocity u_0 = (ux0, uy0).
 
     ``g`` has shape (N, M) (M right-hand sides); returns W of shape (N, M).
 
@@ -142,7 +156,11 @@ def chain_solve(theta, g, h, zeta_perp, zeta_par):
         K_{k-1} = K_k + h Z_k - e_k e_k^T / D_k
         b_{k-1} = b_k - e_k (g_k + h n_k.b_k) / D_k.
 
-    Then a base-to-tip sweep from u_0 = 0 (pinned base) gives thetadot.
+    Then a base-to-tip sweep from u_0 gives thetadot. The elimination holds
+    for any u_{k-1}, so a prescribed base velocity (transverse drive) only
+    changes the start of that sweep (u_0 = 0: pinned fixed base). The drag
+    then sees v_i = u_0 + ...: every column uses the same u_0 (pass 0 for
+    derivative solves such as the Jacobian's).
     K, e, D do not depend on g; b is linear in g (hence M columns).
     """
     n = theta.shape[0]
@@ -181,8 +199,8 @@ def chain_solve(theta, g, h, zeta_perp, zeta_par):
         k01 += h * (dz * nx * ny) - ex * ey * inv_d
         k11 += h * (zeta_par + dz * ny * ny) - ey * ey * inv_d
     w = np.empty((n, m))
-    u0 = np.zeros(m)
-    u1 = np.zeros(m)
+    u0 = np.full(m, ux0)
+    u1 = np.full(m, uy0)
     for k in range(n):
         hnx = -h * np.sin(theta[k])
         hny = h * np.cos(theta[k])
@@ -203,10 +221,16 @@ def chain_solve(theta, g, h, zeta_perp, zeta_par):
 @njit(cache=True)
 def midpoint_velocities(theta, omega, h):
     """v_i = u_{i-1} + (h/2) omega_i n_i with u_i = u_{i-1} + h omega_i n_i."""
+    return midpoint_velocities_moving(theta, omega, h, 0.0, 0.0)
+
+
+@njit(cache=True)
+def midpoint_velocities_moving(theta, omega, h, ux0, uy0):
+    """As :func:`midpoint_velocities` from the base velocity u_0 = (ux0, uy0)."""
     n = theta.shape[0]
     v = np.empty((n, 2))
-    ux = 0.0
-    uy = 0.0
+    ux = ux0
+    uy = uy0
     for i in range(n):
         nx = -np.sin(theta[i])
         ny = np.cos(theta[i])
@@ -222,8 +246,14 @@ def drag_forces(theta, omega, h, zeta_perp, zeta_par):
     """Fluid force on each segment, F_i = -h [zeta_perp (n_i.v_i) n_i
     + zeta_par (t_i.v_i) t_i], and torque about its midpoint,
     T_i = -zeta_perp h^3/12 omega_i. Returns (F (N,2), T (N,))."""
+    return drag_forces_moving(theta, omega, h, zeta_perp, zeta_par, 0.0, 0.0)
+
+
+@njit(cache=True)
+def drag_forces_moving(theta, omega, h, zeta_perp, zeta_par, ux0, uy0):
+    """:func:`drag_forces` with the base joint moving at u_0 = (ux0, uy0)."""
     n = theta.shape[0]
-    v = midpoint_velocities(theta, omega, h)
+    v = midpoint_velocities_moving(theta, omega, h, ux0, uy0)
     f = np.empty((n, 2))
     tq = np.empty(n)
     for i in range(n):
@@ -239,6 +269,13 @@ def drag_forces(theta, omega, h, zeta_perp, zeta_par):
 
 @njit(cache=True)
 def drag_angle_derivative(theta, omega, h, zeta_perp, zeta_par):
+    """dQ/dtheta at fixed velocities, fixed base (see
+    :func:`drag_angle_derivative_moving`)."""
+    return drag_angle_derivative_moving(theta, omega, h, zeta_perp, zeta_par, 0.0, 0.0)
+
+
+@njit(cache=True)
+def drag_angle_derivative_moving(theta, omega, h, zeta_perp, zeta_par, ux0, uy0):
     """dQ_j/dtheta_k at fixed velocities, Q the fluid generalised force.
 
     Q_j = h n_j . S_j + T_j with S_j = sum_{i>j} F_i + F_j / 2. Using
@@ -250,11 +287,13 @@ def drag_angle_derivative(theta, omega, h, zeta_perp, zeta_par):
                         + h^2 omega_k M_jk t_k
         M_jk = C_j + Z_j/2 (k<j),  C_j + Z_j/4 (k=j),  C_k + Z_k/2 (k>j)
 
-    with C_j = sum_{i>j} Z_i. O(N^2) work. Returns an (N, N) array.
+    with C_j = sum_{i>j} Z_i. The base velocity u_0 = (ux0, uy0) enters
+    only through v (it does not depend on theta). O(N^2) work. Returns an
+    (N, N) array.
     """
     n = theta.shape[0]
     dz = zeta_perp - zeta_par
-    v = midpoint_velocities(theta, omega, h)
+    v = midpoint_velocities_moving(theta, omega, h, ux0, uy0)
     tx = np.cos(theta)
     ty = np.sin(theta)
     nx = -ty
@@ -356,6 +395,135 @@ def angular_rate_jacobian(theta, theta_b, hess, h, mu, gamma, zeta_perp,
 
 
 # --------------------------------------------------------------------------
+# free (hinged) base angle, point load, and the generalised right-hand side
+# --------------------------------------------------------------------------
+@njit(cache=True)
+def hinged_base_angle(theta, h, mu, gamma):
+    """Base tangent angle theta(0) of a hinged base (no base torque).
+
+    theta_b is slaved: it minimises U(theta, theta_b) (the clamped energy,
+    half-segment spring included), dU/dtheta_b = 0, i.e.
+
+        2 (theta_1 - theta_b)/h + mu (1 - gamma) (mean(theta) - theta_b) = 0,
+        theta_b = (2 theta_1 / h + mu (1 - gamma) mean(theta))
+                  / (2 / h + mu (1 - gamma)).
+
+    This is the discrete m(0) = 0: base bending moment 2 (theta_1 - theta_b)/h
+    plus cross-link couple mu sum_i h Delta_i = 0. For mu = 0 it gives
+    theta_b = theta_1 (the clamp spring carries no energy: it is dropped).
+    """
+    n = theta.shape[0]
+    mean = 0.0
+    for i in range(n):
+        mean += theta[i]
+    mean /= n
+    c = mu * (1.0 - gamma)
+    return (2.0 * theta[0] / h + c * mean) / (2.0 / h + c)
+
+
+@njit(cache=True)
+def load_segment(n, h, s_p):
+    """(k, l): 0-based segment k containing arclength s_p in (0, 1] and the
+    lever l = s_p - k h in [0, h] along it."""
+    k = int(np.ceil(s_p / h)) - 1
+    if k < 0:
+        k = 0
+    if k > n - 1:
+        k = n - 1
+    lever = s_p - k * h
+    if lever < 0.0:
+        lever = 0.0
+    if lever > h:
+        lever = h
+    return k, lever
+
+
+@njit(cache=True)
+def load_point(theta, h, s_p):
+    """r_p - r_0 = sum_{j<k} h t_j + l t_k (point at arclength s_p)."""
+    n = theta.shape[0]
+    k, lever = load_segment(n, h, s_p)
+    x = 0.0
+    y = 0.0
+    for j in range(k):
+        x += h * np.cos(theta[j])
+        y += h * np.sin(theta[j])
+    x += lever * np.cos(theta[k])
+    y += lever * np.sin(theta[k])
+    return x, y
+
+
+@njit(cache=True)
+def point_load(theta, h, s_p, fx, fy):
+    """Generalised force of a lab-fixed force F at arclength s_p:
+
+    Q_i = F . dr_p/dtheta_i = c_i F . n_i,  c_i = h (i < k), l (i = k), 0.
+    """
+    n = theta.shape[0]
+    k, lever = load_segment(n, h, s_p)
+    q = np.zeros(n)
+    for j in range(k + 1):
+        c = h if j < k else lever
+        q[j] = c * (-fx * np.sin(theta[j]) + fy * np.cos(theta[j]))
+    return q
+
+
+@njit(cache=True)
+def point_load_stiffness(theta, h, s_p, fx, fy):
+    """Diagonal Hessian of the load potential -F . r_p:
+    d^2(-F.r_p)/dtheta_i^2 = c_i F . t_i (dQ_i/dtheta_i = -c_i F . t_i)."""
+    n = theta.shape[0]
+    k, lever = load_segment(n, h, s_p)
+    d = np.zeros(n)
+    for j in range(k + 1):
+        c = h if j < k else lever
+        d[j] = c * (fx * np.cos(theta[j]) + fy * np.sin(theta[j]))
+    return d
+
+
+@njit(cache=True)
+def potential_gradient(theta, theta_b, h, mu, gamma, hinged, s_p, fx, fy):
+    """grad (U - F . r_p). hinged: theta_b is replaced by the slaved
+    :func:`hinged_base_angle` (envelope theorem: dU/dtheta_b = 0 there, so the
+    gradient of the reduced energy is the clamped one at that theta_b)."""
+    tb = hinged_base_angle(theta, h, mu, gamma) if hinged else theta_b
+    g = elastic_gradient(theta, tb, h, mu, gamma)
+    if fx != 0.0 or fy != 0.0:
+        g -= point_load(theta, h, s_p, fx, fy)
+    return g
+
+
+@njit(cache=True)
+def loaded_rate(theta, theta_b, h, mu, gamma, zeta_perp, zeta_par, ux0, uy0,
+                hinged, s_p, fx, fy):
+    """thetadot of R thetadot + B u_0 = -grad U + Q, O(N): hinged or clamped
+    base, base joint moving at u_0 = (ux0, uy0), point force F = (fx, fy) at
+    s_p (no load: fx = fy = 0)."""
+    g = potential_gradient(theta, theta_b, h, mu, gamma, hinged, s_p, fx, fy)
+    w = chain_solve_moving(theta, g.reshape((-1, 1)), h, zeta_perp, zeta_par, ux0, uy0)
+    return w[:, 0]
+
+
+@njit(cache=True)
+def loaded_rate_jacobian(theta, theta_b, hess, h, mu, gamma, zeta_perp, zeta_par,
+                         ux0, uy0, hinged, s_p, fx, fy):
+    """Exact d thetadot / d theta of :func:`loaded_rate`, O(N^2):
+    J = chain_solve(H + D_F - dQ/dtheta) with H the (constant) elastic
+    Hessian passed in (Schur-reduced for a hinged base), D_F the diagonal
+    load stiffness and dQ/dtheta the drag's explicit angle derivative at the
+    actual velocities (base velocity included)."""
+    w = loaded_rate(theta, theta_b, h, mu, gamma, zeta_perp, zeta_par, ux0, uy0,
+                    hinged, s_p, fx, fy)
+    dq = drag_angle_derivative_moving(theta, w, h, zeta_perp, zeta_par, ux0, uy0)
+    a = hess - dq
+    if fx != 0.0 or fy != 0.0:
+        d = point_load_stiffness(theta, h, s_p, fx, fy)
+        for i in range(theta.shape[0]):
+            a[i, i] += d[i]
+    return chain_solve(theta, a, h, zeta_perp, zeta_par)
+
+
+# --------------------------------------------------------------------------
 # banded (KKT) form of R + c H_s, for O(N) Newton solves
 # --------------------------------------------------------------------------
 KKT_BAND = 9  # lower = upper bandwidth of the KKT matrix below
@@ -445,6 +613,12 @@ def kkt_band_matrix(theta, c, h, mu, zeta_perp, zeta_par):
 
 @njit(cache=True)
 def kkt_geometry_columns(theta, omega, h, zeta_perp, zeta_par):
+    """Fixed base: :func:`kkt_geometry_columns_moving` with u_0 = 0."""
+    return kkt_geometry_columns_moving(theta, omega, h, zeta_perp, zeta_par, 0.0, 0.0)
+
+
+@njit(cache=True)
+def kkt_geometry_columns_moving(theta, omega, h, zeta_perp, zeta_par, ux0, uy0):
     """d(chain equations of segment i)/d theta_i at the current motion.
 
     The chain equations of the KKT system above, with the motion
@@ -460,7 +634,8 @@ def kkt_geometry_columns(theta, omega, h, zeta_perp, zeta_par):
     Returns (N, 5): the entries of column omega_i in the rows of block i
     (order u_x, u_y, omega, lambda_x, lambda_y). Linearising the motion,
     A dz + D x + H x = 0 (x = d theta), so these columns make the banded
-    Newton matrix of ChainBDF exact.
+    Newton matrix of ChainBDF exact. A prescribed base velocity
+    u_0 = (ux0, uy0) shifts every u_i (the linearisation keeps du_0 = 0).
     """
     n = theta.shape[0]
     dz = zeta_perp - zeta_par
@@ -468,8 +643,8 @@ def kkt_geometry_columns(theta, omega, h, zeta_perp, zeta_par):
     # joint velocities u_i and internal forces lambda_i = sum_{j >= i} F_j
     ux = np.empty(n)
     uy = np.empty(n)
-    ax = 0.0
-    ay = 0.0
+    ax = ux0
+    ay = uy0
     for i in range(n):
         ax += -h * omega[i] * np.sin(theta[i])
         ay += h * omega[i] * np.cos(theta[i])

@@ -106,12 +106,11 @@ def spectral_rates(t, y):
 def period_mean_force(model, t, y):
     """Period average of the total fluid force, trapezoid rule on M uniform
     samples (spectrally accurate for periodic integrands), velocities from
-    :func:`spectral_rates`."""
-    from .kernels import drag_forces
+    :func:`spectral_rates`; the model supplies the drag (a moving base included)."""
     w = spectral_rates(t, y)
     f = np.zeros(2)
     for i in range(t.size - 1):
-        fi, _ = drag_forces(y[i], w[i], model.h, model.zeta_perp, model.zeta_par)
+        fi, _ = model.drag_forces(t[i], y[i], w[i])
         f += fi.sum(axis=0)
     return f / (t.size - 1)
 
@@ -136,10 +135,12 @@ def periodic_analysis(params, model, sample):
 
 
 class DenseSample:
-    """States at arbitrary times inside the analysis window, from the kept dense outputs."""
+    """States at arbitrary times inside the analysis window, from the kept dense outputs;
+    ``y_end`` is the state at ``t_end`` (where the run ended or stopped)."""
 
     def __init__(self, t_start, t_end, stopped):
         self.t_start, self.t_end, self.stopped = t_start, t_end, stopped
+        self.y_end = None
         self.pieces = []              # (t_old, t_new, dense) in time order
 
     def add(self, t_old, t_new, dense):
@@ -298,6 +299,7 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
                         status = f"stopped: static, max |dtheta/dt| < {stop_tol:g} at t = {solver.t:.6g}"
                         sample.t_end, sample.stopped = solver.t, True
                         break
+            sample.y_end = np.array(solver.y)
     except KeyboardInterrupt:
         status = "failed: interrupted"
     except Exception as exc:              # numerical failure inside the model or solver
@@ -317,7 +319,7 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
         raise SimulationFailed(status[len("failed: "):], res)
     if not sample.stopped:
         sample.t_end = solver.t
-    if window == 0.0 or sample.pieces:
+    if window == 0.0 or sample.pieces or sample.stopped:
         for key, value in scene.analyse(params, model, sample).items():
             res.set_scene_output(key, value)
     for tr in trackers:

@@ -92,6 +92,10 @@ class _ChainNewtonMatrix:
         self.c = c
         N = model.N
         self.N = N
+        self.general = bool(getattr(model, "extended", False))
+        if self.general:
+            self._init_general(jac, c)
+            return
         self.sigma = model.mu * model.gamma * model.h * model.h  # H = H_s - sigma 1 1^T
         ab = _kernels.kkt_band_matrix(jac.theta, c, model.h, model.mu, model.zeta_perp,
                                       model.zeta_par)
@@ -113,6 +117,62 @@ class _ChainNewtonMatrix:
             self.w = self._band_solve(e)
             self.den = 1.0 - c * self.sigma * self.w[2::5].sum()
 
+    def _init_general(self, jac, c):
+        """Extended models (hinged base, moving base, point load): the Hessian
+        is H_band + diag(extra) + sum_k sigma_k u_k u_k^T
+        (BundleModel.newton_structure); the low-rank part by Woodbury, the
+        base velocity in the geometry columns."""
+        model = self.model
+        N = self.N
+        self.extra, low = model.newton_structure(jac.t, jac.theta)
+        ab = _kernels.kkt_band_matrix(jac.theta, c, model.h, model.mu, model.zeta_perp,
+                                      model.zeta_par)
+        k = _kernels.KKT_BAND
+        ab[2 * k, 5 * np.arange(N) + 2] += c * self.extra
+        self.geom = None
+        if jac.exact:
+            omega = model.rhs(jac.t, jac.theta)
+            u0 = model.base_velocity(jac.t)
+            self.geom = _kernels.kkt_geometry_columns_moving(
+                jac.theta, omega, model.h, model.zeta_perp, model.zeta_par,
+                float(u0[0]), float(u0[1]))
+            cols = 5 * np.arange(N) + 2
+            for r in range(5):
+                ab[2 * k + r - 2, cols] += c * self.geom[:, r]
+        self.lu, self.piv, info = _lapack.dgbtrf(ab, k, k, overwrite_ab=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"singular chain Newton matrix (info={info})")
+        self.low_u = np.array([u for u, _ in low]).reshape(len(low), N)
+        self.low_s = np.array([s for _, s in low], dtype=float)
+        if low:
+            E = np.zeros((5 * N, len(low)))
+            E[2::5] = self.low_u.T
+            self.W = np.column_stack([self._band_solve(E[:, j]) for j in range(len(low))])
+            cap = np.diag(1.0 / (c * self.low_s)) + self.low_u @ self.W[2::5]
+            self.cap = np.linalg.inv(cap)
+
+    def _general_hessian_apply(self, b):
+        h = self.model.h
+        hb = (self.model.mu * h) * b if self.model.mu != 0.0 else np.zeros_like(b)
+        d = np.diff(b) / h
+        hb[:-1] -= d
+        hb[1:] += d
+        hb[0] += 2.0 * b[0] / h
+        hb += self.extra * b
+        if self.low_s.size:
+            hb += self.low_u.T @ (self.low_s * (self.low_u @ b))
+        return hb
+
+    def _general_solve(self, b):
+        rhs = np.zeros((self.N, 5))
+        rhs[:, 2] = -self._general_hessian_apply(b)
+        if self.geom is not None:
+            rhs -= self.geom * b[:, None]
+        z = self._band_solve(rhs.ravel())
+        if self.low_s.size:
+            z = z - self.W @ (self.cap @ (self.low_u @ z[2::5]))
+        return b + self.c * z[2::5]
+
     def _band_solve(self, rhs):
         k = _kernels.KKT_BAND
         x, info = _lapack.dgbtrs(self.lu, k, k, rhs, self.piv)
@@ -131,6 +191,8 @@ class _ChainNewtonMatrix:
         return hb
 
     def solve(self, b):
+        if self.general:
+            return self._general_solve(b)
         rhs = np.zeros((self.N, 5))
         rhs[:, 2] = -self._hessian_apply(b)
         if self.geom is not None:

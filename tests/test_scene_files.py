@@ -190,3 +190,18 @@ def test_default_run_is_the_shipped_actuation_scene(tmp_path):
     res = load(tmp_path / "actuation.h5")
     assert res.status == "complete" and res.params.mu == 100.0 and res.scene.amplitude == 0.4362
     assert res.upsilon_x < 0           # mu = 100, gamma = 0: counterbend reverses propulsion
+
+
+@pytest.mark.parametrize("name", ["relaxation", "probe", "transverse"])
+def test_shipped_scenes_run(tmp_path, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    assert main(["scenes", name, "--copy", str(tmp_path)]) == 0
+    assert main(["run", f"{name}.toml", "--quiet"]) == 0
+    res = load(tmp_path / f"{name}.h5")
+    assert res.scene.kind == name and res.t.size >= 2
+    if name == "probe":
+        assert res.status.startswith("stopped: static") and res.scene_output["counterbend"] is True
+    else:
+        assert res.status == "complete"
+    if name == "transverse":
+        assert res.periodicity < 1e-6 and np.isfinite(res.upsilon_x)
