@@ -44,32 +44,13 @@ import math
 import numpy as np
 
 from .model import BundleModel
+from .scenes import ConstantBase, _finite
 
 #: default relative stop tolerance: the run stops when max|thetadot| <
 #: STOP_TOLERANCE * |F| (relaxation time unit). The round-off floor of the
 #: right-hand side is ~ 1e-16 N^4 |F| (N = 160: ~1e-7), hence 1e-6 and not less:
 #: the equilibrium itself is then polished by Newton's method (see Probe.polish).
 STOP_TOLERANCE = 1e-6
-
-
-def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
-
-
-class FixedAngle:
-    """theta_b(t) = alpha (picklable callable)."""
-
-    def __init__(self, angle):
-        self.angle = float(angle)
-
-    def __call__(self, t):
-        return self.angle
 
 
 @dataclass(frozen=True)
@@ -147,7 +128,7 @@ class Probe:
 
     def build_model(self, params, N):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
-                           FixedAngle(self.clamp_angle), point_force=self.force,
+                           ConstantBase(self.clamp_angle), point_force=self.force,
                            force_position=self.position)
 
     def analyse(self, params, model, sample):

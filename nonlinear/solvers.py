@@ -152,12 +152,8 @@ class _ChainNewtonMatrix:
             self.cap = np.linalg.inv(cap)
 
     def _general_hessian_apply(self, b):
-        h = self.model.h
-        hb = (self.model.mu * h) * b if self.model.mu != 0.0 else np.zeros_like(b)
-        d = np.diff(b) / h
-        hb[:-1] -= d
-        hb[1:] += d
-        hb[0] += 2.0 * b[0] / h
+        """H b for extended models: banded part + diag(extra) + low-rank terms."""
+        hb = self._band_hessian_apply(b)
         hb += self.extra * b
         if self.low_s.size:
             hb += self.low_u.T @ (self.low_s * (self.low_u @ b))
@@ -178,14 +174,19 @@ class _ChainNewtonMatrix:
         x, info = _lapack.dgbtrs(self.lu, k, k, rhs, self.piv)
         return x
 
-    def _hessian_apply(self, b):
-        """H b, H = bending tridiagonal + mu h I - sigma 1 1^T."""
+    def _band_hessian_apply(self, b):
+        """Bending tridiagonal (clamp spring 2/h at the base) plus mu h I, applied to b."""
         h = self.model.h
         hb = (self.model.mu * h) * b if self.model.mu != 0.0 else np.zeros_like(b)
         d = np.diff(b) / h
         hb[:-1] -= d
         hb[1:] += d
         hb[0] += 2.0 * b[0] / h
+        return hb
+
+    def _hessian_apply(self, b):
+        """H b, H = bending tridiagonal + mu h I - sigma 1 1^T."""
+        hb = self._band_hessian_apply(b)
         if self.sigma != 0.0:
             hb -= self.sigma * b.sum()
         return hb

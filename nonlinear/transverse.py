@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from .model import BundleModel
-from .probe import FixedAngle, _finite
+from .scenes import ConstantBase, _finite
 
 BASES = ("clamped", "hinged")
 STARTS = ("rest", "linear")
@@ -204,7 +204,7 @@ class TransverseDrive:
 
     def build_model(self, params, N):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
-                           FixedAngle(self.clamp_angle), hinged=self.base == "hinged",
+                           ConstantBase(self.clamp_angle), hinged=self.base == "hinged",
                            base_motion=TransverseBase(self.amplitude))
 
     def analyse(self, params, model, sample):
