@@ -210,12 +210,14 @@ def _check_observables(observables):
 def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
              n_frames=101, initial=None, *, frame_interval=None, observables=OBSERVABLES,
              trackers=(), output=None, t_start=None, progress=False, block_size=BLOCK_SIZE,
-             restart_of=None, first_frame=0, overwrite=False):
+             restart_of=None, first_frame=0, overwrite=False, max_steps=2_000_000):
     """Simulate ``scene`` for the bundle ``params`` with N segments.
 
     rtol, atol : integrator tolerances (the accuracy knob; there is no time step)
-    method : "auto" (default: LSODA below 150 segments, ChainBDF from there), "LSODA",
-        "BDF", "Radau" or "ChainBDF" (O(N) Newton solves)
+    method : "auto" (default: ChainBDF, scipy's BDF with O(N) Newton solves), "LSODA",
+        "BDF", "Radau" or "ChainBDF"
+    max_steps : fail (SimulationFailed, frames kept) after this many integrator steps
+        rather than crawl forever (a stalled explicit phase of LSODA, an impossible rtol)
     n_frames : number of uniformly spaced output frames over the scene's time span
         (or ``frame_interval``: one frame every so much simulated time)
     observables : per-frame outputs besides theta, a subset of
@@ -281,6 +283,10 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
                 t_old = solver.t
                 message = solver.step()
                 n_steps += 1
+                if n_steps > max_steps and solver.status == "running":
+                    status = (f"failed: {integ.resolved_method(N)} took more than {max_steps} steps "
+                              f"(stalled at t = {solver.t:.6g}; try method='ChainBDF' or a looser rtol)")
+                    break
                 if solver.status == "failed":
                     status = f"failed: {integ.resolved_method(N)} integration failed: {message}"
                     break

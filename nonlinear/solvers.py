@@ -3,8 +3,11 @@
 Methods: scipy's "LSODA", "BDF", "Radau" (dense analytic Jacobian, O(N^2)
 to form, O(N^3) to factorise) and "ChainBDF", a scipy BDF subclass whose
 Newton systems are solved in O(N) through the banded form of the chain
-(see :class:`ChainBDF`). "auto" picks LSODA below N = AUTO_CHAIN_N = 150 segments
-and ChainBDF from there (the fastest measured, validation/bench_nonlinear.py).
+(see :class:`ChainBDF`). "auto" is ChainBDF at every N: LSODA is about twice as fast
+below ~100 segments but its automatic stiff/non-stiff switching can fall into the
+explicit Adams method on a stiff problem and crawl (measured: mu = 1000, gamma = 0.5,
+Sp = 1, N = 20, rtol 1e-10: ~1e6 steps of 6e-8 in 13 s for 1 % of a beat, where
+ChainBDF needs 0.03 s); validation/bench_nonlinear.py compares them.
 """
 from dataclasses import dataclass
 import time
@@ -19,8 +22,8 @@ from . import kernels as _kernels
 
 METHODS = ("auto", "LSODA", "BDF", "Radau", "ChainBDF")
 DEFAULT_METHOD = "auto"
-#: from this many segments on, "auto" uses ChainBDF
-AUTO_CHAIN_N = 150
+#: from this many segments on, "auto" uses ChainBDF (all N: see the module docstring)
+AUTO_CHAIN_N = 2
 
 
 @dataclass

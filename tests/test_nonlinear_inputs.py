@@ -65,3 +65,19 @@ def test_simulate_validation():
         simulate(p, Relaxation(), N=10, rtol=-1)
     with pytest.raises(ValueError, match="n_frames"):
         simulate(p, Relaxation(), N=10, n_frames=1)
+
+
+def test_a_crawling_integration_fails_with_a_reason_instead_of_hanging():
+    """LSODA stuck in its explicit phase on a stiff state (measured: ~1e6 steps of 6e-8
+    for 1 % of a beat); max_steps turns it into a clear failure, and "auto" (ChainBDF)
+    does not crawl at all."""
+    from counterbend.nonlinear import Actuation, SimulationFailed
+    from counterbend.nonlinear.simulation import period_map
+    p = BundleParameters(mu=1000, gamma=0.5, Sp=1)
+    sc = Actuation(amplitude=1e-3, periods=1, start="linear")
+    x1 = period_map(p, sc, 20, sc.initial_state(p, 20), 1e-10, 1e-13, method="ChainBDF")
+    kw = dict(N=20, rtol=1e-10, atol=1e-13, n_frames=2, initial=x1)
+    with pytest.raises(SimulationFailed, match="took more than 20000 steps"):
+        simulate(p, sc, method="LSODA", max_steps=20000, **kw)
+    res = simulate(p, sc, **kw)
+    assert res.stats.method == "ChainBDF" and res.stats.steps < 5000 and res.periodicity < 1e-6
