@@ -37,6 +37,30 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--copy", metavar="DEST", help="write the scene to this file or directory")
     sc.set_defaults(handler=_scenes)
 
+    pl = sub.add_parser("plot", help="PNG sheets of a trajectory file: waveforms, kymographs, energies",
+                        description="Waveform (coloured by sliding), kymographs of theta and "
+                                    "curvature, energies and fluid loads of a trajectory.")
+    pl.add_argument("trajectory", help="an .h5 file written by counterbend run")
+    pl.add_argument("-o", "--out", default=None, help="output directory (default: <file stem>_plots)")
+    pl.set_defaults(handler=_plot)
+
+    an = sub.add_parser("animate", help="animation of a trajectory (MP4 with ffmpeg, else GIF)")
+    an.add_argument("trajectory", help="an .h5 file written by counterbend run")
+    an.add_argument("-o", "--out", default=None, help="movie.mp4 or movie.gif (default: <stem>.mp4 "
+                                                      "if ffmpeg is available, else <stem>.gif)")
+    an.add_argument("--scale", type=float, default=None,
+                    help="drawn half-spacing of the two filaments, units of L (default 0.02)")
+    an.add_argument("--fps", type=int, default=20)
+    an.add_argument("--max-frames", type=int, default=300)
+    an.set_defaults(handler=_animate)
+
+    va = sub.add_parser("validate", help="run the validation suite and write its report",
+                        description="Small-amplitude limit, where linear theory holds, "
+                                    "work-precision, stiff and extreme cases, cost scaling.")
+    va.add_argument("--quick", action="store_true", help="reduced sweeps (a few minutes on 2 cores)")
+    va.add_argument("--out", required=True, metavar="DIR", help="report directory")
+    va.set_defaults(handler=_validate)
+
     fig = sub.add_parser("figures", help="regenerate the paper's figures (PNG + caption files)",
                          description="Counterparts of the paper's Figs. 2-6 from the linear theory.")
     fig.add_argument("--out", default="figures", help="output directory (default: figures)")
@@ -149,6 +173,32 @@ def _run(args) -> int:
     if not args.quiet:
         print(_summary(res, out))
     return 0
+
+
+def _plot(args) -> int:
+    import os
+
+    from .plotting import plot_trajectory
+    out = args.out or os.path.splitext(os.path.basename(args.trajectory))[0] + "_plots"
+    for path in plot_trajectory(args.trajectory, out):
+        print(path)
+    return 0
+
+
+def _animate(args) -> int:
+    import os
+
+    from .plotting import animate
+    out = args.out or os.path.splitext(os.path.basename(args.trajectory))[0]
+    path, how = animate(args.trajectory, out, scale=args.scale, fps=args.fps,
+                        max_frames=args.max_frames)
+    print(f"{path}: {how}")
+    return 0
+
+
+def _validate(args) -> int:
+    from counterbend.validation.suite import main as suite_main
+    return suite_main(["--out", args.out] + (["--quick"] if args.quick else []))
 
 
 def _figures(args) -> int:

@@ -1,0 +1,56 @@
+"""Smoke test of the validation suite (validation/suite.py): a tiny run writes a
+complete report. The suite itself (--quick / full) is not part of the test run."""
+import json
+import os
+
+import pytest
+
+suite = pytest.importorskip("counterbend.validation.suite")
+
+
+def test_smoke_suite_writes_a_complete_report(tmp_path):
+    out = tmp_path / "report"
+    summary = suite.run_suite(str(out), smoke=True)
+    for name in ("report.md", "summary.json", "raw.json", "small_amplitude_actuation.csv",
+                 "small_amplitude_relaxation.csv", "amplitude_sweep.csv", "work_precision.csv",
+                 "extreme_cases.json", "cost_scaling.csv", "s1_profiles.png", "s1_errors.png",
+                 "s1_relaxation.png", "s2_amplitude.png", "s3_work_precision.png", "s5_cost.png"):
+        assert (out / name).is_file(), name
+    with open(out / "summary.json") as fh:
+        on_disk = json.load(fh)
+    assert on_disk["sections"].keys() == summary["sections"].keys()
+    S = summary["sections"]
+    assert set(S) == {"small_amplitude", "amplitude", "work_precision", "extreme", "cost"}
+    for key, sec in S.items():
+        assert sec["failed"] is False, (key, sec.get("reason"))
+    # headline figures the issue asks for
+    s1 = S["small_amplitude"]
+    assert s1["N"] and s1["rtol"] and s1["max_err_upsilon"] < 0.1
+    assert s1["median_order_upsilon"] is not None
+    for pt in S["work_precision"]["points"]:
+        assert {"N", "rtol", "solver", "wall_s", "error"} <= set(pt)
+    assert set(S["work_precision"]["recommendation"]) == {"0.01", "0.001", "0.0001"}
+    for case in S["extreme"]["cases"]:
+        assert "finished" in case and "wall_s" in case
+        if not case["finished"]:
+            assert case.get("reason")
+    assert S["cost"]["exponent"] is not None
+    report = (out / "report.md").read_text()
+    for word in ("date", "numpy", "scipy", "Small-amplitude", "Work–precision", "Cost scaling"):
+        assert word in report
+    # every image the report names exists
+    import re
+    for img in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
+        assert os.path.isfile(out / img), img
+
+
+def test_main_parses_quick_and_out(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(out_dir, quick=False, smoke=False, sections=None):
+        seen.update(out_dir=out_dir, quick=quick, smoke=smoke)
+        return {"headlines": []}
+
+    monkeypatch.setattr(suite, "run_suite", fake)
+    assert suite.main(["--quick", "--out", str(tmp_path)]) == 0
+    assert seen == dict(out_dir=str(tmp_path), quick=True, smoke=False)
