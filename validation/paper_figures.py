@@ -106,9 +106,25 @@ def fig2(out_dir, quick=False):
     y_eb, th_eb = eb.y(s, t[:, None]), eb.theta(s, t[:, None])
     y_bd, th_bd, sl_bd = bd.y(s, t[:, None]), bd.theta(s, t[:, None]), bd.sliding(s, t[:, None])
 
+    # the nonlinear simulator at the same amplitude: its periodic state, frames at t1..t5
+    from counterbend.nonlinear import Actuation, BundleParameters, find_periodic
+    N_nl = 40 if quick else 80
+    nl = {}
+    for mu in (0.0, MU_BUNDLE):
+        res, _ = find_periodic(BundleParameters(mu=mu, gamma=0.0, Sp=SP_WAVE),
+                               Actuation(amplitude=A, periods=1, start="linear"), N=N_nl,
+                               rtol=1e-8, atol=1e-10, tol=1e-7, n_frames=9)
+        nl[mu] = (res.positions[:5], res.s, res.theta[:5])
+
     fig = _new_figure((10.0, 7.2))
     axs = fig.subplot_mosaic([["a", "b"], ["c", "d"]])
     cols = _time_colors(t.size)
+    for mu, (ka, kb) in ((0.0, ("a", "b")), (MU_BUNDLE, ("c", "d"))):
+        pos, s_nl, th_nl = nl[mu]
+        for k in range(t.size):
+            lab = f"nonlinear simulator (N = {N_nl})" if k == 0 else None
+            axs[ka].plot(pos[k, :, 0], pos[k, :, 1], "k--", lw=0.9, zorder=3, label=lab)
+            axs[kb].plot(s_nl, th_nl[k], "k--", lw=0.9, zorder=3, label=lab)
     ylim = 1.08 * max(np.abs(y_eb).max(), np.abs(y_bd).max())
     thlim = 1.08 * max(np.abs(th_eb).max(), np.abs(th_bd).max())
 
@@ -150,8 +166,8 @@ def fig2(out_dir, quick=False):
     axs["c"].set_title(f"(c) bundle (μ = {MU_BUNDLE:g}, γ = 0): waveform, colour Δ/a",
                        loc="left", fontsize=10)
     axs["d"].set_title(f"(d) bundle (μ = {MU_BUNDLE:g}, γ = 0): θ(s, t)", loc="left", fontsize=10)
-    fig.suptitle(f"Counter-travelling waves, linear theory: Sp = {SP_WAVE:g}, base angle "
-                 f"θ(0, t) = A cos t, A = {A} rad, pinned base", fontsize=11)
+    fig.suptitle(f"Counter-travelling waves: linear theory (colour), nonlinear simulator "
+                 f"(dashed); Sp = {SP_WAVE:g}, θ(0, t) = {A} cos t", fontsize=11)
 
     caption = f"""
 Fig. 2 - Counter-travelling wave formation (linear theory, small amplitude: x = s).
@@ -161,6 +177,8 @@ Times t1..t5 = {", ".join(x.replace("π", "pi") for x in tl)} (units of 1/omega)
 (a,c) shapes y(s,t) against x = s; in (c) the line colour is the sliding Delta/a
 (basal part included; range {sl_bd.min():.3f} .. {sl_bd.max():.3f} over these instants).
 (b,d) tangent angle theta(s,t) (the paper's alpha).
+Dashed black: the nonlinear simulator's periodic state at the same amplitude and times
+(N = {N_nl} segments, counterbend.nonlinear.find_periodic, rtol 1e-8; true x(s,t), not x = s).
 Arclength s and y in units of L, theta in rad, Delta/a dimensionless. Grid: {ns} points in s.
 """
     return _save(fig, out_dir, "fig2", caption)
