@@ -268,14 +268,11 @@ def section_small_amplitude(cfg, out_dir):
                                method=S12_METHOD, upsilon_lin=ups_lin)
                     status, val, _ = run_isolated(_s1_case, (mu, gamma, Sp, N, A, rtol),
                                                   cfg["case_timeout"])
-                    if status == "ok":
+                    if not _failed(row, status, val, f"s1 actuation mu={mu} gamma={gamma} Sp={Sp} N={N}"):
                         prof = val.pop("profile")
                         row.update(val, failed=False)
                         if (mu, gamma, Sp) in cfg["s1_profile_cases"] and N == max(cfg["s1_Ns"]):
                             profiles[(mu, gamma, Sp)] = dict(prof, N=N)
-                    else:
-                        row.update(failed=True, reason=val.splitlines()[0])
-                        log(f"  s1 actuation failed mu={mu} gamma={gamma} Sp={Sp} N={N}: {row['reason']}")
                     act_rows.append(row)
         log(f"  s1 actuation mu={mu} done")
     # relaxation
@@ -290,11 +287,8 @@ def section_small_amplitude(cfg, out_dir):
                     row = dict(mu=mu, gamma=gamma, mode=n, N=N, amplitude=A, rate_lin=rate)
                     status, val, _ = run_isolated(_relax_case, (mu, gamma, n, N, A, rate, t_lo, t_hi),
                                                   cfg["case_timeout"])
-                    if status == "ok":
+                    if not _failed(row, status, val, f"s1 relaxation mu={mu} gamma={gamma} n={n} N={N}"):
                         row.update(val, failed=False)
-                    else:
-                        row.update(failed=True, reason=val.splitlines()[0])
-                        log(f"  s1 relaxation failed mu={mu} gamma={gamma} n={n} N={N}: {row['reason']}")
                     relax_rows.append(row)
     log("  s1 relaxation done")
     # orders
@@ -523,11 +517,8 @@ def section_amplitude(cfg, out_dir):
                            tip_lin=tip1 * A)
                 status, val, _ = run_isolated(_s2_case, (mu, gamma, Sp, float(A), N, ups1, tip1),
                                               cfg["case_timeout"])
-                if status == "ok":
+                if not _failed(row, status, val, f"s2 mu={mu} gamma={gamma} A={A} N={N}"):
                     row.update(val, failed=False)
-                else:
-                    row.update(failed=True, reason=val.splitlines()[0])
-                    log(f"  s2 failed mu={mu} gamma={gamma} A={A} N={N}: {row['reason']}")
                 rows.append(row)
         log(f"  s2 case mu={mu} gamma={gamma} Sp={Sp} done")
     # normalised ratios: divide by the smallest-amplitude ratio at the same N
@@ -694,11 +685,8 @@ def section_work_precision(cfg, out_dir):
                 pt = dict(N=N, rtol=rtol, solver=solver)
                 status, val, _ = run_isolated(_s3_point, (N, rtol, solver, cfg["s3_repeats"], R1, F1),
                                               cfg["case_timeout"])
-                if status == "ok":
+                if not _failed(pt, status, val, f"s3 {solver} rtol={rtol} N={N}"):
                     pt.update(val, failed=False)
-                else:
-                    pt.update(failed=True, reason=val.splitlines()[0])
-                    log(f"  s3 failed {solver} rtol={rtol} N={N}: {pt['reason']}")
                 points.append(pt)
         log(f"  s3 {solver} done")
     write_csv(os.path.join(out_dir, "work_precision.csv"), points)
@@ -823,6 +811,15 @@ def _child(conn, fn, args):
         conn.send(("error", _reason(exc) + "\n" + traceback.format_exc(limit=3)))
     finally:
         conn.close()
+
+
+def _failed(row, status, val, label):
+    """Record a failed case in ``row`` (with the first line of its reason) and log it."""
+    if status == "ok":
+        return False
+    row.update(failed=True, reason=val.splitlines()[0])
+    log(f"  {label} failed: {row['reason']}")
+    return True
 
 
 def run_isolated(fn, args, timeout):
