@@ -1,0 +1,68 @@
+"""Kill running simulations at random moments and check every file is still readable.
+
+    python validation/kill_stress.py [--kills 15] [--dir /tmp/kill_stress]
+
+Each round starts `simulate(..., output=FILE, block_size=8)` in a subprocess, waits until
+the file holds frames, sends SIGKILL after a random delay (0-0.3 s) and reads the file
+back with counterbend.nonlinear.load.
+"""
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+RUN = """
+import sys
+from counterbend.nonlinear import Actuation, BundleParameters, simulate
+simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=30,
+         n_frames=4001, output=sys.argv[1], block_size=8)
+"""
+
+
+def frames_in(path):
+    import h5py
+    try:
+        with h5py.File(path, "r", swmr=True) as f:
+            return f["observables/theta/value"].shape[0]
+    except (OSError, KeyError):
+        return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--kills", type=int, default=15)
+    ap.add_argument("--dir", default="/tmp/kill_stress")
+    args = ap.parse_args(argv)
+    from counterbend.nonlinear import load
+    os.makedirs(args.dir, exist_ok=True)
+    rng = np.random.default_rng(0)
+    ok = 0
+    for i in range(args.kills):
+        path = os.path.join(args.dir, f"k{i}.h5")
+        for f in (path, path[:-3] + ".xdmf"):
+            if os.path.exists(f):
+                os.remove(f)
+        proc = subprocess.Popen([sys.executable, "-c", RUN, path])
+        while frames_in(path) < 8:
+            time.sleep(0.01)
+        time.sleep(rng.uniform(0, 0.3))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        try:
+            r = load(path)
+            good = r.status == "running" and r.t.size >= 8 and bool(np.all(np.isfinite(r.theta)))
+            print(f"kill {i}: status {r.status}, {r.t.size} frames, readable")
+        except Exception as exc:
+            good = False
+            print(f"kill {i}: NOT READABLE: {exc}")
+        ok += good
+    print(f"readable after SIGKILL: {ok} / {args.kills}")
+    return 0 if ok == args.kills else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
