@@ -279,17 +279,12 @@ def actuation(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE) -> ActuationSolution:
 
     Pinned base (``y(0,t) = 0``), free tip.  Parameters are scalars: ``Sp > 0`` sperm
     number, ``mu >= 0`` sliding resistance, ``0 <= gamma <= 1`` basal compliance,
-    ``amplitude >= 0`` base angle (rad).
+    ``amplitude`` base angle (rad; negative is the same motion half a period later).
     """
     Sp_a = check_sp(Sp); mu_a = check_mu(mu); g_a = check_gamma(gamma)
-    A_a = check_range_nonneg(amplitude)
+    A_a = check_amplitude(amplitude)
     for name, v in (("Sp", Sp_a), ("mu", mu_a), ("gamma", g_a), ("amplitude", A_a)):
         if v.ndim != 0:
             raise ValueError(f"{name} must be a scalar for actuation(); use propulsive_force for arrays")
     w, kind, _ = _solve(Sp_a.reshape(1), mu_a.reshape(1), g_a.reshape(1))
     return ActuationSolution(float(Sp_a), float(mu_a), float(g_a), float(A_a), w[0], int(kind[0]))
-
-
-def check_range_nonneg(amplitude):
-    from ._checks import check_range
-    return check_range(amplitude, "amplitude (base angle, rad)", low=0.0)

@@ -138,11 +138,18 @@ def _run(args) -> int:
         try:
             res = restart(args.restart, progress=not args.quiet)
         except SimulationFailed as exc:
+            if str(exc) == TERMINATED:
+                print(f"counterbend: {TERMINATED}; frames so far kept in {args.restart}",
+                      file=sys.stderr)
+                return 143
             print(f"counterbend: error: the solver failed: {exc} (frames so far kept in "
                   f"{args.restart})", file=sys.stderr)
             return 3
         if not args.quiet:
-            print(_summary(res, args.restart))
+            from .h5md import load
+            whole = load(args.restart)
+            print(f"restarted: {res.t.size} new frames; the file now holds {whole.t.size}")
+            print(_summary(whole, args.restart))
         return 0
     if args.scene is None:
         with tempfile.TemporaryDirectory() as tmp:
@@ -167,6 +174,9 @@ def _run(args) -> int:
         res = simulate(spec.params, spec.scene, trackers=[writer], progress=not args.quiet,
                        **spec.simulate_kwargs())
     except SimulationFailed as exc:
+        if str(exc) == TERMINATED:
+            print(f"counterbend: {TERMINATED}; frames so far kept in {out}", file=sys.stderr)
+            return 143
         print(f"counterbend: error: the solver failed: {exc} (frames so far kept in {out})",
               file=sys.stderr)
         return 3
@@ -209,12 +219,28 @@ def _figures(args) -> int:
     return 0
 
 
+TERMINATED = "terminated (SIGTERM)"
+
+
+def _terminate(signum, frame):
+    # SIGTERM (kill, batch-scheduler time limits): the loop stops after its current step,
+    # finishes the trajectory file and marks it "failed: terminated (SIGTERM)"
+    from .simulation import request_stop
+    request_stop(TERMINATED)
+
+
 def main(argv=None) -> int:
+    import signal
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:                 # not the main thread (e.g. called from a test runner)
+        previous = None
     try:
         return int(args.handler(args) or 0)
     except ValueError as exc:          # bad user input: one line, no traceback
@@ -225,6 +251,12 @@ def main(argv=None) -> int:
         return 130
     except BrokenPipeError:            # output piped into `head` and closed
         return 0
+    except OSError as exc:             # unwritable output, full disk, ...
+        print(f"counterbend: error: {exc}", file=sys.stderr)
+        return 3
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ import datetime
 import json
 import math
 import os
+import time
 
 import numpy as np
 
@@ -43,6 +44,12 @@ UNITS = {"theta": "rad", "sliding": "a", "basal_sliding": "a", "energy_bending":
 #: H5MD paths of the per-frame arrays
 PATHS = {"positions": "particles/bundle/position"}
 PATHS.update({k: f"observables/{k}" for k in UNITS if k != "positions"})
+
+
+#: seconds the writer waits for a reader to release the file before giving up at finish
+LOCK_WAIT = 60.0
+#: seconds between rewrites of the XDMF description during a run
+XDMF_INTERVAL = 10.0
 
 
 class NotATrajectory(ValueError):
@@ -99,29 +106,62 @@ class H5MDWriter(Tracker):
     frames appended after them.  ``scene_file``: the text of the scene file, stored.
     """
 
-    def __init__(self, path, append=False, scene_file=None, compression=4, overwrite=False):
+    def __init__(self, path, append=False, scene_file=None, compression=4, overwrite=False,
+                 truncate_to=None):
         self.path = os.fspath(path)
-        if not append and not overwrite and os.path.exists(self.path):
-            raise ValueError(f"output file {self.path} exists; choose another name, allow "
-                             "overwriting, or restart it")
+        self.sidecar = os.path.splitext(self.path)[0] + ".xdmf"
+        if self.sidecar == self.path:
+            raise ValueError(f"output file {self.path}: the trajectory must not end in .xdmf "
+                             "(that name is its ParaView description)")
+        folder = os.path.dirname(os.path.abspath(self.path))
+        if not os.path.isdir(folder):
+            raise ValueError(f"output file {self.path}: directory {folder} does not exist")
+        if not append and not overwrite:
+            for p in (self.path, self.sidecar):
+                if os.path.exists(p):
+                    raise ValueError(f"output file {p} exists; choose another name, allow "
+                                     "overwriting, or restart it")
         self.append = append
+        self.truncate_to = truncate_to
         self.scene_file = scene_file
         self.compression = compression
+        self.pending = []              # blocks not yet written (file locked by a reader)
+        self._xdmf_written = -math.inf
 
     # -- helpers ---------------------------------------------------------------
-    def _open(self, swmr=False):
+    def _open(self, swmr=False, wait=0.0):
+        """Open for writing; a reader holding the file (HDF5 file lock) is waited for up
+        to ``wait`` seconds, then BlockingIOError propagates."""
         import h5py
-        f = h5py.File(self.path, "r+", libver="latest")
+        deadline = time.monotonic() + wait
+        delay = 0.01
+        while True:
+            try:
+                f = h5py.File(self.path, "r+", libver="latest")
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise
+                time.sleep(delay)
+                delay = min(2 * delay, 0.5)
         if swmr:
             f.swmr_mode = True
         return f
 
     def _open_for_restart(self):
         try:
+            return self._open(wait=2.0)
+        except BlockingIOError:
+            raise ValueError(f"cannot restart {self.path}: another process has it open "
+                             "(is the run still going?)") from None
+        except OSError as exc:
+            if "already open for write" not in str(exc):
+                raise
+            repair(self.path)         # killed inside an append: clear by rewriting the file
             return self._open()
-        except OSError:               # killed inside an append: clear by rewriting the file
-            repair(self.path)
-            return self._open()
+
+    def _time_group(self, f):
+        return f[PATHS["positions"] if "positions" in self.fields else PATHS["theta"]]
 
     def start(self, run):
         import h5py
@@ -138,14 +178,34 @@ class H5MDWriter(Tracker):
                 cb.attrs["status"] = "running"
                 cb.attrs["restarts"] = int(cb.attrs.get("restarts", 0)) + 1
                 cb.attrs["restarted"] = _now()
-                self.n = f["particles/bundle/position/time"].shape[0] if "positions" in self.fields \
-                    else f["observables/theta/time"].shape[0]
+                g = self._time_group(f)
+                self.n = min([g["time"].shape[0]] + [f[PATHS[k] + "/value"].shape[0] for k in self.fields])
+                if self.truncate_to is not None:
+                    self.n = min(self.n, int(self.truncate_to))
+                for ds in [g["time"], g["step"]] + [f[PATHS[k] + "/value"] for k in self.fields]:
+                    ds.resize((self.n,) + ds.shape[1:])   # drop frames to be recomputed
+                if "solver" in cb:
+                    cb.move("solver", f"solver_before_restart_{int(cb.attrs['restarts'])}")
+            self._write_xdmf(run.N, force=True)
             return
         N = run.N
         shapes = {"theta": (N,), "positions": (N + 1, 2), "sliding": (N,), "basal_sliding": (),
                   "energy_bending": (), "energy_sliding": (), "energy_basal": (),
                   "fluid_force": (2,), "fluid_torque": ()}
         tmp = self.path + ".part"
+        try:
+            self._create(tmp, run, shapes)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise
+        os.replace(tmp, self.path)     # never leave a half-initialised file under the name
+        self.n = 0
+        self._write_xdmf(run.N, force=True)
+
+    def _create(self, tmp, run, shapes):
+        import h5py
+        N = run.N
         with h5py.File(tmp, "w", libver="latest") as f:
             h5 = f.create_group("h5md")
             h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
@@ -198,29 +258,49 @@ class H5MDWriter(Tracker):
             cb.attrs["version"] = run.version
             cb.attrs["time_unit"] = time_unit(run.scene)
             cb.attrs["restarts"] = 0
-        os.replace(tmp, self.path)     # never leave a half-initialised file under the name
-        self.n = 0
-        self._write_xdmf(run.N)
+            # segment i joins joints i and i+1: the XDMF topology (cell data = segments)
+            conn = np.stack([np.arange(N), np.arange(1, N + 1)], axis=1).astype(np.int64)
+            cb.create_dataset("xdmf_connectivity", data=conn)
 
     def frames(self, block):
-        F = len(block)
-        with self._open(swmr=True) as f:
-            first = PATHS["positions"] if "positions" in self.fields else PATHS["theta"]
-            g = f[first]
-            for name, values in (("step", np.arange(self.n, self.n + F)), ("time", block.t)):
-                ds = g[name]
-                ds.resize((self.n + F,))
-                ds[self.n:] = values
+        self.pending.append(block)
+        try:
+            self._write_pending(wait=0.0)
+        except BlockingIOError:        # a reader holds the file: keep the frames, try later
+            return
+        self._write_xdmf(block.data["theta"].shape[1])
+
+    def _write_pending(self, wait):
+        if not self.pending:
+            return
+        t = np.concatenate([b.t for b in self.pending])
+        data = {k: np.concatenate([b.data[k] for b in self.pending]) for k in self.fields}
+        F = t.size
+        with self._open(swmr=True, wait=wait) as f:
+            # values first, the time axis last: its length is the number of complete frames
             for name in self.fields:
                 ds = f[PATHS[name] + "/value"]
                 ds.resize((self.n + F,) + ds.shape[1:])
-                ds[self.n:] = block.data[name]
+                ds[self.n:] = data[name]
+            f.flush()
+            g = self._time_group(f)
+            for name, values in (("step", np.arange(self.n, self.n + F)), ("time", t)):
+                ds = g[name]
+                ds.resize((self.n + F,))
+                ds[self.n:] = values
             f.flush()
         self.n += F
-        self._write_xdmf(block.data["theta"].shape[1])
+        self.pending = []
 
     def finish(self, status, result):
-        with self._open() as f:
+        try:
+            self._write_pending(wait=LOCK_WAIT)
+            f = self._open(wait=LOCK_WAIT)
+        except BlockingIOError:
+            raise RuntimeError(f"could not finish {self.path}: another process kept it open "
+                               f"for {LOCK_WAIT:g} s ({len(self.pending)} blocks of frames "
+                               "not written)") from None
+        with f:
             cb = f["counterbend"]
             cb.attrs["status"] = status
             cb.attrs["ended"] = _now()
@@ -236,11 +316,19 @@ class H5MDWriter(Tracker):
                         res.attrs[k] = bool(v)
                     else:
                         res.create_dataset(k, data=np.asarray(v, dtype=float))
+        self._write_xdmf(self.N_xdmf, force=True)
 
-    def _write_xdmf(self, N):
-        """ParaView/VisIt description: the bundle as a polyline per frame."""
+    def _write_xdmf(self, N, force=False):
+        """ParaView/VisIt description: per frame the N segments as two-node polyline
+        cells coloured by the sliding.  Rewritten at most every XDMF_INTERVAL seconds
+        during a run (it grows with the number of frames) and at start and finish."""
+        self.N_xdmf = N
         if "positions" not in self.fields:
             return
+        now = time.monotonic()
+        if not force and now - self._xdmf_written < XDMF_INTERVAL:
+            return
+        self._xdmf_written = now
         import h5py
         h5name = os.path.basename(self.path)
         try:
@@ -248,28 +336,31 @@ class H5MDWriter(Tracker):
                 times = f["particles/bundle/position/time"][:]
         except OSError:
             return
+        F = times.size
+        topo = (f'<Topology TopologyType="Polyline" NodesPerElement="2" NumberOfElements="{N}">'
+                f'<DataItem Dimensions="{N} 2" NumberType="Int" Precision="8" Format="HDF">'
+                f'{h5name}:/counterbend/xdmf_connectivity</DataItem></Topology>')
         cells = []
         for i, t in enumerate(times):
             attrs = ""
             if "sliding" in self.fields:
                 attrs = (f'<Attribute Name="sliding Delta/a" Center="Cell"><DataItem ItemType="HyperSlab" '
                          f'Dimensions="{N}"><DataItem Dimensions="3 2" Format="XML">{i} 0 1 1 1 {N}'
-                         f'</DataItem><DataItem Dimensions="{times.size} {N}" Format="HDF">{h5name}:'
+                         f'</DataItem><DataItem Dimensions="{F} {N}" Format="HDF">{h5name}:'
                          f'/observables/sliding/value</DataItem></DataItem></Attribute>')
             cells.append(
-                f'<Grid Name="frame{i}" GridType="Uniform"><Time Value="{t:.17g}"/>'
-                f'<Topology TopologyType="Polyline" NodesPerElement="{N + 1}" NumberOfElements="1"/>'
+                f'<Grid Name="frame{i}" GridType="Uniform"><Time Value="{t:.17g}"/>{topo}'
                 f'<Geometry GeometryType="XY"><DataItem ItemType="HyperSlab" Dimensions="{N + 1} 2">'
                 f'<DataItem Dimensions="3 3" Format="XML">{i} 0 0 1 1 1 1 {N + 1} 2</DataItem>'
-                f'<DataItem Dimensions="{times.size} {N + 1} 2" Format="HDF">{h5name}:'
+                f'<DataItem Dimensions="{F} {N + 1} 2" Format="HDF">{h5name}:'
                 f'/particles/bundle/position/value</DataItem></DataItem></Geometry>{attrs}</Grid>')
         text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>'
                 '<Grid Name="bundle" GridType="Collection" CollectionType="Temporal">\n'
                 + "\n".join(cells) + "\n</Grid></Domain></Xdmf>\n")
-        tmp = os.path.splitext(self.path)[0] + ".xdmf.part"
+        tmp = self.sidecar + ".part"
         with open(tmp, "w") as fh:
             fh.write(text)
-        os.replace(tmp, os.path.splitext(self.path)[0] + ".xdmf")
+        os.replace(tmp, self.sidecar)
 
 
 # ---------------------------------------------------------------------------
@@ -338,8 +429,11 @@ def load(path):
             scene = None
         N = int(par["N"])
         first = PATHS["positions"] if PATHS["positions"] + "/value" in f else PATHS["theta"]
-        t = f[first + "/time"][:]
-        n = t.size
+        present = [p for p in PATHS.values() if p + "/value" in f]
+        # an append torn by a kill may leave values longer than the time axis (or, in
+        # files of older writers, shorter): only frames complete in every dataset count
+        n = min([f[first + "/time"].shape[0]] + [f[p + "/value"].shape[0] for p in present])
+        t = f[first + "/time"][:n]
         data = {}
         for name, p in PATHS.items():
             if p + "/value" in f:
@@ -370,10 +464,12 @@ def load(path):
 
 
 def restart(path, progress=False, trackers=()):
-    """Continue the run stored in ``path`` from its last frame to the scene's end time.
+    """Continue the run stored in ``path`` to the scene's end time.
 
-    The file's frames are kept; new frames are appended; status ends as the new run's.
-    Returns the SimulationResult of the continuation.
+    It continues from the last stored frame, or, where the scene's analysis needs the
+    dense solution over a final window (the last beat of a driven scene), from the last
+    frame before that window, so the scene's results are computed again; frames after
+    the restart point are dropped and recomputed.  Returns the continuation's result.
     """
     from .simulation import simulate
 
@@ -385,12 +481,19 @@ def restart(path, progress=False, trackers=()):
     if prev.t.size == 0:
         raise ValueError(f"cannot restart {path}: it holds no frames")
     info = prev.file_info
-    t_span = prev.scene.t_span
+    t0, t1 = prev.scene.t_span
+    window = getattr(prev.scene, "analysis_window", 0.0)
+    eps = 1e-12 * max(1.0, abs(t1))
+    j = prev.t.size - 1
+    if window > 0:
+        j = int(np.searchsorted(prev.t, t1 - window + eps, side="right")) - 1
+    j = max(0, min(j, int(np.searchsorted(prev.t, t1 - eps, side="left")) - 1))
     planned = frame_times(path)
+    writer = H5MDWriter(path, append=True, truncate_to=j + 1)
     return simulate(prev.params, prev.scene, N=prev.N, rtol=info["rtol"], atol=info["atol"],
-                    method=info["method"], initial=prev.theta[-1], t_start=float(prev.t[-1]),
-                    observables=tuple(info["observables"]), output=path, restart_of=os.fspath(path),
-                    progress=progress, trackers=trackers, **planned)
+                    method=info["method"], initial=prev.theta[j], t_start=float(prev.t[j]),
+                    observables=tuple(info["observables"]), restart_of=os.fspath(path),
+                    progress=progress, trackers=[writer, *trackers], **planned)
 
 
 def frame_times(path):

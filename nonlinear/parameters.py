@@ -64,8 +64,8 @@ class BundleParameters:
         mu = a * a * L * L * k / E
         if kappa_e == math.inf:
             gamma = 0.0
-        elif k * L + kappa_e == 0.0:
-            raise ValueError("k and kappa_e must not both be 0 (gamma undefined)")
+        elif k == 0.0:
+            gamma = 0.0                      # no cross-links: mu = 0 and gamma is irrelevant
         else:
             gamma = k * L / (k * L + kappa_e)
         kw = dict(mu=mu, gamma=gamma, drag_ratio=zeta_par / zeta_perp)

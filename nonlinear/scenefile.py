@@ -36,6 +36,7 @@ import numpy as np
 from .observers import OBSERVABLES
 from .parameters import BundleParameters
 from .scenes import scene_class
+from .simulation import MAX_FRAMES
 from .solvers import METHODS
 
 BUNDLE_KEYS = ("mu", "gamma", "Sp", "drag_ratio")
@@ -181,7 +182,7 @@ def parse_scene(data, reader, text=""):
     try:
         scene = cls(**kwargs)
     except (ValueError, TypeError) as exc:
-        key = next((k for k in kwargs if str(exc).startswith(k)), None)
+        key = next((k for k in kwargs if str(exc).split()[0] == k), None)
         _wrap(reader, f"[scene] {key}" if key else "[scene]", exc)
     # -- bundle ------------------------------------------------------------
     needs = tuple(scene.needs)
@@ -215,7 +216,7 @@ def parse_scene(data, reader, text=""):
         try:
             params = BundleParameters.from_dimensional(**vals)
         except ValueError as exc:
-            key = next((k for k in vals if str(exc).startswith(k)), None)
+            key = next((k for k in vals if str(exc).split()[0] == k), None)
             _wrap(reader, f"[bundle.dimensional] {key}" if key else "[bundle.dimensional]", exc)
     else:
         reader.check_keys("bundle", b, allowed_b, why_not)
@@ -226,7 +227,7 @@ def parse_scene(data, reader, text=""):
         try:
             params = BundleParameters(**vals)
         except ValueError as exc:
-            key = next((k for k in vals if str(exc).startswith(k)), None)
+            key = next((k for k in vals if str(exc).split()[0] == k), None)
             _wrap(reader, f"[bundle] {key}" if key else "[bundle]", exc)
     # -- numerics ----------------------------------------------------------
     num = dict(NUMERICS)
@@ -257,6 +258,17 @@ def parse_scene(data, reader, text=""):
     if not isinstance(obs, list):
         reader.fail("[output] observables", f"expected an array of strings, got {obs!r}")
     obs = tuple(reader.string(f"[output] observables[{i}]", o, OBSERVABLES) for i, o in enumerate(obs))
+    if len(set(obs)) != len(obs):
+        reader.fail("[output] observables", f"a name is repeated: {list(obs)}")
+    initial = getattr(scene, "initial", None)
+    if isinstance(initial, np.ndarray) and initial.size != num["N"]:
+        reader.fail("[scene] initial", f"an array of segment angles needs N = {num['N']} "
+                                       f"values ([numerics] N), got {initial.size}")
+    span = scene.t_span[1] - scene.t_span[0]
+    count = n_frames if interval is None else span / interval
+    if count is not None and count > MAX_FRAMES:
+        key = "[output] frames" if interval is None else "[output] interval"
+        reader.fail(key, f"asks for {count:.3g} frames; at most {MAX_FRAMES:g} allowed")
     file = reader.string("[output] file", out["file"]) if "file" in out else None
     return SceneSpec(params=params, scene=scene, N=num["N"], rtol=float(num["rtol"]),
                      atol=float(num["atol"]), method=num["method"],

@@ -24,6 +24,21 @@ PERIOD_SAMPLES = 128
 #: frames handed to observers at a time (HDF5 appends in blocks: 64 frames 0.5 s,
 #: one at a time 25 s for the same 2000 frames of N = 500)
 BLOCK_SIZE = 64
+#: ... or after this many seconds of wall time, whichever comes first (few, costly frames)
+FLUSH_SECONDS = 5.0
+#: largest frame schedule accepted
+MAX_FRAMES = 10_000_000
+
+
+#: set by :func:`request_stop` (e.g. from a SIGTERM handler); the loop checks it every step
+_STOP_REQUEST = []
+
+
+def request_stop(reason):
+    """Ask the running simulation to stop after its current step: it then finishes every
+    observer with status ``failed: <reason>`` and raises SimulationFailed.  Safe to call
+    from a signal handler (it only records the request)."""
+    _STOP_REQUEST.append(str(reason))
 
 
 class SimulationFailed(RuntimeError):
@@ -59,11 +74,17 @@ def frame_schedule(t_span, n_frames=None, frame_interval=None):
     if frame_interval is not None:
         if not (np.isfinite(frame_interval) and frame_interval > 0):
             raise ValueError(f"frame_interval must be in (0, inf), got {frame_interval!r}")
-        k = np.arange(int(math.floor((t1 - t0) / frame_interval * (1 + 1e-12))) + 1)
+        count = (t1 - t0) / frame_interval
+        if count > MAX_FRAMES:
+            raise ValueError(f"frame_interval {frame_interval:g} gives {count:.3g} frames over "
+                             f"[{t0:g}, {t1:g}]; at most {MAX_FRAMES:g} allowed")
+        k = np.arange(int(math.floor(count * (1 + 1e-12))) + 1)
         times = t0 + k * frame_interval
-        if t1 - times[-1] > 1e-9 * max(1.0, abs(t1)):
-            times = np.append(times, t1)
-        return times
+        tol = 1e-9 * frame_interval
+        times = times[times < t1 - tol]        # the end time is added exactly below
+        return np.append(times, t1)
+    if n_frames > MAX_FRAMES:
+        raise ValueError(f"n_frames must be at most {MAX_FRAMES:g}, got {n_frames}")
     return np.linspace(t0, t1, int(n_frames))
 
 
@@ -182,14 +203,16 @@ class _Frames:
         self.trackers, self.model, self.observables = trackers, model, observables
         self.block_size = block_size
         self.t, self.rows = [], []
+        self.last_flush = time.monotonic()
 
     def add(self, t, theta):
         self.t.append(float(t))
         self.rows.append(observe(self.model, t, theta, self.observables))
-        if len(self.t) >= self.block_size:
+        if len(self.t) >= self.block_size or time.monotonic() - self.last_flush > FLUSH_SECONDS:
             self.flush()
 
     def flush(self):
+        self.last_flush = time.monotonic()
         if not self.t:
             return
         data = {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
@@ -204,6 +227,8 @@ def _check_observables(observables):
     for name in observables:
         if name not in OBSERVABLES:
             raise ValueError(f"observables must be a subset of {OBSERVABLES}, got {name!r}")
+    if len(set(observables)) != len(observables):
+        raise ValueError(f"observables must not repeat a name, got {observables}")
     return observables
 
 
@@ -283,6 +308,10 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
                 t_old = solver.t
                 message = solver.step()
                 n_steps += 1
+                if _STOP_REQUEST:
+                    status = f"failed: {_STOP_REQUEST.pop()}"
+                    _STOP_REQUEST.clear()
+                    break
                 if n_steps > max_steps and solver.status == "running":
                     status = (f"failed: {integ.resolved_method(N)} took more than {max_steps} steps "
                               f"(stalled at t = {solver.t:.6g}; try method='ChainBDF' or a looser rtol)")
@@ -317,19 +346,28 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
     res = SimulationResult(t=t_arr, theta=data.get("theta"), stats=stats, params=params,
                            scene=scene, N=N, status=status,
                            **{k: data.get(k) for name in observables for k in FRAME_FIELDS[name]})
-    if status.startswith("failed"):
-        for tr in trackers:
+    if not status.startswith("failed"):
+        if not sample.stopped:
+            sample.t_end = solver.t
+        try:
+            if window == 0.0 or sample.pieces or sample.stopped:
+                for key, value in scene.analyse(params, model, sample).items():
+                    res.set_scene_output(key, value)
+        except Exception as exc:         # frames are fine; the scene's analysis failed
+            status = f"failed: scene analysis: {type(exc).__name__}: {exc}"
+            res.status = status
+    errors = []
+    for tr in trackers:                  # every observer is finished, whatever the others do
+        try:
             tr.finish(status, res)
-        if status == "failed: interrupted":
-            raise KeyboardInterrupt
+        except Exception as exc:
+            errors.append(f"{type(tr).__name__}: {exc}")
+    if status == "failed: interrupted":
+        raise KeyboardInterrupt
+    if status.startswith("failed"):
         raise SimulationFailed(status[len("failed: "):], res)
-    if not sample.stopped:
-        sample.t_end = solver.t
-    if window == 0.0 or sample.pieces or sample.stopped:
-        for key, value in scene.analyse(params, model, sample).items():
-            res.set_scene_output(key, value)
-    for tr in trackers:
-        tr.finish(status, res)
+    if errors:
+        raise SimulationFailed("; ".join(errors), res)
     return res
 
 

@@ -205,3 +205,49 @@ def test_shipped_scenes_run(tmp_path, monkeypatch, name):
         assert res.status == "complete"
     if name == "transverse":
         assert res.periodicity < 1e-6 and np.isfinite(res.upsilon_x)
+
+
+REL = """
+[bundle]
+mu = 1.0
+gamma = 0.0
+[scene]
+kind = "relaxation"
+duration = 0.01
+[numerics]
+N = 10
+"""
+
+
+@pytest.mark.parametrize("extra,fragments", [
+    ('initial = [0.1, 0.2, 0.3]', ["[scene] initial", "N = 10", "got 3"]),
+    ('[output]\nobservables = ["positions", "positions"]', ["[output] observables", "repeated"]),
+    ('[output]\ninterval = 1e-320', ["[output] interval", "frames"]),
+    ('[output]\nframes = 100000000000', ["[output] frames", "at most"]),
+])
+def test_more_bad_scene_files(tmp_path, extra, fragments):
+    text = REL.replace("duration = 0.01", "duration = 0.01\n" + extra) if extra.startswith("initial") \
+        else REL + extra + "\n"
+    with pytest.raises(SceneFileError) as info:
+        load_scene_file(write(tmp_path, text))
+    for frag in fragments:
+        assert frag in str(info.value), (frag, str(info.value))
+
+
+def test_dimensional_error_names_the_right_key(tmp_path):
+    text = """
+[bundle.dimensional]
+E = 1.0
+a = 1.0
+k = 1.0
+kappa_e = -1.0
+zeta_perp = 1.0
+zeta_par = 0.5
+L = 1.0
+[scene]
+kind = "relaxation"
+"""
+    with pytest.raises(SceneFileError, match=r"\[bundle.dimensional\] kappa_e: kappa_e must be in"):
+        load_scene_file(write(tmp_path, text))
+    spec = load_scene_file(write(tmp_path, text.replace("k = 1.0", "k = 0.0").replace("kappa_e = -1.0", "kappa_e = 0.0")))
+    assert spec.params.mu == 0.0 and spec.params.gamma == 0.0

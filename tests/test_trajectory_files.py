@@ -183,3 +183,113 @@ def test_progress_bar_on_a_terminal_and_quiet_otherwise():
     assert "t = " in text and "wall" in text and "remaining" in text and text.endswith("complete\n")
     assert pipe.getvalue() == ""
     assert load_api is load
+
+
+# -- found in review: readers, torn appends, restart edge cases, SIGTERM -----------------
+READER = textwrap.dedent("""
+    import sys, time, h5py
+    while True:                    # between two appends a plain reader can open the file
+        try:
+            f = h5py.File(sys.argv[1], "r")
+            break
+        except OSError:
+            time.sleep(0.001)
+    print("open", flush=True)
+    time.sleep(1.5)                # ... and hold it while the run goes on
+""")
+
+
+def test_a_reader_holding_the_file_does_not_abort_the_run(tmp_path):
+    path = tmp_path / "shared.h5"
+    proc = subprocess.Popen([sys.executable, "-c", LONG_RUN.replace("periods=40", "periods=12")
+                             .replace("n_frames=4001", "n_frames=1201"), str(path)])
+    while _frames_in(path) < 16:
+        assert proc.poll() is None
+        time.sleep(0.01)
+    reader = subprocess.Popen([sys.executable, "-c", READER, str(path)], stdout=subprocess.PIPE, text=True)
+    assert reader.stdout.readline().strip() == "open"
+    assert proc.wait(timeout=120) == 0
+    reader.wait()
+    res = load(path)
+    assert res.status == "complete" and res.t.size == 1201 and np.all(np.diff(res.t) > 0)
+
+
+def _copy_with_status(src, dst, status, keep=None, keep_values=None):
+    import shutil
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        f["counterbend"].attrs["status"] = status
+        g = f["particles/bundle/position"]
+        if keep is not None:
+            for name in ("time", "step"):
+                g[name].resize((keep,))
+        if keep_values is not None:
+            for p in ("particles/bundle/position", "observables/theta", "observables/sliding",
+                      "observables/basal_sliding", "observables/energy_bending",
+                      "observables/energy_sliding", "observables/energy_basal",
+                      "observables/fluid_force", "observables/fluid_torque"):
+                ds = f[p + "/value"]
+                ds.resize((keep_values,) + ds.shape[1:])
+        del f["counterbend/results"]
+
+
+def test_torn_append_is_read_consistently_and_restarted_correctly(tmp_path):
+    full = tmp_path / "full.h5"
+    ref = simulate(P, Relaxation(initial=("arc", 1.0), duration=0.01), N=12, n_frames=41, output=full)
+    torn = tmp_path / "torn.h5"
+    _copy_with_status(full, torn, "running", keep=30, keep_values=20)   # time axis ahead of values
+    back = load(torn)
+    assert back.t.size == 20 and back.theta.shape == (20, 12) and back.positions.shape[0] == 20
+    restart(torn)
+    done = load(torn)
+    assert done.status == "complete" and done.t.size == 41 and np.all(np.isfinite(done.theta))
+    assert np.allclose(done.theta, ref.theta, atol=1e-6)
+
+
+def test_restart_when_the_last_frame_is_the_end_and_inside_the_last_beat(tmp_path):
+    full = tmp_path / "a.h5"
+    ref = simulate(P, Actuation(periods=2), N=16, n_frames=65, output=full)
+    # killed after the last block but before finish: every frame is there
+    whole = tmp_path / "whole.h5"
+    _copy_with_status(full, whole, "running")
+    restart(whole)
+    back = load(whole)
+    assert back.status == "complete" and back.t.size == 65
+    assert back.upsilon_x == pytest.approx(ref.upsilon_x, rel=1e-4)
+    # interrupted inside the last beat: the beat is recomputed, so Upsilon_x is there
+    part = tmp_path / "part.h5"
+    _copy_with_status(full, part, "failed: interrupted", keep=50, keep_values=50)
+    restart(part)
+    back = load(part)
+    assert back.status == "complete" and back.t.size == 65
+    assert back.upsilon_x == pytest.approx(ref.upsilon_x, rel=1e-4)
+    assert np.allclose(back.theta[:33], ref.theta[:33])
+
+
+def test_sidecar_and_output_directory_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="must not end in .xdmf"):
+        H5MDWriter(tmp_path / "run.xdmf")
+    (tmp_path / "run.xdmf").write_text("someone's file")
+    with pytest.raises(ValueError, match="run.xdmf exists"):
+        H5MDWriter(tmp_path / "run.h5")
+    with pytest.raises(ValueError, match="does not exist"):
+        H5MDWriter(tmp_path / "no" / "run.h5")
+
+
+def test_sigterm_marks_the_file_and_exits_143(tmp_path):
+    scene = tmp_path / "long.toml"
+    scene.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "actuation"\n'
+                     'periods = 600\n[numerics]\nN = 30\n[output]\nframes = 6001\n')
+    out = tmp_path / "long.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.cli", "run", str(scene),
+                             "-o", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+    while _frames_in(out) < 64:
+        assert proc.poll() is None
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert "terminated (SIGTERM)" in proc.stderr.read()
+    res = load(out)
+    assert res.status == "failed: terminated (SIGTERM)" and res.t.size >= 64
+    restart(out)
+    assert load(out).status == "complete"
