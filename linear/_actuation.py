@@ -265,9 +265,16 @@ class ActuationSolution:
         return np.imag(self._field(s, "d1") / (1.0 + self._field(s, "hat")))
 
     def wave_speed(self, s):
-        """Phase velocity ``v_p = 1/Phi'(s)`` (units ``L omega``); negative values are counter-waves."""
+        """Phase velocity ``v_p = 1/Phi'(s)`` (units ``L omega``); negative values are counter-waves.
+
+        Where ``Phi'`` vanishes (always at the torque-free tip, where ``theta~'(1) = 0``)
+        ``v_p`` is infinite; values of ``|Phi'|`` below 1e-9 of its maximum count as zero.
+        """
+        grad = self.phase_gradient(s)
+        scale = np.max(np.abs(self.phase_gradient(np.linspace(0.0, 1.0, 401))))
+        grad = np.where(np.abs(grad) <= 1e-9 * scale, 0.0, grad)
         with np.errstate(divide="ignore"):
-            return 1.0 / self.phase_gradient(s)
+            return 1.0 / grad
 
     def propulsive_force(self):
         """``Upsilon_x`` of this solution (see :func:`propulsive_force`)."""

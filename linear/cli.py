@@ -15,10 +15,16 @@ PAPER_DEFAULT = dict(Sp=4.0, mu=100.0, gamma=0.0, amplitude=PAPER_AMPLITUDE)
 
 def _floats(text):
     """``1,2,4`` or ``0:5:11`` (start:stop:count, inclusive) → list of floats."""
-    if ":" in text:
-        a, b, n = text.split(":")
-        return list(np.linspace(float(a), float(b), int(n)))
-    return [float(x) for x in text.split(",")]
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            if int(n) < 1:
+                raise ValueError
+            return list(np.linspace(float(a), float(b), int(n)))
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a comma list like 1,2,4 or start:stop:count with count >= 1, got {text!r}") from None
 
 
 def add_parser(sub):

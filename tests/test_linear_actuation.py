@@ -170,3 +170,9 @@ def test_bad_input_names_the_argument(kwargs, fragment):
 def test_arclength_outside_bundle_rejected():
     with pytest.raises(ValueError, match="s \\(arclength"):
         actuation(4, 100, 0).theta_tilde(np.array([1.5]))
+
+
+def test_wave_speed_is_infinite_at_the_torque_free_tip():
+    sol = actuation(4.0, 100.0, 0.0)
+    v = sol.wave_speed(np.array([0.5, 1.0]))
+    assert np.isfinite(v[0]) and np.isinf(v[1])

@@ -958,7 +958,7 @@ def section_extreme(cfg, out_dir):
                       args=lambda N: (100.0, 1.0, 4.0, 1.2, N, P)))
     if cfg["name"] != "smoke":
         cases.append(dict(name="LSODA, mu = 1000, gamma = 0.5, Sp = 1, A = 1e-3, rtol 1e-10, atol 1e-13: "
-                           "second beat from the linear solution (LSODA is 'auto' below N = 150)",
+                           "second beat from the linear solution (LSODA on purpose: it crawls; 'auto' is ChainBDF)",
                           key="lsoda_mu1000", fn=_lsoda_case, Ns=(20,), args=lambda N: (N,),
                           timeout=20.0))
     probes = [("probe |F| = 50 at 135°, mu = 0 (folds: tip turns past 90°)", "probe_mu0_F50", 0.0, 0.0, 50.0),
