@@ -47,6 +47,13 @@ def linear_relaxation_shape(mu, gamma, n):
     return relaxation_mode(mu, gamma, n).shape
 
 
+def _pinned_model(scene, params, N):
+    """The bundle with its base point pinned at the origin and the scene's base angle."""
+    from .model import BundleModel
+    return BundleModel(N, params.mu, params.gamma, scene.zeta_perp(params), params.drag_ratio,
+                       scene.base_angle())
+
+
 class CosineBase:
     """theta_b(t) = A cos t (picklable callable)."""
 
@@ -102,9 +109,7 @@ class Actuation:
         return CosineBase(self.amplitude)
 
     def build_model(self, params, N):
-        from .model import BundleModel
-        return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
-                           params.drag_ratio, self.base_angle())
+        return _pinned_model(self, params, N)
 
     def analyse(self, params, model, sample):
         """Period averages over the last beat (needs at least one simulated beat)."""
@@ -190,9 +195,7 @@ class Relaxation:
         return ConstantBase(self.clamp_angle)
 
     def build_model(self, params, N):
-        from .model import BundleModel
-        return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
-                           params.drag_ratio, self.base_angle())
+        return _pinned_model(self, params, N)
 
     def analyse(self, params, model, sample):
         return {}

@@ -101,20 +101,8 @@ def test_not_a_trajectory(tmp_path):
         load(tmp_path / "missing.h5")
 
 
-LONG_RUN = textwrap.dedent("""
-    import sys
-    from counterbend.nonlinear import Actuation, BundleParameters, simulate
-    simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=30,
-             n_frames=4001, output=sys.argv[1], block_size=8)
-""")
-
-
-def _frames_in(path):
-    try:
-        with h5py.File(path, "r", swmr=True) as f:
-            return f["observables/theta/value"].shape[0]
-    except (OSError, KeyError):
-        return 0
+from counterbend.validation.kill_stress import RUN as LONG_RUN  # noqa: E402  (shared with the stress script)
+from counterbend.validation.kill_stress import frames_in as _frames_in  # noqa: E402
 
 
 def _start_and_kill(path, min_frames):
