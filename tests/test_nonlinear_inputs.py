@@ -81,3 +81,16 @@ def test_a_crawling_integration_fails_with_a_reason_instead_of_hanging():
         simulate(p, sc, method="LSODA", max_steps=20000, **kw)
     res = simulate(p, sc, **kw)
     assert res.stats.method == "ChainBDF" and res.stats.steps < 5000 and res.periodicity < 1e-6
+
+
+def test_numba_cache_lives_outside_the_package():
+    """In-tree caches inside site-packages outlive `pip uninstall` and shadow a later
+    editable install (found installing the README's two commands one after the other)."""
+    import os
+
+    import numba
+
+    from counterbend.nonlinear import kernels
+    pkg = os.path.dirname(os.path.abspath(kernels.__file__))
+    cache = os.path.abspath(numba.config.CACHE_DIR)
+    assert cache and os.path.commonpath([cache, pkg]) != pkg
