@@ -25,10 +25,11 @@ def check_range(value, name: str, low=None, high=None, low_open=False, high_open
     lo_txt = f"{low:g}" if low is not None else "-inf"
     hi_txt = f"{high:g}" if high is not None else "inf"
     allowed = f"{lo}{lo_txt}, {hi_txt}{hi}"
+    where = "" if low is None and high is None else f" and in {allowed}"
     if np.any(np.isnan(arr)):
-        raise ValueError(f"{name} must be a number in {allowed}, got NaN")
+        raise ValueError(f"{name} must be finite{where}, got NaN")
     if not allow_inf and np.any(np.isinf(arr)):
-        raise ValueError(f"{name} must be finite, in {allowed}, got {arr[np.isinf(arr)].flat[0]:g}")
+        raise ValueError(f"{name} must be finite{where}, got {arr[np.isinf(arr)].flat[0]:g}")
     bad = np.zeros(arr.shape, dtype=bool)
     if low is not None:
         bad |= (arr <= low) if low_open else (arr < low)
@@ -65,3 +66,14 @@ def check_positive_int(n, name: str) -> int:
 
 def check_arclength(s) -> np.ndarray:
     return check_range(s, "s (arclength, units of L)", low=0.0, high=1.0)
+
+
+def check_scalar(value, name: str, low=None, high=None, low_open=False, high_open=False) -> float:
+    """One finite real number in the given range, as a float (messages as check_range)."""
+    if isinstance(value, bool) or np.ndim(value) != 0:
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    return float(check_range(v, name, low, high, low_open, high_open))

@@ -3,21 +3,13 @@ from dataclasses import dataclass, field
 from typing import Optional
 import math
 
+from counterbend.linear._checks import check_scalar
+
 
 def _check_range(name, value, lo, hi, lo_open=False, hi_open=False):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    lb = "(" if lo_open else "["
-    rb = ")" if hi_open else "]"
-    hi_s = "inf" if hi == math.inf else f"{hi:g}"
-    ok = math.isfinite(v)
-    ok = ok and (v > lo if lo_open else v >= lo)
-    ok = ok and (v < hi if hi_open else v <= hi)
-    if not ok:
-        raise ValueError(f"{name} must be in {lb}{lo:g}, {hi_s}{rb}, got {value!r}")
-    return v
+    """A finite float in the range (shared checker of counterbend.linear)."""
+    return check_scalar(value, name, lo, None if hi == math.inf else hi, lo_open,
+                        hi_open or hi == math.inf)
 
 
 @dataclass(frozen=True)

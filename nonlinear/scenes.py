@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from counterbend.linear._checks import check_scalar
+
 
 def segment_midpoints(N):
     """s_i = (i - 1/2) h, i = 1..N: where the segment angles live."""
@@ -16,23 +18,11 @@ def segment_midpoints(N):
 
 
 def _positive(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be in (0, inf), got {value!r}")
-    return v
+    return check_scalar(value, name, low=0.0, low_open=True)
 
 
 def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+    return check_scalar(value, name)
 
 
 def linear_actuation(Sp, mu, gamma, amplitude):

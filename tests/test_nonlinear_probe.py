@@ -28,7 +28,7 @@ def run(mu, gamma, force, position=0.5, N=40, polish=True, method="LSODA"):
     (dict(force=(np.nan, 1.0)), r"force Fx must be finite"),
     (dict(duration=-1.0), r"duration must be in \(0, inf\)"),
     (dict(tolerance=2.0), r"tolerance must be in \(0, 1\)"),
-    (dict(clamp_angle="x"), r"clamp_angle must be a finite number"),
+    (dict(clamp_angle="x"), r"clamp_angle must be a real number"),
 ])
 def test_probe_validation(kw, match):
     with pytest.raises(ValueError, match=match):
