@@ -9,6 +9,7 @@ Layout (H5MD 1.1, https://www.nongnu.org/h5md/)::
         theta (F, N) rad           segment angles at s_i = (i - 1/2)/N
         sliding (F, N), basal_sliding (F,)          Delta/a, Delta0/a
         energy_bending, energy_sliding, energy_basal (F,)   units E/L
+        energy_load (F,)                 potential of an external load, -F.r_p (0 if none)
         fluid_force (F, 2) E/L^2, fluid_torque (F,) E/L    fluid on bundle, about the base
     /parameters/                  attributes: mu, gamma, Sp, drag_ratio, N, method, rtol, atol;
                                   scene (JSON), dimensional (JSON), scene_file (TOML text)
@@ -38,7 +39,7 @@ import numpy as np
 from .observers import FRAME_FIELDS, Tracker
 
 UNITS = {"theta": "rad", "sliding": "a", "basal_sliding": "a", "energy_bending": "E/L",
-         "energy_sliding": "E/L", "energy_basal": "E/L", "fluid_force": "E/L^2",
+         "energy_sliding": "E/L", "energy_basal": "E/L", "energy_load": "E/L", "fluid_force": "E/L^2",
          "fluid_torque": "E/L", "positions": "L"}
 
 #: H5MD paths of the per-frame arrays
@@ -190,7 +191,7 @@ class H5MDWriter(Tracker):
             return
         N = run.N
         shapes = {"theta": (N,), "positions": (N + 1, 2), "sliding": (N,), "basal_sliding": (),
-                  "energy_bending": (), "energy_sliding": (), "energy_basal": (),
+                  "energy_bending": (), "energy_sliding": (), "energy_basal": (), "energy_load": (),
                   "fluid_force": (2,), "fluid_torque": ()}
         tmp = self.path + ".part"
         try:

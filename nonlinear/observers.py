@@ -29,7 +29,7 @@ FRAME_FIELDS = {
     "theta": ("theta",),
     "positions": ("positions",),
     "sliding": ("sliding", "basal_sliding"),
-    "energies": ("energy_bending", "energy_sliding", "energy_basal"),
+    "energies": ("energy_bending", "energy_sliding", "energy_basal", "energy_load"),
     "fluid": ("fluid_force", "fluid_torque"),
 }
 

@@ -14,6 +14,8 @@ class SimulationResult:
     positions : (F, N+1, 2) joints r_0..r_N
     sliding : (F, N) Delta_i / a;  basal_sliding : (F,) Delta0 / a
     energy_bending, energy_sliding, energy_basal : (F,)
+    energy_load : (F,) potential of an external load, -F . r_p (probe; 0 otherwise):
+        energy + energy_load never increases for a fixed base
     fluid_force : (F, 2) total force of the fluid on the bundle
     fluid_torque : (F,) torque of the fluid about the base point
     stats : SolverStats; params, scene: the inputs; status: "complete",
@@ -43,6 +45,7 @@ class SimulationResult:
     energy_bending: Optional[np.ndarray] = None
     energy_sliding: Optional[np.ndarray] = None
     energy_basal: Optional[np.ndarray] = None
+    energy_load: Optional[np.ndarray] = None
     fluid_force: Optional[np.ndarray] = None
     fluid_torque: Optional[np.ndarray] = None
     mean_fluid_force: Optional[np.ndarray] = None

@@ -191,6 +191,7 @@ def observe(model, t, theta, observables):
         out["sliding"], out["basal_sliding"] = model.sliding(t, theta)
     if "energies" in observables:
         out["energy_bending"], out["energy_sliding"], out["energy_basal"] = model.energies(t, theta)
+        out["energy_load"] = model.load_potential(t, theta)
     if "fluid" in observables:
         out["fluid_force"], out["fluid_torque"] = model.fluid_load(t, theta)
     return out

@@ -200,3 +200,13 @@ def test_newton_equilibrium_from_the_straight_state_small_force():
     m = Probe(force=(0.0, 1e-3)).build_model(BundleParameters(mu=10.0), 20)
     th, ok, it = newton_equilibrium(m, np.zeros(20))
     assert ok and np.max(np.abs(m.potential_gradient(0.0, th))) < 1e-15
+
+
+def test_probe_frames_record_the_load_potential():
+    """U - F.r_p is the Lyapunov function of the probe run: recorded per frame, it never increases."""
+    p = BundleParameters(mu=100.0, gamma=0.0)
+    res = simulate(p, Probe(force=(0.0, 2.0), position=0.5, duration=0.1), N=30, n_frames=41,
+                   rtol=1e-9, atol=1e-12)
+    total = res.energy + res.energy_load
+    assert res.energy_load[0] == pytest.approx(0.0, abs=1e-12) and res.energy_load[-1] < 0
+    assert np.all(np.diff(total) <= 1e-9 * np.abs(total).max())
