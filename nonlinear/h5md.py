@@ -53,6 +53,11 @@ LOCK_WAIT = 60.0
 XDMF_INTERVAL = 10.0
 
 
+def _time_axis(has_positions):
+    """Group holding the shared step/time datasets (the positions', else theta's)."""
+    return PATHS["positions"] if has_positions else PATHS["theta"]
+
+
 class NotATrajectory(ValueError):
     """The file is not a counterbend trajectory (or is unreadable)."""
 
@@ -162,7 +167,7 @@ class H5MDWriter(Tracker):
             return self._open()
 
     def _time_group(self, f):
-        return f[PATHS["positions"] if "positions" in self.fields else PATHS["theta"]]
+        return f[_time_axis("positions" in self.fields)]
 
     def start(self, run):
         import h5py
@@ -218,8 +223,7 @@ class H5MDWriter(Tracker):
             box = bundle.create_group("box")
             box.attrs["dimension"] = np.int32(2)
             box.attrs["boundary"] = np.array([b"none", b"none"])
-            first = PATHS["positions"] if "positions" in self.fields else PATHS["theta"]
-            g = f.create_group(first)
+            g = f.create_group(_time_axis("positions" in self.fields))
             chunk = 64
             step = g.create_dataset("step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(chunk,))
             tds = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
@@ -397,7 +401,7 @@ def repair(path):
         for name in src:
             src.copy(src[name], dst, name=name)
         # copies of separate groups do not share objects: restore the single time axis
-        first = PATHS["positions"] if PATHS["positions"] + "/value" in dst else PATHS["theta"]
+        first = _time_axis(PATHS["positions"] + "/value" in dst)
         for p in PATHS.values():
             if p != first and p + "/value" in dst:
                 for axis in ("step", "time"):
@@ -429,7 +433,7 @@ def load(path):
         except NotATrajectory:
             scene = None
         N = int(par["N"])
-        first = PATHS["positions"] if PATHS["positions"] + "/value" in f else PATHS["theta"]
+        first = _time_axis(PATHS["positions"] + "/value" in f)
         present = [p for p in PATHS.values() if p + "/value" in f]
         # an append torn by a kill may leave values longer than the time axis (or, in
         # files of older writers, shorter): only frames complete in every dataset count
@@ -483,7 +487,7 @@ def restart(path, progress=False, trackers=()):
         raise ValueError(f"cannot restart {path}: it holds no frames")
     info = prev.file_info
     t0, t1 = prev.scene.t_span
-    window = getattr(prev.scene, "analysis_window", 0.0)
+    window = prev.scene.analysis_window
     eps = 1e-12 * max(1.0, abs(t1))
     j = prev.t.size - 1
     if window > 0:

@@ -43,8 +43,10 @@ import math
 
 import numpy as np
 
+from counterbend.linear._checks import check_scalar
+
 from .model import BundleModel
-from .scenes import ConstantBase, _finite
+from .scenes import ConstantBase, _finite, _positive
 
 #: default relative stop tolerance: the run stops when max|thetadot| <
 #: STOP_TOLERANCE * |F| (relaxation time unit). The round-off floor of the
@@ -85,19 +87,12 @@ class Probe:
         if len(f) != 2:
             raise ValueError(f"force must be a pair (Fx, Fy), got {self.force!r}")
         object.__setattr__(self, "force", (_finite("force Fx", f[0]), _finite("force Fy", f[1])))
-        sp = _finite("position", self.position)
-        if not (0.0 < sp <= 1.0):
-            raise ValueError(f"position must be in (0, 1], got {self.position!r}")
-        object.__setattr__(self, "position", sp)
+        object.__setattr__(self, "position",
+                           check_scalar(self.position, "position", 0.0, 1.0, low_open=True))
         object.__setattr__(self, "clamp_angle", _finite("clamp_angle", self.clamp_angle))
-        d = _finite("duration", self.duration)
-        if not d > 0:
-            raise ValueError(f"duration must be in (0, inf), got {self.duration!r}")
-        object.__setattr__(self, "duration", d)
-        tol = _finite("tolerance", self.tolerance)
-        if not (0.0 < tol < 1.0):
-            raise ValueError(f"tolerance must be in (0, 1), got {self.tolerance!r}")
-        object.__setattr__(self, "tolerance", tol)
+        object.__setattr__(self, "duration", _positive("duration", self.duration))
+        object.__setattr__(self, "tolerance", check_scalar(self.tolerance, "tolerance", 0.0, 1.0,
+                                                           low_open=True, high_open=True))
         if not isinstance(self.polish, bool):
             raise ValueError(f"polish must be True or False, got {self.polish!r}")
 

@@ -52,7 +52,8 @@ class SimulationFailed(RuntimeError):
 def _check_inputs(params, scene, N, n_frames):
     if not isinstance(params, BundleParameters):
         raise ValueError(f"params must be a BundleParameters, got {type(params).__name__}")
-    for hook in ("build_model", "initial_state", "analyse", "t_span"):
+    for hook in ("build_model", "initial_state", "analyse", "t_span", "analysis_window",
+                 "stop_tolerance"):
         if not hasattr(scene, hook):
             raise ValueError(f"scene must be a counterbend scene (Actuation, Relaxation, Probe, "
                              f"TransverseDrive), got {type(scene).__name__}")
@@ -185,8 +186,7 @@ def observe(model, t, theta, observables):
     """Per-frame quantities of one state (only the requested observables)."""
     out = {"theta": np.array(theta, dtype=float)}
     if "positions" in observables:
-        pos = getattr(model, "joint_positions", None)
-        out["positions"] = pos(t, theta) if pos is not None else model.positions(theta)
+        out["positions"] = model.joint_positions(t, theta)
     if "sliding" in observables:
         out["sliding"], out["basal_sliding"] = model.sliding(t, theta)
     if "energies" in observables:
@@ -291,9 +291,9 @@ def simulate(params, scene, N=80, rtol=1e-6, atol=1e-8, method=DEFAULT_METHOD,
         tr.start(run)
 
     frames = _Frames(trackers, model, observables, block_size)
-    window = getattr(scene, "analysis_window", 0.0)
+    window = scene.analysis_window
     sample = DenseSample(t_start, t1, False)
-    stop_tol = getattr(scene, "stop_tolerance", None)
+    stop_tol = scene.stop_tolerance
     k = skip
     if k < times.size and times[k] <= t_start:      # fresh run: frame at t0
         frames.add(times[k], y0)
@@ -415,7 +415,7 @@ def find_periodic(params, scene, N=80, rtol=1e-9, atol=1e-11, method=DEFAULT_MET
 
     from scipy.optimize import NoConvergence, anderson, newton_krylov
 
-    if getattr(scene, "analysis_window", 0.0) != 2.0 * math.pi or not hasattr(scene, "periods"):
+    if getattr(scene, "analysis_window", None) != 2.0 * math.pi or not hasattr(scene, "periods"):
         raise ValueError(f"find_periodic needs a periodically driven scene (Actuation, "
                          f"TransverseDrive), got {type(scene).__name__}")
     if solver not in ("anderson", "newton_krylov"):

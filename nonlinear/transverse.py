@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from .model import BundleModel
-from .scenes import ConstantBase, _finite
+from .scenes import ConstantBase, _finite, _positive, segment_midpoints
 
 BASES = ("clamped", "hinged")
 STARTS = ("rest", "linear")
@@ -174,10 +174,7 @@ class TransverseDrive:
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude))
         if self.base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {self.base!r}")
-        p = _finite("periods", self.periods)
-        if not p > 0:
-            raise ValueError(f"periods must be in (0, inf), got {self.periods!r}")
-        object.__setattr__(self, "periods", p)
+        object.__setattr__(self, "periods", _positive("periods", self.periods))
         if self.start not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
         object.__setattr__(self, "clamp_angle", _finite("clamp_angle", self.clamp_angle))
@@ -199,8 +196,7 @@ class TransverseDrive:
         N = int(N)
         if self.start == "rest":
             return np.full(N, self.clamp_angle)
-        s = (np.arange(N) + 0.5) / N
-        return np.asarray(self.linear(params).theta(s, 0.0), float).reshape(N)
+        return np.asarray(self.linear(params).theta(segment_midpoints(N), 0.0), float).reshape(N)
 
     def build_model(self, params, N):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
