@@ -126,10 +126,9 @@ def _summary(res, path):
 
 def _run(args) -> int:
     import os
-    import tempfile
 
     from .h5md import H5MDWriter, restart
-    from .scenefile import DEFAULT_SCENE, load_scene_file
+    from .scenefile import DEFAULT_SCENE, load_scene_file, load_scene_text
     from .simulation import SimulationFailed, simulate
 
     if args.restart:
@@ -152,12 +151,7 @@ def _run(args) -> int:
             print(_summary(whole, args.restart))
         return 0
     if args.scene is None:
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, f"{DEFAULT_SCENE}.toml")
-            with open(path, "w") as fh:
-                fh.write(_scene_text(DEFAULT_SCENE))
-            spec = load_scene_file(path)
-        spec.path = f"(shipped scene '{DEFAULT_SCENE}')"
+        spec = load_scene_text(_scene_text(DEFAULT_SCENE), f"(shipped scene '{DEFAULT_SCENE}')")
         stem = DEFAULT_SCENE
     else:
         spec = load_scene_file(args.scene)

@@ -143,13 +143,17 @@ def _wrap(reader, where, exc):
 
 def load_scene_file(path) -> SceneSpec:
     """Parse and validate a scene file (nothing runs)."""
-    reader = _Reader(path)
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
     except OSError as exc:
         raise SceneFileError(f"{os.fspath(path)}: cannot read the scene file ({exc.strerror})") from None
-    text = raw.decode("utf-8", errors="replace")
+    return load_scene_text(raw.decode("utf-8", errors="replace"), path)
+
+
+def load_scene_text(text, name) -> SceneSpec:
+    """Parse and validate scene-file text; ``name`` (a path) prefixes every error."""
+    reader = _Reader(name)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
