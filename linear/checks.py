@@ -4,17 +4,32 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
+__all__ = ["MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
            "check_mu", "check_positive", "check_positive_int", "check_range", "check_scalar",
            "check_sp"]
 
 
+#: largest Sp: beyond, the boundary layer 1/Sp is so thin that Upsilon_x loses digits
+#: (relative error ~1e-9 at 1e4, 6e-7 at 1e5, 2e-3 at 1e7 against its Sp -> inf limit)
+SP_MAX = 1e4
+#: largest mu: beyond, products such as mu * amplitude^2 overflow (1e300 does)
+MU_MAX = 1e20
+
+
 def as_float_array(value, name: str) -> np.ndarray:
-    """Convert ``value`` to a float array, rejecting non-numeric input by name."""
+    """Convert ``value`` to a float array, rejecting non-numeric input (strings, booleans,
+    None) by name."""
+    bad = isinstance(value, (str, bytes, bool, np.bool_)) or value is None
     try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number or array of real numbers, got {value!r}") from None
+        arr = None if bad else np.asarray(value)
+        bad = bad or arr.dtype.kind not in "iuf"
+        if not bad:
+            return np.asarray(arr, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        bad = True
+    text = repr(value)
+    raise ValueError(f"{name} must be a real number or array of real numbers, got "
+                     f"{text if len(text) <= 60 else text[:57] + '...'}") from None
 
 
 def check_range(value, name: str, low=None, high=None, low_open=False, high_open=False,
@@ -46,7 +61,7 @@ def check_range(value, name: str, low=None, high=None, low_open=False, high_open
 
 
 def check_mu(mu) -> np.ndarray:
-    return check_range(mu, "mu (sliding resistance)", low=0.0)
+    return check_range(mu, "mu (sliding resistance)", low=0.0, high=MU_MAX)
 
 
 def check_gamma(gamma) -> np.ndarray:
@@ -54,7 +69,7 @@ def check_gamma(gamma) -> np.ndarray:
 
 
 def check_sp(sp) -> np.ndarray:
-    return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True)
+    return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True, high=SP_MAX)
 
 
 def check_amplitude(amplitude) -> np.ndarray:
@@ -75,10 +90,12 @@ def check_arclength(s) -> np.ndarray:
 
 def check_scalar(value, name: str, low=None, high=None, low_open=False, high_open=False) -> float:
     """One finite real number in the given range, as a float (messages as check_range)."""
-    if isinstance(value, bool) or np.ndim(value) != 0:
+    if isinstance(value, (bool, np.bool_, str, bytes)) or value is None or np.ndim(value) != 0:
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
+    except OverflowError:                      # an int beyond the float range
+        v = float("inf") if value > 0 else float("-inf")
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
     return float(check_range(v, name, low, high, low_open, high_open))

@@ -14,13 +14,22 @@ import warnings
 
 from .units import ParameterWarning
 
-__all__ = ["build_parser", "main"]
+__all__ = ["OneLineParser", "build_parser", "main"]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its usage errors in one line (exit 2): ``counterbend run: error:
+    argument --grading: invalid float value: 'x' (counterbend run --help)``; subcommand
+    parsers are of the same class (``add_subparsers`` makes them so)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} ({self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     from counterbend.linear import cli as linear_cli
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="counterbend",
         description="Cross-linked filament bundles (flagella, cilia) in viscous fluid: "
                     "linear theory and nonlinear simulation.")
@@ -310,6 +319,15 @@ def _nonempty(value, what):
         raise UserError(f"{what}: the file name is empty")
 
 
+def _out_dir(path, what="-o/--out"):
+    """An output directory: not empty, and not an existing file (exit 2, one line)."""
+    import os
+    _nonempty(path, what)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UserError(f"{what} {path}: exists and is not a directory; give a directory")
+    return path
+
+
 class RunEnded(Exception):
     """A run that ended with an exit status other than 0 (message already printed)."""
 
@@ -351,7 +369,7 @@ def _export(args) -> int:
         raise UserError("export: say what to write, --vtk and/or --xdmf")
     _nonempty(args.trajectory, "trajectory")
     if args.out is not None:
-        _nonempty(args.out, "-o/--out")
+        _out_dir(args.out)
     if args.vtk:
         import os
 
@@ -385,7 +403,7 @@ def _plot(args) -> int:
     import os
 
     from .plotting import plot_trajectory
-    out = args.out or os.path.splitext(os.path.basename(args.trajectory))[0] + "_plots"
+    out = _out_dir(args.out or os.path.splitext(os.path.basename(args.trajectory))[0] + "_plots")
     for path in plot_trajectory(args.trajectory, out, units=args.units):
         print(path)
     return 0
@@ -404,12 +422,14 @@ def _animate(args) -> int:
 
 def _validate(args) -> int:
     from counterbend.validation.suite import main as suite_main
+    _out_dir(args.out)
     return suite_main(["--out", args.out] + (["--quick"] if args.quick else []))
 
 
 def _figures(args) -> int:
     from counterbend.validation.paper_figures import make_figures
 
+    _out_dir(args.out)
     for path in make_figures(args.out, which=args.only, quick=args.quick):
         print(path)
     return 0

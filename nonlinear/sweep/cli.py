@@ -60,6 +60,8 @@ def handle(args) -> int:
         raise ValueError("--retry-failed needs --resume")
     if args.resume and args.force:
         raise ValueError("give either --resume or --force, not both")
+    if args.output is not None and not args.output.strip():
+        raise ValueError("-o/--output: the file name is empty")
     spec = load_sweep_file(args.file)
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + ".nc"
     if not args.quiet:
@@ -107,7 +109,11 @@ def _plot(args) -> int:
             raise ValueError(f"--plot takes no --{name}")
     if args.resume or args.force or args.retry_failed:
         raise ValueError("--plot takes no --resume, --retry-failed or --force")
+    if args.output is not None and not args.output.strip():
+        raise ValueError("-o/--output: the directory name is empty")
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + "_plots"
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ValueError(f"-o/--output {out}: exists and is not a directory; give a directory")
     for path in plot_sweep(args.file, out, observables=args.only):
         print(path)
     return 0

@@ -243,7 +243,7 @@ def load_sweep_text(text, name) -> SweepSpec:
         r.fail("[[zip]]", "expected tables ([[zip]] with keys of equal-length lists)")
     for i, z in enumerate(zips, 1):
         z = dict(z)
-        dim = r.string(f"[[zip]] {i} name", z.pop("name")) if "name" in z else f"zip{i}"
+        dim = _dim_name(r, f"[[zip]] {i} name", z.pop("name")) if "name" in z else f"zip{i}"
         z = _flatten(z)
         if not z:
             r.fail(f"[[zip]] {dim}", "no keys: give two or more lists of equal length")
@@ -255,6 +255,10 @@ def load_sweep_text(text, name) -> SweepSpec:
         if len(set(lengths.values())) > 1:
             r.fail(f"[zip {dim}]", "zipped lists must have equal lengths, got "
                    + ", ".join(f"{k}: {n}" for k, n in lengths.items()))
+        rows = list(zip(*vals.values()))
+        if len(set(rows)) != len(rows):
+            dup = next(x for x in rows if rows.count(x) > 1)
+            r.fail(f"[zip {dim}]", f"repeated row {dict(zip(vals, dup))} (each case once)")
         factors.append(Factor(dim, "zip", vals, sp))
     if "sample" in data:
         factors.append(_sample_factor(r, data["sample"], allowed))
@@ -389,6 +393,15 @@ def _value(r, where, v):
     return v
 
 
+def _dim_name(r, where, value):
+    """A zip or sample group's dimension name: a netCDF name (no '/', not empty)."""
+    name = r.string(where, value)
+    if not name.strip() or "/" in name or name != name.strip() or name == "status":
+        r.fail(where, f"expected a non-empty name without '/' or surrounding spaces "
+                      f"(and not 'status'), got {name!r}")
+    return name
+
+
 def _axis_values(r, where, key, v, unique=True):
     """Values of one axis: a list, {lin = [a, b, n]} or {log = [a, b, n]}."""
     if isinstance(v, dict):
@@ -402,6 +415,8 @@ def _axis_values(r, where, key, v, unique=True):
         n = r.number(f"{where} {how}[2]", args[2], integer=True)
         if n < 1:
             r.fail(f"{where} {how}[2]", f"the number of values must be >= 1, got {n}")
+        if n > MAX_CASES:
+            r.fail(f"{where} {how}[2]", f"the number of values must be <= {MAX_CASES}, got {n}")
         if how == "log":
             if a <= 0 or b <= 0:
                 r.fail(where, f"{{log = [a, b, n]}} needs a > 0 and b > 0, got a = {a!r}, b = {b!r}")
@@ -441,15 +456,15 @@ def _sample_factor(r, table, allowed):
     if "n" not in t:
         r.fail("[sample] n", "missing key: the number of samples")
     n = r.number("[sample] n", t.pop("n"), integer=True)
-    if n < 1:
-        r.fail("[sample] n", f"must be an integer >= 1, got {n}")
+    if not 1 <= n <= MAX_CASES:
+        r.fail("[sample] n", f"must be an integer in [1, {MAX_CASES}], got {n}")
     if "seed" not in t:
         r.fail("[sample] seed", "missing key: the random seed (an integer), so that the sweep "
                                 "can be resumed and repeated")
     seed = r.number("[sample] seed", t.pop("seed"), integer=True)
     if seed < 0:
         r.fail("[sample] seed", f"must be an integer >= 0, got {seed}")
-    dim = r.string("[sample] name", t.pop("name")) if "name" in t else "sample"
+    dim = _dim_name(r, "[sample] name", t.pop("name")) if "name" in t else "sample"
     ranges = _flatten(t)
     if not ranges:
         r.fail("[sample]", "no keys to sample: give ranges such as \"bundle.Sp\" = [1, 16]")

@@ -204,12 +204,15 @@ def read_results(path):
     {name: (dims, values, attrs)}, variables {name: array}, status array."""
     import h5netcdf
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise NotASweepFile(f"{path}: is a directory, not a results file")
     try:
         f = h5netcdf.File(path, "r")
     except FileNotFoundError:
         raise NotASweepFile(f"{path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise NotASweepFile(f"{path}: not a readable netCDF-4/HDF5 file ({exc})") from None
+    except (OSError, ValueError) as exc:           # HDF5's messages run over several lines
+        why = " ".join(str(exc).split())
+        raise NotASweepFile(f"{path}: not a readable netCDF-4/HDF5 file ({why[:200]})") from None
     with f:
         attrs = {k: _plain(v) for k, v in f.attrs.items()}
         if attrs.get("format") != FORMAT or "status" not in f.variables:
