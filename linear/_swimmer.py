@@ -84,7 +84,7 @@ def head_drag_coefficients(head_radius, head_aspect=1.0, viscosity=DEFAULT_VISCO
 
     which tend to the sphere's ``6 pi eta a`` and ``8 pi eta a^3`` as ``e -> 0``.
     """
-    a = check_scalar(head_radius, "head_radius (units of L)", low=0.0)
+    a = check_scalar(head_radius, "head_radius (units of L)", low=0.0, high=1e100)
     # beyond 1e6 the slender-spheroid logarithms lose their digits (arctanh(1) at 1e12)
     asp = check_scalar(head_aspect, "head_aspect (semi-major/semi-minor axis)", low=1.0, high=1e6)
     eta = check_scalar(viscosity, "viscosity (eta/zeta_perp)", low=0.0, low_open=True)
@@ -344,7 +344,7 @@ def swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=0.0, drag_ratio=0
     A = check_scalar(amplitude, "amplitude (active force, units E/(a L^2))", low=-1e100,
                      high=1e100)                 # U ~ A^2 must stay a float
     k = check_scalar(wavenumber, "wavenumber (per L)", low=-MAX_WAVENUMBER, high=MAX_WAVENUMBER)
-    b = check_scalar(head_radius, "head_radius (units of L)", low=0.0)
+    b = check_scalar(head_radius, "head_radius (units of L)", low=0.0, high=1e100)
     r = check_scalar(drag_ratio, "drag_ratio (zeta_par/zeta_perp)", low=0.0, high=10.0, low_open=True)
     if head_drag is None:
         drags = head_drag_coefficients(b, head_aspect, viscosity)

@@ -10,8 +10,9 @@ __all__ = ["MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arcle
 
 
 #: largest Sp: beyond, the boundary layer 1/Sp is so thin that Upsilon_x loses digits
-#: (relative error ~1e-9 at 1e4, 6e-7 at 1e5, 2e-3 at 1e7 against its Sp -> inf limit)
-SP_MAX = 1e4
+#: (relative error ~1e-9 at 1e4, 6e-7 at 1e5, 8e-5 at 1e6, 2e-3 at 1e7 against its
+#: Sp -> inf limit); the simulator's Sp <= N <= 20000 stays inside
+SP_MAX = 1e5
 #: largest mu: beyond, products such as mu * amplitude^2 overflow (1e300 does)
 MU_MAX = 1e20
 

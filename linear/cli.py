@@ -15,18 +15,24 @@ __all__ = ["add_parser", "run"]
 PAPER_DEFAULT = dict(Sp=4.0, mu=100.0, gamma=0.0, amplitude=PAPER_AMPLITUDE)
 
 
+#: at most this many arclength points (--points) or values (start:stop:count) in a table
+POINTS_MAX = 100_001
+#: at most this many relaxation modes (-n)
+MODES_MAX = 100                 # n = 50 takes ~10 s, 200 ~90 s
+
+
 def _floats(text):
     """``1,2,4`` or ``0:5:11`` (start:stop:count, inclusive) → list of floats."""
     try:
         if ":" in text:
             a, b, n = text.split(":")
-            if int(n) < 1:
+            if not 1 <= int(n) <= POINTS_MAX:
                 raise ValueError
             return list(np.linspace(float(a), float(b), int(n)))
         return [float(x) for x in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected a comma list like 1,2,4 or start:stop:count with count >= 1, got {text!r}") from None
+            f"expected a comma list like 1,2,4 or start:stop:count with count in [1, {POINTS_MAX}], got {text!r}") from None
 
 
 def add_parser(sub):
@@ -233,6 +239,11 @@ def _print_map(m):
     print("separatrix (mu, gamma): " + ", ".join(f"({a:.4g}, {b:.4g})" for a, b in zip(m.separatrix_mu, m.separatrix_gamma)))
 
 
+def _check_points(points):
+    if not 2 <= points <= POINTS_MAX:
+        raise ValueError(f"--points must be an integer in [2, {POINTS_MAX}], got {points}")
+
+
 def run(args) -> int:
     cmd = args.linear_command
     if cmd is None:
@@ -246,8 +257,7 @@ def run(args) -> int:
             _print_relaxation(rep["relaxation"])
         return 0
     if cmd == "actuation":
-        if args.points < 2:
-            raise ValueError(f"--points must be an integer >= 2, got {args.points}")
+        _check_points(args.points)
         rep = actuation_report(args.Sp, args.mu, args.gamma, args.amplitude, args.points)
         printer = _print_actuation
     elif cmd == "force" and args.map:
@@ -261,13 +271,12 @@ def run(args) -> int:
         rep = force_report(args.Sp, args.mu, args.gamma, args.amplitude)
         printer = _print_force
     elif cmd == "swimmer":
-        if args.points < 2:
-            raise ValueError(f"--points must be an integer >= 2, got {args.points}")
+        _check_points(args.points)
         rep = swimmer_report(args)
         printer = _print_swimmer
     else:
-        if args.n < 1:
-            raise ValueError(f"-n must be an integer >= 1, got {args.n}")
+        if not 1 <= args.n <= MODES_MAX:
+            raise ValueError(f"-n must be an integer in [1, {MODES_MAX}], got {args.n}")
         rep = relaxation_report(args.mu, args.gamma, args.n, args.L)
         printer = _print_relaxation
     if args.json:

@@ -44,7 +44,7 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .simulation import (InputError, check_count, check_inputs, check_observables, check_real,
+from .simulation import (MAX_BEATS, InputError, check_count, check_inputs, check_observables, check_real,
                          default_warmup, find_periodic, frame_schedule, observe, scene_grid,
                          shoot, simulate)
 from .solvers import SolverStats, StiffIntegrator
@@ -531,6 +531,9 @@ class _Sim:
 def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol, method,
              grid, grading):
     own = method == METHOD and not getattr(scene, "compiled_bdf", True)
+    if n_frames is None and frame_interval is None:
+        raise InputError("n_frames", "n_frames must be an integer >= 2 (or give "
+                                     "frame_interval), got None")
     # a scene with no compiled form runs one at a time with "auto"
     check_inputs(params, scene, N, n_frames, rtol, atol, "auto" if own else method,
                  frame_interval, grid, grading)
@@ -762,9 +765,10 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
     if not isinstance(solver, str) or solver not in ("anderson", "newton_krylov"):
         raise InputError("solver", f"solver must be 'anderson' or 'newton_krylov', got "
                                    f"{brief(solver)}")
-    check_count("maxiter", maxiter, 1)
-    if warmup is not None:
-        check_count("warmup", warmup, 0)
+    if check_count("maxiter", maxiter, 1) > MAX_BEATS:
+        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got {maxiter}")
+    if warmup is not None and check_count("warmup", warmup, 0) > MAX_BEATS:
+        raise InputError("warmup", f"warmup must be an integer in [0, {MAX_BEATS}] beats, got {warmup}")
     bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
     tols = _per_problem("tol", tol, len(bl))
     for i, t in enumerate(tols):

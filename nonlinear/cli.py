@@ -510,7 +510,8 @@ def _main(argv) -> int:
     # SIGTERM (kill, batch-scheduler time limits): the run stops after its current step,
     # finishes the trajectory file and marks it "failed: terminated (SIGTERM)"
     args.sigterm = SignalStop(reason=TERMINATED)
-    args.sigterm.install()
+    if args.handler is _run:           # other commands: SIGTERM ends them at once (exit 143)
+        args.sigterm.install()
     try:
         with warnings.catch_warnings():    # warnings as one line each, restored afterwards
             warnings.simplefilter("default")

@@ -96,7 +96,7 @@ def check_grid(grid, grading=None):
     lo, hi = GRADING_RANGE
     ok = (not isinstance(grading, bool) and isinstance(grading, (int, float, np.integer,
                                                                    np.floating))
-          and math.isfinite(float(grading)) and lo <= float(grading) <= hi)
+          and lo <= grading <= hi and math.isfinite(float(grading)))
     if not ok:
         raise ValueError(f"grading (segment density ratio, layers to middle) must be in "
                          f"[{lo:g}, {hi:g}], got {brief(grading)}")

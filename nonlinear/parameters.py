@@ -50,7 +50,7 @@ def _check_sp(value):
     """Sp is optional (NaN = not given: unactuated scenes do not use it)."""
     if value is None:
         return math.nan
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isnan(value):
+    if isinstance(value, float) and math.isnan(value):
         return math.nan
     return _check_range("Sp", value, 0.0, math.inf, lo_open=True, hi_open=True)
 

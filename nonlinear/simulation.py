@@ -10,6 +10,7 @@ written stays readable and is marked ``failed: <reason>``.
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from contextlib import nullcontext
@@ -37,7 +38,7 @@ from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
 from .units import ParameterWarning, warn_parameters
 from .xdmf import XDMFWriter
 
-__all__ = ["BLOCK_SIZE", "InputError", "MAX_FRAMES", "N_MAX", "Numerics", "OutputFailed", "Recording",
+__all__ = ["BLOCK_SIZE", "InputError", "MAX_BEATS", "MAX_FRAMES", "N_MAX", "Numerics", "OutputFailed", "Recording",
            "SimulationFailed", "Start", "build_model", "check_count", "check_error_estimate",
            "check_inputs", "check_numerics", "check_observables", "check_real",
            "default_warmup", "find_periodic", "frame_schedule", "observe", "period_map",
@@ -72,6 +73,8 @@ class OutputFailed(SimulationFailed):
 #: below any tolerance); more segments buy no accuracy, only minutes and memory, and the
 #: chain's stiffness (N/Sp)^4 approaches 1/eps.
 N_MAX = 20_000
+#: at most this many beats of warm-up or shooting iterations in find_periodic (as periods)
+MAX_BEATS = 10_000
 #: most segments for the dense-Jacobian methods (LSODA, BDF, Radau): an N x N Jacobian
 #: and an O(N^3) factorisation (N = 2000: 32 MB per matrix, ~1 s per factorisation)
 DENSE_N_MAX = 2_000
@@ -509,6 +512,12 @@ class _Run:
     """One run: set-up (checks, model, schedule, observers), the step loop, the end."""
 
     def __init__(self, params, scene, num, rec, st, trackers):
+        if rec.n_frames is None and rec.frame_interval is None:
+            raise InputError("n_frames", "n_frames must be an integer >= 2 (or give "
+                                         "frame_interval), got None")
+        if rec.file is not None and not isinstance(rec.file, (str, os.PathLike)):
+            raise InputError("output", f"output must be a file name (str or os.PathLike), "
+                                       f"got {brief(rec.file)}")
         check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
                       rec.frame_interval, num.grid, num.grading)
         self.observables = _check_observables(rec.observables, scene)
@@ -532,7 +541,7 @@ class _Run:
         else:
             try:
                 self.y0 = np.asarray(st.initial, dtype=float)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 self.y0 = np.empty(0)
             size = self.model.state_size
             if self.y0.shape != (size,) or not np.all(np.isfinite(self.y0)):
@@ -779,9 +788,10 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
         raise ValueError(f"solver must be 'anderson' or 'newton_krylov', got {brief(solver)}")
     check_inputs(params, scene, N, n_frames, rtol, atol, method, grid=grid, grading=grading)
     _real("tol", tol, 0.0, 1.0, low_open=True)
-    _count("maxiter", maxiter, 1)
-    if warmup is not None:
-        _count("warmup", warmup, 0)
+    if _count("maxiter", maxiter, 1) > MAX_BEATS:
+        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got {maxiter}")
+    if warmup is not None and _count("warmup", warmup, 0) > MAX_BEATS:
+        raise InputError("warmup", f"warmup must be an integer in [0, {MAX_BEATS}] beats, got {warmup}")
     levels = check_error_estimate(params, scene, Numerics(N=N, rtol=rtol, atol=atol, method=method,
                                                           grid=grid, grading=grading,
                                                           error_estimate=error_estimate))

@@ -151,12 +151,12 @@ def test_sliding_includes_basal_part():
 
 
 @pytest.mark.parametrize("kwargs,fragment", [
-    (dict(Sp=0.0, mu=1, gamma=0), "Sp (sperm number) must be in (0, 10000]"),
+    (dict(Sp=0.0, mu=1, gamma=0), "Sp (sperm number) must be in (0, 100000]"),
     (dict(Sp=-1.0, mu=1, gamma=0), "Sp"),
     (dict(Sp=1.0, mu=-1, gamma=0), "mu (sliding resistance) must be in [0, 1e\\+20]"),
     (dict(Sp=1.0, mu=1, gamma=1.5), "gamma (basal compliance) must be in [0, 1]"),
     (dict(Sp=1.0, mu=1, gamma=-0.1), "gamma"),
-    (dict(Sp=float("nan"), mu=1, gamma=0), "Sp (sperm number) must be finite and in (0, 10000], got NaN"),
+    (dict(Sp=float("nan"), mu=1, gamma=0), "Sp (sperm number) must be finite and in (0, 100000], got NaN"),
     (dict(Sp=1.0, mu=float("nan"), gamma=0), "mu (sliding resistance) must be finite and in [0, 1e\\+20], got NaN"),
     (dict(Sp=1.0, mu=float("inf"), gamma=0), "must be finite"),
 ])

@@ -30,6 +30,8 @@ def _known(values):
             name = name.strip()
             if not sep or not name:
                 raise ValueError(f"--known expects NAME=VALUE (e.g. gamma=0), got {part!r}")
+            if name in out:
+                raise ValueError(f"--known {name}: given twice ({out[name]:g} and {val})")
             try:
                 out[name] = float(val)
             except ValueError:
@@ -58,6 +60,8 @@ def _common(p):
                         "mcmc (emcee posterior; pip install 'counterbend[mcmc]')")
     p.add_argument("--mcmc-steps", type=int, default=600, metavar="STEPS",
                    help="--method mcmc: steps per walker (default 600; first half discarded)")
+    p.add_argument("--force-overwrite", action="store_true",
+                   help="overwrite an existing --json file")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--verbose", action="store_true", help="print the fit's progress")
 
@@ -132,6 +136,14 @@ def _fit(args):
               N_max=args.N_max, length=args.length, method=args.method,
               mcmc_steps=args.mcmc_steps,
               progress=(lambda m: print(m, file=sys.stderr)) if args.verbose else None)
+    for flag in ("json", "plot"):
+        if getattr(args, flag) is not None and not getattr(args, flag).strip():
+            raise ValueError(f"--{flag}: the name is empty")
+    if args.json and os.path.exists(args.json) and os.path.exists(args.data) and \
+            os.path.samefile(args.json, args.data):
+        raise ValueError(f"--json {args.json}: is the data file itself; choose another name")
+    if args.json and os.path.isfile(args.json) and not args.force_overwrite:
+        raise ValueError(f"--json {args.json}: exists; use --force-overwrite to replace it")
     if args.json and os.path.isdir(args.json):
         raise ValueError(f"--json {args.json}: is a directory")
     if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):

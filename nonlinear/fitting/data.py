@@ -218,6 +218,10 @@ def _frames_from_time(table, t):
     return [np.arange(starts[k], starts[k + 1]) for k in range(starts.size - 1)]
 
 
+#: largest |theta| in data (rad): 16 turns; larger angles are garbage, not a shape
+THETA_MAX = 100.0
+
+
 def _build(table, length, need_time, min_times):
     label = table.path
     if not (math.isfinite(length) and length > 0):
@@ -249,6 +253,10 @@ def _build(table, length, need_time, min_times):
                             f"this {'frame' if need_time else 'shape'}, at least "
                             f"{MIN_POINTS_PER_FRAME} needed"
                             + (" (x,y give one angle per chord)" if source == "x,y" else ""))
+        if np.max(np.abs(th)) > THETA_MAX:
+            k = int(np.argmax(np.abs(th)))
+            raise DataError(f"{label}: {where}: theta must be in [-{THETA_MAX:g}, {THETA_MAX:g}] "
+                            f"rad (a few turns at most), got {th[k]:g}")
         T.append(np.full(s.size, t[idx[0]]))
         S.append(s)
         TH.append(th)

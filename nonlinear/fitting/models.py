@@ -466,6 +466,10 @@ class BeatProblem(FitProblem):
         if span < need:
             raise ValueError(f"{data.path}: beat data span {span:g} in t, less than one period "
                              f"1/frequency = {period:g}: at least one period is needed")
+        if times.size > 1 and float(np.max(np.diff(times))) * float(frequency) >= 0.5:
+            raise ValueError(f"{data.path}: --frequency {frequency:g}: frames {np.max(np.diff(times)):g} "
+                             f"apart sample a period of {period:g} less than twice (Nyquist); "
+                             "the beat cannot be resolved")
         self.nuisance = ("A", "phi", "c0")
         # base angle per frame (smallest s, extrapolated to 0 by the two first points)
         base = np.empty(times.size)

@@ -11,6 +11,7 @@ import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
+from .._hdf5 import WriterLock
 from .observables import batch_key
 from .store import ResultStore
 from .worker import CaseRunner, run_batch_isolated
@@ -207,8 +208,22 @@ def run_sweep(spec, output, workers=None, scheduler=None, resume=False, force=Fa
     resume : continue an existing results file of the same sweep (only missing cases run;
         with ``retry_failed`` also the failed ones); otherwise an existing file is an error
         unless ``force``. Returns the :class:`ResultStore`. Raises SweepInterrupted on
-        Ctrl-C/SIGTERM after writing what finished."""
+        Ctrl-C/SIGTERM after writing what finished.  One sweep writes a results file at a
+        time: a second one on the same file is refused (WriterBusy, a ValueError), as
+        ``counterbend run`` refuses a second writer of a trajectory."""
     output = os.fspath(output)
+    if not os.path.isdir(os.path.dirname(os.path.abspath(output))):
+        raise FileNotFoundError(f"directory of {output} does not exist")
+    lock = WriterLock(output).acquire()
+    try:
+        return _run_locked(spec, output, workers, scheduler, resume, force, retry_failed,
+                           progress, write_interval, backend, batch_size)
+    finally:
+        lock.release()
+
+
+def _run_locked(spec, output, workers, scheduler, resume, force, retry_failed, progress,
+                write_interval, backend, batch_size):
     traj_dir = None
     if spec.trajectories:
         traj_dir = os.path.splitext(output)[0] + "_cases"
