@@ -80,8 +80,8 @@ def check_amplitude(amplitude) -> np.ndarray:
 def check_positive_int(n, name: str) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
-    if n < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {n}")
+    if not 1 <= n <= 10 ** 9:                  # (a count beyond a billion is garbage)
+        raise ValueError(f"{name} must be an integer in [1, 1e9], got {n}")
     return int(n)
 
 

@@ -26,13 +26,13 @@ def _floats(text):
     try:
         if ":" in text:
             a, b, n = text.split(":")
-            if not 1 <= int(n) <= POINTS_MAX:
+            if not (1 <= int(n) <= POINTS_MAX and np.isfinite(float(a)) and np.isfinite(float(b))):
                 raise ValueError
             return list(np.linspace(float(a), float(b), int(n)))
         return [float(x) for x in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected a comma list like 1,2,4 or start:stop:count with count in [1, {POINTS_MAX}], got {text!r}") from None
+            f"expected a comma list like 1,2,4 or finite start:stop:count with count in [1, {POINTS_MAX}], got {text!r}") from None
 
 
 def add_parser(sub):

@@ -44,7 +44,7 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .simulation import (MAX_BEATS, InputError, check_count, check_inputs, check_observables, check_real,
+from .simulation import (MAX_BEATS, InputError, check_count, check_max_steps, check_inputs, check_observables, check_real,
                          default_warmup, find_periodic, frame_schedule, observe, scene_grid,
                          shoot, simulate)
 from .solvers import SolverStats, StiffIntegrator
@@ -636,7 +636,7 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)
-    check_count("max_steps", max_steps, 1)
+    check_max_steps(max_steps)
     bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
     sims = [_check(i, _prepare, i, b, s, n, ini, n_frames, frame_interval, rtol, atol,
                    method, grid, grading) for i, (b, s, n, ini) in enumerate(zip(bl, sl, nl, il))]

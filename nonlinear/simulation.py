@@ -40,7 +40,7 @@ from .xdmf import XDMFWriter
 
 __all__ = ["BLOCK_SIZE", "InputError", "MAX_BEATS", "MAX_FRAMES", "N_MAX", "Numerics", "OutputFailed", "Recording",
            "SimulationFailed", "Start", "build_model", "check_count", "check_error_estimate",
-           "check_inputs", "check_numerics", "check_observables", "check_real",
+           "check_inputs", "check_max_steps", "check_numerics", "check_observables", "check_real",
            "default_warmup", "find_periodic", "frame_schedule", "observe", "period_map",
            "scene_grid", "shoot", "simulate"]
 
@@ -75,6 +75,8 @@ class OutputFailed(SimulationFailed):
 N_MAX = 20_000
 #: at most this many beats of warm-up or shooting iterations in find_periodic (as periods)
 MAX_BEATS = 10_000
+#: largest max_steps accepted
+MAX_STEPS_LIMIT = 10 ** 12
 #: most segments for the dense-Jacobian methods (LSODA, BDF, Radau): an N x N Jacobian
 #: and an O(N^3) factorisation (N = 2000: 32 MB per matrix, ~1 s per factorisation)
 DENSE_N_MAX = 2_000
@@ -323,6 +325,14 @@ def _check_observables(observables, scene=None):
 check_real, check_count, check_observables = _real, _count, _check_observables
 
 
+def check_max_steps(max_steps):
+    """An integer in [1, 1e12] (the compiled loop counts steps in 64 bits)."""
+    if _count("max_steps", max_steps, 1) > MAX_STEPS_LIMIT:
+        raise InputError("max_steps", f"max_steps must be an integer in [1, {MAX_STEPS_LIMIT:g}], "
+                                      f"got {brief(max_steps)}")
+    return int(max_steps)
+
+
 @dataclass(frozen=True)
 class Numerics:
     """How to integrate: N segments, tolerances, integrator, step budget, and the
@@ -521,7 +531,7 @@ class _Run:
         check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
                       rec.frame_interval, num.grid, num.grading)
         self.observables = _check_observables(rec.observables, scene)
-        _count("max_steps", num.max_steps, 1)
+        check_max_steps(num.max_steps)
         _count("block_size", rec.block_size, 1)
         self.params, self.scene, self.N = params, scene, int(num.N)
         if st.restart_of is None:

@@ -222,6 +222,13 @@ def _frames_from_time(table, t):
 THETA_MAX = 100.0
 
 
+def _check_theta(label, th, where):
+    if th.size and np.max(np.abs(th)) > THETA_MAX:
+        k = int(np.argmax(np.abs(th)))
+        raise DataError(f"{label}: {where}: theta must be in [-{THETA_MAX:g}, {THETA_MAX:g}] "
+                        f"rad (a few turns at most), got {th[k]:g}")
+
+
 def _build(table, length, need_time, min_times):
     label = table.path
     if not (math.isfinite(length) and length > 0):
@@ -241,6 +248,7 @@ def _build(table, length, need_time, min_times):
         if source == "theta":
             s, th = cols["s"][idx], cols["theta"][idx]
             _check_s(label, s, where)
+            _check_theta(label, th, where)
             th = np.unwrap(th)
         else:
             try:
@@ -253,10 +261,7 @@ def _build(table, length, need_time, min_times):
                             f"this {'frame' if need_time else 'shape'}, at least "
                             f"{MIN_POINTS_PER_FRAME} needed"
                             + (" (x,y give one angle per chord)" if source == "x,y" else ""))
-        if np.max(np.abs(th)) > THETA_MAX:
-            k = int(np.argmax(np.abs(th)))
-            raise DataError(f"{label}: {where}: theta must be in [-{THETA_MAX:g}, {THETA_MAX:g}] "
-                            f"rad (a few turns at most), got {th[k]:g}")
+        _check_theta(label, th, where)
         T.append(np.full(s.size, t[idx[0]]))
         S.append(s)
         TH.append(th)
