@@ -240,7 +240,7 @@ def _run_with(args, interrupt) -> int:
             print(_summary(whole, args.restart, _summary_units(whole.params, args.units)))
         return 0
     if args.scene is None:
-        spec = load_scene_text(_scene_text(DEFAULT_SCENE), f"(shipped scene '{DEFAULT_SCENE}')")
+        spec = load_scene_text(_scene_text(DEFAULT_SCENE), f"the shipped scene '{DEFAULT_SCENE}'")
         stem = DEFAULT_SCENE
     else:
         _nonempty(args.scene, "scene file")

@@ -472,3 +472,15 @@ def test_existing_results_and_foreign_files(reference, tmp_path, capsys):
     assert main(["sweep", sweep, "--workers", "0"]) == 2
     assert main(["sweep", sweep, "--scheduler", "local:x", "-o", str(tmp_path / "z.nc")]) == 2
     capsys.readouterr()
+
+
+def test_resume_of_a_complete_sweep_says_nothing_was_left(reference, tmp_path, capsys):
+    """`--out` as for `counterbend run`; a resume with every case done runs nothing and says so."""
+    import shutil
+    sweep, out = reference
+    done = str(tmp_path / "done.nc")
+    shutil.copy(out, done)
+    capsys.readouterr()
+    assert main(["sweep", sweep, "--out", done, "--resume"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == f"12 of 12 cases complete, 0 failed, 0 missing; nothing left to run -> {done}"

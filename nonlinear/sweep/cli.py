@@ -16,8 +16,9 @@ def add_parser(sub):
                     "linear solution for driven scenes) into one netCDF file that "
                     "xarray.open_dataset opens; or, with --plot, draw a results file.")
     sw.add_argument("file", help="sweep file (.toml), or with --plot a results file (.nc)")
-    sw.add_argument("-o", "--output", help="results file (default: <sweep file stem>.nc); "
-                                           "with --plot the output directory (default: <stem>_plots)")
+    sw.add_argument("-o", "--out", "--output", dest="output", metavar="PATH",
+                    help="results file (default: <sweep file stem>.nc); "
+                         "with --plot the output directory (default: <stem>_plots)")
     sw.add_argument("--workers", type=int, default=None,
                     help="worker processes of the local pool (default: the number of cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
@@ -88,8 +89,10 @@ def handle(args) -> int:
 
 def summary(store, out):
     done, failed, missing = store.counts()
+    ran = (f"{store.wall_s:.1f} s on {store.backend_name}" if store.backend_name != "nothing to run"
+           else "nothing left to run")
     lines = [f"{done} of {store.spec.n_cases} cases complete, {failed} failed, {missing} missing; "
-             f"{store.wall_s:.1f} s on {store.backend_name} -> {out}"]
+             f"{ran} -> {out}"]
     if failed:
         reasons = {}
         for s in store.status.reshape(-1):
