@@ -59,12 +59,22 @@ def late_decay_rate(res):
     return decay_rate(res.t, res.energy)
 
 
+#: energies below this fraction of the largest one (shape amplitudes below 1e-6 of the
+#: largest) are the integrator's absolute-tolerance noise, not a decaying shape
+ENERGY_FLOOR = 1e-12
+
+
 def decay_rate(t, energy):
     """-d ln E / dt / 2 fitted over the second half of the frames ``t`` (None with fewer
-    than 5 frames of positive energy there)."""
+    than 5 frames there whose energy is above ``ENERGY_FLOOR`` of the largest: a shape
+    relaxed to round-off has no measurable rate)."""
     t = np.asarray(t, float)
     e = np.asarray(energy, float)
-    keep = (t >= t[0] + 0.5 * (t[-1] - t[0])) & (e > 0) & np.isfinite(e)
+    finite = np.isfinite(e)
+    if not finite.any():
+        return None
+    floor = ENERGY_FLOOR * float(np.max(e[finite]))
+    keep = (t >= t[0] + 0.5 * (t[-1] - t[0])) & (e > floor) & finite
     if np.count_nonzero(keep) < 5:
         return None
     slope = np.polyfit(t[keep], np.log(e[keep]), 1)[0]
@@ -210,6 +220,11 @@ def summary_lines(res, path, units=None):
                          f"{_pm(res, 'decay_rate')} (units of E/(zeta_perp L^4)){phys}")
             lines.append(f"  linear theory, first clamped mode: lambda_1^4 = {lam4:.6g}; relative "
                          f"difference = {_pct(relative_difference(rate, lam4))}")
+        elif rate is None and res.energy_bending is not None:
+            lines.append("late decay rate of the shape: not measured (fewer than 5 frames in the "
+                         "second half of the run with an elastic energy above 1e-12 of its "
+                         "largest: the shape had relaxed to the integrator's noise; shorten "
+                         "[scene] duration)")
     if kind == "probe" and "counterbend" in out:
         f = np.asarray(res.scene.force, float)
         fphys = (f" = ({f[0] * sc['force']:.4g}, {f[1] * sc['force']:.4g}) "

@@ -108,3 +108,22 @@ def test_mode_initial_shape_and_energy_outputs():
     assert res.energy_basal.shape == (3,) and np.all(res.energy_basal == 0.0)  # gamma = 0
     assert res.upsilon_x is None and res.harmonic_amplitude is None
     assert res.stats.nfev > 0 and res.stats.steps > 0
+
+
+def test_decay_rate_is_not_measured_once_the_shape_is_integrator_noise():
+    """A relaxation run far past its decay (energy at the solver's absolute-tolerance noise in
+    the second half) reports no rate rather than the slope of the noise; a resolved one is
+    unchanged (the shipped scene's 310.001 against lambda_1^4 = 310.13)."""
+    from counterbend.nonlinear.report import decay_rate, summary_lines
+    p = BundleParameters(mu=100, gamma=0)
+    long = simulate(p, Relaxation(initial=("mode", 1, 0.8), duration=20.0), N=40, rtol=1e-7,
+                    atol=1e-8, n_frames=101, observables=("energies",))
+    assert long.energy[-1] < 1e-20 * long.energy[0]
+    assert decay_rate(long.t, long.energy) is None
+    text = "\n".join(summary_lines(long, "x.h5"))
+    assert "late decay rate of the shape: not measured" in text and "relative difference" not in text
+    t = np.linspace(0, 1, 101)
+    clean = np.exp(-2 * 7.0 * t)
+    assert decay_rate(t, clean) == pytest.approx(7.0, rel=1e-12)
+    floor = np.where(t < 0.3, clean, 1e-14 * np.abs(np.sin(50 * t)) + 1e-30)   # noise from t = 0.3
+    assert decay_rate(t, floor) is None

@@ -25,10 +25,12 @@ simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N
 
 
 def frames_in(path):
+    """Complete frames: the shared time axis, written last in every append (the values may
+    already hold the frames of an append that is still going on)."""
     import h5py
     try:
         with h5py.File(path, "r", swmr=True) as f:
-            return f["observables/theta/value"].shape[0]
+            return f["observables/theta/time"].shape[0]
     except (OSError, KeyError):
         return 0
 
@@ -63,7 +65,8 @@ def main(argv=None):
                 repaired += 1
             with h5py.File(path, "r") as f:   # plain HDF5 readers open it now
                 good &= f["observables/theta/value"].shape[0] >= r.t.size
-            print(f"kill {i}: status {r.status}, {r.t.size} frames, readable")
+            print(f"kill {i}: status {r.status}, {r.t.size} frames, "
+                  + ("readable" if good else "readable, but not as a killed run with >= 8 frames"))
         except Exception as exc:
             good = False
             print(f"kill {i}: NOT READABLE: {exc}")
