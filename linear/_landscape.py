@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from ._actuation import PAPER_AMPLITUDE, propulsive_force
 from .checks import check_gamma, check_mu, check_range
@@ -44,6 +43,7 @@ def _sp_grid(lo, hi, n):
 
 def force_extrema(mu, gamma, amplitude=PAPER_AMPLITUDE, sp_range=(0.0, 5.0), n_grid=400):
     """Local extrema of ``Upsilon_x(Sp)`` inside ``sp_range`` (default ``(0, 5]``, Fig. 4)."""
+    from scipy.optimize import minimize_scalar   # here: start-up time of the package
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     lo, hi = _check_interval(sp_range, "sp_range")
     sp = _sp_grid(lo, hi, n_grid)
@@ -65,6 +65,7 @@ def force_zeros(mu, gamma, sp_range=(0.0, 20.0), n_grid=800):
 
     The trivial zero at ``Sp = 0`` is excluded.  Independent of the amplitude.
     """
+    from scipy.optimize import brentq     # here: start-up time of the package
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     lo, hi = _check_interval(sp_range, "sp_range")
     sp = _sp_grid(lo, hi, n_grid)

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import _basis, _system
 from .checks import check_arclength, check_gamma, check_mu, check_positive_int, check_range
@@ -52,6 +51,7 @@ def _determinant(q1, mu, gamma):
 
 def _eigen_q1(mu, gamma, n):
     """The ``n`` smallest roots ``q1`` of the determinant, bracketed on a fine scan."""
+    from scipy.optimize import brentq     # here: the simulator's start-up never needs it
     lam_min = 1.8                                 # below the cantilever value 1.8751
     q1_lo = np.sqrt((np.sqrt(mu * mu + 4 * lam_min ** 4) - mu) / 2)
     roots = []

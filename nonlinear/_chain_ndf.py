@@ -32,15 +32,16 @@ one-line ValueError from :func:`compiled_parameters`; ``method="auto"`` then run
 model's own ``rhs`` and O(N) ``newton_operator`` -- any :class:`.model.ModelInterface`,
 step for step the same algorithm.
 
-Both solvers are :class:`scipy.integrate.OdeSolver` subclasses (the public interface
-for solvers of ``solve_ivp``): one ``step()`` is one call of the loop, up to
-``chunk_steps`` integrator steps.
+Both solvers follow scipy's ``OdeSolver`` protocol (``step()``, ``t``, ``y``, ``t_old``,
+``status``, ``dense_output()``): one ``step()`` is one call of the loop, up to
+``chunk_steps`` integrator steps. They do not subclass it, so that ``simulate`` never
+imports scipy.integrate (~0.2 s of a fresh process's start); ``counterbend.nonlinear.solvers``
+gives them as ``scipy.integrate.OdeSolver`` subclasses for ``solve_ivp(method=...)``.
 """
 import sys
 import weakref
 
 import numpy as np
-from scipy.integrate import DenseOutput, OdeSolver
 
 from . import _ndf
 from .terms import Bending, Hinged, PointLoad, Sliding
@@ -509,26 +510,43 @@ def integrate(model, t_span, y0, t_eval=None, rtol=1e-6, atol=1e-8, max_steps=10
                 rejected=int(c[_ndf.CNT_REJECT]))
 
 
-class HistoryDense(DenseOutput):
+class HistoryDense:
     """Dense output over the steps of one call: y(t) for t in [t_old, t], (n,) for a
-    scalar t, (n, m) for m times (scipy's DenseOutput)."""
+    scalar t, (n, m) for m times (scipy's DenseOutput interface)."""
 
     def __init__(self, t_old, hist_t, hist_h, hist_order, hist_D):
-        super().__init__(t_old, hist_t[-1])
+        self.t_old, self.t = t_old, hist_t[-1]
         self.t_min, self.t_max = t_old, hist_t[-1]
         self.hist = hist_t, hist_h, hist_order, hist_D
 
-    def _call_impl(self, t):
+    def __call__(self, t):
+        t = np.asarray(t)
+        if t.ndim > 1:
+            raise ValueError("`t` must be a float or a 1-D array.")
         out = _ndf.history_eval(self.t_min, *self.hist, np.atleast_1d(t).ravel())
-        return out[0] if np.ndim(t) == 0 else out.T
+        return out[0] if t.ndim == 0 else out.T
 
 
-class _LoopBDF(OdeSolver):
-    """scipy's OdeSolver protocol over the loop of :mod:`._ndf` (``solve_ivp`` takes the
-    class as ``method``). One ``step()`` is one call of the loop: up to ``chunk_steps``
-    integrator steps (default: about HISTORY_FLOATS / (6 N), at most 512);
-    ``steps_taken`` is the number of the last call, ``dense_output()`` covers them all;
-    ``max_steps`` fails the run after that many steps in all."""
+class _ConstantDense:
+    """y(t) = y over a step of zero length (scipy's ConstantDenseOutput)."""
+
+    def __init__(self, t_old, t, y):
+        self.t_old, self.t, self.t_min, self.t_max = t_old, t, min(t, t_old), max(t, t_old)
+        self.value = np.array(y, float)
+
+    def __call__(self, t):
+        t = np.asarray(t)
+        if t.ndim > 1:
+            raise ValueError("`t` must be a float or a 1-D array.")
+        return self.value.copy() if t.ndim == 0 else np.repeat(self.value[:, None], t.size, 1)
+
+
+class _LoopBDF:
+    """scipy's OdeSolver protocol over the loop of :mod:`._ndf`. One ``step()`` is one
+    call of the loop: up to ``chunk_steps`` integrator steps (default: about
+    HISTORY_FLOATS / (6 N), at most 512); ``steps_taken`` is the number of the last call,
+    ``dense_output()`` covers them all; ``max_steps`` fails the run after that many steps
+    in all."""
 
     compiled = True
 
@@ -541,9 +559,22 @@ class _LoopBDF(OdeSolver):
             raise ValueError(f"{type(self).__name__} needs model= (the bundle model)")
         if extraneous:
             raise TypeError(f"unexpected options {sorted(extraneous)}")
-        super().__init__(fun, t0, y0, t_bound, vectorized)
+        y = np.asarray(y0)
+        if np.iscomplexobj(y):
+            raise ValueError("`y0` is complex, but the chosen solver does not support "
+                             "integration in a complex domain.")
+        y = y.astype(float)
+        if y.ndim != 1:
+            raise ValueError("`y0` must be 1-dimensional.")
+        if not np.isfinite(y).all():
+            raise ValueError("All components of the initial state `y0` must be finite.")
         if not t_bound > t0:
             raise ValueError(f"t_bound must exceed t0, got {t0!r}, {t_bound!r}")
+        # the OdeSolver attributes solve_ivp reads
+        self.fun, self.t_old, self.t, self.y, self.t_bound = fun, None, t0, y, t_bound
+        self.vectorized, self.direction, self.n = vectorized, 1.0, y.size
+        self.status = "running"
+        self.nfev = self.njev = self.nlu = 0
         start, self._advance, p = _problem(model, exact_jacobian, self.compiled)
         self._st = _State(start, p, t0, self.y, t_bound, rtol, atol, max_step,
                           0.0 if first_step is None else first_step)
@@ -558,6 +589,35 @@ class _LoopBDF(OdeSolver):
         self._sync()
         if self._st.status not in (_ndf.RUNNING, _ndf.FINISHED):
             self.status = "failed"
+
+    @property
+    def step_size(self):
+        return None if self.t_old is None else abs(self.t - self.t_old)
+
+    def step(self):
+        """One call of the loop; the message on failure, else None (OdeSolver.step)."""
+        if self.status != "running":
+            raise RuntimeError("Attempt to step on a failed or finished solver.")
+        if self.n == 0 or self.t == self.t_bound:
+            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
+            return None
+        t = self.t
+        success, message = self._step_impl()
+        if not success:
+            self.status = "failed"
+        else:
+            self.t_old = t
+            if self.t >= self.t_bound:
+                self.status = "finished"
+        return message
+
+    def dense_output(self):
+        """The interpolant over the steps of the last ``step()`` (OdeSolver.dense_output)."""
+        if self.t_old is None:
+            raise RuntimeError("Dense output is available after a successful step was made.")
+        if self.n == 0 or self.t == self.t_old:
+            return _ConstantDense(self.t_old, self.t, self.y)
+        return self._dense_output_impl()
 
     def _sync(self):
         c = self._st.cnt
@@ -602,8 +662,8 @@ class _LoopBDF(OdeSolver):
 class CompiledBDF(_LoopBDF):
     """The variable-order BDF with its whole stepping loop and the bundle's kernels
     compiled (:func:`compiled_parameters` tells which models it covers):
-    ``CompiledBDF(model, t0, y0, t_bound, rtol=..., atol=...)`` or
-    ``solve_ivp(model.rhs, span, y0, method=CompiledBDF, model=model)``."""
+    ``CompiledBDF(model, t0, y0, t_bound, rtol=..., atol=...)``; for ``solve_ivp``,
+    ``solve_ivp(model.rhs, span, y0, method=solvers.CompiledBDF, model=model)``."""
 
     compiled = True
 

@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import erf
 
 from .parameters import brief
 
@@ -117,6 +116,7 @@ def grid_ratio(grid="auto", mu=0.0, grading=None) -> float:
 
 def _cumulative(s, r, delta, points=()):
     """G(s) = int_0^s w (module docstring)."""
+    from scipy.special import erf     # here: start-up time of a uniform-grid run
     a = r - 1.0
     g = s + a * delta * ((1.0 - np.exp(-s / delta))
                          + (np.exp(-(1.0 - s) / delta) - math.exp(-1.0 / delta)))

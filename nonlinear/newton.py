@@ -15,7 +15,6 @@ low-rank part of H, sum_k sigma_k u_k u_k^T, by Woodbury. exact=False drops D
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
 from .terms.drag import KKT_BAND
 
@@ -42,7 +41,10 @@ class BandedNewton:
             cols = 5 * np.arange(N) + 2
             for r in range(5):          # rows 5i + r of column 5i + 2
                 ab[2 * k + r - 2, cols] += c * self.geom[:, r]
-        self.lu, self.piv, info = _lapack.dgbtrf(ab, k, k, overwrite_ab=1)
+        # scipy.linalg here, not at the top: the compiled solver never needs it (start-up)
+        from scipy.linalg import lapack
+        self._lapack = lapack
+        self.lu, self.piv, info = lapack.dgbtrf(ab, k, k, overwrite_ab=1)
         if info != 0:
             raise np.linalg.LinAlgError(f"singular chain Newton matrix (info={info})")
         low = hessian.low if c != 0 else ()     # c = 0: H only on the right-hand side
@@ -56,7 +58,7 @@ class BandedNewton:
             self.cap = np.linalg.inv(np.diag(1.0 / (c * low_s)) + self.low_u @ self.W[2::5])
 
     def _band_solve(self, rhs):
-        x, info = _lapack.dgbtrs(self.lu, KKT_BAND, KKT_BAND, rhs, self.piv)
+        x, info = self._lapack.dgbtrs(self.lu, KKT_BAND, KKT_BAND, rhs, self.piv)
         return x
 
     def rhs_of(self, b):

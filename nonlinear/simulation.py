@@ -12,13 +12,10 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import NoConvergence, anderson, newton_krylov
-from threadpoolctl import threadpool_limits
 
 # the analysis helpers had their home here (old imports keep working)
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
@@ -32,7 +29,7 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .solvers import DEFAULT_METHOD, METHODS, SolverStats, StiffIntegrator
+from .solvers import DEFAULT_METHOD, METHODS, SolverStats, StiffIntegrator, blas_limit
 from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
 from .units import ParameterWarning, warn_parameters
 from .xdmf import XDMFWriter
@@ -592,7 +589,7 @@ class _Run:
         try:
             # CompiledBDF calls no BLAS (and the limit costs ~1-7 ms per run)
             compiled = self.method == "CompiledBDF"
-            with nullcontext() if compiled else threadpool_limits(1):
+            with blas_limit(compiled):
                 solver = self.solver = self.integ.make_solver(self.model, self.t_start,
                                                               self.y0, t1)
                 if hasattr(solver, "max_steps"):   # many steps per call: checks the limit
@@ -832,6 +829,8 @@ def shoot(beat, x0, tol, maxiter, warmup=0, solver="anderson", rtol=1e-9):
     plain beats: F(x) = P(x) - x = 0 by scipy's ``anderson`` or ``newton_krylov`` (see
     :func:`find_periodic`; ``rtol`` sets newton_krylov's difference step). Returns
     (x, converged, evaluations of P while shooting)."""
+    # scipy.optimize here, not at the top: simulate never needs it (start-up time)
+    from scipy.optimize import NoConvergence, anderson, newton_krylov
     count = [0]
 
     def residual(x):

@@ -19,30 +19,65 @@ validation/bench_compiled.py and bench_nonlinear.py compare them.
 
 An integrator sees only the model's :class:`~.model.ModelInterface`
 (``N``, ``rhs``, ``jac``, ``newton_operator``) and knows no physics.
+
+scipy is imported only where a scipy method (or ``solve_ivp``) runs: scipy.integrate and
+scipy.optimize cost ~0.35 s of a fresh process's start, and ``simulate`` on the loop
+solvers needs neither. ``ChainBDF`` and ``CompiledBDF`` of this module are the loop
+solvers as ``scipy.integrate.OdeSolver`` subclasses (``solve_ivp(..., method=CompiledBDF,
+model=model)``), built on first access.
 """
 from __future__ import annotations
 
+import functools
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
-from scipy.integrate import BDF as _ScipyBDF
-from scipy.integrate import LSODA, Radau, solve_ivp
-from scipy.optimize import OptimizeResult
-from threadpoolctl import threadpool_limits
 
 from . import _chain_ndf
-from ._chain_ndf import ChainBDF, CompiledBDF
 
 __all__ = ["ChainBDF", "CompiledBDF", "DEFAULT_METHOD", "METHODS", "SolverStats",
-           "StiffIntegrator", "compiled_coverage"]
+           "StiffIntegrator", "blas_limit", "compiled_coverage"]
 
 METHODS = ("auto", "LSODA", "BDF", "Radau", "ChainBDF", "CompiledBDF")
 DEFAULT_METHOD = "auto"
 #: the loop-based solvers (Python once per call of many steps)
-_LOOP = {"ChainBDF": ChainBDF, "CompiledBDF": CompiledBDF}
+_LOOP = {"ChainBDF": _chain_ndf.ChainBDF, "CompiledBDF": _chain_ndf.CompiledBDF}
 _NO_LIMIT = nullcontext()
+
+
+def blas_limit(compiled=False):
+    """BLAS pinned to one thread around an interpreted solver (its small dense solves
+    fight over the cores otherwise); a no-op context for the compiled loop."""
+    if compiled:
+        return _NO_LIMIT
+    from threadpoolctl import threadpool_limits    # here: start-up time of simulate
+    return threadpool_limits(1)
+
+
+def __getattr__(name):
+    if name in _LOOP:
+        return _ode_solver(name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@functools.cache
+def _ode_solver(name):
+    """The loop solver ``name`` as a scipy.integrate.OdeSolver subclass (its own step(),
+    dense_output() and __init__; the base makes ``solve_ivp`` accept it)."""
+    from scipy.integrate import OdeSolver
+    loop = _LOOP[name]
+    return type(name, (loop, OdeSolver), {"__module__": __name__, "__doc__": loop.__doc__})
+
+
+def _scipy_method(name):
+    """The class solve_ivp runs for ``name``."""
+    if name in _LOOP:
+        return _ode_solver(name)
+    from scipy.integrate import BDF, LSODA, Radau
+    return {"LSODA": LSODA, "BDF": BDF, "Radau": Radau}[name]
 
 
 def compiled_coverage(model):
@@ -100,7 +135,7 @@ class StiffIntegrator:
         name = self.resolved_method(model)
         if name in _LOOP:
             return _LOOP[name](model, t0, y0, t_bound, rtol=self.rtol, atol=self.atol)
-        cls = {"LSODA": LSODA, "BDF": _ScipyBDF, "Radau": Radau}[name]
+        cls = _scipy_method(name)
         return cls(model.rhs, t0, np.asarray(y0, float), t_bound, rtol=self.rtol,
                    atol=self.atol, jac=model.jac)
 
@@ -109,10 +144,11 @@ class StiffIntegrator:
         name = self.resolved_method(model)
         if name in _LOOP and not dense_output:
             return self._integrate_loop(name, model, t_span, y0, t_eval)
-        cls = _LOOP.get(name) or {"LSODA": LSODA, "BDF": _ScipyBDF, "Radau": Radau}[name]
+        from scipy.integrate import solve_ivp
+        cls = _scipy_method(name)
         kw = dict(model=model) if name in _LOOP else dict(jac=model.jac)
         t0 = time.perf_counter()
-        with threadpool_limits(1):
+        with blas_limit():
             sol = solve_ivp(model.rhs, t_span, np.asarray(y0, float), method=cls,
                             rtol=self.rtol, atol=self.atol, t_eval=t_eval,
                             dense_output=dense_output, **kw)
@@ -128,14 +164,15 @@ class StiffIntegrator:
         """integrate() in one call of the BDF loop (states at t_eval)."""
         t0 = time.perf_counter()
         compiled = name == "CompiledBDF"
-        with threadpool_limits(1) if not compiled else _NO_LIMIT:
+        with blas_limit(compiled):
             r = _chain_ndf.integrate(model, t_span, y0, t_eval=t_eval, rtol=self.rtol,
                                      atol=self.atol, compiled=compiled)
         wall = time.perf_counter() - t0
         if not r["success"]:
             raise RuntimeError(f"{name} integration failed: {r['message']}")
-        sol = OptimizeResult(t=r["t"], y=r["y"], sol=None, success=True, message=r["message"],
-                             status=0, nfev=r["nfev"], njev=r["njev"], nlu=r["nlu"])
+        # the attributes of solve_ivp's OdeResult
+        sol = SimpleNamespace(t=r["t"], y=r["y"], sol=None, success=True, message=r["message"],
+                              status=0, nfev=r["nfev"], njev=r["njev"], nlu=r["nlu"])
         stats = SolverStats(name, r["nfev"], r["njev"], r["nlu"], r["steps"], wall,
                             True, r["message"])
         return sol, stats

@@ -1,5 +1,7 @@
 """The compiled BDF (nonlinear/_ndf.py) and its chain adapter (nonlinear/_chain_ndf.py)."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -7,7 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import lapack
 
 from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
-from counterbend.nonlinear import _chain_ndf, _ndf
+from counterbend.nonlinear import _chain_ndf, _ndf, solvers
 from counterbend.nonlinear._jit import njit
 from counterbend.nonlinear.simulation import SimulationFailed
 from counterbend.nonlinear.solvers import StiffIntegrator
@@ -360,7 +362,8 @@ def test_auto_falls_back_to_chainbdf_for_what_is_not_compiled():
 def test_solvers_are_public_odesolvers_for_solve_ivp(cls):
     p = BundleParameters(mu=20.0, gamma=0.2, Sp=3)
     model = Actuation(amplitude=0.3).build_model(p, 10)
-    solver = getattr(_chain_ndf, cls)
+    solver = getattr(solvers, cls)          # the loop solver as a scipy OdeSolver
+    assert issubclass(solver, getattr(_chain_ndf, cls))
     t_eval = np.linspace(0, 2.0, 7)
     sol = solve_ivp(model.rhs, (0, 2.0), np.zeros(10), method=solver, model=model,
                     rtol=1e-9, atol=1e-11, t_eval=t_eval, dense_output=True)
@@ -543,3 +546,17 @@ def test_parameters_come_from_the_declarations():
     assert pp[_chain_ndf.P_A1] == 0.1 and pp[_chain_ndf.P_NTERMS] == 2
     # ..., coupling (N), h (N), then the terms: bending (), sliding (mu, gamma)
     assert pp.size == _chain_ndf.P_HEAD + 4 * 10 - 1 + 2 + 4
+
+
+def test_simulate_imports_no_scipy_optimize_or_integrate():
+    """Start-up time: a fresh process's import and first CompiledBDF beat leave out
+    scipy.optimize and scipy.integrate (~0.35 s); find_periodic and the scipy methods
+    import them when they run, and solvers.CompiledBDF is built on first access."""
+    code = ("import sys; from counterbend.nonlinear import Actuation, BundleParameters, "
+            "simulate; simulate(BundleParameters(Sp=4), Actuation(amplitude=0.05, "
+            "periods=0.05), N=12, n_frames=2); "
+            "print(sorted({m for m in sys.modules if m.startswith(('scipy.optimize', "
+            "'scipy.integrate', 'threadpoolctl'))}))")
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
+                         text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -10,7 +10,7 @@ step loop of simulate (SolverStats.wall_s); --clock cpu the same beat's step loo
 (StiffIntegrator.integrate, no frames) by the process's CPU time, which leaves out the
 waiting for a core on a loaded machine.
 --cold: seconds for a fresh Python process to import counterbend and finish its first
-beat (N = 40) with the numba cache warm.
+beat (N = 40) with the numba cache warm, by the wall clock and by the process's CPU time.
 
 ChainBDF is, since the scipy graft was removed, the same BDF loop as CompiledBDF run by
 the interpreter on the model's Python interface (identical steps); the comparison with
@@ -36,20 +36,25 @@ from bench_nonlinear import AMPLITUDE, SP, tip_reference_amplitude  # noqa: E402
 
 METHODS = ("ChainBDF", "CompiledBDF")
 REFERENCE = "CompiledBDF"
-COLD = ("import time; t = time.perf_counter(); "
+COLD = ("import time, resource; t = time.perf_counter(); "
         "from counterbend.nonlinear import Actuation, BundleParameters, simulate; "
         "simulate(BundleParameters(Sp=4), Actuation(amplitude=0.05, periods=1), N=40, "
-        "n_frames=2, method={m!r}); print(time.perf_counter() - t)")
+        "n_frames=2, method={m!r}); r = resource.getrusage(resource.RUSAGE_SELF); "
+        "print(time.perf_counter() - t, r.ru_utime + r.ru_stime)")
 
 
-def cold_start(method, repeats=3):
-    """Median wall (s) of a fresh process: interpreter start excluded, import included."""
-    walls = []
+def cold_start(method, repeats=5):
+    """Medians over fresh processes: (wall s from the first statement -- interpreter
+    start excluded, import included -- to the end of the first beat; the process's CPU
+    s, interpreter start included: on a shared machine it leaves out waiting for a core)."""
+    walls, cpus = [], []
     for _ in range(repeats):
         out = subprocess.run([sys.executable, "-W", "ignore", "-c", COLD.format(m=method)],
                              capture_output=True, text=True, check=True)
-        walls.append(float(out.stdout.split()[-1]))
-    return float(np.median(walls))
+        wall, cpu = map(float, out.stdout.split()[-2:])
+        walls.append(wall)
+        cpus.append(cpu)
+    return float(np.median(walls)), float(np.median(cpus))
 
 
 def main(argv=None):
@@ -71,7 +76,9 @@ def main(argv=None):
                  n_frames=2, method=m)
     if args.cold:
         for m in methods:
-            print(f"cold start to the first beat, {m}: {cold_start(m):.3f} s", flush=True)
+            wall, cpu = cold_start(m)
+            print(f"cold start to the first beat, {m}: {wall:.3f} s wall, {cpu:.3f} s CPU "
+                  f"(medians of 5 fresh processes)", flush=True)
     others = [m for m in methods if m != REFERENCE]
     print(f"{'mu':>5} {'N':>5} {'error':>9} " + " ".join(f"{'s/beat ' + m:>18}" for m in methods)
           + " " + " ".join(f"{'ratio ' + m:>16}" for m in others)

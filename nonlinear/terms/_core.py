@@ -5,7 +5,6 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from scipy.linalg import solve_banded
 
 __all__ = ["BaseState", "HessianStructure", "Term", "segment_lengths"]
 
@@ -70,6 +69,7 @@ class HessianStructure:
     def solve(self, b: np.ndarray) -> np.ndarray:
         """H^{-1} b in O(N (1 + rank)): banded LU of the tridiagonal part, Woodbury for
         the low-rank part (H must be non-singular)."""
+        from scipy.linalg import solve_banded     # here: start-up time (rarely used)
         N = self.diag.size
         ab = np.zeros((3, N))
         ab[0, 1:] = self.off
