@@ -13,8 +13,8 @@ Sp : the same against Sp at N = 40 and 320, mu = 100: small Sp (N/Sp > 1e4) take
 N  : relaxation (mu = 100, gamma = 0.5, arc 1, t = 0.01) at N = 1000..20000: steps,
      wall time, tracemalloc peak (O(N)) and the converged tip angle (-> N_MAX).
 """
+import argparse
 import math
-import sys
 import time
 import tracemalloc
 import warnings
@@ -83,9 +83,15 @@ def bench_n():
 
 
 def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("parts", nargs="*", metavar="PART",
+                    help="mu, Sp or N (default: all three, ~5 min)")
+    args = ap.parse_args(argv)
+    for part in args.parts:           # (choices= refuses an empty list on Python 3.11)
+        if part not in ("mu", "Sp", "N"):
+            ap.error(f"PART must be mu, Sp or N, got {part!r}")
     warnings.simplefilter("ignore")
-    parts = (argv if argv is not None else sys.argv[1:]) or ["mu", "Sp", "N"]
-    for part in parts:
+    for part in args.parts or ["mu", "Sp", "N"]:
         for row in {"mu": bench_mu, "Sp": bench_sp, "N": bench_n}[part]():
             print(part, " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                  for k, v in row.items()), flush=True)
