@@ -5,7 +5,7 @@
                                      [--gammas 0 0.5 1] [--markdown FILE]
 
 The validation suite's section-1 case (``suite._s1_case``: the periodic state at base
-amplitude A = 1e-3, rtol = 1e-10, ChainBDF, against ``counterbend.linear.actuation``) for
+amplitude A = 1e-3, rtol = 1e-10, CompiledBDF, against ``counterbend.linear.actuation``) for
 every (gamma, Sp) and N on each grid. A grid is ``uniform``, ``auto`` (the default of
 simulate) or ``graded:R`` (density ratio R, :mod:`counterbend.nonlinear.grid`). Prints,
 per case and grid, the errors at every N and the observed orders, then a table (the
