@@ -226,7 +226,10 @@ def _s1_case(mu, gamma, Sp, N, A, rtol, grid="auto", grading=None):
     lin = actuation(Sp, mu, gamma, A)
     ups_lin = float(lin.propulsive_force()) / A ** 2
     p = BundleParameters(mu=mu, gamma=gamma, Sp=Sp)
-    res, info = periodic_beat(p, A, N, rtol, method=S12_METHOD, tol=1e-7 * A, grid=grid,
+    # tol well below the discretisation error of every observable: at tol = 1e-7 A the linear
+    # start already passes at mu = 1000, gamma = 1, Sp = 1, N = 160 (residual 6.9e-11) and
+    # that first beat's Upsilon_x is off by 1.0e-4 where the periodic state's is 1.05e-5
+    res, info = periodic_beat(p, A, N, rtol, method=S12_METHOD, tol=1e-9 * A, grid=grid,
                               grading=grading)
     s = res.s
     a_lin = np.asarray(lin.amplitude_profile(s), float)
