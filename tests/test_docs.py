@@ -354,6 +354,10 @@ def test_readme_python_snippets_run(tmp_path, monkeypatch):
     status, order = re.search(r"# '(\w[\w-]*)', ([\d.]+)", ee).groups()
     assert (res.error_estimate.status, f"{res.error_estimate.estimates['upsilon_x'].order:.2f}") \
         == (status, order)
+    batch = {}
+    exec(_block(text, "python", "from counterbend.nonlinear import BundleParameters, Actuation, "
+                                "find_periodic_batch"), batch)
+    assert not batch["out"].failed and len(batch["out"].values("upsilon_x")) == 6
     body = {}
     exec(_block(text, "python", "from dataclasses import dataclass"), body)
     s, w = body["res"].s, 1e-3
