@@ -5,8 +5,9 @@ importing only from the ones before it:
 
     parameters, terms  ->  model (+ newton)  ->  solvers (+ _ndf, _chain_ndf)  ->  scenes,
     analysis  ->  observers, stops, h5md (trackers and writers)  ->  simulation (the
-    driver: simulate, restart, find_periodic)  ->  batch (many problems per call),
-    scenefile, plotting, cli
+    driver: one run, one periodic orbit)  ->  batch (many problems per call)  ->
+    estimate (simulate, find_periodic: with error bars, whose coarse levels are a
+    batch), restarting, scenefile, plotting, cli
 
 A new scene is one file in ``scenes/`` (registered by its ``kind``, exported here by
 class name); a new physical ingredient one file in ``terms/`` (README: "Adding a
@@ -26,8 +27,8 @@ _EXPORTS = {
     "TransverseDrive": "scenes",
     "LinearTransverse": "transverse",
     "segment_midpoints": "scenes",
-    "simulate": "simulation",
-    "find_periodic": "simulation",
+    "simulate": "estimate",
+    "find_periodic": "estimate",
     "simulate_batch": "batch",
     "find_periodic_batch": "batch",
     "BatchResult": "batch",

@@ -44,15 +44,18 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .simulation import (InputError, check_count, check_inputs, check_observables, check_real,
-                         default_warmup, find_periodic, frame_schedule, observe, scene_grid,
-                         shoot, simulate)
+from .errorbars import apply_estimate, scene_family
+from .simulation import (InputError, Numerics, Start, check_count, check_error_estimate,
+                         check_inputs, check_observables, check_real, default_warmup,
+                         find_periodic, frame_schedule, observe, scene_grid, shoot, simulate,
+                         tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator
 from .stops import RunStatus
-from .units import warn_parameters
+from .units import ParameterWarning, warn_parameters
 
-__all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "find_periodic_batch",
-           "integrate_batch", "simulate_batch"]
+__all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "companion_runs",
+           "find_periodic_batch", "integrate_batch", "periodic_companions",
+           "simulate_batch", "simulate_companions"]
 
 METHOD = _chain_ndf.METHOD
 #: problems shot in lock step at a time by find_periodic_batch (one thread each: a few
@@ -170,6 +173,8 @@ class _Job:
     t0: float
     t1: float
     times: np.ndarray
+    rtol: float = 1e-6
+    atol: float = 1e-8
     # filled by _run
     y: Optional[np.ndarray] = None
     filled: int = 0                  # states of y that are valid (times[:filled])
@@ -189,6 +194,8 @@ class _Job:
 
 #: _run's chunk: the steps per compiled call of CompiledBDF.step (simulate's steps)
 AS_SIMULATE = -1
+#: the status of a job not run because a stop was requested (not one of _ndf's)
+HALTED = -1000
 
 
 def _chunk_for(n):
@@ -198,29 +205,38 @@ def _chunk_for(n):
     return int(max(16, min(512, _chain_ndf.HISTORY_FLOATS // (6 * n))))
 
 
-def _structures(jobs):
-    """{structure: [job indices]}: the jobs one compiled call can integrate together."""
+def _structures(jobs, tolerances=False):
+    """{structure: [job indices]}: the jobs of one structure (``tolerances``: keyed by
+    (structure, rtol, atol), the jobs one compiled call integrates together)."""
     groups = {}
     for i, j in enumerate(jobs):
-        groups.setdefault(j.key, []).append(i)
+        groups.setdefault((j.key, j.rtol, j.atol) if tolerances else j.key, []).append(i)
     return groups
 
 
-def _run(jobs, rtol, atol, max_steps, chunk=0):
-    """Integrate jobs, grouped by structure, one compiled call per group (per slice of a
-    large group); failures are recorded in each job. chunk: steps per compiled call of
-    the integrator (0: all in one, as period_map; AS_SIMULATE: as simulate).
+def _run(jobs, max_steps, chunk=0, halt=None):
+    """Integrate jobs (each at its own rtol, atol), grouped by structure and tolerances,
+    one compiled call per group (per slice of a large group); failures are recorded in
+    each job. chunk: steps per compiled call of the integrator (0: all in one, as
+    period_map; AS_SIMULATE: as simulate). ``halt()``: checked before each compiled
+    call, a reason (str) marks the jobs not yet run as failed with it.
     Returns {structure: [job indices]}."""
-    groups = _structures(jobs)
-    for key, idx in groups.items():
+    for (_, rtol, atol), idx in _structures(jobs, tolerances=True).items():
         n, size = jobs[idx[0]].y0.size, jobs[idx[0]].p.size
         m = max(1, max(jobs[i].times.size for i in idx))
         # floats per problem: states wanted, p, the difference array, y0, yj, times
         per = max(1, _EVAL_FLOATS // (m * n + size + (_ndf.MAX_ORDER + 5) * n + m))
         for s in range(0, len(idx), per):
-            _run_stack([jobs[i] for i in idx[s:s + per]], rtol, atol, max_steps,
+            stack = [jobs[i] for i in idx[s:s + per]]
+            why = halt() if halt is not None else None
+            if why:                      # a stop was requested: these are not run
+                for j in stack:
+                    j.status, j.message = HALTED, why
+                    j.y = np.full((j.times.size, n), np.nan)
+                continue
+            _run_stack(stack, rtol, atol, max_steps,
                        _chunk_for(n) if chunk == AS_SIMULATE else chunk)
-    return groups
+    return _structures(jobs)
 
 
 def _run_stack(stack, rtol, atol, max_steps, chunk):
@@ -303,8 +319,8 @@ def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
         y0 = np.ascontiguousarray(y0, dtype=float)
         if y0.shape != (mdl.N,):
             raise ValueError(f"y0s[{i}] must have {mdl.N} values, got shape {y0.shape}")
-        jobs.append(_Job(ad, p, y0, t0, t1, times))
-    _run(jobs, rtol, atol, max_steps)
+        jobs.append(_Job(ad, p, y0, t0, t1, times, float(rtol), float(atol)))
+    _run(jobs, max_steps)
     return [dict(t=j.times, y=j.y.T, success=j.success, status=j.status, message=j.message,
                  **j.counters) for j in jobs]
 
@@ -549,11 +565,11 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
         ad, p = _adapter_for(model) if method == METHOD else (None, f"method {method!r}")
     if ad is None or scene.stop_tolerance is not None:
         sim.fallback = p if ad is None else "the scene has a stop rule"
-        sim.job = _Job(None, np.empty(0), y0, t0, t1, sim.frames)
+        sim.job = _Job(None, np.empty(0), y0, t0, t1, sim.frames, float(rtol), float(atol))
         return sim
     times = np.union1d(sim.frames, _analysis_times(scene, params, model, t0, t1))
     times = times[(times >= t0) & (times <= t1)]
-    sim.job = _Job(ad, p, y0, float(t0), float(t1), times)
+    sim.job = _Job(ad, p, y0, float(t0), float(t1), times, float(rtol), float(atol))
     return sim
 
 
@@ -565,7 +581,7 @@ def _finish(sim, observables, method=METHOD):
     t = sim.frames[:nf]
     theta = j.y[at[:nf]]
     status = RunStatus.COMPLETE.text() if j.success else RunStatus.FAILED.text(
-        f"{method} integration failed: {j.message}")
+        j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
     data = {}
     if observables and nf:
         rows = [observe(model, tk, th, observables) for tk, th in zip(t, theta)]
@@ -612,20 +628,26 @@ def _groups(run, groups, sims):
 
 def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
                    frame_interval=None, observables=(), initial=None, max_steps=2_000_000,
-                   method=METHOD, grid="auto", grading=None) -> BatchResult:
+                   method=METHOD, grid="auto", grading=None, error_estimate=False,
+                   stops=()) -> BatchResult:
     """:func:`.simulation.simulate` for many problems in one call.
 
     bundles, scenes : a BundleParameters / Scene or sequences of them (problem i is
         bundles[i] with scenes[i]; a single one is used for every problem)
-    N : segments, one value or one per problem
+    N, rtol, atol : one value or one per problem
     initial : None (each scene's initial state) or one state (or None) per problem
     observables : per-frame observables as simulate's (default: none, theta only; each
-        costs Python per frame), n_frames / frame_interval, rtol, atol, max_steps: as
-        simulate's, for every problem
-    method : "CompiledBDF" (default): problems are grouped by structure and integrated
-        by one compiled call per group; other methods (and problems no compiled adapter
-        covers) run one at a time through simulate.
+        costs Python per frame), n_frames / frame_interval, max_steps: as simulate's,
+        for every problem
+    method : "CompiledBDF" (default): problems are grouped by structure and tolerances
+        and integrated by one compiled call per group; other methods (and problems no
+        compiled adapter covers) run one at a time through simulate.
     grid, grading : the segment grid of every problem, as simulate's (:mod:`.grid`)
+    error_estimate : every problem with error bars, as simulate's (:mod:`.errorbars`):
+        the coarse levels of all problems run afterwards as one more batch
+    stops : SignalStop rules (:mod:`.stops`): once one is requested, the problems not
+        integrated yet get status "failed: <its reason>" (those run one at a time get
+        them as trackers)
 
     Returns a :class:`BatchResult`. Integrator and analysis failures are per problem
     (status "failed: ..."); bad input raises InputError/ValueError naming the problem
@@ -635,21 +657,160 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
     observables = check_observables(observables)
     check_count("max_steps", max_steps, 1)
     bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
-    sims = [_check(i, _prepare, i, b, s, n, ini, n_frames, frame_interval, rtol, atol,
-                   method, grid, grading) for i, (b, s, n, ini) in enumerate(zip(bl, sl, nl, il))]
+    rl, al = _per_problem("rtol", rtol, len(bl)), _per_problem("atol", atol, len(bl))
+    levels = _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
+    sims = [_check(i, _prepare, i, b, s, n, ini, n_frames, frame_interval, r, a, method,
+                   grid, grading)
+            for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
     batched = [s for s in sims if not s.fallback]
-    groups = _run([s.job for s in batched], rtol, atol, max_steps, AS_SIMULATE)
+    groups = _run([s.job for s in batched], max_steps, AS_SIMULATE, _halt(stops))
     for s in batched:
         s.result = _finish(s, observables)
     for s in sims:
         if s.fallback:
             s.result = _one_at_a_time(s, observables, lambda s=s: simulate(
-                s.params, s.scene, N=s.N, rtol=rtol, atol=atol,
+                s.params, s.scene, N=s.N, rtol=s.job.rtol, atol=s.job.atol,
                 method=method if method != METHOD else "auto", n_frames=n_frames,
                 frame_interval=frame_interval, observables=observables, max_steps=max_steps,
-                initial=s.job.y0, grid=grid, grading=grading))
-    return BatchResult([s.result for s in sims], _groups(batched, groups, sims),
-                       time.perf_counter() - wall0)
+                initial=s.job.y0, grid=grid, grading=grading, trackers=list(stops)))
+    out = BatchResult([s.result for s in sims], _groups(batched, groups, sims),
+                      time.perf_counter() - wall0)
+    if error_estimate:
+        done = [i for i in range(len(out)) if i not in out.failed]
+        found = simulate_companions([(bl[i], sl[i], levels[i], rl[i], al[i]) for i in done],
+                                    n_frames, frame_interval, max_steps, method, grid, grading,
+                                    stops)
+        for i, kw in zip(done, found):
+            apply_estimate(out[i], **kw)
+        out.wall_s = time.perf_counter() - wall0
+    return out
+
+
+def _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading):
+    """The coarse levels of each problem's error estimate (checked before anything runs;
+    [] each without error_estimate)."""
+    if not isinstance(error_estimate, (bool, np.bool_)):
+        raise InputError("error_estimate", "error_estimate must be True or False, got "
+                                           f"{brief(error_estimate)}")
+    if not error_estimate:
+        return [[] for _ in bl]
+    return [_check(i, check_error_estimate, b, s,
+                   Numerics(N=n, rtol=r, atol=a, method=method if method != METHOD else "auto",
+                            grid=grid, grading=grading, error_estimate=True),
+                   Start(initial=ini))
+            for i, (b, s, n, r, a, ini) in enumerate(zip(bl, sl, nl, rl, al, il))]
+
+
+def _halt(stops):
+    """_run's halt: the reason of the first requested stop, or None."""
+    stops = list(stops)
+    if not stops:
+        return None
+    return lambda: next((tr.reason for tr in stops if tr.requested), None)
+
+
+# --------------------------------------------------------------------------
+# error estimates: the coarse levels of many problems in one batch call
+# --------------------------------------------------------------------------
+def companion_runs(levels, rtol, atol):
+    """[(N, rtol, atol, tighter)]: an error estimate's coarse levels, and the coarsest
+    once more at tenfold tighter tolerances (not when rtol is the smallest allowed)."""
+    tight = tighter_tolerances(rtol, atol)
+    runs = [(n, rtol, atol, False) for n in levels]
+    if tight is not None:
+        runs.append((levels[0], *tight, True))
+    return runs
+
+
+def _plan(problems):
+    """[(problem index, N, rtol, atol, tighter)] of the companions of ``problems`` (tuples
+    whose first five entries are params, scene, levels, rtol, atol)."""
+    return [(k, *run) for k, p in enumerate(problems) for run in companion_runs(*p[2:5])]
+
+
+def _gathered(plan, results, count, wall):
+    """Per problem, :func:`.errorbars.apply_estimate`'s keywords from its companions'
+    results (``results[j]`` of ``plan[j]``): the coarse levels (ascending), the tighter
+    run, the first failure ("N = n: reason", as a run of its own would say)."""
+    out = [dict(companions=[], tight=None, tight_rtol=math.nan, failure=None, wall_s=wall)
+           for _ in range(count)]
+    for (k, n, r, _, tighter), res in zip(plan, results):
+        o = out[k]
+        if tighter:
+            o["tight_rtol"] = r
+        if o["failure"] is not None:
+            continue
+        if RunStatus.of(res.status) is RunStatus.FAILED:
+            reason = res.status.split(": ", 1)[-1]
+            o["failure"] = f"N = {n}{' at rtol ' + format(r, 'g') if tighter else ''}: {reason}"
+        elif tighter:
+            o["tight"] = res
+        else:
+            o["companions"].append(res)
+    return out
+
+
+def _quietly(fn, *args, **kw):
+    """fn(*args, **kw) without ParameterWarnings: under-resolved coarse levels are the
+    order check's to report."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ParameterWarning)
+        return fn(*args, **kw)
+
+
+def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
+                        method=METHOD, grid="auto", grading=None, stops=()):
+    """The coarse runs of ``error_estimate`` for simulate: ``problems`` are (params,
+    scene, levels, rtol, atol); every problem's levels (and tighter run) go into one
+    :func:`simulate_batch` call (one per recording: a relaxation records its frames'
+    energies on the schedule ``n_frames`` / ``frame_interval``, for its decay rate; the
+    other scenes two frames). Returns per problem :func:`.errorbars.apply_estimate`'s
+    keywords. ``method``: simulate's ("auto" runs as CompiledBDF where it covers)."""
+    wall0 = time.perf_counter()
+    plan = _plan(problems)
+    results = [None] * len(plan)
+    method = METHOD if method in ("auto", METHOD) else method
+    by_recording = {}
+    for j, (k, *_) in enumerate(plan):
+        relax = scene_family(problems[k][1]) == "relaxation"
+        by_recording.setdefault(relax, []).append(j)
+    for relax, js in by_recording.items():
+        rec = dict(n_frames=n_frames, frame_interval=frame_interval,
+                   observables=("energies",)) if relax else dict(n_frames=2)
+        out = _quietly(simulate_batch, [problems[plan[j][0]][0] for j in js],
+                       [problems[plan[j][0]][1] for j in js], N=[plan[j][1] for j in js],
+                       rtol=[plan[j][2] for j in js], atol=[plan[j][3] for j in js],
+                       max_steps=max_steps, method=method, grid=grid, grading=grading,
+                       stops=stops, **rec)
+        for j, res in zip(js, out):
+            results[j] = res
+    wall = (time.perf_counter() - wall0) / max(len(problems), 1)
+    return _gathered(plan, results, len(problems), wall)
+
+
+def periodic_companions(problems, maxiter=50, solver="anderson", method=METHOD, grid="auto",
+                        grading=None):
+    """The coarse runs of ``error_estimate`` for find_periodic: ``problems`` are (params,
+    scene, levels, rtol, atol, tol, warmup); every problem's levels (and the coarsest at
+    rtol, atol and tol ten times smaller), each from the scene's own initial state, in
+    one :func:`find_periodic_batch` call. Returns per problem (apply_estimate's keywords,
+    whether every coarse orbit converged)."""
+    wall0 = time.perf_counter()
+    plan = _plan(problems)
+    tol = [problems[k][5] / (10.0 if tighter else 1.0) for k, _, _, _, tighter in plan]
+    out = _quietly(find_periodic_batch, [problems[k][0] for k, *_ in plan],
+                   [problems[k][1] for k, *_ in plan], N=[p[1] for p in plan],
+                   rtol=[p[2] for p in plan], atol=[p[3] for p in plan], tol=tol,
+                   maxiter=maxiter, warmup=[problems[k][6] for k, *_ in plan], solver=solver,
+                   n_frames=2, method=METHOD if method in ("auto", METHOD) else method,
+                   grid=grid, grading=grading)
+    wall = (time.perf_counter() - wall0) / max(len(problems), 1)
+    found = _gathered(plan, list(out), len(problems), wall)
+    converged = [True] * len(problems)
+    for (k, *_), inf in zip(plan, out.info):
+        if inf is not None:                  # a failed level: the estimate says so
+            converged[k] = converged[k] and bool(inf["converged"])
+    return list(zip(found, converged))
 
 
 # --------------------------------------------------------------------------
@@ -745,17 +906,21 @@ class _Lockstep:
 
 def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, maxiter=50,
                         initial=None, n_frames=101, warmup=None, solver="anderson",
-                        observables=(), method=METHOD, grid="auto", grading=None) -> BatchResult:
+                        observables=(), method=METHOD, grid="auto", grading=None,
+                        error_estimate=False) -> BatchResult:
     """:func:`.simulation.find_periodic` for many problems in one call.
 
-    Arguments as find_periodic's (``tol`` one value or one per problem; ``maxiter``,
-    ``warmup``, ``solver`` for every problem) and as :func:`simulate_batch`'s (bundles, scenes, N, initial, observables,
-    method).  Every problem is shot exactly as find_periodic would; each round the
-    one-beat maps all problems ask for are integrated together (one compiled call per
-    structure).  Returns a :class:`BatchResult` of the one-beat results from each
-    periodic state, with ``info`` (find_periodic's info dict per problem).  A problem
-    whose integration fails gets status "failed: ..." and info None; one that does not
-    converge keeps converged False, as find_periodic.
+    Arguments as find_periodic's (``rtol``, ``atol``, ``tol``, ``warmup`` one value or
+    one per problem; ``maxiter``, ``solver`` for every problem) and as
+    :func:`simulate_batch`'s (bundles, scenes, N, initial, observables, method).  Every
+    problem is shot exactly as find_periodic would; each round the one-beat maps all
+    problems ask for are integrated together (one compiled call per structure and
+    tolerances).  ``error_estimate``: every problem with error bars, as find_periodic's
+    (the coarse levels of all problems shot afterwards as one more batch; info gets
+    ``error_estimate``).  Returns a :class:`BatchResult` of the one-beat results from
+    each periodic state, with ``info`` (find_periodic's info dict per problem).  A
+    problem whose integration fails gets status "failed: ..." and info None; one that
+    does not converge keeps converged False, as find_periodic.
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)
@@ -763,20 +928,25 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         raise InputError("solver", f"solver must be 'anderson' or 'newton_krylov', got "
                                    f"{brief(solver)}")
     check_count("maxiter", maxiter, 1)
-    if warmup is not None:
-        check_count("warmup", warmup, 0)
     bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
-    tols = _per_problem("tol", tol, len(bl))
-    for i, t in enumerate(tols):
+    B = len(bl)
+    tols, rl, al = (_per_problem(k, v, B) for k, v in (("tol", tol), ("rtol", rtol),
+                                                        ("atol", atol)))
+    warm = _per_problem("warmup", warmup, B)
+    for i, (t, w) in enumerate(zip(tols, warm)):
         _check(i, check_real, "tol", t, 0.0, 1.0, low_open=True)
+        if w is not None:
+            _check(i, check_count, "warmup", w, 0)
+    warm = [default_warmup(sl[i], il[i]) if w is None else w for i, w in enumerate(warm)]
     for i, s in enumerate(sl):
         if not (isinstance(s, Scene) and s.periodic):
             raise InputError("scenes", f"problem {i}: find_periodic needs a periodically "
                                        f"driven scene (Actuation, TransverseDrive), got "
                                        f"{type(s).__name__}")
-    sims = [_check(i, _prepare, i, b, replace(s, periods=1.0), n, ini, n_frames, None, rtol,
-                   atol, method, grid, grading)
-            for i, (b, s, n, ini) in enumerate(zip(bl, sl, nl, il))]
+    levels = _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
+    sims = [_check(i, _prepare, i, b, replace(s, periods=1.0), n, ini, n_frames, None, r,
+                   a, method, grid, grading)
+            for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
     batched = [s for s in sims if not s.fallback]
     info = [None] * len(sims)
     shots = {}
@@ -784,12 +954,9 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         part = batched[k:k + MAX_LOCKSTEP]
         t_shoot = time.perf_counter()
         last = {}
-        out = _Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, rtol, atol,
-                                                                 last)).run(
+        out = _Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, last)).run(
             {n: (lambda beat, s=s: shoot(beat, s.job.y0, tols[s.index], maxiter,
-                                         warmup if warmup is not None else
-                                         default_warmup(sl[s.index], il[s.index]),
-                                         solver, rtol))
+                                         warm[s.index], solver, s.job.rtol))
              for n, s in enumerate(part)})
         per = (time.perf_counter() - t_shoot) / max(len(part), 1)
         for n, s in enumerate(part):
@@ -815,7 +982,7 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         else:
             s.job = replace(s.job, y0=x)
             again.append(s.job)
-    _run(again, rtol, atol, 2_000_000, AS_SIMULATE)
+    _run(again, 2_000_000, AS_SIMULATE)
     groups = _structures([s.job for s in final])
     for s in final:
         s.result = _finish(s, observables)
@@ -823,20 +990,31 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
     for s in sims:
         if s.fallback:
             def run(s=s):
-                res, inf = find_periodic(s.params, sl[s.index], N=s.N, rtol=rtol, atol=atol,
+                res, inf = find_periodic(s.params, sl[s.index], N=s.N, rtol=s.job.rtol,
+                                         atol=s.job.atol,
                                          method=method if method != METHOD else "auto",
                                          tol=tols[s.index], maxiter=maxiter,
-                                         initial=il[s.index],
-                                         n_frames=n_frames, warmup=warmup, solver=solver,
-                                         grid=grid, grading=grading)
+                                         initial=il[s.index], n_frames=n_frames,
+                                         warmup=warm[s.index], solver=solver, grid=grid,
+                                         grading=grading)
                 info[s.index] = inf
                 return res
             s.result = _one_at_a_time(s, observables, run)
-    return BatchResult([s.result for s in sims], _groups(final, groups, sims),
-                       time.perf_counter() - wall0, info)
+    out = BatchResult([s.result for s in sims], _groups(final, groups, sims),
+                      time.perf_counter() - wall0, info)
+    if error_estimate:
+        done = [i for i in range(B) if i not in out.failed and info[i] is not None]
+        found = periodic_companions([(bl[i], sl[i], levels[i], rl[i], al[i], tols[i], warm[i])
+                                     for i in done], maxiter, solver, method, grid, grading)
+        for i, (kw, converged) in zip(done, found):
+            info[i]["error_estimate"] = apply_estimate(out[i], **kw)
+            info[i]["converged"] = info[i]["converged"] and converged
+            info[i]["wall_s"] += kw["wall_s"]
+        out.wall_s = time.perf_counter() - wall0
+    return out
 
 
-def _beats(part, reqs, rtol, atol, last):
+def _beats(part, reqs, last):
     """One beat (t = 0 .. 2 pi) from each requested state, as simulation.period_map
     (which asks for the state at 2 pi only; the states at the final beat's frame and
     analysis times come on the way, from the same steps); ``last[n]`` keeps the latest
@@ -846,7 +1024,7 @@ def _beats(part, reqs, rtol, atol, last):
         x = np.ascontiguousarray(x)
         jobs[n] = replace(part[n].job, y0=x, t0=0.0, t1=2.0 * math.pi, y=None)
         last[n] = (x.tobytes(), jobs[n])
-    _run(list(jobs.values()), rtol, atol, 10_000_000)
+    _run(list(jobs.values()), 10_000_000)
     return {n: (j.y[-1].copy() if j.success else
                 RuntimeError(f"{METHOD} integration failed: {j.message}"))
             for n, j in jobs.items()}

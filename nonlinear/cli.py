@@ -220,7 +220,7 @@ def _run_with(args, interrupt) -> int:
     from .h5md import H5MDWriter
     from .restarting import restart
     from .scenefile import DEFAULT_SCENE, load_scene_file, load_scene_text
-    from .simulation import simulate
+    from .estimate import simulate
     from .xdmf import XDMFWriter
 
     if args.restart is not None:

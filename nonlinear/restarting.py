@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 
 from .h5md import H5MDWriter, TrajectoryWarning, load
-from .simulation import simulate
+from .estimate import simulate
 from .xdmf import XDMFWriter
 
 __all__ = ["restart"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from typing import Optional
@@ -34,12 +33,13 @@ from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
 from .solvers import DEFAULT_METHOD, METHODS, SolverStats, StiffIntegrator
 from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
-from .units import ParameterWarning, warn_parameters
+from .units import warn_parameters
 from .xdmf import XDMFWriter
 
 __all__ = ["BLOCK_SIZE", "InputError", "MAX_FRAMES", "N_MAX", "Numerics", "OutputFailed", "Recording",
            "SimulationFailed", "Start", "build_model", "check_count", "check_error_estimate",
-           "check_inputs", "check_numerics", "check_observables", "check_real",
+           "check_inputs", "check_periodic_inputs", "run_scene", "simulate_options",
+           "tighter_tolerances", "check_numerics", "check_observables", "check_real",
            "default_warmup", "find_periodic", "frame_schedule", "observe", "period_map",
            "scene_grid", "shoot", "simulate"]
 
@@ -412,20 +412,41 @@ def simulate(params: BundleParameters, scene: Scene, N=_UNSET, rtol=_UNSET, atol
     (SimulationFailed, frames kept) after ``max_steps`` integrator steps rather than
     crawl forever. ``trackers``: observers and stop rules (:mod:`.observers`,
     :mod:`.stops`). ``error_estimate=True`` also runs the scene at N/2 and N/4 (no
-    output) and returns Richardson-extrapolated scalar results with
-    ``result.estimated_error`` (:mod:`.errorbars`). Returns a SimulationResult; raises
+    output, one batch call: :mod:`.batch`) and returns Richardson-extrapolated scalar
+    results with ``result.estimated_error`` (:mod:`.errorbars`); that is
+    ``counterbend.nonlinear.simulate`` (:mod:`.estimate`, above the batch), this module's
+    runs one level and refuses it. Returns a SimulationResult; raises
     SimulationFailed (with ``.result``, the frames so far) if the integrator fails or the
     run is interrupted.
     """
+    num, rec, st = simulate_options(N, rtol, atol, method, n_frames, initial, numerics=numerics,
+                                    recording=recording, start=start, **options)
+    if check_error_estimate(params, scene, num, st):
+        raise InputError("error_estimate", "error_estimate=True is counterbend.nonlinear."
+                                           "simulate's (the coarse levels run as a batch); "
+                                           "counterbend.nonlinear.simulation.simulate runs one "
+                                           "level")
+    return run_scene(params, scene, num, rec, st, trackers)
+
+
+def simulate_options(N=_UNSET, rtol=_UNSET, atol=_UNSET, method=_UNSET, n_frames=_UNSET,
+                     initial=_UNSET, *, numerics=None, recording=None, start=None, **options):
+    """simulate's arguments as its three option groups (Numerics, Recording, Start)."""
     flat = dict(options, **{k: v for k, v in dict(N=N, rtol=rtol, atol=atol, method=method,
                                                    n_frames=n_frames, initial=initial).items()
                             if v is not _UNSET})
-    num, rec, st = _grouped(numerics, recording, start, flat)
-    levels = check_error_estimate(params, scene, num, st)
+    return _grouped(numerics, recording, start, flat)
+
+
+def run_scene(params, scene, num, rec, st, trackers=(), companions=None) -> SimulationResult:
+    """simulate's run from its option groups: integrate, then (unless that failed)
+    ``companions(run, status) -> status`` (error_estimate: sets ``run.estimate``, the
+    coarse runs for :func:`.errorbars.apply_estimate`), then the analysis and every
+    observer finished (:meth:`_Run.finish`)."""
     run = _Run(params, scene, num, rec, st, trackers)
     status = run.integrate()
-    if levels and RunStatus.of(status) is not RunStatus.FAILED:
-        status = run.companions(status, levels, rec, trackers)
+    if companions is not None and RunStatus.of(status) is not RunStatus.FAILED:
+        status = companions(run, status)
     return run.finish(status)
 
 
@@ -469,40 +490,11 @@ def _valid_level(params, scene, n, num):
     return True
 
 
-def _tight(rtol, atol):
+def tighter_tolerances(rtol, atol):
     """Tolerances ten times tighter (None if rtol is already the smallest allowed)."""
     if rtol <= RTOL_RANGE[0] * (1 + 1e-12):
         return None
     return max(rtol / 10.0, RTOL_RANGE[0]), atol / 10.0
-
-
-def _coarse_runs(levels, rtol, atol, run_at, stop_on):
-    """The coarse levels and the coarsest once more at tighter tolerances:
-    (companions, tight, tight_rtol, failure); ``run_at(N, rtol, atol, tighter)`` runs
-    one, warnings about under-resolved coarse levels are dropped (the order check
-    reports them). A run ended by one of the ``stop_on`` reasons (a signal) raises."""
-    companions, tight, failure = [], None, None
-    tol = _tight(rtol, atol)
-    runs = [(n, rtol, atol, False) for n in levels]
-    if tol is not None:
-        runs.append((levels[0], *tol, True))
-    wall0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ParameterWarning)
-        for n, r, a, tighter in runs:
-            try:
-                out = run_at(n, r, a, tighter)
-            except SimulationFailed as exc:
-                if str(exc) in stop_on:
-                    raise
-                failure = f"N = {n}{' at rtol ' + format(r, 'g') if tighter else ''}: {exc}"
-                break
-            if tighter:
-                tight = out
-            else:
-                companions.append(out)
-    return dict(companions=companions, tight=tight, tight_rtol=tol[0] if tol else math.nan,
-                failure=failure, wall_s=time.perf_counter() - wall0)
 
 
 class _Run:
@@ -517,7 +509,8 @@ class _Run:
         self.params, self.scene, self.N = params, scene, int(num.N)
         if st.restart_of is None:
             # one ParameterWarning per boundary value, pointing at the caller of simulate
-            warn_parameters(params, scene, self.N, stacklevel=4)
+            # (warn_parameters, _Run, run_scene, simulate, its caller)
+            warn_parameters(params, scene, self.N, stacklevel=5)
         self.integ = StiffIntegrator(num.method, num.rtol, num.atol)
         self.grid = (num.grid, grid_ratio(num.grid, params.mu, num.grading))
         self.lengths = scene_grid(scene, params, self.N, num.grid, num.grading)
@@ -634,29 +627,6 @@ class _Run:
         self.wall = time.perf_counter() - wall0
         return status
 
-    def companions(self, status, levels, rec, trackers) -> str:
-        """Run the coarse levels of ``error_estimate`` (the scene from its own start,
-        no output, only the observables the estimate needs); returns the status."""
-        stops = [tr for tr in trackers if isinstance(tr, SignalStop)]
-        relax = scene_family(self.scene) == "relaxation"
-        crec = Recording(n_frames=rec.n_frames if relax else 2,
-                         frame_interval=rec.frame_interval if relax else None,
-                         observables=("energies",) if relax else ())
-
-        def run_at(n, rtol, atol, tighter):     # the same grid choice: the same map at n
-            num = replace(self.num, N=n, rtol=rtol, atol=atol, error_estimate=False)
-            return simulate(self.params, self.scene, numerics=num, recording=crec,
-                            trackers=stops)
-
-        try:
-            self.estimate = _coarse_runs(levels, self.integ.rtol, self.integ.atol, run_at,
-                                         {tr.reason for tr in stops})
-        except SimulationFailed as exc:
-            return RunStatus.FAILED.text(str(exc))
-        except KeyboardInterrupt:
-            return RunStatus.FAILED.text("interrupted")
-        return status
-
     def _check(self, solver):
         step = Step(solver.t, solver.y, self.n_steps, solver.status == "running", self.method,
                     self.model)
@@ -765,26 +735,21 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
     below ~1e-8 fails (the stiffness ~ N^4/Sp^4 amplifies round-off).
     error_estimate : also find the periodic state at N/2 and N/4 (each from the
         scene's own initial state) and at N/4 with rtol, atol and tol ten times
-        smaller; the scalar results are then Richardson-extrapolated and
-        ``result.estimated_error`` holds their estimated errors (:mod:`.errorbars`).
+        smaller, in one batch call (:mod:`.batch`); the scalar results are then
+        Richardson-extrapolated and ``result.estimated_error`` holds their estimated
+        errors (:mod:`.errorbars`). That is ``counterbend.nonlinear.find_periodic``
+        (:mod:`.estimate`); this module's finds one level and refuses it.
     Returns (SimulationResult of one beat from the periodic state, info dict
     with residual (= that beat's periodicity), converged, map_evaluations,
     wall_s; with error_estimate also ``error_estimate``, the
     :class:`~.errorbars.ErrorEstimate`, and the coarse levels' ``converged``).
     """
-    if not (isinstance(scene, Scene) and scene.periodic):
-        raise ValueError(f"find_periodic needs a periodically driven scene (Actuation, "
-                         f"TransverseDrive), got {type(scene).__name__}")
-    if not isinstance(solver, str) or solver not in ("anderson", "newton_krylov"):
-        raise ValueError(f"solver must be 'anderson' or 'newton_krylov', got {brief(solver)}")
-    check_inputs(params, scene, N, n_frames, rtol, atol, method, grid=grid, grading=grading)
-    _real("tol", tol, 0.0, 1.0, low_open=True)
-    _count("maxiter", maxiter, 1)
-    if warmup is not None:
-        _count("warmup", warmup, 0)
-    levels = check_error_estimate(params, scene, Numerics(N=N, rtol=rtol, atol=atol, method=method,
-                                                          grid=grid, grading=grading,
-                                                          error_estimate=error_estimate))
+    if check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
+                             warmup, solver, grid, grading, error_estimate):
+        raise InputError("error_estimate", "error_estimate=True is counterbend.nonlinear."
+                                           "find_periodic's (the coarse levels run as a "
+                                           "batch); counterbend.nonlinear.simulation."
+                                           "find_periodic finds one level")
     N = int(N)
     lengths = scene_grid(scene, params, N, grid, grading)
     x0 = (scene_initial_state(scene, params, N, lengths) if initial is None
@@ -806,19 +771,26 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
                    n_frames=n_frames, initial=x, grid=grid, grading=grading)
     info = dict(residual=res.periodicity, converged=converged, map_evaluations=count,
                 wall_s=wall, solver=solver)
-    if levels:
-        def run_at(n, r, a, tighter):
-            out, inf = find_periodic(params, scene, N=n, rtol=r, atol=a, method=method,
-                                     tol=tol / 10.0 if tighter else tol, maxiter=maxiter,
-                                     n_frames=2, warmup=warmup, solver=solver, grid=grid,
-                                     grading=grading)
-            info["converged"] = info["converged"] and inf["converged"]
-            return out
-
-        est = apply_estimate(res, **_coarse_runs(levels, rtol, atol, run_at, ()))
-        info["error_estimate"] = est
-        info["wall_s"] = time.perf_counter() - wall0
     return res, info
+
+
+def check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
+                          warmup, solver, grid, grading, error_estimate=False):
+    """find_periodic's arguments checked before anything runs (ValueError / InputError
+    naming the argument); returns the coarse levels of ``error_estimate`` ([] without)."""
+    if not (isinstance(scene, Scene) and scene.periodic):
+        raise ValueError(f"find_periodic needs a periodically driven scene (Actuation, "
+                         f"TransverseDrive), got {type(scene).__name__}")
+    if not isinstance(solver, str) or solver not in ("anderson", "newton_krylov"):
+        raise ValueError(f"solver must be 'anderson' or 'newton_krylov', got {brief(solver)}")
+    check_inputs(params, scene, N, n_frames, rtol, atol, method, grid=grid, grading=grading)
+    _real("tol", tol, 0.0, 1.0, low_open=True)
+    _count("maxiter", maxiter, 1)
+    if warmup is not None:
+        _count("warmup", warmup, 0)
+    return check_error_estimate(params, scene, Numerics(N=N, rtol=rtol, atol=atol, method=method,
+                                                        grid=grid, grading=grading,
+                                                        error_estimate=error_estimate))
 
 
 def default_warmup(scene, initial):

@@ -325,29 +325,32 @@ def test_a_failed_run_restarts_with_its_error_estimate(tmp_path):
 
 
 def test_a_failing_coarse_level_gives_nan_errors_not_a_failed_run(monkeypatch):
-    import counterbend.nonlinear.simulation as sim
-    original = sim.simulate
+    import counterbend.nonlinear.batch as batch
+    original = batch._finish
 
-    def failing(params, scene, *a, numerics=None, **kw):
-        if numerics is not None and numerics.N == 8:
-            raise SimulationFailed("ChainBDF integration failed: test", None)
-        return original(params, scene, *a, numerics=numerics, **kw)
+    def failing(sim, observables, method=batch.METHOD):    # the batch's N = 8 run fails
+        if sim.N == 8:
+            return batch._failed(sim, "failed: CompiledBDF integration failed: test")
+        return original(sim, observables, method)
 
-    monkeypatch.setattr(sim, "simulate", failing)
-    res = original(PAPER, Actuation(periods=1, start="linear"), N=32, n_frames=2,
+    monkeypatch.setattr(batch, "_finish", failing)
+    res = simulate(PAPER, Actuation(periods=1, start="linear"), N=32, n_frames=2,
                    error_estimate=True)
     assert res.status == "complete"
-    assert res.error_estimate.status == "failed: N = 8: ChainBDF integration failed: test"
+    assert res.error_estimate.status == "failed: N = 8: CompiledBDF integration failed: test"
     assert set(res.estimated_error) == {"upsilon_x", "tip_amplitude", "tip_phase"}
     assert all(math.isnan(v) for v in res.estimated_error.values())
     assert res.upsilon_x == res.error_estimate.estimates["upsilon_x"].values[-1]
 
 
 class _TermDuringCoarse(SignalStop):
-    """SIGTERM as it would arrive while a coarse level runs."""
+    """SIGTERM as it would arrive once the run at N is done, while its coarse levels run
+    (the batch looks at the request before each compiled call)."""
 
     def check(self, step):
-        return Stop(RunStatus.FAILED, self.reason) if step.model.N < 32 else None
+        if not step.running:
+            self.requested = True
+        return super().check(step) if step.running else None
 
 
 def test_sigterm_during_a_coarse_level_ends_the_run_and_marks_the_file(tmp_path):
