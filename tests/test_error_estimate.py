@@ -460,3 +460,57 @@ def test_a_scene_subclass_is_extrapolated_as_its_base_and_an_unknown_scene_refus
 
     with pytest.raises(InputError, match="not of a Bare scene"):
         simulate(BundleParameters(mu=10, gamma=0), Bare(), N=32, error_estimate=True)
+
+
+# -- the coarse levels as one batch: the numbers of the old loop of single runs ----------
+def _same_estimate(a, b):
+    da, db = a.as_dict(), b.as_dict()
+    da.pop("wall_s"), db.pop("wall_s")
+    assert da.keys() == db.keys() and da["observables"].keys() == db["observables"].keys()
+    for k in ("levels", "tight_N", "tight_rtol", "status"):
+        assert da[k] == db[k], k
+    for name, ea in da["observables"].items():
+        eb = db["observables"][name]
+        for k in ("value", "error", "order", "time_error", "values"):
+            np.testing.assert_array_equal(ea[k], eb[k], err_msg=f"{name} {k}")
+        assert ea["regime"] == eb["regime"]
+
+
+@pytest.mark.parametrize("scene, N", [
+    (Actuation(amplitude=0.4362, periods=1, start="linear"), 32),
+    (Relaxation(initial=("mode", 1, 0.3), duration=0.05), 32),
+    (Probe(force=(0.0, 2.0), position=0.5), 32),                   # a stop rule: one at a time
+    (TransverseDrive(amplitude=0.05, periods=1), 32),
+])
+def test_simulate_coarse_levels_in_one_batch_are_the_loops_numbers(scene, N):
+    from counterbend.nonlinear import simulation
+    from counterbend.nonlinear.errorbars import apply_estimate
+    from counterbend.validation.bench_error_estimate import loop_simulate_companions
+    p = BundleParameters(mu=100.0, gamma=0.5, Sp=4.0)
+    res = simulate(p, scene, N=N, n_frames=5, error_estimate=True)
+    plain = simulation.simulate(p, scene, N=N, n_frames=5)
+    ref = apply_estimate(plain, **loop_simulate_companions(p, scene, [N // 4, N // 2], 1e-6,
+                                                           1e-8, n_frames=5))
+    _same_estimate(res.error_estimate, ref)
+    assert res.error_estimate.status == ref.status
+
+
+def test_find_periodic_coarse_levels_in_one_batch_are_the_loops_numbers():
+    from counterbend.nonlinear import simulation
+    from counterbend.nonlinear.errorbars import apply_estimate
+    from counterbend.validation.bench_error_estimate import loop_periodic_companions
+    scene = Actuation(amplitude=0.4362, start="linear")
+    res, info = find_periodic(PAPER, scene, N=40, error_estimate=True)
+    plain, _ = simulation.find_periodic(PAPER, scene, N=40)
+    kw, converged = loop_periodic_companions(PAPER, scene, [10, 20], 1e-9, 1e-11, 1e-7, 0)
+    _same_estimate(info["error_estimate"], apply_estimate(plain, **kw))
+    assert info["converged"] == converged
+
+
+def test_the_driver_alone_refuses_error_estimate():
+    """counterbend.nonlinear.simulation runs one level; the error bars are the face's."""
+    from counterbend.nonlinear import simulation
+    with pytest.raises(InputError, match="counterbend.nonlinear.simulate"):
+        simulation.simulate(PAPER, Actuation(periods=1), N=32, error_estimate=True)
+    with pytest.raises(InputError, match="counterbend.nonlinear.find_periodic"):
+        simulation.find_periodic(PAPER, Actuation(), N=32, error_estimate=True)
