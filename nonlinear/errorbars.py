@@ -47,7 +47,9 @@ transverse drive ``upsilon_x`` and the tip displacement's ``tip_amplitude``,
 ``tip_phase``; probe ``tip_angle`` (equilibrium theta at the tip) and
 ``counterbend_ratio``; relaxation ``decay_rate`` (the late decay rate of the shape,
 -d ln E / dt / 2 over the second half of the run) and ``tip_angle`` (theta at the tip at
-the end).
+the end); the free swimmer ``swimming_speed``, ``efficiency``, ``rotation_rate`` and
+``power`` over the last beat (second order in h as well:
+``validation/error_estimate.py --swimmer``).
 """
 from __future__ import annotations
 
@@ -58,7 +60,7 @@ import numpy as np
 
 from .report import decay_rate
 
-__all__ = ["Estimate", "KINDS", "MIN_LEVEL_N", "ORDER_WINDOW", "TIME_SAFETY", "ErrorEstimate",
+__all__ = ["Estimate", "KINDS", "SWIMMER", "MIN_LEVEL_N", "ORDER_WINDOW", "TIME_SAFETY", "ErrorEstimate",
            "apply_estimate", "coarse_levels", "extrapolate", "observables", "scene_family"]
 
 #: coarsest level used: fewer segments resolve nothing (the order check would only
@@ -192,7 +194,9 @@ def _decay_rate(res):
 
 
 #: the scene kinds whose scalar results are extrapolated (a subclass counts as its base)
-KINDS = ("actuation", "transverse", "probe", "relaxation")
+KINDS = ("actuation", "transverse", "probe", "relaxation", "swimmer")
+#: the free swimmer's last-beat scalars (scenes/swimmer.py)
+SWIMMER = ("swimming_speed", "efficiency", "rotation_rate", "power")
 
 
 def scene_family(scene):
@@ -220,6 +224,8 @@ def observables(res) -> dict:
                 "counterbend_ratio": float(out["counterbend_ratio"])}
     if kind == "relaxation" and res.theta is not None and len(res.theta):
         return {"decay_rate": _decay_rate(res), "tip_angle": float(res.theta[-1, -1])}
+    if kind == "swimmer" and "swimming_speed" in out:
+        return {k: float(out[k]) for k in SWIMMER}
     return {}
 
 

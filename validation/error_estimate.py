@@ -21,13 +21,20 @@ amplitude A = 0.4362 (the periodic state of the angular actuation, ``find_period
   Upsilon_x / A^2 is ~0.16 A^2 ~ 2e-7 relative, far below the discretisation errors
   checked (``--small``).
 
+``--swimmer``: the free swimmer (the shipped defaults: A = 100, k = 2 pi, head 0.1 L of
+aspect 2, Sp = 4; 2 beats from the linear start) at mu, gamma in ``SWIMMER_CASES``:
+``simulate(..., N=base, error_estimate=True)`` (levels base/4, base/2, base; rtol 1e-8)
+against the simulator's converged sequence N = 128, 256, 512 (rtol 1e-10, extrapolated
+twice), for the swimming speed, efficiency, rotation rate and power over the last beat
+(the swimmer converges at second order: ``validation/swimmer_study.py --convergence``).
+
 ``--timing``: the paper's case (mu = 100, gamma = 0, Sp = 4): wall time per beat of the
 error-estimated result (one beat at each level from its periodic state, medians of
 ``--repeats``; the machine is shared, so the medians are noisy) and of the plain route
 ``simulate(Actuation(periods=5, start="linear"), error_estimate=True)`` per simulated beat.
 
     python validation/error_estimate.py [--N 80] [--rtol 1e-9] [--continuum] [--small] [--timing]
-        [--method CompiledBDF] [--json out.json]
+        [--swimmer] [--swimmer-N 64] [--method CompiledBDF] [--json out.json]
 
 Exit status 1 if a check fails: a ratio above 3, or (base N >= 80) Upsilon_x off by more
 than 0.1 % or the paper's case by more than 0.01 %, or (--timing) one beat with its error
@@ -47,10 +54,13 @@ import numpy as np
 
 from counterbend.linear import actuation
 from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
+from counterbend.nonlinear.errorbars import SWIMMER
+from counterbend.nonlinear.scenes import Swimmer
 from counterbend.nonlinear.units import ParameterWarning
 from counterbend.validation.continuum_reference import converged as continuum_converged
 
-__all__ = ["CASES", "NAMES", "PAPER", "compare", "main", "reference", "timing"]
+__all__ = ["CASES", "NAMES", "PAPER", "SWIMMER_CASES", "compare", "main", "reference",
+           "swimmer_compare", "swimmer_reference", "timing"]
 
 A_PAPER = 0.4362
 CASES = [(Sp, mu, g) for Sp, mu, g in itertools.product((2.0, 4.0, 8.0), (0.0, 100.0), (0.0, 1.0))]
@@ -58,6 +68,67 @@ PAPER = (4.0, 100.0, 0.0)
 NAMES = ("upsilon_x", "tip_amplitude", "tip_phase")
 REF_N = 640
 RATIO_MAX = 3.0
+#: (mu, gamma) of the swimmer's cases
+SWIMMER_CASES = ((0.0, 0.0), (100.0, 1.0))
+SWIMMER_REF_N = 512
+
+
+def _twice(est):
+    """{name: (value, uncertainty)}: a three-level estimate extrapolated twice (h^2, then
+    h^4 removed); the uncertainty is the last change / 15."""
+    out = {}
+    Ns = np.array(est.levels, float)
+    for name, e in est.estimates.items():
+        q = np.array(e.values)
+        r1 = q[1] + (q[1] - q[0]) / ((Ns[1] / Ns[0]) ** 2 - 1)
+        r2 = q[2] + (q[2] - q[1]) / ((Ns[2] / Ns[1]) ** 2 - 1)
+        out[name] = (float(r2 + (r2 - r1) / 15.0), float(abs(r2 - r1) / 15.0))
+    return out
+
+
+def swimmer_scene():
+    return Swimmer(periods=2.0, start="linear")
+
+
+def swimmer_reference(mu, gamma, N=SWIMMER_REF_N, rtol=1e-10, atol=1e-13):
+    """{name: (value, uncertainty)} of the swimmer's last-beat scalars from simulate at
+    N/4, N/2, N extrapolated twice."""
+    res = simulate(BundleParameters(mu=mu, gamma=gamma, Sp=4.0), swimmer_scene(), N=N,
+                   rtol=rtol, atol=atol, n_frames=2, error_estimate=True)
+    return _twice(res.error_estimate)
+
+
+def swimmer_compare(mu, gamma, ref, N=64, rtol=1e-8, atol=1e-11):
+    """The swimmer's error-estimated scalars at base N against ``ref``: rows as
+    :func:`compare`'s."""
+    t0 = time.perf_counter()
+    res = simulate(BundleParameters(mu=mu, gamma=gamma, Sp=4.0), swimmer_scene(), N=N,
+                   rtol=rtol, atol=atol, n_frames=2, error_estimate=True)
+    return _rows(res.error_estimate, ref, SWIMMER, dict(Sp=4.0, mu=mu, gamma=gamma, N=N,
+                                                        wall_s=time.perf_counter() - t0,
+                                                        converged=True))
+
+
+def _rows(est, ref, names, meta, continuum=None):
+    """One row per observable: value, reference, true error, estimate, ratio, ..."""
+    rows = []
+    for name in names:
+        e = est.estimates[name]
+        value, (rv, ru) = e.value, ref[name]
+        true = abs(_difference(name, value, rv))
+        row = dict(meta, name=name, value=value, reference=rv, reference_uncertainty=ru,
+                   true_error=true, raw_error=abs(_difference(name, e.values[-1], rv)),
+                   estimate=e.error, ratio=true / e.error if e.error > 0 else math.inf,
+                   relative_error=true / abs(rv) if rv else math.nan, order=e.order,
+                   regime=e.regime)
+        if continuum is not None:
+            cv, cu = continuum[name]
+            ce = abs(_difference(name, value, cv))
+            row.update(continuum=cv, continuum_uncertainty=cu, continuum_error=ce,
+                       continuum_ratio=ce / e.error if e.error > 0 else math.inf,
+                       reference_vs_continuum=abs(_difference(name, rv, cv)))
+        rows.append(row)
+    return rows
 
 
 def reference(Sp, mu, gamma, amplitude=A_PAPER, N=REF_N, method="CompiledBDF", rtol=1e-10,
@@ -67,14 +138,7 @@ def reference(Sp, mu, gamma, amplitude=A_PAPER, N=REF_N, method="CompiledBDF", r
                               Actuation(amplitude=amplitude, start="linear", periods=1), N=N,
                               rtol=rtol, atol=atol, tol=1e-10, method=method,
                               error_estimate=True)
-    out = {}
-    for name, e in info["error_estimate"].estimates.items():
-        q = np.array(e.values)
-        Ns = np.array(info["error_estimate"].levels, float)
-        r1 = q[1] + (q[1] - q[0]) / ((Ns[1] / Ns[0]) ** 2 - 1)
-        r2 = q[2] + (q[2] - q[1]) / ((Ns[2] / Ns[1]) ** 2 - 1)
-        out[name] = (float(r2 + (r2 - r1) / 15.0), float(abs(r2 - r1) / 15.0))
-    return out
+    return _twice(info["error_estimate"])
 
 
 def linear_reference(Sp, mu, gamma, amplitude):
@@ -105,27 +169,9 @@ def compare(Sp, mu, gamma, ref, N=80, amplitude=A_PAPER, rtol=1e-9, atol=1e-11, 
                               Actuation(amplitude=amplitude, start="linear", periods=1), N=N,
                               rtol=rtol, atol=atol, tol=tol, method=method, error_estimate=True)
     wall = time.perf_counter() - t0
-    est = info["error_estimate"]
-    rows = []
-    for name in NAMES:
-        e = est.estimates[name]
-        value, (rv, ru) = e.value, ref[name]
-        true = abs(_difference(name, value, rv))
-        row = dict(Sp=Sp, mu=mu, gamma=gamma, name=name, N=N, value=value, reference=rv,
-                   reference_uncertainty=ru, true_error=true,
-                   raw_error=abs(_difference(name, e.values[-1], rv)), estimate=e.error,
-                   ratio=true / e.error if e.error > 0 else math.inf,
-                   relative_error=true / abs(rv) if rv else math.nan,
-                   order=e.order, regime=e.regime, wall_s=wall,
-                   converged=bool(info["converged"]))
-        if continuum is not None:
-            cv, cu = continuum[name]
-            ce = abs(_difference(name, value, cv))
-            row.update(continuum=cv, continuum_uncertainty=cu, continuum_error=ce,
-                       continuum_ratio=ce / e.error if e.error > 0 else math.inf,
-                       reference_vs_continuum=abs(_difference(name, rv, cv)))
-        rows.append(row)
-    return rows
+    return _rows(info["error_estimate"], ref, NAMES,
+                 dict(Sp=Sp, mu=mu, gamma=gamma, N=N, wall_s=wall,
+                      converged=bool(info["converged"])), continuum)
 
 
 def _beat(params, scene, N, x, rtol, atol, method, repeats):
@@ -207,19 +253,26 @@ def main(argv=None):
     ap.add_argument("--tol", type=float, default=1e-7, help="periodic-orbit tolerance (1e-7)")
     ap.add_argument("--method", default="CompiledBDF")
     ap.add_argument("--ref-N", type=int, default=REF_N, help="finest reference level (640)")
-    ap.add_argument("--cases", choices=("all", "paper"), default="all")
+    ap.add_argument("--cases", choices=("all", "paper", "none"), default="all",
+                    help="actuation cases: all 12, the paper's, or none (e.g. --swimmer only)")
     ap.add_argument("--continuum", action="store_true",
                     help="also against the independent continuum reference (space-time "
                          "spectral collocation, validation/continuum_reference.py; ~10 s a case)")
     ap.add_argument("--small", action="store_true",
                     help="also against the linear theory at A = 1e-3 (independent reference)")
     ap.add_argument("--timing", action="store_true", help="the paper's case: seconds per beat")
+    ap.add_argument("--swimmer", action="store_true",
+                    help="also the free swimmer's speed, efficiency, rotation rate and power "
+                         "(SWIMMER_CASES) against its converged sequence")
+    ap.add_argument("--swimmer-N", type=int, default=64, help="base N of the swimmer (64)")
+    ap.add_argument("--swimmer-ref-N", type=int, default=SWIMMER_REF_N,
+                    help=f"finest swimmer reference level ({SWIMMER_REF_N})")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", metavar="FILE", help="write every row as JSON")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", ParameterWarning)
-    cases = CASES if args.cases == "all" else [PAPER]
-    rows, small, failures = [], [], []
+    cases = {"all": CASES, "paper": [PAPER], "none": []}[args.cases]
+    rows, small, swim, failures = [], [], [], []
     for Sp, mu, g in cases:
         ref = reference(Sp, mu, g, N=args.ref_N, method=args.method)
         cont = continuum_converged(Sp, mu, g, A_PAPER) if args.continuum else None
@@ -230,6 +283,15 @@ def main(argv=None):
             small += compare(Sp, mu, g, linear_reference(Sp, mu, g, A), N=args.N, amplitude=A,
                              rtol=1e-10, atol=1e-15, tol=1e-12, method=args.method)
         print(f"done Sp={Sp:g} mu={mu:g} gamma={g:g}", file=sys.stderr, flush=True)
+    if args.swimmer:
+        for mu, g in SWIMMER_CASES:
+            swim += swimmer_compare(mu, g, swimmer_reference(mu, g, N=args.swimmer_ref_N),
+                                    N=args.swimmer_N)
+            print(f"done swimmer mu={mu:g} gamma={g:g}", file=sys.stderr, flush=True)
+    for r in swim:
+        if r["ratio"] > RATIO_MAX:
+            failures.append(f"swimmer {r['name']} at mu={r['mu']:g}, gamma={r['gamma']:g}: "
+                            f"true/estimate = {r['ratio']:.2f}")
     for r in rows:
         if r.get("continuum_ratio", 0.0) > RATIO_MAX:
             failures.append(f"{r['name']} at Sp={r['Sp']:g}, mu={r['mu']:g}, gamma={r['gamma']:g}: "
@@ -245,14 +307,15 @@ def main(argv=None):
         if ((r["Sp"], r["mu"], r["gamma"]) == PAPER and r["name"] == "upsilon_x"
                 and r["relative_error"] > 1e-4):
             failures.append(f"paper's case: relative error {r['relative_error']:.2e} > 0.01 %")
-    print(_table(rows, f"A = {A_PAPER}, base N = {args.N}, rtol = {args.rtol:g}; reference: "
-                       f"simulator's Richardson sequence N = {args.ref_N // 4}, "
-                       f"{args.ref_N // 2}, {args.ref_N}"))
-    ups = [r for r in rows if r["name"] == "upsilon_x"]
-    print(f"\nUpsilon_x: worst relative error {max(r['relative_error'] for r in ups):.2e}, "
-          f"worst true/estimate {max(r['ratio'] for r in ups):.2f}, "
-          f"smallest {min(r['ratio'] for r in ups):.2f}; all observables: worst ratio "
-          f"{max(r['ratio'] for r in rows):.2f}")
+    if rows:
+        print(_table(rows, f"A = {A_PAPER}, base N = {args.N}, rtol = {args.rtol:g}; reference: "
+                           f"simulator's Richardson sequence N = {args.ref_N // 4}, "
+                           f"{args.ref_N // 2}, {args.ref_N}"))
+        ups = [r for r in rows if r["name"] == "upsilon_x"]
+        print(f"\nUpsilon_x: worst relative error {max(r['relative_error'] for r in ups):.2e}, "
+              f"worst true/estimate {max(r['ratio'] for r in ups):.2f}, "
+              f"smallest {min(r['ratio'] for r in ups):.2f}; all observables: worst ratio "
+              f"{max(r['ratio'] for r in rows):.2f}")
     if args.continuum:
         print(_continuum_table(rows))
         print(f"\nagainst the continuum: worst true/estimate "
@@ -263,7 +326,13 @@ def main(argv=None):
         print(_table(small, f"A = 1e-3 against the linear theory (independent), base N = {args.N}"))
         print(f"\nworst true/estimate against the linear theory: "
               f"{max(r['ratio'] for r in small):.2f}")
-    out = {"rows": rows, "small_amplitude": small, "failures": failures}
+    if swim:
+        print(_table(swim, f"free swimmer (Sp = 4, shipped scene, 2 beats from the linear "
+                           f"start), base N = {args.swimmer_N}, rtol 1e-8; reference: N = "
+                           f"{args.swimmer_ref_N // 4}, {args.swimmer_ref_N // 2}, "
+                           f"{args.swimmer_ref_N} (rtol 1e-10)"))
+        print(f"\nswimmer: worst true/estimate {max(r['ratio'] for r in swim):.2f}")
+    out = {"rows": rows, "small_amplitude": small, "swimmer": swim, "failures": failures}
     if args.timing:
         out["timing"] = tm = timing(N=args.N, method=args.method, repeats=args.repeats)
         print(f"\npaper's case, N = {tm['N']}, rtol = {tm['rtol']:g}, {tm['method']}, medians "

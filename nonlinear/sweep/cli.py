@@ -34,6 +34,11 @@ def add_parser(sub):
     sw.add_argument("--write-interval", type=float, default=1.0, metavar="SECONDS",
                     help="rewrite the results file at most this often while cases finish "
                          "(default 1; 0: after every case)")
+    sw.add_argument("--error-estimate", action="store_true",
+                    help="error bars for every case: each also runs at N/2 and N/4 (its "
+                         "coarse levels batched), the results are Richardson-extrapolated and "
+                         "recorded with <name>_error and <name>_regime (as [numerics] "
+                         "error_estimate = true)")
     sw.add_argument("--plot", action="store_true", help="plot a results file: 1-D lines, 2-D heat maps")
     sw.add_argument("--only", nargs="+", metavar="NAME",
                     help="with --plot: only these observables (default: all)")
@@ -60,12 +65,14 @@ def handle(args) -> int:
         raise ValueError("--retry-failed needs --resume")
     if args.resume and args.force:
         raise ValueError("give either --resume or --force, not both")
-    spec = load_sweep_file(args.file)
+    spec = load_sweep_file(args.file, error_estimate=args.error_estimate)
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + ".nc"
     if not args.quiet:
         print(f"sweep of {spec.base_name} ({spec.kind}, route {spec.route}): {spec.n_cases} cases "
               f"over {' x '.join(f'{d} ({n})' for d, n in zip(spec.dims, spec.shape)) or 'no axes'}"
-              + ("" if "N" in spec.dims else f", N = {spec.numerics['N']}") + f" -> {out}",
+              + ("" if "N" in spec.dims else f", N = {spec.numerics['N']}")
+              + (", with error bars (also N/2, N/4)" if spec.error_estimate else "")
+              + f" -> {out}",
               file=sys.stderr)
     try:                               # run_sweep turns SIGINT/SIGTERM into a clean stop
         store = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
@@ -105,8 +112,8 @@ def _plot(args) -> int:
     for name in ("workers", "scheduler"):
         if getattr(args, name):
             raise ValueError(f"--plot takes no --{name}")
-    if args.resume or args.force or args.retry_failed:
-        raise ValueError("--plot takes no --resume, --retry-failed or --force")
+    if args.resume or args.force or args.retry_failed or args.error_estimate:
+        raise ValueError("--plot takes no --resume, --retry-failed, --force or --error-estimate")
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + "_plots"
     for path in plot_sweep(args.file, out, observables=args.only):
         print(path)

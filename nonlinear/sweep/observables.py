@@ -17,11 +17,13 @@ import numpy as np
 from counterbend.linear import actuation
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
+from ..estimate import find_periodic, simulate
 from ..scenefile import KeyReader, parse_scene
-from ..simulation import SimulationFailed, find_periodic, simulate
+from ..simulation import SimulationFailed
 from ..transverse import LinearTransverse
 
-__all__ = ["batch_key", "observables_for", "describe", "run_case", "run_cases"]
+__all__ = ["ESTIMATED", "batch_key", "observables_for", "describe", "is_text", "run_case",
+           "run_cases"]
 
 #: name -> description (netCDF long_name); per route and scene kind below
 STATS = {
@@ -69,8 +71,39 @@ PROBE = {
 }
 
 
-def observables_for(kind, route):
-    """{name: description} a sweep of this scene kind and route can record."""
+#: the recorded values a sweep with ``[numerics] error_estimate = true`` extrapolates, per
+#: scene kind (the same quantities as :func:`counterbend.nonlinear.errorbars.observables`;
+#: the transverse drive's tip values there are the tip displacement's, not the tip
+#: angle's recorded here, so only its Upsilon_x is extrapolated)
+ESTIMATED = {"actuation": ("upsilon_x", "tip_amplitude", "tip_phase"),
+             "transverse": ("upsilon_x",),
+             "probe": ("tip_angle", "counterbend_ratio"),
+             "relaxation": ("tip_angle",),
+             "swimmer": ("swimming_speed", "efficiency", "rotation_rate", "power")}
+ERROR = "estimated absolute error of the extrapolated {} (error_estimate)"
+REGIME = ("how the error of {} was obtained: 'asymptotic' (second order observed), "
+          "'pre-asymptotic (observed order p)', ... (counterbend.nonlinear.errorbars)")
+
+
+def is_text(name):
+    """Whether a recorded value is a string (the error estimate's regime flags)."""
+    return name.endswith("_regime")
+
+
+def observables_for(kind, route, error_estimate=False):
+    """{name: description} a sweep of this scene kind and route can record (with
+    ``error_estimate``: also ``<name>_error`` and ``<name>_regime`` of each extrapolated
+    value)."""
+    out = _plain_observables(kind, route)
+    if error_estimate:
+        for name in ESTIMATED.get(kind, ()):
+            if name in out:
+                out[f"{name}_error"] = ERROR.format(name)
+                out[f"{name}_regime"] = REGIME.format(name)
+    return out
+
+
+def _plain_observables(kind, route):
     out = {}
     if kind in ("actuation", "transverse"):
         out.update(DRIVEN)
@@ -90,6 +123,9 @@ def describe(name):
     for table in (DRIVEN, PERIODIC, SIMULATED, PROBE, SWIMMER, STATS):
         if name in table:
             return table[name]
+    for suffix, text in (("_error", ERROR), ("_regime", REGIME)):
+        if name.endswith(suffix):
+            return text.format(name[:-len(suffix)])
     return name
 
 
@@ -148,7 +184,7 @@ def run_case(payload):
         res, info = find_periodic(spec.params, scene, N=N, rtol=spec.rtol, atol=spec.atol,
                                   method=spec.method, tol=_tolerance(payload, spec, scene),
                                   maxiter=payload["maxiter"], n_frames=2, grid=spec.grid,
-                                  grading=spec.grading)
+                                  grading=spec.grading, error_estimate=spec.error_estimate)
         out.update(converged=float(info["converged"]), map_evaluations=float(info["map_evaluations"]))
         if traj:
             simulate(spec.params, dataclasses.replace(scene, periods=1.0), N=N, rtol=spec.rtol,
@@ -159,7 +195,8 @@ def run_case(payload):
         try:
             res = simulate(spec.params, spec.scene, N=N, rtol=spec.rtol, atol=spec.atol,
                            method=spec.method, observables=obs, output=traj, overwrite=True,
-                           grid=spec.grid, grading=spec.grading, **frames)
+                           grid=spec.grid, grading=spec.grading,
+                           error_estimate=spec.error_estimate, **frames)
         except SimulationFailed as exc:
             raise RuntimeError(str(exc)) from None
         out["tip_angle"] = float(res.theta[-1, -1])
@@ -179,7 +216,8 @@ def batch_key(payload):
     except Exception:                 # the case's own run reports it
         return None
     return (payload["route"], spec.N, spec.rtol, spec.atol, spec.method, spec.grid,
-            spec.grading, payload["maxiter"], tuple(payload["observables"]))
+            spec.grading, payload["maxiter"], tuple(payload["observables"]),
+            spec.error_estimate)
 
 
 def run_cases(payloads):
@@ -196,11 +234,12 @@ def run_cases(payloads):
         tols = [_tolerance(p, s, sc) for p, s, sc in zip(payloads, specs, scenes)]
         out = find_periodic_batch(params, scenes, N=first.N, rtol=first.rtol, atol=first.atol,
                                   tol=tols, maxiter=payloads[0]["maxiter"], n_frames=2,
-                                  method=METHOD, grid=first.grid, grading=first.grading)
+                                  method=METHOD, grid=first.grid, grading=first.grading,
+                                  error_estimate=first.error_estimate)
     else:
         out = simulate_batch(params, [s.scene for s in specs], N=first.N, rtol=first.rtol,
                              atol=first.atol, n_frames=2, method=METHOD, grid=first.grid,
-                             grading=first.grading)
+                             grading=first.grading, error_estimate=first.error_estimate)
     wall = (time.perf_counter() - t0) / len(payloads)
     answers = []
     for k, (p, s, res) in enumerate(zip(payloads, specs, out)):
@@ -226,6 +265,7 @@ def _values(payload, spec, res, out, wall):
     want = payload["observables"]
     N, kind = spec.N, spec.scene.kind
     st = res.stats
+    est = res.error_estimate                 # error_estimate: extrapolated values, errors
     out.update(wall_s=wall, steps=float(st.steps), nfev=float(st.nfev), njev=float(st.njev),
                nlu=float(st.nlu))
     if kind in ("actuation", "transverse"):
@@ -234,6 +274,10 @@ def _values(payload, spec, res, out, wall):
                                "(set [scene] periods >= 1)")
         s_tip = float(res.s[-1])           # the tip segment's midpoint (any grid)
         tip_a, tip_p = float(res.harmonic_amplitude[-1]), float(res.harmonic_phase[-1])
+        if est is not None and "tip_amplitude" in ESTIMATED[kind]:   # extrapolated to s = 1
+            s_tip = 1.0
+            tip_a = float(res.scene_output["tip_amplitude"])
+            tip_p = float(res.scene_output["tip_phase"])
         need_lin = any(k.endswith(("_linear", "_deviation")) for k in want)
         ups_l, a_l, p_l = _linear(spec, s_tip) if need_lin else (math.nan,) * 3
         dphi = (tip_p - p_l + math.pi) % (2 * math.pi) - math.pi if math.isfinite(p_l) else math.nan
@@ -259,4 +303,11 @@ def _values(payload, spec, res, out, wall):
         out["efficiency_linear"] = float(so.get("linear_efficiency", math.nan))
         out["swimming_speed_deviation"] = _deviation(out["swimming_speed"],
                                                      out["swimming_speed_linear"])
-    return {k: out.get(k, math.nan) for k in want}
+    if est is not None:
+        if "tip_angle" in est.estimates:   # probe, relaxation: the tip angle extrapolated
+            out["tip_angle"] = float(est.estimates["tip_angle"].value)
+        for name in ESTIMATED.get(kind, ()):
+            e = est.estimates.get(name)
+            out[f"{name}_error"] = e.error if e is not None else math.nan
+            out[f"{name}_regime"] = e.regime if e is not None else est.status
+    return {k: out.get(k, "" if is_text(k) else math.nan) for k in want}

@@ -16,7 +16,10 @@
     n = 50
     seed = 1
     "bundle.Sp" = { log = [1, 16] }    #   ranges [lo, hi] (uniform) or { log = [lo, hi] }
-    [bundle] / [scene] / [numerics]    # overrides applied to every case (scene-file keys)
+    [bundle] / [scene] / [numerics]    # overrides applied to every case (scene-file keys);
+                                       # [numerics] error_estimate = true: every case with
+                                       # error bars (extrapolated values, <name>_error,
+                                       # <name>_regime; also `counterbend sweep --error-estimate`)
     [record]
     observables = ["upsilon_x"]        # per-case values to keep (default: all of the scene)
     trajectories = false               # true: each case's H5MD trajectory beside the results
@@ -107,6 +110,7 @@ class SweepSpec:
     tol: float | None
     maxiter: int
     numerics: dict
+    error_estimate: bool = False
 
     @property
     def shape(self):
@@ -173,14 +177,17 @@ def _flatten(table, prefix=""):
 
 
 # ---------------------------------------------------------------------------
-def load_sweep_file(path) -> SweepSpec:
-    """Parse and validate a sweep file (nothing runs)."""
-    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), path)
+def load_sweep_file(path, error_estimate=False) -> SweepSpec:
+    """Parse and validate a sweep file (nothing runs); ``error_estimate``: as ``[numerics]
+    error_estimate = true`` in it."""
+    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), path,
+                           error_estimate)
 
 
-def load_sweep_text(text, name) -> SweepSpec:
+def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
     """Parse and validate sweep-file text; ``name`` (a path: relative scene files are looked
-    up beside it) prefixes every error."""
+    up beside it) prefixes every error; ``error_estimate``: every case with error bars (as
+    ``[numerics] error_estimate = true``)."""
     r = _SweepReader(name)
     try:
         data = tomllib.loads(text)
@@ -220,13 +227,12 @@ def load_sweep_text(text, name) -> SweepSpec:
             for tt in tabs:
                 d = d.setdefault(tt, {})
             d[leaf] = v
+    if error_estimate:                   # the command line's --error-estimate
+        base_data["numerics"]["error_estimate"] = True
     try:
         base_spec = parse_scene(copy.deepcopy(base_data), _SweepReader(r.path))
     except SceneFileError as exc:
         raise SweepFileError(str(exc)) from None
-    if base_spec.error_estimate:          # not silently ignored
-        r.fail("[numerics] error_estimate", "a sweep does not estimate errors; run a case with "
-                                            "`counterbend run --error-estimate`")
     kind = base_spec.scene.kind
     allowed = _axis_keys(base_data, kind)
     # -- axes, zips, samples --------------------------------------------------
@@ -278,7 +284,7 @@ def load_sweep_text(text, name) -> SweepSpec:
     if route == "periodic" and kind not in DRIVEN:
         r.fail("[run] route", f"'periodic' needs a periodically driven scene ({', '.join(DRIVEN)}), "
                               f"the base scene is a {kind} scene; use route = \"simulate\"")
-    catalogue = observables_for(kind, route)
+    catalogue = observables_for(kind, route, base_spec.error_estimate)
     obs = rec.get("observables", list(catalogue))
     if not isinstance(obs, list) or not obs:
         r.fail("[record] observables", f"expected a non-empty array of names, got {obs!r}")
@@ -313,7 +319,8 @@ def load_sweep_text(text, name) -> SweepSpec:
                      memory=None if memory is None else float(memory), route=route,
                      tol=None if tol is None else float(tol), maxiter=int(maxiter),
                      numerics=dict(N=base_spec.N, rtol=base_spec.rtol, atol=base_spec.atol,
-                                   method=base_spec.method))
+                                   method=base_spec.method),
+                     error_estimate=bool(base_spec.error_estimate))
     if spec.n_cases > MAX_CASES:
         r.fail("[axes]", f"{spec.n_cases} cases; at most {MAX_CASES} allowed")
     _check_values(r, spec)
@@ -365,7 +372,9 @@ def _axis_keys(base_data, kind):
         bundle = [f"bundle.dimensional.{k}" for k in DIMENSIONAL_KEYS if k != "omega" or "Sp" in needs]
     else:
         bundle = [f"bundle.{k}" for k in BUNDLE_KEYS if k in needs]
-    return tuple(bundle + [f"scene.{k}" for k in fields] + [f"numerics.{k}" for k in NUMERICS])
+    # error_estimate is the sweep's, not a case's: it decides what is recorded
+    return tuple(bundle + [f"scene.{k}" for k in fields]
+                 + [f"numerics.{k}" for k in NUMERICS if k != "error_estimate"])
 
 
 def _check_axis_keys(r, table, data, allowed):

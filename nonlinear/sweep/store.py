@@ -3,7 +3,8 @@
 Layout: one dimension per factor of the sweep, named after the axis key's last part
 (``mu``, ``Sp``, ``amplitude``) with its values as the coordinate variable, or after a
 zip/sample group (coordinate variables of each key along it); one float64 variable per
-recorded observable (NaN where a case is missing or failed), ``status`` per case
+recorded observable (NaN where a case is missing or failed; with ``error_estimate`` the
+extrapolated values, a ``<name>_error`` variable each and a string ``<name>_regime``), ``status`` per case
 ("complete", "failed: <reason>", "" not yet run) and, with trajectories, ``trajectory``
 (the case's H5MD file, relative to the results file). Global attributes: the sweep file
 and base scene texts, the sweep's fingerprint (``--resume`` refuses another sweep's
@@ -23,7 +24,7 @@ import time
 import numpy as np
 
 from ..observers import package_version
-from .observables import describe
+from .observables import describe, is_text
 
 __all__ = ["ResultStore", "SweepResults", "read_results", "NotASweepFile", "FORMAT"]
 
@@ -48,7 +49,8 @@ class ResultStore:
     def __init__(self, spec, path, interval=1.0, trajectory_dir=None):
         self.spec, self.path, self.interval = spec, os.fspath(path), interval
         shape = spec.shape
-        self.values = {k: np.full(shape, np.nan) for k in spec.observables}
+        self.values = {k: np.full(shape, "", dtype=object) if is_text(k) else
+                       np.full(shape, np.nan) for k in spec.observables}
         self.status = np.full(shape, "", dtype=object)
         self.trajectory = np.full(shape, "", dtype=object) if spec.trajectories else None
         self.trajectory_dir = trajectory_dir
@@ -76,7 +78,8 @@ class ResultStore:
         self._tally(status, +1)
         self.status[idx] = status
         for k in self.values:
-            self.values[k][idx] = values.get(k, np.nan) if values else np.nan
+            blank = "" if is_text(k) else np.nan
+            self.values[k][idx] = values.get(k, blank) if values else blank
         if self.trajectory is not None:
             self.trajectory[idx] = trajectory or ""
         self.dirty = True
@@ -119,6 +122,7 @@ class ResultStore:
                     sweep_file=spec.path, sweep_text=spec.text, base_scene=spec.base_name,
                     base_scene_text=spec.base_text, fingerprint=spec.fingerprint(),
                     scene_kind=spec.kind, route=spec.route, cases_total=spec.n_cases,
+                    error_estimate=int(spec.error_estimate),
                     cases_complete=done, cases_failed=failed, cases_missing=missing,
                     base_data=json.dumps(spec.base_data, sort_keys=True, default=repr)))
                 f.dimensions = {fac.dim: fac.size for fac in spec.factors}
@@ -139,7 +143,8 @@ class ResultStore:
                 dims = spec.dims
                 extra = {"coordinates": " ".join(coords)} if coords else {}
                 for k, arr in self.values.items():
-                    v = f.create_variable(k, dims, data=arr, dtype="f8")
+                    v = _strings(f, k, dims, arr) if is_text(k) else \
+                        f.create_variable(k, dims, data=arr, dtype="f8")
                     v.attrs.update(long_name=describe(k), **extra)
                 s = _strings(f, "status", dims, self.status)
                 s.attrs.update(long_name='"complete", "failed: <reason>" or "" (not run yet)', **extra)
