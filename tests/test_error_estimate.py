@@ -514,3 +514,23 @@ def test_the_driver_alone_refuses_error_estimate():
         simulation.simulate(PAPER, Actuation(periods=1), N=32, error_estimate=True)
     with pytest.raises(InputError, match="counterbend.nonlinear.find_periodic"):
         simulation.find_periodic(PAPER, Actuation(), N=32, error_estimate=True)
+
+
+def test_swimmer_estimate_against_its_converged_sequence():
+    """The free swimmer (second order in N too): base N = 32 (levels 8, 16, 32) against
+    its own Richardson sequence N = 64, 128, 256 (validation/error_estimate.py --swimmer
+    is the larger version); the coarse levels run on whichever integrator covers it."""
+    ref = script.swimmer_reference(100.0, 1.0, N=256)
+    rows = script.swimmer_compare(100.0, 1.0, ref, N=32)
+    assert {r["name"] for r in rows} == {"swimming_speed", "efficiency", "rotation_rate",
+                                         "power"}
+    for r in rows:
+        assert r["ratio"] <= 3.0, r
+        if r["name"] != "rotation_rate":            # ~0 by symmetry: time error only
+            assert r["regime"] == "asymptotic", r
+            assert r["true_error"] < r["raw_error"] / 10, r
+    res = simulate(BundleParameters(mu=100.0, gamma=1.0, Sp=4.0), script.swimmer_scene(), N=32,
+                   n_frames=2, error_estimate=True)
+    assert res.scene_output["swimming_speed"] == res.error_estimate.estimates[
+        "swimming_speed"].value
+    assert set(res.estimated_error) >= {"swimming_speed", "efficiency", "power"}
