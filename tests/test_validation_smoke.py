@@ -13,14 +13,16 @@ def test_smoke_suite_writes_a_complete_report(tmp_path):
     summary = suite.run_suite(str(out), smoke=True)
     for name in ("report.md", "summary.json", "raw.json", "small_amplitude_actuation.csv",
                  "small_amplitude_relaxation.csv", "amplitude_sweep.csv", "work_precision.csv",
-                 "extreme_cases.json", "cost_scaling.csv", "s1_profiles.png", "s1_errors.png",
+                 "extreme_cases.json", "cost_scaling.csv", "error_bars.csv",
+                 "s1_profiles.png", "s1_errors.png",
                  "s1_relaxation.png", "s2_amplitude.png", "s3_work_precision.png", "s5_cost.png"):
         assert (out / name).is_file(), name
     with open(out / "summary.json") as fh:
         on_disk = json.load(fh)
     assert on_disk["sections"].keys() == summary["sections"].keys()
     S = summary["sections"]
-    assert set(S) == {"small_amplitude", "amplitude", "work_precision", "extreme", "cost"}
+    assert set(S) == {"small_amplitude", "amplitude", "work_precision", "extreme", "cost",
+                      "error_bars"}
     for key, sec in S.items():
         assert sec["failed"] is False, (key, sec.get("reason"))
     # headline figures the issue asks for
@@ -35,8 +37,14 @@ def test_smoke_suite_writes_a_complete_report(tmp_path):
         if not case["finished"]:
             assert case.get("reason")
     assert S["cost"]["exponent"] is not None
+    eb = S["error_bars"]
+    assert eb["passed"] is True and eb["failures"] == [] and eb["observables"] == 3
+    assert 0 < eb["worst_ratio"] <= 3.0 and eb["worst_upsilon_relative_error"] < 1e-2
+    assert any(h.startswith("Error bars (3 observables") and "check passed" in h
+               for h in summary["headlines"])
     report = (out / "report.md").read_text()
-    for word in ("date", "numpy", "scipy", "Small-amplitude", "Work–precision", "Cost scaling"):
+    for word in ("date", "numpy", "scipy", "Small-amplitude", "Work–precision", "Cost scaling",
+                 "## 6. Error bars", "**Check passed:**"):
         assert word in report
     # every image the report names exists
     import re
@@ -54,3 +62,29 @@ def test_main_parses_quick_and_out(tmp_path, monkeypatch):
     monkeypatch.setattr(suite, "run_suite", fake)
     assert suite.main(["--quick", "--out", str(tmp_path)]) == 0
     assert seen == dict(out_dir=str(tmp_path), quick=True, smoke=False)
+
+
+def test_error_bar_section_fails_on_a_tampered_reference(tmp_path, monkeypatch, capsys):
+    """The error-bar check can fail: a reference twice the true Upsilon_x (some 25x the
+    estimate at N = 32, whose levels 8, 16, 32 are pre-asymptotic: what a far too small
+    error bar would look like) fails it, in the report, the summary and the exit status
+    of the command."""
+    from counterbend.validation import error_estimate as ee
+    honest = ee.reference
+
+    def tampered(*args, **kw):
+        ref = honest(*args, **kw)
+        v, u = ref["upsilon_x"]
+        return dict(ref, upsilon_x=(2.0 * v, u))
+
+    monkeypatch.setattr(ee, "reference", tampered)
+    out = tmp_path / "report"
+    assert suite.main(["--smoke", "--only", "error_bars", "--out", str(out)]) == 1
+    assert "checks failed: error_bars" in capsys.readouterr().out
+    with open(out / "summary.json") as fh:
+        eb = json.load(fh)["sections"]["error_bars"]
+    assert eb["failed"] is False and eb["passed"] is False
+    assert len(eb["failures"]) == 1 and "upsilon_x" in eb["failures"][0]
+    report = (out / "report.md").read_text()
+    assert "**Check FAILED:**" in report and "**FAILED**" in report
+    assert "check FAILED" in report                     # the headline

@@ -18,7 +18,10 @@ Sections
      N = 1000, hundreds of beats, folding probe forces), each in its own process
      with a time limit: finished?, wall, steps, energy, convergence in N, reason of
      a failure;
-  5. cost scaling: wall per simulated beat against N with the fitted exponent.
+  5. cost scaling: wall per simulated beat against N with the fitted exponent;
+  6. error bars: ``error_estimate=True`` against converged references (cases of
+     validation/error_estimate.py; the check: the estimate does not underestimate the
+     true error of the extrapolated value by more than 3x).
 
 API: ``run_suite(out_dir, quick=False, smoke=False) -> dict`` (the summary) and
 ``main(argv)``. ``smoke=True`` is a tiny version (a handful of short runs) for the
@@ -62,6 +65,8 @@ FULL = dict(
     s4_bigA_Ns=(40, 80, 160, 320), s4_long_periods=300, s4_long_N=40, s4_probe_Ns=(40, 80, 160),
     s4_N1000=True,
     s5_Ns=(50, 100, 200, 400, 700, 1000), s5_repeats=3, s5_methods=("CompiledBDF", "ChainBDF"),
+    s6_cases=((2.0, 0.0, 0.0), (4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=80, s6_ref_N=640,
+    s6_swimmer=((100.0, 1.0),), s6_swimmer_N=64, s6_swimmer_ref_N=512,
     case_timeout=120.0,
 )
 QUICK = dict(
@@ -74,6 +79,8 @@ QUICK = dict(
     s4_timeout=60.0, s4_blayer_Ns=(100, 200, 400), s4_sp30_Ns=(60, 120, 240),
     s4_bigA_Ns=(40, 80, 160), s4_long_periods=100, s4_long_N=40, s4_probe_Ns=(40, 80, 160),
     s5_Ns=(50, 100, 200, 400, 1000), s5_repeats=3, s5_methods=("auto",),
+    s6_cases=((4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=40, s6_ref_N=320,
+    s6_swimmer=((100.0, 1.0),), s6_swimmer_N=32, s6_swimmer_ref_N=256,
     case_timeout=60.0,
 )
 SMOKE = dict(
@@ -86,6 +93,8 @@ SMOKE = dict(
     s4_timeout=30.0, s4_blayer_Ns=(20, 40), s4_sp30_Ns=(20, 40), s4_bigA_Ns=(20, 40),
     s4_long_periods=5, s4_long_N=10, s4_probe_Ns=(10, 20), s4_N1000=False,
     s5_Ns=(20, 40, 80), s5_repeats=1, s5_methods=("auto",),
+    s6_cases=((4.0, 100.0, 0.0),), s6_N=32, s6_ref_N=128, s6_swimmer=(), s6_swimmer_N=32,
+    s6_swimmer_ref_N=128,
     case_timeout=20.0,
 )
 
@@ -1145,6 +1154,80 @@ def section_cost(cfg, out_dir):
 
 
 # ---------------------------------------------------------------------------
+# 6. error bars
+# ---------------------------------------------------------------------------
+def section_error_bars(cfg, out_dir):
+    """error_estimate=True against converged references (validation/error_estimate.py):
+    the actuation's periodic state (Upsilon_x, tip harmonic) at A = 0.4362 and the free
+    swimmer's last-beat scalars; the check is true / estimate <= RATIO_MAX for every
+    observable (a failed case fails the check too)."""
+    from counterbend.validation import error_estimate as ee
+    rows, broken = [], []
+    N, ref_N = cfg["s6_N"], cfg["s6_ref_N"]
+    for Sp, mu, g in cfg["s6_cases"]:
+        try:
+            rows += [dict(r, scene="actuation")
+                     for r in ee.compare(Sp, mu, g, ee.reference(Sp, mu, g, N=ref_N), N=N)]
+        except Exception as exc:
+            broken.append(f"actuation Sp={Sp:g} mu={mu:g} gamma={g:g}: {_reason(exc)}")
+        log(f"  s6 actuation Sp={Sp:g} mu={mu:g} gamma={g:g} done")
+    for mu, g in cfg["s6_swimmer"]:
+        try:
+            ref = ee.swimmer_reference(mu, g, N=cfg["s6_swimmer_ref_N"])
+            rows += [dict(r, scene="swimmer")
+                     for r in ee.swimmer_compare(mu, g, ref, N=cfg["s6_swimmer_N"])]
+        except Exception as exc:
+            broken.append(f"swimmer mu={mu:g} gamma={g:g}: {_reason(exc)}")
+        log(f"  s6 swimmer mu={mu:g} gamma={g:g} done")
+    for r in rows:
+        r["passed"] = bool(r["ratio"] <= ee.RATIO_MAX)
+    failures = broken + [f"{r['scene']} {r['name']} at Sp={r['Sp']:g}, mu={r['mu']:g}, "
+                         f"gamma={r['gamma']:g}: true/estimate {r['ratio']:.2f} > "
+                         f"{ee.RATIO_MAX:g}" for r in rows if not r["passed"]]
+    write_csv(os.path.join(out_dir, "error_bars.csv"), rows)
+    ratios = [r["ratio"] for r in rows]
+    ups = [r for r in rows if r["name"] == "upsilon_x"]
+    summary = dict(N=N, ref_N=ref_N, cases=len(cfg["s6_cases"]) + len(cfg["s6_swimmer"]),
+                   observables=len(rows), ratio_max=ee.RATIO_MAX,
+                   worst_ratio=max(ratios) if ratios else None,
+                   worst_upsilon_relative_error=max((r["relative_error"] for r in ups),
+                                                    default=None),
+                   worst_upsilon_relative_error_alone=max(
+                       (r["raw_error"] / abs(r["reference"]) for r in ups), default=None),
+                   passed=not failures and bool(rows), failures=failures)
+    md = ["## 6. Error bars\n",
+          f"`error_estimate=True` (levels N/4, N/2, N and N/4 at tenfold tighter tolerances, "
+          f"Richardson extrapolation: `nonlinear/errorbars.py`) against converged references "
+          f"(`validation/error_estimate.py`): the actuation's periodic state at A = "
+          f"{ee.A_PAPER} from base N = {N} (`find_periodic`, rtol 1e-9) against the "
+          f"simulator's own sequence N = {ref_N // 4}, {ref_N // 2}, {ref_N} (rtol 1e-10, "
+          f"extrapolated twice)"
+          + (f"; the free swimmer (shipped scene, 2 beats from the linear start) from base "
+             f"N = {cfg['s6_swimmer_N']} against N = {cfg['s6_swimmer_ref_N'] // 4}, "
+             f"{cfg['s6_swimmer_ref_N'] // 2}, {cfg['s6_swimmer_ref_N']}"
+             if cfg["s6_swimmer"] else "")
+          + f". `true error` is that of the extrapolated value; the check: true / estimate "
+          f"≤ {ee.RATIO_MAX:g} (the estimate does not underestimate by more than "
+          f"{ee.RATIO_MAX:g}×).\n",
+          f"**Check {'passed' if summary['passed'] else 'FAILED'}:** worst true / estimate "
+          f"{fmt(summary['worst_ratio'], '.2f')} over {len(rows)} observables; worst "
+          f"relative error of the extrapolated Υx {fmt(summary['worst_upsilon_relative_error'])}"
+          f" (at N = {N} alone {fmt(summary['worst_upsilon_relative_error_alone'])}).\n"]
+    md.append(md_table(["scene", "Sp", "μ", "γ", "observable", "extrapolated", "true error",
+                        "at N alone", "estimate", "true / estimate", "order", "regime",
+                        "check"],
+                       [[r["scene"], fmt(r["Sp"], "g"), fmt(r["mu"], "g"), fmt(r["gamma"], "g"),
+                         r["name"], fmt(r["value"], ".8g"), fmt(r["true_error"]),
+                         fmt(r["raw_error"]), fmt(r["estimate"]), fmt(r["ratio"], ".2f"),
+                         fmt(r["order"], ".2f"), r["regime"],
+                         "ok" if r["passed"] else "**FAILED**"] for r in rows]))
+    if failures:
+        md.append("\nFailed: " + "; ".join(failures))
+    md.append("")
+    return summary, rows, "\n".join(md)
+
+
+# ---------------------------------------------------------------------------
 # driver
 # ---------------------------------------------------------------------------
 def machine_info():
@@ -1187,7 +1270,8 @@ SECTIONS = (("small_amplitude", "1. small-amplitude limit", section_small_amplit
             ("amplitude", "2. where linear theory holds", section_amplitude),
             ("work_precision", "3. work-precision", section_work_precision),
             ("extreme", "4. stiff and extreme cases", section_extreme),
-            ("cost", "5. cost scaling", section_cost))
+            ("cost", "5. cost scaling", section_cost),
+            ("error_bars", "6. error bars", section_error_bars))
 
 
 def run_suite(out_dir, quick=False, smoke=False, sections=None):
@@ -1195,7 +1279,7 @@ def run_suite(out_dir, quick=False, smoke=False, sections=None):
 
     quick : reduced sweeps (a few minutes on 2 cores); smoke : tiny (< 30 s, tests).
     sections : optional subset of names (small_amplitude, amplitude, work_precision,
-    extreme, cost).
+    extreme, cost, error_bars).
     """
     cfg = SMOKE if smoke else (QUICK if quick else FULL)
     os.makedirs(out_dir, exist_ok=True)
@@ -1281,6 +1365,13 @@ def _headlines(summary):
     if s5 and not s5.get("failed") and s5.get("fits"):
         h.append("Cost per beat ∝ " + ", ".join(f"N^{f['exponent']:.2f} ({m}, N {f['N_range'][0]}–{f['N_range'][1]})"
                                                for m, f in s5["fits"].items()) + ".")
+    s6 = S.get("error_bars", {})
+    if s6 and not s6.get("failed"):
+        h.append(f"Error bars ({s6['observables']} observables, base N = {s6['N']}): check "
+                 f"{'passed' if s6['passed'] else 'FAILED'}, worst true/estimate "
+                 f"{fmt(s6['worst_ratio'], '.2f')} (limit {s6['ratio_max']:g}); extrapolated Υx "
+                 f"worst relative error {fmt(s6['worst_upsilon_relative_error'])}"
+                 + ("" if s6["passed"] else "; " + "; ".join(s6["failures"][:3])) + ".")
     for k, v in S.items():
         if v.get("failed"):
             h.append(f"SECTION {k} FAILED: {v['reason']}")
@@ -1317,6 +1408,11 @@ def main(argv=None):
     for h in summary.get("headlines", []):
         print("-", h)
     print(f"report: {os.path.join(args.out, 'report.md')}")
+    failed = [k for k, v in summary.get("sections", {}).items()
+              if v.get("failed") or v.get("passed") is False]
+    if failed:                       # a check that can fail (error bars) or a broken section
+        print(f"checks failed: {', '.join(failed)}")
+        return 1
     return 0
 
 
