@@ -50,7 +50,7 @@ from .simulation import (InputError, Numerics, Start, check_count, check_error_e
                          find_periodic, frame_schedule, observe, scene_grid, shoot, simulate,
                          tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator
-from .stops import RunStatus
+from .stops import RunStatus, SignalStop
 from .units import ParameterWarning, warn_parameters
 
 __all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "companion_runs",
@@ -659,11 +659,12 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
     bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
     rl, al = _per_problem("rtol", rtol, len(bl)), _per_problem("atol", atol, len(bl))
     levels = _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
+    halt = _halt(stops)
     sims = [_check(i, _prepare, i, b, s, n, ini, n_frames, frame_interval, r, a, method,
                    grid, grading)
             for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
     batched = [s for s in sims if not s.fallback]
-    groups = _run([s.job for s in batched], max_steps, AS_SIMULATE, _halt(stops))
+    groups = _run([s.job for s in batched], max_steps, AS_SIMULATE, halt)
     for s in batched:
         s.result = _finish(s, observables)
     for s in sims:
@@ -703,7 +704,13 @@ def _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading):
 
 def _halt(stops):
     """_run's halt: the reason of the first requested stop, or None."""
+    if isinstance(stops, (str, bytes)) or not hasattr(stops, "__iter__"):
+        raise InputError("stops", f"stops must be a sequence of SignalStop, got {brief(stops)}")
     stops = list(stops)
+    for tr in stops:
+        if not isinstance(tr, SignalStop):
+            raise InputError("stops", f"stops must be SignalStop rules (counterbend.nonlinear."
+                                      f"SignalStop), got {brief(tr)}")
     if not stops:
         return None
     return lambda: next((tr.reason for tr in stops if tr.requested), None)

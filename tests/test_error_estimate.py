@@ -534,3 +534,35 @@ def test_swimmer_estimate_against_its_converged_sequence():
     assert res.scene_output["swimming_speed"] == res.error_estimate.estimates[
         "swimming_speed"].value
     assert set(res.estimated_error) >= {"swimming_speed", "efficiency", "power"}
+
+
+def test_batches_with_error_bars_are_the_single_runs_with_error_bars():
+    from counterbend.nonlinear import find_periodic_batch, simulate_batch
+    bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4.0) for mu in (0.0, 100.0)]
+    scene = Actuation(amplitude=0.3, periods=1, start="linear")
+    out = simulate_batch(bundles, scene, N=[32, 40], n_frames=3, error_estimate=True)
+    for b, n, res in zip(bundles, (32, 40), out):
+        one = simulate(b, scene, N=n, n_frames=3, observables=(), error_estimate=True)
+        _same_estimate(res.error_estimate, one.error_estimate)
+        assert res.upsilon_x == one.upsilon_x
+    per = find_periodic_batch(bundles, scene, N=32, error_estimate=True)
+    for b, res, inf in zip(bundles, per, per.info):
+        one, info = find_periodic(b, scene, N=32, error_estimate=True)
+        _same_estimate(inf["error_estimate"], info["error_estimate"])
+        assert res.upsilon_x == one.upsilon_x and inf["converged"] == info["converged"]
+
+
+def test_batch_error_estimate_and_stops_inputs():
+    from counterbend.nonlinear import simulate_batch
+    scene = Actuation(amplitude=0.3, periods=1, start="linear")
+    with pytest.raises(InputError, match="error_estimate must be True or False"):
+        simulate_batch(PAPER, scene, N=32, error_estimate="yes")
+    with pytest.raises(InputError, match="problem 1: error_estimate needs N/2 >= 8"):
+        simulate_batch(PAPER, scene, N=[32, 12], error_estimate=True)
+    with pytest.raises(InputError, match="stops must be SignalStop"):
+        simulate_batch(PAPER, scene, N=32, stops=[object()])
+    # a requested stop: the problems not integrated yet fail with its reason
+    stop = SignalStop()
+    stop.requested = True
+    out = simulate_batch(PAPER, scene, N=[16, 24], stops=[stop])
+    assert out.status == ["failed: terminated (SIGTERM)"] * 2
