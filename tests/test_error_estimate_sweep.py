@@ -93,7 +93,7 @@ error_estimate = true
         assert out["tip_angle_error"] > 0 and out["tip_angle_regime"]
 
 
-def test_the_command_line_flag_and_the_file_key_give_the_same_file(tmp_path):
+def test_the_command_line_flag_and_the_file_key_give_the_same_file(tmp_path, capsys):
     xr = pytest.importorskip("xarray")
     plain = tmp_path / "plain.toml"
     plain.write_text(DRIVEN.format(extra=""))
@@ -118,6 +118,13 @@ def test_the_command_line_flag_and_the_file_key_give_the_same_file(tmp_path):
         assert np.all(da["upsilon_x_error"].values > 0)
         # the extrapolated value is not the plain run's
         assert np.all(da["upsilon_x"].values != dc["upsilon_x"].values)
+    # a sweep with error bars is resumed with them (and one without, without)
+    assert main(["sweep", str(plain), "-o", a, "--resume", "--quiet"]) == 2
+    assert "holds the sweep with error bars; resume it with --error-estimate" in \
+        capsys.readouterr().err
+    assert main(["sweep", str(plain), "-o", a, "--resume", "--quiet", "--error-estimate"]) == 0
+    assert main(["sweep", str(plain), "-o", c, "--resume", "--quiet", "--error-estimate"]) == 2
+    assert "without error bars" in capsys.readouterr().err
 
 
 def test_bad_error_estimate_sweeps_are_refused_naming_the_key():

@@ -165,6 +165,13 @@ class ResultStore:
     def load_previous(self):
         """Take over the cases of an existing results file of the same sweep (``--resume``)."""
         old = read_results(self.path)
+        was = bool(old.attrs.get("error_estimate", 0))
+        if was != self.spec.error_estimate and old.attrs.get("fingerprint") != \
+                self.spec.fingerprint():
+            raise NotASweepFile(f"{self.path} holds the sweep {'with' if was else 'without'} "
+                                "error bars; resume it "
+                                f"{'with' if was else 'without'} --error-estimate "
+                                "([numerics] error_estimate), or write to a new file")
         if old.attrs.get("fingerprint") != self.spec.fingerprint():
             raise NotASweepFile(f"{self.path} holds a different sweep (the sweep file, the base "
                                 "scene or what is recorded changed); write to a new file or use --force")
