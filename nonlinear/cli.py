@@ -91,7 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     va = sub.add_parser("validate", help="run the validation suite and write its report",
                         description="Small-amplitude limit, where linear theory holds, "
-                                    "work-precision, stiff and extreme cases, cost scaling.")
+                                    "work-precision, stiff and extreme cases, cost scaling, "
+                                    "error bars against converged references (exit status 1 "
+                                    "if that check fails).")
     va.add_argument("--quick", action="store_true", help="reduced sweeps (a few minutes on 2 cores)")
     va.add_argument("-o", "--out", default="report", metavar="DIR",
                     help="report directory (default: report)")
