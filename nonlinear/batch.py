@@ -19,6 +19,12 @@ the results agree to round-off (tests/test_batch.py: 1e-12).
 
 Problems no compiled adapter covers, and scenes with a stop rule (Probe), run one at a
 time through simulate / find_periodic (``BatchResult.groups`` says which, and why).
+Each problem has its own N, rtol and atol; problems are grouped by structure and
+tolerances.  Error bars (:mod:`.errorbars`): :func:`simulate_companions` and
+:func:`periodic_companions` run the coarse levels of many problems' error estimates (N/4,
+N/2 and N/4 at tenfold tighter tolerances) as one batch; ``error_estimate=True`` of
+simulate_batch / find_periodic_batch, of ``counterbend.nonlinear.simulate`` /
+``find_periodic`` (:mod:`.estimate`) and of sweeps is built on them.
 A problem that fails (the integrator, the shooting, the scene analysis) gets
 ``status = "failed: <reason>"`` and the batch goes on; bad input is rejected before
 anything runs, with a one-line error naming the problem and the field.
