@@ -956,7 +956,8 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
             raise InputError("scenes", f"problem {i}: find_periodic needs a periodically "
                                        f"driven scene (Actuation, TransverseDrive), got "
                                        f"{type(s).__name__}")
-    levels = _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
+    # a periodic orbit does not depend on its start: the coarse levels shoot from their own
+    levels = _levels(error_estimate, bl, sl, nl, rl, al, [None] * B, method, grid, grading)
     sims = [_check(i, _prepare, i, b, replace(s, periods=1.0), n, ini, n_frames, None, r,
                    a, method, grid, grading)
             for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
