@@ -566,3 +566,21 @@ def test_batch_error_estimate_and_stops_inputs():
     stop.requested = True
     out = simulate_batch(PAPER, scene, N=[16, 24], stops=[stop])
     assert out.status == ["failed: terminated (SIGTERM)"] * 2
+
+
+def test_cli_swimmer_with_error_bars_prints_and_stores_them(tmp_path, capsys):
+    """The swimmer was refused before; now its last-beat scalars come with error bars
+    on the command line and in the file (read back by load)."""
+    sc = tmp_path / "swim.toml"
+    sc.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "swimmer"\n'
+                  'periods = 1\n[numerics]\nN = 32\nerror_estimate = true\n')
+    path = tmp_path / "swim.h5"
+    assert main(["run", str(sc), "-o", str(path), "--quiet"]) == 0
+    back = load(path)
+    assert set(back.estimated_error) == {"swimming_speed", "efficiency", "rotation_rate",
+                                         "power"}
+    assert back.scene_output["swimming_speed"] == back.error_estimate.estimates[
+        "swimming_speed"].value
+    assert main(["run", str(sc), "-o", str(tmp_path / "b.h5")]) == 0
+    out = capsys.readouterr().out
+    assert "  swimming_speed = " in out and "+-" in out
