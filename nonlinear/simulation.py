@@ -410,9 +410,10 @@ def simulate(params: BundleParameters, scene: Scene, N=_UNSET, rtol=_UNSET, atol
     crawl forever. ``trackers``: observers and stop rules (:mod:`.observers`,
     :mod:`.stops`). ``error_estimate=True`` also runs the scene at N/2 and N/4 (no
     output, one batch call: :mod:`.batch`) and returns Richardson-extrapolated scalar
-    results with ``result.estimated_error`` (:mod:`.errorbars`); that is
-    ``counterbend.nonlinear.simulate`` (:mod:`.estimate`, above the batch), this module's
-    runs one level and refuses it. Returns a SimulationResult; raises
+    results with ``result.estimated_error`` (:mod:`.errorbars`): that is
+    ``counterbend.nonlinear.simulate`` (:mod:`.estimate`, above the batch; the driver
+    alone, ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses it).
+    Returns a SimulationResult; raises
     SimulationFailed (with ``.result``, the frames so far) if the integrator fails or the
     run is interrupted.
     """
@@ -734,8 +735,9 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
         scene's own initial state) and at N/4 with rtol, atol and tol ten times
         smaller, in one batch call (:mod:`.batch`); the scalar results are then
         Richardson-extrapolated and ``result.estimated_error`` holds their estimated
-        errors (:mod:`.errorbars`). That is ``counterbend.nonlinear.find_periodic``
-        (:mod:`.estimate`); this module's finds one level and refuses it.
+        errors (:mod:`.errorbars`): that is ``counterbend.nonlinear.find_periodic``
+        (:mod:`.estimate`; the driver alone, ``counterbend.nonlinear.simulation.
+        find_periodic``, finds one level and refuses it).
     Returns (SimulationResult of one beat from the periodic state, info dict
     with residual (= that beat's periodicity), converged, map_evaluations,
     wall_s; with error_estimate also ``error_estimate``, the
