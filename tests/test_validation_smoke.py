@@ -88,3 +88,22 @@ def test_error_bar_section_fails_on_a_tampered_reference(tmp_path, monkeypatch, 
     report = (out / "report.md").read_text()
     assert "**Check FAILED:**" in report and "**FAILED**" in report
     assert "check FAILED" in report                     # the headline
+
+
+def test_error_bar_section_checks_against_the_continuum_too(tmp_path, monkeypatch):
+    """Full mode also compares with the independent continuum reference; an off one fails
+    the check (here a stand-in continuum at twice the true Upsilon_x, for speed)."""
+    from counterbend.validation import continuum_reference, error_estimate as ee
+    monkeypatch.setitem(suite.SMOKE, "s6_continuum", True)
+
+    def off(Sp, mu, gamma, amplitude):
+        ref = ee.reference(Sp, mu, gamma, N=suite.SMOKE["s6_ref_N"])
+        v, u = ref["upsilon_x"]
+        return dict(ref, upsilon_x=(2.0 * v, u))
+
+    monkeypatch.setattr(continuum_reference, "converged", off)
+    summary = suite.run_suite(str(tmp_path / "r"), smoke=True, sections=["error_bars"])
+    eb = summary["sections"]["error_bars"]
+    assert eb["passed"] is False and "against the continuum" in eb["failures"][0]
+    report = (tmp_path / "r" / "report.md").read_text()
+    assert "vs continuum" in report and "independent continuum solution" in report

@@ -66,6 +66,7 @@ FULL = dict(
     s4_N1000=True,
     s5_Ns=(50, 100, 200, 400, 700, 1000), s5_repeats=3, s5_methods=("CompiledBDF", "ChainBDF"),
     s6_cases=((2.0, 0.0, 0.0), (4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=80, s6_ref_N=640,
+    s6_continuum=True,
     s6_swimmer=((100.0, 1.0),), s6_swimmer_N=64, s6_swimmer_ref_N=512,
     case_timeout=120.0,
 )
@@ -79,7 +80,7 @@ QUICK = dict(
     s4_timeout=60.0, s4_blayer_Ns=(100, 200, 400), s4_sp30_Ns=(60, 120, 240),
     s4_bigA_Ns=(40, 80, 160), s4_long_periods=100, s4_long_N=40, s4_probe_Ns=(40, 80, 160),
     s5_Ns=(50, 100, 200, 400, 1000), s5_repeats=3, s5_methods=("auto",),
-    s6_cases=((4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=40, s6_ref_N=320,
+    s6_cases=((4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=40, s6_ref_N=320, s6_continuum=False,
     s6_swimmer=((100.0, 1.0),), s6_swimmer_N=32, s6_swimmer_ref_N=256,
     case_timeout=60.0,
 )
@@ -93,7 +94,8 @@ SMOKE = dict(
     s4_timeout=30.0, s4_blayer_Ns=(20, 40), s4_sp30_Ns=(20, 40), s4_bigA_Ns=(20, 40),
     s4_long_periods=5, s4_long_N=10, s4_probe_Ns=(10, 20), s4_N1000=False,
     s5_Ns=(20, 40, 80), s5_repeats=1, s5_methods=("auto",),
-    s6_cases=((4.0, 100.0, 0.0),), s6_N=32, s6_ref_N=128, s6_swimmer=(), s6_swimmer_N=32,
+    s6_cases=((4.0, 100.0, 0.0),), s6_N=32, s6_ref_N=128, s6_continuum=False,
+    s6_swimmer=(), s6_swimmer_N=32,
     s6_swimmer_ref_N=128,
     case_timeout=20.0,
 )
@@ -1159,15 +1161,19 @@ def section_cost(cfg, out_dir):
 def section_error_bars(cfg, out_dir):
     """error_estimate=True against converged references (validation/error_estimate.py):
     the actuation's periodic state (Upsilon_x, tip harmonic) at A = 0.4362 and the free
-    swimmer's last-beat scalars; the check is true / estimate <= RATIO_MAX for every
-    observable (a failed case fails the check too)."""
+    swimmer's last-beat scalars (full: the actuation also against the independent
+    continuum solution, validation/continuum_reference.py); the check is true / estimate
+    <= RATIO_MAX for every observable and reference (a failed case fails the check too)."""
     from counterbend.validation import error_estimate as ee
+    from counterbend.validation.continuum_reference import converged as continuum
     rows, broken = [], []
     N, ref_N = cfg["s6_N"], cfg["s6_ref_N"]
     for Sp, mu, g in cfg["s6_cases"]:
         try:
+            cont = continuum(Sp, mu, g, ee.A_PAPER) if cfg["s6_continuum"] else None
             rows += [dict(r, scene="actuation")
-                     for r in ee.compare(Sp, mu, g, ee.reference(Sp, mu, g, N=ref_N), N=N)]
+                     for r in ee.compare(Sp, mu, g, ee.reference(Sp, mu, g, N=ref_N), N=N,
+                                         continuum=cont)]
         except Exception as exc:
             broken.append(f"actuation Sp={Sp:g} mu={mu:g} gamma={g:g}: {_reason(exc)}")
         log(f"  s6 actuation Sp={Sp:g} mu={mu:g} gamma={g:g} done")
@@ -1180,12 +1186,14 @@ def section_error_bars(cfg, out_dir):
             broken.append(f"swimmer mu={mu:g} gamma={g:g}: {_reason(exc)}")
         log(f"  s6 swimmer mu={mu:g} gamma={g:g} done")
     for r in rows:
-        r["passed"] = bool(r["ratio"] <= ee.RATIO_MAX)
+        r["passed"] = bool(max(r["ratio"], r.get("continuum_ratio", 0.0)) <= ee.RATIO_MAX)
     failures = broken + [f"{r['scene']} {r['name']} at Sp={r['Sp']:g}, mu={r['mu']:g}, "
-                         f"gamma={r['gamma']:g}: true/estimate {r['ratio']:.2f} > "
-                         f"{ee.RATIO_MAX:g}" for r in rows if not r["passed"]]
+                         f"gamma={r['gamma']:g}: true/estimate {r['ratio']:.2f}"
+                         + (f" (against the continuum {r['continuum_ratio']:.2f})"
+                            if "continuum_ratio" in r else "") + f", limit {ee.RATIO_MAX:g}"
+                         for r in rows if not r["passed"]]
     write_csv(os.path.join(out_dir, "error_bars.csv"), rows)
-    ratios = [r["ratio"] for r in rows]
+    ratios = [max(r["ratio"], r.get("continuum_ratio", 0.0)) for r in rows]
     ups = [r for r in rows if r["name"] == "upsilon_x"]
     summary = dict(N=N, ref_N=ref_N, cases=len(cfg["s6_cases"]) + len(cfg["s6_swimmer"]),
                    observables=len(rows), ratio_max=ee.RATIO_MAX,
@@ -1206,6 +1214,10 @@ def section_error_bars(cfg, out_dir):
              f"N = {cfg['s6_swimmer_N']} against N = {cfg['s6_swimmer_ref_N'] // 4}, "
              f"{cfg['s6_swimmer_ref_N'] // 2}, {cfg['s6_swimmer_ref_N']}"
              if cfg["s6_swimmer"] else "")
+          + ("; the actuation also against the independent continuum solution of the "
+             "nonlinear model (`validation/continuum_reference.py`, space-time spectral "
+             "collocation; column `vs continuum`: true / estimate against it)"
+             if cfg["s6_continuum"] else "")
           + f". `true error` is that of the extrapolated value; the check: true / estimate "
           f"≤ {ee.RATIO_MAX:g} (the estimate does not underestimate by more than "
           f"{ee.RATIO_MAX:g}×).\n",
@@ -1214,13 +1226,13 @@ def section_error_bars(cfg, out_dir):
           f"relative error of the extrapolated Υx {fmt(summary['worst_upsilon_relative_error'])}"
           f" (at N = {N} alone {fmt(summary['worst_upsilon_relative_error_alone'])}).\n"]
     md.append(md_table(["scene", "Sp", "μ", "γ", "observable", "extrapolated", "true error",
-                        "at N alone", "estimate", "true / estimate", "order", "regime",
-                        "check"],
+                        "at N alone", "estimate", "true / estimate", "vs continuum", "order",
+                        "regime", "check"],
                        [[r["scene"], fmt(r["Sp"], "g"), fmt(r["mu"], "g"), fmt(r["gamma"], "g"),
                          r["name"], fmt(r["value"], ".8g"), fmt(r["true_error"]),
                          fmt(r["raw_error"]), fmt(r["estimate"]), fmt(r["ratio"], ".2f"),
-                         fmt(r["order"], ".2f"), r["regime"],
-                         "ok" if r["passed"] else "**FAILED**"] for r in rows]))
+                         fmt(r.get("continuum_ratio"), ".2f"), fmt(r["order"], ".2f"),
+                         r["regime"], "ok" if r["passed"] else "**FAILED**"] for r in rows]))
     if failures:
         md.append("\nFailed: " + "; ".join(failures))
     md.append("")
