@@ -325,29 +325,32 @@ def test_a_failed_run_restarts_with_its_error_estimate(tmp_path):
 
 
 def test_a_failing_coarse_level_gives_nan_errors_not_a_failed_run(monkeypatch):
-    import counterbend.nonlinear.simulation as sim
-    original = sim.simulate
+    import counterbend.nonlinear.batch as batch
+    original = batch._finish
 
-    def failing(params, scene, *a, numerics=None, **kw):
-        if numerics is not None and numerics.N == 8:
-            raise SimulationFailed("ChainBDF integration failed: test", None)
-        return original(params, scene, *a, numerics=numerics, **kw)
+    def failing(sim, observables, method=batch.METHOD):    # the batch's N = 8 run fails
+        if sim.N == 8:
+            return batch._failed(sim, "failed: CompiledBDF integration failed: test")
+        return original(sim, observables, method)
 
-    monkeypatch.setattr(sim, "simulate", failing)
-    res = original(PAPER, Actuation(periods=1, start="linear"), N=32, n_frames=2,
+    monkeypatch.setattr(batch, "_finish", failing)
+    res = simulate(PAPER, Actuation(periods=1, start="linear"), N=32, n_frames=2,
                    error_estimate=True)
     assert res.status == "complete"
-    assert res.error_estimate.status == "failed: N = 8: ChainBDF integration failed: test"
+    assert res.error_estimate.status == "failed: N = 8: CompiledBDF integration failed: test"
     assert set(res.estimated_error) == {"upsilon_x", "tip_amplitude", "tip_phase"}
     assert all(math.isnan(v) for v in res.estimated_error.values())
     assert res.upsilon_x == res.error_estimate.estimates["upsilon_x"].values[-1]
 
 
 class _TermDuringCoarse(SignalStop):
-    """SIGTERM as it would arrive while a coarse level runs."""
+    """SIGTERM as it would arrive once the run at N is done, while its coarse levels run
+    (the batch looks at the request before each compiled call)."""
 
     def check(self, step):
-        return Stop(RunStatus.FAILED, self.reason) if step.model.N < 32 else None
+        if not step.running:
+            self.requested = True
+        return super().check(step) if step.running else None
 
 
 def test_sigterm_during_a_coarse_level_ends_the_run_and_marks_the_file(tmp_path):
@@ -457,3 +460,127 @@ def test_a_scene_subclass_is_extrapolated_as_its_base_and_an_unknown_scene_refus
 
     with pytest.raises(InputError, match="not of a Bare scene"):
         simulate(BundleParameters(mu=10, gamma=0), Bare(), N=32, error_estimate=True)
+
+
+# -- the coarse levels as one batch: the numbers of the old loop of single runs ----------
+def _same_estimate(a, b):
+    da, db = a.as_dict(), b.as_dict()
+    da.pop("wall_s"), db.pop("wall_s")
+    assert da.keys() == db.keys() and da["observables"].keys() == db["observables"].keys()
+    for k in ("levels", "tight_N", "tight_rtol", "status"):
+        assert da[k] == db[k], k
+    for name, ea in da["observables"].items():
+        eb = db["observables"][name]
+        for k in ("value", "error", "order", "time_error", "values"):
+            np.testing.assert_array_equal(ea[k], eb[k], err_msg=f"{name} {k}")
+        assert ea["regime"] == eb["regime"]
+
+
+@pytest.mark.parametrize("scene, N", [
+    (Actuation(amplitude=0.4362, periods=1, start="linear"), 32),
+    (Relaxation(initial=("mode", 1, 0.3), duration=0.05), 32),
+    (Probe(force=(0.0, 2.0), position=0.5), 32),                   # a stop rule: one at a time
+    (TransverseDrive(amplitude=0.05, periods=1), 32),
+])
+def test_simulate_coarse_levels_in_one_batch_are_the_loops_numbers(scene, N):
+    from counterbend.nonlinear import simulation
+    from counterbend.nonlinear.errorbars import apply_estimate
+    from counterbend.validation.bench_error_estimate import loop_simulate_companions
+    p = BundleParameters(mu=100.0, gamma=0.5, Sp=4.0)
+    res = simulate(p, scene, N=N, n_frames=5, error_estimate=True)
+    plain = simulation.simulate(p, scene, N=N, n_frames=5)
+    ref = apply_estimate(plain, **loop_simulate_companions(p, scene, [N // 4, N // 2], 1e-6,
+                                                           1e-8, n_frames=5))
+    _same_estimate(res.error_estimate, ref)
+    assert res.error_estimate.status == ref.status
+
+
+def test_find_periodic_coarse_levels_in_one_batch_are_the_loops_numbers():
+    from counterbend.nonlinear import simulation
+    from counterbend.nonlinear.errorbars import apply_estimate
+    from counterbend.validation.bench_error_estimate import loop_periodic_companions
+    scene = Actuation(amplitude=0.4362, start="linear")
+    res, info = find_periodic(PAPER, scene, N=40, error_estimate=True)
+    plain, _ = simulation.find_periodic(PAPER, scene, N=40)
+    kw, converged = loop_periodic_companions(PAPER, scene, [10, 20], 1e-9, 1e-11, 1e-7, 0)
+    _same_estimate(info["error_estimate"], apply_estimate(plain, **kw))
+    assert info["converged"] == converged
+
+
+def test_the_driver_alone_refuses_error_estimate():
+    """counterbend.nonlinear.simulation runs one level; the error bars are the face's."""
+    from counterbend.nonlinear import simulation
+    with pytest.raises(InputError, match="counterbend.nonlinear.simulate"):
+        simulation.simulate(PAPER, Actuation(periods=1), N=32, error_estimate=True)
+    with pytest.raises(InputError, match="counterbend.nonlinear.find_periodic"):
+        simulation.find_periodic(PAPER, Actuation(), N=32, error_estimate=True)
+
+
+def test_swimmer_estimate_against_its_converged_sequence():
+    """The free swimmer (second order in N too): base N = 32 (levels 8, 16, 32) against
+    its own Richardson sequence N = 64, 128, 256 (validation/error_estimate.py --swimmer
+    is the larger version); the coarse levels run on whichever integrator covers it."""
+    ref = script.swimmer_reference(100.0, 1.0, N=256)
+    rows = script.swimmer_compare(100.0, 1.0, ref, N=32)
+    assert {r["name"] for r in rows} == {"swimming_speed", "efficiency", "rotation_rate",
+                                         "power"}
+    for r in rows:
+        assert r["ratio"] <= 3.0, r
+        if r["name"] != "rotation_rate":            # ~0 by symmetry: time error only
+            assert r["regime"] == "asymptotic", r
+            assert r["true_error"] < r["raw_error"] / 10, r
+    res = simulate(BundleParameters(mu=100.0, gamma=1.0, Sp=4.0), script.swimmer_scene(), N=32,
+                   n_frames=2, error_estimate=True)
+    assert res.scene_output["swimming_speed"] == res.error_estimate.estimates[
+        "swimming_speed"].value
+    assert set(res.estimated_error) >= {"swimming_speed", "efficiency", "power"}
+
+
+def test_batches_with_error_bars_are_the_single_runs_with_error_bars():
+    from counterbend.nonlinear import find_periodic_batch, simulate_batch
+    bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4.0) for mu in (0.0, 100.0)]
+    scene = Actuation(amplitude=0.3, periods=1, start="linear")
+    out = simulate_batch(bundles, scene, N=[32, 40], n_frames=3, error_estimate=True)
+    for b, n, res in zip(bundles, (32, 40), out):
+        one = simulate(b, scene, N=n, n_frames=3, observables=(), error_estimate=True)
+        _same_estimate(res.error_estimate, one.error_estimate)
+        assert res.upsilon_x == one.upsilon_x
+    per = find_periodic_batch(bundles, scene, N=32, error_estimate=True)
+    for b, res, inf in zip(bundles, per, per.info):
+        one, info = find_periodic(b, scene, N=32, error_estimate=True)
+        _same_estimate(inf["error_estimate"], info["error_estimate"])
+        assert res.upsilon_x == one.upsilon_x and inf["converged"] == info["converged"]
+
+
+def test_batch_error_estimate_and_stops_inputs():
+    from counterbend.nonlinear import simulate_batch
+    scene = Actuation(amplitude=0.3, periods=1, start="linear")
+    with pytest.raises(InputError, match="error_estimate must be True or False"):
+        simulate_batch(PAPER, scene, N=32, error_estimate="yes")
+    with pytest.raises(InputError, match="problem 1: error_estimate needs N/2 >= 8"):
+        simulate_batch(PAPER, scene, N=[32, 12], error_estimate=True)
+    with pytest.raises(InputError, match="stops must be SignalStop"):
+        simulate_batch(PAPER, scene, N=32, stops=[object()])
+    # a requested stop: the problems not integrated yet fail with its reason
+    stop = SignalStop()
+    stop.requested = True
+    out = simulate_batch(PAPER, scene, N=[16, 24], stops=[stop])
+    assert out.status == ["failed: terminated (SIGTERM)"] * 2
+
+
+def test_cli_swimmer_with_error_bars_prints_and_stores_them(tmp_path, capsys):
+    """The swimmer was refused before; now its last-beat scalars come with error bars
+    on the command line and in the file (read back by load)."""
+    sc = tmp_path / "swim.toml"
+    sc.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "swimmer"\n'
+                  'periods = 1\n[numerics]\nN = 32\nerror_estimate = true\n')
+    path = tmp_path / "swim.h5"
+    assert main(["run", str(sc), "-o", str(path), "--quiet"]) == 0
+    back = load(path)
+    assert set(back.estimated_error) == {"swimming_speed", "efficiency", "rotation_rate",
+                                         "power"}
+    assert back.scene_output["swimming_speed"] == back.error_estimate.estimates[
+        "swimming_speed"].value
+    assert main(["run", str(sc), "-o", str(tmp_path / "b.h5")]) == 0
+    out = capsys.readouterr().out
+    assert "  swimming_speed = " in out and "+-" in out
