@@ -43,24 +43,29 @@ import numpy as np
 from scipy.integrate import DenseOutput, OdeSolver
 
 from . import _ndf
-from .terms import Bending, Hinged, PointLoad, Sliding
+from .terms import ActiveMoment, ActiveSliding, Bending, Hinged, PointLoad, Sliding
+from .terms import active as _active
 from .terms import bending as _bending
 from .terms import body_force as _body_force
 from .terms import drag as _drag
+from .terms import head as _head
 from .terms import loads as _loads
 from .terms import sliding as _sliding
 from ._jit import njit
-from .model import Model
+from .model import Model, SwimmerModel
+from .terms.active import active_force, active_gradient
 from .terms.bending import bending_gradient
 from .terms.body_force import BodyForce, body_force_gradient, body_force_stiffness
 from .terms.drag import (KKT_BAND, chain_newton_factor, chain_newton_solve, chain_rate,
-                         kkt_band_matrix, kkt_geometry_columns)
+                         drag_forces, generalised_force, kkt_band_matrix,
+                         kkt_geometry_columns)
+from .terms.head import free_base_rate, head_block
 from .terms.loads import point_load, point_load_stiffness
 from .terms.sliding import add_sliding_gradient
 
 __all__ = ["COMPILED_TERMS", "ChainBDF", "CompiledBDF", "HISTORY_FLOATS", "HistoryDense",
            "METHOD", "chain_advance", "chain_factor", "chain_parameters", "chain_rhs",
-           "chain_solve", "chain_start", "compiled_parameters", "integrate"]
+           "chain_solve", "chain_start", "compiled_parameters", "integrate", "swim_kernels"]
 
 KL = KKT_BAND
 METHOD = "CompiledBDF"
@@ -73,9 +78,14 @@ HISTORY_FLOATS = 2_000_000
 P_N, P_ZP, P_ZPAR, P_EXACT, P_A0, P_A1, P_B1, P_HINGED, P_HBB = range(9)
 P_U0 = 9            # u_0: a0 (2), a1 (2), b1 (2)
 P_NLOW, P_NTERMS = 15, 16
-P_HEAD = 17
+P_FREE = 17         # the base: HELD (prescribed or hinged), or a free swimmer's
+P_HDRAG = 18        # the swimmer's head: (c_par, c_perp, c_rot, b) of terms.head.Head.drag
+P_HEAD = 22
 #: term codes of the compiled kernels
-BENDING, SLIDING, POINT_LOAD, BODY_FORCE = 1, 2, 3, 4
+BENDING, SLIDING, POINT_LOAD, BODY_FORCE, ACTIVE = 1, 2, 3, 4, 5
+#: p[P_FREE]: held base; free swimmer with its head angle phi integrated (state theta,
+#: phi, r_0) or slaved by dU/dphi = 0 (no head: theta, r_0)
+HELD, FREE_ANGLE, SLAVED_ANGLE = 0.0, 1.0, 2.0
 
 
 # --------------------------------------------------------------------------
@@ -120,9 +130,9 @@ def _base_velocity(t, p):
 
 
 @njit(cache=True)
-def _add_terms(y, tb, p, out, stiffness):
-    """The term table of p: out += the terms' gradients dU/dtheta at fixed theta_b, or
-    (``stiffness``) the diagonal Hessian of the state-dependent terms."""
+def _add_terms(t, y, tb, p, out, stiffness):
+    """The term table of p: out += the terms' gradients dU/dtheta at fixed theta_b and
+    time t, or (``stiffness``) the diagonal Hessian of the state-dependent terms."""
     n = y.shape[0]
     h = _lengths(n, p)
     pos = _terms_start(n, p)
@@ -143,6 +153,8 @@ def _add_terms(y, tb, p, out, stiffness):
             out -= point_load(y, h, q[2], q[:2])
         elif code == BODY_FORCE:
             out += body_force_gradient(y, h, q[:2])
+        elif code == ACTIVE:
+            out += active_gradient(t, h, q[0], q[1], q[2])
         pos += 2 + m
 
 
@@ -196,7 +208,7 @@ def _rhs(t, y, p):
     """thetadot = -R^{-1} (grad U(theta, theta_b) + B u_0)."""
     n = y.shape[0]
     g = np.zeros(n)
-    _add_terms(y, _theta_b(t, y, p), p, g, False)
+    _add_terms(t, y, _theta_b(t, y, p), p, g, False)
     return chain_rate(y, g, _lengths(n, p), p[P_ZP], p[P_ZPAR], _base_velocity(t, p))
 
 
@@ -208,7 +220,7 @@ def _factor(t, y, c, p):
     h, zp, zpar = _lengths(n, p), p[P_ZP], p[P_ZPAR]
     hdiag = p[P_HEAD:P_HEAD + n].copy()
     hoff = p[P_HEAD + n:P_HEAD + 2 * n - 1]
-    _add_terms(y, 0.0, p, hdiag, True)
+    _add_terms(t, y, 0.0, p, hdiag, True)
     ric = np.empty((n, 6))
     info = 1
     if p[P_EXACT] == 0.0:
@@ -225,25 +237,7 @@ def _factor(t, y, c, p):
                     band[2 * KL + r - 2, 5 * i + 2] += c * geom[i, r]
         ab = np.ascontiguousarray(band.T)     # columns contiguous (LAPACK's layout)
         piv, info = _ndf.band_factor(ab, KL, KL)
-    nlow = int(p[P_NLOW])
-    lo = _low_start(n)
-    w = np.zeros((nlow, n))
-    cap = np.zeros((nlow, nlow))
-    if nlow > 0 and info == 0:
-        zero = np.zeros(n)
-        for k in range(nlow):
-            w[k] = _tri_solve(ric, ab, piv, geom, zero,
-                              p[lo + nlow + k * n:lo + nlow + (k + 1) * n])
-        m = np.zeros((nlow, nlow))
-        for k in range(nlow):
-            m[k, k] = 1.0 / (c * p[lo + k])
-            for j in range(nlow):
-                uk = p[lo + nlow + k * n:lo + nlow + (k + 1) * n]
-                s = 0.0
-                for i in range(n):
-                    s += uk[i] * w[j, i]
-                m[k, j] += s
-        cap = _inverse(m)
+    w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
     return (ric, ab, piv, geom, w, cap, hdiag, np.array([c])), info
 
 
@@ -252,28 +246,80 @@ def _solve(fac, b, p):
     ric, ab, piv, geom, w, cap, hdiag, sc = fac
     c = sc[0]
     n = b.shape[0]
-    hoff = p[P_HEAD + n:P_HEAD + 2 * n - 1]
+    z = _low_rank_solve(ric, ab, piv, geom, w, cap, b, _minus_hessian(b, hdiag, p), p)
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = b[i] + c * z[i]
+    return x
+
+
+@njit(cache=True)
+def _low_vector(p, n, k):
+    """u_k of the constant Hessian's low-rank part sum_k sigma_k u_k u_k^T."""
+    lo = _low_start(n) + int(p[P_NLOW])
+    return p[lo + k * n:lo + (k + 1) * n]
+
+
+@njit(cache=True)
+def _low_rank_factors(ric, ab, piv, geom, c, p, n, info):
+    """Woodbury's pieces for the low-rank part of H: W = (R + c H_s)^{-1} U and the
+    capacitance inverse (1/(c sigma) + U^T W)^{-1} (empty without one, or info != 0)."""
     nlow = int(p[P_NLOW])
     lo = _low_start(n)
-    r = np.empty(n)                       # -H b (HessianStructure.matvec)
+    w = np.zeros((nlow, n))
+    cap = np.zeros((nlow, nlow))
+    if nlow > 0 and info == 0:
+        zero = np.zeros(n)
+        for k in range(nlow):
+            w[k] = _tri_solve(ric, ab, piv, geom, zero, _low_vector(p, n, k))
+        m = np.zeros((nlow, nlow))
+        for k in range(nlow):
+            m[k, k] = 1.0 / (c * p[lo + k])
+            uk = _low_vector(p, n, k)
+            for j in range(nlow):
+                s = 0.0
+                for i in range(n):
+                    s += uk[i] * w[j, i]
+                m[k, j] += s
+        cap = _inverse(m)
+    return w, cap
+
+
+@njit(cache=True)
+def _minus_hessian(b, hdiag, p):
+    """-H b (HessianStructure.matvec): the tridiagonal part (diagonal ``hdiag``) and the
+    low-rank part of p."""
+    n = b.shape[0]
+    hoff = p[P_HEAD + n:P_HEAD + 2 * n - 1]
+    lo = _low_start(n)
+    r = np.empty(n)
     for i in range(n):
         r[i] = -hdiag[i] * b[i]
     for i in range(n - 1):
         r[i] -= hoff[i] * b[i + 1]
         r[i + 1] -= hoff[i] * b[i]
-    for k in range(nlow):
-        uk = p[lo + nlow + k * n:lo + nlow + (k + 1) * n]
+    for k in range(int(p[P_NLOW])):
+        uk = _low_vector(p, n, k)
         s = 0.0
         for i in range(n):
             s += uk[i] * b[i]
         s *= p[lo + k]
         for i in range(n):
             r[i] -= s * uk[i]
+    return r
+
+
+@njit(cache=True)
+def _low_rank_solve(ric, ab, piv, geom, w, cap, b, r, p):
+    """z = (R + c H)^{-1} r: the tridiagonal part by :func:`_tri_solve`, the low-rank part
+    by Woodbury (``b`` only for the geometry part of the exact operator)."""
+    n = r.shape[0]
+    nlow = int(p[P_NLOW])
     z = _tri_solve(ric, ab, piv, geom, b, r)
     if nlow > 0:
         uz = np.empty(nlow)
         for k in range(nlow):
-            uk = p[lo + nlow + k * n:lo + nlow + (k + 1) * n]
+            uk = _low_vector(p, n, k)
             s = 0.0
             for i in range(n):
                 s += uk[i] * z[i]
@@ -284,17 +330,187 @@ def _solve(fac, b, p):
                 s += cap[k, j] * uz[j]
             for i in range(n):
                 z[i] -= s * w[k, i]
-    x = np.empty(n)
-    for i in range(n):
-        x[i] = b[i] + c * z[i]
-    return x
+    return z
 
 
 # the kernels and the generic loop compiled for them (cached, named by their source and
 # that of every module whose kernels they call)
 chain_rhs, chain_factor, chain_solve, chain_start, chain_advance = _ndf.specialise_kernels(
     "chain", _rhs, _factor, _solve,
-    depends=(_bending, _sliding, _loads, _body_force, _drag, _ndf, sys.modules[__name__]))
+    depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _ndf,
+             sys.modules[__name__]))
+
+
+# --------------------------------------------------------------------------
+# the free swimmer (model.SwimmerModel): state (theta (N), [phi], r_0 (2))
+# --------------------------------------------------------------------------
+@njit(cache=True)
+def _head_angle(t, y, p):
+    """phi = theta(0): integrated (y[N]), or slaved by dU/dphi = 0 (no head):
+    phi = -(c.theta + sum_active (1 - gamma) J(t)) / H_bb, the terms quadratic in phi
+    and the drive's base moment independent of it (SwimmerModel.head_angle)."""
+    n = int(p[P_N])
+    if p[P_FREE] == FREE_ANGLE:
+        return y[n]
+    cpl = P_HEAD + 2 * n - 1
+    s = 0.0
+    for i in range(n):
+        s += p[cpl + i] * y[i]
+    h = _lengths(n, p)
+    pos = _terms_start(n, p)
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos]) == ACTIVE:
+            f = active_force(t, h, p[pos + 2], p[pos + 3])
+            s += (1.0 - p[pos + 4]) * np.sum(f)
+        pos += 2 + m
+    return -s / p[P_HBB]
+
+
+def _swim_rhs(t, y, p):
+    """(thetadot, [phidot], u_0): the terms' gradients at theta_b = phi, one O(N) chain
+    elimination, the 3 x 3 head solve and the sweep back (terms.head.free_base_rate)."""
+    n = int(p[P_N])
+    theta = y[:n]
+    phi = _head_angle(t, y, p)
+    g = np.zeros(n)
+    _add_terms(t, theta, phi, p, g, False)
+    free = p[P_FREE] == FREE_ANGLE
+    g_phi = -np.sum(g) if free else 0.0     # rotation invariance: dU/dphi = -sum g
+    w, phidot, u0 = free_base_rate(theta, g, phi, g_phi, _lengths(n, p), p[P_ZP], p[P_ZPAR],
+                                   p[P_HDRAG:P_HDRAG + 4], free)
+    m = y.shape[0]
+    out = np.empty(m)
+    out[:n] = w
+    if free:
+        out[n] = phidot
+    out[m - 2] = u0[0]
+    out[m - 1] = u0[1]
+    return out
+
+
+@njit(cache=True)
+def _dot(a, b):
+    """a.b by a loop (no BLAS call in the compiled loop)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def _chain_force(theta, omega, u0, p):
+    """P = sum_i F_i: the fluid's force on the chain at the rates omega, base velocity u0
+    (linear in both: -(A_u,theta omega + A_uu u_0) of the free base's resistance)."""
+    n = theta.shape[0]
+    f, _ = drag_forces(theta, omega, _lengths(n, p), p[P_ZP], p[P_ZPAR], u0)
+    out = np.zeros(2)
+    for i in range(n):
+        out[0] += f[i, 0]
+        out[1] += f[i, 1]
+    return out
+
+
+def _swim_factor(t, y, c, p):
+    """Factors of I - c J of the free swimmer, J ~ -R^{-1} H (modified Newton, as
+    newton.FreeBaseNewton): (R + c H) z = r over (theta, u_0, [phidot]) bordered around
+    the held chain's operator A = R + c H_theta (u_0 = 0; chain elimination + Woodbury):
+    with Y_u = A^{-1} Q(u_0 = e_j) (the chain's response to a base velocity) and
+    y_p = A^{-1} c H_theta,phi, the head unknowns solve the k x k Schur complement
+    S = [[M_uu - P(Y_u, I), M_up + P(y_p, 0)], [M_pu + c H_phi,theta.Y_u,
+    M_pp + c H_phiphi - c H_phi,theta.y_p]] (M the head's block, P the chain's force)."""
+    n = int(p[P_N])
+    theta = y[:n]
+    phi = _head_angle(t, y, p)
+    h, zp, zpar = _lengths(n, p), p[P_ZP], p[P_ZPAR]
+    hdiag = p[P_HEAD:P_HEAD + n].copy()
+    hoff = p[P_HEAD + n:P_HEAD + 2 * n - 1]
+    _add_terms(t, theta, phi, p, hdiag, True)
+    ric = np.empty((n, 6))
+    geom = np.zeros((n, 5))
+    ab = np.empty((0, 3 * KL + 1))
+    piv = np.empty(0, dtype=np.int64)
+    info = chain_newton_factor(theta, c, h, zp, zpar, hdiag, hoff, ric)
+    w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
+    k = 3 if p[P_FREE] == FREE_ANGLE else 2
+    yu = np.zeros((2, n))
+    yp = np.zeros(n)
+    s_inv = np.zeros((k, k))
+    if info == 0:
+        cpl = p[P_HEAD + 2 * n - 1:P_HEAD + 3 * n - 1]
+        zero = np.zeros(n)
+        mh = head_block(phi, zp, p[P_HDRAG:P_HDRAG + 4])
+        s = np.zeros((k, k))
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = 1.0
+            yu[j] = _low_rank_solve(ric, ab, piv, geom, w, cap, zero,
+                                    generalised_force(theta, zero, h, zp, zpar, e), p)
+            force = _chain_force(theta, yu[j], e, p)
+            for i in range(2):
+                s[i, j] = mh[i, j] - force[i]
+        if k == 3:
+            yp = _low_rank_solve(ric, ab, piv, geom, w, cap, zero, c * cpl, p)
+            force = _chain_force(theta, yp, np.zeros(2), p)
+            for i in range(2):
+                s[i, 2] = mh[i, 2] + force[i]
+                s[2, i] = mh[2, i] + c * _dot(cpl, yu[i])
+            s[2, 2] = mh[2, 2] + c * p[P_HBB] - c * _dot(cpl, yp)
+        s_inv = _inverse(s)
+    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), theta.copy(), yu, yp,
+            s_inv), info
+
+
+def _swim_solve(fac, b, p):
+    """x = (I - c J)^{-1} b = b + c (z_theta, [z_phi], u): (R + c H) z = -H b with H's
+    theta, phi block (the terms' Hessian, couplings c, H_bb); r_0 enters no equation."""
+    ric, ab, piv, geom, w, cap, hdiag, sc, theta, yu, yp, s_inv = fac
+    c = sc[0]
+    n = theta.shape[0]
+    k = s_inv.shape[0]
+    bt = b[:n]
+    r = _minus_hessian(bt, hdiag, p)
+    rhs = np.zeros(k)
+    cpl = p[P_HEAD + 2 * n - 1:P_HEAD + 3 * n - 1]
+    if k == 3:
+        for i in range(n):
+            r[i] -= cpl[i] * b[n]
+    zr = _low_rank_solve(ric, ab, piv, geom, w, cap, bt, r, p)
+    force = _chain_force(theta, zr, np.zeros(2), p)
+    rhs[0] = force[0]
+    rhs[1] = force[1]
+    if k == 3:
+        rhs[2] = -(_dot(cpl, bt) + p[P_HBB] * b[n]) - c * _dot(cpl, zr)
+    d = np.zeros(k)
+    for i in range(k):
+        for j in range(k):
+            d[i] += s_inv[i, j] * rhs[j]
+    x = b.copy()
+    for i in range(n):
+        z = zr[i] + yu[0, i] * d[0] + yu[1, i] * d[1]
+        if k == 3:
+            z -= yp[i] * d[2]
+        x[i] += c * z
+    if k == 3:
+        x[n] += c * d[2]
+    m = b.shape[0]
+    x[m - 2] += c * d[0]
+    x[m - 1] += c * d[1]
+    return x
+
+
+_SWIM = []
+
+
+def swim_kernels():
+    """(rhs, factor, solve, start, advance) of the free swimmer compiled (cached like the
+    chain's), specialised on first use: a held scene never loads them."""
+    if not _SWIM:
+        _SWIM.extend(_ndf.specialise_kernels(
+            "swim", _swim_rhs, _swim_factor, _swim_solve,
+            depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _head, _ndf,
+                     sys.modules[__name__])))
+    return tuple(_SWIM)
 
 
 # --------------------------------------------------------------------------
@@ -307,6 +523,9 @@ COMPILED_TERMS = {
     Sliding: (SLIDING, lambda term: (term.mu, term.gamma)),
     PointLoad: (POINT_LOAD, lambda term: (term.force[0], term.force[1], term.position)),
     BodyForce: (BODY_FORCE, lambda term: (term.density[0], term.density[1])),
+    ActiveSliding: (ACTIVE, lambda term: (term.amplitude, term.wavenumber, term.gamma)),
+    # the drive of ActiveSliding without the basal spring's share: gamma = 0
+    ActiveMoment: (ACTIVE, lambda term: (term.amplitude, term.wavenumber, 0.0)),
 }
 _HINT = "use method 'ChainBDF' (or 'auto') for this model"
 _CHECK_T = (0.37, 2.9)
@@ -351,12 +570,28 @@ def compiled_parameters(model, exact_jacobian=False):
     return memo[key]
 
 
+def _couplings(terms, N):
+    """(c, H_bb) of the terms that see the base angle (Term.base_coupling), summed."""
+    coupling, hbb = np.zeros(N), 0.0
+    for term in terms:
+        cpl = term.base_coupling()
+        if cpl is not None:
+            coupling += cpl[0]
+            hbb += cpl[1]
+    return coupling, hbb
+
+
 def _pack(model, exact_jacobian):
     N = model.N
-    for name in ("rhs", "newton_operator", "hessian_structure", "base"):
-        if getattr(type(model), name, None) is not getattr(Model, name):
-            raise ValueError(f"method {METHOD!r} computes Model.{name} itself; "
-                             f"{type(model).__name__} overrides it; {_HINT}")
+    swimmer = type(model) is SwimmerModel
+    if not swimmer:
+        for name in ("rhs", "newton_operator", "hessian_structure", "base"):
+            if getattr(type(model), name, None) is not getattr(Model, name):
+                raise ValueError(f"method {METHOD!r} computes Model.{name} itself; "
+                                 f"{type(model).__name__} overrides it; {_HINT}")
+    elif exact_jacobian:
+        raise ValueError(f"method {METHOD!r} has the free swimmer's modified Newton operator "
+                         f"only (exact_jacobian=False); {_HINT}")
     terms = []
     for term in model.terms:
         if term.is_zero:
@@ -372,13 +607,16 @@ def _pack(model, exact_jacobian):
     head[[P_N, P_ZP, P_ZPAR, P_EXACT]] = (N, drag.zeta_perp, drag.zeta_par,
                                           1.0 if exact_jacobian else 0.0)
     coupling = np.zeros(N)
-    if isinstance(model.angle, Hinged):
-        hbb = 0.0
-        for term in model.terms:
-            cpl = term.base_coupling()
-            if cpl is not None:
-                coupling += cpl[0]
-                hbb += cpl[1]
+    if swimmer:
+        # free base: theta_b = phi (integrated, or slaved through c and H_bb)
+        coupling, head[P_HBB] = _couplings(model.terms, N)
+        head[P_FREE] = FREE_ANGLE if model.free_angle else SLAVED_ANGLE
+        head[P_HDRAG:P_HDRAG + 4] = model.head.drag
+        if not model.free_angle and head[P_HBB] == 0.0:
+            raise ValueError(f"a swimmer without a head needs a term that couples to the "
+                             f"base angle; {_HINT}")
+    elif isinstance(model.angle, Hinged):
+        coupling, hbb = _couplings(model.terms, N)
         if hbb == 0.0:
             raise ValueError(f"a hinged base needs a term that couples to the base angle; "
                              f"{_HINT}")
@@ -393,7 +631,9 @@ def _pack(model, exact_jacobian):
     else:
         head[[P_A0, P_A1, P_B1]] = _harmonic(model.angle.prescribed(), "base angle")
     tr = model.translation
-    if tr.moving:
+    if swimmer:
+        pass                                    # r_0 is integrated
+    elif tr.moving:
         motion = getattr(tr, "motion", tr)
         a0, a1, b1 = _harmonic(motion, "base motion", vector=True)
         head[P_U0:P_U0 + 6] = np.concatenate([a0, a1, b1])
@@ -409,8 +649,15 @@ def _pack(model, exact_jacobian):
     return np.concatenate(parts + [np.array(table, dtype=float)]).astype(float)
 
 
-#: the earlier name
-chain_parameters = compiled_parameters
+def chain_parameters(model, exact_jacobian=False):
+    """:func:`compiled_parameters` of a model with a held base (the chain kernels
+    ``chain_*``; the batch groups by them); ValueError for the free swimmer, whose
+    kernels are :func:`swim_kernels`."""
+    p = compiled_parameters(model, exact_jacobian)
+    if p[P_FREE] != HELD:
+        raise ValueError(f"the chain kernels hold the base; the free swimmer runs on "
+                         f"swim_kernels()")
+    return p
 
 
 # --------------------------------------------------------------------------
@@ -478,7 +725,10 @@ _NO_STATES = np.zeros((0, 1))
 
 def _problem(model, exact_jacobian, compiled):
     if compiled:
-        return chain_start, chain_advance, compiled_parameters(model, exact_jacobian)
+        p = compiled_parameters(model, exact_jacobian)
+        if p[P_FREE] != HELD:
+            return (*swim_kernels()[3:], p)
+        return chain_start, chain_advance, p
     return model_start, model_advance, _ModelProblem(model, exact_jacobian)
 
 

@@ -6,14 +6,17 @@ analytic Jacobian and the O(N) Newton operator are exact; A -> -A leaves the swi
 speed unchanged (mirror symmetry, at large amplitude too); files hold the head and the
 results (read back with h5py, not the writer).
 """
+import dataclasses
 import math
+import subprocess
+import sys
 
 import h5py
 import numpy as np
 import pytest
 
 from counterbend.linear import swimming
-from counterbend.nonlinear import BundleParameters, restart, simulate
+from counterbend.nonlinear import BundleParameters, _chain_ndf, restart, simulate, solvers
 from counterbend.nonlinear.analysis import first_harmonic
 from counterbend.nonlinear.cli import main
 from counterbend.nonlinear.model import SwimmerModel
@@ -244,13 +247,15 @@ def test_cli_runs_the_shipped_swimmer_and_plots_it(tmp_path, capsys):
     assert any(p.name.endswith("_waveform.png") for p in (tmp_path / "plots").iterdir())
 
 
-def test_compiled_bdf_is_refused_in_one_line(capsys, tmp_path):
+def test_scene_file_selects_compiled_bdf_and_the_cli_runs_it(capsys, tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "swimmer"\n'
                      'periods = 0.1\n[numerics]\nN = 16\nmethod = "CompiledBDF"\n')
-    assert main(["run", str(scene), "-o", str(tmp_path / "o.h5"), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "CompiledBDF" in err[0] and "[numerics] method" in err[0]
+    out = tmp_path / "o.h5"
+    assert main(["run", str(scene), "-o", str(out), "--quiet"]) == 0
+    with h5py.File(out, "r") as f:
+        assert f["counterbend/solver"].attrs["method"] == "CompiledBDF"
+        assert f["particles/head/position/value"].shape[1:] == (1, 2)
 
 
 def test_linear_reference_is_the_same_function():
@@ -358,3 +363,130 @@ def test_to_xarray_carries_the_head():
     assert ds["head_position"].shape == (4, 1, 2) and ds["head_position"].attrs["units"] == "L"
     np.testing.assert_allclose(ds["head_orientation"].values, r.head_orientation)
     assert ds["net_torque"].shape == (4,)
+
+
+# ---------------------------------------------------------------------------
+# CompiledBDF: the swimmer's kernels in the compiled adapter (nonlinear/_chain_ndf.py)
+# ---------------------------------------------------------------------------
+def _driven(N, mu, gamma, radius):
+    """A swimmer with both drives (active sliding and an active moment), k = 3 pi (the
+    drive's net force J != 0, so gamma matters), from rest."""
+    p = BundleParameters(mu=mu, gamma=gamma, Sp=SP)
+    sc = Swimmer(amplitude=60.0, wavenumber=3 * math.pi, head_radius=radius, start="rest",
+                 active_moment=25.0, periods=1.0)
+    return p, sc, sc.build_model(p, N)
+
+
+@pytest.mark.parametrize("radius", [0.1, 0.0])
+@pytest.mark.parametrize("mu", [0.0, 100.0])
+@pytest.mark.parametrize("gamma", [0.0, 1.0])
+def test_compiled_swimmer_takes_the_steps_of_chainbdf(radius, mu, gamma):
+    p, sc, m = _driven(24, mu, gamma, radius)
+    y0 = sc.initial_state(p, 24)
+    te = np.linspace(0.0, 1.0, 6)
+    a, b = (_chain_ndf.integrate(m, (0.0, 1.0), y0, te, rtol=1e-8, atol=1e-10, compiled=c)
+            for c in (False, True))
+    assert a["success"] and b["success"]
+    assert (a["steps"], a["nfev"], a["nlu"]) == (b["steps"], b["nfev"], b["nlu"])
+    assert np.abs(b["y"] - a["y"]).max() < 1e-10 * np.abs(a["y"]).max()
+    assert np.abs(a["y"][-2:, -1]).max() > 1e-3           # it moved
+
+
+@pytest.mark.parametrize("radius", [0.1, 0.0])
+def test_compiled_swimmer_records_the_chainbdf_frames(radius):
+    p, sc, _ = _driven(24, 100.0, 1.0, radius)
+    runs = {meth: simulate(p, sc, N=24, rtol=1e-8, atol=1e-10, n_frames=9, method=meth)
+            for meth in ("ChainBDF", "CompiledBDF")}
+    a, b = runs["ChainBDF"], runs["CompiledBDF"]
+    assert (a.stats.method, b.stats.method) == ("ChainBDF", "CompiledBDF")
+    assert a.stats.steps == b.stats.steps
+    arrays = [[f.name for f in dataclasses.fields(r) if isinstance(getattr(r, f.name), np.ndarray)]
+              for r in (a, b)]
+    assert arrays[0] == arrays[1]
+    assert {"head_position", "head_orientation", "net_force", "net_torque"} <= set(arrays[0])
+    for name in arrays[0]:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        # the net loads (and, without a head, the bundle's) are round-off: scale 1
+        ref = max(np.abs(x).max(), 1.0 if "force" in name or "torque" in name else 0.0)
+        assert np.abs(x - y).max() <= 1e-9 * ref, name
+    assert sorted(a.scene_output) == sorted(b.scene_output)
+    assert b.scene_output["swimming_speed"] == pytest.approx(
+        a.scene_output["swimming_speed"], rel=1e-8)
+
+
+@pytest.mark.parametrize("radius", [0.1, 0.0])
+@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0)])
+def test_compiled_newton_operator_is_the_finite_difference_jacobian(radius, mu, gamma):
+    rhs, factor, solve = _chain_ndf.swim_kernels()[:3]
+    rng = np.random.default_rng(3)
+    _, _, m = _driven(16, mu, gamma, radius)
+    pp = _chain_ndf.compiled_parameters(m)
+    t, c = 0.7, 0.02
+    # driven, off equilibrium: the compiled operator is the model's (FreeBaseNewton)
+    y = _state(m, rng)
+    fac, info = factor(t, y, c, pp)
+    assert info == 0
+    assert np.allclose(rhs(t, y, pp), m.rhs(t, y), rtol=1e-13, atol=1e-13 * np.abs(
+        m.rhs(t, y)).max())
+    for b in rng.standard_normal((3, y.size)):
+        ref = m.newton_operator(t, y, c).solve(b)
+        assert np.abs(solve(fac, b, pp) - ref).max() < 1e-12 * np.abs(ref).max()
+    # at rest (straight, turned, drive off) the modified Newton matrix is exact:
+    # (I - c J) x = b with J the finite differences of the compiled right-hand side
+    _, _, rest = _driven(16, mu, gamma, radius)
+    rest.active.amplitude = rest.active_moment.amplitude = 0.0
+    pr = _chain_ndf._pack(rest, False)
+    y = np.concatenate([np.full(16, 0.4), [0.4] if rest.free_angle else [], [0.3, -0.2]])
+    assert np.abs(rhs(t, y, pr)).max() < 1e-10
+    eps = 1e-6
+    J = np.array([(rhs(t, y + eps * e, pr) - rhs(t, y - eps * e, pr)) / (2 * eps)
+                  for e in np.eye(y.size)]).T
+    fac, _ = factor(t, y, c, pr)
+    for b in rng.standard_normal((3, y.size)):
+        x = solve(fac, b, pr)
+        assert np.abs(x - c * J @ x - b).max() < 1e-7 * np.abs(b).max()
+
+
+def test_auto_runs_the_swimmer_compiled_not_on_the_models_python(monkeypatch):
+    """auto = CompiledBDF for the swimmer, whose compiled loop never calls the model's
+    Python Newton operator (a silent fallback to ChainBDF would, and fail here)."""
+    p, sc, m = _driven(16, 100.0, 0.0, 0.1)
+    assert solvers.compiled_coverage(m) is None
+    assert solvers.StiffIntegrator("auto").resolved_method(m) == "CompiledBDF"
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the model's Python Newton operator was called")
+
+    monkeypatch.setattr(SwimmerModel, "newton_operator", refuse)
+    short = Swimmer(amplitude=60.0, wavenumber=3 * math.pi, active_moment=25.0, start="rest",
+                    periods=0.2)
+    r = simulate(p, short, N=16, n_frames=3)
+    assert r.stats.method == "CompiledBDF" and r.stats.steps > 20
+    with pytest.raises(SimulationFailed, match="Python Newton operator"):
+        simulate(p, short, N=16, n_frames=3, method="ChainBDF")
+
+
+def test_compiled_swimmer_refuses_the_exact_jacobian_in_one_line():
+    _, sc, m = _driven(16, 100.0, 0.0, 0.1)
+    y0 = np.zeros(m.state_size)
+    with pytest.raises(ValueError, match="modified Newton") as err:
+        _chain_ndf.CompiledBDF(m, 0.0, y0, 1.0, exact_jacobian=True)
+    assert "\n" not in str(err.value) and "ChainBDF" in str(err.value)
+    # ChainBDF has it; the batch's chain kernels are for held bases only
+    _chain_ndf.ChainBDF(m, 0.0, y0, 1.0, exact_jacobian=True).step()
+    with pytest.raises(ValueError, match="hold the base"):
+        _chain_ndf.chain_parameters(m)
+
+
+def test_a_held_scene_never_loads_the_swimmer_kernels():
+    """The cold start of a held scene pays nothing for the swimmer: its kernels are
+    specialised on first use only (a fresh process: this one may have loaded them)."""
+    code = ("from counterbend.nonlinear import Actuation, BundleParameters, simulate, _chain_ndf\n"
+            "from counterbend.nonlinear.terms import head\n"
+            "simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=0.1), N=16)\n"
+            "loaded = [f for f in (head.free_base_rate, head.head_block) if f.overloads]\n"
+            "print(len(_chain_ndf._SWIM), len(loaded))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["0", "0"]

@@ -96,7 +96,6 @@ class Swimmer(Scene):
     periodic = False
     #: frame fields of its own (head pose, net force and torque), always recorded
     frame_observables = ("head",)
-    compiled_bdf = False
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, AMPLITUDE_MAX))

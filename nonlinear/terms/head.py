@@ -43,7 +43,7 @@ from counterbend.linear import head_drag_coefficients
 from .._jit import njit as kernel
 from .drag import chain_eliminate, chain_sweep
 
-__all__ = ["Head", "free_base_rate", "head_frame", "head_load"]
+__all__ = ["Head", "free_base_rate", "head_block", "head_frame", "head_load"]
 
 
 @kernel
@@ -55,6 +55,24 @@ def head_frame(phi, zeta_perp, drag):
 
 
 @kernel
+def head_block(phi, zeta_perp, drag):
+    """The head's (u_0, phidot) block of the swimmer's resistance (3 x 3), zeta_perp
+    [[C_h, -b c_perp n], [-b c_perp n^T, b^2 c_perp + c_rot]], C_h = c_par t t^T +
+    c_perp n n^T (the matrix of the 3 x 3 solve in the module docstring, K_0 left out)."""
+    cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
+    b = drag[3]
+    out = np.empty((3, 3))
+    out[0, 0] = cpar * tx * tx + cperp * nx * nx
+    out[0, 1] = cpar * tx * ty + cperp * nx * ny
+    out[1, 0] = out[0, 1]
+    out[1, 1] = cpar * ty * ty + cperp * ny * ny
+    out[0, 2] = out[2, 0] = -b * cperp * nx
+    out[1, 2] = out[2, 1] = -b * cperp * ny
+    out[2, 2] = b * b * cperp + zeta_perp * drag[2]
+    return out
+
+
+@kernel
 def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angle):
     """(thetadot (N,), phidot, u_0 (2,)) of the free swimmer (module docstring).
 
@@ -63,30 +81,28 @@ def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angl
     n = theta.shape[0]
     gg = g.reshape((n, 1))
     e, invd, nb, kmat, bvec = chain_eliminate(theta, gg, h, zeta_perp, zeta_par)
-    cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
-    crot = zeta_perp * drag[2]
-    b = drag[3]
-    m00 = kmat[0] + cpar * tx * tx + cperp * nx * nx
-    m01 = kmat[1] + cpar * tx * ty + cperp * nx * ny
-    m11 = kmat[2] + cpar * ty * ty + cperp * ny * ny
+    m = head_block(phi, zeta_perp, drag)
+    m00 = kmat[0] + m[0, 0]
+    m01 = kmat[1] + m[0, 1]
+    m11 = kmat[2] + m[1, 1]
     r0 = -bvec[0, 0]
     r1 = -bvec[1, 0]
     phidot = 0.0
     if free_angle:
-        # eliminate phidot: phidot = (-g_phi + b cperp n.u) / (b^2 cperp + crot)
-        q = b * b * cperp + crot
-        a0 = b * cperp * nx
-        a1 = b * cperp * ny
+        # eliminate phidot: phidot = (-g_phi - m_pu.u) / m_pp
+        q = m[2, 2]
+        a0 = m[0, 2]
+        a1 = m[1, 2]
         m00 -= a0 * a0 / q
         m01 -= a0 * a1 / q
         m11 -= a1 * a1 / q
-        r0 -= a0 * g_phi / q
-        r1 -= a1 * g_phi / q
+        r0 += a0 * g_phi / q
+        r1 += a1 * g_phi / q
     det = m00 * m11 - m01 * m01
     ux = (m11 * r0 - m01 * r1) / det
     uy = (m00 * r1 - m01 * r0) / det
     if free_angle:
-        phidot = (-g_phi + b * cperp * (nx * ux + ny * uy)) / (b * b * cperp + crot)
+        phidot = -(g_phi + m[0, 2] * ux + m[1, 2] * uy) / m[2, 2]
     w = chain_sweep(theta, gg, h, e, invd, nb, np.array([ux]), np.array([uy]))
     u0 = np.empty(2)
     u0[0] = ux
@@ -133,17 +149,8 @@ class Head:
         return np.asarray(r0, float) - self.radius * np.array([math.cos(phi), math.sin(phi)])
 
     def block(self, phi):
-        """The head's (u_0, phidot) block of the KKT matrix, zeta_perp [[C_h, -b c_perp n],
-        [-b c_perp n^T, b^2 c_perp + c_rot]] (3 x 3)."""
-        cpar, cperp, crot = (self.zeta_perp * c for c in self.coefficients)
-        b = self.radius
-        t = np.array([math.cos(phi), math.sin(phi)])
-        n = np.array([-t[1], t[0]])
-        out = np.zeros((3, 3))
-        out[:2, :2] = cpar * np.outer(t, t) + cperp * np.outer(n, n)
-        out[:2, 2] = out[2, :2] = -b * cperp * n
-        out[2, 2] = b * b * cperp + crot
-        return out
+        """The head's (u_0, phidot) block of the KKT matrix (3 x 3, :func:`head_block`)."""
+        return head_block(float(phi), self.zeta_perp, self.drag)
 
     def geometry(self, phi, phidot, u0):
         """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
