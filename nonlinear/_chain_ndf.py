@@ -253,14 +253,12 @@ def _solve(fac, b, p):
     return x
 
 
-@njit(cache=True)
 def _low_vector(p, n, k):
     """u_k of the constant Hessian's low-rank part sum_k sigma_k u_k u_k^T."""
     lo = _low_start(n) + int(p[P_NLOW])
     return p[lo + k * n:lo + (k + 1) * n]
 
 
-@njit(cache=True)
 def _low_rank_factors(ric, ab, piv, geom, c, p, n, info):
     """Woodbury's pieces for the low-rank part of H: W = (R + c H_s)^{-1} U and the
     capacitance inverse (1/(c sigma) + U^T W)^{-1} (empty without one, or info != 0)."""
@@ -285,7 +283,6 @@ def _low_rank_factors(ric, ab, piv, geom, c, p, n, info):
     return w, cap
 
 
-@njit(cache=True)
 def _minus_hessian(b, hdiag, p):
     """-H b (HessianStructure.matvec): the tridiagonal part (diagonal ``hdiag``) and the
     low-rank part of p."""
@@ -309,7 +306,6 @@ def _minus_hessian(b, hdiag, p):
     return r
 
 
-@njit(cache=True)
 def _low_rank_solve(ric, ab, piv, geom, w, cap, b, r, p):
     """z = (R + c H)^{-1} r: the tridiagonal part by :func:`_tri_solve`, the low-rank part
     by Woodbury (``b`` only for the geometry part of the exact operator)."""
@@ -333,18 +329,20 @@ def _low_rank_solve(ric, ab, piv, geom, w, cap, b, r, p):
     return z
 
 
+#: plain functions the kernels call, compiled with each specialisation
+_LOW_RANK = (_low_vector, _low_rank_factors, _minus_hessian, _low_rank_solve)
+
 # the kernels and the generic loop compiled for them (cached, named by their source and
 # that of every module whose kernels they call)
 chain_rhs, chain_factor, chain_solve, chain_start, chain_advance = _ndf.specialise_kernels(
     "chain", _rhs, _factor, _solve,
     depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _ndf,
-             sys.modules[__name__]))
+             sys.modules[__name__]), helpers=_LOW_RANK)
 
 
 # --------------------------------------------------------------------------
 # the free swimmer (model.SwimmerModel): state (theta (N), [phi], r_0 (2))
 # --------------------------------------------------------------------------
-@njit(cache=True)
 def _head_angle(t, y, p):
     """phi = theta(0): integrated (y[N]), or slaved by dU/dphi = 0 (no head):
     phi = -(c.theta + sum_active (1 - gamma) J(t)) / H_bb, the terms quadratic in phi
@@ -389,7 +387,6 @@ def _swim_rhs(t, y, p):
     return out
 
 
-@njit(cache=True)
 def _dot(a, b):
     """a.b by a loop (no BLAS call in the compiled loop)."""
     s = 0.0
@@ -398,7 +395,6 @@ def _dot(a, b):
     return s
 
 
-@njit(cache=True)
 def _chain_force(theta, omega, u0, p):
     """P = sum_i F_i: the fluid's force on the chain at the rates omega, base velocity u0
     (linear in both: -(A_u,theta omega + A_uu u_0) of the free base's resistance)."""
@@ -509,7 +505,8 @@ def swim_kernels():
         _SWIM.extend(_ndf.specialise_kernels(
             "swim", _swim_rhs, _swim_factor, _swim_solve,
             depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _head, _ndf,
-                     sys.modules[__name__])))
+                     sys.modules[__name__]),
+            helpers=_LOW_RANK + (_head_angle, _dot, _chain_force)))
     return tuple(_SWIM)
 
 

@@ -576,17 +576,22 @@ def specialise(name, rhs, factor, solve, depends=()):
     return tuple(_compile(f, scope, tag) for f in (_bdf_start, _bdf_advance))
 
 
-def specialise_kernels(name, rhs, factor, solve, depends=()):
+def specialise_kernels(name, rhs, factor, solve, depends=(), helpers=()):
     """(rhs, factor, solve, start, advance) from plain Python problem functions.
 
     The three kernels are compiled too, named (like start and advance) by the hash of
     their source and of the modules in ``depends`` (those whose kernels they call):
     numba's per-file cache checks only the caller's own file, so a kernel calling a
     kernel of another module would otherwise keep a stale compiled callee after that
-    module changed. ``factor`` may call ``rhs`` by its global name.
+    module changed. ``factor`` may call ``rhs`` by its global name; ``helpers`` are plain
+    functions they call by name, compiled with them (so no dispatcher of theirs exists
+    before a problem is specialised).
     """
+    depends = tuple(depends) + tuple(helpers)     # their source names the kernels too
     tag = f"{name}_{_digest((rhs, factor, solve), depends)}"
     scope = dict(rhs.__globals__)
+    for f in helpers:
+        scope[f.__name__] = _compile(f, scope, tag)
     out = []
     for f in (rhs, factor, solve):
         out.append(_compile(f, scope, tag))
