@@ -6,14 +6,20 @@ driven by what the model declares, packed into one float64 parameter array by
 
 * the terms, as a table of (code, parameters) rows: each term class with a compiled
   kernel is listed in :data:`COMPILED_TERMS` (bending, sliding, point load, body
-  force); the right-hand side sums their gradient kernels, the Newton matrix adds the
+  force, the active drives); the right-hand side sums their gradient kernels, the Newton matrix adds the
   diagonal stiffness of the state-dependent ones (:meth:`.model.Model.hessian_structure`);
 * the base angle: prescribed, theta_b = a0 + a1 cos t + b1 sin t (the base-angle
   function declares ``harmonics()``), or slaved (hinged: theta_b = -c.theta / H_bb from
   the terms' ``base_coupling``);
 * the base joint velocity u_0 = a0 + a1 cos t + b1 sin t (the motion declares
   ``velocity_harmonics()``; pinned: 0);
-* the constant Hessian (tridiagonal + low-rank, :attr:`.model.Model.constant_hessian_structure`).
+* the constant Hessian (tridiagonal + low-rank, :attr:`.model.Model.constant_hessian_structure`);
+* the free swimmer (:class:`.model.SwimmerModel`, ``p[P_FREE]``): state (theta, phi, r_0),
+  or (theta, r_0) with phi slaved by dU/dphi = 0 when there is no head; its head's drag
+  (``p[P_HDRAG:]``), couplings c and H_bb. Its kernels (``swim_kernels()``: rates by
+  :func:`.terms.head.free_base_rate`, the bordered Newton operator of
+  :class:`.newton.FreeBaseNewton` in O(N) around the held chain's elimination) are
+  specialised on first use, so a held scene never loads them.
 
 rhs is the terms' gradients and the drag's chain solve, exactly as
 :meth:`.model.Model.rhs`. The Newton matrix I - c J, J ~ -R^{-1} H (modified Newton,
@@ -395,26 +401,15 @@ def _dot(a, b):
     return s
 
 
-def _chain_force(theta, omega, u0, p):
-    """P = sum_i F_i: the fluid's force on the chain at the rates omega, base velocity u0
-    (linear in both: -(A_u,theta omega + A_uu u_0) of the free base's resistance)."""
-    n = theta.shape[0]
-    f, _ = drag_forces(theta, omega, _lengths(n, p), p[P_ZP], p[P_ZPAR], u0)
-    out = np.zeros(2)
-    for i in range(n):
-        out[0] += f[i, 0]
-        out[1] += f[i, 1]
-    return out
-
-
 def _swim_factor(t, y, c, p):
     """Factors of I - c J of the free swimmer, J ~ -R^{-1} H (modified Newton, as
     newton.FreeBaseNewton): (R + c H) z = r over (theta, u_0, [phidot]) bordered around
-    the held chain's operator A = R + c H_theta (u_0 = 0; chain elimination + Woodbury):
-    with Y_u = A^{-1} Q(u_0 = e_j) (the chain's response to a base velocity) and
-    y_p = A^{-1} c H_theta,phi, the head unknowns solve the k x k Schur complement
-    S = [[M_uu - P(Y_u, I), M_up + P(y_p, 0)], [M_pu + c H_phi,theta.Y_u,
-    M_pp + c H_phiphi - c H_phi,theta.y_p]] (M the head's block, P the chain's force)."""
+    the held chain's operator A = R + c H_theta (u_0 = 0; chain elimination + Woodbury).
+    The chain's generalised force at a unit base velocity, Q_j = -B e_j, gives its force
+    on the base P = (Q_0.y, Q_1.y) - A_uu u_0 (the resistance is symmetric); with
+    Y_u = A^{-1} Q_j and y_p = A^{-1} c H_theta,phi the head unknowns solve the k x k Schur
+    complement S = [[M_uu + A_uu - Q.Y_u, M_up + Q.y_p], [M_pu + c H_phi,theta.Y_u,
+    M_pp + c H_phiphi - c H_phi,theta.y_p]] (M the head's block)."""
     n = int(p[P_N])
     theta = y[:n]
     phi = _head_angle(t, y, p)
@@ -429,6 +424,7 @@ def _swim_factor(t, y, c, p):
     info = chain_newton_factor(theta, c, h, zp, zpar, hdiag, hoff, ric)
     w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
     k = 3 if p[P_FREE] == FREE_ANGLE else 2
+    q = np.zeros((2, n))
     yu = np.zeros((2, n))
     yp = np.zeros(n)
     s_inv = np.zeros((k, k))
@@ -440,29 +436,30 @@ def _swim_factor(t, y, c, p):
         for j in range(2):
             e = np.zeros(2)
             e[j] = 1.0
-            yu[j] = _low_rank_solve(ric, ab, piv, geom, w, cap, zero,
-                                    generalised_force(theta, zero, h, zp, zpar, e), p)
-            force = _chain_force(theta, yu[j], e, p)
+            q[j] = generalised_force(theta, zero, h, zp, zpar, e)
+            yu[j] = _low_rank_solve(ric, ab, piv, geom, w, cap, zero, q[j], p)
+            f, _ = drag_forces(theta, zero, h, zp, zpar, e)      # -A_uu e_j, summed
             for i in range(2):
-                s[i, j] = mh[i, j] - force[i]
+                s[i, j] = mh[i, j] - np.sum(f[:, i])
+        for i in range(2):
+            for j in range(2):
+                s[i, j] -= _dot(q[i], yu[j])
         if k == 3:
             yp = _low_rank_solve(ric, ab, piv, geom, w, cap, zero, c * cpl, p)
-            force = _chain_force(theta, yp, np.zeros(2), p)
             for i in range(2):
-                s[i, 2] = mh[i, 2] + force[i]
+                s[i, 2] = mh[i, 2] + _dot(q[i], yp)
                 s[2, i] = mh[2, i] + c * _dot(cpl, yu[i])
             s[2, 2] = mh[2, 2] + c * p[P_HBB] - c * _dot(cpl, yp)
         s_inv = _inverse(s)
-    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), theta.copy(), yu, yp,
-            s_inv), info
+    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), q, yu, yp, s_inv), info
 
 
 def _swim_solve(fac, b, p):
     """x = (I - c J)^{-1} b = b + c (z_theta, [z_phi], u): (R + c H) z = -H b with H's
     theta, phi block (the terms' Hessian, couplings c, H_bb); r_0 enters no equation."""
-    ric, ab, piv, geom, w, cap, hdiag, sc, theta, yu, yp, s_inv = fac
+    ric, ab, piv, geom, w, cap, hdiag, sc, q, yu, yp, s_inv = fac
     c = sc[0]
-    n = theta.shape[0]
+    n = q.shape[1]
     k = s_inv.shape[0]
     bt = b[:n]
     r = _minus_hessian(bt, hdiag, p)
@@ -472,9 +469,8 @@ def _swim_solve(fac, b, p):
         for i in range(n):
             r[i] -= cpl[i] * b[n]
     zr = _low_rank_solve(ric, ab, piv, geom, w, cap, bt, r, p)
-    force = _chain_force(theta, zr, np.zeros(2), p)
-    rhs[0] = force[0]
-    rhs[1] = force[1]
+    rhs[0] = _dot(q[0], zr)
+    rhs[1] = _dot(q[1], zr)
     if k == 3:
         rhs[2] = -(_dot(cpl, bt) + p[P_HBB] * b[n]) - c * _dot(cpl, zr)
     d = np.zeros(k)
@@ -506,7 +502,7 @@ def swim_kernels():
             "swim", _swim_rhs, _swim_factor, _swim_solve,
             depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _head, _ndf,
                      sys.modules[__name__]),
-            helpers=_LOW_RANK + (_head_angle, _dot, _chain_force)))
+            helpers=_LOW_RANK + (_head_angle, _dot)))
     return tuple(_SWIM)
 
 

@@ -5,7 +5,9 @@ Methods:
 * "CompiledBDF": the variable-order BDF (scipy's algorithm, orders 1-5) with its whole
   stepping loop, the bundle's right-hand side and its O(N) Newton solve compiled
   (:mod:`._ndf`, :mod:`._chain_ndf`); covers every model whose terms, base angle and base
-  motion declare a compiled form (all shipped scenes).
+  motion declare a compiled form, and the free swimmer (:class:`~.model.SwimmerModel`:
+  head state, active drive, the bordered Newton operator; modified Newton only) -- all
+  shipped scenes.
 * "ChainBDF": the same BDF, step for step, run by the interpreter on the model's own
   ``rhs`` and O(N) ``newton_operator``: any :class:`~.model.ModelInterface`.
 * scipy's "LSODA", "BDF", "Radau" with the dense analytic Jacobian ``model.jac``
@@ -46,7 +48,10 @@ _NO_LIMIT = nullcontext()
 
 
 def compiled_coverage(model):
-    """None when CompiledBDF covers ``model``, else the reason (one line)."""
+    """None when CompiledBDF covers ``model``, else the reason (one line): every shipped
+    scene's model is covered (held bases and the free swimmer); a model with a term, base
+    angle or base motion that declares no compiled form, or a subclass overriding the
+    model's rhs/Newton operator, is not (``"auto"`` then runs it on ChainBDF)."""
     try:
         _chain_ndf.compiled_parameters(model)
     except ValueError as exc:

@@ -4,7 +4,7 @@ speed and the Lighthill efficiency at a fixed active force; and the convergence 
     python validation/swimmer_study.py [-o validation/figures/swimmer_study.png]
         [--amplitudes 5 20] [--N 40] [--quick]
     python validation/swimmer_study.py --convergence      # U error vs N (table)
-    python validation/swimmer_study.py --bench            # cost per step vs the actuation
+    python validation/swimmer_study.py --bench            # ChainBDF vs CompiledBDF per beat
 
 Study: at each drive amplitude A (units E/(a L^2), k = 2 pi, Sp = 4, head 0.05 L of
 aspect 1.67 as validation/swimmer_linear_study.py) over mu in [0, 1000] and gamma in
@@ -59,24 +59,42 @@ def convergence():
                       + "   " + " ".join(f"{r:.2f}" for r in e[:-1] / e[1:]))
 
 
-def bench(repeats=3):
-    """Wall time of 4 beats, swimmer (shipped defaults) vs angular actuation, same N and
-    tolerances (ChainBDF, no frame observables): medians of ``repeats`` in one run."""
+def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0):
+    """The swimmer (shipped defaults: A = 100, head 0.1 L, mu = 100, gamma = 0, Sp = 4) per
+    beat on ChainBDF against CompiledBDF, and its CompiledBDF step against the angular
+    actuation's (A = 0.4362): the step-loop wall time (``stats.wall_s``, no frame
+    observables) of ``periods`` beats, the methods interleaved run by run in one process
+    (after one untimed run each: numba's cache loaded), medians of ``repeats``."""
     from counterbend.nonlinear import Actuation
     p = BundleParameters(mu=100.0, gamma=0.0, Sp=SP)
-    print("   N   scene       wall s (median)  steps   ms/step   swimmer/actuation per step")
-    for N in (80, 320):
-        per = {}
-        for name, sc in (("actuation", Actuation(amplitude=0.4362, periods=4, start="linear")),
-                         ("swimmer", Swimmer(periods=4))):
-            runs = [simulate(p, sc, N=N, rtol=1e-7, atol=1e-10, n_frames=3, observables=(),
-                             method="ChainBDF")
-                    for _ in range(repeats)]
-            wall = float(np.median([r.stats.wall_s for r in runs]))
-            steps = runs[0].stats.steps
-            per[name] = wall / steps
-            print(f"{N:5d}   {name:10s}  {wall:8.3f}        {steps:5d}   {1e3 * wall / steps:6.3f}"
-                  + (f"   {per['swimmer'] / per['actuation']:.2f}" if name == "swimmer" else ""))
+    scenes = {"swimmer": Swimmer(periods=periods),
+              "actuation": Actuation(amplitude=0.4362, periods=periods, start="linear")}
+    runs = [("swimmer", "ChainBDF"), ("swimmer", "CompiledBDF"), ("actuation", "CompiledBDF")]
+
+    def run(N, name, method):
+        return simulate(p, scenes[name], N=N, rtol=1e-7, atol=1e-10, n_frames=3,
+                        observables=(), method=method)
+
+    print(f"swimmer per beat, ChainBDF vs CompiledBDF ({periods:g} beats, rtol 1e-7, medians "
+          f"of {repeats}, interleaved)")
+    print("    N   steps/beat   ChainBDF ms/beat   CompiledBDF ms/beat   ratio   "
+          "max |dy|/|y|   swimmer/actuation per step (compiled)")
+    for N in sizes:
+        for key in runs:
+            run(N, *key)
+        wall = {key: [] for key in runs}
+        last = {}
+        for _ in range(repeats):
+            for key in runs:
+                r = last[key] = run(N, *key)
+                wall[key].append(r.stats.wall_s)
+        med = {key: float(np.median(v)) for key, v in wall.items()}
+        a, b = last[runs[0]], last[runs[1]]
+        diff = float(np.abs(a.theta[-1] - b.theta[-1]).max() / np.abs(a.theta[-1]).max())
+        per_step = (med[runs[1]] / b.stats.steps) / (med[runs[2]] / last[runs[2]].stats.steps)
+        print(f"{N:5d}   {a.stats.steps / periods:6.0f}/{b.stats.steps / periods:<6.0f}"
+              f"   {1e3 * med[runs[0]] / periods:12.2f}       {1e3 * med[runs[1]] / periods:12.2f}"
+              f"          {med[runs[0]] / med[runs[1]]:6.1f}   {diff:9.1e}      {per_step:6.2f}")
 
 
 def main(argv=None):
@@ -87,13 +105,17 @@ def main(argv=None):
     ap.add_argument("--N", type=int, default=40)
     ap.add_argument("--quick", action="store_true", help="mu in {0, 10, 1000}, gamma 0 and 1")
     ap.add_argument("--convergence", action="store_true", help="print the N-convergence table")
-    ap.add_argument("--bench", action="store_true", help="cost per step against the actuation")
+    ap.add_argument("--bench", action="store_true",
+                    help="swimmer per beat, ChainBDF vs CompiledBDF (and per step vs the actuation)")
+    ap.add_argument("--bench-N", type=int, nargs="+", default=[40, 80, 320, 1000],
+                    help="N of --bench")
+    ap.add_argument("--repeats", type=int, default=5, help="repeats of --bench (medians)")
     args = ap.parse_args(argv)
     if args.convergence:
         convergence()
         return
     if args.bench:
-        bench()
+        bench(args.repeats, args.bench_N)
         return
     mu_sim = (0.0, 10.0, 1000.0) if args.quick else MU_SIM
     gammas = (0.0, 1.0) if args.quick else GAMMAS
