@@ -62,9 +62,8 @@ from .model import Model, SwimmerModel
 from .terms.active import active_force, active_gradient
 from .terms.bending import bending_gradient
 from .terms.body_force import BodyForce, body_force_gradient, body_force_stiffness
-from .terms.drag import (KKT_BAND, chain_newton_factor, chain_newton_solve, chain_rate,
-                         drag_forces, generalised_force, kkt_band_matrix,
-                         kkt_geometry_columns)
+from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
+                         chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
 from .terms.head import free_base_rate, head_block
 from .terms.loads import point_load, point_load_stiffness
 from .terms.sliding import add_sliding_gradient
@@ -424,7 +423,7 @@ def _swim_factor(t, y, c, p):
     info = chain_newton_factor(theta, c, h, zp, zpar, hdiag, hoff, ric)
     w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
     k = 3 if p[P_FREE] == FREE_ANGLE else 2
-    q = np.zeros((2, n))
+    q, force = base_velocity_loads(theta, h, zp, zpar)       # Q_j, -A_uu
     yu = np.zeros((2, n))
     yp = np.zeros(n)
     s_inv = np.zeros((k, k))
@@ -434,16 +433,10 @@ def _swim_factor(t, y, c, p):
         mh = head_block(phi, zp, p[P_HDRAG:P_HDRAG + 4])
         s = np.zeros((k, k))
         for j in range(2):
-            e = np.zeros(2)
-            e[j] = 1.0
-            q[j] = generalised_force(theta, zero, h, zp, zpar, e)
             yu[j] = _low_rank_solve(ric, ab, piv, geom, w, cap, zero, q[j], p)
-            f, _ = drag_forces(theta, zero, h, zp, zpar, e)      # -A_uu e_j, summed
-            for i in range(2):
-                s[i, j] = mh[i, j] - np.sum(f[:, i])
         for i in range(2):
             for j in range(2):
-                s[i, j] -= _dot(q[i], yu[j])
+                s[i, j] = mh[i, j] - force[i, j] - _dot(q[i], yu[j])
         if k == 3:
             yp = _low_rank_solve(ric, ab, piv, geom, w, cap, zero, c * cpl, p)
             for i in range(2):

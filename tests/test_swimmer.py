@@ -490,3 +490,18 @@ def test_a_held_scene_never_loads_the_swimmer_kernels():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["0", "0"]
+
+
+def test_base_velocity_loads_are_the_drags_generalised_force_and_total_force():
+    from counterbend.nonlinear.terms.drag import (base_velocity_loads, drag_forces,
+                                                  generalised_force)
+    rng = np.random.default_rng(5)
+    theta, h = rng.standard_normal(11), rng.uniform(0.5, 1.5, 11)
+    h /= h.sum()
+    q, total = base_velocity_loads(theta, h, 3.0, 1.3)
+    zero = np.zeros(11)
+    for j, e in enumerate(np.eye(2)):
+        np.testing.assert_allclose(q[j], generalised_force(theta, zero, h, 3.0, 1.3, e),
+                                   rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(total[:, j], drag_forces(theta, zero, h, 3.0, 1.3, e)[0]
+                                   .sum(axis=0), rtol=1e-13)

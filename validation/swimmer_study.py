@@ -4,7 +4,8 @@ speed and the Lighthill efficiency at a fixed active force; and the convergence 
     python validation/swimmer_study.py [-o validation/figures/swimmer_study.png]
         [--amplitudes 5 20] [--N 40] [--quick]
     python validation/swimmer_study.py --convergence      # U error vs N (table)
-    python validation/swimmer_study.py --bench            # ChainBDF vs CompiledBDF per beat
+    python validation/swimmer_study.py --bench [--clock cpu] [--bench-N 40 80 320 1000]
+                                          # ChainBDF vs CompiledBDF per beat
 
 Study: at each drive amplitude A (units E/(a L^2), k = 2 pi, Sp = 4, head 0.05 L of
 aspect 1.67 as validation/swimmer_linear_study.py) over mu in [0, 1000] and gamma in
@@ -59,42 +60,57 @@ def convergence():
                       + "   " + " ".join(f"{r:.2f}" for r in e[:-1] / e[1:]))
 
 
-def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0):
+def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0, clock="wall"):
     """The swimmer (shipped defaults: A = 100, head 0.1 L, mu = 100, gamma = 0, Sp = 4) per
     beat on ChainBDF against CompiledBDF, and its CompiledBDF step against the angular
-    actuation's (A = 0.4362): the step-loop wall time (``stats.wall_s``, no frame
-    observables) of ``periods`` beats, the methods interleaved run by run in one process
-    (after one untimed run each: numba's cache loaded), medians of ``repeats``."""
+    actuation's (A = 0.4362), ``periods`` beats at rtol 1e-7: ``clock`` "wall" the step loop
+    of simulate (``stats.wall_s``, no frame observables), "cpu" the process CPU time of the
+    integration alone (StiffIntegrator.integrate, as bench_compiled.py --clock cpu; robust
+    on a loaded machine). The methods are interleaved run by run in one process (after one
+    untimed run each: numba's cache loaded); medians of ``repeats``."""
     from counterbend.nonlinear import Actuation
+    from counterbend.nonlinear.solvers import StiffIntegrator
     p = BundleParameters(mu=100.0, gamma=0.0, Sp=SP)
     scenes = {"swimmer": Swimmer(periods=periods),
               "actuation": Actuation(amplitude=0.4362, periods=periods, start="linear")}
     runs = [("swimmer", "ChainBDF"), ("swimmer", "CompiledBDF"), ("actuation", "CompiledBDF")]
 
     def run(N, name, method):
-        return simulate(p, scenes[name], N=N, rtol=1e-7, atol=1e-10, n_frames=3,
-                        observables=(), method=method)
+        """(seconds, steps, final state)"""
+        sc = scenes[name]
+        if clock == "wall":
+            r = simulate(p, sc, N=N, rtol=1e-7, atol=1e-10, n_frames=3, observables=(),
+                         method=method)
+            return r.stats.wall_s, r.stats.steps, r.theta[-1]
+        model = sc.build_model(p, N)
+        y0 = sc.initial_state(p, N)
+        t1 = sc.t_span[1]
+        c0 = time.process_time()
+        sol, stats = StiffIntegrator(method, 1e-7, 1e-10).integrate(model, (0.0, t1), y0,
+                                                                    t_eval=[t1])
+        return time.process_time() - c0, stats.steps, sol.y[:N, -1]
 
-    print(f"swimmer per beat, ChainBDF vs CompiledBDF ({periods:g} beats, rtol 1e-7, medians "
-          f"of {repeats}, interleaved)")
+    print(f"swimmer per beat, ChainBDF vs CompiledBDF ({periods:g} beats, rtol 1e-7, {clock} "
+          f"clock, medians of {repeats}, interleaved)")
     print("    N   steps/beat   ChainBDF ms/beat   CompiledBDF ms/beat   ratio   "
           "max |dy|/|y|   swimmer/actuation per step (compiled)")
     for N in sizes:
         for key in runs:
             run(N, *key)
-        wall = {key: [] for key in runs}
+        secs = {key: [] for key in runs}
         last = {}
         for _ in range(repeats):
             for key in runs:
-                r = last[key] = run(N, *key)
-                wall[key].append(r.stats.wall_s)
-        med = {key: float(np.median(v)) for key, v in wall.items()}
-        a, b = last[runs[0]], last[runs[1]]
-        diff = float(np.abs(a.theta[-1] - b.theta[-1]).max() / np.abs(a.theta[-1]).max())
-        per_step = (med[runs[1]] / b.stats.steps) / (med[runs[2]] / last[runs[2]].stats.steps)
-        print(f"{N:5d}   {a.stats.steps / periods:6.0f}/{b.stats.steps / periods:<6.0f}"
+                last[key] = run(N, *key)
+                secs[key].append(last[key][0])
+        med = {key: float(np.median(v)) for key, v in secs.items()}
+        (_, sa, ya), (_, sb, yb), (_, sc_, _) = (last[key] for key in runs)
+        diff = float(np.abs(ya - yb).max() / np.abs(ya).max())
+        per_step = (med[runs[1]] / sb) / (med[runs[2]] / sc_)
+        print(f"{N:5d}   {sa / periods:6.0f}/{sb / periods:<6.0f}"
               f"   {1e3 * med[runs[0]] / periods:12.2f}       {1e3 * med[runs[1]] / periods:12.2f}"
-              f"          {med[runs[0]] / med[runs[1]]:6.1f}   {diff:9.1e}      {per_step:6.2f}")
+              f"          {med[runs[0]] / med[runs[1]]:6.1f}   {diff:9.1e}      {per_step:6.2f}",
+              flush=True)
 
 
 def main(argv=None):
@@ -110,12 +126,15 @@ def main(argv=None):
     ap.add_argument("--bench-N", type=int, nargs="+", default=[40, 80, 320, 1000],
                     help="N of --bench")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of --bench (medians)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="--bench: wall time of simulate's step loop, or CPU time of the "
+                         "integration")
     args = ap.parse_args(argv)
     if args.convergence:
         convergence()
         return
     if args.bench:
-        bench(args.repeats, args.bench_N)
+        bench(args.repeats, args.bench_N, clock=args.clock)
         return
     mu_sim = (0.0, 10.0, 1000.0) if args.quick else MU_SIM
     gammas = (0.0, 1.0) if args.quick else GAMMAS

@@ -32,7 +32,7 @@ import numpy as np
 from .._jit import njit as kernel
 from ._core import segment_lengths
 
-__all__ = ["KKT_BAND", "RFTDrag", "chain_eliminate", "chain_elimination", "chain_newton_factor",
+__all__ = ["KKT_BAND", "RFTDrag", "base_velocity_loads", "chain_eliminate", "chain_elimination", "chain_newton_factor",
            "chain_newton_solve", "chain_rate", "chain_solve", "chain_sweep", "chain_sweeps",
            "drag_angle_derivative", "drag_forces", "generalised_force", "kkt_band_matrix",
            "kkt_geometry_columns", "midpoint_velocities", "total_drag_forces"]
@@ -578,6 +578,35 @@ def chain_newton_solve(fac, q, out):
         uy += fac[k, 5] * y
         yp = y
     return out
+
+
+@kernel
+def base_velocity_loads(theta, h, zeta_perp, zeta_par):
+    """The chain at rest (thetadot = 0), its base joint moving at the unit velocity e_j
+    (j = x, y): every segment moves at v_i = e_j, F_i = -h_i Z_i e_j. Returns the
+    generalised forces Q_jk = h_k n_k . (sum_{i>k} F_i + F_k / 2) (2, N), i.e. -B e_j of
+    R thetadot + B u_0 (:func:`generalised_force` at omega = 0, both columns at once), and
+    the total force P_j = sum_i F_i (2, 2), column j (= -A_uu e_j: the free base's own
+    resistance, sum_i h_i Z_i)."""
+    n = theta.shape[0]
+    dz = zeta_perp - zeta_par
+    q = np.empty((2, n))
+    total = np.zeros((2, 2))
+    for k in range(n - 1, -1, -1):
+        hk = h[k]
+        nx = -np.sin(theta[k])
+        ny = np.cos(theta[k])
+        # F_k = -h Z_k e_j, columns j: -h (zeta_par I + dz n n^T)
+        f00 = -hk * (zeta_par + dz * nx * nx)
+        f01 = -hk * dz * nx * ny
+        f11 = -hk * (zeta_par + dz * ny * ny)
+        q[0, k] = hk * (nx * (total[0, 0] + 0.5 * f00) + ny * (total[1, 0] + 0.5 * f01))
+        q[1, k] = hk * (nx * (total[0, 1] + 0.5 * f01) + ny * (total[1, 1] + 0.5 * f11))
+        total[0, 0] += f00
+        total[0, 1] += f01
+        total[1, 0] += f01
+        total[1, 1] += f11
+    return q, total
 
 
 @kernel
