@@ -642,8 +642,8 @@ def chain_parameters(model, exact_jacobian=False):
     kernels are :func:`swim_kernels`."""
     p = compiled_parameters(model, exact_jacobian)
     if p[P_FREE] != HELD:
-        raise ValueError(f"the chain kernels hold the base; the free swimmer runs on "
-                         f"swim_kernels()")
+        raise ValueError("the free swimmer is not batched: the chain kernels hold the base, "
+                         "its own (swim_kernels) run one problem per call")
     return p
 
 

@@ -436,7 +436,6 @@ API_CASES = [
     (lambda: Swimmer(active_moment=math.nan, start="rest"), "active_moment"),
     (lambda: Swimmer(active_moment=1.0), "start"),
     (lambda: simulate(P, Swimmer(periods=0.05, wavenumber=60.0), N=40), "N"),
-    (lambda: simulate(P, Swimmer(periods=0.05), N=16, method="CompiledBDF"), "method"),
 ]
 
 

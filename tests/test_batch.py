@@ -85,14 +85,16 @@ def test_mixed_structures_are_grouped():
     assert out[3].scene_output["converged"]
 
 
-def test_a_scene_without_compiled_form_runs_alone():
+def test_a_scene_without_batched_kernels_runs_alone():
     from counterbend.nonlinear import Swimmer
     swim = Swimmer(periods=0.05, head_radius=0.0)
     p = BundleParameters(mu=10.0, Sp=4.0)
     out = simulate_batch(p, [swim, DRIVE], N=12, n_frames=3)
     assert out.failed == []
     assert [k for k, _ in out.groups if k[0] == "one at a time"] == [
-        ("one at a time", "the swimmer scene has no compiled form")]
+        ("one at a time", "the free swimmer is not batched: the chain kernels hold the base, "
+                          "its own (swim_kernels) run one problem per call")]
+    assert out[0].stats.method == "CompiledBDF"
     one = simulate(p, swim, N=12, n_frames=3, observables=())
     _same(out[0], one)
     assert out[0].scene_output.keys() == one.scene_output.keys()

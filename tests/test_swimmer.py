@@ -475,7 +475,7 @@ def test_compiled_swimmer_refuses_the_exact_jacobian_in_one_line():
     assert "\n" not in str(err.value) and "ChainBDF" in str(err.value)
     # ChainBDF has it; the batch's chain kernels are for held bases only
     _chain_ndf.ChainBDF(m, 0.0, y0, 1.0, exact_jacobian=True).step()
-    with pytest.raises(ValueError, match="hold the base"):
+    with pytest.raises(ValueError, match="not batched"):
         _chain_ndf.chain_parameters(m)
 
 
