@@ -6,8 +6,8 @@ driven by what the model declares, packed into one float64 parameter array by
 
 * the terms, as a table of (code, parameters) rows: each term class with a compiled
   kernel is listed in :data:`COMPILED_TERMS` (bending, sliding, point load, body
-  force, the active drives); the right-hand side sums their gradient kernels, the Newton matrix adds the
-  diagonal stiffness of the state-dependent ones (:meth:`.model.Model.hessian_structure`);
+  force, the active drives); the right-hand side sums their gradient kernels, the Newton
+  matrix adds the diagonal stiffness of the state-dependent ones (:meth:`.model.Model.hessian_structure`);
 * the base angle: prescribed, theta_b = a0 + a1 cos t + b1 sin t (the base-angle
   function declares ``harmonics()``), or slaved (hinged: theta_b = -c.theta / H_bb from
   the terms' ``base_coupling``);

@@ -484,7 +484,8 @@ def test_a_held_scene_never_loads_the_swimmer_kernels():
     specialised on first use only (a fresh process: this one may have loaded them)."""
     code = ("from counterbend.nonlinear import Actuation, BundleParameters, simulate, _chain_ndf\n"
             "from counterbend.nonlinear.terms import head\n"
-            "simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=0.1), N=16)\n"
+            "simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=0.1),"
+            " N=16)\n"
             "loaded = [f for f in (head.free_base_rate, head.head_block) if f.overloads]\n"
             "print(len(_chain_ndf._SWIM), len(loaded))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -122,7 +122,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="mu in {0, 10, 1000}, gamma 0 and 1")
     ap.add_argument("--convergence", action="store_true", help="print the N-convergence table")
     ap.add_argument("--bench", action="store_true",
-                    help="swimmer per beat, ChainBDF vs CompiledBDF (and per step vs the actuation)")
+                    help="swimmer per beat, ChainBDF vs CompiledBDF (per step vs the actuation)")
     ap.add_argument("--bench-N", type=int, nargs="+", default=[40, 80, 320, 1000],
                     help="N of --bench")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of --bench (medians)")

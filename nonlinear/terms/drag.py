@@ -32,10 +32,11 @@ import numpy as np
 from .._jit import njit as kernel
 from ._core import segment_lengths
 
-__all__ = ["KKT_BAND", "RFTDrag", "base_velocity_loads", "chain_eliminate", "chain_elimination", "chain_newton_factor",
-           "chain_newton_solve", "chain_rate", "chain_solve", "chain_sweep", "chain_sweeps",
-           "drag_angle_derivative", "drag_forces", "generalised_force", "kkt_band_matrix",
-           "kkt_geometry_columns", "midpoint_velocities", "total_drag_forces"]
+__all__ = ["KKT_BAND", "RFTDrag", "base_velocity_loads", "chain_eliminate", "chain_elimination",
+           "chain_newton_factor", "chain_newton_solve", "chain_rate", "chain_solve",
+           "chain_sweep", "chain_sweeps", "drag_angle_derivative", "drag_forces",
+           "generalised_force", "kkt_band_matrix", "kkt_geometry_columns",
+           "midpoint_velocities", "total_drag_forces"]
 
 #: lower = upper bandwidth of the KKT matrix (unknowns u_i (2), y_i, lambda_i (2) per segment)
 KKT_BAND = 9
