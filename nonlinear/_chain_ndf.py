@@ -65,7 +65,7 @@ from .terms.bending import bending_gradient
 from .terms.body_force import BodyForce, body_force_gradient, body_force_stiffness
 from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
                          chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
-from .terms.head import free_base_rate, head_block
+from .terms.head import free_base_rate, head_block, head_geometry
 from .terms.loads import point_load, point_load_stiffness
 from .terms.sliding import add_sliding_gradient
 
@@ -235,14 +235,9 @@ def _factor(t, y, c, p):
     ab = np.empty((0, 3 * KL + 1))
     piv = np.empty(0, dtype=np.int64)
     if info != 0:
-        band = kkt_band_matrix(y, c, h, zp, zpar, hdiag, hoff)
         if p[P_EXACT] != 0.0:
             geom = kkt_geometry_columns(y, _rhs(t, y, p), h, zp, zpar, _base_velocity(t, p))
-            for i in range(n):
-                for r in range(5):
-                    band[2 * KL + r - 2, 5 * i + 2] += c * geom[i, r]
-        ab = np.ascontiguousarray(band.T)     # columns contiguous (LAPACK's layout)
-        piv, info = _ndf.band_factor(ab, KL, KL)
+        ab, piv, info = _kkt_band_factor(y, c, h, zp, zpar, hdiag, hoff, geom)
     w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
     return (ric, ab, piv, geom, w, cap, hdiag, np.array([c])), info
 
@@ -257,6 +252,19 @@ def _solve(fac, b, p):
     for i in range(n):
         x[i] = b[i] + c * z[i]
     return x
+
+
+def _kkt_band_factor(theta, c, h, zp, zpar, hdiag, hoff, geom):
+    """(ab, piv, info): band LU of the KKT matrix of R + c H_s (:func:`.terms.drag.
+    kkt_band_matrix`) with c times the geometry columns (zero: modified Newton) added."""
+    n = theta.shape[0]
+    band = kkt_band_matrix(theta, c, h, zp, zpar, hdiag, hoff)
+    for i in range(n):
+        for r in range(5):
+            band[2 * KL + r - 2, 5 * i + 2] += c * geom[i, r]
+    ab = np.ascontiguousarray(band.T)     # columns contiguous (LAPACK's layout)
+    piv, info = _ndf.band_factor(ab, KL, KL)
+    return ab, piv, info
 
 
 def _low_vector(p, n, k):
@@ -336,7 +344,8 @@ def _low_rank_solve(ric, ab, piv, geom, w, cap, b, r, p):
 
 
 #: plain functions the kernels call, compiled with each specialisation
-_LOW_RANK = (_low_vector, _low_rank_factors, _minus_hessian, _low_rank_solve)
+_LOW_RANK = (_kkt_band_factor, _low_vector, _low_rank_factors, _minus_hessian,
+             _low_rank_solve)
 
 # the kernels and the generic loop compiled for them (cached, named by their source and
 # that of every module whose kernels they call)
@@ -409,7 +418,8 @@ def _swim_factor(t, y, c, p):
     on the base P = (Q_0.y, Q_1.y) - A_uu u_0 (the resistance is symmetric); with
     Y_u = A^{-1} Q_j and y_p = A^{-1} c H_theta,phi the head unknowns solve the k x k Schur
     complement S = [[M_uu + A_uu - Q.Y_u, M_up + Q.y_p], [M_pu + c H_phi,theta.Y_u,
-    M_pp + c H_phiphi - c H_phi,theta.y_p]] (M the head's block)."""
+    M_pp + c H_phiphi - c H_phi,theta.y_p]] (M the head's block). ``exact_jacobian``:
+    :func:`_swim_exact_factor`."""
     n = int(p[P_N])
     theta = y[:n]
     phi = _head_angle(t, y, p)
@@ -421,9 +431,15 @@ def _swim_factor(t, y, c, p):
     geom = np.zeros((n, 5))
     ab = np.empty((0, 3 * KL + 1))
     piv = np.empty(0, dtype=np.int64)
+    k = 3 if p[P_FREE] == FREE_ANGLE else 2
+    w5 = np.zeros((0, 5 * n))
+    zb = np.zeros((0, 5 * n))
+    hgeom = np.zeros(3)
+    if p[P_EXACT] != 0.0:
+        fac = _swim_exact_factor(t, y, c, p, phi, hdiag, hoff, k)
+        return fac, int(fac[15][0])
     info = chain_newton_factor(theta, c, h, zp, zpar, hdiag, hoff, ric)
     w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
-    k = 3 if p[P_FREE] == FREE_ANGLE else 2
     q, force = base_velocity_loads(theta, h, zp, zpar)       # Q_j, -A_uu
     yu = np.zeros((2, n))
     yp = np.zeros(n)
@@ -445,18 +461,105 @@ def _swim_factor(t, y, c, p):
                 s[2, i] = mh[2, i] + c * _dot(cpl, yu[i])
             s[2, 2] = mh[2, 2] + c * p[P_HBB] - c * _dot(cpl, yp)
         s_inv = _inverse(s)
-    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), q, yu, yp, s_inv), info
+    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), q, yu, yp, s_inv, w5, zb,
+            hgeom, np.array([float(info)])), info
+
+
+def _kkt_solve_full(ab, piv, w5, cap, p, n, v):
+    """v <- [A + c (D + H) P]^{-1} v in the KKT rows (5N,): the band LU, the low-rank part
+    of H by Woodbury (``w5`` its band solves, ``cap`` the capacitance inverse)."""
+    _ndf.band_solve(ab, KL, KL, piv, v)
+    nlow = w5.shape[0]
+    uz = np.zeros(nlow)
+    for i in range(nlow):
+        ui = _low_vector(p, n, i)
+        for r in range(n):
+            uz[i] += ui[r] * v[5 * r + 2]
+    for j in range(nlow):
+        s = 0.0
+        for i in range(nlow):
+            s += cap[j, i] * uz[i]
+        for r in range(5 * n):
+            v[r] -= s * w5[j, r]
+    return v
+
+
+def _border_t(v, cpl, c, n, k):
+    """B^T v of the free base's border: -lambda_1 (the first constraint's force on the
+    base joint) and, free phi, c H_phi,theta . omega."""
+    out = np.zeros(k)
+    out[0] = -v[3]
+    out[1] = -v[4]
+    if k == 3:
+        s = 0.0
+        for i in range(n):
+            s += cpl[i] * v[5 * i + 2]
+        out[2] = c * s
+    return out
+
+
+def _swim_exact_factor(t, y, c, p, phi, hdiag, hoff, k):
+    """The exact operator (``exact_jacobian``), as newton.FreeBaseNewton: the chain's KKT
+    band with its geometry columns (the explicit theta-dependence at the current motion)
+    and the head's (head_geometry) in the phi column, bordered by (u_0, [phidot]) through
+    the first constraint's -I and c H_theta,phi; Schur complement S = M - B^T A^{-1} B."""
+    n = int(p[P_N])
+    m = y.shape[0]
+    theta = y[:n]
+    h, zp, zpar = _lengths(n, p), p[P_ZP], p[P_ZPAR]
+    rates = _swim_rhs(t, y, p)
+    u0 = rates[m - 2:].copy()
+    phidot = rates[n] if k == 3 else 0.0
+    geom = kkt_geometry_columns(theta, rates[:n].copy(), h, zp, zpar, u0)
+    ab, piv, info = _kkt_band_factor(theta, c, h, zp, zpar, hdiag, hoff, geom)
+    ric = np.empty((n, 6))
+    w, cap = _low_rank_factors(ric, ab, piv, geom, c, p, n, info)
+    nlow = int(p[P_NLOW])
+    w5 = np.zeros((nlow, 5 * n))
+    zb = np.zeros((k, 5 * n))
+    s_inv = np.zeros((k, k))
+    hgeom = head_geometry(phi, phidot, u0, zp, p[P_HDRAG:P_HDRAG + 4])
+    cpl = p[P_HEAD + 2 * n - 1:P_HEAD + 3 * n - 1]
+    if info == 0:
+        for j in range(nlow):
+            uk = _low_vector(p, n, j)
+            for i in range(n):
+                w5[j, 5 * i + 2] = uk[i]
+            _ndf.band_solve(ab, KL, KL, piv, w5[j])
+        zb[0, 3] = -1.0                    # B: u_0 in the first constraint, c H_theta,phi
+        zb[1, 4] = -1.0
+        if k == 3:
+            for i in range(n):
+                zb[2, 5 * i + 2] = c * cpl[i]
+        for j in range(k):
+            _kkt_solve_full(ab, piv, w5, cap, p, n, zb[j])
+        mh = head_block(phi, zp, p[P_HDRAG:P_HDRAG + 4])
+        s = np.zeros((k, k))
+        for j in range(k):
+            col = _border_t(zb[j], cpl, c, n, k)
+            for i in range(k):
+                s[i, j] = mh[i, j] - col[i]
+        if k == 3:
+            for i in range(3):
+                s[i, 2] += c * hgeom[i]
+            s[2, 2] += c * p[P_HBB]
+        s_inv = _inverse(s)
+    z2 = np.zeros((2, n))
+    return (ric, ab, piv, geom, w, cap, hdiag, np.array([c]), z2, z2.copy(), np.zeros(n),
+            s_inv, w5, zb, hgeom, np.array([float(info)]))
 
 
 def _swim_solve(fac, b, p):
     """x = (I - c J)^{-1} b = b + c (z_theta, [z_phi], u): (R + c H) z = -H b with H's
     theta, phi block (the terms' Hessian, couplings c, H_bb); r_0 enters no equation."""
-    ric, ab, piv, geom, w, cap, hdiag, sc, q, yu, yp, s_inv = fac
+    ric, ab, piv, geom, w, cap, hdiag, sc, q, yu, yp, s_inv, w5, zb, hgeom, _ = fac
     c = sc[0]
     n = q.shape[1]
     k = s_inv.shape[0]
     bt = b[:n]
     r = _minus_hessian(bt, hdiag, p)
+    if ab.shape[0] != 0:
+        return _swim_exact_solve(fac, b, r, p)
     rhs = np.zeros(k)
     cpl = p[P_HEAD + 2 * n - 1:P_HEAD + 3 * n - 1]
     if k == 3:
@@ -485,6 +588,45 @@ def _swim_solve(fac, b, p):
     return x
 
 
+def _swim_exact_solve(fac, b, r, p):
+    """x = (I - c J)^{-1} b with the exact factors (r = -H b_theta): FreeBaseNewton.solve."""
+    ric, ab, piv, geom, w, cap, hdiag, sc, q, yu, yp, s_inv, w5, zb, hgeom, _ = fac
+    c = sc[0]
+    n = q.shape[1]
+    k = s_inv.shape[0]
+    cpl = p[P_HEAD + 2 * n - 1:P_HEAD + 3 * n - 1]
+    rc = np.zeros(5 * n)
+    for i in range(n):
+        for j in range(5):
+            rc[5 * i + j] = -geom[i, j] * b[i]
+        rc[5 * i + 2] += r[i]
+    rh = np.zeros(k)
+    if k == 3:
+        for i in range(n):
+            rc[5 * i + 2] -= cpl[i] * b[n]
+        for i in range(3):
+            rh[i] = -hgeom[i] * b[n]
+        rh[2] -= _dot(cpl, b[:n]) + p[P_HBB] * b[n]
+    _kkt_solve_full(ab, piv, w5, cap, p, n, rc)
+    bz = _border_t(rc, cpl, c, n, k)
+    d = np.zeros(k)
+    for i in range(k):
+        for j in range(k):
+            d[i] += s_inv[i, j] * (rh[j] - bz[j])
+    x = b.copy()
+    for i in range(n):
+        z = rc[5 * i + 2]
+        for j in range(k):
+            z -= zb[j, 5 * i + 2] * d[j]
+        x[i] += c * z
+    if k == 3:
+        x[n] += c * d[2]
+    m = b.shape[0]
+    x[m - 2] += c * d[0]
+    x[m - 1] += c * d[1]
+    return x
+
+
 _SWIM = []
 
 
@@ -496,7 +638,8 @@ def swim_kernels():
             "swim", _swim_rhs, _swim_factor, _swim_solve,
             depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _head, _ndf,
                      sys.modules[__name__]),
-            helpers=_LOW_RANK + (_head_angle, _dot)))
+            helpers=_LOW_RANK + (_head_angle, _dot, _kkt_solve_full, _border_t,
+                                 _swim_exact_factor, _swim_exact_solve)))
     return tuple(_SWIM)
 
 
@@ -576,9 +719,6 @@ def _pack(model, exact_jacobian):
             if getattr(type(model), name, None) is not getattr(Model, name):
                 raise ValueError(f"method {METHOD!r} computes Model.{name} itself; "
                                  f"{type(model).__name__} overrides it; {_HINT}")
-    elif exact_jacobian:
-        raise ValueError(f"method {METHOD!r} has the free swimmer's modified Newton operator "
-                         f"only (exact_jacobian=False); {_HINT}")
     terms = []
     for term in model.terms:
         if term.is_zero:

@@ -6,8 +6,7 @@ Methods:
   stepping loop, the bundle's right-hand side and its O(N) Newton solve compiled
   (:mod:`._ndf`, :mod:`._chain_ndf`); covers every model whose terms, base angle and base
   motion declare a compiled form, and the free swimmer (:class:`~.model.SwimmerModel`:
-  head state, active drive, the bordered Newton operator; modified Newton only) -- all
-  shipped scenes.
+  head state, active drive, the bordered Newton operator) -- all shipped scenes.
 * "ChainBDF": the same BDF, step for step, run by the interpreter on the model's own
   ``rhs`` and O(N) ``newton_operator``: any :class:`~.model.ModelInterface`.
 * scipy's "LSODA", "BDF", "Radau" with the dense analytic Jacobian ``model.jac``

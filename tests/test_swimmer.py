@@ -467,14 +467,38 @@ def test_auto_runs_the_swimmer_compiled_not_on_the_models_python(monkeypatch):
         simulate(p, short, N=16, n_frames=3, method="ChainBDF")
 
 
-def test_compiled_swimmer_refuses_the_exact_jacobian_in_one_line():
-    _, sc, m = _driven(16, 100.0, 0.0, 0.1)
-    y0 = np.zeros(m.state_size)
-    with pytest.raises(ValueError, match="modified Newton") as err:
-        _chain_ndf.CompiledBDF(m, 0.0, y0, 1.0, exact_jacobian=True)
-    assert "\n" not in str(err.value) and "ChainBDF" in str(err.value)
-    # ChainBDF has it; the batch's chain kernels are for held bases only
-    _chain_ndf.ChainBDF(m, 0.0, y0, 1.0, exact_jacobian=True).step()
+@pytest.mark.parametrize("radius", [0.1, 0.0])
+@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0)])
+def test_compiled_exact_newton_operator_is_the_finite_difference_jacobian(radius, mu, gamma):
+    """exact_jacobian: the KKT band with the geometry columns, bordered by the head, is
+    (I - c J)^{-1} with J the finite differences of the compiled rates, off equilibrium
+    with both drives on, and it is FreeBaseNewton's exact operator."""
+    rhs, factor, solve = _chain_ndf.swim_kernels()[:3]
+    rng = np.random.default_rng(4)
+    _, _, m = _driven(14, mu, gamma, radius)
+    pp = _chain_ndf.compiled_parameters(m, exact_jacobian=True)
+    t, c = 0.4, 0.02
+    y = _state(m, rng)
+    eps = 1e-6
+    J = np.array([(rhs(t, y + eps * e, pp) - rhs(t, y - eps * e, pp)) / (2 * eps)
+                  for e in np.eye(y.size)]).T
+    fac, info = factor(t, y, c, pp)
+    assert info == 0
+    for b in rng.standard_normal((3, y.size)):
+        x = solve(fac, b, pp)
+        assert np.abs(x - c * J @ x - b).max() < 1e-7 * np.abs(b).max()
+        ref = m.newton_operator(t, y, c, exact=True).solve(b)
+        assert np.abs(x - ref).max() < 1e-11 * np.abs(ref).max()
+
+
+def test_exact_jacobian_runs_take_the_same_steps_and_the_batch_leaves_swimmers_alone():
+    p, sc, m = _driven(16, 100.0, 1.0, 0.1)
+    y0 = sc.initial_state(p, 16)
+    a, b = (_chain_ndf.integrate(m, (0.0, 1.0), y0, [1.0], rtol=1e-8, atol=1e-10,
+                                 exact_jacobian=True, compiled=cc) for cc in (False, True))
+    assert a["steps"] == b["steps"] and a["nlu"] == b["nlu"]
+    assert np.abs(a["y"] - b["y"]).max() < 1e-10 * np.abs(a["y"]).max()
+    # the batch's chain kernels are for held bases only
     with pytest.raises(ValueError, match="not batched"):
         _chain_ndf.chain_parameters(m)
 

@@ -43,7 +43,7 @@ from counterbend.linear import head_drag_coefficients
 from .._jit import njit as kernel
 from .drag import chain_eliminate, chain_sweep
 
-__all__ = ["Head", "free_base_rate", "head_block", "head_frame", "head_load"]
+__all__ = ["Head", "free_base_rate", "head_block", "head_frame", "head_geometry", "head_load"]
 
 
 @kernel
@@ -111,6 +111,25 @@ def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angl
 
 
 @kernel
+def head_geometry(phi, phidot, u0, zeta_perp, drag):
+    """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
+    C_h(phi) and n(phi) (u rows: zeta_perp [(c_par - c_perp)(n (t.v) + t (n.v))
+    + c_par b phidot t]; phidot row: zeta_perp b c_perp t.v, v = v_h = u_0 - b phidot n)
+    -- the head's part of the exact Newton matrix."""
+    cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
+    b = drag[3]
+    vx = u0[0] - b * phidot * nx
+    vy = u0[1] - b * phidot * ny
+    tv = tx * vx + ty * vy
+    nv = nx * vx + ny * vy
+    out = np.empty(3)
+    out[0] = (cpar - cperp) * (nx * tv + tx * nv) + cpar * b * phidot * tx
+    out[1] = (cpar - cperp) * (ny * tv + ty * nv) + cpar * b * phidot * ty
+    out[2] = b * cperp * tv
+    return out
+
+
+@kernel
 def head_load(phi, phidot, u0, zeta_perp, drag):
     """(F_h (2,), T_h about the centre, v_h (2,)): the fluid's force and torque on the head."""
     cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
@@ -153,18 +172,9 @@ class Head:
         return head_block(float(phi), self.zeta_perp, self.drag)
 
     def geometry(self, phi, phidot, u0):
-        """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
-        C_h(phi) and n(phi) (u rows: zeta_perp [(c_par - c_perp)(n (t.v) + t (n.v))
-        + c_par b phidot t]; phidot row: zeta_perp b c_perp t.v, v = v_h)."""
-        cpar, cperp, _ = (self.zeta_perp * c for c in self.coefficients)
-        b = self.radius
-        t = np.array([math.cos(phi), math.sin(phi)])
-        n = np.array([-t[1], t[0]])
-        v = np.asarray(u0, float) - b * phidot * n
-        out = np.empty(3)
-        out[:2] = (cpar - cperp) * (n * (t @ v) + t * (n @ v)) + cpar * b * phidot * t
-        out[2] = b * cperp * (t @ v)
-        return out
+        """d(head rows)/dphi at the current motion (3,) (:func:`head_geometry`)."""
+        return head_geometry(float(phi), float(phidot), np.asarray(u0, float),
+                             self.zeta_perp, self.drag)
 
     def load(self, phi, phidot, u0):
         """(F_h, T_h about the centre, v_h) of :func:`head_load`."""
