@@ -574,13 +574,21 @@ def _swim_solve(fac, b, p):
     for i in range(k):
         for j in range(k):
             d[i] += s_inv[i, j] * rhs[j]
+    z = np.empty(n)
+    for i in range(n):
+        z[i] = zr[i] + yu[0, i] * d[0] + yu[1, i] * d[1]
+        if k == 3:
+            z[i] -= yp[i] * d[2]
+    return _swim_update(b, z, d, c)
+
+
+def _swim_update(b, z, d, c):
+    """x = b + c (z_theta, [dphidot], du_0): the Newton update of the state (r_0' = u_0)."""
+    n = z.shape[0]
     x = b.copy()
     for i in range(n):
-        z = zr[i] + yu[0, i] * d[0] + yu[1, i] * d[1]
-        if k == 3:
-            z -= yp[i] * d[2]
-        x[i] += c * z
-    if k == 3:
+        x[i] += c * z[i]
+    if d.shape[0] == 3:
         x[n] += c * d[2]
     m = b.shape[0]
     x[m - 2] += c * d[0]
@@ -613,18 +621,12 @@ def _swim_exact_solve(fac, b, r, p):
     for i in range(k):
         for j in range(k):
             d[i] += s_inv[i, j] * (rh[j] - bz[j])
-    x = b.copy()
+    z = np.empty(n)
     for i in range(n):
-        z = rc[5 * i + 2]
+        z[i] = rc[5 * i + 2]
         for j in range(k):
-            z -= zb[j, 5 * i + 2] * d[j]
-        x[i] += c * z
-    if k == 3:
-        x[n] += c * d[2]
-    m = b.shape[0]
-    x[m - 2] += c * d[0]
-    x[m - 1] += c * d[1]
-    return x
+            z[i] -= zb[j, 5 * i + 2] * d[j]
+    return _swim_update(b, z, d, c)
 
 
 _SWIM = []
@@ -639,7 +641,7 @@ def swim_kernels():
             depends=(_bending, _sliding, _active, _loads, _body_force, _drag, _head, _ndf,
                      sys.modules[__name__]),
             helpers=_LOW_RANK + (_head_angle, _dot, _kkt_solve_full, _border_t,
-                                 _swim_exact_factor, _swim_exact_solve)))
+                                 _swim_exact_factor, _swim_exact_solve, _swim_update)))
     return tuple(_SWIM)
 
 

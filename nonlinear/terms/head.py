@@ -111,25 +111,6 @@ def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angl
 
 
 @kernel
-def head_geometry(phi, phidot, u0, zeta_perp, drag):
-    """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
-    C_h(phi) and n(phi) (u rows: zeta_perp [(c_par - c_perp)(n (t.v) + t (n.v))
-    + c_par b phidot t]; phidot row: zeta_perp b c_perp t.v, v = v_h = u_0 - b phidot n)
-    -- the head's part of the exact Newton matrix."""
-    cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
-    b = drag[3]
-    vx = u0[0] - b * phidot * nx
-    vy = u0[1] - b * phidot * ny
-    tv = tx * vx + ty * vy
-    nv = nx * vx + ny * vy
-    out = np.empty(3)
-    out[0] = (cpar - cperp) * (nx * tv + tx * nv) + cpar * b * phidot * tx
-    out[1] = (cpar - cperp) * (ny * tv + ty * nv) + cpar * b * phidot * ty
-    out[2] = b * cperp * tv
-    return out
-
-
-@kernel
 def head_load(phi, phidot, u0, zeta_perp, drag):
     """(F_h (2,), T_h about the centre, v_h (2,)): the fluid's force and torque on the head."""
     cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
@@ -145,6 +126,24 @@ def head_load(phi, phidot, u0, zeta_perp, drag):
     v[0] = vx
     v[1] = vy
     return f, -zeta_perp * drag[2] * phidot, v
+
+
+@kernel
+def head_geometry(phi, phidot, u0, zeta_perp, drag):
+    """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
+    C_h(phi) and n(phi) (u rows: zeta_perp [(c_par - c_perp)(n (t.v) + t (n.v))
+    + c_par b phidot t]; phidot row: zeta_perp b c_perp t.v, v = v_h = u_0 - b phidot n)
+    -- the head's part of the exact Newton matrix."""
+    cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
+    b = drag[3]
+    _, _, v = head_load(phi, phidot, u0, zeta_perp, drag)
+    tv = tx * v[0] + ty * v[1]
+    nv = nx * v[0] + ny * v[1]
+    out = np.empty(3)
+    out[0] = (cpar - cperp) * (nx * tv + tx * nv) + cpar * b * phidot * tx
+    out[1] = (cpar - cperp) * (ny * tv + ty * nv) + cpar * b * phidot * ty
+    out[2] = b * cperp * tv
+    return out
 
 
 class Head:
