@@ -1,0 +1,296 @@
+"""Independent continuum reference for the NONLINEAR free swimmer (any amplitude).
+
+Derived from the model of /work/shared/physics.md and linear/PHYSICS.md sections 1 and 10
+alone; it shares no code with the simulator (``counterbend.nonlinear`` is imported only to
+run it for the comparison below): no segments, no time stepping, no chain elimination.
+The periodic swimming state is solved for directly, as one nonlinear algebraic system, by
+space-time spectral collocation (Chebyshev-Lobatto in s, Fourier in t, the operators of
+``continuum_reference.py``) in the HEAD's frame, where everything is periodic:
+
+    psi(s, t) = theta(s, t) - phi(t)              shape relative to the head axis, psi(0) = 0
+    u0(t)   = R(-phi) dr0/dt,  omega(t) = dphi/dt  base-joint velocity (head frame), spin
+
+Equations (L = E = 1, time unit 1/omega_drive, zeta_perp = Sp^4, zeta_par = drag_ratio Sp^4;
+t = (cos psi, sin psi), n = (-sin psi, cos psi) in the head frame):
+
+    f_a = A sin(k s - t),   J = int_0^1 f_a = A (cos t - cos(k - t)) / k
+    F = mu [psi - gamma I] + gamma J - f_a,   I = int_0^1 psi     (f = k Delta - f_a, basal spring)
+    v(s) = u0 + int_0^s (omega + psi_t) n ds'                       (lab velocity, head components)
+    f = -Sp^4 [(n.v) n + drag_ratio (t.v) t],   N(s) = int_s^1 f    (RFT; free tip N(1) = 0)
+    psi_ss - F + cos(psi) N_y - sin(psi) N_x = 0                    (m_s + t x N = 0, interior)
+    psi(0) = 0,   psi_s(1) = 0                                      (gauge; m(1) = 0)
+    head centre at -b e_x, u_c = u0 - b omega e_y,
+    F_h = -Sp^4 (c_par u_cx, c_perp u_cy),   T_h = -Sp^4 c_rot omega (Chwang & Wu drags)
+    int_0^1 f ds + F_h = 0,   int_0^1 (r - r0) x f ds - b F_hy + T_h = 0   (force-, torque-free)
+
+so the base moment m(0) = psi_s(0) + int F and the head's torque balance follow from the
+interior equation (not imposed: their residual is a convergence check).  ``head_radius = 0``
+is a bare free bundle (zero head drags).  Newton's method, with the exact Jacobian built
+from time-local complex steps (the residual at t_i depends on psi(t_k) only through
+psi_t = D_t psi), from psi = 0, continued in amplitude when needed.
+
+Observables of the periodic state: phi_p(t) = int (omega - <omega>) dt (zero mean), the lab
+velocity of the head centre V = R(phi_p) u_c, the mean heading -(<cos phi_p>, <sin phi_p>);
+``swimming_speed`` U = <V> along it (> 0: head first), ``rotation_rate`` <omega>, ``power``
+P = -<int f.v + F_h.u_c + T_h omega> (dissipation, E omega / L), the motors' power
+<int f_a d_t(psi - gamma I)> (equal to P: a check), ``efficiency`` (zeta_par L + zeta_h,par) U^2 / P.
+
+Runs (the table of the README's free-swimmer section; the simulator extrapolated from
+N = 160, 320 at second order, rtol 1e-10):
+
+    python validation/swimmer_reference.py [--quick] [-o validation/figures/swimmer_reference.md]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+from numpy.polynomial import chebyshev as C
+
+from threadpoolctl import threadpool_limits
+
+from counterbend.validation.continuum_reference import _cheb_ops, _fourier_diff
+
+__all__ = ["SwimmerState", "converged", "head_drags", "periodic_swimmer", "compare"]
+
+
+def head_drags(head_radius, head_aspect=1.0, viscosity=0.5):
+    """(c_par, c_perp, c_rot) = prolate-spheroid Stokes drags / zeta_perp (units L, L, L^3).
+
+    Chwang & Wu (1975): with e = sqrt(1 - aspect^-2), Lg = ln((1+e)/(1-e)),
+    zeta_par = 16 pi eta b e^3 / ((1+e^2) Lg - 2e), zeta_perp = 32 pi eta b e^3 / (2e + (3e^2-1) Lg),
+    zeta_rot = 32 pi eta b^3 e^3 (2 - e^2) / (3 ((1+e^2) Lg - 2e)); eta = viscosity zeta_perp.
+    For e <= 1/2 the denominators are summed as their series (no 0/0 at the sphere):
+    (1+e^2) Lg - 2e = 2 sum_{n>=1} 4n/(4n^2-1) e^(2n+1), 2e + (3e^2-1) Lg = 2 sum 4(n+1)/(4n^2-1) e^(2n+1).
+    """
+    b = float(head_radius)
+    if b == 0.0:
+        return 0.0, 0.0, 0.0
+    e = math.sqrt(1.0 - 1.0 / head_aspect ** 2)
+    if e <= 0.5:
+        n = np.arange(1, 60)
+        d_par_e3 = 2.0 * np.sum(4 * n / (4 * n ** 2 - 1) * e ** (2 * n - 2))     # D_par / e^3
+        d_perp_e3 = 2.0 * np.sum(4 * (n + 1) / (4 * n ** 2 - 1) * e ** (2 * n - 2))
+    else:
+        lg = math.log((1 + e) / (1 - e))
+        d_par_e3 = ((1 + e * e) * lg - 2 * e) / e ** 3
+        d_perp_e3 = (2 * e + (3 * e * e - 1) * lg) / e ** 3
+    eta = viscosity
+    return (16 * math.pi * eta * b / d_par_e3, 32 * math.pi * eta * b / d_perp_e3,
+            32 * math.pi * eta * b ** 3 * (2 - e * e) / (3 * d_par_e3))
+
+
+class _Swimmer:
+    """The collocation problem on K times x M Chebyshev points; unknowns per time
+    [psi (M), u0x, u0y, omega]."""
+
+    def __init__(self, Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
+                 viscosity, drag_ratio, M, K):
+        self.Sp4, self.mu, self.gamma, self.rho = Sp ** 4, mu, gamma, drag_ratio
+        self.A, self.k, self.b = amplitude, wavenumber, head_radius
+        self.c = head_drags(head_radius, head_aspect, viscosity)
+        self.M, self.K = M, K
+        self.s, self.D1, self.D2, self.Q, self.w = _cheb_ops(M)
+        self.t = 2.0 * np.pi * np.arange(K) / K
+        self.Dt = _fourier_diff(K)
+        t, s = self.t[:, None], self.s[None, :]
+        self.fa = amplitude * np.sin(wavenumber * s - t)                 # (K, M)
+        if wavenumber == 0:
+            self.J = amplitude * np.sin(-self.t)
+        else:
+            self.J = amplitude * (np.cos(self.t) - np.cos(wavenumber - self.t)) / wavenumber
+
+    # -- the physics, local in time: arrays (..., K, M) and (..., K) --------------------
+    def kinematics(self, psi, psit, ux, uy, om):
+        c, sn = np.cos(psi), np.sin(psi)
+        rate = om[..., None] + psit
+        vx = ux[..., None] + (-rate * sn) @ self.Q.T
+        vy = uy[..., None] + (rate * c) @ self.Q.T
+        vn = -sn * vx + c * vy
+        vt = c * vx + sn * vy
+        fx = -self.Sp4 * (-vn * sn + self.rho * vt * c)
+        fy = -self.Sp4 * (vn * c + self.rho * vt * sn)
+        cpar, cperp, crot = self.c
+        ucx, ucy = ux, uy - self.b * om
+        Fh = (-self.Sp4 * cpar * ucx, -self.Sp4 * cperp * ucy)
+        Th = -self.Sp4 * crot * om
+        return c, sn, vx, vy, fx, fy, (ucx, ucy), Fh, Th
+
+    def residual_local(self, psi, psit, ux, uy, om):
+        """(shape rows (..., K, M), balance rows (..., K, 3)), scaled O(1)."""
+        c, sn, vx, vy, fx, fy, uc, Fh, Th = self.kinematics(psi, psit, ux, uy, om)
+        F = self.mu * (psi - self.gamma * (psi @ self.w)[..., None]) + self.gamma * self.J[:, None] - self.fa
+        qx, qy = fx @ self.Q.T, fy @ self.Q.T
+        Nx, Ny = qx[..., -1:] - qx, qy[..., -1:] - qy
+        r = psi @ self.D2.T - F + c * Ny - sn * Nx
+        r[..., 0] = psi[..., 0]
+        r[..., -1] = psi @ self.D1[-1]
+        X, Y = c @ self.Q.T, sn @ self.Q.T                  # r - r0
+        g = np.stack([qx[..., -1] + Fh[0], qy[..., -1] + Fh[1],
+                      (X * fy - Y * fx) @ self.w - self.b * Fh[1] + Th], axis=-1) / self.Sp4
+        return r, g
+
+    # -- global system ------------------------------------------------------------------
+    def split(self, x):
+        x = x.reshape(self.K, self.M + 3)
+        return x[:, :self.M], x[:, self.M], x[:, self.M + 1], x[:, self.M + 2]
+
+    def residual(self, x):
+        psi, ux, uy, om = self.split(x)
+        r, g = self.residual_local(psi, self.Dt @ psi, ux, uy, om)
+        return np.concatenate([r, g], axis=1).ravel()
+
+    def jacobian(self, x):
+        """Exact: d R_i / d x_k = A_i delta_ik + B_i Dt[i, k] (B: the psi_t dependence)."""
+        psi, ux, uy, om = self.split(x)
+        psit = self.Dt @ psi
+        M, K, h = self.M, self.K, 1e-30
+        P = psi.astype(complex)[None].repeat(M, 0)
+        idx = np.arange(M)
+        P[idx, :, idx] += 1j * h                    # column j perturbed at every time
+        Pt = psit.astype(complex)[None].repeat(M, 0)
+        Pt[idx, :, idx] += 1j * h
+        U = [np.asarray(v, complex)[None].repeat(3, 0) for v in (ux, uy, om)]
+        for j in range(3):
+            U[j][j] += 1j * h
+        A = np.zeros((K, M + 3, M + 3))
+        B = np.zeros((K, M + 3, M))
+        for (r, g), target in (
+                (self.residual_local(P, psit, ux, uy, om), ("A", 0)),
+                (self.residual_local(psi, Pt, ux, uy, om), ("B", 0)),
+                (self.residual_local(psi.astype(complex)[None].repeat(3, 0), psit, *U), ("A", M))):
+            col = np.concatenate([r, g], axis=2).imag / h          # (ncols, K, M+3)
+            dst = A if target[0] == "A" else B
+            dst[:, :, target[1]:target[1] + col.shape[0]] = col.transpose(1, 2, 0)
+        Jac = np.zeros((K, M + 3, K, M + 3))
+        Jac[np.arange(K), :, np.arange(K), :] = A
+        Jac[:, :, :, :M] += B[:, :, None, :] * self.Dt[:, None, :, None]
+        n = K * (M + 3)
+        return Jac.reshape(n, n)
+
+
+class SwimmerState:
+    """The periodic state on the (K, M) grid and its observables (see the module doc)."""
+
+    def __init__(self, prob, x, residual, iterations):
+        self.problem, self.x, self.residual, self.iterations = prob, x, residual, iterations
+        self.psi, self.ux, self.uy, self.omega = prob.split(x)
+        self.s, self.t = prob.s, prob.t
+        p = prob
+        self.psit = p.Dt @ self.psi
+        (_, _, vx, vy, fx, fy, self.uc, self.Fh, self.Th) = p.kinematics(
+            self.psi, self.psit, self.ux, self.uy, self.omega)
+        self._v, self._f = (vx, vy), (fx, fy)
+        self.rotation_rate = float(np.mean(self.omega))
+        # head angle oscillation: Fourier integral of omega - <omega>
+        wk = np.fft.rfft(self.omega - self.rotation_rate)
+        kk = np.arange(wk.size)
+        ph = np.zeros_like(wk)
+        ph[1:] = wk[1:] / (1j * kk[1:])                # x(t) = sum c_k e^{ikt}
+        if p.K % 2 == 0:
+            ph[-1] = 0.0                                   # Nyquist mode: no integral
+        self.phi = np.fft.irfft(ph, n=p.K)
+        c, sn = np.cos(self.phi), np.sin(self.phi)
+        Vx = c * self.uc[0] - sn * self.uc[1]
+        Vy = sn * self.uc[0] + c * self.uc[1]
+        self.mean_velocity = np.array([np.mean(Vx), np.mean(Vy)])
+        head = -np.array([np.mean(c), np.mean(sn)])
+        self.heading = head / np.linalg.norm(head)
+        self.swimming_speed = float(self.mean_velocity @ self.heading)
+        self.lateral_speed = float(self.mean_velocity @ np.array([-self.heading[1], self.heading[0]]))
+        diss = -(fx * vx + fy * vy) @ p.w - (self.Fh[0] * self.uc[0] + self.Fh[1] * self.uc[1]) \
+            - self.Th * self.omega
+        self.power = float(np.mean(diss))
+        I_t = self.psit @ p.w
+        self.motor_power = float(np.mean(p.fa * self.psit @ p.w - p.gamma * p.J * I_t))
+        self.efficiency = (p.rho + p.c[0]) * p.Sp4 * self.swimming_speed ** 2 / self.power
+        # head torque balance from the base moment (not imposed; a convergence check)
+        F = p.mu * (self.psi - p.gamma * (self.psi @ p.w)[:, None]) + p.gamma * p.J[:, None] - p.fa
+        m0 = self.psi @ p.D1[0] + F @ p.w
+        self.head_torque_residual = float(np.max(np.abs(m0 - p.b * self.Fh[1] + self.Th)))
+
+    def psi_at(self, s, t):
+        """psi by Chebyshev x trigonometric interpolation at arclengths s (n,) and times t (m,):
+        (m, n)."""
+        p = self.problem
+        x = -np.cos(np.pi * np.arange(p.M) / (p.M - 1))
+        coef = np.linalg.solve(C.chebvander(x, p.M - 1), self.psi.T)    # (M, K)
+        vals = C.chebval(2 * np.asarray(s) - 1, coef)                     # (K, n)
+        return _trig_eval(vals, np.asarray(t))
+
+    def phi_at(self, t):
+        return _trig_eval(self.phi[:, None], np.asarray(t))[:, 0]
+
+
+def _trig_eval(vals, t):
+    """Trigonometric interpolant of samples vals (K, ...) on t_k = 2 pi k / K at times t."""
+    K = vals.shape[0]
+    ck = np.fft.fft(vals, axis=0) / K
+    freq = np.fft.fftfreq(K, 1.0 / K)
+    if K % 2 == 0:
+        ck[K // 2] *= 0.5
+        ck = np.concatenate([ck, ck[K // 2:K // 2 + 1]], axis=0)
+        freq = np.concatenate([freq, [K // 2]])
+    E = np.exp(1j * np.outer(t, freq))
+    return np.real(E @ ck)
+
+
+def periodic_swimmer(Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radius=0.0,
+                     head_aspect=1.0, viscosity=0.5, drag_ratio=0.5, M=32, K=32, tol=1e-11,
+                     maxiter=40, initial=None, steps=None):
+    """The periodic swimming state by Newton's method; raises RuntimeError when it fails.
+    ``steps``: amplitude continuation stages (default: 1, more if Newton stalls);
+    ``initial``: a SwimmerState on the same grid to start from."""
+    with threadpool_limits(1):
+        prob = _Swimmer(Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
+                        viscosity, drag_ratio, M, K)
+        if initial is not None:
+            return _newton(prob, np.array(initial.x), tol, maxiter)
+        x = np.zeros(K * (M + 3))
+        for n in ([steps] if steps else [1, 4, 16]):
+            try:
+                for j in range(1, n + 1):
+                    sub = _Swimmer(Sp, mu, gamma, amplitude * j / n, wavenumber, head_radius,
+                                   head_aspect, viscosity, drag_ratio, M, K)
+                    st = _newton(sub, x, tol, maxiter)
+                    x = st.x
+                return SwimmerState(prob, x, st.residual, st.iterations)
+            except RuntimeError:
+                x = np.zeros(K * (M + 3))
+        raise RuntimeError(f"swimmer reference: Newton failed at A = {amplitude} (M = {M}, K = {K})")
+
+
+def _newton(prob, x, tol, maxiter):
+    scale = abs(prob.A) or 1.0                            # the residual of psi = 0
+    err = np.inf
+    for it in range(maxiter):
+        r = prob.residual(x)
+        err = float(np.max(np.abs(r)))
+        if not np.isfinite(err):
+            break
+        if err < tol * scale:
+            return SwimmerState(prob, x, err, it)
+        dx = np.linalg.solve(prob.jacobian(x), r)
+        step = 1.0
+        while step > 1e-3:                                 # damped when far
+            xn = x - step * dx
+            en = float(np.max(np.abs(prob.residual(xn))))
+            if en < err:
+                break
+            step /= 2
+        else:
+            break
+        x = xn
+    raise RuntimeError(f"swimmer reference: Newton did not converge (residual {err:.2e})")
+
+
+OBSERVABLES = ("swimming_speed", "efficiency", "power", "rotation_rate")
+
+
+def converged(Sp, mu, gamma, amplitude, M=(32, 40), K=(32, 40), **kw):
+    """(finer SwimmerState, {name: (value, |change between the two resolutions|)})."""
+    a = periodic_swimmer(Sp, mu, gamma, amplitude, M=M[0], K=K[0], **kw)
+    b = periodic_swimmer(Sp, mu, gamma, amplitude, M=M[1], K=K[1], **kw)
+    return b, {n: (getattr(b, n), abs(getattr(b, n) - getattr(a, n))) for n in OBSERVABLES}
