@@ -51,9 +51,13 @@ from numpy.polynomial import chebyshev as C
 
 from threadpoolctl import threadpool_limits
 
+from counterbend.linear import swimming
+from counterbend.nonlinear import BundleParameters, simulate
+from counterbend.nonlinear.scenes import Swimmer
 from counterbend.validation.continuum_reference import _cheb_ops, _fourier_diff
 
-__all__ = ["SwimmerState", "converged", "head_drags", "periodic_swimmer", "compare"]
+__all__ = ["CASES", "SwimmerState", "compare", "converged", "head_drags", "main", "periodic_swimmer",
+           "simulator_run", "table"]
 
 
 def head_drags(head_radius, head_aspect=1.0, viscosity=0.5):
@@ -294,3 +298,156 @@ def converged(Sp, mu, gamma, amplitude, M=(32, 40), K=(32, 40), **kw):
     a = periodic_swimmer(Sp, mu, gamma, amplitude, M=M[0], K=K[0], **kw)
     b = periodic_swimmer(Sp, mu, gamma, amplitude, M=M[1], K=K[1], **kw)
     return b, {n: (getattr(b, n), abs(getattr(b, n) - getattr(a, n))) for n in OBSERVABLES}
+
+
+# -- the comparison with the simulator ---------------------------------------------------
+
+# (label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect)
+CASES = (
+    ("shipped scene", 100.0, 0.0, 100.0, 2 * math.pi, 0.1, 2.0),
+    ("study A=20", 0.0, 0.0, 20.0, 2 * math.pi, 0.05, 1.67),
+    ("study A=40", 0.0, 0.0, 40.0, 2 * math.pi, 0.05, 1.67),
+    ("mu0 g0 bare", 0.0, 0.0, 40.0, 3 * math.pi, 0.0, 1.0),
+    ("mu0 g1 bare", 0.0, 1.0, 40.0, 3 * math.pi, 0.0, 1.0),
+    ("mu0 g1 head", 0.0, 1.0, 40.0, 3 * math.pi, 0.1, 2.0),
+    ("mu100 g0 bare", 100.0, 0.0, 200.0, 3 * math.pi, 0.0, 1.0),
+    ("mu100 g1 bare", 100.0, 1.0, 200.0, 3 * math.pi, 0.0, 1.0),
+    ("mu100 g1 head", 100.0, 1.0, 200.0, 3 * math.pi, 0.1, 2.0),
+)
+QUICK = ("shipped scene", "study A=40", "mu100 g1 head")
+SP, RHO, VISC = 4.0, 0.5, 0.5
+
+
+def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N, periods=5,
+                  rtol=1e-10, atol=1e-13, frames_per_beat=40):
+    """The simulator's observables and its last-beat shape psi_i = theta_i - phi at the
+    segment midpoints (dict)."""
+    p = BundleParameters(mu=mu, gamma=gamma, Sp=SP, drag_ratio=RHO)
+    sc = Swimmer(amplitude=amplitude, wavenumber=wavenumber, periods=periods,
+                 head_radius=head_radius, head_aspect=head_aspect if head_radius else 1.0,
+                 viscosity=VISC)
+    res = simulate(p, sc, N=N, rtol=rtol, atol=atol, n_frames=periods * frames_per_beat + 1)
+    o = res.scene_output
+    last = slice(-frames_per_beat - 1, -1)                      # one beat, end excluded
+    phi = np.asarray(res.head_orientation)[last, 0]
+    out = {n: float(o[n]) for n in OBSERVABLES}
+    out.update(periodicity=float(o["periodicity"]), lateral_speed=float(o["lateral_speed"]),
+               t=np.asarray(res.t)[last], phi=phi - phi.mean(),
+               psi=np.asarray(res.theta)[last] - phi[:, None],
+               s=(np.arange(N) + 0.5) / N)
+    return out
+
+
+def compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect, Ns=(160, 320),
+            M=(32, 40), K=(32, 48)):
+    """One row: reference (with its resolution change) against the simulator at each N and
+    extrapolated at second order from the last two."""
+    ref, change = converged(SP, mu, gamma, amplitude, M=M, K=K, wavenumber=wavenumber,
+                            head_radius=head_radius, head_aspect=head_aspect,
+                            viscosity=VISC, drag_ratio=RHO)
+    sims = [simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N)
+            for N in Ns]
+    row = {"label": label, "mu": mu, "gamma": gamma, "A": amplitude, "k": wavenumber,
+           "head": head_radius, "max_psi": float(np.abs(ref.psi).max()),
+           "periodicity": max(s["periodicity"] for s in sims),
+           "ref_motor_vs_power": ref.motor_power / ref.power - 1}
+    for n in OBSERVABLES:
+        vals = [s[n] for s in sims]
+        ext = (4 * vals[-1] - vals[-2]) / 3
+        row[n] = {"ref": change[n][0], "ref_change": change[n][1], "sim": vals, "ext": ext}
+    # waveform: max |psi_sim - psi_ref| over the last beat (rad), per N; head pitch likewise
+    row["psi_err"] = [float(np.abs(s["psi"] - ref.psi_at(s["s"], s["t"])).max()) for s in sims]
+    row["phi_err"] = [float(np.abs(s["phi"] - ref.phi_at(s["t"])).max()) for s in sims]
+    row["phi_amp"] = float(np.abs(ref.phi).max())
+    lin = swimming(SP, mu, gamma, amplitude, wavenumber, head_radius=head_radius,
+                   drag_ratio=RHO, head_aspect=head_aspect, viscosity=VISC)
+    row["U_over_linear"] = ref.swimming_speed / lin.swimming_speed
+    row["eff_over_linear"] = ref.efficiency / lin.efficiency
+    return row
+
+
+def linear_limit(theta_max=1e-3, wavenumber=3 * math.pi, M=24, K=16):
+    """Rows (mu, gamma, head, U/U_lin - 1 at theta_max and theta_max/2, efficiency and power
+    likewise at theta_max, max |psi - psi_lin| / max |psi_lin|): the reference against
+    counterbend.linear.swimming; the differences are the O(theta^2) nonlinear corrections
+    (they fall 4x when the amplitude halves)."""
+    rows = []
+    for mu in (0.0, 100.0):
+        for gamma in (0.0, 1.0):
+            for head, aspect in ((0.0, 1.0), (0.1, 2.0)):
+                kw = dict(head_radius=head, drag_ratio=RHO, head_aspect=aspect, viscosity=VISC)
+                unit = swimming(SP, mu, gamma, 1.0, wavenumber, **kw)
+                ss = np.linspace(0, 1, 41)
+                A0 = theta_max / np.abs(unit.theta_tilde(ss) - unit.theta_tilde(0.0)).max()
+                res = []
+                for A in (A0, A0 / 2):
+                    st = periodic_swimmer(SP, mu, gamma, A, wavenumber, M=M, K=K, **kw)
+                    lin = swimming(SP, mu, gamma, A, wavenumber, **kw)
+                    tt = st.t
+                    psi_lin = (np.asarray(lin.theta(st.s[None, :], tt[:, None]))
+                               - np.asarray(lin.head_angle(tt))[:, None])
+                    res.append((st.swimming_speed / lin.swimming_speed - 1,
+                                st.efficiency / lin.efficiency - 1, st.power / lin.power - 1,
+                                float(np.abs(st.psi - psi_lin).max() / np.abs(psi_lin).max())))
+                rows.append((mu, gamma, head, res[0][0], res[1][0], *res[0][1:]))
+    return rows
+
+
+def _rel(x, ref):
+    return (x - ref) / abs(ref) if ref else x - ref
+
+
+def table(rows, Ns):
+    hdr = ("| case | μ | γ | A | k/π | head | max ψ (rad) | U/U_lin, η/η_lin | U ref | U: sim N=%d, N=%d, extrap. (rel. to ref) "
+           "| efficiency: extrap. | power: extrap. | rotation rate ref / sim N=%d | ψ error N=%d, %d (rad) "
+           "| head pitch error N=%d (of amplitude) |" % (Ns[-2], Ns[-1], Ns[-1], Ns[-2], Ns[-1], Ns[-1]))
+    lines = [hdr, "|" + "---|" * (hdr.count("|") - 1)]
+    for r in rows:
+        U, E, P, W = (r[n] for n in OBSERVABLES)
+        lines.append(
+            f"| {r['label']} | {r['mu']:g} | {r['gamma']:g} | {r['A']:g} | {r['k'] / math.pi:g} | "
+            f"{r['head']:g} | {r['max_psi']:.2f} | {r['U_over_linear']:.2f}, {r['eff_over_linear']:.2f} | "
+            f"{U['ref']:.8f} | "
+            + ", ".join(f"{_rel(x, U['ref']):+.1e}" for x in (*U['sim'][-2:], U['ext'])) + " | "
+            f"{_rel(E['ext'], E['ref']):+.1e} | {_rel(P['ext'], P['ref']):+.1e} | "
+            f"{W['ref']:.0e} / {W['sim'][-1]:.0e} | "
+            f"{r['psi_err'][-2]:.1e}, {r['psi_err'][-1]:.1e} | "
+            f"{r['phi_err'][-1] / max(r['phi_amp'], 1e-300):.1e} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help=f"the cases {', '.join(QUICK)}; N = 80, 160")
+    ap.add_argument("-o", "--output", help="write the markdown table here (default: print only)")
+    a = ap.parse_args(argv)
+    Ns = (80, 160) if a.quick else (160, 320)
+    cases = [c for c in CASES if c[0] in QUICK] if a.quick else CASES
+    rows = []
+    for c in cases:
+        t0 = time.perf_counter()
+        rows.append(compare(*c, Ns=Ns))
+        r = rows[-1]
+        print(f"{c[0]}: U ref {r['swimming_speed']['ref']:.8f} (resolution change "
+              f"{r['swimming_speed']['ref_change']:.1e}), sim {r['swimming_speed']['sim']}, "
+              f"periodicity {r['periodicity']:.1e}, motors-dissipation {r['ref_motor_vs_power']:.1e}, "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)
+    text = table(rows, Ns)
+    lines = ["", "Linear limit (reference against counterbend.linear.swimming, max psi = 1e-3, k = 3 pi, "
+             "M, K = 24, 16):", "",
+             "| μ | γ | head | U/U_lin − 1 | same at half amplitude | η/η_lin − 1 | P/P_lin − 1 "
+             "| ψ error / max ψ |", "|---|---|---|---|---|---|---|---|"]
+    for r in linear_limit():
+        lines.append("| %g | %g | %g | %+.2e | %+.2e | %+.2e | %+.2e | %.1e |" % r)
+    text += "\n" + "\n".join(lines)
+    print(text)
+    if a.output:
+        with open(a.output, "w") as fh:
+            fh.write(f"python validation/swimmer_reference.py{' --quick' if a.quick else ''}\n\n"
+                     f"Sp = {SP:g}, drag ratio {RHO:g}, viscosity {VISC:g}; simulator "
+                     f"5 beats from the linear start, rtol 1e-10, the last beat; reference "
+                     f"M, K = 40, 48 (change from 32, 32 in the log)\n\n" + text + "\n")
+
+
+if __name__ == "__main__":
+    main()
