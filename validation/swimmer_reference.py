@@ -1,6 +1,6 @@
 """Independent continuum reference for the NONLINEAR free swimmer (any amplitude).
 
-Derived from the model of /work/shared/physics.md and linear/PHYSICS.md sections 1 and 10
+Derived from the model of linear/PHYSICS.md (sections 1 and 10, and the team's physics note)
 alone; it shares no code with the simulator (``counterbend.nonlinear`` is imported only to
 run it for the comparison below): no segments, no time stepping, no chain elimination.
 The periodic swimming state is solved for directly, as one nonlinear algebraic system, by
@@ -302,7 +302,7 @@ def converged(Sp, mu, gamma, amplitude, M=(32, 40), K=(32, 40), **kw):
 
 # -- the comparison with the simulator ---------------------------------------------------
 
-# (label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect)
+# (label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect[, other compare() keys])
 CASES = (
     ("shipped scene", 100.0, 0.0, 100.0, 2 * math.pi, 0.1, 2.0),
     ("study A=20", 0.0, 0.0, 20.0, 2 * math.pi, 0.05, 1.67),
@@ -313,19 +313,25 @@ CASES = (
     ("mu100 g0 bare", 100.0, 0.0, 200.0, 3 * math.pi, 0.0, 1.0),
     ("mu100 g1 bare", 100.0, 1.0, 200.0, 3 * math.pi, 0.0, 1.0),
     ("mu100 g1 head", 100.0, 1.0, 200.0, 3 * math.pi, 0.1, 2.0),
+    # elsewhere in parameter space: a tip-to-base wave (swims tail first), another Sp and
+    # drag ratio; a short wave with zeta_par > zeta_perp (tail first); a nearly held head
+    ("Sp2 rho0.7 k<0", 10.0, 0.5, 30.0, -2 * math.pi, 0.1, 1.0, {"Sp": 2.0, "drag_ratio": 0.7}),
+    ("rho2 k=5pi", 10.0, 0.3, 80.0, 5 * math.pi, 0.2, 5.0, {"drag_ratio": 2.0}),
+    ("sphere head 3L", 100.0, 1.0, 200.0, 2 * math.pi, 3.0, 1.0, {"periods": 10}),
 )
 QUICK = ("shipped scene", "study A=40", "mu100 g1 head")
 SP, RHO, VISC = 4.0, 0.5, 0.5
 
 
 def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N, periods=5,
-                  rtol=1e-10, atol=1e-13, frames_per_beat=40):
+                  rtol=1e-10, atol=1e-13, frames_per_beat=40, Sp=SP, drag_ratio=RHO,
+                  viscosity=VISC):
     """The simulator's observables and its last-beat shape psi_i = theta_i - phi at the
     segment midpoints (dict)."""
-    p = BundleParameters(mu=mu, gamma=gamma, Sp=SP, drag_ratio=RHO)
+    p = BundleParameters(mu=mu, gamma=gamma, Sp=Sp, drag_ratio=drag_ratio)
     sc = Swimmer(amplitude=amplitude, wavenumber=wavenumber, periods=periods,
                  head_radius=head_radius, head_aspect=head_aspect if head_radius else 1.0,
-                 viscosity=VISC)
+                 viscosity=viscosity)
     res = simulate(p, sc, N=N, rtol=rtol, atol=atol, n_frames=periods * frames_per_beat + 1)
     o = res.scene_output
     last = slice(-frames_per_beat - 1, -1)                      # one beat, end excluded
@@ -339,15 +345,16 @@ def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N,
 
 
 def compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect, Ns=(160, 320),
-            M=(32, 40), K=(32, 48)):
+            M=(32, 40), K=(32, 48), Sp=SP, drag_ratio=RHO, viscosity=VISC, periods=5):
     """One row: reference (with its resolution change) against the simulator at each N and
     extrapolated at second order from the last two."""
-    ref, change = converged(SP, mu, gamma, amplitude, M=M, K=K, wavenumber=wavenumber,
+    phys = dict(Sp=Sp, drag_ratio=drag_ratio, viscosity=viscosity, periods=periods)
+    ref, change = converged(Sp, mu, gamma, amplitude, M=M, K=K, wavenumber=wavenumber,
                             head_radius=head_radius, head_aspect=head_aspect,
-                            viscosity=VISC, drag_ratio=RHO)
-    sims = [simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N)
+                            viscosity=viscosity, drag_ratio=drag_ratio)
+    sims = [simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N, **phys)
             for N in Ns]
-    row = {"label": label, "mu": mu, "gamma": gamma, "A": amplitude, "k": wavenumber,
+    row = {"label": label, "Sp": Sp, "drag_ratio": drag_ratio, "viscosity": viscosity, "mu": mu, "gamma": gamma, "A": amplitude, "k": wavenumber,
            "head": head_radius, "max_psi": float(np.abs(ref.psi).max()),
            "periodicity": max(s["periodicity"] for s in sims),
            "ref_motor_vs_power": ref.motor_power / ref.power - 1}
@@ -359,8 +366,8 @@ def compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N
     row["psi_err"] = [float(np.abs(s["psi"] - ref.psi_at(s["s"], s["t"])).max()) for s in sims]
     row["phi_err"] = [float(np.abs(s["phi"] - ref.phi_at(s["t"])).max()) for s in sims]
     row["phi_amp"] = float(np.abs(ref.phi).max())
-    lin = swimming(SP, mu, gamma, amplitude, wavenumber, head_radius=head_radius,
-                   drag_ratio=RHO, head_aspect=head_aspect, viscosity=VISC)
+    lin = swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=head_radius,
+                   drag_ratio=drag_ratio, head_aspect=head_aspect, viscosity=viscosity)
     row["U_over_linear"] = ref.swimming_speed / lin.swimming_speed
     row["eff_over_linear"] = ref.efficiency / lin.efficiency
     return row
@@ -398,14 +405,14 @@ def _rel(x, ref):
 
 
 def table(rows, Ns):
-    hdr = ("| case | μ | γ | A | k/π | head | max ψ (rad) | U/U_lin, η/η_lin | U ref | U: sim N=%d, N=%d, extrap. (rel. to ref) "
+    hdr = ("| case | Sp, ζ∥/ζ⊥ | μ | γ | A | k/π | head | max ψ (rad) | U/U_lin, η/η_lin | U ref | U: sim N=%d, N=%d, extrap. (rel. to ref) "
            "| efficiency: extrap. | power: extrap. | rotation rate ref / sim N=%d | ψ error N=%d, %d (rad) "
            "| head pitch error N=%d (of amplitude) |" % (Ns[-2], Ns[-1], Ns[-1], Ns[-2], Ns[-1], Ns[-1]))
     lines = [hdr, "|" + "---|" * (hdr.count("|") - 1)]
     for r in rows:
         U, E, P, W = (r[n] for n in OBSERVABLES)
         lines.append(
-            f"| {r['label']} | {r['mu']:g} | {r['gamma']:g} | {r['A']:g} | {r['k'] / math.pi:g} | "
+            f"| {r['label']} | {r['Sp']:g}, {r['drag_ratio']:g} | {r['mu']:g} | {r['gamma']:g} | {r['A']:g} | {r['k'] / math.pi:g} | "
             f"{r['head']:g} | {r['max_psi']:.2f} | {r['U_over_linear']:.2f}, {r['eff_over_linear']:.2f} | "
             f"{U['ref']:.8f} | "
             + ", ".join(f"{_rel(x, U['ref']):+.1e}" for x in (*U['sim'][-2:], U['ext'])) + " | "
@@ -426,7 +433,7 @@ def main(argv=None):
     rows = []
     for c in cases:
         t0 = time.perf_counter()
-        rows.append(compare(*c, Ns=Ns))
+        rows.append(compare(*c[:7], Ns=Ns, **(c[7] if len(c) > 7 else {})))
         r = rows[-1]
         print(f"{c[0]}: U ref {r['swimming_speed']['ref']:.8f} (resolution change "
               f"{r['swimming_speed']['ref_change']:.1e}), sim {r['swimming_speed']['sim']}, "
@@ -444,8 +451,8 @@ def main(argv=None):
     if a.output:
         with open(a.output, "w") as fh:
             fh.write(f"python validation/swimmer_reference.py{' --quick' if a.quick else ''}\n\n"
-                     f"Sp = {SP:g}, drag ratio {RHO:g}, viscosity {VISC:g}; simulator "
-                     f"5 beats from the linear start, rtol 1e-10, the last beat; reference "
+                     f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
+                     f"linear start, rtol 1e-10, the last beat; reference "
                      f"M, K = 40, 48 (change from 32, 32 in the log)\n\n" + text + "\n")
 
 
