@@ -48,6 +48,7 @@ import time
 
 import numpy as np
 from numpy.polynomial import chebyshev as C
+from scipy.integrate import solve_ivp
 
 from threadpoolctl import threadpool_limits
 
@@ -56,7 +57,8 @@ from counterbend.nonlinear import BundleParameters, simulate
 from counterbend.nonlinear.scenes import Swimmer
 from counterbend.validation.continuum_reference import _cheb_ops, _fourier_diff
 
-__all__ = ["CASES", "SwimmerState", "compare", "converged", "head_drags", "main", "periodic_swimmer",
+__all__ = ["CASES", "TRANSIENT_CASES", "SwimmerState", "Transient", "compare", "transient_compare",
+           "transient_table", "converged", "head_drags", "main", "periodic_swimmer",
            "simulator_run", "table"]
 
 
@@ -99,12 +101,15 @@ class _Swimmer:
         self.s, self.D1, self.D2, self.Q, self.w = _cheb_ops(M)
         self.t = 2.0 * np.pi * np.arange(K) / K
         self.Dt = _fourier_diff(K)
-        t, s = self.t[:, None], self.s[None, :]
-        self.fa = amplitude * np.sin(wavenumber * s - t)                 # (K, M)
-        if wavenumber == 0:
-            self.J = amplitude * np.sin(-self.t)
-        else:
-            self.J = amplitude * (np.cos(self.t) - np.cos(wavenumber - self.t)) / wavenumber
+        self.fa, self.J = self.drive(self.t)
+
+    def drive(self, t):
+        """f_a(s, t) on the Chebyshev points (..., M) and J(t) = int_0^1 f_a (...) at times t."""
+        t = np.asarray(t, float)
+        fa = self.A * np.sin(self.k * self.s - t[..., None])
+        if self.k == 0:
+            return fa, self.A * np.sin(-t)
+        return fa, self.A * (np.cos(t) - np.cos(self.k - t)) / self.k
 
     # -- the physics, local in time: arrays (..., K, M) and (..., K) --------------------
     def kinematics(self, psi, psit, ux, uy, om):
@@ -122,10 +127,13 @@ class _Swimmer:
         Th = -self.Sp4 * crot * om
         return c, sn, vx, vy, fx, fy, (ucx, ucy), Fh, Th
 
-    def residual_local(self, psi, psit, ux, uy, om):
-        """(shape rows (..., K, M), balance rows (..., K, 3)), scaled O(1)."""
+    def residual_local(self, psi, psit, ux, uy, om, fa=None, J=None):
+        """(shape rows (..., K, M), balance rows (..., K, 3)), scaled O(1); the drive fa, J
+        of the collocation times unless given (any shapes broadcasting with psi, ux)."""
+        fa = self.fa if fa is None else fa
+        J = self.J if J is None else J
         c, sn, vx, vy, fx, fy, uc, Fh, Th = self.kinematics(psi, psit, ux, uy, om)
-        F = self.mu * (psi - self.gamma * (psi @ self.w)[..., None]) + self.gamma * self.J[:, None] - self.fa
+        F = self.mu * (psi - self.gamma * (psi @ self.w)[..., None]) + self.gamma * np.asarray(J)[..., None] - fa
         qx, qy = fx @ self.Q.T, fy @ self.Q.T
         Nx, Ny = qx[..., -1:] - qx, qy[..., -1:] - qy
         r = psi @ self.D2.T - F + c * Ny - sn * Nx
@@ -218,14 +226,18 @@ class SwimmerState:
     def psi_at(self, s, t):
         """psi by Chebyshev x trigonometric interpolation at arclengths s (n,) and times t (m,):
         (m, n)."""
-        p = self.problem
-        x = -np.cos(np.pi * np.arange(p.M) / (p.M - 1))
-        coef = np.linalg.solve(C.chebvander(x, p.M - 1), self.psi.T)    # (M, K)
-        vals = C.chebval(2 * np.asarray(s) - 1, coef)                     # (K, n)
-        return _trig_eval(vals, np.asarray(t))
+        return _trig_eval(_cheb_interp(self.psi, s), np.asarray(t))
 
     def phi_at(self, t):
         return _trig_eval(self.phi[:, None], np.asarray(t))[:, 0]
+
+
+def _cheb_interp(vals, s):
+    """Values (F, M) on the Chebyshev-Lobatto points of [0, 1] interpolated at s (n,): (F, n)."""
+    M = vals.shape[-1]
+    x = -np.cos(np.pi * np.arange(M) / (M - 1))
+    coef = np.linalg.solve(C.chebvander(x, M - 1), vals.T)          # (M, F)
+    return C.chebval(2 * np.asarray(s) - 1, coef)
 
 
 def _trig_eval(vals, t):
@@ -288,6 +300,106 @@ def _newton(prob, x, tol, maxiter):
             break
         x = xn
     raise RuntimeError(f"swimmer reference: Newton did not converge (residual {err:.2e})")
+
+
+class Transient:
+    """The same continuum swimmer integrated in time (method of lines, scipy BDF), for the
+    start-up from any shape: the lab-frame path and heading, which the periodic state does
+    not fix.  State: psi at the interior Chebyshev points (psi(0) = 0 and psi_s(1) = 0 give
+    the end values), the head angle phi and the base joint r0 (lab frame).  The rates solve
+    the collocation rows, which are affine in (psi_t, u0, omega): M + 3 equations (interior
+    rows, psi_t(0) = 0, d/dt psi_s(1) = 0, the force and torque balances; for a bare
+    swimmer the torque row is replaced by d/dt m(0) = 0, see ``rates``); then
+    dphi/dt = omega, dr0/dt = R(phi) u0.  Jacobian by complex steps."""
+
+    def __init__(self, Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radius=0.0,
+                 head_aspect=1.0, viscosity=0.5, drag_ratio=0.5, M=24):
+        self.p = _Swimmer(Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
+                          viscosity, drag_ratio, M, 2)
+        self.M = M
+        d = self.p.D1[-1]
+        self._tip = -d[:-1] / d[-1]               # psi(1) from the others (psi_s(1) = 0)
+
+    def J_rate(self, t):
+        p = self.p
+        if p.k == 0:
+            return -p.A * math.cos(t)
+        return -p.A * (math.sin(t) + math.sin(p.k - t)) / p.k
+
+    def base_moment(self, t, psi):
+        """m(0) of shapes psi (..., M) at time t (zero for a bare swimmer)."""
+        p = self.p
+        return psi @ p.D1[0] + (1 - p.gamma) * (p.mu * (psi @ p.w) - p.drive(t)[1])
+
+    def full_psi(self, inner):
+        z = np.zeros(inner.shape[:-1] + (1,), inner.dtype)
+        body = np.concatenate([z, inner], axis=-1)
+        return np.concatenate([body, (body @ self._tip)[..., None]], axis=-1)
+
+    def rates(self, t, y):
+        """dy/dt for states y (..., M + 1) (complex allowed); also (u0, omega)."""
+        p, M = self.p, self.M
+        psi = self.full_psi(y[..., :M - 2])
+        fa, J = p.drive(np.full(y.shape[:-1], t))
+        lead = y.shape[:-1]
+        # affine in z = (psi_t (M), ux, uy, omega): evaluate at z = 0 and at the unit vectors
+        E = np.eye(M + 3)
+        Z = np.broadcast_to(E, lead + (M + 3, M + 3))
+        zero = np.zeros(lead + (1, M + 3))
+        Zs = np.concatenate([zero, Z], axis=-2)                     # (..., M + 4, M + 3)
+        P = np.broadcast_to(psi[..., None, :], lead + (M + 4, M))
+        r, g = p.residual_local(P, Zs[..., :M], Zs[..., M], Zs[..., M + 1], Zs[..., M + 2],
+                                fa[..., None, :], J[..., None])
+        if p.b:
+            last = g
+        else:
+            # bare: the torque row is the integral of the interior rows, i.e. the end's
+            # moment m(0) = psi_s(0) + (1 - gamma)(mu I - J) = 0, a condition on the shape
+            # alone; its time derivative replaces it (index reduction)
+            Jt = np.full(lead, self.J_rate(t))[..., None]
+            pt = Zs[..., :M]
+            m0t = pt @ p.D1[0] + (1 - p.gamma) * (p.mu * (pt @ p.w) - Jt)
+            last = np.concatenate([g[..., :2], m0t[..., None]], axis=-1)
+        rows = np.concatenate([r[..., 1:M - 1], Zs[..., :1], Zs[..., :M] @ p.D1[-1][:, None], last],
+                              axis=-1)                              # (..., M + 4, M + 3)
+        c = rows[..., 0, :]
+        A = np.swapaxes(rows[..., 1:, :] - c[..., None, :], -1, -2)
+        z = np.linalg.solve(A, -c[..., None])[..., 0]
+        psit, ux, uy, om = z[..., 1:M - 1], z[..., M], z[..., M + 1], z[..., M + 2]
+        phi = y[..., M - 2]
+        cp, sp = np.cos(phi), np.sin(phi)
+        dy = np.concatenate([psit, om[..., None], (cp * ux - sp * uy)[..., None],
+                             (sp * ux + cp * uy)[..., None]], axis=-1)
+        return dy
+
+    def jac(self, t, y):
+        n, h = y.size, 1e-30
+        Y = np.repeat(y.astype(complex)[None], n, 0)
+        Y[np.arange(n), np.arange(n)] += 1j * h
+        return (self.rates(t, Y).imag / h).T
+
+    def run(self, t_eval, phi0=0.0, r0=(0.0, 0.0), psi0=None, rtol=1e-10, atol=1e-12):
+        """Integrate from t_eval[0]; returns dict t, psi (F, M) on self.p.s, phi (F,),
+        head centre (F, 2)."""
+        M = self.M
+        y0 = np.zeros(M + 1)
+        if psi0 is not None:
+            y0[:M - 2] = psi0(self.p.s[1:M - 1])
+        y0[M - 2], y0[M - 1], y0[M] = phi0, *r0
+        if not self.p.b and abs(self.base_moment(t_eval[0], self.full_psi(y0[:M - 2]))) > 1e-9:
+            raise ValueError("a bare swimmer's start must carry no base moment "
+                             "(psi_s(0) + (1 - gamma)(mu I - J(t0)) = 0)")
+        with threadpool_limits(1):
+            sol = solve_ivp(lambda t, y: self.rates(t, y), (t_eval[0], t_eval[-1]), y0,
+                            method="BDF", jac=self.jac, t_eval=t_eval, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"swimmer reference (transient): {sol.message}")
+        Y = sol.y.T
+        phi = Y[:, M - 2]
+        b = self.p.b
+        centre = Y[:, M - 1:] - b * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+        return {"t": sol.t, "psi": self.full_psi(Y[:, :M - 2]), "phi": phi, "centre": centre,
+                "nfev": sol.nfev}
 
 
 OBSERVABLES = ("swimming_speed", "efficiency", "power", "rotation_rate")
@@ -400,6 +512,67 @@ def linear_limit(theta_max=1e-3, wavenumber=3 * math.pi, M=24, K=16):
     return rows
 
 
+TRANSIENT_CASES = (
+    ("shipped scene", 100.0, 0.0, 100.0, 2 * math.pi, 0.1, 2.0),
+    ("study A=40", 0.0, 0.0, 40.0, 2 * math.pi, 0.05, 1.67),
+    ("mu0 g1 bare", 0.0, 1.0, 40.0, 3 * math.pi, 0.0, 1.0),
+    ("mu100 g1 head", 100.0, 1.0, 200.0, 3 * math.pi, 0.1, 2.0),
+)
+
+
+def transient_compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
+                      Ns=(160, 320), M=(24, 32), periods=2, frames_per_beat=40):
+    """From rest (straight, at the simulator's initial head position and angle): max over
+    the frames of the head-centre path error |r_c,sim - r_c,ref|, the head-angle error and
+    the shape error, per N and for the path and angle extrapolated at second order."""
+    aspect = head_aspect if head_radius else 1.0
+    sims = []
+    for N in Ns:
+        p = BundleParameters(mu=mu, gamma=gamma, Sp=SP, drag_ratio=RHO)
+        sc = Swimmer(amplitude=amplitude, wavenumber=wavenumber, periods=periods,
+                     head_radius=head_radius, head_aspect=aspect, viscosity=VISC, start="rest")
+        r = simulate(p, sc, N=N, rtol=1e-10, atol=1e-13, n_frames=periods * frames_per_beat + 1)
+        phi = np.asarray(r.head_orientation)[:, 0]
+        sims.append({"t": np.asarray(r.t), "centre": np.asarray(r.path), "phi": phi,
+                     "psi": np.asarray(r.theta) - phi[:, None], "s": (np.arange(N) + 0.5) / N})
+    s0 = sims[0]
+    if np.abs(s0["psi"][0]).max() > 1e-14:
+        raise RuntimeError("the simulator's rest start is not straight")
+    phi0 = float(s0["phi"][0])
+    r0 = s0["centre"][0] + head_radius * np.array([math.cos(phi0), math.sin(phi0)])
+    refs = [Transient(SP, mu, gamma, amplitude, wavenumber, head_radius, aspect, VISC, RHO, M=m)
+            .run(s0["t"], phi0=phi0, r0=r0) for m in M]
+    ref = refs[-1]
+
+    def err(a, b):
+        return float(np.abs(a - b).max())
+
+    ext = {q: (4 * sims[-1][q] - sims[-2][q]) / 3 for q in ("centre", "phi")}
+    return {"label": label, "mu": mu, "gamma": gamma, "A": amplitude, "k": wavenumber,
+            "head": head_radius, "periods": periods,
+            "distance": float(np.linalg.norm(ref["centre"][-1] - ref["centre"][0])),
+            "turn": float(abs(ref["phi"][-1] - ref["phi"][0])),
+            "ref_change": max(err(refs[0]["centre"], ref["centre"]), err(refs[0]["phi"], ref["phi"])),
+            "centre_err": [err(s["centre"], ref["centre"]) for s in sims] + [err(ext["centre"], ref["centre"])],
+            "phi_err": [err(s["phi"], ref["phi"]) for s in sims] + [err(ext["phi"], ref["phi"])],
+            "psi_err": [err(s["psi"], _cheb_interp(ref["psi"], s["s"])) for s in sims]}
+
+
+def transient_table(rows, Ns):
+    hdr = ("| case (from rest) | μ | γ | A | k/π | head | beats | distance swum (L) | heading turned (rad) "
+           "| path error N=%d, N=%d, extrap. (L) | heading error N=%d, N=%d, extrap. (rad) "
+           "| ψ error N=%d (rad) | reference change M=24→32 |" % (*Ns, *Ns, Ns[-1]))
+    lines = [hdr, "|" + "---|" * (hdr.count("|") - 1)]
+    for r in rows:
+        lines.append(
+            f"| {r['label']} | {r['mu']:g} | {r['gamma']:g} | {r['A']:g} | {r['k'] / math.pi:g} | "
+            f"{r['head']:g} | {r['periods']:g} | {r['distance']:.4f} | {r['turn']:.4f} | "
+            + ", ".join(f"{x:.1e}" for x in r["centre_err"]) + " | "
+            + ", ".join(f"{x:.1e}" for x in r["phi_err"]) + f" | {r['psi_err'][-1]:.1e} | "
+            f"{r['ref_change']:.0e} |")
+    return "\n".join(lines)
+
+
 def _rel(x, ref):
     return (x - ref) / abs(ref) if ref else x - ref
 
@@ -447,6 +620,13 @@ def main(argv=None):
     for r in linear_limit():
         lines.append("| %g | %g | %g | %+.2e | %+.2e | %+.2e | %+.2e | %.1e |" % r)
     text += "\n" + "\n".join(lines)
+    trows = []
+    for c in TRANSIENT_CASES:
+        if a.quick and c[0] not in QUICK:
+            continue
+        trows.append(transient_compare(*c, Ns=Ns))
+        print(f"{c[0]} from rest: path error {trows[-1]['centre_err']}", flush=True)
+    text += "\n\n" + transient_table(trows, Ns)
     print(text)
     if a.output:
         with open(a.output, "w") as fh:
