@@ -53,7 +53,7 @@ def test_reference_balances_and_mirror():
 
 def test_simulator_matches_reference_at_large_amplitude():
     row = sr.compare("test", 100.0, 1.0, 120.0, 3 * math.pi, 0.1, 2.0, Ns=(40, 80),
-                     M=(24, 32), K=(24, 32))
+                     M=(24, 32), K=(24, 32), periods=3)
     for name, tol in (("swimming_speed", 2e-4), ("efficiency", 5e-4), ("power", 2e-4)):
         v = row[name]
         assert v["ref_change"] < 1e-6 * abs(v["ref"])
@@ -62,3 +62,27 @@ def test_simulator_matches_reference_at_large_amplitude():
         assert abs(v["ext"] / v["ref"] - 1) < tol
     assert row["psi_err"][-1] < 5e-3 and row["psi_err"][0] / row["psi_err"][1] > 3
     assert "| test |" in sr.table([row], (40, 80))
+
+
+def test_transient_path_and_heading_from_rest():
+    # the start-up transient fixes the heading and the path, which the periodic state does
+    # not: the simulator's head (its own state) against the time-integrated continuum
+    row = sr.transient_compare("t", 100.0, 1.0, 120.0, 3 * math.pi, 0.1, 2.0, Ns=(40, 80),
+                               M=(20, 24), periods=1, frames_per_beat=10)
+    assert row["turn"] > 0.1 and row["distance"] > 0.02            # it does turn and swim
+    assert row["ref_change"] < 1e-5
+    assert row["centre_err"][1] < 2e-4 and row["phi_err"][1] < 2e-3
+    assert row["centre_err"][0] / row["centre_err"][1] > 3          # second order in N
+    assert row["centre_err"][2] < 2e-6 and row["phi_err"][2] < 3e-5  # extrapolated
+    assert "| t |" in sr.transient_table([row], (40, 80))
+
+
+def test_transient_bare_keeps_its_end_torque_free():
+    T = sr.Transient(4.0, 10.0, 1.0, 20.0, 3 * math.pi, M=16)
+    out = T.run(np.linspace(0, math.pi, 5), rtol=1e-9, atol=1e-11)
+    assert np.abs(T.base_moment(out["t"][-1], out["psi"][-1])) < 1e-8
+    assert np.abs(out["psi"][-1]).max() > 0.05
+    # a straight start with a net motor force on a spring-held base (gamma < 1) carries a
+    # base moment: inconsistent for a bare end, refused
+    with pytest.raises(ValueError, match="base moment"):
+        sr.Transient(4.0, 10.0, 0.5, 20.0, 3 * math.pi, M=16).run(np.linspace(0, 1, 3))
