@@ -35,8 +35,12 @@ velocity of the head centre V = R(phi_p) u_c, the mean heading -(<cos phi_p>, <s
 P = -<int f.v + F_h.u_c + T_h omega> (dissipation, E omega / L), the motors' power
 <int f_a d_t(psi - gamma I)> (equal to P: a check), ``efficiency`` (zeta_par L + zeta_h,par) U^2 / P.
 
-Runs (the table of the README's free-swimmer section; the simulator extrapolated from
-N = 160, 320 at second order, rtol 1e-10):
+``Transient`` integrates the same continuum equations in time (method of lines, scipy BDF)
+for the start-up from rest, which fixes the heading and the path the periodic state leaves
+free; ``transient_compare`` sets the simulator's head path and angle against it.
+
+Runs (the tables of the README's free-swimmer section; the simulator extrapolated from
+N = 160, 320 at second order, rtol 1e-10; ~5-10 min on a shared 2-core machine):
 
     python validation/swimmer_reference.py [--quick] [-o validation/figures/swimmer_reference.md]
 """
@@ -633,7 +637,8 @@ def main(argv=None):
             fh.write(f"python validation/swimmer_reference.py{' --quick' if a.quick else ''}\n\n"
                      f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
                      f"linear start, rtol 1e-10, the last beat; reference "
-                     f"M, K = 40, 48 (change from 32, 32 in the log)\n\n" + text + "\n")
+                     f"M, K = 40, 48 (change from 32, 32 in the log); from rest: 2 beats, "
+                     f"reference M = 32 (change from 24 in the table)\n\n" + text + "\n")
 
 
 if __name__ == "__main__":
