@@ -86,3 +86,19 @@ def test_transient_bare_keeps_its_end_torque_free():
     # base moment: inconsistent for a bare end, refused
     with pytest.raises(ValueError, match="base moment"):
         sr.Transient(4.0, 10.0, 0.5, 20.0, 3 * math.pi, M=16).run(np.linspace(0, 1, 3))
+
+
+def test_active_moment_option():
+    kw = dict(head_radius=0.1, head_aspect=2.0, M=24, K=24)
+    # at gamma = 0 the active moment is the sliding drive; at gamma = 0.5 with J != 0
+    # (k = 3 pi) it is not: the basal spring takes no share of it
+    for gamma, same in ((0.0, True), (0.5, False)):
+        a = sr.periodic_swimmer(4.0, 30.0, gamma, 60.0, 3 * math.pi, **kw)
+        b = sr.periodic_swimmer(4.0, 30.0, gamma, 20.0, 3 * math.pi, active_moment=40.0, **kw)
+        assert (abs(b.swimming_speed / a.swimming_speed - 1) < 1e-12) is same
+        assert abs(b.motor_power / b.power - 1) < 1e-6          # K = 24: 3e-8
+    row = sr.transient_compare("m", 30.0, 0.5, 20.0, 3 * math.pi, 0.1, 2.0, Ns=(40, 80),
+                               M=(16, 20), periods=1, frames_per_beat=8, active_moment=40.0)
+    assert row["ref_change"] < 2e-5
+    assert row["centre_err"][1] < 1e-4 and row["centre_err"][2] < 2e-6
+    assert row["phi_err"][1] < 1e-3 and row["phi_err"][2] < 2e-5

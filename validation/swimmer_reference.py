@@ -97,9 +97,9 @@ class _Swimmer:
     [psi (M), u0x, u0y, omega]."""
 
     def __init__(self, Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
-                 viscosity, drag_ratio, M, K):
+                 viscosity, drag_ratio, M, K, active_moment=0.0):
         self.Sp4, self.mu, self.gamma, self.rho = Sp ** 4, mu, gamma, drag_ratio
-        self.A, self.k, self.b = amplitude, wavenumber, head_radius
+        self.A, self.k, self.b, self.B = amplitude, wavenumber, head_radius, active_moment
         self.c = head_drags(head_radius, head_aspect, viscosity)
         self.M, self.K = M, K
         self.s, self.D1, self.D2, self.Q, self.w = _cheb_ops(M)
@@ -108,12 +108,22 @@ class _Swimmer:
         self.fa, self.J = self.drive(self.t)
 
     def drive(self, t):
-        """f_a(s, t) on the Chebyshev points (..., M) and J(t) = int_0^1 f_a (...) at times t."""
+        """f_a + m_a on the Chebyshev points (..., M) and J(t) = int_0^1 f_a (...) at times t.
+
+        The active moment density m_a = B sin(k s - t) (its reaction borne at the base, not
+        by the basal spring) adds its virtual work int m_a d psi: it enters F as f_a does,
+        without a share in J."""
         t = np.asarray(t, float)
-        fa = self.A * np.sin(self.k * self.s - t[..., None])
+        fa = (self.A + self.B) * np.sin(self.k * self.s - t[..., None])
+        return fa, self.A * self.wave_integral(t)
+
+    def wave_integral(self, t, rate=False):
+        """int_0^1 sin(k s - t) ds (or its time derivative), exact."""
         if self.k == 0:
-            return fa, self.A * np.sin(-t)
-        return fa, self.A * (np.cos(t) - np.cos(self.k - t)) / self.k
+            return -np.cos(t) if rate else -np.sin(t)
+        if rate:
+            return -(np.sin(t) + np.sin(self.k - t)) / self.k
+        return (np.cos(t) - np.cos(self.k - t)) / self.k
 
     # -- the physics, local in time: arrays (..., K, M) and (..., K) --------------------
     def kinematics(self, psi, psit, ux, uy, om):
@@ -259,13 +269,13 @@ def _trig_eval(vals, t):
 
 def periodic_swimmer(Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radius=0.0,
                      head_aspect=1.0, viscosity=0.5, drag_ratio=0.5, M=32, K=32, tol=1e-11,
-                     maxiter=40, initial=None, steps=None):
+                     maxiter=40, initial=None, steps=None, active_moment=0.0):
     """The periodic swimming state by Newton's method; raises RuntimeError when it fails.
     ``steps``: amplitude continuation stages (default: 1, more if Newton stalls);
     ``initial``: a SwimmerState on the same grid to start from."""
     with threadpool_limits(1):
         prob = _Swimmer(Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
-                        viscosity, drag_ratio, M, K)
+                        viscosity, drag_ratio, M, K, active_moment)
         if initial is not None:
             return _newton(prob, np.array(initial.x), tol, maxiter)
         x = np.zeros(K * (M + 3))
@@ -273,7 +283,7 @@ def periodic_swimmer(Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radi
             try:
                 for j in range(1, n + 1):
                     sub = _Swimmer(Sp, mu, gamma, amplitude * j / n, wavenumber, head_radius,
-                                   head_aspect, viscosity, drag_ratio, M, K)
+                                   head_aspect, viscosity, drag_ratio, M, K, active_moment * j / n)
                     st = _newton(sub, x, tol, maxiter)
                     x = st.x
                 return SwimmerState(prob, x, st.residual, st.iterations)
@@ -283,7 +293,7 @@ def periodic_swimmer(Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radi
 
 
 def _newton(prob, x, tol, maxiter):
-    scale = abs(prob.A) or 1.0                            # the residual of psi = 0
+    scale = abs(prob.A) + abs(prob.B) or 1.0              # the residual of psi = 0
     err = np.inf
     for it in range(maxiter):
         r = prob.residual(x)
@@ -317,23 +327,18 @@ class Transient:
     dphi/dt = omega, dr0/dt = R(phi) u0.  Jacobian by complex steps."""
 
     def __init__(self, Sp, mu, gamma, amplitude, wavenumber=2 * math.pi, head_radius=0.0,
-                 head_aspect=1.0, viscosity=0.5, drag_ratio=0.5, M=24):
+                 head_aspect=1.0, viscosity=0.5, drag_ratio=0.5, M=24, active_moment=0.0):
         self.p = _Swimmer(Sp, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
-                          viscosity, drag_ratio, M, 2)
+                          viscosity, drag_ratio, M, 2, active_moment)
         self.M = M
         d = self.p.D1[-1]
         self._tip = -d[:-1] / d[-1]               # psi(1) from the others (psi_s(1) = 0)
 
-    def J_rate(self, t):
-        p = self.p
-        if p.k == 0:
-            return -p.A * math.cos(t)
-        return -p.A * (math.sin(t) + math.sin(p.k - t)) / p.k
-
     def base_moment(self, t, psi):
-        """m(0) of shapes psi (..., M) at time t (zero for a bare swimmer)."""
+        """m(0) = psi_s(0) + int F of shapes psi (..., M) at time t (zero for a bare swimmer)."""
         p = self.p
-        return psi @ p.D1[0] + (1 - p.gamma) * (p.mu * (psi @ p.w) - p.drive(t)[1])
+        W = p.wave_integral(t)
+        return psi @ p.D1[0] + (1 - p.gamma) * (p.mu * (psi @ p.w) - p.A * W) - p.B * W
 
     def full_psi(self, inner):
         z = np.zeros(inner.shape[:-1] + (1,), inner.dtype)
@@ -360,9 +365,9 @@ class Transient:
             # bare: the torque row is the integral of the interior rows, i.e. the end's
             # moment m(0) = psi_s(0) + (1 - gamma)(mu I - J) = 0, a condition on the shape
             # alone; its time derivative replaces it (index reduction)
-            Jt = np.full(lead, self.J_rate(t))[..., None]
+            Wt = p.wave_integral(t, rate=True)
             pt = Zs[..., :M]
-            m0t = pt @ p.D1[0] + (1 - p.gamma) * (p.mu * (pt @ p.w) - Jt)
+            m0t = (pt @ p.D1[0] + (1 - p.gamma) * (p.mu * (pt @ p.w) - p.A * Wt) - p.B * Wt)
             last = np.concatenate([g[..., :2], m0t[..., None]], axis=-1)
         rows = np.concatenate([r[..., 1:M - 1], Zs[..., :1], Zs[..., :M] @ p.D1[-1][:, None], last],
                               axis=-1)                              # (..., M + 4, M + 3)
@@ -392,7 +397,7 @@ class Transient:
         y0[M - 2], y0[M - 1], y0[M] = phi0, *r0
         if not self.p.b and abs(self.base_moment(t_eval[0], self.full_psi(y0[:M - 2]))) > 1e-9:
             raise ValueError("a bare swimmer's start must carry no base moment "
-                             "(psi_s(0) + (1 - gamma)(mu I - J(t0)) = 0)")
+                             "(psi_s(0) + (1 - gamma)(mu I - J(t0)) - int m_a = 0)")
         with threadpool_limits(1):
             sol = solve_ivp(lambda t, y: self.rates(t, y), (t_eval[0], t_eval[-1]), y0,
                             method="BDF", jac=self.jac, t_eval=t_eval, rtol=rtol, atol=atol)
@@ -434,6 +439,10 @@ CASES = (
     ("Sp2 rho0.7 k<0", 10.0, 0.5, 30.0, -2 * math.pi, 0.1, 1.0, {"Sp": 2.0, "drag_ratio": 0.7}),
     ("rho2 k=5pi", 10.0, 0.3, 80.0, 5 * math.pi, 0.2, 5.0, {"drag_ratio": 2.0}),
     ("sphere head 3L", 100.0, 1.0, 200.0, 2 * math.pi, 3.0, 1.0, {"periods": 10}),
+    # the active moment option (no linear theory; the simulator from rest, 8 beats); at
+    # gamma = 0.5 and k = 3 pi (J != 0) it differs from the same sliding force
+    ("active moment 40", 30.0, 0.5, 20.0, 3 * math.pi, 0.1, 2.0,
+     {"active_moment": 40.0, "periods": 8}),
 )
 QUICK = ("shipped scene", "study A=40", "mu100 g1 head")
 SP, RHO, VISC = 4.0, 0.5, 0.5
@@ -441,13 +450,14 @@ SP, RHO, VISC = 4.0, 0.5, 0.5
 
 def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N, periods=5,
                   rtol=1e-10, atol=1e-13, frames_per_beat=40, Sp=SP, drag_ratio=RHO,
-                  viscosity=VISC):
+                  viscosity=VISC, active_moment=0.0):
     """The simulator's observables and its last-beat shape psi_i = theta_i - phi at the
     segment midpoints (dict)."""
     p = BundleParameters(mu=mu, gamma=gamma, Sp=Sp, drag_ratio=drag_ratio)
     sc = Swimmer(amplitude=amplitude, wavenumber=wavenumber, periods=periods,
                  head_radius=head_radius, head_aspect=head_aspect if head_radius else 1.0,
-                 viscosity=viscosity)
+                 viscosity=viscosity, active_moment=active_moment,
+                 start="rest" if active_moment else "linear")
     res = simulate(p, sc, N=N, rtol=rtol, atol=atol, n_frames=periods * frames_per_beat + 1)
     o = res.scene_output
     last = slice(-frames_per_beat - 1, -1)                      # one beat, end excluded
@@ -461,13 +471,15 @@ def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N,
 
 
 def compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect, Ns=(160, 320),
-            M=(32, 40), K=(32, 48), Sp=SP, drag_ratio=RHO, viscosity=VISC, periods=5):
+            M=(32, 40), K=(32, 48), Sp=SP, drag_ratio=RHO, viscosity=VISC, periods=5,
+            active_moment=0.0):
     """One row: reference (with its resolution change) against the simulator at each N and
     extrapolated at second order from the last two."""
-    phys = dict(Sp=Sp, drag_ratio=drag_ratio, viscosity=viscosity, periods=periods)
+    phys = dict(Sp=Sp, drag_ratio=drag_ratio, viscosity=viscosity, periods=periods,
+                active_moment=active_moment)
     ref, change = converged(Sp, mu, gamma, amplitude, M=M, K=K, wavenumber=wavenumber,
                             head_radius=head_radius, head_aspect=head_aspect,
-                            viscosity=viscosity, drag_ratio=drag_ratio)
+                            viscosity=viscosity, drag_ratio=drag_ratio, active_moment=active_moment)
     sims = [simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N, **phys)
             for N in Ns]
     row = {"label": label, "Sp": Sp, "drag_ratio": drag_ratio, "viscosity": viscosity, "mu": mu, "gamma": gamma, "A": amplitude, "k": wavenumber,
@@ -484,8 +496,9 @@ def compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N
     row["phi_amp"] = float(np.abs(ref.phi).max())
     lin = swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=head_radius,
                    drag_ratio=drag_ratio, head_aspect=head_aspect, viscosity=viscosity)
-    row["U_over_linear"] = ref.swimming_speed / lin.swimming_speed
-    row["eff_over_linear"] = ref.efficiency / lin.efficiency
+    # no linear theory of the active moment
+    row["U_over_linear"] = math.nan if active_moment else ref.swimming_speed / lin.swimming_speed
+    row["eff_over_linear"] = math.nan if active_moment else ref.efficiency / lin.efficiency
     return row
 
 
@@ -521,11 +534,12 @@ TRANSIENT_CASES = (
     ("study A=40", 0.0, 0.0, 40.0, 2 * math.pi, 0.05, 1.67),
     ("mu0 g1 bare", 0.0, 1.0, 40.0, 3 * math.pi, 0.0, 1.0),
     ("mu100 g1 head", 100.0, 1.0, 200.0, 3 * math.pi, 0.1, 2.0),
+    ("active moment 40", 30.0, 0.5, 20.0, 3 * math.pi, 0.1, 2.0, {"active_moment": 40.0}),
 )
 
 
 def transient_compare(label, mu, gamma, amplitude, wavenumber, head_radius, head_aspect,
-                      Ns=(160, 320), M=(24, 32), periods=2, frames_per_beat=40):
+                      Ns=(160, 320), M=(24, 32), periods=2, frames_per_beat=40, active_moment=0.0):
     """From rest (straight, at the simulator's initial head position and angle): max over
     the frames of the head-centre path error |r_c,sim - r_c,ref|, the head-angle error and
     the shape error, per N and for the path and angle extrapolated at second order."""
@@ -534,7 +548,8 @@ def transient_compare(label, mu, gamma, amplitude, wavenumber, head_radius, head
     for N in Ns:
         p = BundleParameters(mu=mu, gamma=gamma, Sp=SP, drag_ratio=RHO)
         sc = Swimmer(amplitude=amplitude, wavenumber=wavenumber, periods=periods,
-                     head_radius=head_radius, head_aspect=aspect, viscosity=VISC, start="rest")
+                     head_radius=head_radius, head_aspect=aspect, viscosity=VISC, start="rest",
+                     active_moment=active_moment)
         r = simulate(p, sc, N=N, rtol=1e-10, atol=1e-13, n_frames=periods * frames_per_beat + 1)
         phi = np.asarray(r.head_orientation)[:, 0]
         sims.append({"t": np.asarray(r.t), "centre": np.asarray(r.path), "phi": phi,
@@ -544,7 +559,8 @@ def transient_compare(label, mu, gamma, amplitude, wavenumber, head_radius, head
         raise RuntimeError("the simulator's rest start is not straight")
     phi0 = float(s0["phi"][0])
     r0 = s0["centre"][0] + head_radius * np.array([math.cos(phi0), math.sin(phi0)])
-    refs = [Transient(SP, mu, gamma, amplitude, wavenumber, head_radius, aspect, VISC, RHO, M=m)
+    refs = [Transient(SP, mu, gamma, amplitude, wavenumber, head_radius, aspect, VISC, RHO, M=m,
+                      active_moment=active_moment)
             .run(s0["t"], phi0=phi0, r0=r0) for m in M]
     ref = refs[-1]
 
@@ -628,7 +644,7 @@ def main(argv=None):
     for c in TRANSIENT_CASES:
         if a.quick and c[0] not in QUICK:
             continue
-        trows.append(transient_compare(*c, Ns=Ns))
+        trows.append(transient_compare(*c[:7], Ns=Ns, **(c[7] if len(c) > 7 else {})))
         print(f"{c[0]} from rest: path error {trows[-1]['centre_err']}", flush=True)
     text += "\n\n" + transient_table(trows, Ns)
     print(text)
@@ -636,7 +652,8 @@ def main(argv=None):
         with open(a.output, "w") as fh:
             fh.write(f"python validation/swimmer_reference.py{' --quick' if a.quick else ''}\n\n"
                      f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
-                     f"linear start, rtol 1e-10, the last beat; reference "
+                     f"linear start (8 from rest with the active moment), rtol 1e-10, the last "
+                     f"beat; reference "
                      f"M, K = 40, 48 (change from 32, 32 in the log); from rest: 2 beats, "
                      f"reference M = 32 (change from 24 in the table)\n\n" + text + "\n")
 
