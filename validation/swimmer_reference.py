@@ -14,7 +14,8 @@ Equations (L = E = 1, time unit 1/omega_drive, zeta_perp = Sp^4, zeta_par = drag
 t = (cos psi, sin psi), n = (-sin psi, cos psi) in the head frame):
 
     f_a = A sin(k s - t),   J = int_0^1 f_a = A (cos t - cos(k - t)) / k
-    F = mu [psi - gamma I] + gamma J - f_a,   I = int_0^1 psi     (f = k Delta - f_a, basal spring)
+    F = mu [psi - gamma I] + gamma J - f_a - m_a,   I = int_0^1 psi   (f = k Delta - f_a, basal
+        spring; m_a = B sin(k s - t) the optional active moment, its reaction at the base)
     v(s) = u0 + int_0^s (omega + psi_t) n ds'                       (lab velocity, head components)
     f = -Sp^4 [(n.v) n + drag_ratio (t.v) t],   N(s) = int_s^1 f    (RFT; free tip N(1) = 0)
     psi_ss - F + cos(psi) N_y - sin(psi) N_x = 0                    (m_s + t x N = 0, interior)
@@ -33,7 +34,7 @@ Observables of the periodic state: phi_p(t) = int (omega - <omega>) dt (zero mea
 velocity of the head centre V = R(phi_p) u_c, the mean heading -(<cos phi_p>, <sin phi_p>);
 ``swimming_speed`` U = <V> along it (> 0: head first), ``rotation_rate`` <omega>, ``power``
 P = -<int f.v + F_h.u_c + T_h omega> (dissipation, E omega / L), the motors' power
-<int f_a d_t(psi - gamma I)> (equal to P: a check), ``efficiency`` (zeta_par L + zeta_h,par) U^2 / P.
+<int (f_a + m_a) psi_t - gamma J I_t> (equal to P: a check), ``efficiency`` (zeta_par L + zeta_h,par) U^2 / P.
 
 ``Transient`` integrates the same continuum equations in time (method of lines, scipy BDF)
 for the start-up from rest, which fixes the heading and the path the periodic state leaves
