@@ -594,6 +594,12 @@ def transient_table(rows, Ns):
     return "\n".join(lines)
 
 
+def _ratio(r):
+    if math.isnan(r["U_over_linear"]):
+        return "—"                          # no linear theory (the active moment)
+    return f"{r['U_over_linear']:.2f}, {r['eff_over_linear']:.2f}"
+
+
 def _rel(x, ref):
     return (x - ref) / abs(ref) if ref else x - ref
 
@@ -607,7 +613,7 @@ def table(rows, Ns):
         U, E, P, W = (r[n] for n in OBSERVABLES)
         lines.append(
             f"| {r['label']} | {r['Sp']:g}, {r['drag_ratio']:g} | {r['mu']:g} | {r['gamma']:g} | {r['A']:g} | {r['k'] / math.pi:g} | "
-            f"{r['head']:g} | {r['max_psi']:.2f} | {r['U_over_linear']:.2f}, {r['eff_over_linear']:.2f} | "
+            f"{r['head']:g} | {r['max_psi']:.2f} | {_ratio(r)} | "
             f"{U['ref']:.8f} | "
             + ", ".join(f"{_rel(x, U['ref']):+.1e}" for x in (*U['sim'][-2:], U['ext'])) + " | "
             f"{_rel(E['ext'], E['ref']):+.1e} | {_rel(P['ext'], P['ref']):+.1e} | "
