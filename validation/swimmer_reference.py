@@ -444,6 +444,9 @@ CASES = (
     # gamma = 0.5 and k = 3 pi (J != 0) it differs from the same sliding force
     ("active moment 40", 30.0, 0.5, 20.0, 3 * math.pi, 0.1, 2.0,
      {"active_moment": 40.0, "periods": 8}),
+    # stiff cross-links: the simulator's graded grid (grid="auto" from mu > 100), the
+    # reference's boundary layers of width mu^-1/2 want more Chebyshev points
+    ("mu1000 graded", 1000.0, 0.5, 1500.0, 2 * math.pi, 0.1, 2.0, {"M": (40, 56), "K": (32, 40)}),
 )
 QUICK = ("shipped scene", "study A=40", "mu100 g1 head")
 SP, RHO, VISC = 4.0, 0.5, 0.5
@@ -467,7 +470,7 @@ def simulator_run(mu, gamma, amplitude, wavenumber, head_radius, head_aspect, N,
     out.update(periodicity=float(o["periodicity"]), lateral_speed=float(o["lateral_speed"]),
                t=np.asarray(res.t)[last], phi=phi - phi.mean(),
                psi=np.asarray(res.theta)[last] - phi[:, None],
-               s=(np.arange(N) + 0.5) / N)
+               s=np.asarray(res.s))                       # segment midpoints (graded or not)
     return out
 
 
@@ -554,7 +557,7 @@ def transient_compare(label, mu, gamma, amplitude, wavenumber, head_radius, head
         r = simulate(p, sc, N=N, rtol=1e-10, atol=1e-13, n_frames=periods * frames_per_beat + 1)
         phi = np.asarray(r.head_orientation)[:, 0]
         sims.append({"t": np.asarray(r.t), "centre": np.asarray(r.path), "phi": phi,
-                     "psi": np.asarray(r.theta) - phi[:, None], "s": (np.arange(N) + 0.5) / N})
+                     "psi": np.asarray(r.theta) - phi[:, None], "s": np.asarray(r.s)})
     s0 = sims[0]
     if np.abs(s0["psi"][0]).max() > 1e-14:
         raise RuntimeError("the simulator's rest start is not straight")
@@ -661,7 +664,7 @@ def main(argv=None):
                      f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
                      f"linear start (8 from rest with the active moment), rtol 1e-10, the last "
                      f"beat; reference "
-                     f"M, K = 40, 48 (change from 32, 32 in the log); from rest: 2 beats, "
+                     f"M, K = 40, 48 (56, 40 at mu = 1000; change from 32, 32 in the log); from rest: 2 beats, "
                      f"reference M = 32 (change from 24 in the table)\n\n" + text + "\n")
 
 
