@@ -447,6 +447,8 @@ CASES = (
     # stiff cross-links: the simulator's graded grid (grid="auto" from mu > 100), the
     # reference's boundary layers of width mu^-1/2 want more Chebyshev points
     ("mu1000 graded", 1000.0, 0.5, 1500.0, 2 * math.pi, 0.1, 2.0, {"M": (40, 56), "K": (32, 40)}),
+    # a uniform drive (k = 0): only the basal spring's share (1 - gamma) J bends the bundle
+    ("k=0 uniform drive", 10.0, 0.0, 40.0, 0.0, 0.1, 2.0),
 )
 QUICK = ("shipped scene", "study A=40", "mu100 g1 head")
 SP, RHO, VISC = 4.0, 0.5, 0.5
