@@ -41,7 +41,7 @@ for the start-up from rest, which fixes the heading and the path the periodic st
 free; ``transient_compare`` sets the simulator's head path and angle against it.
 
 Runs (the tables of the README's free-swimmer section; the simulator extrapolated from
-N = 160, 320 at second order, rtol 1e-10; ~5-10 min on a shared 2-core machine):
+N = 160, 320 at second order, rtol 1e-10; ~1.5-5 min on a shared 2-core machine):
 
     python validation/swimmer_reference.py [--quick] [-o validation/figures/swimmer_reference.md]
 """
