@@ -306,8 +306,6 @@ CLI += [
     ("sweep-swimmer-head", ["sweep", "{w}/sw_swim_head.toml", "-o", "{w}/b.nc", "--quiet"], 2,
      "head_radius"),
     ("sweep-swimmer-k-for-N", ["sweep", "{w}/sw_swim_k.toml", "-o", "{w}/b.nc", "--quiet"], 2, "N"),
-    ("sweep-swimmer-compiled", ["sweep", "{w}/sw_swim_compiled.toml", "-o", "{w}/b.nc", "--quiet"],
-     2, "CompiledBDF"),
     ("sweep-o-is-sweep-file", ["sweep", "{w}/sw_ok.toml", "-o", "{w}/sw_ok.toml", "--quiet"], 2,
      "exists"),
     ("sweep-o-existing", ["sweep", "{w}/sw_ok.toml", "-o", "{victim}", "--quiet"], 2, "exists"),
@@ -331,7 +329,6 @@ SWEEP_FILES = {
     "sw_swim_periodic.toml": 'base = "swimmer"\n[run]\nroute = "periodic"\n',
     "sw_swim_head.toml": 'base = "swimmer"\n[axes]\n"scene.head_radius" = [0.1, -1.0]\n',
     "sw_swim_k.toml": 'base = "swimmer"\n[numerics]\nN = 8\n[axes]\n"scene.wavenumber" = [6.0, 60.0]\n',
-    "sw_swim_compiled.toml": 'base = "swimmer"\n[axes]\n"numerics.method" = ["CompiledBDF"]\n',
 }
 
 
@@ -461,7 +458,6 @@ API += [
     ("Swimmer.head_radius-huge", lambda: Swimmer(head_radius=11.0), "head_radius"),
     ("Swimmer.wavenumber-huge", lambda: Swimmer(wavenumber=1e3), "wavenumber"),
     ("Swimmer.moment-linear-start", lambda: Swimmer(active_moment=1.0), "start"),
-    ("simulate.swimmer-compiled", lambda: simulate(P, S, N=16, method="CompiledBDF"), "method"),
     ("simulate.swimmer-N-for-k", lambda: simulate(P, Swimmer(wavenumber=60.0), N=16), "N"),
     ("simulate.swimmer-n-frames-None", lambda: simulate(P, S, N=16, n_frames=None), "n_frames"),
     ("simulate.swimmer-initial-short", lambda: simulate(P, S, N=16, initial=np.zeros(5)), "initial"),

@@ -16,8 +16,9 @@ def add_parser(sub):
                     "linear solution for driven scenes) into one netCDF file that "
                     "xarray.open_dataset opens; or, with --plot, draw a results file.")
     sw.add_argument("file", help="sweep file (.toml), or with --plot a results file (.nc)")
-    sw.add_argument("-o", "--output", help="results file (default: <sweep file stem>.nc); "
-                                           "with --plot the output directory (default: <stem>_plots)")
+    sw.add_argument("-o", "--out", "--output", dest="output", metavar="PATH",
+                    help="results file (default: <sweep file stem>.nc); "
+                         "with --plot the output directory (default: <stem>_plots)")
     sw.add_argument("--workers", type=int, default=None,
                     help="worker processes of the local pool (default: the number of cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
@@ -34,6 +35,11 @@ def add_parser(sub):
     sw.add_argument("--write-interval", type=float, default=1.0, metavar="SECONDS",
                     help="rewrite the results file at most this often while cases finish "
                          "(default 1; 0: after every case)")
+    sw.add_argument("--error-estimate", action="store_true",
+                    help="error bars for every case: each also runs at N/2 and N/4 (its "
+                         "coarse levels batched), the results are Richardson-extrapolated and "
+                         "recorded with <name>_error and <name>_regime (as [numerics] "
+                         "error_estimate = true)")
     sw.add_argument("--plot", action="store_true", help="plot a results file: 1-D lines, 2-D heat maps")
     sw.add_argument("--only", nargs="+", metavar="NAME",
                     help="with --plot: only these observables (default: all)")
@@ -62,12 +68,14 @@ def handle(args) -> int:
         raise ValueError("give either --resume or --force, not both")
     if args.output is not None and not args.output.strip():
         raise ValueError("-o/--output: the file name is empty")
-    spec = load_sweep_file(args.file)
+    spec = load_sweep_file(args.file, error_estimate=args.error_estimate)
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + ".nc"
     if not args.quiet:
         print(f"sweep of {spec.base_name} ({spec.kind}, route {spec.route}): {spec.n_cases} cases "
               f"over {' x '.join(f'{d} ({n})' for d, n in zip(spec.dims, spec.shape)) or 'no axes'}"
-              + ("" if "N" in spec.dims else f", N = {spec.numerics['N']}") + f" -> {out}",
+              + ("" if "N" in spec.dims else f", N = {spec.numerics['N']}")
+              + (", with error bars (also N/2, N/4)" if spec.error_estimate else "")
+              + f" -> {out}",
               file=sys.stderr)
     try:                               # run_sweep turns SIGINT/SIGTERM into a clean stop
         store = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
@@ -90,8 +98,10 @@ def handle(args) -> int:
 
 def summary(store, out):
     done, failed, missing = store.counts()
+    ran = (f"{store.wall_s:.1f} s on {store.backend_name}" if store.backend_name != "nothing to run"
+           else "nothing left to run")
     lines = [f"{done} of {store.spec.n_cases} cases complete, {failed} failed, {missing} missing; "
-             f"{store.wall_s:.1f} s on {store.backend_name} -> {out}"]
+             f"{ran} -> {out}"]
     if failed:
         reasons = {}
         for s in store.status.reshape(-1):
@@ -107,8 +117,8 @@ def _plot(args) -> int:
     for name in ("workers", "scheduler"):
         if getattr(args, name):
             raise ValueError(f"--plot takes no --{name}")
-    if args.resume or args.force or args.retry_failed:
-        raise ValueError("--plot takes no --resume, --retry-failed or --force")
+    if args.resume or args.force or args.retry_failed or args.error_estimate:
+        raise ValueError("--plot takes no --resume, --retry-failed, --force or --error-estimate")
     if args.output is not None and not args.output.strip():
         raise ValueError("-o/--output: the directory name is empty")
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + "_plots"
