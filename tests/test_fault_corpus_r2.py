@@ -25,25 +25,9 @@ from counterbend.nonlinear import (Actuation, BundleParameters, Relaxation, Swim
 from counterbend.nonlinear.cli import main
 from counterbend.nonlinear.fitting import fit_beat, fit_probe, fit_relaxation, shape_data
 from counterbend.nonlinear.h5md import load
+from counterbend.validation.fault_stress import SWIMMER
 
-SWIM_TOML = """[bundle]
-mu = 100.0
-gamma = 0.0
-Sp = 4.0
-[scene]
-kind = "swimmer"
-amplitude = 10.0
-wavenumber = 6.283185307179586
-periods = 0.3
-head_radius = 0.1
-head_aspect = 2.0
-viscosity = 0.5
-start = "rest"
-[numerics]
-N = 16
-[output]
-frames = 11
-"""
+SWIM_TOML = SWIMMER.format(periods=0.3, frames=11)       # N = 24, from rest
 SWEEP = 'base = "actuation"\n[numerics]\nN = 8\n[scene]\nperiods = 1\n'
 VICTIM_TEXT = '[bundle]\nmu = 1.0\n# a file that must survive every case\n'
 
