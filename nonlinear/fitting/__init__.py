@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 import os
 
+import numpy as np
+
 from .data import (DataError, ShapeData, read_beat, read_probe, read_relaxation,
                    shape_data)
 from .estimator import estimate
@@ -49,8 +51,12 @@ def _check_args(drag_ratio, known, N, N_max, length, **numbers):
     naming the argument and its range)."""
     check_real("drag_ratio", drag_ratio, 0.0, 10.0, low_open=True)
     check_real("length", length, 0.0, math.inf, low_open=True)
-    for name, value in numbers.items():
-        check_real(name, value, 0.0, math.inf, low_open=True)
+    for name, value in numbers.items():     # their ranges: the fit problems' own checks
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a real number, got {value!r}")
+        if isinstance(value, int) and abs(value) > 1e300:
+            raise ValueError(f"{name} must be a finite number, got an integer of "
+                             f"{len(str(abs(value)))} digits")
     for name, value in (("N", N), ("N_max", N_max)):
         if check_count(name, value, 8) > N_MAX:
             raise ValueError(f"{name} must be an integer in [8, {N_MAX}], got {value}")
