@@ -103,6 +103,8 @@ def _check_trajectory(path, failures, name):
     repair(path)
     if _h5dump_ok(path) is False:
         failures.append(f"{name}: h5dump cannot read the file after repair")
+    if r.status == "complete":                     # the run ended before the signal
+        return
     p = subprocess.run(_cli("run", "--restart", path, "--quiet"), capture_output=True, text=True,
                        timeout=600)
     if p.returncode != 0:
@@ -118,7 +120,7 @@ def _check_trajectory(path, failures, name):
 def _swimmer_signal(d, i, sig, rng, failures, quick):
     name = f"swimmer {signal.Signals(sig).name} {i}"
     scene = d / f"swim{i}.toml"
-    scene.write_text(SWIMMER.format(periods=0.4 if quick else 1.5, frames=401))
+    scene.write_text(SWIMMER.format(periods=3 if quick else 10, frames=4001))
     out = d / f"swim_{signal.Signals(sig).name}{i}.h5"
     proc = subprocess.Popen(_cli("run", scene, "-o", out, "--quiet"), stderr=subprocess.PIPE,
                             text=True)
