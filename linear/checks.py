@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
+__all__ = ["AMPLITUDE_MAX", "MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
            "check_mu", "check_positive", "check_positive_int", "check_range", "check_scalar",
            "check_sp"]
 
@@ -73,8 +73,13 @@ def check_sp(sp) -> np.ndarray:
     return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True, high=SP_MAX)
 
 
+#: largest |amplitude|: Upsilon_x ~ A^2 must stay a float (1e300 overflows to inf)
+AMPLITUDE_MAX = 1e100
+
+
 def check_amplitude(amplitude) -> np.ndarray:
-    return check_range(amplitude, "amplitude (base angle, rad)")
+    return check_range(amplitude, "amplitude (base angle, rad)", low=-AMPLITUDE_MAX,
+                       high=AMPLITUDE_MAX)
 
 
 def check_positive_int(n, name: str) -> int:

@@ -176,3 +176,13 @@ def test_wave_speed_is_infinite_at_the_torque_free_tip():
     sol = actuation(4.0, 100.0, 0.0)
     v = sol.wave_speed(np.array([0.5, 1.0]))
     assert np.isfinite(v[0]) and np.isinf(v[1])
+
+
+@pytest.mark.parametrize("amplitude", [1e101, -1e300, float("inf"), float("nan")])
+def test_amplitude_beyond_a_float_square_is_refused(amplitude):
+    """Upsilon_x ~ A^2: beyond |A| = 1e100 it would overflow to inf without a word."""
+    with pytest.raises(ValueError, match=r"amplitude \(base angle, rad\) must be .*1e\+100\]"):
+        propulsive_force(4.0, 100.0, 0.0, amplitude)
+    with pytest.raises(ValueError, match="amplitude"):
+        actuation(4.0, 100.0, 0.0, amplitude)
+    assert np.isfinite(propulsive_force(4.0, 100.0, 0.0, 1e100))
