@@ -470,6 +470,12 @@ def test_existing_results_and_foreign_files(reference, tmp_path, capsys):
     assert main(["sweep", "--plot", str(junk)]) == 2
     assert main(["sweep", sweep, "-o", str(tmp_path / "y.nc"), "--resume", "--quiet"]) == 2
     assert main(["sweep", sweep, "--workers", "0"]) == 2
+    capsys.readouterr()
+    # a process per worker: 100000 would start hundreds of processes at once
+    assert main(["sweep", sweep, "--workers", "100000", "-o", str(tmp_path / "w.nc")]) == 2
+    err = capsys.readouterr().err
+    assert "workers must be an integer in [1, " in err and err.count("\n") == 1
+    assert not (tmp_path / "w.nc").exists()
     assert main(["sweep", sweep, "--scheduler", "local:x", "-o", str(tmp_path / "z.nc")]) == 2
     capsys.readouterr()
 
@@ -484,3 +490,11 @@ def test_resume_of_a_complete_sweep_says_nothing_was_left(reference, tmp_path, c
     assert main(["sweep", sweep, "--out", done, "--resume"]) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last == f"12 of 12 cases complete, 0 failed, 0 missing; nothing left to run -> {done}"
+
+
+@pytest.mark.parametrize("workers", [0, -1, 10**6, 2.5, True, "2"])
+def test_local_pool_size_is_checked(workers):
+    from counterbend.nonlinear.sweep.run import LocalPool
+    with pytest.raises(ValueError, match=r"workers must be an integer in \[1, \d+\]"):
+        LocalPool(workers)
+    assert LocalPool(None).workers >= 1 and LocalPool(1).workers == 1

@@ -49,11 +49,10 @@ def add_parser(sub):
 def handle(args) -> int:
     if args.plot:
         return _plot(args)
-    from .run import SweepInterrupted, run_sweep
+    from .run import SweepInterrupted, check_workers, run_sweep
     from .spec import load_sweep_file
 
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be an integer >= 1, got {args.workers}")
+    check_workers(args.workers)
     if args.workers is not None and args.scheduler:
         raise ValueError("give either --workers (local pool) or --scheduler (Dask), not both")
     if not (args.write_interval >= 0 and args.write_interval < float("inf")):

@@ -16,7 +16,7 @@ from .observables import batch_key
 from .store import ResultStore
 from .worker import CaseRunner, run_batch_isolated
 
-__all__ = ["BATCH_SIZE", "run_sweep", "LocalPool", "DaskBackend", "SweepInterrupted",
+__all__ = ["BATCH_SIZE", "check_workers", "run_sweep", "LocalPool", "DaskBackend", "SweepInterrupted",
            "SweepProgress", "batch_units", "request_stop", "backend_for"]
 
 
@@ -52,11 +52,26 @@ def _stop_handlers():
     return previous
 
 
+def check_workers(workers):
+    """The local pool's size: ``workers``, or one per usable core when None.
+
+    Each worker is a process with its own numba runtime (~150 MB): more than a few per
+    core only thrashes, and a cluster is the Dask backend's job (--scheduler)."""
+    cores = max(1, len(os.sched_getaffinity(0)))
+    most = max(4, 4 * cores)
+    if workers is None:
+        return cores
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= most:
+        raise ValueError(f"workers must be an integer in [1, {most}] (4 per core of the "
+                         f"{cores} this process may use; more: --scheduler), got {workers!r}")
+    return workers
+
+
 class LocalPool:
     """``workers`` worker processes on this machine (each driven by one thread)."""
 
     def __init__(self, workers=None):
-        self.workers = workers or max(1, len(os.sched_getaffinity(0)))
+        self.workers = check_workers(workers)
         self.name = f"local pool of {self.workers} worker processes"
 
     def map(self, units, timeout):
