@@ -43,7 +43,6 @@ class BandedNewton:
                 ab[2 * k + r - 2, cols] += c * self.geom[:, r]
         # scipy.linalg here, not at the top: the compiled solver never needs it (start-up)
         from scipy.linalg import lapack
-        self._lapack = lapack
         self.lu, self.piv, info = lapack.dgbtrf(ab, k, k, overwrite_ab=1)
         if info != 0:
             raise np.linalg.LinAlgError(f"singular chain Newton matrix (info={info})")
@@ -58,7 +57,8 @@ class BandedNewton:
             self.cap = np.linalg.inv(np.diag(1.0 / (c * low_s)) + self.low_u @ self.W[2::5])
 
     def _band_solve(self, rhs):
-        x, info = self._lapack.dgbtrs(self.lu, KKT_BAND, KKT_BAND, rhs, self.piv)
+        from scipy.linalg import lapack
+        x, info = lapack.dgbtrs(self.lu, KKT_BAND, KKT_BAND, rhs, self.piv)
         return x
 
     def rhs_of(self, b):
