@@ -128,7 +128,7 @@ def _fit_help(args):
 
 def _fit(args):
     from ..simulation import SimulationFailed
-    from . import fit_beat, fit_probe, fit_relaxation
+    from .fit import fit_beat, fit_probe, fit_relaxation
     from .data import DataError
 
     known = _known(args.known)
