@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="counterbend",
         description="Cross-linked filament bundles (flagella, cilia) in viscous fluid: "
                     "linear theory and nonlinear simulation.")
-    parser.add_argument("--version", action="version", version=f"counterbend {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     linear_cli.add_parser(sub)
 
@@ -150,6 +150,19 @@ UNIT_CHOICES = ("SI", "um-s-pN")
 
 class UserError(ValueError):
     """Bad command-line input (exit status 2)."""
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (reading the
+    package metadata costs every other command tens of milliseconds)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"counterbend {_version()}")
+        parser.exit()
 
 
 def _version():

@@ -18,10 +18,7 @@ from .profile import INTERVAL_METHODS, compute_intervals
 from .report import FitResult, build_result
 from ..simulation import N_MAX, check_count, check_real
 
-__all__ = ["fit_relaxation", "fit_probe", "fit_beat", "FitResult", "DataError", "ShapeData",
-           "read_relaxation", "read_probe", "read_beat", "shape_data", "RelaxationProblem",
-           "ProbeProblem", "BeatProblem", "estimate", "build_result", "compute_intervals",
-           "INTERVAL_METHODS"]
+__all__ = ["fit_relaxation", "fit_probe", "fit_beat"]
 
 
 def _data(data, reader, length):
