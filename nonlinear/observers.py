@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime
 import functools
 import math
+import os
 import shutil
 import sys
 import time
@@ -137,18 +138,23 @@ class FrameRecorder(Tracker):
 
 
 class ProgressBar(Tracker):
-    """One status line redrawn in place: simulated time, wall time, estimated remaining.
+    """One status line redrawn in place: a bar, simulated time, wall time, estimated
+    remaining.
 
     Quiet unless ``stream`` is a terminal (or ``force=True``), so logs and pipes stay clean.
-    Each redraw is ``\r`` + the line + clear-to-end-of-line (no stale characters), and the
-    line never reaches the terminal's width (queried at every redraw, so a resized window is
-    followed; ``columns`` fixes it): the bar shrinks first, then the least useful fields go.
+    Each redraw is ``\r`` + the line + clear-to-end-of-line (no stale characters).  The
+    line never reaches the terminal's width, which is asked for at every redraw (a resized
+    window is followed; ``columns`` fixes it): a line that wrapped would make the next
+    ``\r`` redraw on a new line.  As the width shrinks the fields shorten, least useful
+    first (the label of the remaining time, then the end time, then the wall time and
+    simulated time), and the bar keeps at least :attr:`MIN_BAR` cells (60 columns hold
+    every field but the remaining time's label); below that the bar goes, then the fields.
     """
 
     #: clear from the cursor to the end of the line (ANSI / VT100 "EL")
     CLEAR_EOL = "\x1b[K"
     #: narrowest bar worth drawing
-    MIN_BAR = 8
+    MIN_BAR = 5
 
     def __init__(self, stream=None, interval=0.25, force=False, width=28, columns=None):
         self.stream = stream if stream is not None else sys.stderr
@@ -164,32 +170,46 @@ class ProgressBar(Tracker):
         self.wall0 = time.perf_counter()
 
     def _columns(self):
+        """The terminal's width now: ``COLUMNS`` or the terminal of stdout
+        (shutil.get_terminal_size), else the terminal of our stream (stdout redirected
+        to a file while stderr shows the bar), else 80."""
         if self.columns is not None:
             return int(self.columns)
-        return shutil.get_terminal_size((80, 24)).columns
+        cols = shutil.get_terminal_size((0, 0)).columns
+        if cols <= 0:
+            try:
+                cols = os.get_terminal_size(self.stream.fileno()).columns
+            except (AttributeError, OSError, ValueError):
+                cols = 0
+        return cols if cols > 0 else 80
+
+    def _layouts(self, t, wall, frac):
+        """Field lists, richest first."""
+        eta = wall * (1 - frac) / frac if frac > 0 else math.nan
+        pct = f"{100 * frac:5.1f} %"
+        left = f"{eta:.1f} s" if math.isfinite(eta) else "?"
+        tt, t_now = f"t = {t:.4g} / {self.t1:.4g}", f"t = {t:.4g}"
+        wl = f"wall {wall:.1f} s"
+        return [[pct, tt, wl, f"remaining {left}"], [pct, tt, wl, f"{left} left"],
+                [pct, t_now, wl, f"{left} left"], [pct, t_now, f"{left} left"],
+                [pct, f"{left} left"], [pct]]
 
     def render(self, t, wall, status=None, columns=None):
         """The line (without ``\r`` and clear-to-EOL), at most ``columns - 1`` characters."""
         cols = int(columns) if columns is not None else self._columns()
         avail = max(cols - 1, 1)                     # the last column would wrap on some terminals
         frac = 0.0 if self.t1 <= self.t0 else min(max((t - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
-        eta = wall * (1 - frac) / frac if frac > 0 else math.nan
-        pct = f"{100 * frac:5.1f} %"
-        tt = f"t = {t:.4g} / {self.t1:.4g}"
-        wl = f"wall {wall:.1f} s"
-        rem = f"remaining {eta:.1f} s" if math.isfinite(eta) else "remaining ?"
         tail = [status] if status else []
-        layouts = [[pct, tt, wl, rem], [pct, tt, rem], [pct, rem], [pct]]
-        for k, fields in enumerate(layouts):
-            text = "  ".join(fields + tail)
-            if k == 0:
-                room = avail - len(text) - 3             # "[" + bar + "] "
-                if room >= self.MIN_BAR:
-                    w = min(self.width, room)
-                    return f"[{'#' * int(round(frac * w)):<{w}}] " + text
+        texts = ["  ".join(fields + tail) for fields in self._layouts(t, wall, frac)]
+        for text in texts:                           # with a bar: "[" + bar + "] " + text
+            room = avail - len(text) - 3
+            if room >= self.MIN_BAR:
+                w = min(self.width, room)
+                return f"[{'#' * int(round(frac * w)):<{w}}] " + text
+        for text in texts:                           # too narrow for a bar
             if len(text) <= avail:
                 return text
-        return (status or pct.strip())[:avail]       # too narrow for both: the status wins
+        return (status or texts[-1].strip())[:avail]     # too narrow for both: the status wins
 
     def _draw(self, line, end=""):
         self.stream.write("\r" + line + self.CLEAR_EOL + end)

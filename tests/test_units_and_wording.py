@@ -368,7 +368,12 @@ def _redraws(text):
     return [chunk.replace(ProgressBar.CLEAR_EOL, "").rstrip("\n") for chunk in text.split("\r") if chunk]
 
 
-@pytest.mark.parametrize("columns", [12, 30, 60, 100, 250])
+def _bar_cells(line):
+    """Cells of the bar at the start of a redraw (0: no bar)."""
+    return line.index("]") - 1 if line.startswith("[") and "]" in line else 0
+
+
+@pytest.mark.parametrize("columns", [12, 20, 40, 60, 80, 200])
 def test_progress_bar_fits_a_narrow_terminal(columns, monkeypatch):
     monkeypatch.setattr(shutil, "get_terminal_size",
                         lambda fallback=(80, 24): os.terminal_size((columns, 24)))
@@ -380,11 +385,48 @@ def test_progress_bar_fits_a_narrow_terminal(columns, monkeypatch):
     draws = _redraws(text)
     assert len(draws) >= 2
     for d in draws:
-        assert 0 < len(d) <= columns - 1, (columns, d)
+        assert 0 < len(d) <= columns - 1, (columns, d)     # never wraps: \r redraws in place
     assert text.count("\r") == text.count(ProgressBar.CLEAR_EOL)   # each redraw clears the rest
     assert "complete" in draws[-1] and ("100.0 %" in draws[-1] or columns < 20)
-    if columns >= 100:
-        assert draws[-1].startswith("[") and "remaining" in draws[-1] and "wall" in draws[-1]
+    if columns >= 20:                  # a bar of >= 5 cells while the run goes on
+        assert all(_bar_cells(d) >= 5 for d in draws[:-1]), draws
+    if columns >= 60:                  # ... and in the final line with its status
+        assert _bar_cells(draws[-1]) >= 5 and "t = " in draws[-1], draws[-1]
+    if columns >= 80:
+        assert "remaining" in draws[0] and "wall" in draws[0] and "/" in draws[0]
+
+
+def test_progress_bar_follows_a_resized_terminal(monkeypatch):
+    import types
+
+    widths, asked = [80, 30, 200, 45, 60, 20, 100], []
+
+    def size(fallback=(80, 24)):
+        asked.append(widths[len(asked) % len(widths)])
+        return os.terminal_size((asked[-1], 24))
+
+    monkeypatch.setattr(shutil, "get_terminal_size", size)
+    tty = _Tty()
+    bar = ProgressBar(stream=tty, interval=0.0)
+    bar.start(types.SimpleNamespace(t_start=0.0, t_span=(0.0, 31.4)))
+    for k in range(1, 7):
+        bar.progress(5.0 * k, 1.3 * k)
+    bar.finish("complete", None)
+    draws = _redraws(tty.getvalue())
+    assert len(draws) == len(asked) == 7            # the width is asked at every redraw
+    for d, cols in zip(draws, asked):
+        assert 0 < len(d) <= cols - 1, (cols, d)
+        assert _bar_cells(d) >= 5 or cols < 20, (cols, d)
+
+
+def test_progress_bar_is_off_unless_a_terminal(monkeypatch):
+    pipe = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", pipe)
+    default, to_pipe = ProgressBar(interval=0.0), ProgressBar(stream=io.StringIO(), interval=0.0)
+    assert not default.enabled and not to_pipe.enabled
+    simulate(BundleParameters(mu=10, gamma=0), Relaxation(duration=0.01), N=8, n_frames=3,
+             trackers=[default, to_pipe])
+    assert pipe.getvalue() == "" and to_pipe.stream.getvalue() == ""
 
 
 def test_progress_bar_layouts_shrink_in_order():
@@ -392,8 +434,23 @@ def test_progress_bar_layouts_shrink_in_order():
     bar.t0, bar.t1 = 0.0, 10.0
     wide = bar.render(5.0, 2.0)
     assert wide.startswith("[" + "#" * 14 + " " * 14 + "]") and "remaining 2.0 s" in wide
-    mid = bar.render(5.0, 2.0, columns=50)
-    assert len(mid) <= 49 and "remaining" in mid and not mid.startswith("[")
+    # narrower: the label of the remaining time goes first, then the end time, the wall
+    # time, the simulated time and the remaining time; the bar keeps >= 5 cells
+    markers = [lambda x: "remaining 2.0 s" in x,
+               lambda x: "2.0 s left" in x and "/ 10" in x,
+               lambda x: "wall 2.0 s" in x and "/" not in x,
+               lambda x: "t = 5  2.0 s left" in x and "wall" not in x,
+               lambda x: x.endswith("]  50.0 %  2.0 s left"),
+               lambda x: x.endswith("]  50.0 %")]
+    seen = []
+    for columns in range(90, 15, -1):
+        line = bar.render(5.0, 2.0, columns=columns)
+        assert len(line) <= columns - 1 and _bar_cells(line) >= 5, (columns, line)
+        layout = [k for k, is_it in enumerate(markers) if is_it(line)]
+        assert len(layout) == 1, line
+        if not seen or seen[-1] != layout[0]:
+            seen.append(layout[0])
+    assert seen == list(range(len(markers)))
     assert bar.render(5.0, 2.0, status="failed: x", columns=20) == " 50.0 %  failed: x"
     assert bar.render(5.0, 2.0, status="failed: something long", columns=20) == "failed: something l"
 
