@@ -83,10 +83,23 @@ class _Heavy:
             frames = f["frames"]
             for j in range(F):
                 g = frames.create_group(f"{len(self.times) + j:07d}")
-                g.create_dataset("position", data=positions[j])
+                _small_dataset(g, "position", positions[j])
                 for name in self.cell_fields:
-                    g.create_dataset(name, data=cells[name][j])
+                    _small_dataset(g, name, cells[name][j])
         self.times.extend(float(x) for x in t)
+
+
+def _small_dataset(group, name, data):
+    """``group.create_dataset(name, data=data)`` by h5py's low-level calls: the same bytes
+    in the file (contiguous layout, no timestamps) at a third of the time, which matters
+    at three datasets per frame."""
+    import h5py
+    data = np.ascontiguousarray(data)
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_obj_track_times(False)             # as h5py's create_dataset
+    ds = h5py.h5d.create(group.id, name.encode(), h5py.h5t.py_create(data.dtype, logical=True),
+                         h5py.h5s.create_simple(data.shape), dcpl=dcpl)
+    ds.write(h5py.h5s.ALL, h5py.h5s.ALL, data)
 
 
 def _cell_fields(fields):
