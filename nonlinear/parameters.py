@@ -25,9 +25,15 @@ def scalar(name, value, low=None, high=None, low_open=False, high_open=False):
                                                                       np.floating)):
         raise ValueError(f"{name} must be a real number, got {brief(value)}")
     try:
-        float(value)
+        v = float(value)
     except OverflowError:                      # an int beyond the float range
         value = math.inf if value > 0 else -math.inf
+    else:
+        # a finite value in range needs no array: check_scalar's verdict in a few
+        # comparisons (every run checks a dozen of these); failures get its message
+        if (math.isfinite(v) and (low is None or (v > low if low_open else v >= low))
+                and (high is None or (v < high if high_open else v <= high))):
+            return v
     return check_scalar(value, name, low, high, low_open, high_open)
 
 
