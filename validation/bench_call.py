@@ -36,7 +36,6 @@ import datetime
 import io
 import json
 import os
-import platform
 import pstats
 import statistics
 import subprocess
@@ -48,6 +47,7 @@ import warnings
 import numpy as np
 
 from counterbend.nonlinear import Actuation, BundleParameters, simulate
+from counterbend.validation.suite import machine_info
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_OUT = os.path.join(HERE, "results", "bench_call.md")
@@ -370,6 +370,64 @@ json.dump(dict(steps=steps, cache_loads=loads[1], cache_load_s=loads[0], code=co
 """
 
 
+#: (phase, module, attribute path) of a warm in-process `counterbend run` (part c)
+RUN_PHASES = [
+    ("whole command (cli.main)", "counterbend.nonlinear.cli", "main"),
+    ("parser", "counterbend.nonlinear.cli", "build_parser"),
+    ("scene file (TOML, checks)", "counterbend.nonlinear.scenefile", "load_scene_text"),
+    ("H5MD writer: open, lock, metadata", "counterbend.nonlinear.h5md", "H5MDWriter.__init__"),
+    ("H5MD writer: start (file laid out)", "counterbend.nonlinear.h5md", "H5MDWriter.start"),
+    ("H5MD writer: frames", "counterbend.nonlinear.h5md", "H5MDWriter.frames"),
+    ("H5MD writer: finish", "counterbend.nonlinear.h5md", "H5MDWriter.finish"),
+    ("XDMF writer: start", "counterbend.nonlinear.xdmf", "XDMFWriter.start"),
+    ("XDMF writer: frames", "counterbend.nonlinear.xdmf", "XDMFWriter.frames"),
+    ("XDMF writer: finish", "counterbend.nonlinear.xdmf", "XDMFWriter.finish"),
+    ("simulate: set-up (_Run.__init__ rest)", "counterbend.nonlinear.simulation", "_Run.__init__"),
+    ("simulate: model build", "counterbend.nonlinear.simulation", "scene_model"),
+    ("simulate: linear start", "counterbend.nonlinear.simulation", "scene_initial_state"),
+    ("simulate: integrate rest (loop, steps)", "counterbend.nonlinear.simulation",
+     "_Run.integrate"),
+    ("simulate: recording (observe)", "counterbend.nonlinear.simulation", "observe"),
+    ("simulate: finish rest (result, analysis)", "counterbend.nonlinear.simulation",
+     "_Run.finish"),
+    ("summary (report.summary_lines, linear theory)", "counterbend.nonlinear.cli", "_summary"),
+]
+
+
+def warm_run_phases(repeats=5):
+    """Exclusive CPU per phase of `counterbend run` called in-process after a first
+    call (kernels loaded): what is left once the process has started."""
+    from counterbend.nonlinear import cli
+    with tempfile.TemporaryDirectory() as tmp:
+        here = os.getcwd()
+        os.chdir(tmp)
+        try:
+            def once():
+                with open(os.devnull, "w") as null:
+                    old, sys.stdout, sys.stderr = (sys.stdout, sys.stderr), null, null
+                    try:
+                        cli.main(["run", "--force"])
+                    finally:
+                        sys.stdout, sys.stderr = old
+            once()
+            per = []
+            for _ in range(repeats):
+                pt = _PhaseTimer()
+                for label, module, path in RUN_PHASES:
+                    pt.wrap(label, module, path)
+                try:
+                    once()
+                finally:
+                    pt.restore()
+                per.append(pt)
+        finally:
+            os.chdir(here)
+    rows = [dict(phase=label, cpu_ms=med([p.cpu.get(label, 0) for p in per]) / 1e6,
+                 calls=per[0].calls.get(label, 0)) for label, _, _ in RUN_PHASES
+            if label in per[0].cpu]
+    return dict(rows=rows, absent=per[0].absent, repeats=repeats)
+
+
 def _bytecode_env(tmp):
     """The environment with Python's bytecode cached (in ``tmp``), as after an install:
     pip writes .pyc files, while this session's PYTHONDONTWRITEBYTECODE=1 would make every
@@ -407,7 +465,9 @@ def part_c(repeats):
     wall = {k: med([w for _, w in v]) for k, v in times.items()}
     steps = [dict(stage=st["stage"], cpu_s=med([s["steps"][i]["cpu_s"] for s in stages]))
              for i, st in enumerate(stages[0]["steps"])]
+    warm = warm_run_phases()
     return dict(repeats=repeats, cpu_s=cpu, wall_s=wall, ratio_cpu=cpu["run"] / cpu["bare"],
+                warm=warm,
                 ratio_wall=wall["run"] / wall["bare"], floor_ratio=cpu["floor"] / cpu["bare"],
                 command="counterbend run --force", stages=steps,
                 cache_loads=stages[0]["cache_loads"],
@@ -422,17 +482,20 @@ from numba.core import event
 
 records, stack = [], []
 
+def name(ev):
+    d = ev.data["dispatcher"]
+    return f"{d.py_func.__module__}.{d.py_func.__qualname__}"
+
 class Compiles(event.Listener):
     def on_start(self, ev):
-        stack.append([time.process_time(), time.perf_counter(), 0.0, 0.0])
+        stack.append([time.process_time(), time.perf_counter(), 0.0, 0.0, name(ev)])
 
     def on_end(self, ev):
-        c0, w0, cc, cw = stack.pop()
+        c0, w0, cc, cw, kernel = stack.pop()
         dc, dw = time.process_time() - c0, time.perf_counter() - w0
-        d = ev.data["dispatcher"]
-        records.append(dict(kernel=f"{d.py_func.__module__}.{d.py_func.__qualname__}",
-                            signature=str(ev.data["args"]), cpu_s=dc - cc, wall_s=dw - cw,
-                            cpu_incl_s=dc, depth=len(stack)))
+        records.append(dict(kernel=kernel, signature=str(ev.data["args"]), cpu_s=dc - cc,
+                            wall_s=dw - cw, cpu_incl_s=dc, depth=len(stack),
+                            parent=stack[-1][4] if stack else None))
         if stack:
             stack[-1][2] += dc
             stack[-1][3] += dw
@@ -469,6 +532,15 @@ def part_d():
         k["specialisations"] += 1
         k["cpu_s"] += r["cpu_s"]
         k["wall_s"] += r["wall_s"]
+    for r in recs:                  # the counterbend kernel whose compile pulled r in
+        k, parent = r, r["parent"]
+        while parent is not None and not k["kernel"].startswith("counterbend"):
+            k = next((q for q in recs if q["kernel"] == parent), None)
+            parent = k["parent"] if k else None
+        r["for"] = k["kernel"] if k and k["kernel"].startswith("counterbend") else None
+    for k in by_kernel.values():
+        k["pulled_in_by"] = sorted({r["for"] for r in recs if r["kernel"] == k["kernel"]
+                                    and r["for"] and r["for"] != k["kernel"]})
     kernels = sorted(by_kernel.values(), key=lambda k: -k["cpu_s"])
     own = [r for r in recs if r["kernel"].startswith("counterbend")]
     lib = [r for r in recs if not r["kernel"].startswith("counterbend")]
@@ -488,30 +560,18 @@ def part_d():
 # the report
 # ---------------------------------------------------------------------------
 def machine():
-    model = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    """The validation suite's stamp (CPU model, cores, load, versions, commit) and what
+    this report adds: the usable cores, h5py, the short commit."""
+    import h5py
+    info = machine_info()
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count()
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
-                                capture_output=True, text=True).stdout.strip() or "unknown"
-    except OSError:
-        commit = "unknown"
-    import h5py
-    import numba
-    return dict(cpu=model, cores=os.cpu_count(), usable_cores=usable,
-                load=os.getloadavg() if hasattr(os, "getloadavg") else None,
-                python=platform.python_version(), numpy=np.__version__, numba=numba.__version__,
-                h5py=h5py.__version__, commit=commit,
+    commit = (info["git_commit"] or "unknown")[:7] + ("+changes" if info["git_dirty"] else "")
+    return dict(cpu=info["cpu"] or "unknown", cores=info["cpu_count"], usable_cores=usable,
+                load=info["load_average_start"], python=info["python"], numpy=info["numpy"],
+                numba=info["numba"], h5py=h5py.__version__, commit=commit,
                 date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
 
 
@@ -608,7 +668,15 @@ def markdown(res, argv):
         for st in c["stages"]:
             L.append(f"| {st['stage']} | {st['cpu_s'] * 1e3:.0f} |")
         L += [f"| (in the run: {c['cache_loads']} kernel specialisations loaded from the cache) "
-              f"| {c['cache_load_s'] * 1e3:.0f} |", ""]
+              f"| {c['cache_load_s'] * 1e3:.0f} |", "",
+              f"The same command called again in one process (kernels loaded), exclusive CPU "
+              f"per phase, medians of {c['warm']['repeats']}:", "",
+              "| phase | CPU ms | calls |", "|---|---|---|"]
+        for r in sorted(c["warm"]["rows"], key=lambda r: -r["cpu_ms"]):
+            L.append(f"| {r['phase']} | {r['cpu_ms']:.1f} | {r['calls']} |")
+        if c["warm"]["absent"]:
+            L += ["", "Not found (moved or renamed): " + ", ".join(c["warm"]["absent"])]
+        L.append("")
     if "d" in res:
         d = res["d"]
         L += ["## d. First compile after install", "",
@@ -627,10 +695,13 @@ def markdown(res, argv):
               f"compiled for them (overloads: array allocation, string formatting of error "
               f"messages, ...) {d['lib_cpu_s']:.1f} s ({d['lib_specialisations']} "
               f"specialisations).", "",
-              "| kernel | specialisations | CPU s | wall s |", "|---|---|---|---|"]
+              "| kernel | specialisations | CPU s | wall s | compiled for |", "|---|---|---|---|---|"]
         for k in d["kernels"]:
+            users = ", ".join(u.replace("counterbend.nonlinear.", "") for u in k["pulled_in_by"][:3])
+            more = len(k["pulled_in_by"]) - 3
             L.append(f"| `{k['kernel'].replace('counterbend.nonlinear.', '')}` | "
-                     f"{k['specialisations']} | {k['cpu_s']:.2f} | {k['wall_s']:.2f} |")
+                     f"{k['specialisations']} | {k['cpu_s']:.2f} | {k['wall_s']:.2f} | "
+                     f"{users}{f' (+{more})' if more > 0 else ''} |")
         multi = [r for r in d["specialisation_list"]
                  if by_count(d["specialisation_list"], r["kernel"]) > 1]
         if multi:
