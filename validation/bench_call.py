@@ -586,7 +586,7 @@ def markdown(res, argv):
          f"{', '.join(f'{x:.2f}' for x in m['load_start'])} at the start, "
          f"{', '.join(f'{x:.2f}' for x in m['load_end'])} at the end. Python {m['python']}, "
          f"numpy {m['numpy']}, numba {m['numba']}, h5py {m['h5py']}; commit {m['commit']}.", "",
-         f"Command: `python validation/bench_call.py {' '.join(argv)}`".rstrip() + ". Case: "
+         f"Command: `{' '.join(['python validation/bench_call.py', *argv])}`. Case: "
          "actuation, mu = 100, gamma = 0, Sp = 4, A = 0.4362 rad, start linear, rtol 1e-6, "
          "atol 1e-8, method auto (CompiledBDF); medians of alternating repeats; CPU time "
          "(process_time, or user + system of a child process) unless marked wall.", ""]
@@ -649,7 +649,7 @@ def markdown(res, argv):
         if ph["absent"]:
             L += ["", "Not found (moved or renamed): " + ", ".join(ph["absent"])]
         L += ["", "cProfile of one-beat calls (defaults), by own time:", "", "```",
-              b["profile"], "```", ""]
+              _short_paths(b["profile"]), "```", ""]
     if "c" in res:
         c = res["c"]
         label = {"run": f"`{c['command']}` (shipped actuation scene, kernels cached)",
@@ -713,6 +713,14 @@ def markdown(res, argv):
     return "\n".join(L) + "\n"
 
 
+def _short_paths(text):
+    """Profile lines with the tree's and the interpreter's folders left out."""
+    import numpy
+    for folder in (os.path.dirname(HERE), os.path.dirname(os.path.dirname(numpy.__file__))):
+        text = text.replace(folder + os.sep, "")
+    return text
+
+
 def by_count(recs, kernel):
     return sum(1 for r in recs if r["kernel"] == kernel)
 
@@ -727,10 +735,19 @@ def main(argv=None):
                     help="fresh processes of each kind in part c (default 7)")
     ap.add_argument("--quick", action="store_true", help="3 repeats, 3 processes")
     ap.add_argument("--out", default=DEFAULT_OUT, help="Markdown report (JSON beside it)")
+    ap.add_argument("--render", metavar="JSON",
+                    help="only write the Markdown report of an earlier run's JSON")
     args = ap.parse_args(argv)
+    if args.render:
+        with open(args.render) as fh:
+            res = json.load(fh)
+        with open(args.out, "w") as fh:
+            fh.write(markdown(res, res.get("argv", [])))
+        print(f"written {args.out}")
+        return 0
     if args.quick:
         args.repeats, args.process_repeats = 3, 3
-    res = {"machine": machine()}
+    res = {"machine": machine(), "argv": argv}
     res["machine"]["load_start"] = res["machine"].pop("load")
     if "a" in args.parts:
         res["a"] = part_a(args.repeats)
