@@ -1,7 +1,7 @@
 """The whole call, not only the integrator: the targets of issue 22, measured in one run.
 
     python validation/bench_call.py [--parts a b c d] [--repeats 9] [--quick]
-        [--out validation/results/bench_call.md]
+        [--baseline-tree DIR] [--out validation/results/bench_call.md] [--render JSON]
 
 The case is the paper's (actuation, mu = 100, gamma = 0, Sp = 4, A = 0.4362 rad, from the
 linear periodic solution, rtol 1e-6, atol 1e-8, method auto = CompiledBDF), called as a
@@ -437,7 +437,10 @@ def _bytecode_env(tmp):
     return env
 
 
-def part_c(repeats):
+def part_c(repeats, baseline=None):
+    """``baseline``: a folder holding another tree as ``counterbend/linear`` and
+    ``counterbend/nonlinear`` (e.g. ``git archive COMMIT linear nonlinear`` unpacked in
+    ``DIR/counterbend``), run from PYTHONPATH beside this tree's command."""
     with tempfile.TemporaryDirectory() as tmp:
         env = _bytecode_env(tmp)
         nobc = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
@@ -447,6 +450,10 @@ def part_c(repeats):
         kinds = {"run": (run, env), "bare": (BARE, env),
                  "floor": ([sys.executable, "-c", FLOOR, tmp], env),
                  "run, no bytecode cache": (run, nobc)}
+        if baseline:
+            kinds["run, baseline tree"] = ([sys.executable, "-m", "counterbend.nonlinear.cli",
+                                            "run", "--force"],
+                                           dict(env, PYTHONPATH=os.path.abspath(baseline)))
         for cmd, e in kinds.values():              # kernels and bytecode cached, file there
             _process(cmd, tmp, e)
         times = {k: [] for k in kinds}
@@ -469,7 +476,7 @@ def part_c(repeats):
     return dict(repeats=repeats, cpu_s=cpu, wall_s=wall, ratio_cpu=cpu["run"] / cpu["bare"],
                 warm=warm,
                 ratio_wall=wall["run"] / wall["bare"], floor_ratio=cpu["floor"] / cpu["bare"],
-                command="counterbend run --force", stages=steps,
+                command="counterbend run --force", stages=steps, baseline=baseline,
                 cache_loads=stages[0]["cache_loads"],
                 cache_load_s=med([s["cache_load_s"] for s in stages]))
 
@@ -656,10 +663,12 @@ def markdown(res, argv):
                  "bare": '`python -c "import numpy, h5py, numba"`',
                  "floor": "the same imports + one cached `@numba.njit` call (numba's floor)",
                  "run, no bytecode cache": f"`{c['command']}` with PYTHONDONTWRITEBYTECODE=1 "
-                                           "(every process recompiles counterbend's sources)"}
+                                           "(every process recompiles counterbend's sources)",
+                 "run, baseline tree": f"`{c['command']}` of the baseline tree "
+                                       f"{c.get('baseline')}"}
         L += ["## c. `counterbend run` against the bare imports", "",
               "| process | CPU s | wall s | CPU / bare |", "|---|---|---|---|"]
-        for k in ("run", "bare", "floor", "run, no bytecode cache"):
+        for k in [k for k in label if k in c["cpu_s"]]:
             L.append(f"| {label[k]} | {c['cpu_s'][k]:.3f} | {c['wall_s'][k]:.3f} | "
                      f"{c['cpu_s'][k] / c['cpu_s']['bare']:.2f} |")
         L += ["", f"({c['repeats']} fresh processes of each kind, alternating; Python's bytecode "
@@ -734,6 +743,9 @@ def main(argv=None):
     ap.add_argument("--process-repeats", type=int, default=7,
                     help="fresh processes of each kind in part c (default 7)")
     ap.add_argument("--quick", action="store_true", help="3 repeats, 3 processes")
+    ap.add_argument("--baseline-tree", metavar="DIR",
+                    help="part c also runs the tree in DIR/counterbend/{linear,nonlinear} "
+                         "(from PYTHONPATH), e.g. an earlier commit's git archive")
     ap.add_argument("--out", default=DEFAULT_OUT, help="Markdown report (JSON beside it)")
     ap.add_argument("--render", metavar="JSON",
                     help="only write the Markdown report of an earlier run's JSON")
@@ -757,7 +769,7 @@ def main(argv=None):
         print("b", json.dumps({k: v for k, v in res["b"].items() if k in ("default", "none")}),
               flush=True)
     if "c" in args.parts:
-        res["c"] = part_c(args.process_repeats)
+        res["c"] = part_c(args.process_repeats, args.baseline_tree)
         print("c", json.dumps(res["c"]), flush=True)
     if "d" in args.parts:
         res["d"] = part_d()
