@@ -4,6 +4,7 @@ linear theory over mu, gamma, Sp and the base amplitude A, drawn as maps with th
 
     python validation/atlas.py [--out validation/figures] [--results atlas.nc]
         [--workers 2 | --scheduler local:2] [--compare OTHER.nc] [--n-sp 13 --n-amp 13] [--N 40]
+        [--write [FILE]]
 
 runs ``counterbend sweep`` machinery (the same sweep file is written beside the results,
 ``counterbend sweep atlas.toml -o atlas.nc`` reruns it), times it, and writes
@@ -26,6 +27,8 @@ import sys
 import time
 
 import numpy as np
+
+from counterbend.validation._record import add_write_option, write_results
 
 MUS = (0.0, 10.0, 100.0, 1000.0)
 GAMMAS = (0.0, 0.5, 1.0)
@@ -197,6 +200,7 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--compare", metavar="OTHER.nc")
     ap.add_argument("--no-figure", action="store_true")
+    add_write_option(ap, "atlas")
     args = ap.parse_args(argv)
     text = sweep_text(n_sp=args.n_sp, n_amp=args.n_amp, N=args.N)
     toml = os.path.splitext(args.results)[0] + ".toml"
@@ -218,9 +222,19 @@ def main(argv=None):
             return 1
     if not args.no_figure:
         os.makedirs(args.out, exist_ok=True)
-        print(draw(args.results, os.path.join(args.out, "atlas.png"), wall, store.backend_name))
+        png = draw(args.results, os.path.join(args.out, "atlas.png"), wall, store.backend_name)
+        print(png)
+        if args.write:
+            with open(os.path.splitext(png)[0] + ".txt") as fh:
+                caption = fh.read().splitlines()
+            write_results(args.write, "The atlas of where the linear theory holds", script=__file__,
+                          argv=argv, data=dict(cases=done + failed + missing, complete=done,
+                                               failed=failed, missing=missing, wall_s=wall,
+                                               backend=store.backend_name, caption=caption),
+                          settings=caption[1], body=f"![atlas]({os.path.relpath(png, os.path.dirname(os.path.abspath(args.write)))})\n\n"
+                          + "\n".join(f"- {line}" for line in caption[2:]))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

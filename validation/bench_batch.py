@@ -22,10 +22,12 @@ time per problem, their ratio, and the largest difference of Upsilon_x between t
 (the same steps are taken: round-off).
 
     python validation/bench_batch.py [--N 40] [--repeats 5] [--problems 64] [--fit] [--sweep]
+        [--write [FILE]]
 """
 import argparse
 import itertools
 import os
+import sys
 import tempfile
 import time
 import warnings
@@ -40,6 +42,7 @@ from counterbend.nonlinear.fitting.models import BeatProblem, RelaxationProblem
 from counterbend.nonlinear.fitting.synthetic import beat_data, relaxation_data
 from counterbend.nonlinear.observers import OBSERVABLES
 from counterbend.nonlinear.sweep import load_sweep_text, run_sweep
+from counterbend.validation._record import add_write_option, write_results
 
 SWEEP = """base = "actuation"
 [axes]
@@ -79,6 +82,7 @@ def main(argv=None):
     ap.add_argument("--sweep", action="store_true")
     ap.add_argument("--fit", action="store_true")
     ap.add_argument("--workers", type=int, default=1)
+    add_write_option(ap, "bench_batch")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     bundles, scenes = problems(args.problems)
@@ -99,6 +103,7 @@ def main(argv=None):
           "shared machine: batch and loop alternate)")
     print(f"{'task':>9} {'batch ms/problem':>17} {'loop ms/problem':>16} {'ratio':>6} "
           f"{'max |dUpsilon_x|':>17} {'failed':>6}")
+    rows = []
     for name, (batched, loop) in runs.items():
         batched(), loop()                       # compile / load the caches
         tb, tl = [], []
@@ -111,10 +116,27 @@ def main(argv=None):
         mb, ml = np.median(tb), np.median(tl)
         print(f"{name:>9} {1e3 * mb:17.3f} {1e3 * ml:16.3f} {ml / mb:6.2f} {diff:17.2e} "
               f"{len(res_b.failed):6d}", flush=True)
+        rows.append(dict(task=name, batch_ms=1e3 * mb, loop_ms=1e3 * ml, ratio=ml / mb,
+                         max_difference=diff, unit="problem"))
     if args.fit:
-        fit(args)
+        rows += fit(args)
     if args.sweep:
-        sweep(args)
+        rows += sweep(args)
+    if args.write:
+        write_results(
+            args.write, "Batches against a loop of single calls", script=__file__, argv=argv,
+            data=rows,
+            settings=f"{B} actuation problems (mu in {{0, 10, 100, 1000}} x gamma in {{0, 0.5}} x Sp in "
+                     f"{{2, 4, 6, 8}} x A in {{0.05, 0.4362}}), N = {N}, {METHOD} both ways, batch and "
+                     f"loop alternating, medians of {args.repeats} (wall clock). simulate: one beat "
+                     "from the linear start, 2 frames; periodic: the periodic state, tol 1e-7; "
+                     "fit: one finite-difference Jacobian of a fit, its columns as one batch or one "
+                     f"at a time; sweep: the 64 cases by run_sweep, batch size 16 against 1, "
+                     f"{args.workers} worker(s).",
+            body="| task | batch ms | loop ms | loop / batch | max difference |\n|---|---|---|---|---|\n"
+                 + "\n".join(f"| {r['task']} (per {r['unit']}) | {r['batch_ms']:.3g} | "
+                              f"{r['loop_ms']:.3g} | {r['ratio']:.2f} | {r['max_difference']:.1e} |"
+                              for r in rows))
 
 
 def _fit_problems():
@@ -133,6 +155,7 @@ def _fit_problems():
 
 def fit(args):
     """Jacobian columns in one batch against one at a time (same run, alternating)."""
+    rows = []
     for name, problem, p, N in _fit_problems():
         x = problem.to_x(p)
         _, hi = problem.bounds()
@@ -158,6 +181,9 @@ def fit(args):
         print(f"{'fit ' + name:>14} Jacobian ({x.size} columns): batch {1e3 * mb:.1f} ms, "
               f"one at a time {1e3 * ml:.1f} ms, ratio {ml / mb:.2f}, max |dJ| {diff:.1e}",
               flush=True)
+        rows.append(dict(task=f"fit {name}: Jacobian of {x.size} columns", batch_ms=1e3 * mb,
+                         loop_ms=1e3 * ml, ratio=ml / mb, max_difference=diff, unit="Jacobian"))
+    return rows
 
 
 def sweep(args):
@@ -180,7 +206,9 @@ def sweep(args):
         mb, ml = np.median(tb), np.median(tl)
         print(f"{'sweep':>9} {1e3 * mb:17.3f} {1e3 * ml:16.3f} {ml / mb:6.2f} "
               f"{'(' + str(B) + ' cases, ' + str(args.workers) + ' workers)':>24}", flush=True)
+    return [dict(task="sweep", batch_ms=1e3 * mb, loop_ms=1e3 * ml, ratio=ml / mb,
+                 max_difference=float("nan"), unit="case")]
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -18,6 +18,7 @@ the earlier scipy-based ChainBDF is in the README (measured at commit d6e5172).
 
     python validation/bench_compiled.py [--N 40 80 320 1000] [--repeats 7] [--cold]
         [--methods ChainBDF CompiledBDF] [--clock wall|cpu] [--periodic-repeats 1]
+        [--write [FILE]]
 """
 import argparse
 import math
@@ -30,6 +31,7 @@ import numpy as np
 
 from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
 from counterbend.nonlinear.solvers import StiffIntegrator
+from counterbend.validation._record import add_write_option, write_results
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from bench_nonlinear import AMPLITUDE, SP, tip_reference_amplitude  # noqa: E402
@@ -57,6 +59,27 @@ def cold_start(method, repeats=5):
     return float(np.median(walls)), float(np.median(cpus))
 
 
+def markdown(records, cold, methods):
+    """The per-beat table (one row per mu and N) and the cold-start lines."""
+    others = [m for m in methods if m != REFERENCE]
+    head = (["μ", "N", "error"] + [f"ms/beat {m}" for m in methods]
+            + [f"{m}/{REFERENCE}" for m in others]
+            + ["ms to periodic", "steps", "nfev", "nlu"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in records:
+        lines.append("| " + " | ".join(
+            [f"{r['mu']:g}", str(r["N"]), f"{r['error']:.2e}"]
+            + [f"{1e3 * r['s_per_beat'][m]:.3g}" for m in methods]
+            + [f"{r['s_per_beat'][m] / r['s_per_beat'][REFERENCE]:.1f}" for m in others]
+            + [f"{1e3 * r['s_periodic']:.3g}", str(r["steps"]), str(r["nfev"]), str(r["nlu"])]) + " |")
+    for mu, p in sorted({(r["mu"], r["exponent"]) for r in records if r.get("exponent") is not None}):
+        lines.append(f"\n{REFERENCE}, μ = {mu:g}: cost per beat ~ N^p, p = {p:.2f}")
+    for m, (wall, cpu) in cold.items():
+        lines.append(f"\nCold start to the end of the first beat (N = 40, {m}, numba cache warm, "
+                     f"import included; medians of 5 fresh processes): {wall:.2f} s wall, {cpu:.2f} s CPU")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, nargs="+", default=[40, 80, 320, 1000])
@@ -68,15 +91,17 @@ def main(argv=None):
     ap.add_argument("--cold", action="store_true")
     ap.add_argument("--periodic-repeats", type=int, default=1,
                     help="find_periodic runs per row (median; the clock as --clock)")
+    add_write_option(ap, "bench_compiled")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     methods = list(dict.fromkeys(args.methods + [REFERENCE]))
     for m in methods:       # compile / load the caches outside the timings
         simulate(BundleParameters(Sp=SP), Actuation(amplitude=AMPLITUDE, periods=1), N=20,
                  n_frames=2, method=m)
+    records, cold = [], {}
     if args.cold:
         for m in methods:
-            wall, cpu = cold_start(m)
+            wall, cpu = cold[m] = cold_start(m)
             print(f"cold start to the first beat, {m}: {wall:.3f} s wall, {cpu:.3f} s CPU "
                   f"(medians of 5 fresh processes)", flush=True)
     others = [m for m in methods if m != REFERENCE]
@@ -127,11 +152,27 @@ def main(argv=None):
                   + " ".join(f"{med[m] / med[REFERENCE]:16.1f}" for m in others)
                   + f" {wall_per:10.4f} {info['wall_s']:10.4f} {st.steps:5d} {st.nfev:5d} "
                   f"{st.nlu:4d}", flush=True)
+            records.append(dict(mu=mu, N=N, error=err[REFERENCE], errors=err, s_per_beat=med,
+                                s_periodic=wall_per, s_shooting=info["wall_s"], steps=st.steps,
+                                nfev=st.nfev, nlu=st.nlu, exponent=None))
         if len(rows) > 1:
             slope = np.polyfit(np.log([r[0] for r in rows]), np.log([r[1] for r in rows]), 1)[0]
             print(f"  {REFERENCE} cost exponent over N = {rows[0][0]}..{rows[-1][0]}: "
                   f"p = {slope:.2f}", flush=True)
+            for r in records[-len(rows):]:
+                r["exponent"] = float(slope)
     print("(* : the methods' errors differ)")
+    if args.write:
+        write_results(
+            args.write, f"{' against '.join(methods)}: cost per beat", script=__file__, argv=argv,
+            data=dict(records=records, cold_start=cold), body=markdown(records, cold, methods),
+            settings=f"Actuation Sp = {SP:g}, A = {AMPLITUDE:g}, gamma = 0; one beat from the "
+                     f"periodic state, rtol {args.rtol:g}, the methods timed alternately, medians "
+                     f"of {args.repeats}; clock: {args.clock} ("
+                     + ("CPU time of the step loop alone" if args.clock == "cpu"
+                        else "wall time of simulate's step loop") + "). Error: the tip segment's "
+                     "first-harmonic amplitude against the linear theory. ms to periodic: "
+                     "find_periodic from the linear start.")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ loop of ``simulate`` / ``find_periodic`` calls, which :func:`loop_simulate_compa
 and :func:`loop_periodic_companions` keep as the reference (tests/test_error_estimate.py
 checks that both give the very same numbers).
 
-    python validation/bench_error_estimate.py [--N 80] [--repeats 9] [--sweep 16]
+    python validation/bench_error_estimate.py [--N 80] [--repeats 9] [--sweep 16] [--write [FILE]]
 
 Times, medians of ``--repeats``, batch and loop alternating in one run (the machine is
 shared: compare the ratios, not the absolute times):
@@ -37,6 +37,7 @@ from counterbend.nonlinear.batch import companion_runs, periodic_companions, sim
 from counterbend.nonlinear.errorbars import scene_family
 from counterbend.nonlinear.stops import RunStatus
 from counterbend.nonlinear.units import ParameterWarning
+from counterbend.validation._record import add_write_option, write_results
 
 __all__ = ["loop_periodic_companions", "loop_simulate_companions", "main"]
 
@@ -119,6 +120,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--sweep", type=int, default=0, metavar="K",
                     help="also K problems' companions in one call against K loops")
+    add_write_option(ap, "bench_error_estimate")
     args = ap.parse_args(argv)
     N = args.N
     levels = [N // 4, N // 2]
@@ -152,12 +154,14 @@ def main(argv=None):
     tw, tp = _median_pair(whole_s, plain_s, args.repeats)
     print(f"{'simulate(error_estimate=True) whole call':58s} {1e3 * tw:8.2f} ms   "
           f"(plain run at N {1e3 * tp:.2f} ms: the estimate costs {tw / tp:.2f}x)")
+    whole = [("simulate, one beat", tw, tp)]
     whole_p = lambda: find_periodic(PAPER, beat, N=N, n_frames=2,  # noqa: E731
                                     error_estimate=True)
     plain_p = lambda: simulation.find_periodic(PAPER, beat, N=N, n_frames=2)  # noqa: E731
     tw, tp = _median_pair(whole_p, plain_p, args.repeats)
     print(f"{'find_periodic(error_estimate=True) whole call':58s} {1e3 * tw:8.2f} ms   "
           f"(plain at N {1e3 * tp:.2f} ms: the estimate costs {tw / tp:.2f}x)")
+    whole.append(("find_periodic", tw, tp))
     if args.sweep:
         K = args.sweep
         bundles = [BundleParameters(mu=100.0, gamma=0.0, Sp=float(sp))
@@ -168,8 +172,21 @@ def main(argv=None):
             lambda: [loop_periodic_companions(b, beat, levels, 1e-9, 1e-11, 1e-7, 0)
                      for b in bundles], max(1, args.repeats // 3))
         row(f"periodic route: {K} problems' companions, per problem", tb / K, tl / K)
+    if args.write:
+        write_results(
+            args.write, "Error bars: cost", script=__file__, argv=argv,
+            data=dict(companions=rows, whole=whole),
+            settings=f"The paper's case (mu = 100, gamma = 0, Sp = 4, A = {A:g}), N = {N} (levels "
+                     f"{levels} and {levels[0]} at tenfold tighter tolerances), wall clock, "
+                     f"medians of {args.repeats}, the two ways alternating.",
+            body="| call | with `error_estimate=True` (ms) | plain run at N (ms) | ratio |\n"
+                 "|---|---|---|---|\n"
+                 + "\n".join(f"| `{n}` | {1e3 * a:.3g} | {1e3 * b:.3g} | {a / b:.2f} |" for n, a, b in whole)
+                 + "\n\nThe coarse levels alone, one batch call against a loop of single calls:\n\n"
+                 "| companions | batch (ms) | loop (ms) | loop / batch |\n|---|---|---|---|\n"
+                 + "\n".join(f"| {n} | {1e3 * a:.3g} | {1e3 * b:.3g} | {b / a:.2f} |" for n, a, b in rows))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

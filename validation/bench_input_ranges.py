@@ -2,6 +2,7 @@
 
     python -m counterbend.validation.bench_input_ranges            # all (~5 min)
     python -m counterbend.validation.bench_input_ranges mu         # one part: mu | Sp | N
+    python -m counterbend.validation.bench_input_ranges --write    # also validation/results/bench_input_ranges.md
 
 mu : Upsilon_x of a small-amplitude actuation (A = 0.05, start "linear", one beat,
      gamma = 0, Sp = 4, rtol 1e-8) against the linear theory for mu = 1e10..1e14:
@@ -15,6 +16,7 @@ N  : relaxation (mu = 100, gamma = 0.5, arc 1, t = 0.01) at N = 1000..20000: ste
 """
 import argparse
 import math
+import sys
 import time
 import tracemalloc
 import warnings
@@ -23,6 +25,7 @@ from counterbend.linear import propulsive_force
 from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
 from counterbend.nonlinear import parameters as _par
 from counterbend.nonlinear import simulation as _sim
+from counterbend.validation._record import add_write_option, write_results
 
 
 def _upsilon(N, mu, Sp, start="linear", A=0.05):
@@ -86,16 +89,33 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("parts", nargs="*", metavar="PART",
                     help="mu, Sp or N (default: all three, ~5 min)")
+    add_write_option(ap, "bench_input_ranges")
     args = ap.parse_args(argv)
     for part in args.parts:           # (choices= refuses an empty list on Python 3.11)
         if part not in ("mu", "Sp", "N"):
             ap.error(f"PART must be mu, Sp or N, got {part!r}")
     warnings.simplefilter("ignore")
+    tables = {}
     for part in args.parts or ["mu", "Sp", "N"]:
+        tables[part] = []
         for row in {"mu": bench_mu, "Sp": bench_sp, "N": bench_n}[part]():
+            tables[part].append(row)
             print(part, " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                  for k, v in row.items()), flush=True)
+    if args.write:
+        body = []
+        for part, rows in tables.items():
+            keys = list(rows[0])
+            body += [f"**{part}**", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+            body += ["| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v)
+                                       for v in r.values()) + " |" for r in rows] + [""]
+        write_results(args.write, "Where runs stop being meaningful (the input ranges)",
+                      script=__file__, argv=argv, data=tables, body="\n".join(body),
+                      settings="mu and Sp: Upsilon_x of one beat (A = 0.05, start linear, gamma = 0, "
+                               "rtol 1e-8) against the linear theory, the range checks lifted; "
+                               "N: a relaxation (mu = 100, gamma = 0.5, arc 1, t = 0.01), wall "
+                               "seconds and the tracemalloc peak.")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -1,7 +1,7 @@
 """Benchmark of the linear theory: Upsilon_x on a 100 x 100 (mu, gamma) grid at 50 Sp values,
 and the sign map of its extremum with the separatrix (paper Fig. 5).
 
-    python validation/bench_linear.py [--repeats 5] [--json PATH]
+    python validation/bench_linear.py [--repeats 5] [--json PATH] [--write [FILE]]
 
 Reports medians over repeats (the machine is shared: 2 cores).  BLAS is limited to one
 thread (the 3x3 batched solves are tiny; thread pools only add contention).
@@ -16,6 +16,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from counterbend.linear import extremum_sign_map, propulsive_force
+from counterbend.validation._record import add_write_option, write_results
 
 
 def grid_eval():
@@ -36,12 +37,13 @@ def timed(fn, repeats):
     return (statistics.median(times) if times else float("nan")), times, out
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--map-repeats", type=int, default=1)
     ap.add_argument("--json", help="write the figures to this JSON file")
-    args = ap.parse_args()
+    add_write_option(ap, "bench_linear")
+    args = ap.parse_args(argv)
     with threadpool_limits(1):
         grid_eval()                                      # warm-up (imports, caches)
         t_grid, all_grid, u = timed(grid_eval, args.repeats)
@@ -60,6 +62,16 @@ def main():
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rec, fh, indent=2)
+    if args.write:
+        write_results(
+            args.write, "Linear theory: speed", script=__file__, argv=argv,
+            settings=f"Wall-clock seconds, BLAS limited to one thread; the grid: median of "
+                     f"{args.repeats} runs after a warm-up, the sign map: median of {max(args.map_repeats, 1)}.",
+            body="| task | values | seconds |\n|---|---|---|\n"
+                 f"| `propulsive_force` on 100 x 100 (mu, gamma) x 50 Sp | {u.size} | {t_grid:.2f} |\n"
+                 f"| `extremum_sign_map` 100 x 100 (mu, gamma) with the separatrix (Fig. 5) | "
+                 f"{m.value.size} | {t_map:.1f} |",
+            data=rec)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ against the linear theory at the same s.
 
     python validation/bench_nonlinear.py [--json PATH] [--N 20 40 ...]
         [--method auto LSODA ChainBDF] [--rtol 1e-6] [--repeats 3] [--clock wall|cpu]
+        [--write [FILE]]
 
 --clock cpu times each beat by the process's CPU time (time.process_time) instead of
 the wall clock: on a shared machine it leaves out the time spent waiting for a core
@@ -25,6 +26,7 @@ import numpy as np
 
 from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
 from counterbend.nonlinear.scenes import linear_actuation, segment_midpoints
+from counterbend.validation._record import add_write_option, write_results
 
 SP = 4.0
 AMPLITUDE = 0.05
@@ -85,6 +87,28 @@ def cost_exponent(records, n_min=80):
                             np.log([x["wall_s_per_beat"] for x in r]), 1)[0])
 
 
+def markdown(records):
+    """One row per N: per case and method, the error, ms per beat and ms to the periodic state."""
+    ok = [r for r in records if "failed" not in r]
+    cols = list(dict.fromkeys((r["method_requested"], r["mu"]) for r in ok))
+    head = ["N"] + [f"{m}, μ = {mu:g}: {what}" for m, mu in cols
+                    for what in ("error", "ms per beat", "ms to periodic")]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for N in sorted({r["N"] for r in records}):
+        row = [str(N)]
+        for m, mu in cols:
+            r = [x for x in ok if (x["method_requested"], x["mu"], x["N"]) == (m, mu, N)]
+            row += ([f"{r[0]['rel_error']:.2e}", f"{1e3 * r[0]['wall_s_per_beat']:.2g}",
+                     f"{1e3 * r[0]['wall_s_periodic']:.3g}"] if r else ["failed", "", ""])
+        lines.append("| " + " | ".join(row) + " |")
+    for m, mu in cols:
+        rows = [x for x in ok if (x["method_requested"], x["mu"]) == (m, mu)]
+        if math.isnan(cost_exponent(rows)):
+            continue
+        lines.append(f"\n{m}, μ = {mu:g}: cost per beat ~ N^p over N >= 80, p = {cost_exponent(rows):.2f}")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the records to this path")
@@ -95,6 +119,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="time a beat by the wall clock or by the process's CPU time")
+    add_write_option(ap, "bench_nonlinear")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", RuntimeWarning)
     # compile / load the numba cache outside the timings
@@ -127,6 +152,17 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(records, fh, indent=2)
+    if args.write:
+        write_results(
+            args.write, "Simulator: error and cost per beat against N", script=__file__,
+            argv=argv, data=records, body=markdown(records),
+            settings=f"Actuation Sp = {SP:g}, A = {AMPLITUDE:g}, gamma = 0; the periodic state by "
+                     f"find_periodic from the linear start, then one beat from it timed "
+                     f"({args.clock} clock: the step loop of simulate, 2 frames, median of "
+                     f"{args.repeats}), rtol {args.rtol:g}. Error: relative error of the tip "
+                     "segment's first-harmonic amplitude against the linear theory at the same s "
+                     "(at large N it levels off at the O(A^2) nonlinear part). ms to periodic: the "
+                     "shooting plus its recorded beat, wall clock.")
     return records
 
 

@@ -34,7 +34,7 @@ error-estimated result (one beat at each level from its periodic state, medians 
 ``simulate(Actuation(periods=5, start="linear"), error_estimate=True)`` per simulated beat.
 
     python validation/error_estimate.py [--N 80] [--rtol 1e-9] [--continuum] [--small] [--timing]
-        [--swimmer] [--swimmer-N 64] [--method CompiledBDF] [--json out.json]
+        [--swimmer] [--swimmer-N 64] [--method CompiledBDF] [--json out.json] [--write [FILE]]
 
 Exit status 1 if a check fails: a ratio above 3, or (base N >= 80) Upsilon_x off by more
 than 0.1 % or the paper's case by more than 0.01 %, or (--timing) one beat with its error
@@ -58,6 +58,7 @@ from counterbend.nonlinear.errorbars import SWIMMER
 from counterbend.nonlinear.scenes import Swimmer
 from counterbend.nonlinear.units import ParameterWarning
 from counterbend.validation.continuum_reference import converged as continuum_converged
+from counterbend.validation._record import add_write_option, write_results
 
 __all__ = ["CASES", "NAMES", "PAPER", "SWIMMER_CASES", "compare", "main", "reference",
            "swimmer_compare", "swimmer_reference", "timing"]
@@ -269,6 +270,7 @@ def main(argv=None):
                     help=f"finest swimmer reference level ({SWIMMER_REF_N})")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", metavar="FILE", help="write every row as JSON")
+    add_write_option(ap, "error_estimate")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", ParameterWarning)
     cases = {"all": CASES, "paper": [PAPER], "none": []}[args.cases]
@@ -307,35 +309,41 @@ def main(argv=None):
         if ((r["Sp"], r["mu"], r["gamma"]) == PAPER and r["name"] == "upsilon_x"
                 and r["relative_error"] > 1e-4):
             failures.append(f"paper's case: relative error {r['relative_error']:.2e} > 0.01 %")
+    report = []
+
+    def say(text):
+        print(text)
+        report.append(text)
+
     if rows:
-        print(_table(rows, f"A = {A_PAPER}, base N = {args.N}, rtol = {args.rtol:g}; reference: "
+        say(_table(rows, f"A = {A_PAPER}, base N = {args.N}, rtol = {args.rtol:g}; reference: "
                            f"simulator's Richardson sequence N = {args.ref_N // 4}, "
                            f"{args.ref_N // 2}, {args.ref_N}"))
         ups = [r for r in rows if r["name"] == "upsilon_x"]
-        print(f"\nUpsilon_x: worst relative error {max(r['relative_error'] for r in ups):.2e}, "
+        say(f"\nUpsilon_x: worst relative error {max(r['relative_error'] for r in ups):.2e}, "
               f"worst true/estimate {max(r['ratio'] for r in ups):.2f}, "
               f"smallest {min(r['ratio'] for r in ups):.2f}; all observables: worst ratio "
               f"{max(r['ratio'] for r in rows):.2f}")
     if args.continuum:
-        print(_continuum_table(rows))
-        print(f"\nagainst the continuum: worst true/estimate "
+        say(_continuum_table(rows))
+        say(f"\nagainst the continuum: worst true/estimate "
               f"{max(r['continuum_ratio'] for r in rows):.2f}; the simulator's converged "
               f"sequence and the continuum differ by at most "
               f"{max(r['reference_vs_continuum'] for r in rows):.1e} (absolute)")
     if small:
-        print(_table(small, f"A = 1e-3 against the linear theory (independent), base N = {args.N}"))
-        print(f"\nworst true/estimate against the linear theory: "
+        say(_table(small, f"A = 1e-3 against the linear theory (independent), base N = {args.N}"))
+        say(f"\nworst true/estimate against the linear theory: "
               f"{max(r['ratio'] for r in small):.2f}")
     if swim:
-        print(_table(swim, f"free swimmer (Sp = 4, shipped scene, 2 beats from the linear "
+        say(_table(swim, f"free swimmer (Sp = 4, shipped scene, 2 beats from the linear "
                            f"start), base N = {args.swimmer_N}, rtol 1e-8; reference: N = "
                            f"{args.swimmer_ref_N // 4}, {args.swimmer_ref_N // 2}, "
                            f"{args.swimmer_ref_N} (rtol 1e-10)"))
-        print(f"\nswimmer: worst true/estimate {max(r['ratio'] for r in swim):.2f}")
+        say(f"\nswimmer: worst true/estimate {max(r['ratio'] for r in swim):.2f}")
     out = {"rows": rows, "small_amplitude": small, "swimmer": swim, "failures": failures}
     if args.timing:
         out["timing"] = tm = timing(N=args.N, method=args.method, repeats=args.repeats)
-        print(f"\npaper's case, N = {tm['N']}, rtol = {tm['rtol']:g}, {tm['method']}, medians "
+        say(f"\npaper's case, N = {tm['N']}, rtol = {tm['rtol']:g}, {tm['method']}, medians "
               f"of {tm['repeats']}: one beat with its error bar "
               f"{1e3 * tm['beat_integration_s_with_estimate']:.1f} ms integration "
               f"(bench protocol), {1e3 * tm['beat_call_s_with_estimate']:.1f} ms whole calls; "
@@ -345,7 +353,7 @@ def main(argv=None):
               "(integration, whole call, fastest integration): "
               + ", ".join(f"{k}: {1e3 * v[0]:.1f}, {1e3 * v[1]:.1f}, {1e3 * v[2]:.1f} ms"
                           for k, v in tm["beat_s_per_level"].items()))
-        print(f"  simulate(periods={tm['simulate_periods']}, start='linear', "
+        say(f"  simulate(periods={tm['simulate_periods']}, start='linear', "
               f"error_estimate=True): {1e3 * tm['simulate_s_per_beat']:.1f} ms per simulated "
               f"beat, Upsilon_x = {tm['simulate_upsilon_x']:.8g} +- "
               f"{tm['simulate_estimated_error']:.1e}")
@@ -355,7 +363,7 @@ def main(argv=None):
         if ref is not None:
             rel = abs(tm["simulate_upsilon_x"] - ref) / abs(ref)
             out["timing"]["simulate_relative_error"] = rel
-            print(f"  its relative error against the reference: {rel:.2e}")
+            say(f"  its relative error against the reference: {rel:.2e}")
             if rel > 1e-4:
                 failures.append(f"simulate route: relative error {rel:.2e} > 0.01 %")
         if tm["beat_integration_s_with_estimate"] > 0.05:
@@ -365,9 +373,17 @@ def main(argv=None):
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
     for f in failures:
-        print("FAILED:", f)
+        say(f"FAILED: {f}")
+    if args.write:
+        write_results(
+            args.write, "Error bars against converged references", script=__file__, argv=argv,
+            data=out, body="\n".join(report) + ("" if failures else "\n\nAll checks passed."),
+            settings=f"Periodic state of the angular actuation at A = {A_PAPER} (find_periodic), "
+                     f"error_estimate=True from base N = {args.N} (levels N/4, N/2, N), rtol "
+                     f"{args.rtol:g}, tol {args.tol:g}, {args.method}; ratio = true error / "
+                     f"estimate (the check: at most {RATIO_MAX:g}).")
     return 1 if failures else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

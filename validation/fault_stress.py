@@ -1,6 +1,6 @@
 """Process faults on round-2 outputs: the free swimmer's trajectory and sweep results.
 
-    python validation/fault_stress.py [--rounds 5] [--dir /tmp/fault_stress]
+    python validation/fault_stress.py [--rounds 5] [--dir /tmp/fault_stress] [--quick] [--write [FILE]]
 
 Each round, at a random moment:
   * SIGKILL a running swimmer (`counterbend run swimmer.toml`): the file must be read by
@@ -25,6 +25,8 @@ import sys
 import time
 
 import numpy as np
+
+from counterbend.validation._record import add_write_option, write_results
 
 __all__ = ["main", "run"]
 
@@ -266,12 +268,27 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--dir", default="/tmp/fault_stress")
     ap.add_argument("--quick", action="store_true", help="shorter runs and sweeps")
+    add_write_option(ap, "fault_stress")
     args = ap.parse_args(argv)
     shutil.rmtree(args.dir, ignore_errors=True)
-    rep = run(args.dir, args.rounds, args.quick, say=print)
+    lines = []
+
+    def say(msg):
+        print(msg)
+        lines.append(msg)
+
+    rep = run(args.dir, args.rounds, args.quick, say=say)
     print(f"{rep['cases']} fault cases, {len(rep['failures'])} failed")
+    if args.write:
+        write_results(args.write, "Process faults on trajectories and sweeps", script=__file__,
+                      argv=argv, data=rep,
+                      settings=f"{args.rounds} round(s){', --quick' if args.quick else ''}: SIGKILL and "
+                               "SIGINT of a running swimmer, SIGKILL of a running sweep, a VTK "
+                               "export while a file is written, a full disk (root only).",
+                      body="\n".join(f"- {x}" for x in lines)
+                           + f"\n\n{rep['cases']} fault cases, {len(rep['failures'])} failed.")
     return 1 if rep["failures"] else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -1,7 +1,7 @@
 """Coverage of the fits' 95 % intervals with the nonlinear simulator (large amplitude).
 
     python validation/fit_coverage.py [--draws 40] [--experiment relaxation|probe|beat]
-                                      [--method profile|laplace] [--out DIR]
+                                      [--method profile|laplace] [--out DIR] [--write [FILE]]
 
 Clean data from the simulator at N = 200 (large amplitude: a relaxing arc of 2 rad, a
 probe force bending the bundle by ~0.4 rad; the beat at 0.03 rad, small amplitude, fitted
@@ -28,6 +28,7 @@ import numpy as np
 from counterbend.nonlinear.fitting import fit_beat, fit_probe, fit_relaxation, shape_data
 from counterbend.nonlinear.fitting.models import transform
 from counterbend.nonlinear.fitting.synthetic import beat_data, probe_data, relaxation_data
+from counterbend.validation._record import add_write_option, results_path, write_results
 
 CASES = {
     "relaxation": dict(truth=dict(mu=30.0, gamma=0.5, time_scale=1.0), noise=0.01),
@@ -136,10 +137,34 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--method", choices=("profile", "laplace"), default="profile")
     ap.add_argument("--out", default=None, help="write coverage_<experiment>.json here")
+    add_write_option(ap, "fit_coverage_<experiment>")
     args = ap.parse_args(argv)
+    if args.write == results_path("fit_coverage_<experiment>"):
+        args.write = results_path(f"fit_coverage_{args.experiment}")
     summary = run(args.experiment, args.draws, args.seed, args.method)
     text = json.dumps(summary, indent=2)
     print(text)
+    if args.write:
+        s = summary
+        write_results(
+            args.write, f"Fits: coverage of the 95 % intervals, {args.experiment}", script=__file__,
+            argv=argv, data=summary,
+            settings=f"{args.draws} noise draws (seeds {args.seed}-{args.seed + args.draws - 1}) of "
+                     f"simulator data (N = 200, noise {s['noise']:g} rad) fitted from N = 16 "
+                     f"({'the linear model: small amplitude' if args.experiment == 'beat' else 'the nonlinear model'}); "
+                     f"intervals: {args.method}. spread/σ: standard deviation of the estimates over "
+                     "their mean Laplace standard error (fit coordinate); z̄: mean (estimate - "
+                     "truth)/σ; linear bias: the linear model's mean estimate on the same data.",
+            body="| parameter | truth | coverage ci95 | coverage Laplace | spread/σ | z̄ | "
+                 "profile/Laplace width | linear-model bias | s per fit |\n"
+                 "|---|---|---|---|---|---|---|---|---|\n"
+                 + "\n".join(
+                     f"| {k} | {v:g} | {100 * s['coverage'][k]:.1f} % | {100 * s['coverage_laplace'][k]:.1f} % | "
+                     + (f"{s['spread_fit_coordinate'][k] / s['mean_std_fit_coordinate'][k]:.2f}"
+                        if s["spread_fit_coordinate"][k] is not None else "—")
+                     + f" | {s['mean_z'][k]:+.2f} | {s['width_ratio_to_laplace'][k]:.3f} | "
+                     + (f"{100 * s['linear_relative_bias'][k]:+.1f} %" if args.experiment != "beat" else "—")
+                     + f" | {s['median_wall_s']:.2g} |" for k, v in s["truth"].items()))
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, f"coverage_{args.experiment}.json"), "w") as fh:
@@ -148,4 +173,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

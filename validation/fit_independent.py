@@ -1,6 +1,6 @@
 """Fits of data made by solvers other than the fit's own model (the issue's hidden check).
 
-    python validation/fit_independent.py [--quick] [--only NAME ...] [--out DIR]
+    python validation/fit_independent.py [--quick] [--only NAME ...] [--out DIR] [--write [FILE]]
 
 Each case writes a CSV (as an experimenter would hand it over: irregular arclength grids
 that miss s = 0 and 1, times in seconds with an offset, a time scale that is not 1,
@@ -44,6 +44,7 @@ from counterbend.nonlinear.fitting.synthetic import write_csv
 from counterbend.nonlinear.probe import Probe
 from counterbend.nonlinear.scenes import Actuation, Relaxation
 from counterbend.nonlinear.simulation import find_periodic, simulate
+from counterbend.validation._record import add_write_option, write_results
 
 FINE = np.linspace(0.0, 1.0, 4001)
 
@@ -260,6 +261,7 @@ def main(argv=None):
     ap.add_argument("--first-seed", type=int, default=0,
                     help="first realisation (default 0): seeds first .. first + K - 1")
     ap.add_argument("--out", default=None, help="write fit_independent.json here")
+    add_write_option(ap, "fit_independent")
     args = ap.parse_args(argv)
     names = args.only or [n for n in CASES if not (args.quick and n in SLOW)]
     results = []
@@ -274,8 +276,17 @@ def main(argv=None):
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "fit_independent.json"), "w") as fh:
             json.dump(results, fh, indent=2)
+    if args.write:
+        write_results(args.write, "Fits of data made by other solvers", script=__file__, argv=argv,
+                      data=results,
+                      settings=f"Cases {', '.join(names)}; {args.seeds} realisation(s) each from seed "
+                               f"{args.first_seed}; the defaults of `counterbend fit` (model auto, "
+                               "N = 32 -> 256, profile-likelihood intervals). Pass: every truth "
+                               "inside its ci95 and mu within 10 %.",
+                      body="\n".join(f"    {_line(r)}" for r in results)
+                           + f"\n\n{n_ok} of {len(results)} fits pass.")
     return 0 if n_ok == len(results) else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -2,7 +2,7 @@
 
     python validation/graded_grid.py [--mu 1000] [--grids uniform graded:6 ...]
                                      [--Ns 20 40 80 160] [--Sps 1 2 4 8 16]
-                                     [--gammas 0 0.5 1] [--markdown FILE]
+                                     [--gammas 0 0.5 1] [--markdown FILE] [--write [FILE]]
 
 The validation suite's section-1 case (``suite._s1_case``: the periodic state at base
 amplitude A = 1e-3, rtol = 1e-10, CompiledBDF, against ``counterbend.linear.actuation``) for
@@ -21,6 +21,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from validation.suite import _s1_case, md_table, observed_orders  # noqa: E402
+from validation._record import add_write_option, write_results  # noqa: E402
 
 KEYS = (("err_ups", "err Υx"), ("err_A", "err A"), ("err_phi", "err Φ"))
 
@@ -94,6 +95,7 @@ def cost(mu, gamma, Sp, Ns, grids, repeats=5):
 
     from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
     p = BundleParameters(mu=mu, gamma=gamma, Sp=Sp)
+    rows = []
     for N in Ns:
         for text in grids:
             grid, grading = parse_grid(text)
@@ -107,6 +109,9 @@ def cost(mu, gamma, Sp, Ns, grids, repeats=5):
             print(f"mu={mu:g} gamma={gamma:g} Sp={Sp:g} N={N} {text:>10}: "
                   f"{1e3 * float(np.median(walls)):.1f} ms/beat (median of {repeats}), "
                   f"{r.stats.steps} steps, {r.stats.nlu} factorisations", flush=True)
+            rows.append(dict(N=N, grid=text, ms_per_beat=1e3 * float(np.median(walls)),
+                             steps=r.stats.steps, nlu=r.stats.nlu))
+    return rows
 
 
 def main(argv=None):
@@ -121,9 +126,21 @@ def main(argv=None):
     ap.add_argument("--cost", action="store_true",
                     help="instead: median wall time and steps of one beat (rtol 1e-6, A = 0.4362) "
                          "per grid at each N, gamma = gammas[0], Sp = Sps[0], same run")
+    add_write_option(ap, "graded_grid")
     args = ap.parse_args(argv)
     if args.cost:
-        return cost(args.mu, args.gammas[0], args.Sps[0], args.Ns, args.grids)
+        rows = cost(args.mu, args.gammas[0], args.Sps[0], args.Ns, args.grids)
+        if args.write:
+            write_results(
+                args.write, f"Graded grid: cost per beat at mu = {args.mu:g}", script=__file__,
+                argv=argv, data=rows,
+                settings=f"gamma = {args.gammas[0]:g}, Sp = {args.Sps[0]:g}, A = 0.4362, one beat "
+                         "from the periodic state, rtol 1e-6, wall time of simulate's step loop, "
+                         "median of 5, the grids in the same run.",
+                body=md_table(["N", "grid", "ms per beat", "steps", "factorisations"],
+                              [[r["N"], r["grid"], f"{r['ms_per_beat']:.3g}", r["steps"], r["nlu"]]
+                               for r in rows]))
+        return rows
     if len(args.Ns) < 3:
         raise SystemExit("--Ns: give at least three N")
     rows = run(args.mu, args.gammas, args.Sps, args.Ns, args.grids)
@@ -137,6 +154,14 @@ def main(argv=None):
     if args.markdown:
         with open(args.markdown, "w") as f:
             f.write(text + "\n")
+    if args.write:
+        write_results(
+            args.write, f"Small-amplitude limit at mu = {args.mu:g}: uniform and graded grids",
+            script=__file__, argv=argv, data=dict(rows=rows, summary=summary(rows)), body=text,
+            settings=f"The periodic state at A = 1e-3, rtol 1e-10 (CompiledBDF) against "
+                     f"counterbend.linear.actuation, N = {', '.join(map(str, args.Ns))}; err Υx: "
+                     "relative error of Upsilon_x/A^2, err A: max_s |A_nl - A_lin|/A, err Φ: "
+                     "max_s |Φ_nl - Φ_lin| (rad); orders from consecutive N.")
 
 
 if __name__ == "__main__":

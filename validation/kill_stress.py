@@ -1,6 +1,6 @@
 """Kill running simulations at random moments and check every file is still readable.
 
-    python validation/kill_stress.py [--kills 15] [--dir /tmp/kill_stress]
+    python validation/kill_stress.py [--kills 15] [--dir /tmp/kill_stress] [--write [FILE]]
 
 Each round starts `simulate(..., output=FILE, block_size=8)` in a subprocess, waits until
 the file holds frames, sends SIGKILL after a random delay (0-0.3 s) and reads the file
@@ -15,6 +15,8 @@ import sys
 import time
 
 import numpy as np
+
+from counterbend.validation._record import add_write_option, write_results
 
 RUN = """
 import sys
@@ -39,6 +41,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kills", type=int, default=15)
     ap.add_argument("--dir", default="/tmp/kill_stress")
+    add_write_option(ap, "kill_stress")
     args = ap.parse_args(argv)
     import h5py
 
@@ -72,8 +75,17 @@ def main(argv=None):
             print(f"kill {i}: NOT READABLE: {exc}")
         ok += good
     print(f"readable after SIGKILL: {ok} / {args.kills} ({repaired} needed counterbend repair)")
+    if args.write:
+        write_results(args.write, "Trajectory files killed at random moments", script=__file__,
+                      argv=argv, data=dict(kills=args.kills, readable=ok, repaired=repaired),
+                      settings="A run appending every 8 frames is sent SIGKILL after a random "
+                               "delay (0-0.3 s, seed 0); the file is then read by load() and, "
+                               "after `counterbend repair` where the kill hit inside an append, "
+                               "by plain h5py.",
+                      body="| kills | files read by load() and h5py | needed `counterbend repair` |\n"
+                           f"|---|---|---|\n| {args.kills} | {ok} | {repaired} |")
     return 0 if ok == args.kills else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

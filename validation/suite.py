@@ -29,19 +29,18 @@ default test run.
 """
 import argparse
 import csv
-import datetime
 import json
 import math
 import multiprocessing
 import os
-import platform
-import subprocess
 import sys
 import time
 import traceback
 import warnings
 
 import numpy as np
+
+from counterbend.validation._record import add_write_option, machine, results_path, write_results
 
 PAPER = dict(mu=100.0, gamma=0.0, Sp=4.0)
 PAPER_A = 0.4362
@@ -1247,38 +1246,7 @@ def section_error_bars(cfg, out_dir):
 # ---------------------------------------------------------------------------
 def machine_info():
     import matplotlib
-    import numba
-    import scipy
-    cpu = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    here = os.path.dirname(os.path.abspath(__file__))
-    commit, dirty = None, None
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                                text=True, timeout=10).stdout.strip() or None
-        st = subprocess.run(["git", "status", "--porcelain"], cwd=here, capture_output=True,
-                            text=True, timeout=10).stdout
-        dirty = bool(st.strip())
-    except Exception:
-        pass
-    try:
-        from importlib.metadata import version
-        cb = version("counterbend")
-    except Exception:
-        cb = "unknown"
-    return dict(date=datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-                host=platform.node(), platform=platform.platform(), cpu=cpu,
-                cpu_count=os.cpu_count(), load_average_start=list(os.getloadavg()),
-                python=sys.version.split()[0], numpy=np.__version__, scipy=scipy.__version__,
-                numba=numba.__version__, matplotlib=matplotlib.__version__,
-                counterbend=cb, git_commit=commit, git_dirty=dirty)
+    return dict(machine(), matplotlib=matplotlib.__version__)
 
 
 SECTIONS = (("small_amplitude", "1. small-amplitude limit", section_small_amplitude),
@@ -1418,10 +1386,24 @@ def main(argv=None):
     ap.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", required=True, metavar="DIR", help="report directory")
     ap.add_argument("--only", nargs="+", choices=[k for k, _, _ in SECTIONS], help=argparse.SUPPRESS)
+    add_write_option(ap, "validate_<mode>")
     args = ap.parse_args(argv)
+    if args.write == results_path("validate_<mode>"):
+        args.write = results_path("validate_quick" if args.quick else "validate")
     summary = run_suite(args.out, quick=args.quick, smoke=args.smoke, sections=args.only)
     for h in summary.get("headlines", []):
         print("-", h)
+    if args.write:
+        wall = {k: v.get("wall_s") for k, v in summary.get("sections", {}).items()}
+        write_results(
+            args.write, f"Validation suite ({'quick' if args.quick else 'full'}): headlines",
+            script=__file__, argv=argv, data=summary,
+            settings=f"`{'counterbend validate --quick' if args.quick else 'counterbend validate'}` "
+                     f"(sections: {', '.join(k for k in wall)}); the full report with its plots "
+                     f"and raw numbers is written to the --out directory, not kept here.",
+            body="\n".join(f"- {h}" for h in summary.get("headlines", []))
+                 + "\n\nWall time per section (s): "
+                 + ", ".join(f"{k} {v:.0f}" for k, v in wall.items() if v is not None))
     print(f"report: {os.path.join(args.out, 'report.md')}")
     failed = [k for k, v in summary.get("sections", {}).items()
               if v.get("failed") or v.get("passed") is False]

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 
 import numpy as np
@@ -61,6 +62,7 @@ from counterbend.linear import swimming
 from counterbend.nonlinear import BundleParameters, simulate
 from counterbend.nonlinear.scenes import Swimmer
 from counterbend.validation.continuum_reference import _cheb_ops, _fourier_diff
+from counterbend.validation._record import add_write_option, write_results
 
 __all__ = ["CASES", "TRANSIENT_CASES", "SwimmerState", "Transient", "compare", "transient_compare",
            "transient_table", "converged", "head_drags", "main", "periodic_swimmer",
@@ -632,6 +634,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help=f"the cases {', '.join(QUICK)}; N = 80, 160")
     ap.add_argument("-o", "--output", help="write the markdown table here (default: print only)")
+    add_write_option(ap, "swimmer_reference")
     a = ap.parse_args(argv)
     Ns = (80, 160) if a.quick else (160, 320)
     cases = [c for c in CASES if c[0] in QUICK] if a.quick else CASES
@@ -660,15 +663,20 @@ def main(argv=None):
         print(f"{c[0]} from rest: path error {trows[-1]['centre_err']}", flush=True)
     text += "\n\n" + transient_table(trows, Ns)
     print(text)
+    settings = (f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
+                f"linear start (8 from rest with the active moment), rtol 1e-10, the last "
+                f"beat; reference "
+                f"M, K = 40, 48 (56, 40 at mu = 1000; change from 32, 32 in the log); from rest: 2 beats, "
+                f"reference M = 32 (change from 24 in the table)")
     if a.output:
         with open(a.output, "w") as fh:
             fh.write(f"python validation/swimmer_reference.py{' --quick' if a.quick else ''}\n\n"
-                     f"viscosity {VISC:g}; simulator 5 beats (10 for the 3 L head) from the "
-                     f"linear start (8 from rest with the active moment), rtol 1e-10, the last "
-                     f"beat; reference "
-                     f"M, K = 40, 48 (56, 40 at mu = 1000; change from 32, 32 in the log); from rest: 2 beats, "
-                     f"reference M = 32 (change from 24 in the table)\n\n" + text + "\n")
+                     + settings + "\n\n" + text + "\n")
+    if a.write:
+        write_results(a.write, "Free swimmer against an independent continuum reference",
+                      script=__file__, argv=argv, settings=settings, body=text,
+                      data=dict(rows=rows, transient=trows))
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -6,6 +6,7 @@ speed and the Lighthill efficiency at a fixed active force; and the convergence 
     python validation/swimmer_study.py --convergence      # U error vs N (table)
     python validation/swimmer_study.py --bench [--clock cpu] [--bench-N 40 80 320 1000]
                                           # ChainBDF vs CompiledBDF per beat
+    each with [--write [FILE]]: the table as Markdown (+ JSON) under validation/results/
 
 Study: at each drive amplitude A (units E/(a L^2), k = 2 pi, Sp = 4, head 0.05 L of
 aspect 1.67 as validation/swimmer_linear_study.py) over mu in [0, 1000] and gamma in
@@ -22,12 +23,14 @@ of tests/test_swimmer.py).
 """
 import argparse
 import math
+import sys
 import time
 
 import numpy as np
 
 from counterbend.nonlinear import BundleParameters, simulate
 from counterbend.nonlinear.scenes import Swimmer
+from counterbend.validation._record import add_write_option, results_path, write_results
 from counterbend.validation.swimmer_linear_study import GAMMAS, study
 
 SP, K, HEAD, ASPECT = 4.0, 2.0 * math.pi, 0.05, 1.67
@@ -44,6 +47,8 @@ def simulated(amplitude, mu, gamma, N, periods=3.0):
 
 
 def convergence():
+    """Rows (mu, gamma, head, [U/U_lin - 1 at N = 16, 32, 64])."""
+    rows = []
     print("U / U_linear - 1 at theta ~ 5e-3 (k = 3 pi, Sp = 4, 1 beat from the linear start)")
     print("  mu  gamma  head     N=16        N=32        N=64     ratios")
     for mu in (0.0, 100.0):
@@ -58,6 +63,29 @@ def convergence():
                               .scene_output["swimming_speed"] / ref - 1 for N in (16, 32, 64)])
                 print(f"{mu:5g} {gamma:5g} {head:5g}  " + "  ".join(f"{x:+.3e}" for x in e)
                       + "   " + " ".join(f"{r:.2f}" for r in e[:-1] / e[1:]))
+                rows.append(dict(mu=mu, gamma=gamma, head=head, N=[16, 32, 64], error=e.tolist()))
+    return rows
+
+
+def convergence_markdown(rows):
+    lines = ["| μ | γ | head | N = 16 | N = 32 | N = 64 | ratios |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e = np.array(r["error"])
+        lines.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['head']:g} | "
+                     + " | ".join(f"{x:+.2e}" for x in e) + " | "
+                     + ", ".join(f"{x:.2f}" for x in e[:-1] / e[1:]) + " |")
+    return "\n".join(lines)
+
+
+def bench_markdown(rows):
+    lines = ["| N | steps/beat ChainBDF/CompiledBDF | ChainBDF ms/beat | CompiledBDF ms/beat | ratio "
+             "| max \\|Δy\\|/\\|y\\| | swimmer/actuation per compiled step |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['N']} | {r['steps_chain']:.0f}/{r['steps_compiled']:.0f} | "
+                     f"{r['ms_chain']:.3g} | {r['ms_compiled']:.3g} | {r['ratio']:.1f} | "
+                     f"{r['state_difference']:.1e} | {r['per_step_vs_actuation']:.2f} |")
+    return "\n".join(lines)
 
 
 def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0, clock="wall"):
@@ -94,6 +122,7 @@ def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0, clock="wall"):
           f"clock, medians of {repeats}, interleaved)")
     print("    N   steps/beat   ChainBDF ms/beat   CompiledBDF ms/beat   ratio   "
           "max |dy|/|y|   swimmer/actuation per step (compiled)")
+    rows = []
     for N in sizes:
         for key in runs:
             run(N, *key)
@@ -111,6 +140,11 @@ def bench(repeats=5, sizes=(40, 80, 320, 1000), periods=2.0, clock="wall"):
               f"   {1e3 * med[runs[0]] / periods:12.2f}       {1e3 * med[runs[1]] / periods:12.2f}"
               f"          {med[runs[0]] / med[runs[1]]:6.1f}   {diff:9.1e}      {per_step:6.2f}",
               flush=True)
+        rows.append(dict(N=N, steps_chain=sa / periods, steps_compiled=sb / periods,
+                         ms_chain=1e3 * med[runs[0]] / periods, ms_compiled=1e3 * med[runs[1]] / periods,
+                         ratio=med[runs[0]] / med[runs[1]], state_difference=diff,
+                         per_step_vs_actuation=per_step))
+    return rows
 
 
 def main(argv=None):
@@ -129,18 +163,35 @@ def main(argv=None):
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="--bench: wall time of simulate's step loop, or CPU time of the "
                          "integration")
+    add_write_option(ap, "swimmer_study")
     args = ap.parse_args(argv)
+    if args.write == results_path("swimmer_study") and (args.convergence or args.bench):
+        args.write = results_path("swimmer_study_" + ("convergence" if args.convergence else "bench"))
     if args.convergence:
-        convergence()
+        rows = convergence()
+        if args.write:
+            write_results(args.write, "Free swimmer: convergence in N at small amplitude",
+                          script=__file__, argv=argv, data=rows, body=convergence_markdown(rows),
+                          settings="U/U_lin - 1 of the simulator against counterbend.linear.swimming "
+                                   "at a beat of max theta ~ 5e-3 (k = 3 pi, Sp = 4, one beat from "
+                                   "the linear start, rtol 1e-10); ratios: of consecutive N (4: "
+                                   "second order).")
         return
     if args.bench:
-        bench(args.repeats, args.bench_N, clock=args.clock)
+        rows = bench(args.repeats, args.bench_N, clock=args.clock)
+        if args.write:
+            write_results(args.write, "Free swimmer: cost per beat, ChainBDF against CompiledBDF",
+                          script=__file__, argv=argv, data=rows, body=bench_markdown(rows),
+                          settings=f"The shipped swimmer (A = 100, head 0.1 L, mu = 100, gamma = 0, "
+                                   f"Sp = 4), 2 beats at rtol 1e-7, {args.clock} clock, the methods "
+                                   f"interleaved, medians of {args.repeats}; the last column: a "
+                                   "compiled swimmer step over an angular-actuation step (A = 0.4362).")
         return
     mu_sim = (0.0, 10.0, 1000.0) if args.quick else MU_SIM
     gammas = (0.0, 1.0) if args.quick else GAMMAS
     mu = np.concatenate([[0.0], np.logspace(-1, 3, 41)])
     lin = study(SP, K, HEAD, ASPECT, mu)
-    sim = {}
+    sim, table = {}, []
     print(f"free swimmer, simulator (N = {args.N}, last of 3 beats) vs linear theory: Sp = {SP:g}, "
           f"k = 2 pi, head {HEAD:g} L, aspect {ASPECT:g}")
     print("      A     mu  gamma   U/A^2 sim    U/A^2 lin    eff/A^2 sim  eff/A^2 lin  "
@@ -152,6 +203,7 @@ def main(argv=None):
                 U, eff, per, wall = simulated(A, m, g, args.N)
                 li = study(SP, K, HEAD, ASPECT, [m])[g]
                 rows.append((U / A ** 2, eff / A ** 2))
+                table.append((A, m, g, U / A ** 2, li[0][0], eff / A ** 2, li[1][0], per))
                 print(f"{A:7g} {m:6g} {g:5g}  {U / A ** 2:+.4e}  {li[0][0]:+.4e}  "
                       f"{eff / A ** 2:.4e}   {li[1][0]:.4e}   {per:.1e}    {wall:.1f}")
             sim[(A, g)] = np.array(rows)
@@ -182,9 +234,20 @@ def main(argv=None):
                      f"Sp = {SP:g}, k = 2π, head {HEAD:g} L, aspect {ASPECT:g}", fontsize=10)
         fig.savefig(args.output, dpi=120)
         print(f"wrote {args.output}")
+    if args.write:
+        write_results(
+            args.write, "Free swimmer: simulator against linear theory at a fixed active force",
+            script=__file__, argv=argv, data=table,
+            settings=f"Sp = {SP:g}, k = 2 pi, head {HEAD:g} L of aspect {ASPECT:g}, N = {args.N}, the "
+                     "last of 3 beats from the linear start, rtol 1e-8"
+                     + (f"; figure: {args.output}" if args.output else "") + ".",
+            body="| A | μ | γ | U/A² simulator | U/A² linear | efficiency/A² simulator "
+                 "| efficiency/A² linear | periodicity (rad) |\n|---|---|---|---|---|---|---|---|\n"
+                 + "\n".join(f"| {A:g} | {m:g} | {g:g} | {u:.3e} | {ul:.3e} | {e:.3e} | {el:.3e} | "
+                              f"{per:.0e} |" for A, m, g, u, ul, e, el, per in table))
 
 
 if __name__ == "__main__":
     t0 = time.perf_counter()
-    main()
+    main(sys.argv[1:])
     print(f"total {time.perf_counter() - t0:.0f} s")
