@@ -283,8 +283,8 @@ def main(argv=None):
                                f"{args.first_seed}; the defaults of `counterbend fit` (model auto, "
                                "N = 32 -> 256, profile-likelihood intervals). Pass: every truth "
                                "inside its ci95 and mu within 10 %.",
-                      body="\n".join(f"    {_line(r)}" for r in results)
-                           + f"\n\n{n_ok} of {len(results)} fits pass.")
+                      body="```text\n" + "\n".join(_line(r) for r in results)
+                           + f"\n```\n\n{n_ok} of {len(results)} fits pass.")
     return 0 if n_ok == len(results) else 1
 
 
