@@ -131,6 +131,28 @@ def propulsive_force(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE):
     Evaluated in closed form (boundary values, no quadrature) for ``mu <= MU_SPLIT``
     and by the rigid-rotation split with graded quadrature above it;
     relative accuracy ~1e-12 throughout ``1e-3 <= Sp <= 100, 0 <= mu <= 1e8``.
+
+    Parameters
+    ----------
+    Sp, mu, gamma : float or array_like
+        Sperm number (> 0), sliding resistance (>= 0), basal compliance (in [0, 1]);
+        they broadcast against each other.
+    amplitude : float or array_like, default 0.4362
+        Base angle amplitude A, rad.
+
+    Returns
+    -------
+    float or ndarray
+        ``Upsilon_x``, dimensionless, of the broadcast shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from counterbend.linear import propulsive_force
+    >>> round(float(propulsive_force(4, 100, 0)), 6)       # the paper's case: reversed
+    -0.526154
+    >>> propulsive_force(np.array([1.0, 4.0]), 0, 0).round(4)   # a plain filament pushes forward
+    array([0.0115, 0.1716])
     """
     Sp = check_sp(Sp); mu = check_mu(mu); gamma = check_gamma(gamma)
     A = check_amplitude(amplitude)
@@ -281,9 +303,32 @@ class ActuationSolution:
 def actuation(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE) -> ActuationSolution:
     """Periodic linear response to the base angle ``theta(0,t) = amplitude cos t``.
 
-    Pinned base (``y(0,t) = 0``), free tip.  Parameters are scalars: ``Sp > 0`` sperm
-    number, ``mu >= 0`` sliding resistance, ``0 <= gamma <= 1`` basal compliance,
-    ``amplitude`` base angle (rad; negative is the same motion half a period later).
+    Pinned base (``y(0,t) = 0``), free tip; arclength in units of L, time in 1/omega.
+
+    Parameters
+    ----------
+    Sp : float
+        Sperm number ``L (zeta_perp omega / E)^(1/4)``, > 0.
+    mu : float
+        Sliding resistance ``a^2 L^2 k / E``, >= 0.
+    gamma : float
+        Basal compliance, in [0, 1].
+    amplitude : float, default 0.4362
+        Base angle amplitude, rad (negative: the same motion half a period later).
+
+    Returns
+    -------
+    ActuationSolution
+        ``theta(s, t)``, ``y(s, t)``, ``sliding(s, t)`` (Delta/a), the first harmonic
+        ``amplitude_profile(s)``, ``phase(s)``, ``wave_speed(s)``, and
+        ``propulsive_force()``; ``s`` and ``t`` broadcast.
+
+    Examples
+    --------
+    >>> from counterbend.linear import actuation
+    >>> sol = actuation(Sp=4, mu=100, gamma=0)
+    >>> round(float(sol.amplitude_profile(1.0)), 4), round(float(sol.theta(0.0, 0.0)), 4)
+    (0.3949, 0.4362)
     """
     Sp_a = check_sp(Sp); mu_a = check_mu(mu); g_a = check_gamma(gamma)
     A_a = check_amplitude(amplitude)

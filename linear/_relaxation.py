@@ -73,6 +73,28 @@ def relaxation_eigenvalues(mu, gamma, n=3):
 
     ``mu = 0`` gives the Euler–Bernoulli cantilever, ``lambda_1 = 1.8751040687...``.
     Decay rates are ``lambda_n^4`` in units of ``E/(zeta_perp L^4)``.
+
+    Parameters
+    ----------
+    mu : float
+        Sliding resistance, >= 0.
+    gamma : float
+        Basal compliance, in [0, 1].
+    n : int, default 3
+        Number of modes.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``lambda_1 .. lambda_n``, increasing.
+
+    Examples
+    --------
+    >>> from counterbend.linear import relaxation_eigenvalues
+    >>> relaxation_eigenvalues(0, 0, n=2).round(6)          # the cantilever
+    array([1.875104, 4.694091])
+    >>> round(float(relaxation_eigenvalues(100, 0, n=1)[0] ** 4), 2)   # decay rate
+    310.13
     """
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     n = check_positive_int(n, "n (number of modes)")
@@ -136,7 +158,19 @@ class RelaxationMode:
 
 
 def relaxation_mode(mu, gamma, n=1) -> RelaxationMode:
-    """Mode ``n`` (1-based) of the clamped relaxation with its eigenvalue and sliding."""
+    """Mode ``n`` (1-based) of the clamped relaxation with its eigenvalue and sliding.
+
+    Returns a :class:`RelaxationMode`: ``shape(s)`` (max |S| = 1, S(1) > 0),
+    ``theta(s, t)`` = S(s) exp(-lambda^4 t), ``sliding(s)``, ``curvature(s)``,
+    ``eigenvalue`` lambda_n and ``decay_rate`` lambda_n^4 (units E/(zeta_perp L^4)).
+
+    Examples
+    --------
+    >>> from counterbend.linear import relaxation_mode
+    >>> mode = relaxation_mode(100, 0, 1)
+    >>> round(mode.decay_rate, 2), round(float(mode.shape(1.0)), 4)   # max |S| = 1 is inside
+    (310.13, 0.1969)
+    """
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     n = check_positive_int(n, "n (mode number)")
     lam = relaxation_eigenvalues(mu, gamma, n)[-1]
@@ -164,6 +198,12 @@ def relaxation_time(L, mu0, gamma):
     ``zeta = d ln tau_1 / d ln L = 4 - 8 d ln lambda_1 / d ln mu`` goes from 4 (short
     bundles) to 2 (``gamma < 1``) or 3 (``gamma = 1``) for long bundles.  Broadcasts over
     ``L``.
+
+    Examples
+    --------
+    >>> from counterbend.linear import relaxation_time
+    >>> [round(relaxation_time(30.0, 100, g)[1], 1) for g in (0.0, 1.0)]   # the L^2-L^3 law
+    [2.0, 3.0]
     """
     L = check_range(L, "L (length / reference length)", low=0.0, low_open=True)
     mu0 = float(check_mu(mu0)); gamma = float(check_gamma(gamma))

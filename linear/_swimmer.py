@@ -337,6 +337,21 @@ def swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=0.0, drag_ratio=0
     ``head_aspect >= 1``; ``drag_ratio = zeta_par/zeta_perp`` in ``(0, 10]``;
     ``viscosity = eta/zeta_perp`` sets the head's Stokes drag (:func:`head_drag_coefficients`), or pass
     ``head_drag = (c_par, c_perp, c_rot)`` in units ``zeta_perp L, zeta_perp L, zeta_perp L^3``.
+
+    Returns a :class:`SwimmerSolution`: the first-order waveform ``y(s, t)``,
+    ``theta(s, t)``, ``sliding(s, t)``, the head's ``head_heave(t)`` and
+    ``head_angle(t)``, and at second order ``swimming_speed`` (units L omega, > 0 head
+    first, proportional to amplitude^2), ``power`` (E omega / L), ``efficiency``
+    (Lighthill) and ``rotation_rate`` (0 by symmetry).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from counterbend.linear import swimming
+    >>> sw = swimming(Sp=4, mu=100, gamma=0, amplitude=100, wavenumber=2 * np.pi,
+    ...               head_radius=0.1, head_aspect=2)
+    >>> round(sw.swimming_speed, 5)
+    0.01467
     """
     Sp = float(check_sp(check_scalar(Sp, "Sp (sperm number)")))
     mu = float(check_mu(check_scalar(mu, "mu (sliding resistance)")))

@@ -640,28 +640,56 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
                    frame_interval=None, observables=(), initial=None, max_steps=2_000_000,
                    method=METHOD, grid="auto", grading=None, error_estimate=False,
                    stops=()) -> BatchResult:
-    """:func:`.simulation.simulate` for many problems in one call.
+    """:func:`~counterbend.nonlinear.simulate` for many problems in one call.
 
-    bundles, scenes : a BundleParameters / Scene or sequences of them (problem i is
-        bundles[i] with scenes[i]; a single one is used for every problem)
-    N, rtol, atol : one value or one per problem
-    initial : None (each scene's initial state) or one state (or None) per problem
-    observables : per-frame observables as simulate's (default: none, theta only; each
-        costs Python per frame), n_frames / frame_interval, max_steps: as simulate's,
-        for every problem
-    method : "CompiledBDF" (default): problems are grouped by structure and tolerances
-        and integrated by one compiled call per group; other methods (and problems no
-        compiled adapter covers) run one at a time through simulate.
-    grid, grading : the segment grid of every problem, as simulate's (:mod:`.grid`)
-    error_estimate : every problem with error bars, as simulate's (:mod:`.errorbars`):
-        the coarse levels of all problems run afterwards as one more batch
-    stops : SignalStop rules (:mod:`.stops`): once one is requested, the problems not
-        integrated yet get status "failed: <its reason>" (those run one at a time get
-        them as trackers)
+    Problems of the same structure (the same N and terms) are stacked and integrated by
+    one compiled loop, with the same steps, hence the same numbers, as one at a time.
 
-    Returns a :class:`BatchResult`. Integrator and analysis failures are per problem
-    (status "failed: ..."); bad input raises InputError/ValueError naming the problem
-    and the field, before anything runs.
+    Parameters
+    ----------
+    bundles, scenes : BundleParameters, Scene, or sequences of them
+        Problem i is ``bundles[i]`` with ``scenes[i]``; a single one is used for every
+        problem.
+    N, rtol, atol : int, float, or one per problem
+        As :func:`~counterbend.nonlinear.simulate`'s (defaults 80, 1e-6, 1e-8).
+    n_frames, frame_interval, max_steps :
+        As simulate's, for every problem.
+    observables : tuple, default ()
+        Per-frame observables as simulate's (default none: theta only).
+    initial : None or one state (or None) per problem
+        Start states (rad); None: each scene's own.
+    method : str, default "CompiledBDF"
+        Problems are grouped by structure and tolerances, one compiled call per group;
+        other methods, and problems the compiled loop does not cover, run one at a time.
+    grid, grading :
+        The segment grid of every problem, as simulate's.
+    error_estimate : bool, default False
+        Every problem with error bars; the coarse levels of all problems run afterwards
+        as one more batch.
+    stops : sequence of SignalStop, optional
+        Once one is requested, the problems not integrated yet get status
+        "failed: <its reason>".
+
+    Returns
+    -------
+    BatchResult
+        One SimulationResult per problem (``out[i]``), ``out.values(name)`` (NaN where a
+        problem failed), ``out.status``, ``out.failed``, ``out.groups`` (which problems
+        ran together, and why others ran alone).
+
+    Raises
+    ------
+    ValueError
+        Bad input, before anything runs, naming the problem and the field. Integrator
+        and analysis failures are per problem (status "failed: ...").
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate_batch
+    >>> bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4) for mu in (0, 10, 100)]
+    >>> out = simulate_batch(bundles, Actuation(periods=2, start="linear"), N=40)
+    >>> len(out.values("upsilon_x")), out.failed
+    (3, [])
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)
@@ -925,19 +953,41 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
                         initial=None, n_frames=101, warmup=None, solver="anderson",
                         observables=(), method=METHOD, grid="auto", grading=None,
                         error_estimate=False) -> BatchResult:
-    """:func:`.simulation.find_periodic` for many problems in one call.
+    """:func:`~counterbend.nonlinear.find_periodic` for many problems in one call.
 
-    Arguments as find_periodic's (``rtol``, ``atol``, ``tol``, ``warmup`` one value or
-    one per problem; ``maxiter``, ``solver`` for every problem) and as
-    :func:`simulate_batch`'s (bundles, scenes, N, initial, observables, method).  Every
-    problem is shot exactly as find_periodic would; each round the one-beat maps all
-    problems ask for are integrated together (one compiled call per structure and
-    tolerances).  ``error_estimate``: every problem with error bars, as find_periodic's
-    (the coarse levels of all problems shot afterwards as one more batch; info gets
-    ``error_estimate``).  Returns a :class:`BatchResult` of the one-beat results from
-    each periodic state, with ``info`` (find_periodic's info dict per problem).  A
-    problem whose integration fails gets status "failed: ..." and info None; one that
-    does not converge keeps converged False, as find_periodic.
+    Every problem is shot exactly as find_periodic would; each round, the one-beat maps
+    all problems ask for are integrated together (one compiled call per structure and
+    tolerances).
+
+    Parameters
+    ----------
+    bundles, scenes : BundleParameters, Scene, or sequences of them
+        As :func:`simulate_batch`'s; the scenes are driven.
+    N, rtol, atol, tol, warmup : one value or one per problem
+        As find_periodic's (defaults 80, 1e-9, 1e-11, 1e-7, None).
+    maxiter, solver, n_frames :
+        As find_periodic's, for every problem.
+    initial, observables, method, grid, grading :
+        As :func:`simulate_batch`'s.
+    error_estimate : bool, default False
+        Every problem with error bars; the coarse levels of all problems are shot
+        afterwards as one more batch (``info[i]["error_estimate"]``).
+
+    Returns
+    -------
+    BatchResult
+        The one-beat result from each periodic state, with ``info`` (find_periodic's
+        info dict per problem). A problem whose integration fails gets status
+        "failed: ..." and info None; one that does not converge keeps ``converged``
+        False.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic_batch
+    >>> bundles = [BundleParameters(mu=100, gamma=0, Sp=sp) for sp in (2, 4, 8)]
+    >>> out = find_periodic_batch(bundles, Actuation(amplitude=0.4362, start="linear"), N=40)
+    >>> [info["converged"] for info in out.info]
+    [True, True, True]
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)

@@ -500,12 +500,37 @@ DEAD_WRITER_STATUS = "failed: interrupted (the writing process ended without fin
 
 
 def load(path):
-    """Read a trajectory file back into the SimulationResult a run returns.
+    """Read a trajectory file back into the SimulationResult its run returned.
 
-    Works on complete, failed, killed and still-running files (``result.status`` says
-    which: a file still marked ``running`` whose writer has died reads as failed).
-    Raises NotATrajectory, naming the file, for anything else: missing, a directory,
-    not HDF5, truncated, another program's HDF5 file, damaged.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An ``.h5`` file written by ``counterbend run`` or ``simulate(..., output=path)``.
+
+    Returns
+    -------
+    SimulationResult
+        The frames, the parameters, the scene, the solver statistics and the scene's
+        results (with their error estimates, if the run made them). Complete, failed,
+        killed and still-running files all read; ``result.status`` says which (a file
+        still marked ``running`` whose writer has died reads as failed).
+
+    Raises
+    ------
+    NotATrajectory
+        Naming the file, for anything else: missing, a directory, not HDF5, truncated,
+        another program's HDF5 file, damaged.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from counterbend.nonlinear import Actuation, BundleParameters, load, simulate
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.h5")
+    >>> _ = simulate(BundleParameters(mu=100, gamma=0, Sp=4), Actuation(periods=1), N=20,
+    ...              output=path)
+    >>> res = load(path)
+    >>> res.status, res.theta.shape
+    ('complete', (101, 20))
     """
     path = os.fspath(path)
     f, killed = _open_read(path)

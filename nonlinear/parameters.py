@@ -57,18 +57,41 @@ def _check_sp(value):
 
 @dataclass(frozen=True)
 class BundleParameters:
-    """Dimensionless groups of the bundle (lengths in L, stiffness in E).
+    """The bundle's dimensionless groups (lengths in units of L, stiffness in E).
 
-    mu : sliding resistance a^2 L^2 k / E, in [0, 1e11] (MU_MAX: beyond, round-off
-        swamps the bending stiffness)
-    gamma : basal compliance k L / (k L + kappa_e), in [0, 1]
-    Sp : sperm number L (zeta_perp omega / E)^(1/4), in (0, inf); required by the
-        driven scenes (Actuation, TransverseDrive), unused by the others. Default: not
-        given (stored as NaN so that every group stays a float); simulate() refuses a
-        driven scene without it
-    drag_ratio : zeta_par / zeta_perp, in (0, 10]
-    dimensional : the dimensional inputs when built by from_dimensional
-        (informational, not compared)
+    Parameters
+    ----------
+    mu : float, default 0
+        Sliding resistance ``a^2 L^2 k / E`` of the cross-links (a the filament spacing,
+        k the cross-link stiffness per length, E the bending stiffness), in [0, 1e11]
+        (beyond, round-off swamps the bending stiffness).
+    gamma : float, default 0
+        Basal compliance ``k L / (k L + kappa_e)``, in [0, 1]: 0 a rigid base (no basal
+        sliding), 1 a freely sliding one.
+    Sp : float, optional
+        Sperm number ``L (zeta_perp omega / E)^(1/4)``, in (0, inf); required by the
+        driven scenes (Actuation, TransverseDrive, Swimmer), unused by the others.
+        Default: not given (stored as NaN so every group stays a float; ``has_Sp``
+        tells).
+    drag_ratio : float, default 0.5
+        ``zeta_par / zeta_perp`` of resistive-force theory, in (0, 10].
+    dimensional : dict, optional
+        The dimensional inputs, set by :meth:`from_dimensional` (not compared).
+
+    Raises
+    ------
+    ValueError
+        A group out of its range, in one line naming it.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters
+    >>> BundleParameters(mu=100, gamma=0, Sp=4)
+    BundleParameters(mu=100.0, gamma=0.0, Sp=4.0, drag_ratio=0.5)
+    >>> p = BundleParameters.from_dimensional(E=1e-21, a=2e-7, k=1000, kappa_e=0.03,
+    ...         zeta_perp=1.822e-3, zeta_par=1.066e-3, L=30e-6, omega=2 * 3.14159 * 35)
+    >>> round(p.mu, 6), round(p.gamma, 6)
+    (36.0, 0.5)
     """
 
     mu: float = 0.0
@@ -86,15 +109,34 @@ class BundleParameters:
 
     @classmethod
     def from_dimensional(cls, E, a, k, kappa_e, zeta_perp, zeta_par, L, omega=None, units="SI"):
-        """Build from dimensional quantities in the unit system ``units`` ("SI": N m^2, m,
-        N m^-2, N m^-1, N s m^-2, m, s^-1; "um-s-pN": pN um^2, um, pN um^-2, ...); the
-        groups are dimensionless, the unit system only labels results in physical units
-        (``SimulationResult.to_dimensional``).
+        """The groups from dimensional inputs, which are kept for results in physical
+        units (``SimulationResult.to_dimensional``, the ``--units`` of the commands).
 
-        E bending stiffness, a filament spacing, k cross-link stiffness per
-        length, kappa_e basal spring (math.inf: no basal sliding), zeta_perp,
-        zeta_par RFT drag coefficients, L length, omega angular frequency
-        (None for unactuated scenes; Sp is then left not given).
+        Parameters
+        ----------
+        E : float
+            Bending stiffness (SI: N m^2; "um-s-pN": pN um^2).
+        a : float
+            Spacing of the two filaments (m; um).
+        k : float
+            Cross-link stiffness per length (N m^-2; pN um^-2).
+        kappa_e : float
+            Basal spring (N m^-1; pN um^-1); ``math.inf``: no basal sliding.
+        zeta_perp, zeta_par : float
+            Resistive-force drag coefficients per length (N s m^-2; pN s um^-2).
+        L : float
+            Length (m; um).
+        omega : float, optional
+            Angular frequency of the drive (s^-1); None for unactuated scenes (``Sp``
+            is then left not given).
+        units : {"SI", "um-s-pN"}, default "SI"
+            The unit system of the inputs, and of the results stated in physical units.
+
+        Returns
+        -------
+        BundleParameters
+            ``mu = a^2 L^2 k / E``, ``gamma = k L / (k L + kappa_e)``,
+            ``Sp = L (zeta_perp omega / E)^(1/4)``, ``drag_ratio = zeta_par / zeta_perp``.
         """
         for name, val in (("E", E), ("a", a), ("L", L), ("zeta_perp", zeta_perp),
                           ("zeta_par", zeta_par)):

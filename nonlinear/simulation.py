@@ -411,25 +411,79 @@ def simulate(params: BundleParameters, scene: Scene, N=_UNSET, rtol=_UNSET, atol
              method=_UNSET, n_frames=_UNSET, initial=_UNSET, *, numerics: Optional[Numerics] = None,
              recording: Optional[Recording] = None, start: Optional[Start] = None,
              trackers=(), **options) -> SimulationResult:
-    """Simulate ``scene`` for the bundle ``params``.
+    """Simulate ``scene`` for the bundle ``params``: its frames and its results.
 
-    Options come in three groups, :class:`Numerics` (N = 80, rtol, atol, method
-    "auto" = CompiledBDF (ChainBDF for models it does not cover), max_steps, grid = "auto" |
-    "uniform" | "graded", grading, error_estimate), :class:`Recording` (n_frames or frame_interval,
-    observables, file, overwrite, progress, block_size) and :class:`Start` (initial,
-    t_start, restart_of, first_frame); each of their fields may also be passed as a
-    keyword argument (``output=PATH`` is ``Recording.file``), which overrides the group.
-    rtol, atol are the accuracy knob (there is no time step); the run fails
-    (SimulationFailed, frames kept) after ``max_steps`` integrator steps rather than
-    crawl forever. ``trackers``: observers and stop rules (:mod:`.observers`,
-    :mod:`.stops`). ``error_estimate=True`` also runs the scene at N/2 and N/4 (no
-    output, one batch call: :mod:`.batch`) and returns Richardson-extrapolated scalar
-    results with ``result.estimated_error`` (:mod:`.errorbars`): that is
-    ``counterbend.nonlinear.simulate`` (:mod:`.estimate`, above the batch; the driver
-    alone, ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses it).
-    Returns a SimulationResult; raises
-    SimulationFailed (with ``.result``, the frames so far) if the integrator fails or the
-    run is interrupted.
+    Dimensionless throughout: lengths in units of L, forces in E/L^2, energies in E/L,
+    angles in rad; time in the scene's unit (1/omega for driven scenes, zeta_perp L^4/E
+    otherwise).
+
+    Parameters
+    ----------
+    params : BundleParameters
+        The bundle: ``mu`` (sliding resistance), ``gamma`` (basal compliance), ``Sp``
+        (sperm number; driven scenes only), ``drag_ratio``.
+    scene : Scene
+        What to run and for how long: ``Actuation``, ``Relaxation``, ``Probe``,
+        ``TransverseDrive``, ``Swimmer`` (or a scene of your own).
+    N : int, default 80
+        Number of segments, in [2, 20000] ([2, 2000] for the dense scipy methods).
+    rtol, atol : float, default 1e-6 and 1e-8
+        Tolerances of the stiff integrator: the accuracy knob (there is no time step).
+    method : str, default "auto"
+        "auto" (CompiledBDF for every model it covers, else ChainBDF), "CompiledBDF",
+        "ChainBDF" (the same steps, interpreted), or scipy's "LSODA", "BDF", "Radau".
+    n_frames : int, default 101
+        Frames recorded, uniformly over the run (or ``frame_interval=`` in time units).
+    initial : array of N angles, optional
+        The start (rad, at the segment midpoints); default: the scene's own.
+    numerics, recording, start : Numerics, Recording, Start, optional
+        The options above and below, grouped; a keyword argument overrides its group's
+        field.
+    trackers : sequence, optional
+        Observers and stop rules (``counterbend.nonlinear.stops``: ``StaticStop``,
+        ``MaxSteps``, ``SignalStop``).
+    **options
+        Any field of the groups: ``max_steps`` (default 2e6: a crawl fails rather than
+        runs forever), ``grid`` ("auto", "uniform", "graded") and ``grading``,
+        ``error_estimate`` (bool), ``frame_interval``, ``observables`` (a subset of
+        "positions", "sliding", "energies", "fluid"; theta is always recorded),
+        ``output`` (path of an H5MD trajectory file streamed during the run, with its
+        XDMF sidecar for ParaView), ``overwrite``, ``progress``, ``t_start``.
+
+    Returns
+    -------
+    SimulationResult
+        ``t`` (F,), ``theta`` (F, N), ``positions`` (F, N+1, 2), ``sliding`` (F, N) as
+        Delta/a, ``energy_*`` (F,), ``fluid_force`` (F, 2), ``status``, ``stats``; a
+        driven scene adds ``upsilon_x`` and the first harmonic of theta over the last
+        beat, every scene its ``scene_output``. With ``error_estimate=True`` the scene
+        also runs at N/2 and N/4 (one batch call, nothing written), the scalar results
+        are Richardson-extrapolated and ``estimated_error`` maps each to its error.
+
+    Raises
+    ------
+    ValueError
+        Bad input, before anything runs: one line naming the field and its range.
+    SimulationFailed
+        The integrator failed or the run was interrupted; ``.result`` holds the frames
+        so far, and a trajectory file written so far is kept and marked failed.
+
+    Notes
+    -----
+    This is ``counterbend.nonlinear.simulate``; the driver underneath,
+    ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses
+    ``error_estimate=True``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate
+    >>> p = BundleParameters(mu=100, gamma=0, Sp=4)
+    >>> res = simulate(p, Actuation(amplitude=0.4362, periods=5, start="linear"), N=80)
+    >>> res.status, round(res.upsilon_x, 4)
+    ('complete', -0.5098)
+    >>> res = simulate(p, Actuation(periods=5, start="linear"), N=80, error_estimate=True)
+    >>> res.error_estimate.status, res.estimated_error["upsilon_x"] < 1e-4
+    ('asymptotic', True)
     """
     num, rec, st = simulate_options(N, rtol, atol, method, n_frames, initial, numerics=numerics,
                                     recording=recording, start=start, **options)
@@ -734,34 +788,71 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
                   warmup: Optional[int] = None, solver: str = "anderson",
                   grid: str = "auto", grading=None,
                   error_estimate: bool = False) -> tuple[SimulationResult, dict]:
-    """Periodic orbit of a periodic drive by shooting on the one-beat map P.
+    """The periodic orbit of a driven scene, by shooting on the one-beat map P.
 
-    Solves F(theta0) = P(theta0) - theta0 = 0 (max-norm residual <= ``tol``)
-    from the scene's initial state (start="linear" is a good guess) after
-    ``warmup`` plain beats (default 0 from an explicit ``initial`` or
-    start="linear", 2 from rest).
+    Solves P(theta0) - theta0 = 0 (max-norm residual <= ``tol``, rad) from the scene's
+    initial state (``start="linear"``, the linear periodic solution, is a good guess)
+    after ``warmup`` plain beats, and returns one recorded beat from the periodic state.
 
-    solver : "anderson" (default; scipy.optimize.anderson, Anderson-accelerated
-        fixed-point iteration: P is strongly contracting except for the
-        slowest relaxation modes, so this needs ~2-5 evaluations of P and no
-        finite differences) or "newton_krylov" (scipy.optimize.newton_krylov,
-        finite-difference Jacobian-vector products of P; measured 1.5-6x more
-        evaluations and sensitive to integrator noise at large N).
+    Parameters
+    ----------
+    params : BundleParameters
+        The bundle (``Sp`` required: the scene is driven).
+    scene : Actuation or TransverseDrive
+        The drive; its ``periods`` is ignored (one beat is 2 pi in units of 1/omega).
+    N : int, default 80
+        Number of segments.
+    rtol, atol : float, default 1e-9 and 1e-11
+        Integrator tolerances; they must sit below ``tol`` (at N ~ 1000, rtol below
+        ~1e-8 fails: the stiffness ~ (N/Sp)^4 amplifies round-off).
+    method : str, default "auto"
+        As :func:`simulate`'s.
+    tol : float, default 1e-7
+        Residual of the periodic orbit, rad.
+    maxiter : int, default 50
+        Evaluations of P allowed to the nonlinear solver.
+    initial : array of N angles, optional
+        Start of the shooting; default: the scene's initial state.
+    n_frames : int, default 101
+        Frames of the returned beat.
+    warmup : int, optional
+        Plain beats before shooting (default 0 from ``initial`` or ``start="linear"``,
+        2 from rest).
+    solver : {"anderson", "newton_krylov"}, default "anderson"
+        Anderson-accelerated fixed-point iteration (P is strongly contracting except
+        for the slowest modes: a few evaluations, no finite differences), or
+        Newton-Krylov with finite-difference products (more evaluations, sensitive to
+        integrator noise at large N).
+    grid, grading :
+        The segment grid, as :func:`simulate`'s.
+    error_estimate : bool, default False
+        Also find the periodic state at N/2 and N/4 and at N/4 with tenfold tighter
+        tolerances (one batch call); the scalar results are Richardson-extrapolated,
+        with ``result.estimated_error``.
 
-    ``grid``, ``grading``: the segment grid (:class:`Numerics`, :mod:`.grid`).
-    The integrator tolerance must sit below ``tol``; at large N (~1000) rtol
-    below ~1e-8 fails (the stiffness ~ N^4/Sp^4 amplifies round-off).
-    error_estimate : also find the periodic state at N/2 and N/4 (each from the
-        scene's own initial state) and at N/4 with rtol, atol and tol ten times
-        smaller, in one batch call (:mod:`.batch`); the scalar results are then
-        Richardson-extrapolated and ``result.estimated_error`` holds their estimated
-        errors (:mod:`.errorbars`): that is ``counterbend.nonlinear.find_periodic``
-        (:mod:`.estimate`; the driver alone, ``counterbend.nonlinear.simulation.
-        find_periodic``, finds one level and refuses it).
-    Returns (SimulationResult of one beat from the periodic state, info dict
-    with residual (= that beat's periodicity), converged, map_evaluations,
-    wall_s; with error_estimate also ``error_estimate``, the
-    :class:`~.errorbars.ErrorEstimate`, and the coarse levels' ``converged``).
+    Returns
+    -------
+    result : SimulationResult
+        One beat from the periodic state (``upsilon_x``, the first harmonic of theta,
+        ``periodicity``, the frames).
+    info : dict
+        ``residual`` (that beat's periodicity, rad), ``converged``,
+        ``map_evaluations``, ``wall_s``; with ``error_estimate`` also the
+        ``error_estimate`` and the coarse levels' ``converged``.
+
+    Notes
+    -----
+    This is ``counterbend.nonlinear.find_periodic``; the driver underneath,
+    ``counterbend.nonlinear.simulation.find_periodic``, finds one level and refuses
+    ``error_estimate=True``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic
+    >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
+    ...                            Actuation(amplitude=0.4362, start="linear"), N=80)
+    >>> info["converged"], info["residual"] < 1e-7, round(beat.upsilon_x, 4)
+    (True, True, -0.5098)
     """
     if check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
                              warmup, solver, grid, grading, error_estimate):

@@ -608,3 +608,39 @@ def test_no_result_without_its_file():
     guide = _read(GUIDES[2])
     for path in glob.glob(os.path.join(RESULTS, "*.md")):
         assert f"results/{os.path.basename(path)}" in guide, path
+
+
+# --- the entry points' docstrings teach the call --------------------------------------------
+
+def _entry_points():
+    import counterbend.linear as lin
+    import counterbend.nonlinear as nl
+    return [nl.simulate, nl.find_periodic, nl.simulate_batch, nl.find_periodic_batch,
+            nl.BundleParameters, nl.BundleParameters.from_dimensional, nl.Actuation,
+            nl.Relaxation, nl.Probe, nl.TransverseDrive, nl.Swimmer, nl.load,
+            lin.actuation, lin.propulsive_force, lin.relaxation_eigenvalues, lin.relaxation_mode,
+            lin.relaxation_time, lin.swimming]
+
+
+def test_entry_point_docstrings_have_parameters_returns_and_examples():
+    """numpy style: what to pass (with units), what comes back, an example to paste."""
+    for obj in _entry_points():
+        doc = inspect.getdoc(obj) or ""
+        name = getattr(obj, "__qualname__", obj)
+        assert "Parameters\n----------" in doc or "Returns" in doc, name
+        assert "Examples\n--------" in doc or obj.__name__ == "from_dimensional", name
+
+
+def test_entry_point_examples_run(tmp_path, monkeypatch):
+    """Each docstring's example gives what it shows (numbers rounded as printed there)."""
+    import doctest
+    import warnings
+    monkeypatch.chdir(tmp_path)
+    runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
+    finder = doctest.DocTestFinder(recurse=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for obj in _entry_points():
+            for test in finder.find(obj, getattr(obj, "__qualname__", str(obj)), globs={}):
+                runner.run(test, out=lambda text: None)
+    assert runner.failures == 0 and runner.tries >= 20, runner.summarize(verbose=False)

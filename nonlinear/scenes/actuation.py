@@ -22,14 +22,33 @@ def linear_actuation(Sp, mu, gamma, amplitude):
 
 @dataclass(frozen=True)
 class Actuation(Scene):
-    """Pinned base driven in angle, theta_b = A cos t, free tip.
+    """The paper's drive: the pinned base turned in angle, theta(0, t) = A cos t; free tip.
 
-    Time unit 1/omega, so zeta_perp = Sp^4 and one beat lasts 2 pi.
+    Time unit 1/omega, so zeta_perp = Sp^4 and one beat lasts 2 pi; needs ``Sp``.
 
-    amplitude : A in rad (paper: 0.4362), |A| <= pi
-    periods : number of beats to simulate, in (0, 1e4]
-    start : "rest" (straight bundle along the clamp at t = 0) or "linear"
-        (the linear periodic solution at t = 0, from counterbend.linear)
+    Parameters
+    ----------
+    amplitude : float, default 0.4362
+        A, rad (the paper's value), |A| <= pi.
+    periods : float, default 3
+        Beats to simulate, in (0, 1e4].
+    start : {"rest", "linear"}, default "rest"
+        A straight bundle at t = 0, or the linear periodic solution at t = 0
+        (``counterbend.linear.actuation``): the periodic state is then reached at once
+        at small amplitude.
+
+    Reports (``result.scene_output`` and attributes), over the last beat:
+    ``upsilon_x`` (the propulsive force as the paper normalises it), the first harmonic
+    ``harmonic_amplitude`` A(s) and ``harmonic_phase`` Phi(s) of theta, ``tip_amplitude``,
+    ``tip_phase`` and ``periodicity`` (rad).
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import Actuation, BundleParameters, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0, Sp=4),
+    ...                Actuation(amplitude=1.0, periods=3, start="linear"), N=40)
+    >>> res.upsilon_x < 0          # reversed propulsion at this (mu, Sp)
+    True
     """
 
     amplitude: float = 0.4362

@@ -64,17 +64,37 @@ FORCE_MAX = 1e6
 
 @dataclass(frozen=True)
 class Probe(Scene):
-    """Clamped bundle loaded by a lab-fixed point force, run until static.
+    """A clamped bundle pushed by a lab-fixed point force, run until static.
 
-    force : (Fx, Fy) in units E/L^2, each in [-1e6, 1e6]
-    position : arclength s_p of the loaded point, in (0, 1] (1 = tip)
-    clamp_angle : base angle alpha, rad, |alpha| <= 2 pi; the run starts straight along it
-    duration : upper bound of the run, in (0, 1e4], time unit zeta_perp L^4/E
-    tolerance : relative stop tolerance, in [1e-12, 1): the run stops when
-        max|thetadot| < tolerance * |F| (stop_tolerance)
-    polish : refine the final state by Newton's method on grad(U - F.r_p) = 0
-        (quadratic convergence from the integrated near-equilibrium, so the
-        reported equilibrium does not carry the integrator's error)
+    Time unit zeta_perp L^4 / E (``Sp`` is not used).
+
+    Parameters
+    ----------
+    force : (float, float), default (0, 1)
+        (Fx, Fy), units E/L^2, each in [-1e6, 1e6].
+    position : float, default 0.5
+        Arclength s_p of the loaded point, in (0, 1] (1: the tip).
+    clamp_angle : float, default 0
+        Base angle alpha, rad, |alpha| <= 2 pi; the run starts straight along it.
+    duration : float, default 5
+        Upper bound of the run, in (0, 1e4].
+    tolerance : float, default 1e-6
+        The run stops when max |dtheta/dt| < tolerance |F|, in [1e-12, 1).
+    polish : bool, default True
+        Refine the final state by Newton's method on grad(U - F . r_p) = 0, so the
+        equilibrium does not carry the integrator's error.
+
+    Reports (``result.scene_output``): ``equilibrium_theta``, ``equilibrium_positions``,
+    ``equilibrium_sliding``, ``curvature``, ``counterbend`` (True when the curvature
+    reverses beyond the probe), ``counterbend_ratio`` (turning of the unloaded part over
+    that of the loaded part), ``tip_position``, ``balance_residual``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Probe, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0), Probe(force=(0, 50), position=0.5), N=80)
+    >>> res.scene_output["counterbend"], round(res.scene_output["counterbend_ratio"], 2)
+    (True, 0.99)
     """
 
     force: tuple = (0.0, 1.0)

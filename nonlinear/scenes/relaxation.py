@@ -23,20 +23,30 @@ def linear_relaxation_shape(mu, gamma, n):
 
 @dataclass(frozen=True)
 class Relaxation(Scene):
-    """Clamped base (theta_b = clamp_angle), free tip, relaxing from a shape.
+    """A clamped bundle (theta(0) = clamp_angle, free tip) relaxing from a shape.
 
-    Time unit zeta_perp L^4 / E, so zeta_perp = 1 (Sp is not used).
+    Time unit zeta_perp L^4 / E (``Sp`` is not used).
 
-    initial : the initial shape, measured from the clamp direction
-        (theta - clamp_angle), one of
-        ("mode", n, amplitude): linear relaxation mode n (counterbend.linear),
-            normalised to max |S| = 1, times amplitude;
-        ("arc", curvature): constant curvature, theta = curvature * s;
-        an array of N segment angles (at the midpoints s_i = (i - 1/2)/N);
-        a callable theta(s) evaluated at the midpoints.
-        (|curvature|, |amplitude| and |angles| <= 4 pi; mode n in [1, 50])
-    duration : simulated time, in (0, 1e4]
-    clamp_angle : alpha, rad, |alpha| <= 2 pi
+    Parameters
+    ----------
+    initial : tuple, array or callable, default ("arc", 1.0)
+        The initial shape theta - clamp_angle (rad), one of: ``("mode", n, amplitude)``,
+        the linear relaxation mode n (``counterbend.linear.relaxation_mode``) normalised
+        to max |S| = 1, times amplitude; ``("arc", curvature)``, theta = curvature s; an
+        array of N segment angles (at the midpoints); a callable theta(s). Curvatures,
+        amplitudes and angles at most 4 pi; n in [1, 50].
+    duration : float, default 0.1
+        Simulated time, in (0, 1e4].
+    clamp_angle : float, default 0
+        alpha, rad, |alpha| <= 2 pi.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Relaxation, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0),
+    ...                Relaxation(initial=("mode", 1, 0.01), duration=0.01), N=40)
+    >>> bool(res.energy[-1] < res.energy[0])
+    True
     """
 
     initial: object = ("arc", 1.0)

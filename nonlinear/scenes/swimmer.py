@@ -64,20 +64,46 @@ STARTS = ("rest", "linear")
 
 @dataclass(frozen=True)
 class Swimmer(Scene):
-    """A free swimmer driven by active sliding (module docstring).
+    """A free swimmer: a rigid head at s = 0, motors driving the sliding, nothing held.
 
-    amplitude : A of f_a = A sin(k s - t), units E/(a L^2), |A| <= 1e5
-    wavenumber : k per L, |k| <= 32 pi (> 0: wave from base to tip)
-    periods : beats to simulate, in (0, 1e4]
-    head_radius : semi-major axis of the head, units of L: 0 (no head) or in [1e-4, 10]
-    head_aspect : semi-major / semi-minor axis, in [1, 100] (1: a sphere)
-    viscosity : eta / zeta_perp, in (0, 10] (default 0.5: zeta_perp = 2 eta)
-    start : "rest" (straight along +x, head at the origin side) or "linear" (the linear
-        periodic waveform, head heave and pitch at t = 0; needs active_moment = 0)
-    active_moment : B of the optional active moment density m_a = B sin(k s - t), units
-        E/L^2 (moment per length), |B| <= 1e5 (:class:`~counterbend.nonlinear.terms.
-        ActiveMoment`: the drive a f_a with its reaction at the base, not on the basal
-        spring; the linear theory's results cover amplitude only)
+    The motors add the sliding force f_a(s, t) = A sin(k s - t) between the filaments;
+    head and bundle are force- and torque-free (module docstring). Time unit 1/omega
+    (needs ``Sp``).
+
+    Parameters
+    ----------
+    amplitude : float, default 100
+        A, units E/(a L^2) (the shear force's), |A| <= 1e5.
+    wavenumber : float, default 2 pi
+        k per L, |k| <= 32 pi (> 0: a wave from base to tip).
+    periods : float, default 4
+        Beats to simulate, in (0, 1e4].
+    head_radius : float, default 0.1
+        Semi-major axis of the prolate head, units of L: 0 (no head) or in [1e-4, 10].
+    head_aspect : float, default 2
+        Semi-major over semi-minor axis, in [1, 100] (1: a sphere).
+    viscosity : float, default 0.5
+        eta / zeta_perp of the head's Stokes drags, in (0, 10].
+    start : {"linear", "rest"}, default "linear"
+        The linear periodic waveform (with the head's heave and pitch) at t = 0, or
+        straight along +x (needed with an active moment).
+    active_moment : float, default 0
+        B of an optional active moment density m_a = B sin(k s - t), units E/L^2,
+        |B| <= 1e5 (its reaction at the base, not on the basal spring; no linear
+        counterpart).
+
+    Reports over the last beat (``result.scene_output``): ``swimming_speed`` (L omega,
+    > 0 head first), ``heading``, ``lateral_speed``, ``rotation_rate``, ``power``
+    (E omega / L), ``efficiency`` (Lighthill), ``periodicity``, and the linear theory's
+    ``linear_swimming_speed``, ``linear_efficiency``; frames add the head's ``path``,
+    ``head_orientation`` and the ``net_force`` / ``net_torque`` on the swimmer.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Swimmer, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0, Sp=4), Swimmer(periods=2), N=40)
+    >>> res.scene_output["swimming_speed"] > 0       # head first
+    True
     """
 
     amplitude: float = 100.0

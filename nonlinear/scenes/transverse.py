@@ -77,19 +77,38 @@ LinearTransverse = TransverseSolution
 
 @dataclass(frozen=True)
 class TransverseDrive(Scene):
-    """Base joint driven across the bundle, y(0, t) = A sin t, free tip.
+    """The base point driven across the bundle, y(0, t) = A sin t; free tip.
 
-    amplitude : A in units of L, |A| <= 1
-    base : "clamped" (theta(0) = clamp_angle) or "hinged" (no base torque)
-    periods : number of periods to simulate, in (0, 1e4]
-    start : "rest" (straight along clamp_angle at t = 0) or "linear" (the
-        linear periodic state at t = 0, :class:`LinearTransverse`; needs
-        clamp_angle = 0). A hinged bundle at mu = 0 has a neutral rigid
-        rotation: from rest it keeps the mean angle the start-up gives it,
-        so compare with the linear theory from start="linear" or
+    Time unit 1/omega (needs ``Sp``).
+
+    Parameters
+    ----------
+    amplitude : float, default 0.05
+        A, units of L, |A| <= 1.
+    base : {"clamped", "hinged"}, default "clamped"
+        theta(0) = clamp_angle, or no torque at the base (its angle slaved by zero base
+        moment).
+    periods : float, default 3
+        Periods to simulate, in (0, 1e4].
+    start : {"rest", "linear"}, default "rest"
+        Straight along clamp_angle at t = 0, or the linear periodic state at t = 0
+        (:class:`LinearTransverse`; needs clamp_angle = 0). A hinged bundle at mu = 0
+        has a neutral rigid rotation: from rest it keeps the mean angle the start-up
+        gives it, so compare with the linear theory from start="linear" or
         find_periodic.
-    clamp_angle : rad, |alpha| <= 2 pi; the clamp direction (clamped) or the initial direction
-        of the straight bundle (hinged)
+    clamp_angle : float, default 0
+        rad, |alpha| <= 2 pi: the clamp direction (clamped) or the initial direction of
+        the straight bundle (hinged).
+
+    Reports as :class:`Actuation` does, plus the tip displacement's first harmonic.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, TransverseDrive, find_periodic
+    >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
+    ...                            TransverseDrive(amplitude=0.05, base="hinged", start="linear"), N=40)
+    >>> info["converged"]
+    True
     """
 
     amplitude: float = 0.05
