@@ -19,6 +19,8 @@ def _modules():
     for pkg, folder in PACKAGES.items():
         for path in folder.rglob("*.py"):
             rel = path.relative_to(folder).with_suffix("")
+            if rel.parts[0] == "examples":        # the gallery: scripts, not package modules
+                continue
             parts = [p for p in rel.parts if p != "__init__"]
             out[".".join([pkg, *parts])] = path
     return out
