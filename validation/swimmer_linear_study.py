@@ -1,7 +1,7 @@
 """Linear theory of the free swimmer: swimming speed and efficiency against mu and gamma.
 
     python validation/swimmer_linear_study.py [-o figures/swimmer_linear.png] [--Sp 4]
-        [--wavenumber 6.283] [--head-radius 0.05] [--head-aspect 1.67]
+        [--wavenumber 6.283] [--head-radius 0.05] [--head-aspect 1.67] [--write [FILE]]
 
 At a fixed active force (``amplitude = 1`` in units ``E/(a L^2)``; U and the efficiency
 scale as amplitude^2) over mu in [0, 1000] and gamma in {0, 0.5, 1}: prints a table and
@@ -9,10 +9,12 @@ draws U(mu) and the Lighthill efficiency(mu).  This is the yardstick for the sim
 swimmer study (``counterbend.linear.swimming``, linear/PHYSICS.md section 10).
 """
 import argparse
+import sys
 
 import numpy as np
 
 from counterbend.linear import swimming
+from counterbend.validation._record import add_write_option, write_results
 
 GAMMAS = (0.0, 0.5, 1.0)
 
@@ -33,6 +35,7 @@ def main(argv=None):
     ap.add_argument("--wavenumber", type=float, default=2 * np.pi)
     ap.add_argument("--head-radius", type=float, default=0.05)
     ap.add_argument("--head-aspect", type=float, default=1.67)
+    add_write_option(ap, "swimmer_linear_study")
     args = ap.parse_args(argv)
     mu = np.concatenate([[0.0], np.logspace(-1, 3, 41)])
     res = study(args.Sp, args.wavenumber, args.head_radius, args.head_aspect, mu)
@@ -59,7 +62,23 @@ def main(argv=None):
                      f"head {args.head_radius:g} L, aspect {args.head_aspect:g})", fontsize=10)
         fig.savefig(args.output, dpi=120)
         print(f"wrote {args.output}")
+    if args.write:
+        peak = {g: float(mu[np.argmax(res[g][1])]) for g in GAMMAS}
+        write_results(
+            args.write, "Free swimmer, linear theory: speed and efficiency against mu", script=__file__,
+            argv=argv, data=dict(mu=mu, **{f"gamma={g:g}": dict(U=res[g][0], efficiency=res[g][1])
+                                            for g in GAMMAS}, efficiency_peak_mu=peak),
+            settings=f"counterbend.linear.swimming at Sp = {args.Sp:g}, k = {args.wavenumber:.4g}, head "
+                     f"{args.head_radius:g} L of aspect {args.head_aspect:g}, amplitude 1 (U and the "
+                     "efficiency scale as amplitude^2)" + (f"; figure: {args.output}" if args.output else "") + ".",
+            body="| μ | " + " | ".join(f"U (γ = {g:g}) | efficiency (γ = {g:g})" for g in GAMMAS) + " |\n"
+                 + "|---|" + "---|---|" * len(GAMMAS) + "\n"
+                 + "\n".join(f"| {mu[i]:.3g} | " + " | ".join(f"{res[g][0][i]:.4e} | {res[g][1][i]:.4e}"
+                                                          for g in GAMMAS) + " |"
+                              for i in range(0, mu.size, 5))
+                 + "\n\nEfficiency peaks at μ ≈ " + ", ".join(f"{v:.3g} (γ = {g:g})" for g, v in peak.items())
+                 + " on this grid.")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
