@@ -37,6 +37,7 @@ import io
 import json
 import os
 import pstats
+import shlex
 import statistics
 import subprocess
 import sys
@@ -586,14 +587,20 @@ def _mark(value, target):
     return "meets" if value <= target else "misses"
 
 
+def command(argv):
+    """The command that reruns this report (its results file's stamp)."""
+    return " ".join(["python validation/bench_call.py", *map(shlex.quote, argv)])
+
+
 def markdown(res, argv):
     m = res["machine"]
-    L = [f"# The whole call: issue 22's targets ({m['date']})", "",
+    L = ["# The whole call: issue 22's targets", "",
+         f"Written by `{command(argv)}` on {m['date'][:10]}.  ",
          f"Machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable); load average "
          f"{', '.join(f'{x:.2f}' for x in m['load_start'])} at the start, "
          f"{', '.join(f'{x:.2f}' for x in m['load_end'])} at the end. Python {m['python']}, "
          f"numpy {m['numpy']}, numba {m['numba']}, h5py {m['h5py']}; commit {m['commit']}.", "",
-         f"Command: `{' '.join(['python validation/bench_call.py', *argv])}`. Case: "
+         f"Run at {m['date']}. Case: "
          "actuation, mu = 100, gamma = 0, Sp = 4, A = 0.4362 rad, start linear, rtol 1e-6, "
          "atol 1e-8, method auto (CompiledBDF); medians of alternating repeats; CPU time "
          "(process_time, or user + system of a child process) unless marked wall.", ""]
@@ -759,7 +766,7 @@ def main(argv=None):
         return 0
     if args.quick:
         args.repeats, args.process_repeats = 3, 3
-    res = {"machine": machine(), "argv": argv}
+    res = {"machine": machine(), "argv": argv, "command": command(argv)}
     res["machine"]["load_start"] = res["machine"].pop("load")
     if "a" in args.parts:
         res["a"] = part_a(args.repeats)
