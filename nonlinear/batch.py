@@ -45,7 +45,7 @@ import numpy as np
 
 from . import _chain_ndf, _ndf
 from ._jit import njit
-from .observers import FRAME_FIELDS
+from .fields import record_block
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
@@ -54,7 +54,7 @@ from .errorbars import apply_estimate, scene_family
 from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_error_estimate, check_inputs, check_max_steps, check_observables,
                          check_warmup,
-                         check_real, default_warmup, find_periodic, frame_schedule, observe,
+                         check_real, default_warmup, find_periodic, frame_schedule,
                          scene_grid, shoot, simulate, tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator
 from .stops import RunStatus, SignalStop
@@ -594,15 +594,13 @@ def _finish(sim, observables, method=METHOD):
         j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
     data = {}
     if observables and nf:
-        rows = [observe(model, tk, th, observables) for tk, th in zip(t, theta)]
-        data = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        data = record_block(model, t, theta, observables)
+        data.pop("theta")                    # the states' own angles are the result's theta
     stats = SolverStats(method, j.counters.get("nfev", 0), j.counters.get("njev", 0),
                         j.counters.get("nlu", 0), j.counters.get("steps", 0), j.wall,
                         j.success, status)
     res = SimulationResult(t=t, theta=theta, stats=stats, params=sim.params, scene=scene,
-                           N=sim.N, status=status, segment_lengths=sim.lengths,
-                           **{k: data.get(k) for name in observables
-                              for k in FRAME_FIELDS[name]})
+                           N=sim.N, status=status, segment_lengths=sim.lengths, frames=data)
     if j.success:
         try:
             sample = _Sample(j.t0, j.t1, j.times, j.y)

@@ -50,27 +50,21 @@ from ._hdf5 import (KILLED_WRITER_HINT, LIBVER, HDF5FileError, WriterLock, check
                     clear_status_flags, deferred_interrupt, open_for_reading, open_swmr_writer, reserve_space,
                     writer_alive)
 from .errorbars import ErrorEstimate
-from .observers import FRAME_FIELDS, OutputError, Tracker
+from .fields import frame_field, frame_fields, recorded_fields
+from .observers import OutputError, Tracker
 from .parameters import BundleParameters
 from .result import SimulationResult
 from .scenes import scene_class
 from .solvers import SolverStats
-from .units import write_unit_attributes
+from .units import driven, write_unit_attributes
 
 __all__ = ["DEAD_WRITER_STATUS", "H5MDWriter", "NotATrajectory", "TrajectoryWarning",
            "killed_writer", "load", "repair", "scene_from_json", "scene_to_json", "time_unit"]
 
-UNITS = {"theta": "rad", "sliding": "a", "basal_sliding": "a", "energy_bending": "E/L",
-         "energy_sliding": "E/L", "energy_basal": "E/L", "energy_load": "E/L", "fluid_force": "E/L^2",
-         "fluid_torque": "E/L", "positions": "L", "head_position": "L",
-         "head_orientation": "rad", "net_force": "E/L^2", "net_torque": "E/L"}
 
-#: H5MD paths of the per-frame arrays (the swimmer's head is a particles group of its own)
-PARTICLES = {"positions": "particles/bundle/position",
-             "head_position": "particles/head/position",
-             "head_orientation": "particles/head/orientation"}
-PATHS = dict(PARTICLES)
-PATHS.update({k: f"observables/{k}" for k in UNITS if k not in PARTICLES})
+def _path(name):
+    """H5MD group of the frame field ``name`` (the field registry's, :mod:`.fields`)."""
+    return frame_field(name).h5md_path
 
 
 #: scalar results also written as attributes of /counterbend/results (besides the dataset)
@@ -82,9 +76,15 @@ LOCK_WAIT = 60.0
 HEADER_RESERVE = 1 << 18
 
 
+def _particle_groups(fields):
+    """The particles groups of ``fields`` besides the bundle's (each gets its H5MD box)."""
+    groups = [_path(k).rsplit("/", 1)[0] for k in fields if _path(k).startswith("particles/")]
+    return [g for g in dict.fromkeys(groups) if g != "particles/bundle"]
+
+
 def _time_axis(has_positions):
     """Group holding the shared step/time datasets (the positions', else theta's)."""
-    return PATHS["positions"] if has_positions else PATHS["theta"]
+    return _path("positions") if has_positions else _path("theta")
 
 
 class NotATrajectory(HDF5FileError):
@@ -194,7 +194,7 @@ class H5MDWriter(Tracker):
         return f[_time_axis("positions" in self.fields)]
 
     def start(self, run):
-        self.fields = [k for name in ("theta",) + tuple(run.observables) for k in FRAME_FIELDS[name]]
+        self.fields = list(recorded_fields(run.observables))
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
         try:
             if self.append:
@@ -221,7 +221,7 @@ class H5MDWriter(Tracker):
         except OSError as exc:
             raise self._failed(exc, "restart") from None
         with f:
-            have = [k for k in PATHS if PATHS[k] + "/value" in f]
+            have = [g.name for g in frame_fields() if g.h5md_path + "/value" in f]
             if sorted(have) != sorted(self.fields):
                 raise ValueError(f"cannot restart {self.path}: it holds {sorted(have)}, "
                                  f"this run writes {sorted(self.fields)}")
@@ -230,20 +230,17 @@ class H5MDWriter(Tracker):
             cb.attrs["restarts"] = int(cb.attrs.get("restarts", 0)) + 1
             cb.attrs["restarted"] = _now()
             g = self._time_group(f)
-            self.n = min([g["time"].shape[0]] + [f[PATHS[k] + "/value"].shape[0] for k in self.fields])
+            self.n = min([g["time"].shape[0]] + [f[_path(k) + "/value"].shape[0] for k in self.fields])
             if self.truncate_to is not None:
                 self.n = min(self.n, int(self.truncate_to))
-            for ds in [g["time"], g["step"]] + [f[PATHS[k] + "/value"] for k in self.fields]:
+            for ds in [g["time"], g["step"]] + [f[_path(k) + "/value"] for k in self.fields]:
                 ds.resize((self.n,) + ds.shape[1:])   # drop frames to be recomputed
             if "solver" in cb:
                 cb.move("solver", f"solver_before_restart_{int(cb.attrs['restarts'])}")
 
     def _start_new(self, run):
         N = run.N
-        shapes = {"theta": (N,), "positions": (N + 1, 2), "sliding": (N,), "basal_sliding": (),
-                  "energy_bending": (), "energy_sliding": (), "energy_basal": (), "energy_load": (),
-                  "fluid_force": (2,), "fluid_torque": (), "head_position": (1, 2),
-                  "head_orientation": (1,), "net_force": (2,), "net_torque": ()}
+        shapes = {k: frame_field(k).shape(N) for k in self.fields}
         # one frame's bytes, uncompressed: the disk claimed per append is twice a block's
         self.frame_bytes = 8 * sum(int(np.prod(shapes[k])) for k in self.fields) + 16
         tmp = self.path + ".part"
@@ -272,8 +269,8 @@ class H5MDWriter(Tracker):
             box = bundle.create_group("box")
             box.attrs["dimension"] = np.int32(2)
             box.attrs["boundary"] = np.array([b"none", b"none"])
-            if "head_position" in self.fields:
-                hbox = f.create_group("particles/head/box")
+            for group in _particle_groups(self.fields):      # e.g. the swimmer's head
+                hbox = f.create_group(group + "/box")
                 hbox.attrs["dimension"] = np.int32(2)
                 hbox.attrs["boundary"] = np.array([b"none", b"none"])
             g = f.create_group(_time_axis("positions" in self.fields))
@@ -282,7 +279,7 @@ class H5MDWriter(Tracker):
             tds = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
             tds.attrs["unit"] = time_unit(run.scene)
             for name in self.fields:
-                grp = f.require_group(PATHS[name])
+                grp = f.require_group(_path(name))
                 if "step" not in grp:
                     grp["step"] = step          # hard links: one time axis for all
                     grp["time"] = tds
@@ -290,7 +287,7 @@ class H5MDWriter(Tracker):
                 v = grp.create_dataset("value", shape=(0,) + shp, maxshape=(None,) + shp,
                                        dtype="f8", chunks=(chunk,) + shp, shuffle=True,
                                        compression="gzip", compression_opts=self.compression)
-                v.attrs["unit"] = UNITS[name]
+                v.attrs["unit"] = frame_field(name).unit(driven(run.scene))
             par = f.create_group("parameters")
             p = run.params
             for k in ("mu", "gamma", "Sp", "drag_ratio"):     # Sp NaN: not given
@@ -354,7 +351,7 @@ class H5MDWriter(Tracker):
             with f:
                 # values first, the time axis last: its length is the number of complete frames
                 for name in self.fields:
-                    ds = f[PATHS[name] + "/value"]
+                    ds = f[_path(name) + "/value"]
                     ds.resize((self.n + F,) + ds.shape[1:])
                     ds[self.n:self.n + F] = data[name]
                 f.flush()
@@ -540,16 +537,16 @@ def _read(f, path, BundleParameters, SimulationResult, SolverStats):
     except NotATrajectory:
         scene = None
     N = int(par["N"])
-    first = _time_axis(PATHS["positions"] + "/value" in f)
-    present = [p for p in PATHS.values() if p + "/value" in f]
+    first = _time_axis(_path("positions") + "/value" in f)
+    present = [g.h5md_path for g in frame_fields() if g.h5md_path + "/value" in f]
     # an append torn by a kill may leave values longer than the time axis (or, in
     # files of older writers, shorter): only frames complete in every dataset count
     n = min([f[first + "/time"].shape[0]] + [f[p + "/value"].shape[0] for p in present])
     t = f[first + "/time"][:n]
     data = {}
-    for name, p in PATHS.items():
-        if p + "/value" in f:
-            data[name] = f[p + "/value"][:n]
+    for g in frame_fields():
+        if g.h5md_path + "/value" in f:
+            data[g.name] = f[g.h5md_path + "/value"][:n]
     cb = f["counterbend"]
     status = str(cb.attrs["status"])
     if "solver" in cb:
@@ -563,7 +560,7 @@ def _read(f, path, BundleParameters, SimulationResult, SolverStats):
         raise NotATrajectory(f"{path}: parameters/segment_lengths has shape {lengths.shape}, "
                              f"expected ({N},)")
     res = SimulationResult(t=t, theta=data.pop("theta"), stats=stats, params=params,
-                           scene=scene, N=N, status=status, segment_lengths=lengths, **data)
+                           scene=scene, N=N, status=status, segment_lengths=lengths, frames=data)
     if "results" in cb:
         for k, v in cb["results"].items():
             val = v[()]

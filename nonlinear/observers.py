@@ -21,26 +21,33 @@ import math
 import shutil
 import sys
 import time
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .fields import OBSERVABLES, frame_groups
+
 __all__ = ["FRAME_FIELDS", "OBSERVABLES", "FrameBlock", "FrameRecorder", "ProgressBar",
            "RunInfo", "Tracker", "package_version"]
 
-#: optional per-frame observables (theta and t are always recorded)
-OBSERVABLES = ("positions", "sliding", "energies", "fluid")
 
-#: frame datasets belonging to each observable
-FRAME_FIELDS = {
-    "theta": ("theta",),
-    "positions": ("positions",),
-    "sliding": ("sliding", "basal_sliding"),
-    "energies": ("energy_bending", "energy_sliding", "energy_basal", "energy_load"),
-    "fluid": ("fluid_force", "fluid_torque"),
-    # a scene's own frame fields (Scene.frame_observables), always recorded for it
-    "head": ("head_position", "head_orientation", "net_force", "net_torque"),
-}
+class _FieldNames(Mapping[str, tuple[str, ...]]):
+    """{observable: names of its frame fields}, read from the field registry
+    (:mod:`.fields`) at each lookup, so fields declared later (a scene's, a term's) are in."""
+
+    def __getitem__(self, name: str) -> tuple[str, ...]:
+        return tuple(f.name for f in frame_groups()[name].fields)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(frame_groups())
+
+    def __len__(self) -> int:
+        return len(frame_groups())
+
+
+#: frame datasets belonging to each observable (a view of the field registry)
+FRAME_FIELDS: Mapping[str, tuple[str, ...]] = _FieldNames()
 
 
 class OutputError(OSError):

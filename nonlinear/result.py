@@ -1,22 +1,65 @@
-"""Container for the output of one simulation."""
+"""Container for the output of one simulation; its per-frame arrays are the field
+registry's (:mod:`.fields`)."""
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import numpy as np
 
-from .units import check_units, driven, input_units, inputs_in, propulsive_force_dimensional, scales, unit_string
+from .errorbars import ErrorEstimate
+from .fields import FrameField, frame_field, frame_fields
+from .parameters import BundleParameters
+from .scenes import Scene
+from .solvers import SolverStats
+from .units import (check_units, driven, input_units, inputs_in, physical_unit,
+                    propulsive_force_dimensional, scale_of, scales, simulator_units)
 
-__all__ = ["SimulationResult"]
+__all__ = ["DimensionalResult", "SceneOutput", "SimulationResult"]
+
+#: a scene's results by name: numbers, flags and arrays
+SceneOutput = dict[str, Union[float, bool, np.ndarray]]
+#: scene outputs promoted to attributes of the result
+_PROMOTED = ("mean_fluid_force", "upsilon_x", "harmonic_amplitude", "harmonic_phase",
+             "periodicity")
 
 
-@dataclass
-class SimulationResult:
+def _declared(name: str) -> bool:
+    try:
+        frame_field(name)
+    except KeyError:
+        return False
+    return True
+
+
+class _Frames:
+    """Per-frame fields as attributes: a declared field the run did not record is None."""
+
+    frames: dict[str, np.ndarray]
+
+    def __getattr__(self, name: str) -> Optional[np.ndarray]:
+        if name.startswith("_") or name == "frames":      # copy/pickle probes, early init
+            raise AttributeError(name)
+        if hasattr(type(self), name):        # a property that raised AttributeError itself
+            return object.__getattribute__(self, name)
+        frames = self.__dict__.get("frames") or {}
+        if name in frames:
+            return frames[name]
+        if _declared(name):
+            return None
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+
+@dataclass(init=False)
+class SimulationResult(_Frames):
     """Frames of a simulation and its derived quantities (dimensionless).
 
     t : (F,) frame times
     theta : (F, N) segment angles (at the segment midpoints ``s``; uniform grid:
         s_i = (i - 1/2)/N; ``segment_lengths`` holds the h_i of a graded grid)
+    Every other per-frame field of the registry (:mod:`.fields`) is an attribute, None
+    when the run did not record it; the generic ones:
     positions : (F, N+1, 2) joints r_0..r_N
     sliding : (F, N) Delta_i / a;  basal_sliding : (F,) Delta0 / a
     energy_bending, energy_sliding, energy_basal : (F,)
@@ -24,12 +67,13 @@ class SimulationResult:
         energy + energy_load never increases for a fixed base
     fluid_force : (F, 2) total force of the fluid on the bundle
     fluid_torque : (F,) torque of the fluid about the base point
-    head_position : (F, 1, 2) swimmer's head centre (its path: :attr:`path`);
-    head_orientation : (F, 1) its angle phi = theta(0); net_force (F, 2), net_torque (F,):
-        fluid force and torque (about the base joint) on the whole swimmer (round-off)
-    stats : SolverStats; params, scene: the inputs; status: "complete",
-        "stopped: <why>" (e.g. static equilibrium reached) or "failed: <reason>"
-    Per-frame observables not requested are None.
+    and a scene's own (the swimmer: head_position (F, 1, 2), its head's centre (its path:
+    :attr:`path`); head_orientation (F, 1) its angle phi = theta(0); net_force (F, 2),
+    net_torque (F,): fluid force and torque (about the base joint) on the whole swimmer,
+    round-off).  ``frames`` holds them all by name (theta excepted).
+    stats : SolverStats; params, scene: the inputs (scene None when a file's scene had a
+        Python callable field); status: "complete", "stopped: <why>" (e.g. static
+        equilibrium reached) or "failed: <reason>"
     scene_output : every scene-specific result by name (e.g. the probe's equilibrium)
     Periodic drives only (None otherwise, or when fewer than one period is run):
     mean_fluid_force : (2,) period average over the last period of the
@@ -46,85 +90,107 @@ class SimulationResult:
     estimated_error : {name: estimated absolute error of that extrapolated value}
     error_estimate : how (counterbend.nonlinear.errorbars.ErrorEstimate: levels, observed
         orders, per-level values, regime, status)
+    file_info : what a trajectory file read by ``h5md.load`` says of its run (path,
+        times, tolerances, schedule, ...); None for a result not read from a file
     """
 
     t: np.ndarray
     theta: np.ndarray
-    stats: Any
-    params: Any
-    scene: Any
+    stats: SolverStats
+    params: BundleParameters
+    scene: Optional[Scene]
     N: int
     status: str = "complete"
-    positions: Optional[np.ndarray] = None
-    sliding: Optional[np.ndarray] = None
-    basal_sliding: Optional[np.ndarray] = None
-    energy_bending: Optional[np.ndarray] = None
-    energy_sliding: Optional[np.ndarray] = None
-    energy_basal: Optional[np.ndarray] = None
-    energy_load: Optional[np.ndarray] = None
-    fluid_force: Optional[np.ndarray] = None
-    fluid_torque: Optional[np.ndarray] = None
-    head_position: Optional[np.ndarray] = None
-    head_orientation: Optional[np.ndarray] = None
-    net_force: Optional[np.ndarray] = None
-    net_torque: Optional[np.ndarray] = None
+    frames: dict[str, np.ndarray] = field(default_factory=dict)
     mean_fluid_force: Optional[np.ndarray] = None
     upsilon_x: Optional[float] = None
     harmonic_amplitude: Optional[np.ndarray] = None
     harmonic_phase: Optional[np.ndarray] = None
     periodicity: Optional[float] = None
-    scene_output: dict = field(default_factory=dict)
+    scene_output: SceneOutput = field(default_factory=dict)
     #: segment lengths h_i (N,) of the grid the run used (None: uniform 1/N)
     segment_lengths: Optional[np.ndarray] = None
-    estimated_error: Optional[dict] = None
-    error_estimate: Optional[Any] = None
+    estimated_error: Optional[dict[str, float]] = None
+    error_estimate: Optional[ErrorEstimate] = None
+    file_info: Optional[dict[str, Any]] = None
 
-    def set_scene_output(self, key, value):
+    def __init__(self, t: np.ndarray, theta: np.ndarray, stats: SolverStats,
+                 params: BundleParameters, scene: Optional[Scene], N: int,
+                 status: str = "complete", *, frames: Optional[dict[str, np.ndarray]] = None,
+                 mean_fluid_force: Optional[np.ndarray] = None,
+                 upsilon_x: Optional[float] = None,
+                 harmonic_amplitude: Optional[np.ndarray] = None,
+                 harmonic_phase: Optional[np.ndarray] = None,
+                 periodicity: Optional[float] = None,
+                 scene_output: Optional[SceneOutput] = None,
+                 segment_lengths: Optional[np.ndarray] = None,
+                 estimated_error: Optional[dict[str, float]] = None,
+                 error_estimate: Optional[ErrorEstimate] = None,
+                 file_info: Optional[dict[str, Any]] = None,
+                 **fields: Optional[np.ndarray]) -> None:
+        """Frame fields come in ``frames`` or as keywords (None: not recorded)."""
+        unknown = sorted(k for k in fields if not _declared(k) or k == "theta")
+        if unknown:
+            raise TypeError(f"SimulationResult() got unexpected keyword arguments {unknown} "
+                            "(not declared frame fields: counterbend.nonlinear.fields)")
+        self.t, self.theta, self.stats, self.params = t, theta, stats, params
+        self.scene, self.N, self.status = scene, N, status
+        merged = dict(frames or {})
+        merged.update((k, v) for k, v in fields.items() if v is not None)
+        self.frames = {k: v for k, v in merged.items() if v is not None}
+        self.mean_fluid_force, self.upsilon_x = mean_fluid_force, upsilon_x
+        self.harmonic_amplitude, self.harmonic_phase = harmonic_amplitude, harmonic_phase
+        self.periodicity = periodicity
+        self.scene_output = {} if scene_output is None else scene_output
+        self.segment_lengths = segment_lengths
+        self.estimated_error, self.error_estimate = estimated_error, error_estimate
+        self.file_info = file_info
+
+    def set_scene_output(self, key: str, value: Union[float, bool, np.ndarray]) -> None:
         """Record a scene-specific result; known ones also become attributes."""
         self.scene_output[key] = value
-        if key in ("mean_fluid_force", "upsilon_x", "harmonic_amplitude", "harmonic_phase",
-                   "periodicity"):
+        if key in _PROMOTED:
             setattr(self, key, value)
 
     @property
-    def h(self):
+    def h(self) -> np.ndarray:
         """Segment lengths (N,)."""
         if self.segment_lengths is None:
             return np.full(self.N, 1.0 / self.N)
         return np.asarray(self.segment_lengths, float)
 
     @property
-    def s(self):
+    def s(self) -> np.ndarray:
         """Segment midpoints (where theta_i lives)."""
         if self.segment_lengths is None:
             return (np.arange(self.N) + 0.5) / self.N
         return np.cumsum(self.h) - 0.5 * self.h
 
     @property
-    def s_joints(self):
+    def s_joints(self) -> np.ndarray:
         """Joint arclengths s_0 = 0 .. s_N = 1."""
         if self.segment_lengths is None:
             return np.arange(self.N + 1) / self.N
         return np.concatenate([[0.0], np.cumsum(self.h)])
 
     @property
-    def energy(self):
+    def energy(self) -> np.ndarray:
         """Total elastic energy per frame (needs the "energies" observable)."""
         if self.energy_bending is None:
             raise AttributeError("energy needs the 'energies' observable")
         return self.energy_bending + self.energy_sliding + self.energy_basal
 
     @property
-    def path(self):
+    def path(self) -> Optional[np.ndarray]:
         """(F, 2) the swimmer's head centre per frame (None for other scenes)."""
         return None if self.head_position is None else self.head_position[:, 0]
 
     @property
-    def tip_angle(self):
+    def tip_angle(self) -> np.ndarray:
         return self.theta[:, -1]
 
     # ------------------------------------------------------------------ presentation
-    def __repr__(self):
+    def __repr__(self) -> str:
         kind = getattr(self.scene, "kind", None) or "trajectory"
         p = self.params
         parts = [f"{kind}", f"mu={p.mu:g}", f"gamma={p.gamma:g}"]
@@ -146,36 +212,38 @@ class SimulationResult:
             parts.append(f"dimensional inputs in {input_units(self.params.dimensional)}")
         return f"SimulationResult({', '.join(parts)})"
 
-    def _repr_pretty_(self, printer, cycle):          # IPython / Jupyter
+    def _repr_pretty_(self, printer: Any, cycle: bool) -> None:          # IPython / Jupyter
         printer.text(repr(self))
 
     # ------------------------------------------------------------------ physical units
     @property
-    def is_driven(self):
+    def is_driven(self) -> bool:
         """Time unit 1/omega (driven scenes) rather than zeta_perp L^4 / E."""
         if self.scene is not None:
             return driven(self.scene)
-        unit = (getattr(self, "file_info", None) or {}).get("time_unit")
+        unit = (self.file_info or {}).get("time_unit")
         if unit:
-            return unit.startswith("1/")
+            return str(unit).startswith("1/")
         return (self.params.dimensional or {}).get("omega") is not None
 
-    def to_dimensional(self, units="SI"):
+    def to_dimensional(self, units: str = "SI") -> DimensionalResult:
         """The result in physical units: a :class:`DimensionalResult`.
 
         units : "SI" (m, s, N, J) or "um-s-pN" (um, s, pN, pN um).  Needs the bundle's
         dimensional inputs (``BundleParameters.from_dimensional`` or
         ``[bundle.dimensional]``), whose own unit system may differ.
-        Lengths (positions, arclength, sliding Delta = a (Delta/a)) in the length unit,
-        times in s, fluid forces and the period-averaged propulsive force (from
-        Upsilon_x: -(zeta_perp - zeta_par)(omega/2 pi) sqrt(E/(omega zeta_perp)) Upsilon_x)
-        in the force unit, energies and torques in force x length; angles stay in rad.
+        Every frame field by its quantity (lengths such as positions, arclength and the
+        sliding Delta = a (Delta/a) in the length unit, fluid forces in the force unit,
+        energies and torques in force x length; angles stay in rad), times in s, the
+        period-averaged propulsive force (from Upsilon_x: -(zeta_perp - zeta_par)
+        (omega/2 pi) sqrt(E/(omega zeta_perp)) Upsilon_x) in the force unit.
         """
         return DimensionalResult.from_result(self, units)
 
-    def to_xarray(self, units=None):
-        """The frames as an ``xarray.Dataset`` (dims ``t``, ``s``, ``joint``, ``xy``), each
-        variable with a ``units`` attribute; scalar results as dataset attributes.
+    def to_xarray(self, units: Optional[str] = None) -> Any:
+        """The frames as an ``xarray.Dataset`` (dims ``t``, ``s``, ``joint``, ``xy``, ...),
+        each frame field a variable with ``units`` and ``long_name`` attributes; scalar
+        results as dataset attributes.
 
         units : None (simulator units L, E, 1/omega or zeta_perp L^4/E), "SI" or
         "um-s-pN" (see :meth:`to_dimensional`).  Needs the optional package xarray
@@ -186,36 +254,23 @@ class SimulationResult:
         except ImportError:
             raise ImportError("to_xarray needs the optional package xarray: "
                               'pip install "counterbend[xarray]" (or pip install xarray)') from None
-        v = self.to_dimensional(units) if units is not None else DimensionalResult.from_result(self, None)
+        v = DimensionalResult.from_result(self, units)
         u = v.unit
         coords = {"t": ("t", v.t, {"units": u["time"], "long_name": "time"}),
                   "s": ("s", v.s, {"units": u["length"], "long_name": "arclength of segment midpoints"}),
                   "joint": ("joint", v.s_joints, {"units": u["length"], "long_name": "arclength of joints"}),
                   "xy": ("xy", ["x", "y"])}
-        data = {"theta": (("t", "s"), v.theta, {"units": "rad", "long_name": "tangent angle"})}
-        spec = [("positions", ("t", "joint", "xy"), "length", "joint positions"),
-                ("sliding", ("t", "s"), "sliding", "sliding Delta" if units else "sliding Delta/a"),
-                ("basal_sliding", ("t",), "sliding", "basal sliding"),
-                ("energy_bending", ("t",), "energy", "bending energy"),
-                ("energy_sliding", ("t",), "energy", "cross-linker energy"),
-                ("energy_basal", ("t",), "energy", "basal spring energy"),
-                ("energy_load", ("t",), "energy", "load potential -F.r_p"),
-                ("fluid_force", ("t", "xy"), "force", "fluid force on the bundle"),
-                ("fluid_torque", ("t",), "torque", "fluid torque about the base"),
-                ("head_position", ("t", "head", "xy"), "length", "swimmer's head centre"),
-                ("net_force", ("t", "xy"), "force", "fluid force on the whole swimmer"),
-                ("net_torque", ("t",), "torque", "fluid torque on the whole swimmer")]
-        for name, dims, q, long in spec:
-            val = getattr(v, name)
+        data = {}
+        for f in frame_fields():
+            val = v.theta if f.name == "theta" else v.frames.get(f.name)
             if val is not None:
-                data[name] = (dims, val, {"units": u[q], "long_name": long})
-        if self.head_orientation is not None:
-            data["head_orientation"] = (("t", "head"), np.asarray(self.head_orientation, float),
-                                        {"units": "rad", "long_name": "swimmer's head angle"})
-        attrs = {"mu": self.params.mu, "gamma": self.params.gamma, "Sp": self.params.Sp,
-                 "drag_ratio": self.params.drag_ratio, "N": self.N, "status": self.status,
-                 "scene_kind": getattr(self.scene, "kind", "") or "",
-                 "unit_system": units or "simulator (L, E, scene time unit)"}
+                data[f.name] = (("t",) + f.dims, val,
+                                {"units": u[f.quantity], "long_name": f.long_name(units is not None)})
+        attrs: dict[str, Any] = {
+            "mu": self.params.mu, "gamma": self.params.gamma, "Sp": self.params.Sp,
+            "drag_ratio": self.params.drag_ratio, "N": self.N, "status": self.status,
+            "scene_kind": getattr(self.scene, "kind", "") or "",
+            "unit_system": units or "simulator (L, E, scene time unit)"}
         for k, val in v.scene_output.items():
             if np.ndim(val) == 0 and not isinstance(val, (str, bytes)):
                 attrs[k] = float(val) if not isinstance(val, (bool, np.bool_)) else int(bool(val))
@@ -226,99 +281,96 @@ class SimulationResult:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-#: scene outputs that carry a dimension, and which
-OUTPUT_QUANTITIES = {"mean_fluid_force": "force", "equilibrium_positions": "length",
-                     "load_point": "length", "tip_position": "length", "equilibrium_sliding": "sliding",
-                     "curvature": "curvature", "reversed_curvature": "curvature",
-                     "curvature_sign_changes": "length", "tip_amplitude": "length",
-                     "t_end": "time", "propulsive_force": "force",
-                     "swimming_speed": "velocity", "linear_swimming_speed": "velocity",
-                     "lateral_speed": "velocity", "mean_velocity": "velocity",
-                     "rotation_rate": "frequency", "power": "power"}
-
-_SIMULATOR_UNITS = {"length": "L", "force": "E/L^2", "energy": "E/L", "torque": "E/L",
-                    "curvature": "1/L", "sliding": "a", "velocity": "L omega",
-                    "frequency": "omega", "power": "E omega/L"}
+#: quantities of a result converted to physical units (the frame fields' own included)
+_CONVERTED = ("length", "time", "force", "energy", "torque", "curvature", "velocity",
+              "frequency", "power")
 
 
-@dataclass
-class DimensionalResult:
+@dataclass(init=False)
+class DimensionalResult(_Frames):
     """A :class:`SimulationResult` in physical units (:meth:`SimulationResult.to_dimensional`).
 
     units : the unit system; unit : {quantity: unit string} (H5MD style: "m", "pN um");
     scales : {quantity: value of one simulator unit in these units};
     inputs : the dimensional inputs in these units.
-    Arrays as in SimulationResult, converted: t, s (segment midpoints), s_joints,
-    positions, theta (rad), sliding (Delta, a length), basal_sliding, energies,
-    fluid_force, fluid_torque, mean_fluid_force, the swimmer's head_position,
-    net_force and net_torque; propulsive_force (period-averaged x-force of the fluid on the
-    bundle, from Upsilon_x); scene_output with every
-    dimensioned entry converted (``output_units`` names their units).
+    t, s (segment midpoints), s_joints, theta (rad) and every frame field the run
+    recorded (``frames``, also as attributes: positions, sliding (Delta, a length),
+    basal_sliding, energies, fluid_force, fluid_torque, the swimmer's head_position,
+    head_orientation, net_force and net_torque, ...), each converted by its quantity;
+    mean_fluid_force; propulsive_force (period-averaged x-force of the fluid on the
+    bundle, from Upsilon_x); scene_output with every dimensioned entry converted
+    (``output_units`` names their units).
     """
 
     units: Optional[str]
-    unit: dict
-    scales: dict
-    inputs: dict
+    unit: dict[str, str]
+    scales: dict[str, float]
+    inputs: dict[str, Optional[float]]
     t: np.ndarray
     s: np.ndarray
     s_joints: np.ndarray
     theta: np.ndarray
-    positions: Optional[np.ndarray] = None
-    sliding: Optional[np.ndarray] = None
-    basal_sliding: Optional[np.ndarray] = None
-    energy_bending: Optional[np.ndarray] = None
-    energy_sliding: Optional[np.ndarray] = None
-    energy_basal: Optional[np.ndarray] = None
-    energy_load: Optional[np.ndarray] = None
-    fluid_force: Optional[np.ndarray] = None
-    fluid_torque: Optional[np.ndarray] = None
-    head_position: Optional[np.ndarray] = None
-    net_force: Optional[np.ndarray] = None
-    net_torque: Optional[np.ndarray] = None
+    frames: dict[str, np.ndarray] = field(default_factory=dict)
     mean_fluid_force: Optional[np.ndarray] = None
     propulsive_force: Optional[float] = None
     harmonic_amplitude: Optional[np.ndarray] = None
     harmonic_phase: Optional[np.ndarray] = None
-    scene_output: dict = field(default_factory=dict)
+    scene_output: SceneOutput = field(default_factory=dict)
     #: segment lengths h_i (N,) of the grid the run used (None: uniform 1/N)
     segment_lengths: Optional[np.ndarray] = None
-    output_units: dict = field(default_factory=dict)
-    estimated_error: dict = field(default_factory=dict)
+    output_units: dict[str, str] = field(default_factory=dict)
+    estimated_error: dict[str, float] = field(default_factory=dict)
+
+    def __init__(self, units: Optional[str], unit: dict[str, str], scales: dict[str, float],
+                 inputs: dict[str, Optional[float]], t: np.ndarray, s: np.ndarray,
+                 s_joints: np.ndarray, theta: np.ndarray, *,
+                 frames: Optional[dict[str, np.ndarray]] = None,
+                 mean_fluid_force: Optional[np.ndarray] = None,
+                 propulsive_force: Optional[float] = None,
+                 harmonic_amplitude: Optional[np.ndarray] = None,
+                 harmonic_phase: Optional[np.ndarray] = None,
+                 scene_output: Optional[SceneOutput] = None,
+                 segment_lengths: Optional[np.ndarray] = None,
+                 output_units: Optional[dict[str, str]] = None,
+                 estimated_error: Optional[dict[str, float]] = None) -> None:
+        self.units, self.unit, self.scales, self.inputs = units, unit, scales, inputs
+        self.t, self.s, self.s_joints, self.theta = t, s, s_joints, theta
+        self.frames = dict(frames or {})
+        self.mean_fluid_force, self.propulsive_force = mean_fluid_force, propulsive_force
+        self.harmonic_amplitude, self.harmonic_phase = harmonic_amplitude, harmonic_phase
+        self.scene_output = {} if scene_output is None else scene_output
+        self.segment_lengths = segment_lengths
+        self.output_units = {} if output_units is None else output_units
+        self.estimated_error = {} if estimated_error is None else estimated_error
 
     @classmethod
-    def from_result(cls, res, units):
+    def from_result(cls, res: SimulationResult, units: Optional[str]) -> DimensionalResult:
         """Convert ``res``; ``units=None`` keeps the simulator units (scales 1)."""
         is_driven = res.is_driven
         if units is None:
-            sc = {q: 1.0 for q in ("length", "time", "force", "energy", "torque", "curvature",
-                                   "sliding", "velocity", "frequency", "power")}
-            unit = dict(_SIMULATOR_UNITS, time="1/omega" if is_driven else "zeta_perp L^4/E")
-            inputs = {}
+            sc = {q: 1.0 for q in _CONVERTED + ("sliding",)}
+            unit = simulator_units(is_driven)
+            inputs: dict[str, Optional[float]] = {}
         else:
             check_units(units)
             sc = scales(res.params.dimensional, is_driven, units)
-            unit = {q: unit_string(q, units) for q in ("length", "time", "force", "energy",
-                                                       "torque", "curvature", "velocity",
-                                                       "frequency", "power")}
-            unit["sliding"] = unit["length"]
+            unit = {q: physical_unit(q, units) for q in ("angle", "dimensionless", "sliding")
+                    + _CONVERTED}
             inputs = inputs_in(res.params.dimensional, units)
+        scene = res.scene
+        quantities = dict(scene.output_quantities) if scene is not None else {}
+        quantities["propulsive_force"] = "force"
 
-        def conv(x, q):
-            return None if x is None else np.asarray(x, float) * sc[q]
+        def conv(x: Any, q: str) -> Optional[np.ndarray]:
+            return None if x is None else np.asarray(x, float) * scale_of(q, sc)
 
-        def quantity(k):
-            if k == "tip_amplitude" and getattr(res.scene, "kind", None) != "transverse":
-                return None
-            return OUTPUT_QUANTITIES.get(k)
-
-        out = {}
+        out: SceneOutput = {}
         for k, val in res.scene_output.items():
-            q = quantity(k)
+            q = quantities.get(k)
             if q is None or isinstance(val, (bool, np.bool_)):
                 out[k] = val
             else:
-                c = conv(val, q)
+                c = np.asarray(conv(val, q))
                 out[k] = float(c) if np.ndim(c) == 0 else c
         prop = None
         if res.upsilon_x is not None and np.isfinite(res.upsilon_x):
@@ -327,46 +379,32 @@ class DimensionalResult:
             else:
                 prop = propulsive_force_dimensional(res.upsilon_x, res.params.dimensional, units)
             out["propulsive_force"] = prop
-        errors = {k: float(e) * (sc[quantity(k)] if quantity(k) else 1.0)
+        errors = {k: float(e) * (scale_of(quantities[k], sc) if k in quantities else 1.0)
                   for k, e in (res.estimated_error or {}).items()}
         if "upsilon_x" in errors and prop is not None:     # F is proportional to Upsilon_x
             errors["propulsive_force"] = abs(prop / res.upsilon_x) * errors["upsilon_x"] \
                 if res.upsilon_x else math.nan
-        sc_obj = res.scene
-        if sc_obj is not None and getattr(sc_obj, "kind", None) == "probe":
-            out["force"] = np.asarray(sc_obj.force, float) * sc["force"]
-        if sc_obj is not None and getattr(sc_obj, "kind", None) == "transverse":
-            out["base_amplitude"] = float(sc_obj.amplitude) * sc["length"]
-        ounits = {k: unit[OUTPUT_QUANTITIES[k]] for k in out if k in OUTPUT_QUANTITIES
-                  and OUTPUT_QUANTITIES[k] in unit}
+        ounits = {k: unit[quantities[k]] for k in out if k in quantities
+                  and quantities[k] in unit}
         if units is None and "propulsive_force" in out:
             ounits["propulsive_force"] = "Upsilon_x (dimensionless)"
-        if "force" in out:
-            ounits["force"] = unit["force"]
-        if "base_amplitude" in out:
-            ounits["base_amplitude"] = unit["length"]
-        N = int(res.N)
+        if scene is not None:          # the scene's own dimensioned inputs (a probe's force)
+            for k, (value, q) in scene.dimensional_inputs().items():
+                c = np.asarray(conv(value, q))
+                out[k] = float(c) if np.ndim(c) == 0 else c
+                ounits[k] = unit[q]
+        frames = {f.name: np.asarray(conv(res.frames[f.name], f.quantity))
+                  for f in frame_fields() if f.name in res.frames}
         return cls(units=units, unit=unit, scales=sc, inputs=inputs,
                    t=np.asarray(res.t, float) * sc["time"],
                    s=res.s * sc["length"], s_joints=res.s_joints * sc["length"],
-                   theta=np.asarray(res.theta, float),
-                   positions=conv(res.positions, "length"), sliding=conv(res.sliding, "sliding"),
-                   basal_sliding=conv(res.basal_sliding, "sliding"),
-                   energy_bending=conv(res.energy_bending, "energy"),
-                   energy_sliding=conv(res.energy_sliding, "energy"),
-                   energy_basal=conv(res.energy_basal, "energy"),
-                   energy_load=conv(res.energy_load, "energy"),
-                   fluid_force=conv(res.fluid_force, "force"),
-                   fluid_torque=conv(res.fluid_torque, "torque"),
-                   head_position=conv(res.head_position, "length"),
-                   net_force=conv(res.net_force, "force"),
-                   net_torque=conv(res.net_torque, "torque"),
+                   theta=np.asarray(res.theta, float), frames=frames,
                    mean_fluid_force=conv(res.mean_fluid_force, "force"),
                    propulsive_force=prop, harmonic_amplitude=res.harmonic_amplitude,
                    harmonic_phase=res.harmonic_phase, scene_output=out, output_units=ounits,
                    estimated_error=errors)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         u = self.unit
         parts = [f"units={self.units or 'simulator'}", f"{self.t.size} frames",
                  f"t={self.t[0]:.4g}..{self.t[-1]:.4g} {u['time']}" if self.t.size else "t=()",

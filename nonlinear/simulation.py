@@ -21,10 +21,11 @@ import numpy as np
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
 from .errorbars import KINDS, MIN_LEVEL_N, apply_estimate, coarse_levels, scene_family
+from .fields import record_block
 from .grid import check_grid, grid_ratio, segment_grid
 from .h5md import H5MDWriter
-from .observers import (FRAME_FIELDS, OBSERVABLES, FrameBlock, FrameRecorder, OutputError,
-                        ProgressBar, RunInfo, Tracker)
+from .observers import (OBSERVABLES, FrameBlock, FrameRecorder, OutputError, ProgressBar,
+                        RunInfo, Tracker)
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
@@ -262,35 +263,26 @@ class DenseSample:
 # ---------------------------------------------------------------------------
 # frames
 # ---------------------------------------------------------------------------
-def observe(model, t, theta, observables):
-    """Per-frame quantities of one state (only the requested observables)."""
-    out = {"theta": np.array(model.angles(theta), dtype=float)}
-    if "positions" in observables:
-        out["positions"] = model.joint_positions(t, theta)
-    if "sliding" in observables:
-        out["sliding"], out["basal_sliding"] = model.sliding(t, theta)
-    if "energies" in observables:
-        out["energy_bending"], out["energy_sliding"], out["energy_basal"] = model.energies(t, theta)
-        out["energy_load"] = model.load_potential(t, theta)
-    if "fluid" in observables:
-        out["fluid_force"], out["fluid_torque"] = model.fluid_load(t, theta)
-    if "head" in observables:
-        out.update(model.head_frame(t, theta))
-    return out
+def observe(model, t: float, y: np.ndarray, observables) -> dict[str, np.ndarray]:
+    """Per-frame quantities of one state (theta and the requested observables): a block
+    of one frame (:func:`.fields.record_block`)."""
+    return {k: v[0] for k, v in record_block(model, np.array([t], float),
+                                             np.array([y], float), observables).items()}
 
 
 class _Frames:
-    """Collects frames and hands full blocks to the observers."""
+    """Collects frames and hands full blocks to the observers; the frame fields are
+    computed per block (:func:`.fields.record_block`)."""
 
     def __init__(self, trackers, model, observables, block_size):
         self.trackers, self.model, self.observables = trackers, model, observables
         self.block_size = block_size
-        self.t, self.rows = [], []
+        self.t, self.states = [], []
         self.last_flush = time.monotonic()
 
-    def add(self, t, theta):
+    def add(self, t, y):
         self.t.append(float(t))
-        self.rows.append(observe(self.model, t, theta, self.observables))
+        self.states.append(np.array(y, dtype=float))     # a copy: the solver reuses its own
         if len(self.t) >= self.block_size or time.monotonic() - self.last_flush > FLUSH_SECONDS:
             self.flush()
 
@@ -298,9 +290,10 @@ class _Frames:
         self.last_flush = time.monotonic()
         if not self.t:
             return
-        data = {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
-        block = FrameBlock(np.array(self.t), data)
-        self.t, self.rows = [], []
+        t = np.array(self.t)
+        data = record_block(self.model, t, np.array(self.states), self.observables)
+        block = FrameBlock(t, data)
+        self.t, self.states = [], []
         for tr in self.trackers:
             tr.frames(block)
 
@@ -661,13 +654,16 @@ class _Run:
                 self.frames.flush()
             except OutputError as exc:
                 status, self.output_error = RunStatus.FAILED.text(str(exc)), exc
+            except Exception as exc:          # a frame field's computation failed
+                self.frames.t, self.frames.states = [], []
+                if RunStatus.of(status) is not RunStatus.FAILED:
+                    status = RunStatus.FAILED.text(f"{type(exc).__name__}: {exc}")
         stats = _stats(self.method, self.solver, self.n_steps, self.wall, status)
         t_arr, data = self.recorder.arrays()
-        res = SimulationResult(t=t_arr, theta=data.get("theta"), stats=stats,
-                               params=self.params, scene=self.scene, N=self.N, status=status,
-                               segment_lengths=self.lengths,
-                               **{k: data.get(k) for name in self.observables
-                                  for k in FRAME_FIELDS[name]})
+        theta = data.pop("theta", None)
+        res = SimulationResult(t=t_arr, theta=theta, stats=stats, params=self.params,
+                               scene=self.scene, N=self.N, status=status,
+                               segment_lengths=self.lengths, frames=data)
         failed = RunStatus.of(status) is RunStatus.FAILED
         if not failed:
             sample = self.sample

@@ -28,8 +28,9 @@ from __future__ import annotations
 import math
 import warnings
 
-__all__ = ["ParameterWarning", "check_units", "driven", "factor", "input_units", "inputs_in",
-           "parameter_warnings", "propulsive_force_dimensional", "scales", "unit_string",
+__all__ = ["QUANTITIES", "ParameterWarning", "check_units", "driven", "factor", "input_units",
+           "inputs_in", "parameter_warnings", "physical_unit", "propulsive_force_dimensional",
+           "scale_of", "scales", "simulator_unit", "simulator_units", "unit_string",
            "warn_parameters", "write_unit_attributes"]
 
 #: unit systems: per base dimension (length, time, force) the unit's name and the number
@@ -63,6 +64,53 @@ INPUT_DIMENSIONS = {"E": "bending_stiffness", "a": "length", "k": "crosslink_sti
 
 #: SI names of the energy and torque units (both N m)
 _SI_SPECIAL = {"energy": "J"}
+
+#: the simulator's unit of each quantity a result carries ("{T}": the scene's time unit,
+#: 1/omega or zeta_perp L^4/E); "angle" and "dimensionless" stay as they are in every
+#: unit system
+_SIMULATOR = {"angle": "rad", "dimensionless": "1", "length": "L", "time": "{T}",
+              "force": "E/L^2", "energy": "E/L", "torque": "E/L", "curvature": "1/L",
+              "sliding": "a", "velocity": "L/{T}", "frequency": "1/{T}", "power": "E/(L {T})"}
+#: in the driven scenes' time unit 1/omega (as the trajectory files and results name them)
+_DRIVEN = {"time": "1/omega", "velocity": "L omega", "frequency": "omega",
+           "power": "E omega/L"}
+#: every quantity a result or a frame field may be (:func:`scales` has all but the
+#: unchanged "angle" and "dimensionless")
+QUANTITIES = tuple(_SIMULATOR)
+
+
+def simulator_unit(quantity, is_driven=True) -> str:
+    """The simulator's unit of ``quantity`` (H5MD unit string of the trajectory files),
+    for a scene with time unit 1/omega (``is_driven``) or zeta_perp L^4/E."""
+    if quantity not in _SIMULATOR:
+        raise ValueError(f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}")
+    if is_driven and quantity in _DRIVEN:
+        return _DRIVEN[quantity]
+    return _SIMULATOR[quantity].replace("{T}", "(zeta_perp L^4/E)" if quantity != "time"
+                                        else "zeta_perp L^4/E")
+
+
+def simulator_units(is_driven=True) -> dict:
+    """{quantity: simulator unit} of every quantity (:func:`simulator_unit`)."""
+    return {q: simulator_unit(q, is_driven) for q in QUANTITIES}
+
+
+def physical_unit(quantity, units) -> str:
+    """The unit of ``quantity`` in the unit system ``units``: the sliding Delta is a
+    length; angles stay in rad, dimensionless numbers in 1."""
+    if quantity == "angle":
+        return "rad"
+    if quantity == "dimensionless":
+        return "1"
+    return unit_string("length" if quantity == "sliding" else quantity, units)
+
+
+def scale_of(quantity, scale_table) -> float:
+    """The factor that converts ``quantity`` with the :func:`scales` table (1 for angles
+    and dimensionless numbers, which every unit system shares)."""
+    if quantity in ("angle", "dimensionless"):
+        return 1.0
+    return float(scale_table[quantity])
 
 
 def check_units(units, name="units"):

@@ -37,6 +37,7 @@ class Actuation(Scene):
     start: str = "rest"
     kind = "actuation"
     periodic = True
+    output_quantities = {"mean_fluid_force": "force"}
     needs = ("mu", "gamma", "Sp", "drag_ratio")
     #: the run never stops early
     stop_tolerance = None

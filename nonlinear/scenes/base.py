@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import inspect
 import math
-from typing import ClassVar, Optional
+from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Optional
 
 import numpy as np
 
 from ..model import BundleModel, Model
-from ..parameters import brief, scalar
+from ..parameters import BundleParameters, brief, scalar
+
+if TYPE_CHECKING:          # results are built above the scenes (they hold one)
+    from ..result import SimulationResult
 
 __all__ = ["ConstantBase", "CosineBase", "Scene", "scene_class", "scene_classes",
            "scene_initial_state", "scene_model", "segment_midpoints"]
@@ -112,8 +115,26 @@ class Scene:
     max|thetadot| falls below it), ``analysis_window`` (simulated time before the end
     whose dense solution ``analyse`` needs; 0: only the final state), ``periodic``
     (a periodic drive of period 2 pi: find_periodic applies; such a scene has a
-    ``periods`` field), ``frame_observables`` (frame fields of its own, e.g. the swimmer's
-    head), ``compiled_bdf`` (False: method CompiledBDF is refused in one line).
+    ``periods`` field), ``compiled_bdf`` (False: method CompiledBDF is refused in one line).
+
+    What a scene means outside the run lives here too, so that a new scene is one file
+    (the defaults below say "nothing special"):
+
+    * records: ``frame_observables`` (frame field groups of its own, :mod:`..fields`,
+      always recorded, e.g. the swimmer's head), ``output_quantities`` (the physical
+      quantity of each dimensioned result), :meth:`dimensional_inputs`;
+    * the run's summary (``counterbend run``): :meth:`amplitude_text`,
+      :meth:`linear_counterpart`, :meth:`summary_lines`;
+    * error bars (``error_estimate``): ``error_estimated`` (the scalars extrapolated;
+      empty: not offered), :meth:`error_observables`, :meth:`error_roughness`,
+      ``error_frame_observables`` (what the coarse levels must record);
+    * sweeps: ``sweep_table``, :meth:`sweep_observables`, :meth:`sweep_values`,
+      ``sweep_estimated``;
+    * pictures: ``beats`` (time in beats of 2 pi: snapshots over the last period, the
+      last period marked), ``waveform`` ("snapshots", or "equilibrium": the static state
+      from the scene's results), ``decays`` (log time axes), ``base_marker``,
+      ``moving_base`` and :meth:`base_path`, ``snapshot_caption``, :meth:`plot_title`,
+      :meth:`point_load`, :meth:`head_axes`.
     """
 
     kind: ClassVar[str] = ""
@@ -121,10 +142,44 @@ class Scene:
     stop_tolerance: ClassVar[Optional[float]] = None
     analysis_window: ClassVar[float] = 0.0
     periodic: ClassVar[bool] = False
-    #: per-frame fields of the scene's own, always recorded (observers.FRAME_FIELDS names)
-    frame_observables: ClassVar[tuple] = ()
     #: method "CompiledBDF" covers its model
     compiled_bdf: ClassVar[bool] = True
+
+    # -- records --------------------------------------------------------------------
+    #: frame field groups of the scene's own (:func:`..fields.frame_group` names), always
+    #: recorded
+    frame_observables: ClassVar[tuple[str, ...]] = ()
+    #: physical quantity (units.py) of each dimensioned scene output, by name
+    output_quantities: ClassVar[Mapping[str, str]] = {}
+
+    # -- error bars -----------------------------------------------------------------
+    #: the scalar results ``error_estimate`` extrapolates in N (empty: not offered)
+    error_estimated: ClassVar[tuple[str, ...]] = ()
+    #: frame observables the coarse levels record on the run's schedule (the frames an
+    #: error observable is computed from; none: two frames suffice)
+    error_frame_observables: ClassVar[tuple[str, ...]] = ()
+
+    # -- sweeps ---------------------------------------------------------------------
+    #: {name: description} of the values a sweep of this scene records (its own)
+    sweep_table: ClassVar[Mapping[str, str]] = {}
+    #: of those (and the route's), the ones a sweep with error_estimate extrapolates
+    sweep_estimated: ClassVar[tuple[str, ...]] = ()
+
+    # -- pictures -------------------------------------------------------------------
+    #: time runs in beats of 2 pi (time unit 1/omega): snapshots over the last period,
+    #: the last period marked in the time series
+    beats: ClassVar[bool] = False
+    #: the waveform sheet: "snapshots" (the bundle at frames) or "equilibrium" (the static
+    #: state of the scene's results, a few frames of the approach dashed)
+    waveform: ClassVar[str] = "snapshots"
+    #: the run decays (relaxation): kymographs and energies on logarithmic time/energy axes
+    decays: ClassVar[bool] = False
+    #: marker at the base point: "o" pinned, "s" clamped
+    base_marker: ClassVar[str] = "o"
+    #: the base joint moves on a prescribed path (:meth:`base_path`), drawn in the pictures
+    moving_base: ClassVar[bool] = False
+    #: how the waveform's snapshots are chosen, for its title
+    snapshot_caption: ClassVar[str] = ""
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -163,6 +218,69 @@ class Scene:
     def analyse(self, params, model, sample) -> dict:
         """Scene results of a finished run (``sample``: the dense solution)."""
         return {}
+
+    # -- records and physical units -------------------------------------------------
+    def dimensional_inputs(self) -> dict[str, tuple[Any, str]]:
+        """Inputs of the scene that carry a dimension, {name: (value, quantity)}: added,
+        converted, to a result's physical units (a probe's force)."""
+        return {}
+
+    # -- the run's summary ------------------------------------------------------------
+    def amplitude_text(self) -> str:
+        """The drive's amplitude for the summary's "nonlinear, ..., N = " ("" if none)."""
+        return ""
+
+    def linear_counterpart(self, result: SimulationResult) -> dict[str, float]:
+        """Linear-theory values of the scene's headline numbers at the same parameters."""
+        return {}
+
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
+        """The scene's lines of the run summary (after the run's and the bundle's; with
+        ``units`` the dimensioned numbers also in it, ``scales`` its scales)."""
+        return []
+
+    # -- error bars -------------------------------------------------------------------
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
+        """{name: value} of the scalars extrapolated (``error_estimated``) from ``result``;
+        empty when the run has none (e.g. less than one beat)."""
+        return {}
+
+    def error_roughness(self, result: SimulationResult,
+                        companions: list[SimulationResult]) -> Optional[str]:
+        """Why the results are not smooth in h at these levels, or None."""
+        return None
+
+    # -- sweeps -----------------------------------------------------------------------
+    @classmethod
+    def sweep_observables(cls, common: Mapping[str, str]) -> dict[str, str]:
+        """{name: description} a sweep of this scene records: the route's ``common`` ones
+        and the scene's own (``sweep_table``), in the order stored."""
+        return {**common, **cls.sweep_table}
+
+    def sweep_values(self, params: BundleParameters, result: SimulationResult,
+                     want: tuple[str, ...]) -> dict[str, float]:
+        """The scene's own recorded values of a finished case (``want``: the names asked
+        for); RuntimeError when the run cannot give them."""
+        return {}
+
+    # -- pictures ---------------------------------------------------------------------
+    def base_path(self, t: np.ndarray) -> np.ndarray:
+        """Positions (F, 2) of the base joint at times ``t`` (F,), where the scene
+        prescribes them (default: pinned at the origin)."""
+        return np.zeros((np.size(t), 2))
+
+    def plot_title(self) -> str:
+        """The drive or load in a picture's title ("" if nothing to say)."""
+        return ""
+
+    def point_load(self) -> Optional[tuple[np.ndarray, float]]:
+        """(force (2,), arclength) of a lab-fixed point load, drawn as an arrow, or None."""
+        return None
+
+    def head_axes(self) -> tuple[float, float]:
+        """Semi-axes (along, across) of a head drawn at the base ((0, 0): no outline)."""
+        return 0.0, 0.0
 
     def pinned_model(self, params, N, base_angle, lengths=None):
         """The bundle with its base point pinned at the origin, driven by ``base_angle``."""

@@ -85,6 +85,10 @@ class Probe(Scene):
     polish: bool = True
     kind = "probe"
     needs = ("mu", "gamma", "drag_ratio")
+    output_quantities = {"equilibrium_positions": "length", "load_point": "length",
+                         "tip_position": "length", "equilibrium_sliding": "sliding",
+                         "curvature": "curvature", "reversed_curvature": "curvature",
+                         "curvature_sign_changes": "length", "t_end": "time"}
 
     def __post_init__(self):
         f = self.force
@@ -130,6 +134,9 @@ class Probe(Scene):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), point_force=self.force,
                            force_position=self.position, lengths=lengths)
+
+    def dimensional_inputs(self):
+        return {"force": (np.asarray(self.force, float), "force")}
 
     def layer_points(self):
         """The point load: theta'' jumps there, a layer of width mu^(-1/2) at large mu."""

@@ -32,6 +32,7 @@ import numpy as np
 from counterbend.linear import swimming
 
 from ..analysis import last_period, spectral_rates
+from ..fields import FrameField, frame_group
 from ..model import SwimmerModel
 from ..terms import Head
 from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
@@ -60,6 +61,23 @@ HEAD_ASPECT_MAX = 100.0
 #: for L/r_f = 10-1e4; (0, 10] leaves room for other drag laws
 VISCOSITY_MAX = 10.0
 STARTS = ("rest", "linear")
+
+
+def _head_frame(model, t, y):
+    """The head's pose and the net fluid load on the swimmer at one state."""
+    return model.head_frame(t, y)
+
+
+#: the free swimmer's own frame fields (recorded in every swimmer run)
+HEAD = frame_group("head", _head_frame, (
+    FrameField("head_position", ("head", "xy"), "length", "swimmer's head centre",
+               path="particles/head/position"),
+    FrameField("head_orientation", ("head",), "angle", "swimmer's head angle",
+               path="particles/head/orientation"),
+    FrameField("net_force", ("xy",), "force", "fluid force on the whole swimmer"),
+    FrameField("net_torque", (), "torque", "fluid torque on the whole swimmer")),
+    "the head's centre and angle phi = theta(0), and the net fluid force and torque "
+    "(about the base joint) on the whole swimmer (zero: round-off)", selectable=False)
 
 
 @dataclass(frozen=True)
@@ -96,6 +114,9 @@ class Swimmer(Scene):
     periodic = False
     #: frame fields of its own (head pose, net force and torque), always recorded
     frame_observables = ("head",)
+    output_quantities = {"swimming_speed": "velocity", "linear_swimming_speed": "velocity",
+                         "lateral_speed": "velocity", "mean_velocity": "velocity",
+                         "rotation_rate": "frequency", "power": "power"}
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, AMPLITUDE_MAX))

@@ -99,6 +99,7 @@ class TransverseDrive(Scene):
     clamp_angle: float = 0.0
     kind = "transverse"
     periodic = True
+    output_quantities = {"mean_fluid_force": "force", "tip_amplitude": "length"}
     needs = ("mu", "gamma", "Sp", "drag_ratio")
     stop_tolerance = None
     analysis_window = 2.0 * math.pi
@@ -137,6 +138,9 @@ class TransverseDrive(Scene):
 
     def analyse(self, params, model, sample):
         return transverse_analysis(params, model, sample)
+
+    def dimensional_inputs(self):
+        return {"base_amplitude": (float(self.amplitude), "length")}
 
 
 def transverse_analysis(params, model, sample):
