@@ -6,11 +6,12 @@ callable ``sample(times) -> states`` with ``t_end``); the model supplies the dra
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
-__all__ = ["PERIOD_SAMPLES", "first_harmonic", "last_period", "period_mean_force",
-           "periodic_analysis", "propulsive_force", "spectral_rates"]
+__all__ = ["ENERGY_FLOOR", "PERIOD_SAMPLES", "decay_rate", "first_harmonic", "last_period",
+           "period_mean_force", "periodic_analysis", "propulsive_force", "spectral_rates"]
 
 #: samples per period for the last-period averages (trapezoid rule on a
 #: periodic function converges spectrally)
@@ -81,3 +82,25 @@ def periodic_analysis(params, model, sample):
     ups = float(propulsive_force(fbar[0], params)) if params.drag_ratio != 1.0 else math.nan
     return dict(upsilon_x=ups, mean_fluid_force=fbar, harmonic_amplitude=amp,
                 harmonic_phase=phase, periodicity=float(np.max(np.abs(yp[-1] - yp[0]))))
+
+
+#: energies below this fraction of the largest one (shape amplitudes below 1e-6 of the
+#: largest) are the integrator's absolute-tolerance noise, not a decaying shape
+ENERGY_FLOOR = 1e-12
+
+
+def decay_rate(t, energy) -> Optional[float]:
+    """-d ln E / dt / 2 fitted over the second half of the frames ``t`` (None with fewer
+    than 5 frames there whose energy is above ``ENERGY_FLOOR`` of the largest: a shape
+    relaxed to round-off has no measurable rate)."""
+    t = np.asarray(t, float)
+    e = np.asarray(energy, float)
+    finite = np.isfinite(e)
+    if not finite.any():
+        return None
+    floor = ENERGY_FLOOR * float(np.max(e[finite]))
+    keep = (t >= t[0] + 0.5 * (t[-1] - t[0])) & (e > floor) & finite
+    if np.count_nonzero(keep) < 5:
+        return None
+    slope = np.polyfit(t[keep], np.log(e[keep]), 1)[0]
+    return float(-slope / 2)

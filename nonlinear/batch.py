@@ -50,7 +50,7 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .errorbars import apply_estimate, scene_family
+from .errorbars import apply_estimate
 from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_error_estimate, check_inputs, check_max_steps, check_observables,
                          check_warmup,
@@ -787,11 +787,13 @@ def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
     method = METHOD if method in ("auto", METHOD) else method
     by_recording = {}
     for j, (k, *_) in enumerate(plan):
-        relax = scene_family(problems[k][1]) == "relaxation"
-        by_recording.setdefault(relax, []).append(j)
-    for relax, js in by_recording.items():
+        # what the scene's error observables are computed from (a relaxation's decay
+        # rate: the energies of its frames); nothing: two frames
+        frames = tuple(problems[k][1].error_frame_observables)
+        by_recording.setdefault(frames, []).append(j)
+    for frames, js in by_recording.items():
         rec = dict(n_frames=n_frames, frame_interval=frame_interval,
-                   observables=("energies",)) if relax else dict(n_frames=2)
+                   observables=frames) if frames else dict(n_frames=2)
         out = _quietly(simulate_batch, [problems[plan[j][0]][0] for j in js],
                        [problems[plan[j][0]][1] for j in js], N=[plan[j][1] for j in js],
                        rtol=[plan[j][2] for j in js], atol=[plan[j][3] for j in js],

@@ -40,7 +40,8 @@ change ``delta`` measures that level's time-integration error (the tighter run's
 |d2| is not well above it, the order is meaningless and ``regime`` says
 "time-integration error dominates".
 
-``observables(result)`` names the scalars that are extrapolated for each scene:
+``observables(result)`` names the scalars that are extrapolated for each scene (each scene
+declares them: ``Scene.error_estimated``, ``Scene.error_observables``):
 actuation ``upsilon_x``, ``tip_amplitude``, ``tip_phase`` (first harmonic of theta at the
 last segment midpoint, which tends to the tip s = 1 at O(h^2) since theta_s(1) = 0);
 transverse drive ``upsilon_x`` and the tip displacement's ``tip_amplitude``,
@@ -54,14 +55,19 @@ the end); the free swimmer ``swimming_speed``, ``efficiency``, ``rotation_rate``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .report import decay_rate
+from .scenes import Scene, scene_classes
 
-__all__ = ["Estimate", "KINDS", "SWIMMER", "MIN_LEVEL_N", "ORDER_WINDOW", "TIME_SAFETY", "ErrorEstimate",
-           "apply_estimate", "coarse_levels", "extrapolate", "observables", "scene_family"]
+if TYPE_CHECKING:                      # results hold error estimates
+    from .result import SimulationResult
+
+__all__ = ["Estimate", "MIN_LEVEL_N", "ORDER_WINDOW", "TIME_SAFETY", "ErrorEstimate",
+           "apply_estimate", "coarse_levels", "estimating_kinds", "extrapolate", "observables",
+           "supports_estimate"]
 
 #: coarsest level used: fewer segments resolve nothing (the order check would only
 #: report it), and N/2 below it leaves no estimate at all
@@ -181,73 +187,28 @@ def extrapolate(Ns, values, time_delta=0.0, order=2.0, rough=None) -> Estimate:
 
 
 # ---------------------------------------------------------------------------
-# which scalars each scene extrapolates
+# which scalars each scene extrapolates (the scene says: Scene.error_observables)
 # ---------------------------------------------------------------------------
-def _decay_rate(res):
-    if res.energy_bending is not None:
-        energy = res.energy
-    else:                                      # not recorded: the energies of the frames
-        model = res.scene.build_model(res.params, res.N)
-        energy = np.array([sum(model.energies(t, th)) for t, th in zip(res.t, res.theta)])
-    rate = decay_rate(res.t, energy)
-    return math.nan if rate is None else rate
+def supports_estimate(scene: Scene) -> bool:
+    """Whether ``error_estimate`` extrapolates anything of this scene."""
+    return bool(getattr(scene, "error_estimated", ()))
 
 
-#: the scene kinds whose scalar results are extrapolated (a subclass counts as its base)
-KINDS = ("actuation", "transverse", "probe", "relaxation", "swimmer")
-#: the free swimmer's last-beat scalars (scenes/swimmer.py)
-SWIMMER = ("swimming_speed", "efficiency", "rotation_rate", "power")
+def estimating_kinds() -> tuple[str, ...]:
+    """The registered scene kinds whose results ``error_estimate`` extrapolates."""
+    return tuple(k for k, cls in scene_classes().items() if cls.error_estimated)
 
 
-def scene_family(scene):
-    """The kind in KINDS that ``scene`` is (its own or a base class's), or None."""
-    for cls in type(scene).__mro__:
-        kind = cls.__dict__.get("kind")
-        if kind in KINDS:
-            return kind
-    return None
-
-
-def observables(res) -> dict:
+def observables(res: SimulationResult) -> dict[str, float]:
     """{name: value} of the scalars extrapolated for the result's scene (module
-    docstring); empty for a scene kind without any."""
-    kind = scene_family(res.scene)
-    out = res.scene_output
-    if kind == "actuation" and "upsilon_x" in out:
-        return {"upsilon_x": float(out["upsilon_x"]),
-                "tip_amplitude": float(out["harmonic_amplitude"][-1]),
-                "tip_phase": float(out["harmonic_phase"][-1])}
-    if kind == "transverse" and "upsilon_x" in out:
-        return {k: float(out[k]) for k in ("upsilon_x", "tip_amplitude", "tip_phase")}
-    if kind == "probe" and "equilibrium_theta" in out:
-        return {"tip_angle": float(np.asarray(out["equilibrium_theta"])[-1]),
-                "counterbend_ratio": float(out["counterbend_ratio"])}
-    if kind == "relaxation" and res.theta is not None and len(res.theta):
-        return {"decay_rate": _decay_rate(res), "tip_angle": float(res.theta[-1, -1])}
-    if kind == "swimmer" and "swimming_speed" in out:
-        return {k: float(out[k]) for k in SWIMMER}
-    return {}
+    docstring); empty for a scene without any."""
+    return {} if res.scene is None else res.scene.error_observables(res)
 
 
-def _joints(res):
-    h = res.segment_lengths if getattr(res, "segment_lengths", None) is not None \
-        else np.full(res.N, 1.0 / res.N)
-    return np.concatenate([[0.0], np.cumsum(h)])
-
-
-def _roughness(res, companions):
-    """Why the observables are not smooth in h at these levels, or None: a probe's load
-    point off the joints of some level (its place inside a segment then jumps with N;
-    measured: true/estimate up to 3.5 when that is ignored)."""
-    if scene_family(res.scene) != "probe":
-        return None
-    sp = float(res.scene.position)
-    off = [c.N for c in [*companions, res]
-           if np.min(np.abs(_joints(c) - sp)) > 1e-9 * max(1.0, c.N)]
-    if not off:
-        return None
-    return (f"the load point s_p = {sp:g} lies inside a segment at N = "
-            f"{', '.join(str(n) for n in off)}")
+def _roughness(res: SimulationResult, companions: list[SimulationResult]) -> Optional[str]:
+    """Why the observables are not smooth in h at these levels, or None (the scene says:
+    a probe's load point off the joints of some level)."""
+    return None if res.scene is None else res.scene.error_roughness(res, companions)
 
 
 @dataclass

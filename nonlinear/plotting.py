@@ -30,9 +30,11 @@ import pathlib
 import numpy as np
 
 from . import plotstyle
+from .fields import frame_fields, frame_groups
 from .h5md import NotATrajectory, load
 from .result import SimulationResult
-from .units import scales, unit_string
+from .scenes import Scene, scene_classes
+from .units import driven, scales, unit_string
 
 __all__ = ["SHEETS", "animate", "plot_trajectory"]
 #: sheet names written by plot_trajectory, in order
@@ -41,8 +43,11 @@ SHEETS = ("waveform", "kymographs", "timeseries")
 #: default drawn half-spacing of the two filaments in the movie (units of L)
 DEFAULT_SCALE = 0.02
 
-_PERIODIC = ("actuation", "transverse", "swimmer")
 _TWO_PI = 2.0 * math.pi
+#: snapshots of the approach drawn beside a static equilibrium (Scene.waveform "equilibrium")
+APPROACH_FRAMES = 5
+#: the base point's marker label
+_BASE_LABEL = {"s": "clamped base", "o": "pinned base"}
 
 
 # ----------------------------------------------------------------------------- input
@@ -52,7 +57,7 @@ class _Run:
     def __init__(self, res, stem, kind, unit_text):
         self.res = res
         self.stem = stem
-        self.kind = kind                 # "actuation", "relaxation", "probe", "transverse", or None
+        self.kind = kind                 # the scene's kind ("actuation", ...) or None
         self.unit = unit_text            # "1/ω" or "ζ⊥L⁴/E"
         self.t = np.asarray(res.t, float)
         self.theta = np.asarray(res.theta, float)
@@ -68,8 +73,7 @@ class _Run:
         self.head_angle = (None if res.head_orientation is None
                            else np.asarray(res.head_orientation, float)[:, 0])
         sc = res.scene
-        self.head_axes = ((float(sc.head_radius), float(sc.head_radius) / float(sc.head_aspect))
-                          if self.head is not None and sc is not None else (0.0, 0.0))
+        self.head_axes = sc.head_axes() if self.head is not None and sc is not None else (0.0, 0.0)
         self.units = None                # physical unit system of the axes (set_units)
         self.scales = None
 
@@ -102,16 +106,24 @@ class _Run:
         return self.res.scene
 
     @property
+    def look(self) -> type[Scene]:
+        """The scene class whose pictures these are (its class attributes say how to draw
+        them; the file's kind when the scene itself could not be restored)."""
+        if self.scene is not None:
+            return type(self.scene)
+        return scene_classes().get(self.kind or "", Scene)
+
+    @property
     def periodic(self):
-        return self.kind in _PERIODIC
+        return self.look.beats
 
     def _positions_from_theta(self):
         """Joints r_j = r_0 + sum_{i<j} h_i t_i (exact: the chain is inextensible)."""
         F = self.t.size
         r0 = np.zeros((F, 2))
         sc = self.scene
-        if self.kind == "transverse" and sc is not None:
-            r0[:, 1] = float(sc.amplitude) * np.sin(self.t)     # base at (0, A sin t)
+        if sc is not None:
+            r0 = np.asarray(sc.base_path(self.t), float)        # e.g. (0, A sin t)
         tang = np.stack([np.cos(self.theta), np.sin(self.theta)], axis=-1)
         pos = np.concatenate([np.zeros((F, 1, 2)), np.cumsum(self.h[:, None] * tang, axis=1)], axis=1)
         return pos + r0[:, None, :]
@@ -119,16 +131,8 @@ class _Run:
     def missing(self):
         """Names of the per-frame observables this run did not save."""
         r = self.res
-        out = []
-        if r.positions is None:
-            out.append("positions")
-        if r.sliding is None:
-            out.append("sliding")
-        if r.energy_bending is None:
-            out.append("energies")
-        if r.fluid_force is None:
-            out.append("fluid")
-        return out
+        return [name for name, group in frame_groups().items() if group.selectable
+                and all(getattr(r, f.name) is None for f in group.fields)]
 
     def title(self):
         p = self.res.params
@@ -138,22 +142,9 @@ class _Run:
         if "Sp" in needs:
             parts.append(f"Sp = {p.Sp:g}")
         parts.append(f"ζ∥/ζ⊥ = {p.drag_ratio:g}")
-        sc = self.scene
-        if sc is not None:
-            if self.kind == "actuation":
-                parts.append(f"θ(0,t) = {sc.amplitude:g} cos t")
-            elif self.kind == "transverse":
-                parts.append(f"y(0,t) = {sc.amplitude:g} sin t, {sc.base} base")
-            elif self.kind == "relaxation":
-                ini = sc.initial
-                if isinstance(ini, tuple) and ini and ini[0] == "mode":
-                    parts.append(f"from mode {int(ini[1])} × {float(ini[2]):g}")
-                elif isinstance(ini, tuple) and ini and ini[0] == "arc":
-                    parts.append(f"from arc κ = {float(ini[1]):g}")
-                else:
-                    parts.append("from a given shape")
-            elif self.kind == "probe":
-                parts.append(f"F = ({sc.force[0]:g}, {sc.force[1]:g}) E/L² at s_p = {sc.position:g}")
+        drive = self.scene.plot_title() if self.scene is not None else ""
+        if drive:
+            parts.append(drive)
         parts.append(f"N = {self.N}")
         st = str(self.res.status)
         status = "" if st == "complete" else f"  [{st.split(',')[0][:60]}]"
@@ -196,7 +187,8 @@ def _load(source):
     elif unit_file is not None:
         periodic_unit = unit_file.startswith("1/")
     else:
-        periodic_unit = kind in _PERIODIC
+        cls = scene_classes().get(kind or "")
+        periodic_unit = cls is not None and driven(cls)
     unit = "1/ω" if periodic_unit else "ζ⊥L⁴/E"
     return _Run(res, stem, kind, unit)
 
@@ -220,8 +212,8 @@ def _snapshot_frames(run, n=8):
             targets = t0 + _TWO_PI * np.arange(n) / n            # one period, end excluded
         else:
             targets = np.linspace(t[0], t_end, n)
-    elif run.kind == "probe":
-        targets = np.linspace(t[0], t[-1], min(n, 5))
+    elif run.look.waveform == "equilibrium":
+        targets = np.linspace(t[0], t[-1], min(n, APPROACH_FRAMES))
     else:                                                        # relaxation: log-spaced
         pos = t[t > t[0]]
         if pos.size == 0:
@@ -233,9 +225,10 @@ def _snapshot_frames(run, n=8):
 
 def _snapshot_shortfall(run, idx, n=8):
     """Why the waveform shows fewer than ``n`` snapshots (None when it shows them all, or
-    when the scene asks for fewer: a probe draws at most 5 frames of its approach)."""
+    when the scene asks for fewer: a static equilibrium draws at most APPROACH_FRAMES frames
+    of its approach)."""
     t = run.t
-    want = min(n, t.size) if run.kind != "probe" else min(5, t.size)
+    want = min(n, t.size) if run.look.waveform != "equilibrium" else min(APPROACH_FRAMES, t.size)
     if len(idx) >= want:
         return None
     if t.size <= n:
@@ -393,7 +386,8 @@ def _equal_limits(ax, xy, pad=0.06):
 # ----------------------------------------------------------------------------- sheet 1
 def _sheet_waveform(run, out_dir):
     pf = _style()
-    probe = run.kind == "probe"
+    probe = run.look.waveform == "equilibrium"     # the static state, not snapshots
+    load = run.scene.point_load() if run.scene is not None else None
     idx = _snapshot_frames(run)
     shortfall = _snapshot_shortfall(run, idx)
     t = run.t
@@ -437,28 +431,28 @@ def _sheet_waveform(run, out_dir):
             lc = _segment_line(ax, p_eq, sl_eq, cmap, norm, lw=3.0, zorder=3)
         else:
             ax.plot(p_eq[:, 0], p_eq[:, 1], color="k", lw=2.5, zorder=3)
-        sc = run.scene
         load_pt = eq.get("load")
-        if load_pt is None and sc is not None:
-            load_pt = np.array([np.interp(sc.position, sj, p_eq[:, 0]),
-                                np.interp(sc.position, sj, p_eq[:, 1])])
-        if sc is not None and load_pt is not None and math.hypot(*sc.force) > 0:
-            f = np.asarray(sc.force, float)
+        if load_pt is None and load is not None:
+            load_pt = np.array([np.interp(load[1], sj, p_eq[:, 0]),
+                                np.interp(load[1], sj, p_eq[:, 1])])
+        if load is not None and load_pt is not None and math.hypot(*load[0]) > 0:
+            f = np.asarray(load[0], float)
             d = 0.25 * f / np.hypot(*f)
             ax.annotate("", xy=load_pt + d, xytext=load_pt, zorder=4,
                         arrowprops=dict(arrowstyle="-|>", color="C3", lw=2.0, mutation_scale=16))
             ax.plot(*load_pt, "o", color="C3", ms=5, zorder=5)
-            ftxt = f"F = ({f[0]:g}, {f[1]:g}) E/L²\nat s_p = {sc.position:g}"
+            ftxt = f"F = ({f[0]:g}, {f[1]:g}) E/L²\nat s_p = {load[1]:g}"
             if run.units is not None:
                 ftxt = (f"F = ({run.quantity_text(f[0], 'force')}, {run.quantity_text(f[1], 'force')})"
-                        f"\nat s_p = {run.quantity_text(sc.position, 'length')}")
+                        f"\nat s_p = {run.quantity_text(load[1], 'length')}")
             ax.annotate(ftxt,
                         load_pt + d, xytext=(8, -4), textcoords="offset points", fontsize=8,
                         color="C3", va="top")
             allpts = np.concatenate([pos.reshape(-1, 2), p_eq, (load_pt + d)[None]])
         else:
             allpts = np.concatenate([pos.reshape(-1, 2), p_eq])
-        ax.plot([0], [0], "s", color="k", ms=6, zorder=5, label="clamped base")
+        marker = run.look.base_marker
+        ax.plot([0], [0], marker, color="k", ms=6, zorder=5, label=_BASE_LABEL.get(marker, "base"))
         ax.legend(fontsize=8, loc="best")
         _equal_limits(ax, allpts)
         ax.set_title("(a) static equilibrium" + (", colour Δ/a" if sl_eq is not None else ""),
@@ -482,7 +476,7 @@ def _sheet_waveform(run, out_dir):
                             va="center", fontsize=8)
                 placed.append(tip)
         limit_pts = pos
-        if run.kind == "transverse":
+        if run.look.moving_base:
             ax.plot(run.positions[:, 0, 0], run.positions[:, 0, 1], color="C3", lw=1.2,
                     zorder=3, label="base path")
             ax.legend(fontsize=8, loc="best")
@@ -494,11 +488,9 @@ def _sheet_waveform(run, out_dir):
                 notes.append(f"swimming speed along the mean heading over the last beat U = "
                              f"{U:.4g} L ω (> 0: head first)")
         else:
-            ax.plot([0], [0], "s" if run.kind == "relaxation" else "o", color="k", ms=5, zorder=4)
+            ax.plot([0], [0], run.look.base_marker, color="k", ms=5, zorder=4)
         _equal_limits(ax, limit_pts)
-        what = {"actuation": "over the last period", "transverse": "over the last period",
-                "swimmer": "over the last beat, head grey, its path red",
-                "relaxation": "log-spaced in time"}.get(run.kind, "")
+        what = run.look.snapshot_caption
         ax.set_title(f"(a) snapshots 1–{len(idx)} {what}"
                      + (", colour Δ/a" if sl is not None else ", colour time (sliding not saved)"),
                      loc="left", fontsize=10)
@@ -523,9 +515,9 @@ def _sheet_waveform(run, out_dir):
         ax_b.set_title("(b) tangent angle θ(s)", loc="left", fontsize=10)
         ax_c.plot(sj[1:-1], eq["kappa"], color="k", lw=2.0)
         ax_c.axhline(0, color="0.6", lw=0.7)
-        if run.scene is not None:
+        if load is not None:
             for a_ in (ax_b, ax_c):
-                a_.axvline(run.scene.position, color="C3", lw=1.0, ls=":", label="s_p")
+                a_.axvline(load[1], color="C3", lw=1.0, ls=":", label="s_p")
         for j, sf in enumerate(eq["flips"]):
             ax_c.axvline(sf, color="C0", lw=1.0, ls="--",
                          label="curvature sign change" if j == 0 else None)
@@ -627,7 +619,7 @@ def _sheet_kymographs(run, out_dir):
     axs = fig.subplot_mosaic([["a"], ["b"]])
     t, s, theta = run.t, run.res.s, run.theta
     # relaxation: the decay is exponential, so a log time axis (frames at t > t0 only)
-    logt = run.kind == "relaxation" and np.count_nonzero(t > 0) >= 3 and t[0] >= 0
+    logt = run.look.decays and np.count_nonzero(t > 0) >= 3 and t[0] >= 0
     note = ""
     if logt:
         keep = t > 0
@@ -672,7 +664,7 @@ def _sheet_timeseries(run, out_dir):
     axs = fig.subplot_mosaic(layout)
     notes = []
     letters = iter("abcdef")
-    relax = run.kind == "relaxation"
+    relax = run.look.decays
     styles = ["-", "--", ":", "-."]
     mk = dict(marker="o", ms=3) if t.size < 30 else {}      # few frames: show the samples
 
@@ -908,9 +900,9 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
                                                 max(run.head_axes[1], 0.01))).T,
                                 fc="0.55", ec="k", lw=0.8, zorder=4)
     else:
-        ax.plot([0], [0], "s" if run.kind in ("relaxation", "probe") else "o", color="k", ms=5,
+        ax.plot([0], [0], run.look.base_marker, color="k", ms=5,
                 zorder=4)
-    if run.kind == "transverse":
+    if run.look.moving_base:
         ax.plot(pos[:, 0, 0], pos[:, 0, 1], color="C3", lw=1.0, zorder=1)
     lines = []
     for _ in range(2):
@@ -925,8 +917,9 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
     if sl is not None:
         cb = fig.colorbar(lines[0], ax=ax, shrink=0.9, pad=0.01)
         cb.set_label("sliding Δ/a  (dimensionless)")
-    if run.kind == "probe" and run.scene is not None and math.hypot(*run.scene.force) > 0:
-        f = np.asarray(run.scene.force, float)
+    load = run.scene.point_load() if run.scene is not None else None
+    if load is not None and math.hypot(*load[0]) > 0:
+        f = np.asarray(load[0], float)
         d = 0.2 * f / np.hypot(*f)
         arrow = ax.annotate("", xy=(0, 0), xytext=(0, 0), zorder=5,
                             arrowprops=dict(arrowstyle="-|>", color="C3", lw=1.8))
@@ -951,8 +944,8 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
             if sl is not None:
                 lc.set_array(sl[i])
         if arrow is not None:
-            lp = np.array([np.interp(run.scene.position, sj, pos[i, :, 0]),
-                           np.interp(run.scene.position, sj, pos[i, :, 1])])
+            lp = np.array([np.interp(load[1], sj, pos[i, :, 0]),
+                           np.interp(load[1], sj, pos[i, :, 1])])
             arrow.xy = tuple(lp + d)
             arrow.set_position(tuple(lp))
         if head_patch is not None:

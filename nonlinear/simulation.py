@@ -20,7 +20,8 @@ import numpy as np
 # the analysis helpers had their home here (old imports keep working)
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
-from .errorbars import KINDS, MIN_LEVEL_N, apply_estimate, coarse_levels, scene_family
+from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_kinds,
+                        supports_estimate)
 from .fields import record_block
 from .grid import check_grid, grid_ratio, segment_grid
 from .h5md import H5MDWriter
@@ -466,9 +467,9 @@ def check_error_estimate(params, scene, num, st=None):
         return []
     check_inputs(params, scene, num.N, None, num.rtol, num.atol, num.method, grid=num.grid,
                  grading=num.grading)
-    if scene_family(scene) is None:
+    if not supports_estimate(scene):
         raise InputError("error_estimate", f"error_estimate extrapolates the results of "
-                         f"{', '.join(KINDS)} scenes (and their subclasses), not of a "
+                         f"{', '.join(estimating_kinds())} scenes (and their subclasses), not of a "
                          f"{getattr(scene, 'kind', '') or type(scene).__name__} scene")
     if (st.initial is not None or st.t_start is not None) and st.restart_of is None:
         raise InputError("error_estimate", "error_estimate needs the scene's own start "

@@ -400,8 +400,10 @@ def test_compiled_swimmer_records_the_chainbdf_frames(radius):
     a, b = runs["ChainBDF"], runs["CompiledBDF"]
     assert (a.stats.method, b.stats.method) == ("ChainBDF", "CompiledBDF")
     assert a.stats.steps == b.stats.steps
+    # every array of the result: its own (t, theta, the scene's results) and every frame
+    # field it recorded (SimulationResult.frames)
     arrays = [[f.name for f in dataclasses.fields(r) if isinstance(getattr(r, f.name), np.ndarray)]
-              for r in (a, b)]
+              + list(r.frames) for r in (a, b)]
     assert arrays[0] == arrays[1]
     assert {"head_position", "head_orientation", "net_force", "net_torque"} <= set(arrays[0])
     for name in arrays[0]:

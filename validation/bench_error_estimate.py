@@ -34,7 +34,6 @@ import numpy as np
 from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
 from counterbend.nonlinear import simulation
 from counterbend.nonlinear.batch import companion_runs, periodic_companions, simulate_companions
-from counterbend.nonlinear.errorbars import scene_family
 from counterbend.nonlinear.stops import RunStatus
 from counterbend.nonlinear.units import ParameterWarning
 
@@ -66,10 +65,10 @@ def loop_simulate_companions(params, scene, levels, rtol, atol, n_frames=101,
     """The companions of simulate's error estimate as the Python loop of single runs
     (the reference of :func:`~counterbend.nonlinear.batch.simulate_companions`)."""
     num = numerics or simulation.Numerics()
-    relax = scene_family(scene) == "relaxation"
-    rec = simulation.Recording(n_frames=n_frames if relax else 2,
-                               frame_interval=frame_interval if relax else None,
-                               observables=("energies",) if relax else ())
+    frames = tuple(scene.error_frame_observables)     # a relaxation's: its energies
+    rec = simulation.Recording(n_frames=n_frames if frames else 2,
+                               frame_interval=frame_interval if frames else None,
+                               observables=frames)
     wall0 = time.perf_counter()
     runs, results = companion_runs(levels, rtol, atol), []
     with warnings.catch_warnings():

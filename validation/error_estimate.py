@@ -54,7 +54,6 @@ import numpy as np
 
 from counterbend.linear import actuation
 from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
-from counterbend.nonlinear.errorbars import SWIMMER
 from counterbend.nonlinear.scenes import Swimmer
 from counterbend.nonlinear.units import ParameterWarning
 from counterbend.validation.continuum_reference import converged as continuum_converged
@@ -104,7 +103,7 @@ def swimmer_compare(mu, gamma, ref, N=64, rtol=1e-8, atol=1e-11):
     t0 = time.perf_counter()
     res = simulate(BundleParameters(mu=mu, gamma=gamma, Sp=4.0), swimmer_scene(), N=N,
                    rtol=rtol, atol=atol, n_frames=2, error_estimate=True)
-    return _rows(res.error_estimate, ref, SWIMMER, dict(Sp=4.0, mu=mu, gamma=gamma, N=N,
+    return _rows(res.error_estimate, ref, Swimmer.error_estimated, dict(Sp=4.0, mu=mu, gamma=gamma, N=N,
                                                         wall_s=time.perf_counter() - t0,
                                                         converged=True))
 

@@ -9,7 +9,9 @@ import numpy as np
 from counterbend.linear import actuation
 
 from ..analysis import periodic_analysis
-from .base import (AMPLITUDE_MAX, PERIODS_MAX, CosineBase, Scene, _choice, _finite, _positive,
+from ..report import percent, plus_minus, relative_difference
+from ._drive import PeriodicDrive
+from .base import (AMPLITUDE_MAX, PERIODS_MAX, CosineBase, _choice, _finite, _positive,
                    segment_midpoints)
 
 __all__ = ["Actuation", "linear_actuation"]
@@ -21,7 +23,7 @@ def linear_actuation(Sp, mu, gamma, amplitude):
 
 
 @dataclass(frozen=True)
-class Actuation(Scene):
+class Actuation(PeriodicDrive):
     """Pinned base driven in angle, theta_b = A cos t, free tip.
 
     Time unit 1/omega, so zeta_perp = Sp^4 and one beat lasts 2 pi.
@@ -38,6 +40,10 @@ class Actuation(Scene):
     kind = "actuation"
     periodic = True
     output_quantities = {"mean_fluid_force": "force"}
+    #: the tip harmonic of theta at the last segment midpoint, which tends to the tip
+    #: s = 1 at O(h^2) since theta_s(1) = 0
+    error_estimated = ("upsilon_x", "tip_amplitude", "tip_phase")
+    sweep_estimated = ("upsilon_x", "tip_amplitude", "tip_phase")
     needs = ("mu", "gamma", "Sp", "drag_ratio")
     #: the run never stops early
     stop_tolerance = None
@@ -74,3 +80,49 @@ class Actuation(Scene):
             return np.full(N, self.amplitude)
         lin = actuation(params.Sp, params.mu, params.gamma, self.amplitude)
         return np.asarray(lin.theta(s, 0.0), dtype=float).reshape(N)
+
+    # -- outside the run -------------------------------------------------------------
+    def amplitude_text(self):
+        return f"A = {self.amplitude:g} rad"
+
+    def plot_title(self):
+        return f"θ(0,t) = {self.amplitude:g} cos t"
+
+    def linear_counterpart(self, result):
+        """Upsilon_x and the first harmonic A, Phi of theta at the last segment midpoint
+        s_N (at s = 1 for an extrapolated tip harmonic: errorbars)."""
+        p = result.params
+        s_tip = 1.0 if result.error_estimate is not None else float(result.s[-1])
+        sol = actuation(p.Sp, p.mu, p.gamma, self.amplitude)
+        return {"upsilon_x": float(sol.propulsive_force()),
+                "tip_amplitude": float(sol.amplitude_profile(s_tip)),
+                "tip_phase": float(sol.phase(s_tip))}
+
+    def linear_tip(self, params, s_tip):
+        lin = actuation(params.Sp, params.mu, params.gamma, self.amplitude)
+        s = np.array([s_tip])
+        return (float(lin.propulsive_force()), float(np.asarray(lin.amplitude_profile(s))[0]),
+                float(np.asarray(lin.phase(s))[0]))
+
+    def tip_lines(self, result, where, linear, units, scales):
+        out = result.scene_output
+        a, ph = float(out["harmonic_amplitude"][-1]), float(out["harmonic_phase"][-1])
+        s_tip = float(result.s[-1])
+        if result.error_estimate is not None:
+            a, ph, s_tip = float(out["tip_amplitude"]), float(out["tip_phase"]), 1.0
+        lines = [f"tip first harmonic of theta at s = {s_tip:.4g} ({where}): "
+                 f"A = {a:.6g}{plus_minus(result, 'tip_amplitude')} rad, "
+                 f"Phi = {ph:.6g}{plus_minus(result, 'tip_phase')} rad"]
+        if "tip_amplitude" in linear:
+            lines.append(f"  linear theory: A = {linear['tip_amplitude']:.6g} rad, "
+                         f"Phi = {linear['tip_phase']:.6g} rad; relative difference of A = "
+                         f"{percent(relative_difference(a, linear['tip_amplitude']))}")
+        return lines
+
+    def error_observables(self, result):
+        out = result.scene_output
+        if "upsilon_x" not in out:
+            return {}
+        return {"upsilon_x": float(out["upsilon_x"]),
+                "tip_amplitude": float(out["harmonic_amplitude"][-1]),
+                "tip_phase": float(out["harmonic_phase"][-1])}

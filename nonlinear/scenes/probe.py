@@ -43,10 +43,12 @@ from counterbend.linear import probe_shape
 
 from ..model import BundleModel
 from ..parameters import brief, scalar
+from ..report import plus_minus
 from ..terms.bending import joint_spacings
+from ..units import unit_string
 from .base import ANGLE_MAX, DURATION_MAX, ConstantBase, Scene, _finite, _positive
 
-__all__ = ["STOP_TOLERANCE", "Probe", "balance_residual", "linear_probe_shape", "newton_equilibrium", "probe_analysis", "sign_changes"]
+__all__ = ["PROBE_SWEEP", "STOP_TOLERANCE", "Probe", "balance_residual", "linear_probe_shape", "newton_equilibrium", "probe_analysis", "sign_changes"]
 
 #: default relative stop tolerance: the run stops when max|thetadot| <
 #: STOP_TOLERANCE * |F| (relaxation time unit). The round-off floor of the
@@ -60,6 +62,14 @@ TOLERANCE_MIN = 1e-12
 #: reaches its equilibrium in ~8500 steps, 7 s; beyond, the bend is confined to a
 #: boundary layer of width ~ |F|^(-1/2) < 1e-3 L that no affordable N resolves
 FORCE_MAX = 1e6
+#: what a sweep of probes records (name: description)
+PROBE_SWEEP = {
+    "counterbend": "reversed curvature beyond the probe (1) or not (0)",
+    "counterbend_ratio": "distal turning / loaded turning (minus sign: counterbend)",
+    "reversed_curvature": "largest reversed curvature beyond the probe",
+    "static_residual": "max |dtheta/dt| / |F| at the end",
+    "balance_residual": "relative residual of the discrete moment balance",
+}
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,12 @@ class Probe(Scene):
                          "tip_position": "length", "equilibrium_sliding": "sliding",
                          "curvature": "curvature", "reversed_curvature": "curvature",
                          "curvature_sign_changes": "length", "t_end": "time"}
+    #: the equilibrium's tip angle and counterbend ratio
+    error_estimated = ("tip_angle", "counterbend_ratio")
+    sweep_table = PROBE_SWEEP
+    sweep_estimated = ("tip_angle", "counterbend_ratio")
+    waveform = "equilibrium"
+    base_marker = "s"
 
     def __post_init__(self):
         f = self.force
@@ -145,6 +161,65 @@ class Probe(Scene):
     def analyse(self, params, model, sample):
         theta_end = _final_state(sample)
         return probe_analysis(self, model, sample.t_end, theta_end, bool(sample.stopped))
+
+    # -- outside the run -------------------------------------------------------------
+    def plot_title(self):
+        return f"F = ({self.force[0]:g}, {self.force[1]:g}) E/L² at s_p = {self.position:g}"
+
+    def point_load(self):
+        return np.asarray(self.force, float), float(self.position)
+
+    def summary_lines(self, result, units, scales):
+        out = result.scene_output
+        sc = scales
+        if "counterbend" not in out:
+            return ([f"static_residual: {out['static_residual']}"] if "static_residual" in out
+                    else [])
+        f = np.asarray(self.force, float)
+        fphys = (f" = ({f[0] * sc['force']:.4g}, {f[1] * sc['force']:.4g}) "
+                 f"{unit_string('force', units)}") if sc else ""
+        lines = [f"probe equilibrium (nonlinear, N = {result.N}): F = ({f[0]:g}, {f[1]:g}) "
+                 f"E/L^2{fphys} at s_p = {self.position:g} L; max|dtheta/dt| = "
+                 f"{out.get('static_residual', math.nan):.2e} at the stop"
+                 + (f", {out.get('equilibrium_residual', math.nan):.1e} after Newton polishing"
+                    if out.get("newton_polished") else "")]
+        tip = np.asarray(out["tip_position"], float)
+        tphys = (f" = ({tip[0] * sc['length']:.4g}, {tip[1] * sc['length']:.4g}) "
+                 f"{unit_string('length', units)}") if sc else ""
+        lines.append(f"tip at ({tip[0]:.4g}, {tip[1]:.4g}) L{tphys}")
+        flips = np.atleast_1d(np.asarray(out.get("curvature_sign_changes", []), float))
+        ftxt = ", ".join(f"{x:.3g}" for x in flips) or "none"
+        if sc and flips.size:
+            ftxt += (" (" + ", ".join(f"{x * sc['length']:.3g}" for x in flips)
+                     + f" {unit_string('length', units)})")
+        lines.append(f"counterbend: {'yes' if out['counterbend'] else 'no'}; the unloaded part "
+                     f"turns back {out.get('counterbend_ratio', math.nan):.3g}"
+                     f"{plus_minus(result, 'counterbend_ratio')} of the loaded turning; "
+                     f"curvature changes sign at s = {ftxt}")
+        return lines
+
+    def error_observables(self, result):
+        out = result.scene_output
+        if "equilibrium_theta" not in out:
+            return {}
+        return {"tip_angle": float(np.asarray(out["equilibrium_theta"])[-1]),
+                "counterbend_ratio": float(out["counterbend_ratio"])}
+
+    def error_roughness(self, result, companions):
+        """The load point off the joints of some level: its place inside a segment then
+        jumps with N (measured: true/estimate up to 3.5 when that is ignored)."""
+        sp = float(self.position)
+        off = [c.N for c in [*companions, result]
+               if np.min(np.abs(np.concatenate([[0.0], np.cumsum(c.h)]) - sp))
+               > 1e-9 * max(1.0, c.N)]
+        if not off:
+            return None
+        return (f"the load point s_p = {sp:g} lies inside a segment at N = "
+                f"{', '.join(str(n) for n in off)}")
+
+    def sweep_values(self, params, result, want):
+        so = result.scene_output
+        return {k: float(so[k]) for k in self.sweep_table if k in so}
 
 
 def _final_state(sample):

@@ -6,9 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from counterbend.linear import relaxation_mode
+from counterbend.linear import relaxation_eigenvalues, relaxation_mode
 
+from ..analysis import decay_rate
 from ..parameters import brief
+from ..report import late_decay_rate, n_text, percent, plus_minus, relative_difference
 
 from .base import (ANGLE_MAX, DURATION_MAX, MODE_MAX, SHAPE_ANGLE_MAX, ConstantBase, Scene,
                    _finite, _positive, segment_midpoints)
@@ -46,6 +48,15 @@ class Relaxation(Scene):
     needs = ("mu", "gamma", "drag_ratio")
     stop_tolerance = None
     analysis_window = 0.0
+    #: the late decay rate of the shape (-d ln E / dt / 2 over the second half of the
+    #: run) and theta at the tip at the end
+    error_estimated = ("decay_rate", "tip_angle")
+    #: the decay rate is measured on the frames' energies
+    error_frame_observables = ("energies",)
+    sweep_estimated = ("tip_angle",)
+    decays = True
+    base_marker = "s"
+    snapshot_caption = "log-spaced in time"
 
     def __post_init__(self):
         object.__setattr__(self, "duration", _positive("duration", self.duration, DURATION_MAX))
@@ -119,3 +130,42 @@ class Relaxation(Scene):
                 raise ValueError(f"initial array length must equal N = {N}, got {ini.size}")
             shape = ini
         return self.clamp_angle + shape
+
+    # -- outside the run -------------------------------------------------------------
+    def plot_title(self):
+        ini = self.initial
+        if isinstance(ini, tuple) and ini and ini[0] == "mode":
+            return f"from mode {int(ini[1])} × {float(ini[2]):g}"
+        if isinstance(ini, tuple) and ini and ini[0] == "arc":
+            return f"from arc κ = {float(ini[1]):g}"
+        return "from a given shape"
+
+    def summary_lines(self, result, units, scales):
+        est = result.error_estimate
+        rate = late_decay_rate(result) if est is None else result.scene_output.get("decay_rate")
+        if rate is not None and math.isfinite(rate):
+            lam4 = float(relaxation_eigenvalues(result.params.mu, result.params.gamma, 1)[0]) ** 4
+            phys = (f" = {rate / scales['time']:.4g} s-1" if scales else "")
+            return [f"late decay rate of the shape (nonlinear, {n_text(result)}, from the elastic "
+                    f"energy E(t) over the second half of the run): -d ln E/dt / 2 = {rate:.6g}"
+                    f"{plus_minus(result, 'decay_rate')} (units of E/(zeta_perp L^4)){phys}",
+                    f"  linear theory, first clamped mode: lambda_1^4 = {lam4:.6g}; relative "
+                    f"difference = {percent(relative_difference(rate, lam4))}"]
+        if rate is None and result.energy_bending is not None:
+            return ["late decay rate of the shape: not measured (fewer than 5 frames in the "
+                    "second half of the run with an elastic energy above 1e-12 of its "
+                    "largest: the shape had relaxed to the integrator's noise; shorten "
+                    "[scene] duration)"]
+        return []
+
+    def error_observables(self, result):
+        if result.theta is None or not len(result.theta):
+            return {}
+        if result.energy_bending is not None:
+            energy = result.energy
+        else:                                  # not recorded: the energies of the frames
+            model = self.build_model(result.params, result.N)
+            energy = np.array([sum(model.energies(t, th)) for t, th in zip(result.t, result.theta)])
+        rate = decay_rate(result.t, energy)
+        return {"decay_rate": math.nan if rate is None else rate,
+                "tip_angle": float(result.theta[-1, -1])}

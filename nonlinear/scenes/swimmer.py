@@ -34,11 +34,15 @@ from counterbend.linear import swimming
 from ..analysis import last_period, spectral_rates
 from ..fields import FrameField, frame_group
 from ..model import SwimmerModel
+from ..report import percent, relative_difference
+from ..units import unit_string
+from ._drive import deviation
 from ..terms import Head
 from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
 from ..parameters import scalar
 
-__all__ = ["AMPLITUDE_MAX", "HEAD_RADIUS_MAX", "Swimmer", "WAVENUMBER_MAX", "swimmer_analysis"]
+__all__ = ["AMPLITUDE_MAX", "HEAD", "HEAD_RADIUS_MAX", "SWIMMER_SWEEP", "Swimmer", "WAVENUMBER_MAX",
+           "swimmer_analysis"]
 
 #: largest |amplitude| (E/(a L^2)): cross-links of mu = 1e4 need A ~ mu k theta ~ 6e4
 #: for a 1-rad beat at k = 2 pi; at small mu such forces coil the bundle (measured, N = 40,
@@ -61,6 +65,18 @@ HEAD_ASPECT_MAX = 100.0
 #: for L/r_f = 10-1e4; (0, 10] leaves room for other drag laws
 VISCOSITY_MAX = 10.0
 STARTS = ("rest", "linear")
+#: the last-beat scalars (error bars extrapolate them; validation/error_estimate.py)
+SCALARS = ("swimming_speed", "efficiency", "rotation_rate", "power")
+#: what a sweep of swimmers records over the last beat (name: description)
+SWIMMER_SWEEP = {
+    "swimming_speed": "speed along the mean heading over the last beat, L omega (> 0: head first)",
+    "swimming_speed_linear": "the small-amplitude theory's swimming speed (counterbend.linear.swimming)",
+    "swimming_speed_deviation": "relative deviation of the swimming speed from the linear theory",
+    "efficiency": "Lighthill efficiency over the last beat",
+    "efficiency_linear": "the linear theory's Lighthill efficiency",
+    "rotation_rate": "mean rotation rate of the head over the last beat, rad omega",
+    "power": "mean power dissipated over the last beat, E omega / L",
+}
 
 
 def _head_frame(model, t, y):
@@ -117,6 +133,13 @@ class Swimmer(Scene):
     output_quantities = {"swimming_speed": "velocity", "linear_swimming_speed": "velocity",
                          "lateral_speed": "velocity", "mean_velocity": "velocity",
                          "rotation_rate": "frequency", "power": "power"}
+    #: second order in h as well (validation/error_estimate.py --swimmer)
+    error_estimated = SCALARS
+    #: its position drifts: no periodic orbit, the simulate route
+    sweep_table = SWIMMER_SWEEP
+    sweep_estimated = SCALARS
+    beats = True
+    snapshot_caption = "over the last beat, head grey, its path red"
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, AMPLITUDE_MAX))
@@ -193,6 +216,58 @@ class Swimmer(Scene):
         lin = self.linear(params)
         out["linear_swimming_speed"] = float(lin.swimming_speed)
         out["linear_efficiency"] = float(lin.efficiency)
+        return out
+
+
+    # -- outside the run -------------------------------------------------------------
+    def head_axes(self):
+        return float(self.head_radius), float(self.head_radius) / float(self.head_aspect)
+
+    def summary_lines(self, result, units, scales):
+        out = result.scene_output
+        if "swimming_speed" not in out:
+            return []
+        U = float(out["swimming_speed"])
+        ul = float(out.get("linear_swimming_speed", math.nan))
+        phys = ""
+        if scales:
+            phys = f" = {U * scales['length'] / scales['time']:.4g} {unit_string('length', units)}/s"
+        head = np.asarray(out["heading"], float)
+        moment = f", m_a = {self.active_moment:g} E/L^2" if self.active_moment else ""
+        lines = [f"swimming over the last beat (nonlinear, A = {self.amplitude:g} E/(a L^2){moment}, "
+                 f"k = {self.wavenumber:.4g}/L, head_radius = {self.head_radius:g} L, N = "
+                 f"{result.N}): speed along the mean heading U = {U:.6g} L omega{phys} (> 0: head "
+                 f"first), heading ({head[0]:.4g}, {head[1]:.4g})"]
+        if math.isfinite(ul):
+            lines.append(f"  linear theory (U ~ A^2), same parameters: U = {ul:.6g} L omega; "
+                         f"relative difference = {percent(relative_difference(U, ul))}")
+        net = result.net_force
+        lines += [f"rotation rate {float(out['rotation_rate']):.3g} rad omega, lateral speed "
+                  f"{float(out['lateral_speed']):.3g} L omega; Lighthill efficiency "
+                  f"{float(out['efficiency']):.4g} (linear "
+                  f"{float(out.get('linear_efficiency', math.nan)):.4g}); "
+                  f"mean power {float(out['power']):.4g} E omega/L",
+                  f"periodicity of the shape max|(theta - phi)(T) - (theta - phi)(T - 2 pi)| = "
+                  f"{float(out['periodicity']):.2e} rad; max |net force| on the swimmer "
+                  f"{float(np.max(np.abs(net))) if net is not None else math.nan:.1e} E/L^2"]
+        return lines
+
+    def error_observables(self, result):
+        out = result.scene_output
+        if "swimming_speed" not in out:
+            return {}
+        return {k: float(out[k]) for k in SCALARS}
+
+    def sweep_values(self, params, result, want):
+        so = result.scene_output
+        if "swimming_speed" not in so:
+            raise RuntimeError("less than one beat simulated: no last-beat values "
+                               "(set [scene] periods >= 1)")
+        out = {k: float(so[k]) for k in SCALARS}
+        out["swimming_speed_linear"] = float(so.get("linear_swimming_speed", math.nan))
+        out["efficiency_linear"] = float(so.get("linear_efficiency", math.nan))
+        out["swimming_speed_deviation"] = deviation(out["swimming_speed"],
+                                                    out["swimming_speed_linear"])
         return out
 
 

@@ -40,7 +40,9 @@ from counterbend.linear import TransverseSolution
 
 from ..analysis import first_harmonic, last_period, periodic_analysis
 from ..model import BundleModel
-from .base import (ANGLE_MAX, PERIODS_MAX, ConstantBase, Scene, _choice, _finite, _positive,
+from ..report import percent, plus_minus, quantity_text, relative_difference
+from ._drive import PeriodicDrive
+from .base import (ANGLE_MAX, PERIODS_MAX, ConstantBase, _choice, _finite, _positive,
                    segment_midpoints)
 
 __all__ = ["BASES", "LinearTransverse", "STARTS", "TransverseBase", "TransverseDrive", "transverse_analysis"]
@@ -76,7 +78,7 @@ LinearTransverse = TransverseSolution
 
 
 @dataclass(frozen=True)
-class TransverseDrive(Scene):
+class TransverseDrive(PeriodicDrive):
     """Base joint driven across the bundle, y(0, t) = A sin t, free tip.
 
     amplitude : A in units of L, |A| <= 1
@@ -100,6 +102,12 @@ class TransverseDrive(Scene):
     kind = "transverse"
     periodic = True
     output_quantities = {"mean_fluid_force": "force", "tip_amplitude": "length"}
+    #: Upsilon_x and the tip displacement's first harmonic
+    error_estimated = ("upsilon_x", "tip_amplitude", "tip_phase")
+    #: a sweep records the tip *angle*'s harmonic under tip_amplitude/tip_phase, not the
+    #: displacement's that the error estimate extrapolates: only Upsilon_x is
+    sweep_estimated = ("upsilon_x",)
+    moving_base = True
     needs = ("mu", "gamma", "Sp", "drag_ratio")
     stop_tolerance = None
     analysis_window = 2.0 * math.pi
@@ -139,8 +147,52 @@ class TransverseDrive(Scene):
     def analyse(self, params, model, sample):
         return transverse_analysis(params, model, sample)
 
+    # -- outside the run -------------------------------------------------------------
     def dimensional_inputs(self):
         return {"base_amplitude": (float(self.amplitude), "length")}
+
+    def amplitude_text(self):
+        return f"A = {self.amplitude:g} L, {self.base} base"
+
+    def plot_title(self):
+        return f"y(0,t) = {self.amplitude:g} sin t, {self.base} base"
+
+    def base_path(self, t):
+        t = np.asarray(t, float)
+        return np.stack([np.zeros_like(t), self.amplitude * np.sin(t)], axis=-1)
+
+    def linear_counterpart(self, result):
+        """Upsilon_x and the tip displacement's first-harmonic amplitude."""
+        lin = self.linear(result.params)
+        return {"upsilon_x": float(lin.upsilon_x()), "tip_displacement": float(lin.tip_amplitude)}
+
+    def linear_tip(self, params, s_tip):
+        if self.clamp_angle != 0.0:          # the linear solution is about angle 0
+            return math.nan, math.nan, math.nan
+        lin = LinearTransverse(params.Sp, params.mu, params.gamma, self.amplitude, self.base)
+        s = np.array([s_tip])
+        return (float(lin.upsilon_x()), float(lin.theta_amplitude(s)[0]),
+                float(lin.theta_phase(s)[0]))
+
+    def tip_lines(self, result, where, linear, units, scales):
+        out = result.scene_output
+        if "tip_amplitude" not in out:
+            return []
+        a = float(out["tip_amplitude"])
+        phys = f" = {quantity_text(a, 'length', units, scales)}" if scales else ""
+        lines = [f"tip displacement first harmonic ({where}): "
+                 f"{a:.6g}{plus_minus(result, 'tip_amplitude')} L{phys}, "
+                 f"phase {float(out['tip_phase']):.6g}{plus_minus(result, 'tip_phase')} rad"]
+        if "tip_displacement" in linear:
+            lines.append(f"  linear theory: {linear['tip_displacement']:.6g} L; relative "
+                         f"difference = {percent(relative_difference(a, linear['tip_displacement']))}")
+        return lines
+
+    def error_observables(self, result):
+        out = result.scene_output
+        if "upsilon_x" not in out:
+            return {}
+        return {k: float(out[k]) for k in ("upsilon_x", "tip_amplitude", "tip_phase")}
 
 
 def transverse_analysis(params, model, sample):

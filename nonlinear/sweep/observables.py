@@ -5,25 +5,25 @@ periodic orbit by shooting (:func:`counterbend.nonlinear.find_periodic`) from th
 periodic solution; the last beat gives the nonlinear values, ``counterbend.linear`` (or
 the transverse drive's linear solution) the linear ones at the same tip segment
 ``s_N = (N - 1/2)/N``. Relative deviation = (nonlinear - linear) / |linear|.
+
+What a case records beyond the route's values and the solver's counters is the scene's
+(:meth:`Scene.sweep_observables`, :meth:`Scene.sweep_values`, ``Scene.sweep_estimated``).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import time
-
-import numpy as np
-
-from counterbend.linear import actuation
+from typing import Any, Union
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
-from ..scenefile import KeyReader, parse_scene
+from ..result import SimulationResult
+from ..scenefile import KeyReader, SceneSpec, parse_scene
+from ..scenes import scene_class, scene_classes
 from ..simulation import SimulationFailed
-from ..transverse import LinearTransverse
 
-__all__ = ["ESTIMATED", "batch_key", "observables_for", "describe", "is_text", "run_case",
-           "run_cases"]
+__all__ = ["batch_key", "observables_for", "describe", "is_text", "run_case", "run_cases"]
 
 #: name -> description (netCDF long_name); per route and scene kind below
 STATS = {
@@ -33,121 +33,52 @@ STATS = {
     "njev": "Jacobian evaluations of the run (periodic route: of the final beat)",
     "nlu": "matrix factorisations of the run (periodic route: of the final beat)",
 }
-DRIVEN = {
-    "upsilon_x": "propulsive force Upsilon_x over the last beat (normalised as counterbend.linear)",
-    "upsilon_x_linear": "Upsilon_x of the linear theory",
-    "upsilon_x_deviation": "relative deviation of Upsilon_x from the linear theory",
-    "tip_amplitude": "first-harmonic amplitude of the tip segment's angle, rad",
-    "tip_amplitude_linear": "the linear theory's tip amplitude (same s), rad",
-    "tip_amplitude_deviation": "relative deviation of the tip amplitude from the linear theory",
-    "tip_phase": "first-harmonic phase of the tip segment's angle, rad",
-    "tip_phase_linear": "the linear theory's tip phase, rad",
-    "tip_phase_deviation": "tip phase minus the linear theory's, wrapped to (-pi, pi], rad",
-    "periodicity": "max |theta(T) - theta(T - 2 pi)| of the last beat, rad",
-}
+#: the periodic route's own (the orbit solve)
 PERIODIC = {
     "converged": "periodic orbit solve converged (1) or not (0)",
     "map_evaluations": "one-beat map evaluations of the periodic orbit solve",
 }
+#: the simulate route's own
 SIMULATED = {
     "tip_angle": "tip segment's angle at the end of the run, rad",
 }
-#: the free swimmer's last-beat results (simulate route; its position drifts: no orbit)
-SWIMMER = {
-    "swimming_speed": "speed along the mean heading over the last beat, L omega (> 0: head first)",
-    "swimming_speed_linear": "the small-amplitude theory's swimming speed (counterbend.linear.swimming)",
-    "swimming_speed_deviation": "relative deviation of the swimming speed from the linear theory",
-    "efficiency": "Lighthill efficiency over the last beat",
-    "efficiency_linear": "the linear theory's Lighthill efficiency",
-    "rotation_rate": "mean rotation rate of the head over the last beat, rad omega",
-    "power": "mean power dissipated over the last beat, E omega / L",
-}
-PROBE = {
-    "counterbend": "reversed curvature beyond the probe (1) or not (0)",
-    "counterbend_ratio": "distal turning / loaded turning (minus sign: counterbend)",
-    "reversed_curvature": "largest reversed curvature beyond the probe",
-    "static_residual": "max |dtheta/dt| / |F| at the end",
-    "balance_residual": "relative residual of the discrete moment balance",
-}
-
-
-#: the recorded values a sweep with ``[numerics] error_estimate = true`` extrapolates, per
-#: scene kind (the same quantities as :func:`counterbend.nonlinear.errorbars.observables`;
-#: the transverse drive's tip values there are the tip displacement's, not the tip
-#: angle's recorded here, so only its Upsilon_x is extrapolated)
-ESTIMATED = {"actuation": ("upsilon_x", "tip_amplitude", "tip_phase"),
-             "transverse": ("upsilon_x",),
-             "probe": ("tip_angle", "counterbend_ratio"),
-             "relaxation": ("tip_angle",),
-             "swimmer": ("swimming_speed", "efficiency", "rotation_rate", "power")}
 ERROR = "estimated absolute error of the extrapolated {} (error_estimate)"
 REGIME = ("how the error of {} was obtained: 'asymptotic' (second order observed), "
           "'pre-asymptotic (observed order p)', ... (counterbend.nonlinear.errorbars)")
 
 
-def is_text(name):
+def is_text(name: str) -> bool:
     """Whether a recorded value is a string (the error estimate's regime flags)."""
     return name.endswith("_regime")
 
 
-def observables_for(kind, route, error_estimate=False):
+def observables_for(kind: str, route: str, error_estimate: bool = False) -> dict[str, str]:
     """{name: description} a sweep of this scene kind and route can record (with
     ``error_estimate``: also ``<name>_error`` and ``<name>_regime`` of each extrapolated
     value)."""
-    out = _plain_observables(kind, route)
+    cls = scene_class(kind)
+    common = (SIMULATED if route == "simulate" else
+              PERIODIC if cls.periodic else {})       # only a periodic drive has an orbit
+    out = cls.sweep_observables(common)
+    out.update(STATS)
     if error_estimate:
-        for name in ESTIMATED.get(kind, ()):
+        for name in cls.sweep_estimated:
             if name in out:
                 out[f"{name}_error"] = ERROR.format(name)
                 out[f"{name}_regime"] = REGIME.format(name)
     return out
 
 
-def _plain_observables(kind, route):
-    out = {}
-    if kind in ("actuation", "transverse"):
-        out.update(DRIVEN)
-        if route == "periodic":
-            out.update(PERIODIC)
-    if route == "simulate":
-        out.update(SIMULATED)
-    if kind == "probe":
-        out.update(PROBE)
-    if kind == "swimmer":
-        out.update(SWIMMER)
-    out.update(STATS)
-    return out
-
-
-def describe(name):
-    for table in (DRIVEN, PERIODIC, SIMULATED, PROBE, SWIMMER, STATS):
+def describe(name: str) -> str:
+    """The description of a recorded value (netCDF long_name), any scene's."""
+    tables = [PERIODIC, SIMULATED, STATS] + [cls.sweep_table for cls in scene_classes().values()]
+    for table in tables:
         if name in table:
             return table[name]
     for suffix, text in (("_error", ERROR), ("_regime", REGIME)):
         if name.endswith(suffix):
             return text.format(name[:-len(suffix)])
     return name
-
-
-def _deviation(nl, lin):
-    if not (math.isfinite(nl) and math.isfinite(lin)) or lin == 0.0:
-        return math.nan
-    return (nl - lin) / abs(lin)
-
-
-def _linear(spec, s_tip):
-    """(Upsilon_x, tip amplitude, tip phase) of the linear theory for a driven scene."""
-    p, sc = spec.params, spec.scene
-    if sc.kind == "actuation":
-        lin = actuation(p.Sp, p.mu, p.gamma, sc.amplitude)
-        s = np.array([s_tip])
-        return (float(lin.propulsive_force()), float(np.asarray(lin.amplitude_profile(s))[0]),
-                float(np.asarray(lin.phase(s))[0]))
-    if getattr(sc, "clamp_angle", 0.0) != 0.0:       # the linear solution is about angle 0
-        return math.nan, math.nan, math.nan
-    lin = LinearTransverse(p.Sp, p.mu, p.gamma, sc.amplitude, sc.base)
-    s = np.array([s_tip])
-    return (float(lin.upsilon_x()), float(lin.theta_amplitude(s)[0]), float(lin.theta_phase(s)[0]))
 
 
 def _periodic_scene(spec):
@@ -260,53 +191,20 @@ def run_cases(payloads):
     return answers
 
 
-def _values(payload, spec, res, out, wall):
+def _values(payload: dict[str, Any], spec: SceneSpec, res: SimulationResult,
+            out: dict[str, Union[float, str]], wall: float) -> dict[str, Union[float, str]]:
     """The recorded values of a finished case (``out``: those the route set)."""
-    want = payload["observables"]
-    N, kind = spec.N, spec.scene.kind
+    want = tuple(payload["observables"])
+    scene = spec.scene
     st = res.stats
     est = res.error_estimate                 # error_estimate: extrapolated values, errors
     out.update(wall_s=wall, steps=float(st.steps), nfev=float(st.nfev), njev=float(st.njev),
                nlu=float(st.nlu))
-    if kind in ("actuation", "transverse"):
-        if res.upsilon_x is None:
-            raise RuntimeError("less than one beat simulated: no last-beat values "
-                               "(set [scene] periods >= 1)")
-        s_tip = float(res.s[-1])           # the tip segment's midpoint (any grid)
-        tip_a, tip_p = float(res.harmonic_amplitude[-1]), float(res.harmonic_phase[-1])
-        if est is not None and "tip_amplitude" in ESTIMATED[kind]:   # extrapolated to s = 1
-            s_tip = 1.0
-            tip_a = float(res.scene_output["tip_amplitude"])
-            tip_p = float(res.scene_output["tip_phase"])
-        need_lin = any(k.endswith(("_linear", "_deviation")) for k in want)
-        ups_l, a_l, p_l = _linear(spec, s_tip) if need_lin else (math.nan,) * 3
-        dphi = (tip_p - p_l + math.pi) % (2 * math.pi) - math.pi if math.isfinite(p_l) else math.nan
-        out.update(upsilon_x=float(res.upsilon_x), upsilon_x_linear=ups_l,
-                   upsilon_x_deviation=_deviation(float(res.upsilon_x), ups_l),
-                   tip_amplitude=tip_a, tip_amplitude_linear=a_l,
-                   tip_amplitude_deviation=_deviation(tip_a, a_l),
-                   tip_phase=tip_p, tip_phase_linear=p_l, tip_phase_deviation=dphi,
-                   periodicity=float(res.periodicity))
-    if kind == "probe":
-        so = res.scene_output
-        for k in PROBE:
-            if k in so:
-                out[k] = float(so[k])
-    if kind == "swimmer":
-        so = res.scene_output
-        if "swimming_speed" not in so:
-            raise RuntimeError("less than one beat simulated: no last-beat values "
-                               "(set [scene] periods >= 1)")
-        for k in ("swimming_speed", "efficiency", "rotation_rate", "power"):
-            out[k] = float(so[k])
-        out["swimming_speed_linear"] = float(so.get("linear_swimming_speed", math.nan))
-        out["efficiency_linear"] = float(so.get("linear_efficiency", math.nan))
-        out["swimming_speed_deviation"] = _deviation(out["swimming_speed"],
-                                                     out["swimming_speed_linear"])
+    out.update(scene.sweep_values(spec.params, res, want))
     if est is not None:
         if "tip_angle" in est.estimates:   # probe, relaxation: the tip angle extrapolated
             out["tip_angle"] = float(est.estimates["tip_angle"].value)
-        for name in ESTIMATED.get(kind, ()):
+        for name in scene.sweep_estimated:
             e = est.estimates.get(name)
             out[f"{name}_error"] = e.error if e is not None else math.nan
             out[f"{name}_regime"] = e.regime if e is not None else est.status

@@ -51,7 +51,7 @@ import numpy as np
 
 from ..scenefile import (BUNDLE_KEYS, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
                          examples, parse_scene, read_input_text)
-from ..scenes import scene_class
+from ..scenes import scene_class, scene_classes
 from .observables import observables_for
 
 TOP_KEYS = ("base", "scene", "axes", "zip", "sample", "bundle", "numerics", "record", "run")
@@ -59,7 +59,6 @@ RECORD_KEYS = ("observables", "trajectories")
 RUN_KEYS = ("timeout", "memory", "route", "tol", "maxiter")
 SAMPLE_KEYS = ("method", "n", "seed", "name")
 ROUTES = ("periodic", "simulate")
-DRIVEN = ("actuation", "transverse")
 #: integer-valued keys (never sampled from a range)
 INTEGER_KEYS = ("numerics.N",)
 MAX_CASES = 10_000_000
@@ -281,12 +280,14 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
     # -- record, run ----------------------------------------------------------
     rec = data.get("record", {})
     r.check_keys("record", rec, RECORD_KEYS)
-    route_default = "periodic" if kind in DRIVEN else "simulate"
+    driven = scene_class(kind).periodic          # a periodic orbit to shoot for
+    route_default = "periodic" if driven else "simulate"
     run = data.get("run", {})
     r.check_keys("run", run, RUN_KEYS)
     route = r.string("[run] route", run.get("route", route_default), ROUTES)
-    if route == "periodic" and kind not in DRIVEN:
-        r.fail("[run] route", f"'periodic' needs a periodically driven scene ({', '.join(DRIVEN)}), "
+    if route == "periodic" and not driven:
+        periodic = ", ".join(k for k, c in scene_classes().items() if c.periodic)
+        r.fail("[run] route", f"'periodic' needs a periodically driven scene ({periodic}), "
                               f"the base scene is a {kind} scene; use route = \"simulate\"")
     catalogue = observables_for(kind, route, base_spec.error_estimate)
     obs = rec.get("observables", list(catalogue))
