@@ -49,9 +49,10 @@ from .units import QUANTITIES, simulator_unit
 if TYPE_CHECKING:                      # the model is a layer above (it may declare fields)
     from .model import Model
 
-__all__ = ["ALWAYS", "DIMENSIONS", "OBSERVABLES", "BlockFunction", "FrameField",
+__all__ = ["ALWAYS", "DIMENSIONS", "OBSERVABLES", "PLOTS", "BlockFunction", "FrameField",
            "FrameFunction", "FrameGroup", "add_frame_field", "frame_field", "frame_fields",
-           "frame_group", "frame_groups", "record_block", "recorded_fields"]
+           "frame_group", "frame_groups", "record_block", "recorded_fields",
+           "selectable_observables"]
 
 #: the per-frame dimensions (also the xarray dimension names): their size for N segments
 DIMENSIONS: dict[str, Callable[[int], int]] = {
@@ -60,6 +61,10 @@ DIMENSIONS: dict[str, Callable[[int], int]] = {
     "xy": lambda N: 2,             # components in the plane
     "head": lambda N: 1,           # the swimmer's head (one rigid body)
 }
+
+#: the pictures' panels a field may ask for, and the per-frame dims each draws
+PLOTS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "": (), "kymograph": (("s",), ("joint",)), "timeseries": ((), ("xy",))}
 
 #: one frame's values: field name -> value (array-like of the field's shape)
 FrameValues = Mapping[str, Union[float, np.ndarray]]
@@ -82,6 +87,10 @@ class FrameField:
         physical units when the wording depends on them, e.g. Delta/a against Delta)
     path : H5MD group of the field (default ``observables/<name>``; the particles groups
         hold positions)
+    plot : the pictures' extra panel for it (``plot_trajectory``): "kymograph" (a field
+        per segment or joint: a panel of the kymograph sheet), "timeseries" (a scalar or
+        (x, y) per frame: a panel of the time-series sheet), or "" (none; the fields the
+        sheets draw anyway, and the round-off checks)
     group : the observable it belongs to (set by :func:`frame_group`)
     """
 
@@ -91,6 +100,7 @@ class FrameField:
     description: str
     path: Optional[str] = None
     physical_description: Optional[str] = None
+    plot: str = ""
     group: str = ""
 
     def __post_init__(self) -> None:
@@ -98,6 +108,10 @@ class FrameField:
         if unknown:
             raise ValueError(f"frame field {self.name!r}: dims must be names from "
                              f"{sorted(DIMENSIONS)}, got {unknown}")
+        if self.plot not in PLOTS or (self.plot and self.dims not in PLOTS[self.plot]):
+            raise ValueError(f"frame field {self.name!r}: plot must be one of "
+                             f"{sorted(PLOTS)} for dims in {PLOTS.get(self.plot, ())}, "
+                             f"got {self.plot!r} with dims {self.dims}")
         if self.quantity not in QUANTITIES:
             raise ValueError(f"frame field {self.name!r}: quantity must be one of "
                              f"{sorted(QUANTITIES)}, got {self.quantity!r}")
@@ -203,6 +217,12 @@ def frame_groups() -> dict[str, FrameGroup]:
     return dict(_GROUPS)
 
 
+def selectable_observables() -> tuple[str, ...]:
+    """The observables a run may ask for (``observables=...``), declared so far: the
+    generic ones of :data:`OBSERVABLES` and any declared later with ``selectable``."""
+    return tuple(n for n, g in _GROUPS.items() if g.selectable)
+
+
 def frame_fields(observables: Optional[Iterable[str]] = None) -> tuple[FrameField, ...]:
     """The fields of ``observables`` (names of groups, in that order; None: every
     declared field), each group's fields in declaration order."""
@@ -298,4 +318,4 @@ frame_group("fluid", _fluid, (
 #: observables recorded in every run
 ALWAYS = ("theta",)
 #: the optional generic observables a run may record (every model computes them)
-OBSERVABLES = tuple(n for n, g in _GROUPS.items() if g.selectable)
+OBSERVABLES = selectable_observables()

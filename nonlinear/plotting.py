@@ -18,6 +18,11 @@ the house style of :mod:`counterbend.nonlinear.plotstyle`, shared with the paper
 * ``<stem>_timeseries`` - energies, fluid force and torque, tip angle against time;
   observables not saved in the run are listed in the figure instead of drawn.
 
+A frame field declared with ``plot="kymograph"`` or ``plot="timeseries"``
+(:class:`~counterbend.nonlinear.fields.FrameField`) gets a panel of its own on that sheet;
+what a scene draws differently (snapshot times, the base, a load, a head) its scene says
+(the picture attributes of :class:`~counterbend.nonlinear.scenes.Scene`).
+
 Matplotlib is imported inside the functions (Agg canvas, no pyplot), so importing this
 module costs nothing.
 """
@@ -613,10 +618,21 @@ def _kymo(fig, ax, t, s, values, label, title, tlabel, logt=False):
     return m
 
 
+def _extra_fields(run, plot):
+    """The recorded frame fields that ask for a panel of kind ``plot`` (their declaration's
+    ``plot``, :mod:`.fields`), in declaration order."""
+    return [f for f in frame_fields() if f.plot == plot and f.name in run.res.frames]
+
+
+def _field_label(run, f):
+    return f"{f.description}  ({f.unit(run.unit == '1/ω')})"
+
+
 def _sheet_kymographs(run, out_dir):
     pf = _style()
-    fig = pf._new_figure((11.0, 7.6))
-    axs = fig.subplot_mosaic([["a"], ["b"]])
+    extra = _extra_fields(run, "kymograph")
+    fig = pf._new_figure((11.0, 7.6 + 3.8 * len(extra)))
+    axs = fig.subplot_mosaic([["a"], ["b"]] + [[f.name] for f in extra])
     t, s, theta = run.t, run.res.s, run.theta
     # relaxation: the decay is exponential, so a log time axis (frames at t > t0 only)
     logt = run.look.decays and np.count_nonzero(t > 0) >= 3 and t[0] >= 0
@@ -633,8 +649,18 @@ def _sheet_kymographs(run, out_dir):
           "(a) tangent angle θ(s, t)", run.tlabel(), logt)
     _kymo(fig, axs["b"], t, sj, kap, "curvature  (rad/L)",
           "(b) curvature (θᵢ₊₁ − θᵢ)/h at the joints s = ih", run.tlabel(), logt)
+    more = ""
+    for k, f in enumerate(extra):            # the fields declared with plot="kymograph"
+        values = np.asarray(run.res.frames[f.name], float)
+        if logt:
+            values = values[keep]
+        at = s if f.dims == ("s",) else run.res.s_joints
+        letter = "cdefghijklmnopqrstuvwxyz"[k]
+        _kymo(fig, axs[f.name], t, at, values, _field_label(run, f), f"({letter}) {f.description}",
+              run.tlabel(), logt)
+        more += f"({letter}) {f.name}: {f.description}, {f.unit(run.unit == '1/ω')}.\n"
     if run.periodic and t[-1] - t[0] > _TWO_PI * (1 + 1e-9):
-        for key in "ab":
+        for key in ["a", "b"] + [f.name for f in extra]:
             axs[key].axvline(t[-1] - _TWO_PI, color="k", lw=1.2, ls=":")
         axs["a"].annotate("last period", (t[-1] - _TWO_PI, 1.0), xytext=(4, -4),
                           textcoords="offset points", va="top", fontsize=8)
@@ -645,6 +671,7 @@ def _sheet_kymographs(run, out_dir):
                f"s_i = i h), rad/L. Time in units of {run.unit}\n"
                f"({run.t.size} frames). Diverging colour map centred at 0 (red > 0, blue < 0);\n"
                "black contours at 0 (solid) and at +-half the colour range (negative dashed).\n"
+               + more
                + ("Dotted line: start of the last period.\n" if run.periodic else "")
                + (f"Log time axis{note}.\n" if logt else ""))
     return pf._save(fig, out_dir, f"{run.stem}_kymographs", caption)
@@ -660,10 +687,13 @@ def _sheet_timeseries(run, out_dir):
     panels = (["e"] if have_e else []) + (["f", "m"] if have_f else []) + ["a"]
     layout = {1: [["a"]], 2: [panels], 3: [["f", "m"], ["a", "a"]],
               4: [["e", "f"], ["m", "a"]]}[len(panels)]
-    fig = pf._new_figure((11.0, 7.6) if len(panels) > 2 else (11.0, 4.4))
+    extra = _extra_fields(run, "timeseries")      # one full-width row each, at the bottom
+    layout = layout + [[f.name] * len(layout[0]) for f in extra]
+    width, height = (11.0, 7.6) if len(panels) > 2 else (11.0, 4.4)
+    fig = pf._new_figure((width, height + 3.0 * len(extra)))
     axs = fig.subplot_mosaic(layout)
     notes = []
-    letters = iter("abcdef")
+    letters = iter("abcdefghijklmnopqrstuvwxyz")
     relax = run.look.decays
     styles = ["-", "--", ":", "-."]
     mk = dict(marker="o", ms=3) if t.size < 30 else {}      # few frames: show the samples
@@ -726,6 +756,21 @@ def _sheet_timeseries(run, out_dir):
     _legend_top(ax, ncol=2)
     ax.set_title(f"({next(letters)}) end angles", loc="left", fontsize=10)
 
+    more = ""
+    for f in extra:                          # the fields declared with plot="timeseries"
+        ax = axs[f.name]
+        v = np.asarray(r.frames[f.name], float)
+        if f.dims == ("xy",):
+            ax.plot(t, v[:, 0], color="C0", lw=1.6, label="x", **mk)
+            ax.plot(t, v[:, 1], color="C1", lw=1.6, ls="--", label="y", **mk)
+            _legend_top(ax, ncol=2)
+        else:
+            ax.plot(t, v, color="C2", lw=1.6, **mk)
+        ax.set_ylabel(_field_label(run, f))
+        letter = next(letters, "")
+        ax.set_title(f"({letter}) {f.description}", loc="left", fontsize=10)
+        more += f"\n({letter}) {f.name}: {f.description}, {f.unit(run.unit == '1/ω')}."
+
     for a_ in axs.values():
         a_.set_xlabel(run.tlabel())
         a_.grid(color="0.92", lw=0.6)
@@ -739,6 +784,7 @@ def _sheet_timeseries(run, out_dir):
                f"Time in units of {run.unit}; energies in E/L, force in E/L^2, torque in E/L (fluid on the\n"
                "bundle, torque about the base point); end angles in rad."
                + (" Grey band: the last period (the period averages use it)." if run.periodic else "")
+               + more
                + ("\nEnergies on a log scale." if relax and have_e else "")
                + ("\nNot drawn: " + "; ".join(notes) + "." if notes else "") + "\n")
     return pf._save(fig, out_dir, f"{run.stem}_timeseries", caption)

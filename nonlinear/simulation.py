@@ -22,7 +22,7 @@ from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noq
                        periodic_analysis, propulsive_force, spectral_rates)
 from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_kinds,
                         supports_estimate)
-from .fields import record_block
+from .fields import record_block, selectable_observables
 from .grid import check_grid, grid_ratio, segment_grid
 from .h5md import H5MDWriter
 from .observers import (OBSERVABLES, FrameBlock, FrameRecorder, OutputError, ProgressBar,
@@ -300,14 +300,15 @@ class _Frames:
 
 
 def _check_observables(observables, scene=None):
+    allowed = selectable_observables()           # the field registry's (.fields)
     if isinstance(observables, str) or not hasattr(observables, "__iter__"):
-        raise ValueError(f"observables must be a sequence of names from {OBSERVABLES}, "
+        raise ValueError(f"observables must be a sequence of names from {allowed}, "
                          f"got {brief(observables)}")
     own = tuple(getattr(scene, "frame_observables", ()))
     observables = tuple(o for o in observables if o not in own)
     for name in observables:
-        if name not in OBSERVABLES:
-            raise ValueError(f"observables must be a subset of {OBSERVABLES}, got {brief(name)}")
+        if name not in allowed:
+            raise ValueError(f"observables must be a subset of {allowed}, got {brief(name)}")
     if len(set(observables)) != len(observables):
         raise ValueError(f"observables must not repeat a name, got {observables}")
     return observables + own
