@@ -6,9 +6,14 @@ callable ``sample(times) -> states`` with ``t_end``); the model supplies the dra
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
+
+from .parameters import BundleParameters
+
+if TYPE_CHECKING:
+    from .model import Model
 
 __all__ = ["ENERGY_FLOOR", "PERIOD_SAMPLES", "decay_rate", "first_harmonic", "last_period",
            "period_mean_force", "periodic_analysis", "propulsive_force", "spectral_rates"]
@@ -18,7 +23,7 @@ __all__ = ["ENERGY_FLOOR", "PERIOD_SAMPLES", "decay_rate", "first_harmonic", "la
 PERIOD_SAMPLES = 128
 
 
-def last_period(sample):
+def last_period(sample: Any) -> tuple[np.ndarray, np.ndarray]:
     """(t (M+1,), states (M+1, N)): PERIOD_SAMPLES + 1 uniform samples of the last
     period 2 pi before ``sample.t_end`` (both ends included)."""
     t1 = sample.t_end
@@ -27,7 +32,7 @@ def last_period(sample):
     return tp, sample(tp)
 
 
-def first_harmonic(t, theta):
+def first_harmonic(t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """theta(t) ~ c0 + A cos(t - Phi) from uniform samples over one period
     (t[0] included, t[-1] = t[0] + 2 pi excluded). Returns (A, Phi)."""
     c = 2.0 * np.mean(theta * np.cos(t)[:, None], axis=0)
@@ -35,13 +40,13 @@ def first_harmonic(t, theta):
     return np.hypot(c, s), np.unwrap(np.arctan2(s, c))
 
 
-def propulsive_force(fx_mean, params):
+def propulsive_force(fx_mean: float, params: BundleParameters) -> float:
     """Upsilon_x = -2 pi Fx_mean / ((1 - drag_ratio) Sp^2) (the normalisation
     of counterbend.linear.propulsive_force; zeta_perp = Sp^4, omega = 1)."""
     return -2.0 * math.pi * fx_mean / ((1.0 - params.drag_ratio) * params.Sp ** 2)
 
 
-def spectral_rates(t, y):
+def spectral_rates(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Time derivative of uniform samples y(t_0..t_M), t_M = t_0 + 2 pi, by
     Fourier differentiation after removing the linear drift y_M - y_0 (exact
     for a periodic signal plus a linear drift). Returns rates at t_0..t_{M-1}.
@@ -60,7 +65,7 @@ def spectral_rates(t, y):
     return np.fft.irfft(1j * k[:, None] * c, n=M, axis=0) + drift
 
 
-def period_mean_force(model, t, y):
+def period_mean_force(model: Model, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Period average of the total fluid force, trapezoid rule on M uniform
     samples (spectrally accurate for periodic integrands), velocities from
     :func:`spectral_rates`; the model supplies the drag (a moving base included)."""
@@ -68,7 +73,7 @@ def period_mean_force(model, t, y):
     return model.total_drag_forces(t[:-1], y[:-1], w[:-1]).sum(axis=0) / (t.size - 1)
 
 
-def periodic_analysis(params, model, sample):
+def periodic_analysis(params: BundleParameters, model: Model, sample: Any) -> dict[str, Any]:
     """Last-beat results of a periodically driven scene.
 
     Returns ``upsilon_x`` (period-averaged propulsive force, normalised as
@@ -89,7 +94,7 @@ def periodic_analysis(params, model, sample):
 ENERGY_FLOOR = 1e-12
 
 
-def decay_rate(t, energy) -> Optional[float]:
+def decay_rate(t: np.ndarray, energy: np.ndarray) -> Optional[float]:
     """-d ln E / dt / 2 fitted over the second half of the frames ``t`` (None with fewer
     than 5 frames there whose energy is above ``ENERGY_FLOOR`` of the largest: a shape
     relaxed to round-off has no measurable rate)."""

@@ -88,7 +88,7 @@ NEXT_ORDER = 3.0
 ROUND_OFF = 16 * float(np.finfo(float).eps)
 
 
-def coarse_levels(N, valid):
+def coarse_levels(N: int, valid: Callable[[int], bool]) -> list[int]:
     """The coarse levels [N/4, N/2] (rounded down; those with fewer than MIN_LEVEL_N
     segments or rejected by ``valid(n)`` dropped), finest last."""
     out = []
@@ -109,18 +109,18 @@ class Estimate:
     error: float
     order: float
     regime: str
-    values: tuple
+    values: tuple[float, ...]
     time_error: float
 
 
-def _observed_order(Ns, d1, d2):
+def _observed_order(Ns: Sequence[int], d1: float, d2: float) -> float:
     """p with (h0^p - h1^p) / (h1^p - h2^p) = d1 / d2 (levels in any ratio)."""
     if d1 == 0.0 or d2 == 0.0 or (d1 > 0) != (d2 > 0):
         return math.nan
     h = 1.0 / np.asarray(Ns, float)
     target = math.log(d1 / d2)
 
-    def g(p):
+    def g(p: float) -> float:
         return math.log((h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p)) - target
 
     lo, hi = 0.05, 12.0
@@ -135,7 +135,8 @@ def _observed_order(Ns, d1, d2):
     return 0.5 * (lo + hi)
 
 
-def extrapolate(Ns, values, time_delta=0.0, order=2.0, rough=None) -> Estimate:
+def extrapolate(Ns: Sequence[int], values: Sequence[float], time_delta: float = 0.0,
+                order: float = 2.0, rough: Optional[str] = None) -> Estimate:
     """Richardson extrapolation of ``values`` at levels ``Ns`` (ascending, 2 or 3 of
     them) with the error model of the module docstring; ``time_delta`` is the change of
     the coarsest level under tenfold tighter tolerances.  ``rough``: why the error is not
@@ -219,19 +220,19 @@ class ErrorEstimate:
     one-line ``status`` ("asymptotic" when every observable is) and the wall time of
     the extra runs (``wall_s``)."""
 
-    levels: tuple
+    levels: tuple[int, ...]
     tight_N: int
     tight_rtol: float
-    estimates: dict
+    estimates: dict[str, Estimate]
     status: str
     wall_s: float = math.nan
 
     @property
-    def estimated_error(self):
+    def estimated_error(self) -> dict[str, float]:
         return {k: e.error for k, e in self.estimates.items()}
 
     @classmethod
-    def from_dict(cls, d):
+    def from_dict(cls, d: dict[str, Any]) -> ErrorEstimate:
         """The inverse of :meth:`as_dict` (trajectory files)."""
         est = {k: Estimate(float(e["value"]), float(e["error"]), float(e["order"]),
                            str(e["regime"]), tuple(float(v) for v in e["values"]),
@@ -241,7 +242,7 @@ class ErrorEstimate:
                    float(d["tight_rtol"]), est, str(d["status"]),
                    float(d.get("wall_s", math.nan)))
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """Plain types (for files and JSON)."""
         return {"levels": list(self.levels), "tight_N": self.tight_N,
                 "tight_rtol": self.tight_rtol, "status": self.status, "wall_s": self.wall_s,
@@ -251,8 +252,9 @@ class ErrorEstimate:
                                 for k, e in self.estimates.items()}}
 
 
-def apply_estimate(res, companions, tight=None, tight_rtol=math.nan, failure=None,
-                   wall_s=math.nan):
+def apply_estimate(res: SimulationResult, companions: list[SimulationResult],
+                   tight: Optional[SimulationResult] = None, tight_rtol: float = math.nan,
+                   failure: Optional[str] = None, wall_s: float = math.nan) -> ErrorEstimate:
     """Extrapolate the result's scalar observables with the coarse ``companions``
     (SimulationResults at the coarse levels, ascending N) and ``tight`` (the coarsest
     level again at tighter tolerances; None when rtol is already the smallest allowed),

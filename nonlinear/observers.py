@@ -23,10 +23,17 @@ import sys
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import IO, TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
 from .fields import OBSERVABLES, frame_groups
+from .parameters import BundleParameters
+from .scenes import Scene
+
+if TYPE_CHECKING:                      # the result and the stop rules are built above
+    from .result import SimulationResult
+    from .stops import Stop, Step
 
 __all__ = ["FRAME_FIELDS", "OBSERVABLES", "FrameBlock", "FrameRecorder", "ProgressBar",
            "RunInfo", "Tracker", "package_version"]
@@ -60,7 +67,7 @@ class OutputError(OSError):
 
 
 @functools.lru_cache(maxsize=1)
-def package_version():
+def package_version() -> str:
     # cached: reading the installed metadata costs ~8 ms, every run records it
     try:
         from importlib.metadata import version
@@ -73,15 +80,15 @@ def package_version():
 class RunInfo:
     """What a run is: inputs, settings, schedule; handed to every tracker at start."""
 
-    params: object
-    scene: object
+    params: BundleParameters
+    scene: Scene
     N: int
     method: str
     rtol: float
     atol: float
-    t_span: tuple
+    t_span: tuple[float, float]
     frame_times: np.ndarray
-    observables: tuple
+    observables: tuple[str, ...]
     t_start: float
     first_frame: int = 0          # index of this run's first frame in the full schedule
     frame_interval: float | None = None
@@ -100,42 +107,42 @@ class FrameBlock:
     """Consecutive output frames: ``t`` (F,) and the requested per-frame arrays."""
 
     t: np.ndarray
-    data: dict
+    data: dict[str, np.ndarray]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.t.size
 
 
 class Tracker:
     """Base class: every hook is optional."""
 
-    def start(self, run: RunInfo):
+    def start(self, run: RunInfo) -> None:
         pass
 
-    def progress(self, t: float, wall_s: float):
+    def progress(self, t: float, wall_s: float) -> None:
         pass
 
-    def frames(self, block: FrameBlock):
+    def frames(self, block: FrameBlock) -> None:
         pass
 
-    def check(self, step):
+    def check(self, step: Step) -> Optional[Stop]:
         """A Stop to end the run after this step, or None (stop rules override it)."""
         return None
 
-    def finish(self, status: str, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
         pass
 
 
 class FrameRecorder(Tracker):
     """Keeps every frame in memory; :meth:`arrays` concatenates them."""
 
-    def __init__(self):
-        self.blocks = []
+    def __init__(self) -> None:
+        self.blocks: list[FrameBlock] = []
 
-    def frames(self, block):
+    def frames(self, block: FrameBlock) -> None:
         self.blocks.append(block)
 
-    def arrays(self):
+    def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         if not self.blocks:
             return np.empty(0), {}
         t = np.concatenate([b.t for b in self.blocks])
@@ -157,7 +164,8 @@ class ProgressBar(Tracker):
     #: narrowest bar worth drawing
     MIN_BAR = 8
 
-    def __init__(self, stream=None, interval=0.25, force=False, width=28, columns=None):
+    def __init__(self, stream: Optional[IO[str]] = None, interval: float = 0.25,
+                 force: bool = False, width: int = 28, columns: Optional[int] = None) -> None:
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         self.interval = interval
@@ -165,17 +173,18 @@ class ProgressBar(Tracker):
         self.columns = columns
         self._last = -math.inf
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
         self.t0, self.t1 = float(run.t_start), float(run.t_span[1])
         self._t = self.t0
         self.wall0 = time.perf_counter()
 
-    def _columns(self):
+    def _columns(self) -> int:
         if self.columns is not None:
             return int(self.columns)
         return shutil.get_terminal_size((80, 24)).columns
 
-    def render(self, t, wall, status=None, columns=None):
+    def render(self, t: float, wall: float, status: Optional[str] = None,
+               columns: Optional[int] = None) -> str:
         """The line (without ``\r`` and clear-to-EOL), at most ``columns - 1`` characters."""
         cols = int(columns) if columns is not None else self._columns()
         avail = max(cols - 1, 1)                     # the last column would wrap on some terminals
@@ -198,18 +207,18 @@ class ProgressBar(Tracker):
                 return text
         return (status or pct.strip())[:avail]       # too narrow for both: the status wins
 
-    def _draw(self, line, end=""):
+    def _draw(self, line: str, end: str = "") -> None:
         self.stream.write("\r" + line + self.CLEAR_EOL + end)
         self.stream.flush()
 
-    def progress(self, t, wall_s):
+    def progress(self, t: float, wall_s: float) -> None:
         self._t = t
         if not self.enabled or wall_s - self._last < self.interval:
             return
         self._last = wall_s
         self._draw(self.render(t, wall_s))
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
         if self.enabled:
             wall = time.perf_counter() - self.wall0
             self._draw(self.render(self._t, wall, status=status), end="\n")

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import os
 import pathlib
+from typing import Optional, Union
 
 import numpy as np
 
@@ -790,7 +791,9 @@ def _sheet_timeseries(run, out_dir):
     return pf._save(fig, out_dir, f"{run.stem}_timeseries", caption)
 
 
-def plot_trajectory(source, out_dir, units=None):
+def plot_trajectory(source: Union[str, os.PathLike[str], SimulationResult],
+                    out_dir: Union[str, os.PathLike[str]],
+                    units: Optional[str] = None) -> list[pathlib.Path]:
     """Write the figure sheets of a trajectory into ``out_dir`` (created if needed).
 
     source : a trajectory file path or a SimulationResult.
@@ -857,7 +860,10 @@ def _segments(xy):
     return np.concatenate([pts[:-1], pts[1:]], axis=1)
 
 
-def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
+def animate(source: Union[str, os.PathLike[str], SimulationResult],
+            out_path: Union[str, os.PathLike[str]], scale: Optional[float] = None,
+            fps: float = 20, max_frames: int = 300,
+            units: Optional[str] = None) -> tuple[pathlib.Path, str]:
     """Write a movie of the bundle: two filaments drawn ``scale`` (units of L) either side
     of the centreline, coloured by the sliding Delta/a.
 
@@ -953,11 +959,11 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
     lines = []
     for _ in range(2):
         if sl is not None:
-            lc = LineCollection(np.zeros((run.N, 2, 2)), cmap=cmap, norm=norm, linewidths=2.2,
-                                capstyle="round", zorder=3)
+            lc = LineCollection(np.zeros((run.N, 2, 2)), cmap=cmap, norm=norm,  # type: ignore[arg-type]
+                                linewidths=2.2, capstyle="round", zorder=3)
         else:
-            lc = LineCollection(np.zeros((run.N, 2, 2)), colors="k", linewidths=2.2,
-                                capstyle="round", zorder=3)
+            lc = LineCollection(np.zeros((run.N, 2, 2)), colors="k",  # type: ignore[arg-type]
+                                linewidths=2.2, capstyle="round", zorder=3)
         ax.add_collection(lc)
         lines.append(lc)
     if sl is not None:
@@ -1003,7 +1009,7 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
     if writer_cls is not None:
         writer = writer_cls(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
     else:
-        writer = PillowWriter(fps=fps)
+        writer = PillowWriter(fps=fps)          # type: ignore[arg-type]  # a float works
     if run.units is not None:
         _physical_axes(fig, run)
     draw(frames[0])
@@ -1016,7 +1022,7 @@ def animate(source, out_path, scale=None, fps=20, max_frames=300, units=None):
     for a_ in moving:
         a_.set_visible(False)
     fig.canvas.draw()
-    background = np.asarray(fig.canvas.buffer_rgba()).copy()
+    background = np.asarray(fig.canvas.buffer_rgba()).copy()   # type: ignore[attr-defined]  # Agg
     for a_ in moving:
         a_.set_visible(True)
     for child in fig.get_children():

@@ -3,17 +3,21 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import Sequence, Union
 
 import numpy as np
 
 from .h5md import H5MDWriter, TrajectoryWarning, load
 from .estimate import simulate
+from .observers import Tracker
+from .result import SimulationResult
 from .xdmf import XDMFWriter
 
 __all__ = ["restart"]
 
 
-def restart(path, progress=False, trackers=()):
+def restart(path: Union[str, os.PathLike[str]], progress: bool = False,
+            trackers: Sequence[Tracker] = ()) -> SimulationResult:
     """Continue the run stored in ``path`` to the scene's end time.
 
     It continues from the last stored frame, or, where the scene's analysis needs the

@@ -271,9 +271,9 @@ class SimulationResult(_Frames):
             "drag_ratio": self.params.drag_ratio, "N": self.N, "status": self.status,
             "scene_kind": getattr(self.scene, "kind", "") or "",
             "unit_system": units or "simulator (L, E, scene time unit)"}
-        for k, val in v.scene_output.items():
-            if np.ndim(val) == 0 and not isinstance(val, (str, bytes)):
-                attrs[k] = float(val) if not isinstance(val, (bool, np.bool_)) else int(bool(val))
+        for k, out in v.scene_output.items():
+            if np.ndim(out) == 0 and not isinstance(out, (str, bytes)):
+                attrs[k] = float(out) if not isinstance(out, (bool, np.bool_)) else int(bool(out))
                 if k in v.output_units:
                     attrs[k + "_units"] = v.output_units[k]
         for k, err in v.estimated_error.items():              # error_estimate=True
@@ -356,7 +356,7 @@ class DimensionalResult(_Frames):
             sc = scales(res.params.dimensional, is_driven, units)
             unit = {q: physical_unit(q, units) for q in ("angle", "dimensionless", "sliding")
                     + _CONVERTED}
-            inputs = inputs_in(res.params.dimensional, units)
+            inputs = inputs_in(res.params.dimensional or {}, units)
         scene = res.scene
         quantities = dict(scene.output_quantities) if scene is not None else {}
         quantities["propulsive_force"] = "force"
@@ -377,7 +377,8 @@ class DimensionalResult(_Frames):
             if units is None:
                 prop = float(res.upsilon_x)
             else:
-                prop = propulsive_force_dimensional(res.upsilon_x, res.params.dimensional, units)
+                prop = propulsive_force_dimensional(res.upsilon_x, res.params.dimensional or {},
+                                                    units)
             out["propulsive_force"] = prop
         errors = {k: float(e) * (scale_of(quantities[k], sc) if k in quantities else 1.0)
                   for k, e in (res.estimated_error or {}).items()}

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import Any, Mapping, Optional, Sequence, Union
 
 __all__ = ["QUANTITIES", "ParameterWarning", "check_units", "driven", "factor", "input_units",
            "inputs_in", "parameter_warnings", "physical_unit", "propulsive_force_dimensional",
@@ -79,7 +80,7 @@ _DRIVEN = {"time": "1/omega", "velocity": "L omega", "frequency": "omega",
 QUANTITIES = tuple(_SIMULATOR)
 
 
-def simulator_unit(quantity, is_driven=True) -> str:
+def simulator_unit(quantity: str, is_driven: bool = True) -> str:
     """The simulator's unit of ``quantity`` (H5MD unit string of the trajectory files),
     for a scene with time unit 1/omega (``is_driven``) or zeta_perp L^4/E."""
     if quantity not in _SIMULATOR:
@@ -90,12 +91,12 @@ def simulator_unit(quantity, is_driven=True) -> str:
                                         else "zeta_perp L^4/E")
 
 
-def simulator_units(is_driven=True) -> dict:
+def simulator_units(is_driven: bool = True) -> dict[str, str]:
     """{quantity: simulator unit} of every quantity (:func:`simulator_unit`)."""
     return {q: simulator_unit(q, is_driven) for q in QUANTITIES}
 
 
-def physical_unit(quantity, units) -> str:
+def physical_unit(quantity: str, units: str) -> str:
     """The unit of ``quantity`` in the unit system ``units``: the sliding Delta is a
     length; angles stay in rad, dimensionless numbers in 1."""
     if quantity == "angle":
@@ -105,7 +106,7 @@ def physical_unit(quantity, units) -> str:
     return unit_string("length" if quantity == "sliding" else quantity, units)
 
 
-def scale_of(quantity, scale_table) -> float:
+def scale_of(quantity: str, scale_table: Mapping[str, float]) -> float:
     """The factor that converts ``quantity`` with the :func:`scales` table (1 for angles
     and dimensionless numbers, which every unit system shares)."""
     if quantity in ("angle", "dimensionless"):
@@ -113,14 +114,14 @@ def scale_of(quantity, scale_table) -> float:
     return float(scale_table[quantity])
 
 
-def check_units(units, name="units"):
+def check_units(units: Any, name: str = "units") -> str:
     """The unit system's name, or a ValueError naming the allowed ones."""
     if units not in UNIT_SYSTEMS:
         raise ValueError(f"{name} must be one of {', '.join(UNIT_SYSTEMS)}, got {units!r}")
     return units
 
 
-def unit_string(quantity, units):
+def unit_string(quantity: str, units: str) -> str:
     """H5MD unit string of a quantity ("length", "force", ...) in a unit system."""
     check_units(units)
     if units == "SI" and quantity in _SI_SPECIAL:
@@ -133,7 +134,7 @@ def unit_string(quantity, units):
     return " ".join(parts) or "1"
 
 
-def factor(quantity, src, dst):
+def factor(quantity: str, src: str, dst: str) -> float:
     """Multiply a value of ``quantity`` in unit system ``src`` by this to get it in ``dst``."""
     f = 1.0
     for base, e in zip(("force", "length", "time"), DIMENSIONS[quantity]):
@@ -141,12 +142,12 @@ def factor(quantity, src, dst):
     return f
 
 
-def input_units(dimensional):
+def input_units(dimensional: Optional[Mapping[str, Any]]) -> str:
     """Unit system of a dict of dimensional inputs (SI when it does not say)."""
     return check_units((dimensional or {}).get("units") or "SI", "dimensional units")
 
 
-def inputs_in(dimensional, units):
+def inputs_in(dimensional: Mapping[str, Any], units: str) -> dict[str, Optional[float]]:
     """The dimensional inputs (E, a, ..., omega) converted to ``units``."""
     src = input_units(dimensional)
     out = {}
@@ -156,13 +157,22 @@ def inputs_in(dimensional, units):
     return out
 
 
-def driven(scene_or_needs):
+def _given(d: Mapping[str, Optional[float]], key: str) -> float:
+    """The dimensional input ``key`` of ``d`` (ValueError naming it when absent)."""
+    v = d.get(key)
+    if v is None:
+        raise ValueError(f"the dimensional inputs lack {key}")
+    return float(v)
+
+
+def driven(scene_or_needs: Union[Any, Sequence[str]]) -> bool:
     """True for scenes whose time unit is 1/omega (they need Sp)."""
     needs = getattr(scene_or_needs, "needs", scene_or_needs)
     return "Sp" in tuple(needs or ())
 
 
-def scales(dimensional, is_driven, units="SI"):
+def scales(dimensional: Optional[Mapping[str, Any]], is_driven: bool,
+           units: str = "SI") -> dict[str, float]:
     """Dimensional value of one simulator unit of each quantity, in ``units``.
 
     dimensional : the inputs dict of ``BundleParameters.dimensional``
@@ -176,27 +186,29 @@ def scales(dimensional, is_driven, units="SI"):
                          "BundleParameters.from_dimensional(...) or [bundle.dimensional]")
     check_units(units)
     d = inputs_in(dimensional, units)
-    E, L = d["E"], d["L"]
+    E, L = _given(d, "E"), _given(d, "L")
     if is_driven:
         if d["omega"] is None:
             raise ValueError("a driven scene needs omega among the dimensional inputs")
         time = 1.0 / d["omega"]
     else:
-        time = d["zeta_perp"] * L ** 4 / E
+        time = _given(d, "zeta_perp") * L ** 4 / E
     return {"length": L, "time": time, "force": E / L ** 2, "energy": E / L, "torque": E / L,
-            "curvature": 1.0 / L, "sliding": d["a"], "velocity": L / time,
+            "curvature": 1.0 / L, "sliding": _given(d, "a"), "velocity": L / time,
             "frequency": 1.0 / time, "power": E / L / time}
 
 
-def propulsive_force_dimensional(upsilon_x, dimensional, units="SI"):
+def propulsive_force_dimensional(upsilon_x: float, dimensional: Mapping[str, Any],
+                                 units: str = "SI") -> float:
     """Period-averaged x-force of the fluid on the bundle from Upsilon_x, in ``units``:
     -(zeta_perp - zeta_par) (omega / 2 pi) sqrt(E / (omega zeta_perp)) Upsilon_x."""
     d = inputs_in(dimensional, units)
     om = d["omega"]
     if om is None:
         raise ValueError("the propulsive force needs omega among the dimensional inputs")
-    return -(d["zeta_perp"] - d["zeta_par"]) * om / (2 * math.pi) * math.sqrt(
-        d["E"] / (om * d["zeta_perp"])) * float(upsilon_x)
+    zp = _given(d, "zeta_perp")
+    return -(zp - _given(d, "zeta_par")) * om / (2 * math.pi) * math.sqrt(
+        _given(d, "E") / (om * zp)) * float(upsilon_x)
 
 
 # --------------------------------------------------------------------------- warnings
@@ -223,7 +235,7 @@ def _dim(params, *keys):
     return ", ".join(parts)
 
 
-def parameter_warnings(params, scene=None, N=None):
+def parameter_warnings(params: Any, scene: Any = None, N: Optional[int] = None) -> list[str]:
     """One-line messages for parameters on a boundary, each naming the input that caused it.
 
     * gamma within 1e-3 of 0 or 1 (exactly 0 or 1 is a deliberate choice and not warned):
@@ -237,7 +249,7 @@ def parameter_warnings(params, scene=None, N=None):
     if 0.0 < g < GAMMA_EDGE or 1.0 - GAMMA_EDGE < g < 1.0:
         if dimensional:
             d = inputs_in(dimensional, "SI")
-            kl = d["k"] * d["L"]
+            kl = _given(d, "k") * _given(d, "L")
             big = "kappa_e >> k L" if g < 0.5 else "kappa_e << k L"
             out.append(f"gamma = kL/(kL + kappa_e) = {g:.6g} is within {GAMMA_EDGE:g} of "
                        f"{0 if g < 0.5 else 1} because {big} ({_dim(params, 'kappa_e')} against "
@@ -264,7 +276,8 @@ def parameter_warnings(params, scene=None, N=None):
     return out
 
 
-def warn_parameters(params, scene=None, N=None, stacklevel=3):
+def warn_parameters(params: Any, scene: Any = None, N: Optional[int] = None,
+                    stacklevel: int = 3) -> list[str]:
     """Issue a :class:`ParameterWarning` for each message of :func:`parameter_warnings`."""
     msgs = parameter_warnings(params, scene, N)
     for m in msgs:
@@ -277,7 +290,7 @@ def warn_parameters(params, scene=None, N=None, stacklevel=3):
 SCALES_GROUP = "physical_units"
 
 
-def write_unit_attributes(parameters_group, params, scene):
+def write_unit_attributes(parameters_group: Any, params: Any, scene: Any) -> Any:
     """Under ``parameters_group`` (the trajectory file's /parameters), when the bundle has
     dimensional inputs: ``physical_units/<system>/<name>`` scalar datasets, one per
     dimensional input (E, a, k, kappa_e, zeta_perp, zeta_par, L, omega) and per simulator

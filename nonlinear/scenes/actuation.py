@@ -3,16 +3,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
 from counterbend.linear import actuation
 
 from ..analysis import periodic_analysis
+from ..parameters import BundleParameters
 from ..report import percent, plus_minus, relative_difference
 from ._drive import PeriodicDrive
 from .base import (AMPLITUDE_MAX, PERIODS_MAX, CosineBase, _choice, _finite, _positive,
                    segment_midpoints)
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["Actuation", "linear_actuation"]
 
@@ -82,13 +87,13 @@ class Actuation(PeriodicDrive):
         return np.asarray(lin.theta(s, 0.0), dtype=float).reshape(N)
 
     # -- outside the run -------------------------------------------------------------
-    def amplitude_text(self):
+    def amplitude_text(self) -> str:
         return f"A = {self.amplitude:g} rad"
 
-    def plot_title(self):
+    def plot_title(self) -> str:
         return f"θ(0,t) = {self.amplitude:g} cos t"
 
-    def linear_counterpart(self, result):
+    def linear_counterpart(self, result: SimulationResult) -> dict[str, float]:
         """Upsilon_x and the first harmonic A, Phi of theta at the last segment midpoint
         s_N (at s = 1 for an extrapolated tip harmonic: errorbars)."""
         p = result.params
@@ -98,15 +103,17 @@ class Actuation(PeriodicDrive):
                 "tip_amplitude": float(sol.amplitude_profile(s_tip)),
                 "tip_phase": float(sol.phase(s_tip))}
 
-    def linear_tip(self, params, s_tip):
+    def linear_tip(self, params: BundleParameters, s_tip: float) -> tuple[float, float, float]:
         lin = actuation(params.Sp, params.mu, params.gamma, self.amplitude)
         s = np.array([s_tip])
         return (float(lin.propulsive_force()), float(np.asarray(lin.amplitude_profile(s))[0]),
                 float(np.asarray(lin.phase(s))[0]))
 
-    def tip_lines(self, result, where, linear, units, scales):
+    def tip_lines(self, result: SimulationResult, where: str, linear: dict[str, float],
+                  units: Optional[str], scales: Optional[dict[str, float]]) -> list[str]:
         out = result.scene_output
-        a, ph = float(out["harmonic_amplitude"][-1]), float(out["harmonic_phase"][-1])
+        a = float(np.asarray(out["harmonic_amplitude"])[-1])
+        ph = float(np.asarray(out["harmonic_phase"])[-1])
         s_tip = float(result.s[-1])
         if result.error_estimate is not None:
             a, ph, s_tip = float(out["tip_amplitude"]), float(out["tip_phase"]), 1.0
@@ -119,10 +126,10 @@ class Actuation(PeriodicDrive):
                          f"{percent(relative_difference(a, linear['tip_amplitude']))}")
         return lines
 
-    def error_observables(self, result):
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
         out = result.scene_output
         if "upsilon_x" not in out:
             return {}
         return {"upsilon_x": float(out["upsilon_x"]),
-                "tip_amplitude": float(out["harmonic_amplitude"][-1]),
-                "tip_phase": float(out["harmonic_phase"][-1])}
+                "tip_amplitude": float(np.asarray(out["harmonic_amplitude"])[-1]),
+                "tip_phase": float(np.asarray(out["harmonic_phase"])[-1])}

@@ -36,17 +36,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
 from counterbend.linear import probe_shape
 
 from ..model import BundleModel
-from ..parameters import brief, scalar
+from ..parameters import BundleParameters, brief, scalar
 from ..report import plus_minus
 from ..terms.bending import joint_spacings
 from ..units import unit_string
 from .base import ANGLE_MAX, DURATION_MAX, ConstantBase, Scene, _finite, _positive
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["PROBE_SWEEP", "STOP_TOLERANCE", "Probe", "balance_residual", "linear_probe_shape", "newton_equilibrium", "probe_analysis", "sign_changes"]
 
@@ -151,7 +155,7 @@ class Probe(Scene):
                            ConstantBase(self.clamp_angle), point_force=self.force,
                            force_position=self.position, lengths=lengths)
 
-    def dimensional_inputs(self):
+    def dimensional_inputs(self) -> dict[str, tuple[Any, str]]:
         return {"force": (np.asarray(self.force, float), "force")}
 
     def layer_points(self):
@@ -163,21 +167,23 @@ class Probe(Scene):
         return probe_analysis(self, model, sample.t_end, theta_end, bool(sample.stopped))
 
     # -- outside the run -------------------------------------------------------------
-    def plot_title(self):
+    def plot_title(self) -> str:
         return f"F = ({self.force[0]:g}, {self.force[1]:g}) E/L² at s_p = {self.position:g}"
 
-    def point_load(self):
+    def point_load(self) -> Optional[tuple[np.ndarray, float]]:
         return np.asarray(self.force, float), float(self.position)
 
-    def summary_lines(self, result, units, scales):
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
         out = result.scene_output
-        sc = scales
+        sc = scales if units is not None else None
+        u = units or "SI"                     # the unit system (used with sc only)
         if "counterbend" not in out:
             return ([f"static_residual: {out['static_residual']}"] if "static_residual" in out
                     else [])
         f = np.asarray(self.force, float)
         fphys = (f" = ({f[0] * sc['force']:.4g}, {f[1] * sc['force']:.4g}) "
-                 f"{unit_string('force', units)}") if sc else ""
+                 f"{unit_string('force', u)}") if sc else ""
         lines = [f"probe equilibrium (nonlinear, N = {result.N}): F = ({f[0]:g}, {f[1]:g}) "
                  f"E/L^2{fphys} at s_p = {self.position:g} L; max|dtheta/dt| = "
                  f"{out.get('static_residual', math.nan):.2e} at the stop"
@@ -185,27 +191,28 @@ class Probe(Scene):
                     if out.get("newton_polished") else "")]
         tip = np.asarray(out["tip_position"], float)
         tphys = (f" = ({tip[0] * sc['length']:.4g}, {tip[1] * sc['length']:.4g}) "
-                 f"{unit_string('length', units)}") if sc else ""
+                 f"{unit_string('length', u)}") if sc else ""
         lines.append(f"tip at ({tip[0]:.4g}, {tip[1]:.4g}) L{tphys}")
         flips = np.atleast_1d(np.asarray(out.get("curvature_sign_changes", []), float))
         ftxt = ", ".join(f"{x:.3g}" for x in flips) or "none"
         if sc and flips.size:
             ftxt += (" (" + ", ".join(f"{x * sc['length']:.3g}" for x in flips)
-                     + f" {unit_string('length', units)})")
+                     + f" {unit_string('length', u)})")
         lines.append(f"counterbend: {'yes' if out['counterbend'] else 'no'}; the unloaded part "
                      f"turns back {out.get('counterbend_ratio', math.nan):.3g}"
                      f"{plus_minus(result, 'counterbend_ratio')} of the loaded turning; "
                      f"curvature changes sign at s = {ftxt}")
         return lines
 
-    def error_observables(self, result):
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
         out = result.scene_output
         if "equilibrium_theta" not in out:
             return {}
         return {"tip_angle": float(np.asarray(out["equilibrium_theta"])[-1]),
                 "counterbend_ratio": float(out["counterbend_ratio"])}
 
-    def error_roughness(self, result, companions):
+    def error_roughness(self, result: SimulationResult,
+                        companions: list[SimulationResult]) -> Optional[str]:
         """The load point off the joints of some level: its place inside a segment then
         jumps with N (measured: true/estimate up to 3.5 when that is ignored)."""
         sp = float(self.position)
@@ -217,7 +224,8 @@ class Probe(Scene):
         return (f"the load point s_p = {sp:g} lies inside a segment at N = "
                 f"{', '.join(str(n) for n in off)}")
 
-    def sweep_values(self, params, result, want):
+    def sweep_values(self, params: BundleParameters, result: SimulationResult,
+                     want: tuple[str, ...]) -> dict[str, float]:
         so = result.scene_output
         return {k: float(so[k]) for k in self.sweep_table if k in so}
 

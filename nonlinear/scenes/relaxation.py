@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
@@ -14,6 +15,9 @@ from ..report import late_decay_rate, n_text, percent, plus_minus, relative_diff
 
 from .base import (ANGLE_MAX, DURATION_MAX, MODE_MAX, SHAPE_ANGLE_MAX, ConstantBase, Scene,
                    _finite, _positive, segment_midpoints)
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["Relaxation", "linear_relaxation_shape"]
 
@@ -132,7 +136,7 @@ class Relaxation(Scene):
         return self.clamp_angle + shape
 
     # -- outside the run -------------------------------------------------------------
-    def plot_title(self):
+    def plot_title(self) -> str:
         ini = self.initial
         if isinstance(ini, tuple) and ini and ini[0] == "mode":
             return f"from mode {int(ini[1])} × {float(ini[2]):g}"
@@ -140,9 +144,11 @@ class Relaxation(Scene):
             return f"from arc κ = {float(ini[1]):g}"
         return "from a given shape"
 
-    def summary_lines(self, result, units, scales):
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
         est = result.error_estimate
-        rate = late_decay_rate(result) if est is None else result.scene_output.get("decay_rate")
+        found = late_decay_rate(result) if est is None else result.scene_output.get("decay_rate")
+        rate = None if found is None else float(np.asarray(found))
         if rate is not None and math.isfinite(rate):
             lam4 = float(relaxation_eigenvalues(result.params.mu, result.params.gamma, 1)[0]) ** 4
             phys = (f" = {rate / scales['time']:.4g} s-1" if scales else "")
@@ -158,7 +164,7 @@ class Relaxation(Scene):
                     "[scene] duration)"]
         return []
 
-    def error_observables(self, result):
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
         if result.theta is None or not len(result.theta):
             return {}
         if result.energy_bending is not None:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
@@ -39,7 +40,10 @@ from ..units import unit_string
 from ._drive import deviation
 from ..terms import Head
 from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
-from ..parameters import scalar
+from ..parameters import BundleParameters, scalar
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["AMPLITUDE_MAX", "HEAD", "HEAD_RADIUS_MAX", "SWIMMER_SWEEP", "Swimmer", "WAVENUMBER_MAX",
            "swimmer_analysis"]
@@ -220,17 +224,18 @@ class Swimmer(Scene):
 
 
     # -- outside the run -------------------------------------------------------------
-    def head_axes(self):
+    def head_axes(self) -> tuple[float, float]:
         return float(self.head_radius), float(self.head_radius) / float(self.head_aspect)
 
-    def summary_lines(self, result, units, scales):
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
         out = result.scene_output
         if "swimming_speed" not in out:
             return []
         U = float(out["swimming_speed"])
         ul = float(out.get("linear_swimming_speed", math.nan))
         phys = ""
-        if scales:
+        if scales and units is not None:
             phys = f" = {U * scales['length'] / scales['time']:.4g} {unit_string('length', units)}/s"
         head = np.asarray(out["heading"], float)
         moment = f", m_a = {self.active_moment:g} E/L^2" if self.active_moment else ""
@@ -252,13 +257,14 @@ class Swimmer(Scene):
                   f"{float(np.max(np.abs(net))) if net is not None else math.nan:.1e} E/L^2"]
         return lines
 
-    def error_observables(self, result):
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
         out = result.scene_output
         if "swimming_speed" not in out:
             return {}
         return {k: float(out[k]) for k in SCALARS}
 
-    def sweep_values(self, params, result, want):
+    def sweep_values(self, params: BundleParameters, result: SimulationResult,
+                     want: tuple[str, ...]) -> dict[str, float]:
         so = result.scene_output
         if "swimming_speed" not in so:
             raise RuntimeError("less than one beat simulated: no last-beat values "

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
@@ -40,10 +41,14 @@ from counterbend.linear import TransverseSolution
 
 from ..analysis import first_harmonic, last_period, periodic_analysis
 from ..model import BundleModel
+from ..parameters import BundleParameters
 from ..report import percent, plus_minus, quantity_text, relative_difference
 from ._drive import PeriodicDrive
 from .base import (ANGLE_MAX, PERIODS_MAX, ConstantBase, _choice, _finite, _positive,
                    segment_midpoints)
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["BASES", "LinearTransverse", "STARTS", "TransverseBase", "TransverseDrive", "transverse_analysis"]
 
@@ -148,25 +153,25 @@ class TransverseDrive(PeriodicDrive):
         return transverse_analysis(params, model, sample)
 
     # -- outside the run -------------------------------------------------------------
-    def dimensional_inputs(self):
+    def dimensional_inputs(self) -> dict[str, tuple[Any, str]]:
         return {"base_amplitude": (float(self.amplitude), "length")}
 
-    def amplitude_text(self):
+    def amplitude_text(self) -> str:
         return f"A = {self.amplitude:g} L, {self.base} base"
 
-    def plot_title(self):
+    def plot_title(self) -> str:
         return f"y(0,t) = {self.amplitude:g} sin t, {self.base} base"
 
-    def base_path(self, t):
+    def base_path(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, float)
         return np.stack([np.zeros_like(t), self.amplitude * np.sin(t)], axis=-1)
 
-    def linear_counterpart(self, result):
+    def linear_counterpart(self, result: SimulationResult) -> dict[str, float]:
         """Upsilon_x and the tip displacement's first-harmonic amplitude."""
         lin = self.linear(result.params)
         return {"upsilon_x": float(lin.upsilon_x()), "tip_displacement": float(lin.tip_amplitude)}
 
-    def linear_tip(self, params, s_tip):
+    def linear_tip(self, params: BundleParameters, s_tip: float) -> tuple[float, float, float]:
         if self.clamp_angle != 0.0:          # the linear solution is about angle 0
             return math.nan, math.nan, math.nan
         lin = LinearTransverse(params.Sp, params.mu, params.gamma, self.amplitude, self.base)
@@ -174,7 +179,8 @@ class TransverseDrive(PeriodicDrive):
         return (float(lin.upsilon_x()), float(lin.theta_amplitude(s)[0]),
                 float(lin.theta_phase(s)[0]))
 
-    def tip_lines(self, result, where, linear, units, scales):
+    def tip_lines(self, result: SimulationResult, where: str, linear: dict[str, float],
+                  units: Optional[str], scales: Optional[dict[str, float]]) -> list[str]:
         out = result.scene_output
         if "tip_amplitude" not in out:
             return []
@@ -188,7 +194,7 @@ class TransverseDrive(PeriodicDrive):
                          f"difference = {percent(relative_difference(a, linear['tip_displacement']))}")
         return lines
 
-    def error_observables(self, result):
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
         out = result.scene_output
         if "upsilon_x" not in out:
             return {}

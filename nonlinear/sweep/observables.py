@@ -14,13 +14,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Any, Union
+from typing import Any, Optional, Union, cast
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
 from ..result import SimulationResult
 from ..scenefile import KeyReader, SceneSpec, parse_scene
-from ..scenes import scene_class, scene_classes
+from ..scenes import Scene, scene_class, scene_classes
 from ..simulation import SimulationFailed
 
 __all__ = ["batch_key", "observables_for", "describe", "is_text", "run_case", "run_cases"]
@@ -99,14 +99,14 @@ def _spec(payload):
     return parse_scene(payload["data"], KeyReader(payload["name"]))
 
 
-def run_case(payload):
+def run_case(payload: dict[str, Any]) -> dict[str, Union[float, str]]:
     """Run one case (payload from :meth:`SweepSpec.payload`); returns {observable: value}.
     Raises on failure (the worker records the reason)."""
     spec = _spec(payload)
     traj = payload.get("trajectory")
     N = spec.N
     t0 = time.perf_counter()
-    out = {}
+    out: dict[str, Union[float, str]] = {}
     frames = dict(n_frames=spec.n_frames or 101, frame_interval=spec.frame_interval) if traj \
         else dict(n_frames=2)
     obs = spec.observables if traj else ()
@@ -134,7 +134,7 @@ def run_case(payload):
     return _values(payload, spec, res, out, time.perf_counter() - t0)
 
 
-def batch_key(payload):
+def batch_key(payload: dict[str, Any]) -> Optional[tuple[Any, ...]]:
     """Cases with the same key can run as one batch (:func:`run_cases`); None: alone
     (a trajectory file to write, or a problem no compiled batch covers)."""
     if payload.get("trajectory"):
@@ -151,7 +151,7 @@ def batch_key(payload):
             spec.error_estimate)
 
 
-def run_cases(payloads):
+def run_cases(payloads: list[dict[str, Any]]) -> list[Union[dict[str, Union[float, str]], Exception]]:
     """Run cases of one :func:`batch_key` as one batch (:mod:`counterbend.nonlinear.batch`);
     returns one {observable: value} or exception per case.  A case that fails in the
     batch is rerun alone, so that its failure reads exactly as :func:`run_case`'s; the
@@ -172,16 +172,16 @@ def run_cases(payloads):
                              atol=first.atol, n_frames=2, method=METHOD, grid=first.grid,
                              grading=first.grading, error_estimate=first.error_estimate)
     wall = (time.perf_counter() - t0) / len(payloads)
-    answers = []
+    answers: list[Union[dict[str, Union[float, str]], Exception]] = []
     for k, (p, s, res) in enumerate(zip(payloads, specs, out)):
         try:
             if k in out.failed:
                 answers.append(run_case(p))
                 continue
-            extra = {}
+            extra: dict[str, Union[float, str]] = {}
             if route == "periodic":
                 info = out.info[k]
-                extra = dict(converged=float(info["converged"]),
+                extra.update(converged=float(info["converged"]),
                              map_evaluations=float(info["map_evaluations"]))
             else:
                 extra["tip_angle"] = float(res.theta[-1, -1])
@@ -195,7 +195,7 @@ def _values(payload: dict[str, Any], spec: SceneSpec, res: SimulationResult,
             out: dict[str, Union[float, str]], wall: float) -> dict[str, Union[float, str]]:
     """The recorded values of a finished case (``out``: those the route set)."""
     want = tuple(payload["observables"])
-    scene = spec.scene
+    scene = cast(Scene, spec.scene)
     st = res.stats
     est = res.error_estimate                 # error_estimate: extrapolated values, errors
     out.update(wall_s=wall, steps=float(st.steps), nfev=float(st.nfev), njev=float(st.njev),

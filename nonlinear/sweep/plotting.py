@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import os
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
@@ -24,7 +25,7 @@ MAX_PANELS = 16
 DEVIATION_LEVELS = (0.01, 0.1)
 
 
-def cell_edges(values, log=False):
+def cell_edges(values: Sequence[float], log: bool = False) -> np.ndarray:
     """Cell boundaries around grid values (geometric midpoints on a log axis), so that
     heat-map cells are centred on the computed cases."""
     v = np.asarray(values, float)
@@ -50,12 +51,28 @@ def _label(name, attrs):
     return f"{name} ({key})" if key and key != name else name
 
 
-def plot_sweep(path, out_dir, observables=None):
-    """Write one PNG per observable (and a caption .txt beside each); returns the paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+class _Agg:
+    """Figures on their own Agg canvas (pyplot's interface for subplots/close), so that
+    drawing changes no global matplotlib state (no backend switch, no figure registry)."""
 
+    @staticmethod
+    def subplots(nrow: int, ncol: int, figsize: tuple[float, float], squeeze: bool = True,
+                 constrained_layout: bool = False) -> tuple[Any, Any]:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=figsize, layout="constrained" if constrained_layout else None)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(nrow, ncol, squeeze=squeeze)
+
+    @staticmethod
+    def close(fig: Any) -> None:
+        """Nothing to release: the figure is not registered anywhere."""
+
+
+def plot_sweep(path: Union[str, os.PathLike[str]], out_dir: Union[str, os.PathLike[str]],
+               observables: Optional[Sequence[str]] = None) -> list[str]:
+    """Write one PNG per observable (and a caption .txt beside each); returns the paths."""
+    plt = _Agg
     res = read_results(path)
     os.makedirs(out_dir, exist_ok=True)
     numeric = [k for k in res.observables
@@ -217,12 +234,12 @@ def _axis(setter, attrs, values=None):
             axis.set_minor_formatter(NullFormatter())
 
 
-def matplotlib_fixed(values):
+def matplotlib_fixed(values: Sequence[float]) -> Any:
     from matplotlib.ticker import FixedLocator
     return FixedLocator([float(v) for v in values])
 
 
-def matplotlib_labels(values):
+def matplotlib_labels(values: Sequence[float]) -> Any:
     from matplotlib.ticker import FixedFormatter
     return FixedFormatter([f"{float(v):.3g}" for v in values])
 
