@@ -90,10 +90,10 @@ def plot_sweep(path: Union[str, os.PathLike[str]], out_dir: Union[str, os.PathLi
              and _grid(res, d)[1].get("axis_kind") in ("zip", "sample")]
     failed = np.vectorize(lambda s: str(s).startswith("failed"))(res.status) if res.status.size \
         else np.zeros(res.status.shape, bool)
-    paths = []
+    paths: list[str] = []
     for name in names:
         data = np.asarray(res.variables[name], float)
-        fig_path = os.path.join(out_dir, f"{name}.png")
+        fig_path: Optional[str] = os.path.join(out_dir, f"{name}.png")
         if other:
             caption = _scatter(plt, res, name, data, other, fig_path)
         elif not grid_dims:
