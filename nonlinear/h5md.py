@@ -24,6 +24,10 @@ Layout (H5MD 1.1, https://www.nongnu.org/h5md/)::
                                   restarts; solver/ (statistics); results/ (scene output:
                                   upsilon_x, harmonic_amplitude, ..., probe equilibrium)
 
+The per-frame datasets (their paths, shapes and ``unit`` attributes) are the field
+registry's (:mod:`.fields`): a field declared there is written, read and restarted here
+without a line of this module changing.
+
 Files are written in the HDF5 1.10 format (:data:`._hdf5.LIBVER`), which every HDF5
 >= 1.10 reads.  Every value dataset is chunked (one block of frames per chunk) and
 gzip-compressed.  The writer opens the file only to append a block (in SWMR mode, whose
