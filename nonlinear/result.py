@@ -9,7 +9,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from .errorbars import ErrorEstimate
-from .fields import FrameField, frame_field, frame_fields
+from .fields import frame_field, frame_fields
 from .parameters import BundleParameters
 from .scenes import Scene
 from .solvers import SolverStats
@@ -33,7 +33,7 @@ def _declared(name: str) -> bool:
     return True
 
 
-class _Frames:
+class _FrameAttributes:
     """Per-frame fields as attributes: a declared field the run did not record is None."""
 
     frames: dict[str, np.ndarray]
@@ -52,7 +52,7 @@ class _Frames:
 
 
 @dataclass(init=False)
-class SimulationResult(_Frames):
+class SimulationResult(_FrameAttributes):
     """Frames of a simulation and its derived quantities (dimensionless).
 
     t : (F,) frame times
@@ -287,7 +287,7 @@ _CONVERTED = ("length", "time", "force", "energy", "torque", "curvature", "veloc
 
 
 @dataclass(init=False)
-class DimensionalResult(_Frames):
+class DimensionalResult(_FrameAttributes):
     """A :class:`SimulationResult` in physical units (:meth:`SimulationResult.to_dimensional`).
 
     units : the unit system; unit : {quantity: unit string} (H5MD style: "m", "pN um");
