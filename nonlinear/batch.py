@@ -45,16 +45,16 @@ import numpy as np
 
 from . import _chain_ndf, _ndf
 from ._jit import njit
-from .observers import FRAME_FIELDS
+from .fields import record_block
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .errorbars import apply_estimate, scene_family
+from .errorbars import apply_estimate
 from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_error_estimate, check_inputs, check_max_steps, check_observables,
                          check_warmup,
-                         check_real, default_warmup, find_periodic, frame_schedule, observe,
+                         check_real, default_warmup, find_periodic, frame_schedule,
                          scene_grid, shoot, simulate, tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator
 from .stops import RunStatus, SignalStop
@@ -594,15 +594,13 @@ def _finish(sim, observables, method=METHOD):
         j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
     data = {}
     if observables and nf:
-        rows = [observe(model, tk, th, observables) for tk, th in zip(t, theta)]
-        data = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        data = record_block(model, t, theta, observables)
+        data.pop("theta")                    # the states' own angles are the result's theta
     stats = SolverStats(method, j.counters.get("nfev", 0), j.counters.get("njev", 0),
                         j.counters.get("nlu", 0), j.counters.get("steps", 0), j.wall,
                         j.success, status)
     res = SimulationResult(t=t, theta=theta, stats=stats, params=sim.params, scene=scene,
-                           N=sim.N, status=status, segment_lengths=sim.lengths,
-                           **{k: data.get(k) for name in observables
-                              for k in FRAME_FIELDS[name]})
+                           N=sim.N, status=status, segment_lengths=sim.lengths, frames=data)
     if j.success:
         try:
             sample = _Sample(j.t0, j.t1, j.times, j.y)
@@ -817,11 +815,13 @@ def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
     method = METHOD if method in ("auto", METHOD) else method
     by_recording = {}
     for j, (k, *_) in enumerate(plan):
-        relax = scene_family(problems[k][1]) == "relaxation"
-        by_recording.setdefault(relax, []).append(j)
-    for relax, js in by_recording.items():
+        # what the scene's error observables are computed from (a relaxation's decay
+        # rate: the energies of its frames); nothing: two frames
+        frames = tuple(problems[k][1].error_frame_observables)
+        by_recording.setdefault(frames, []).append(j)
+    for frames, js in by_recording.items():
         rec = dict(n_frames=n_frames, frame_interval=frame_interval,
-                   observables=("energies",)) if relax else dict(n_frames=2)
+                   observables=frames) if frames else dict(n_frames=2)
         out = _quietly(simulate_batch, [problems[plan[j][0]][0] for j in js],
                        [problems[plan[j][0]][1] for j in js], N=[plan[j][1] for j in js],
                        rtol=[plan[j][2] for j in js], atol=[plan[j][3] for j in js],
