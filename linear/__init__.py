@@ -7,9 +7,11 @@ simulator is validated against.  All quantities are dimensionless (see ``linear/
 from ._actuation import PAPER_AMPLITUDE, ActuationSolution, actuation, propulsive_force
 
 __all__ = ["PAPER_AMPLITUDE", "ActuationSolution", "actuation", "propulsive_force"]
-from ._relaxation import RelaxationMode, relaxation_eigenvalues, relaxation_mode, relaxation_time
+from ._relaxation import (RelaxationMode, relaxation_eigenvalues, relaxation_mode, relaxation_rates,
+                          relaxation_time)
 
-__all__ += ["RelaxationMode", "relaxation_eigenvalues", "relaxation_mode", "relaxation_time"]
+__all__ += ["RelaxationMode", "relaxation_eigenvalues", "relaxation_mode", "relaxation_rates",
+            "relaxation_time"]
 from ._landscape import Extremum, SignMap, extremum_sign_map, force_extrema, force_zeros
 
 __all__ += ["Extremum", "SignMap", "extremum_sign_map", "force_extrema", "force_zeros"]
@@ -20,3 +22,8 @@ __all__ += ["TransverseSolution", "probe_shape"]
 from ._swimmer import SwimmerSolution, head_drag_coefficients, swimming
 
 __all__ += ["SwimmerSolution", "head_drag_coefficients", "swimming"]
+from ._motors import (HopfOnset, MotorMode, MotorSpectrum, NoOnsetError, hopf, motor_spectrum,
+                      motor_stiffness, quiescent_fraction)
+
+__all__ += ["HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "hopf", "motor_spectrum",
+            "motor_stiffness", "quiescent_fraction"]

@@ -33,30 +33,37 @@ import math
 
 import numpy as np
 
-__all__ = ["TAYLOR_RADIUS", "Basis", "Ends", "ends", "evaluate", "kinds", "real_harmonic",
-           "roots"]
+__all__ = ["KIND_CS_CS", "KIND_CS_E", "KIND_E_E", "KIND_TAYLOR", "TAYLOR_RADIUS", "Basis", "Ends",
+           "ends", "ends_pairs", "evaluate", "evaluate_pairs", "kinds", "real_harmonic", "roots"]
 
 TAYLOR_RADIUS = 1.5   # use the power-series basis when every |r| <= this
 _SERIES_Z = 4.0       # entire functions by series for |z| <= this
 _N_SERIES = 22        # terms of those series (4**22 / 44! ~ 1e-41)
 _N_TAYLOR = 48        # Taylor terms of the fundamental solutions (1.5**48/48! ~ 1e-53)
 
-KIND_TAYLOR, KIND_CS_E, KIND_E_E = 0, 1, 2
+#: basis kinds: Taylor (both pairs small); first pair cosh/sinh (CS) or scaled exponentials (E),
+#: second pair E or (KIND_CS_CS) also CS.  ``evaluate`` puts the small root in the first pair
+#: and the big one in the second; ``evaluate_pairs`` takes the two roots in the caller's order.
+KIND_TAYLOR, KIND_CS_E, KIND_E_E, KIND_CS_CS = 0, 1, 2, 3
 
 # 1/(2n+2k)! and 1/(2n+2k+1)! for the entire functions below.
 _INV_EVEN = np.array([[1.0 / math.factorial(2 * (n + k)) for n in range(_N_SERIES)] for k in range(3)])
 _INV_ODD = np.array([[1.0 / math.factorial(2 * (n + k) + 1) for n in range(_N_SERIES)] for k in range(3)])
 
 
-def roots(mu, q):
-    """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``.
+def roots(mu, q) -> tuple[np.ndarray, np.ndarray]:
+    """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``, ``|rho_big| >= |rho_small|``.
 
-    ``rho_big = (mu + sqrt(mu^2 + 4 q))/2`` has no cancellation for ``mu >= 0`` and
-    ``Re q >= 0``; ``rho_small = -q / rho_big`` avoids the cancellation of the other sign.
+    ``rho_big = (mu + d)/2`` with the sign of ``d = +-sqrt(mu^2 + 4 q)`` that makes
+    ``Re(conj(mu) d) >= 0``: no cancellation for any complex ``mu`` (for ``mu >= 0`` the
+    principal root is always that sign).  ``rho_small = -q / rho_big`` avoids the
+    cancellation of the other sign.
     """
     mu = np.asarray(mu, dtype=complex)
     q = np.asarray(q, dtype=complex)
-    rho_big = 0.5 * (mu + np.sqrt(mu * mu + 4.0 * q))
+    d = np.sqrt(mu * mu + 4.0 * q)
+    d = np.where(mu.real * d.real + mu.imag * d.imag < 0.0, -d, d)
+    rho_big = 0.5 * (mu + d)
     rho_small = -q / rho_big
     return rho_big, rho_small
 
@@ -219,40 +226,63 @@ def kinds(mu, q):
     return np.where(taylor, KIND_TAYLOR, kind)
 
 
+def _mu_array(mu) -> np.ndarray:
+    """``mu`` as a 1-D float array, or complex if it is complex (an effective stiffness)."""
+    mu = np.asarray(mu)
+    return mu.astype(complex if np.iscomplexobj(mu) else float).ravel()
+
+
 def evaluate(mu, q, s, kind=None) -> Basis:
     """Evaluate the basis for parameter points ``mu, q`` (1-D) at arclengths ``s`` (1-D).
 
     ``kind`` (array of KIND_*) forces the basis kind; by default it is chosen per point.
+    ``mu`` may be complex (the effective stiffness of visco-elastic or active cross-links).
     """
-    mu = np.asarray(mu, float).ravel()
+    mu = _mu_array(mu)
     q = np.asarray(q, complex).ravel()
-    s = np.asarray(s, float).ravel()
-    P = mu.size
     if kind is None:
         kind = kinds(mu, q)
-    kind = np.broadcast_to(np.asarray(kind), (P,))
     rho_big, rho_small = roots(mu, q)
-    present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E) if np.any(kind == k)]
+    return evaluate_pairs(mu, q, rho_small, rho_big, s, kind)
+
+
+def evaluate_pairs(mu, q, rho_a, rho_b, s, kind) -> Basis:
+    """The basis with the root ``rho_a`` in slots 0-1 and ``rho_b`` in slots 2-3.
+
+    ``rho_a + rho_b = mu`` and ``rho_a rho_b = -q`` (the two roots, in the caller's order);
+    ``kind`` (KIND_*, scalar or per point) says which pair is CS and which E.  A caller that
+    scans a parameter keeps the order and the kinds continuous, so the determinant does not
+    change sign by a relabelling (CS -> E multiplies it by ``2 r e^{-r}``, > 0 for real r).
+    """
+    mu = _mu_array(mu)
+    q = np.asarray(q, complex).ravel()
+    rho_a = np.asarray(rho_a, complex).ravel()
+    rho_b = np.asarray(rho_b, complex).ravel()
+    s = np.asarray(s, float).ravel()
+    P = mu.size
+    kind = np.broadcast_to(np.asarray(kind), (P,))
+    present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E, KIND_CS_CS) if np.any(kind == k)]
     if len(present) == 1:                       # common case: no gather/scatter copies
         out = Basis(P, s.size)
-        _fill(present[0], mu, q, rho_big, rho_small, s, out)
+        _fill(present[0], mu, q, rho_a, rho_b, s, out)
         return out
     out = Basis(P, s.size)
     for k in present:
         m = np.flatnonzero(kind == k)           # integer scatter is much faster than a mask
         part = Basis(m.size, s.size)
-        _fill(k, mu[m], q[m], rho_big[m], rho_small[m], s, part)
+        _fill(k, mu[m], q[m], rho_a[m], rho_b[m], s, part)
         out.assign(m, part)
     return out
 
 
-def _fill(kind, mu, q, rho_big, rho_small, s, out):
+def _fill(kind, mu, q, rho_a, rho_b, s, out):
     if kind == KIND_TAYLOR:
         _taylor(mu, q, s, out)
-    else:
-        small_pair = _pair_cs if kind == KIND_CS_E else _pair_e
-        small_pair(rho_small, rho_big, s, out, 0)
-        _pair_e(rho_big, rho_small, s, out, 2)
+        return
+    first = _pair_e if kind == KIND_E_E else _pair_cs
+    second = _pair_cs if kind == KIND_CS_CS else _pair_e
+    first(rho_a, rho_b, s, out, 0)
+    second(rho_b, rho_a, s, out, 2)
 
 
 class Ends:
@@ -286,14 +316,20 @@ class Ends:
         return Ends(**{name: expand(getattr(self, name)) for name in self.fields})
 
 
-def ends(mu, q, kind=None) -> Ends:
-    """Boundary values for parameter points ``mu, q`` (1-D)."""
-    mu = np.asarray(mu, float).ravel()
-    q = np.asarray(q, complex).ravel()
-    B = evaluate(mu, q, [0.0, 1.0], kind)
+def _ends_of(B: Basis) -> Ends:
     return Ends(f0=B.f0, base_row=B.base_row, rho_other=B.rho_other, slope0=B.d1[:, :, 0],
                 hat1=B.hat[:, :, 1], slope1=B.d1[:, :, 1], curv1=B.d2[:, :, 1],
                 Fhat1=B.Fhat[:, :, 1], G1=B.G[:, :, 1])
+
+
+def ends(mu, q, kind=None) -> Ends:
+    """Boundary values for parameter points ``mu, q`` (1-D)."""
+    return _ends_of(evaluate(_mu_array(mu), np.asarray(q, complex).ravel(), [0.0, 1.0], kind))
+
+
+def ends_pairs(mu, q, rho_a, rho_b, kind) -> Ends:
+    """Boundary values of :func:`evaluate_pairs`."""
+    return _ends_of(evaluate_pairs(mu, q, rho_a, rho_b, [0.0, 1.0], kind))
 
 
 def real_harmonic(amp_fn, s, t):

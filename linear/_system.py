@@ -21,14 +21,20 @@ from . import _basis
 __all__ = ["combine", "condition_rows", "reduced_system", "weights_from_coefficients"]
 
 
-def condition_rows(E: _basis.Ends, mu, gamma):
+def _real_or_complex(x) -> np.ndarray:
+    x = np.asarray(x)
+    return x.astype(complex if np.iscomplexobj(x) else float)
+
+
+def condition_rows(E: _basis.Ends, mu, gamma) -> np.ndarray:
     """The three boundary rows for each of the four basis functions, shape ``(P, 3, 4)``.
 
     For exponential-type slots the tip force uses ``-f'' + mu fhat = (mu - rho) f - mu f(0)``,
     which avoids subtracting ``rho ~ mu`` from ``mu`` when the boundary layer is thin.
+    ``mu`` and ``gamma`` may be complex (effective values of visco-elastic or active links).
     """
-    mu = np.asarray(mu, float)[:, None]
-    gamma = np.asarray(gamma, float)[:, None]
+    mu = _real_or_complex(mu)[:, None]
+    gamma = _real_or_complex(gamma)[:, None]
     direct = -E.curv1 + mu * E.hat1
     with np.errstate(invalid="ignore"):
         identity = E.rho_other * (E.hat1 + E.f0) - mu * E.f0
@@ -37,14 +43,14 @@ def condition_rows(E: _basis.Ends, mu, gamma):
     return np.stack([E.base_row, E.slope1, tip_force], axis=1)
 
 
-def reduced_system(rows, f0):
+def reduced_system(rows: np.ndarray, f0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Columns for ``psi_j = f_j - f_j(0) phi_0``: returns ``M (P,3,3)`` and ``b0 (P,3)``."""
     b0 = rows[:, :, 0]
     M = rows[:, :, 1:] - f0[:, None, 1:] * b0[:, :, None]
     return M, b0
 
 
-def weights_from_coefficients(c, f0):
+def weights_from_coefficients(c: np.ndarray, f0: np.ndarray) -> np.ndarray:
     """Weights ``w`` (P,4) with ``theta - theta(0) = A sum_k w_k fhat_k`` for unit A."""
     w = np.empty((c.shape[0], 4), complex)
     w[:, 0] = 1.0 - np.sum(c * f0[:, 1:], axis=1)
@@ -52,6 +58,6 @@ def weights_from_coefficients(c, f0):
     return w
 
 
-def combine(w, field):
+def combine(w: np.ndarray, field: np.ndarray) -> np.ndarray:
     """``sum_k w_k field_k(s)`` for a basis field of shape (P, 4, ns) → (P, ns)."""
     return np.einsum("pk,pks->ps", w, field)

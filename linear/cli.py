@@ -7,8 +7,9 @@ import sys
 
 import numpy as np
 
-from . import (PAPER_AMPLITUDE, actuation, extremum_sign_map, force_extrema, force_zeros,
-               propulsive_force, relaxation_eigenvalues, relaxation_mode, relaxation_time, swimming)
+from . import (PAPER_AMPLITUDE, NoOnsetError, actuation, extremum_sign_map, force_extrema, force_zeros,
+               hopf, motor_spectrum, propulsive_force, relaxation_eigenvalues, relaxation_mode,
+               relaxation_rates, relaxation_time, swimming)
 
 __all__ = ["add_parser", "run"]
 
@@ -77,6 +78,9 @@ def add_parser(sub):
     r.add_argument("-n", type=int, default=3, help="number of modes (default 3)")
     r.add_argument("--L", type=_floats, default=_floats("1,3,10,30,100"),
                    help="lengths L/L0 for tau_1 (mu0 = --mu), default 1,3,10,30,100")
+    r.add_argument("--sliding-friction", type=float, default=0.0, metavar="XI",
+                   help="Kelvin-Voigt cross-links F = mu Delta + xi dDelta/dt, xi in units of the time "
+                        "zeta_perp L^4/E (default 0: elastic); tau_1(L) is for elastic links only")
     r.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
                    help="print JSON instead of a table")
 
@@ -97,6 +101,24 @@ def add_parser(sub):
     w.add_argument("--viscosity", type=float, default=0.5, help="eta/zeta_perp for the head (default 0.5)")
     w.add_argument("--points", type=int, default=11, help="number of arclength points (default 11)")
     w.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
+                   help="print JSON instead of a table")
+    h = lsub.add_parser("hopf", help="dynein motors: Hopf onset of the quiescent bundle, mu_a* and omega*",
+                        description="First Hopf onset of the clamped bundle with sliding-controlled dynein "
+                                    "motors (linear/PHYSICS.md, section 12); time unit T = zeta_perp L^4/E.")
+    h.add_argument("--mu", type=float, default=100.0, help="sliding resistance mu in [0, 1e6] (default %(default)g)")
+    h.add_argument("--gamma", type=float, default=0.0, help="basal compliance in [0, 1] (default %(default)g)")
+    h.add_argument("--duty-ratio", type=float, default=0.1, help="eta in (0, 1) (default %(default)g)")
+    h.add_argument("--force-ratio", type=float, default=2.0,
+                   help="load sensitivity f* = f0/fc in [0, 100] (default %(default)g)")
+    h.add_argument("--binding-time", type=float, default=1e-3, help="tau in (0, 1e6], units T (default %(default)g)")
+    h.add_argument("--sliding-time", type=float, default=1e-3,
+                   help="c = a/(v0 T) in [0, 1e6], units T (default %(default)g)")
+    h.add_argument("--bending-only", action="store_true",
+                   help="the first onset of a mode that bends (skips the uniform sliding mode at gamma = 1)")
+    h.add_argument("--modes", type=int, default=6,
+                   help="eigenvalues of the spectrum at the onset to list, in [1, 50] (default %(default)s)")
+    h.add_argument("--points", type=int, default=11, help="number of arclength points (default 11)")
+    h.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
                    help="print JSON instead of a table")
     p.set_defaults(handler=run)
     return p
@@ -139,21 +161,77 @@ def force_report(Sp, mu, gamma, amplitude):
     }
 
 
-def relaxation_report(mu, gamma, n, L):
-    lam = relaxation_eigenvalues(mu, gamma, n)
+def relaxation_report(mu, gamma, n, L, sliding_friction=0.0):
+    lam = relaxation_eigenvalues(mu, gamma, n, sliding_friction=sliding_friction)
     s = np.linspace(0, 1, 11)
-    modes = [relaxation_mode(mu, gamma, k + 1) for k in range(n)]
-    tau, zeta = relaxation_time(np.asarray(L, float), mu, gamma)
-    return {
-        "parameters": dict(mu=mu, gamma=gamma),
+    modes = [relaxation_mode(mu, gamma, k + 1, sliding_friction=sliding_friction) for k in range(n)]
+    rep = {
+        "parameters": dict(mu=mu, gamma=gamma, sliding_friction=sliding_friction),
         "eigenvalues": lam.tolist(),
-        "decay_rates": (lam ** 4).tolist(),
+        "decay_rates": [m.decay_rate for m in modes],
+        "bending": [m.bending for m in modes],
         "s": s.tolist(),
         "mode_shapes": [m.shape(s).tolist() for m in modes],
         "mode_sliding": [m.sliding(s).tolist() for m in modes],
-        "relaxation_time": {"mu0": mu, "L": list(L), "tau1": np.atleast_1d(tau).tolist(),
-                            "exponent": np.atleast_1d(zeta).tolist()},
     }
+    if sliding_friction == 0.0:
+        tau, zeta = relaxation_time(np.asarray(L, float), mu, gamma)
+        rep["relaxation_time"] = {"mu0": mu, "L": list(L), "tau1": np.atleast_1d(tau).tolist(),
+                                  "exponent": np.atleast_1d(zeta).tolist()}
+    return rep
+
+
+def _c(z):
+    """A complex number for JSON."""
+    return [float(np.real(z)), float(np.imag(z))]
+
+
+def hopf_report(args):
+    if not 1 <= args.modes <= 50:
+        raise ValueError(f"--modes must be an integer in [1, 50], got {args.modes}")
+    motor = dict(duty_ratio=args.duty_ratio, force_ratio=args.force_ratio, binding_time=args.binding_time,
+                 sliding_time=args.sliding_time)
+    on = hopf(args.mu, args.gamma, bending_only=args.bending_only, **motor)
+    spec = motor_spectrum(on.mu, on.gamma, on.activity, n_modes=args.modes, **motor)
+    s = np.linspace(0, 1, args.points)
+    m = on.mode
+    return {
+        "parameters": dict(mu=on.mu, gamma=on.gamma, bending_only=args.bending_only, **motor),
+        "activity": on.activity, "frequency": on.frequency, "period": on.period,
+        "direction": on.direction, "bending": on.bending, "stable_below": on.stable_below,
+        "activity_lower_bound": on.lower_bound,
+        "s": s.tolist(),
+        "theta_amplitude": np.abs(m(s)).tolist(), "theta_phase": (m.phase(s) if m.bending else 0 * s).tolist(),
+        "sliding_amplitude": np.abs(m.sliding_tilde(s)).tolist(),
+        "motor_amplitude": np.abs(m.motor_tilde(s)).tolist(),
+        "basal_sliding": _c(m.basal_sliding),
+        "spectrum_at_onset": [_c(z) for z in spec.eigenvalues],
+        "symmetric_motor_rate": spec.symmetric_rate,
+    }
+
+
+_DIRECTION = {1: "base to tip", -1: "tip to base", 0: "none (no bending)"}
+
+
+def _print_hopf(rep):
+    p = rep["parameters"]
+    print(f"Hopf onset of the quiescent bundle with dynein motors (linear theory): mu = {p['mu']:g}, "
+          f"gamma = {p['gamma']:g}, duty_ratio = {p['duty_ratio']:g}, force_ratio = {p['force_ratio']:g}, "
+          f"binding_time = {p['binding_time']:g}, sliding_time = {p['sliding_time']:g}"
+          + (" (bending modes only)" if p["bending_only"] else ""))
+    print(f"activity mu_a* = {rep['activity']:.12g}   frequency omega* = {rep['frequency']:.12g} /T   "
+          f"period = {rep['period']:.6g} T")
+    print(f"wave direction: {_DIRECTION[rep['direction']]}; bending: {rep['bending']}; quiescent state stable "
+          f"below the onset: {rep['stable_below']} (lower bound of any onset {rep['activity_lower_bound']:.6g})")
+    print("critical mode, theta~(1) = 1, beat Re{theta~ e^{i omega t}}; Delta~0 = "
+          f"{complex(*rep['basal_sliding']):.6g}")
+    rows = [(f"{s:.3f}", _g(a), _g(ph), _g(sl), _g(mo)) for s, a, ph, sl, mo in
+            zip(rep["s"], rep["theta_amplitude"], rep["theta_phase"], rep["sliding_amplitude"],
+                rep["motor_amplitude"])]
+    print(_table(["s", "|theta~|", "arg theta~", "|Delta~/a|", "|dn~+ - dn~-|"], rows))
+    print("spectrum at the onset (one of each conjugate pair; symmetric motor relaxation "
+          f"{rep['symmetric_motor_rate']:.6g} not listed):")
+    print(_table(["Re lambda", "Im lambda"], [(_g(a), _g(b)) for a, b in rep["spectrum_at_onset"]]))
 
 
 def swimmer_report(args):
@@ -221,9 +299,14 @@ def _print_force(rep):
 
 def _print_relaxation(rep):
     p = rep["parameters"]
-    print(f"Clamped relaxation (linear theory): mu = {p['mu']:g}, gamma = {p['gamma']:g}")
-    print(_table(["n", "lambda_n", "lambda_n^4"],
-                 [(str(k + 1), _g(l), _g(r)) for k, (l, r) in enumerate(zip(rep["eigenvalues"], rep["decay_rates"]))]))
+    xi = p["sliding_friction"]
+    print(f"Clamped relaxation (linear theory): mu = {p['mu']:g}, gamma = {p['gamma']:g}"
+          + (f", Kelvin-Voigt links xi = {xi:g} (rates sigma = -lambda^4)" if xi else ""))
+    print(_table(["n", "lambda_n", "lambda_n^4", "bends"],
+                 [(str(k + 1), _g(l), _g(r), "yes" if b else "no (uniform sliding)") for k, (l, r, b)
+                  in enumerate(zip(rep["eigenvalues"], rep["decay_rates"], rep["bending"]))]))
+    if "relaxation_time" not in rep:
+        return
     rt = rep["relaxation_time"]
     print(f"tau_1(L) = (L/lambda_1(mu0 L^2))^4 with mu0 = {rt['mu0']:g}:")
     print(_table(["L", "tau_1", "d ln tau_1/d ln L"],
@@ -274,10 +357,21 @@ def run(args) -> int:
         _check_points(args.points)
         rep = swimmer_report(args)
         printer = _print_swimmer
+    elif cmd == "hopf":
+        _check_points(args.points)
+        try:
+            rep = hopf_report(args)
+        except NoOnsetError as exc:            # a valid answer, not bad input: exit 1
+            if args.json:
+                print(json.dumps({"activity": None, "reason": str(exc)}))
+            else:
+                print(f"counterbend linear hopf: {exc}", file=sys.stderr)
+            return 1
+        printer = _print_hopf
     else:
         if not 1 <= args.n <= MODES_MAX:
             raise ValueError(f"-n must be an integer in [1, {MODES_MAX}], got {args.n}")
-        rep = relaxation_report(args.mu, args.gamma, args.n, args.L)
+        rep = relaxation_report(args.mu, args.gamma, args.n, args.L, args.sliding_friction)
         printer = _print_relaxation
     if args.json:
         print(json.dumps(rep, indent=2))
