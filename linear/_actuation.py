@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis, _system, _quadrature
 from .checks import check_amplitude, check_arclength, check_gamma, check_mu, check_sp
@@ -113,7 +114,7 @@ def _split_upsilon(Sp, mu, gamma, w, kind, B):
     return -2.0 * np.pi * Sp ** 2 * (lin + quad)
 
 
-def propulsive_force(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE):
+def propulsive_force(Sp: ArrayLike, mu: ArrayLike, gamma: ArrayLike, amplitude: ArrayLike=PAPER_AMPLITUDE) -> np.ndarray | float:
     r"""Propulsive force scaling function ``Upsilon_x(Sp, mu, gamma)`` (broadcasts).
 
     Defined through the period-averaged x-force of the fluid on the bundle,
@@ -152,8 +153,8 @@ def propulsive_force(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE):
         Bl = B.take(lo)
         out[lo] = _split_upsilon(Sp[lo], mu[lo], gamma[lo], w[lo], kind[lo], Bl)
     out *= A * A
-    out = out.reshape(shape)
-    return float(out) if out.ndim == 0 else out
+    res = out.reshape(shape)
+    return float(res) if res.ndim == 0 else res
 
 
 @dataclass(frozen=True)
@@ -182,15 +183,15 @@ class ActuationSolution:
         shape, B = self._basis_at(s)
         return _system.combine(self._w[None], getattr(B, name))[0].reshape(shape)
 
-    def theta_tilde(self, s):
+    def theta_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude ``theta~(s)`` of the tangent angle."""
         return self.amplitude * (1.0 + self._field(s, "hat"))
 
-    def dtheta_tilde(self, s):
+    def dtheta_tilde(self, s: ArrayLike) -> np.ndarray:
         """``d theta~/ds`` (complex amplitude of the curvature)."""
         return self.amplitude * self._field(s, "d1")
 
-    def derivative(self, s, order):
+    def derivative(self, s: ArrayLike, order: int) -> np.ndarray:
         """``d^k theta~/ds^k`` for ``order`` k in 0..3."""
         if order not in (0, 1, 2, 3):
             raise ValueError(f"order must be 0, 1, 2 or 3, got {order!r}")
@@ -198,12 +199,12 @@ class ActuationSolution:
             return self.theta_tilde(s)
         return self.amplitude * self._field(s, ("d1", "d2", "d3")[order - 1])
 
-    def y_tilde(self, s):
+    def y_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude of the displacement, ``y~(s) = int_0^s theta~`` (pinned base)."""
         s_arr = check_arclength(s)
         return self.amplitude * (s_arr + self._field(s_arr, "Fhat"))
 
-    def sliding_tilde(self, s):
+    def sliding_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude of ``Delta(s)/a = Delta0/a + theta - theta(0)`` (basal part included)."""
         return self.amplitude * (self._field(s, "hat") - self.gamma * self._integral())
 
@@ -211,35 +212,35 @@ class ActuationSolution:
         """``int_0^1 (theta~ - theta~(0)) ds`` for unit amplitude."""
         return complex(self._field(np.array([1.0]), "Fhat")[0])
 
-    def basal_sliding_tilde(self):
+    def basal_sliding_tilde(self) -> complex:
         """Complex amplitude of the basal sliding ``Delta0/a = -gamma int_0^1 (theta - theta(0))``."""
         return -self.gamma * self.amplitude * self._integral()
 
     # -- real fields -------------------------------------------------------------
     _real = staticmethod(_basis.real_harmonic)
 
-    def theta(self, s, t):
+    def theta(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Tangent angle ``theta(s, t)``."""
         return self._real(self.theta_tilde, s, t)
 
-    def y(self, s, t):
+    def y(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Transverse displacement ``y(s, t)`` (linear theory: ``x = s``)."""
         return self._real(self.y_tilde, s, t)
 
-    def sliding(self, s, t):
+    def sliding(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Sliding displacement ``Delta(s, t)/a`` including the basal sliding."""
         return self._real(self.sliding_tilde, s, t)
 
-    def basal_sliding(self, t):
+    def basal_sliding(self, t: ArrayLike) -> np.ndarray:
         """Basal sliding ``Delta0(t)/a``."""
         return np.real(self.basal_sliding_tilde() * np.exp(-1j * np.asarray(t, float)))
 
     # -- amplitude, phase, wave speed ------------------------------------------
-    def amplitude_profile(self, s):
+    def amplitude_profile(self, s: ArrayLike) -> np.ndarray:
         """``A(s) = |theta~(s)|``."""
         return np.abs(self.theta_tilde(s))
 
-    def phase(self, s):
+    def phase(self, s: ArrayLike) -> np.ndarray:
         """Unwrapped phase ``Phi(s) = arg theta~(s)`` continuous from ``Phi(0) = 0``."""
         s = check_arclength(s)
         unit = 1.0 + self._field(s, "hat")
@@ -256,12 +257,12 @@ class ActuationSolution:
         ph = np.unwrap(np.angle(1.0 + self._field(grid, "hat")))
         return grid, ph
 
-    def phase_gradient(self, s):
+    def phase_gradient(self, s: ArrayLike) -> np.ndarray:
         """``Phi'(s) = Im(theta~'/theta~)``."""
         s = check_arclength(s)
         return np.imag(self._field(s, "d1") / (1.0 + self._field(s, "hat")))
 
-    def wave_speed(self, s):
+    def wave_speed(self, s: ArrayLike) -> np.ndarray:
         """Phase velocity ``v_p = 1/Phi'(s)`` (units ``L omega``); negative values are counter-waves.
 
         Where ``Phi'`` vanishes (always at the torque-free tip, where ``theta~'(1) = 0``)
@@ -273,12 +274,12 @@ class ActuationSolution:
         with np.errstate(divide="ignore"):
             return 1.0 / grad
 
-    def propulsive_force(self):
+    def propulsive_force(self) -> float:
         """``Upsilon_x`` of this solution (see :func:`propulsive_force`)."""
-        return propulsive_force(self.Sp, self.mu, self.gamma, self.amplitude)
+        return float(propulsive_force(self.Sp, self.mu, self.gamma, self.amplitude))
 
 
-def actuation(Sp, mu, gamma, amplitude=PAPER_AMPLITUDE) -> ActuationSolution:
+def actuation(Sp: float, mu: float, gamma: float, amplitude: float=PAPER_AMPLITUDE) -> ActuationSolution:
     """Periodic linear response to the base angle ``theta(0,t) = amplitude cos t``.
 
     Pinned base (``y(0,t) = 0``), free tip.  Parameters are scalars: ``Sp > 0`` sperm

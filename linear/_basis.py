@@ -30,8 +30,10 @@ Index 0 of every basis is ``phi_0``; the functions are returned as arrays with s
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["KIND_CS_CS", "KIND_CS_E", "KIND_E_E", "KIND_TAYLOR", "TAYLOR_RADIUS", "Basis", "Ends",
            "ends", "ends_pairs", "evaluate", "evaluate_pairs", "kinds", "real_harmonic", "roots"]
@@ -51,7 +53,7 @@ _INV_EVEN = np.array([[1.0 / math.factorial(2 * (n + k)) for n in range(_N_SERIE
 _INV_ODD = np.array([[1.0 / math.factorial(2 * (n + k) + 1) for n in range(_N_SERIES)] for k in range(3)])
 
 
-def roots(mu, q) -> tuple[np.ndarray, np.ndarray]:
+def roots(mu: ArrayLike, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``, ``|rho_big| >= |rho_small|``.
 
     ``rho_big = (mu + d)/2`` with the sign of ``d = +-sqrt(mu^2 + 4 q)`` that makes
@@ -109,14 +111,18 @@ class Basis:
 
     fields = ("hat", "d1", "d2", "d3", "Fhat", "G")
 
-    def __init__(self, P, ns):
-        for name in self.fields:
-            setattr(self, name, np.zeros((P, 4, ns), complex))
+    def __init__(self, P: int, ns: int):
+        self.hat = np.zeros((P, 4, ns), complex)
+        self.d1 = np.zeros((P, 4, ns), complex)
+        self.d2 = np.zeros((P, 4, ns), complex)
+        self.d3 = np.zeros((P, 4, ns), complex)
+        self.Fhat = np.zeros((P, 4, ns), complex)
+        self.G = np.zeros((P, 4, ns), complex)
         self.f0 = np.zeros((P, 4), complex)
         self.base_row = np.zeros((P, 4), complex)
         self.rho_other = np.full((P, 4), np.nan, complex)   # mu - rho of the slot's pair
 
-    def assign(self, mask, other: "Basis"):
+    def assign(self, mask: np.ndarray, other: "Basis") -> None:
         for name in self.fields + ("f0", "base_row", "rho_other"):
             getattr(self, name)[mask] = getattr(other, name)
 
@@ -192,7 +198,7 @@ def _taylor(mu, q, s, out):
     for n in range(_N_TAYLOR - 4):
         a[:, :, n + 4] = (mu[:, None] * ((n + 2) * (n + 1)) * a[:, :, n + 2] + q[:, None] * a[:, :, n]) / (
             (n + 4) * (n + 3) * (n + 2) * (n + 1))
-    n = np.arange(_N_TAYLOR)
+    nn = np.arange(_N_TAYLOR)
     # Horner on s for each needed derivative/antiderivative of the series without a_0.
     ah = a.copy(); ah[:, :, 0] = 0.0
 
@@ -205,19 +211,19 @@ def _taylor(mu, q, s, out):
         return res
 
     out.hat[:] = poly(ah, 0)
-    d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * n[1:]
-    d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * n[1:]
-    d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * n[1:]
+    d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * nn[1:]
+    d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * nn[1:]
+    d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * nn[1:]
     out.d1[:] = poly(d1, 0)
     out.d2[:] = poly(d2, 0)
     out.d3[:] = poly(d3, 0)
-    out.Fhat[:] = poly(ah / (n + 1), 1)
-    out.G[:] = poly(ah / ((n + 1) * (n + 2)), 2)
+    out.Fhat[:] = poly(ah / (nn + 1), 1)
+    out.G[:] = poly(ah / ((nn + 1) * (nn + 2)), 2)
     out.f0[:] = a[:, :, 0]
     out.base_row[:] = -6.0 * a[:, :, 3] + mu[:, None] * a[:, :, 1]
 
 
-def kinds(mu, q):
+def kinds(mu: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Basis kind for each parameter point (see module docstring)."""
     rho_big, rho_small = roots(mu, q)
     r_small = np.sqrt(rho_small)
@@ -226,13 +232,13 @@ def kinds(mu, q):
     return np.where(taylor, KIND_TAYLOR, kind)
 
 
-def _mu_array(mu) -> np.ndarray:
+def _mu_array(mu: ArrayLike) -> np.ndarray:
     """``mu`` as a 1-D float array, or complex if it is complex (an effective stiffness)."""
     mu = np.asarray(mu)
     return mu.astype(complex if np.iscomplexobj(mu) else float).ravel()
 
 
-def evaluate(mu, q, s, kind=None) -> Basis:
+def evaluate(mu: ArrayLike, q: ArrayLike, s: ArrayLike, kind: ArrayLike | None = None) -> Basis:
     """Evaluate the basis for parameter points ``mu, q`` (1-D) at arclengths ``s`` (1-D).
 
     ``kind`` (array of KIND_*) forces the basis kind; by default it is chosen per point.
@@ -246,7 +252,7 @@ def evaluate(mu, q, s, kind=None) -> Basis:
     return evaluate_pairs(mu, q, rho_small, rho_big, s, kind)
 
 
-def evaluate_pairs(mu, q, rho_a, rho_b, s, kind) -> Basis:
+def evaluate_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, s: ArrayLike, kind: ArrayLike) -> Basis:
     """The basis with the root ``rho_a`` in slots 0-1 and ``rho_b`` in slots 2-3.
 
     ``rho_a + rho_b = mu`` and ``rho_a rho_b = -q`` (the two roots, in the caller's order);
@@ -295,15 +301,15 @@ class Ends:
 
     fields = ("f0", "base_row", "rho_other", "slope0", "hat1", "slope1", "curv1", "Fhat1", "G1")
 
-    def __init__(self, **arrays):
-        for name in self.fields:
-            setattr(self, name, arrays[name])
+    def __init__(self, *, f0: np.ndarray, base_row: np.ndarray, rho_other: np.ndarray, slope0: np.ndarray,
+                 hat1: np.ndarray, slope1: np.ndarray, curv1: np.ndarray, Fhat1: np.ndarray, G1: np.ndarray):
+        self.f0, self.base_row, self.rho_other, self.slope0 = f0, base_row, rho_other, slope0
+        self.hat1, self.slope1, self.curv1, self.Fhat1, self.G1 = hat1, slope1, curv1, Fhat1, G1
 
-    def take(self, idx):
+    def take(self, idx: np.ndarray) -> Ends:
         return Ends(**{name: getattr(self, name)[idx] for name in self.fields})
 
-
-    def broadcast(self, shape, full_shape):
+    def broadcast(self, shape: tuple[int, ...], full_shape: tuple[int, ...]) -> Ends:
         """Fields for points laid out in ``shape``, broadcast to ``full_shape`` and flattened.
 
         The basis depends on ``(mu, q)`` only, not on ``gamma``: a grid over ``gamma`` is
@@ -322,17 +328,17 @@ def _ends_of(B: Basis) -> Ends:
                 Fhat1=B.Fhat[:, :, 1], G1=B.G[:, :, 1])
 
 
-def ends(mu, q, kind=None) -> Ends:
+def ends(mu: ArrayLike, q: ArrayLike, kind: ArrayLike | None = None) -> Ends:
     """Boundary values for parameter points ``mu, q`` (1-D)."""
     return _ends_of(evaluate(_mu_array(mu), np.asarray(q, complex).ravel(), [0.0, 1.0], kind))
 
 
-def ends_pairs(mu, q, rho_a, rho_b, kind) -> Ends:
+def ends_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, kind: ArrayLike) -> Ends:
     """Boundary values of :func:`evaluate_pairs`."""
     return _ends_of(evaluate_pairs(mu, q, rho_a, rho_b, [0.0, 1.0], kind))
 
 
-def real_harmonic(amp_fn, s, t):
+def real_harmonic(amp_fn: Callable[[np.ndarray], np.ndarray], s: ArrayLike, t: ArrayLike) -> np.ndarray:
     """``Re{amp_fn(s) e^{-i t}}`` on broadcast ``s``, ``t``; the complex amplitude is
     evaluated once per distinct ``s``."""
     s_b, t_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(t, float))

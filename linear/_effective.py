@@ -28,6 +28,7 @@ use ``gamma_eff = 1`` there (``no_spring``), and add the uniform mode themselves
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis, _system
 
@@ -39,7 +40,7 @@ def no_spring(mu: float, gamma: float) -> bool:
     return gamma > 0.0 and (gamma == 1.0 or mu == 0.0)
 
 
-def basal_factor(mu: float, gamma: float, mu_eff):
+def basal_factor(mu: float, gamma: float, mu_eff: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(D, G)``: the tip-force row is ``D * (elastic part) - G * I``.
 
     ``gamma = 0``: ``(1, 0)``; no basal spring: ``(1, mu_eff)`` (``gamma_eff = 1``, the
@@ -54,18 +55,19 @@ def basal_factor(mu: float, gamma: float, mu_eff):
     return gamma * mu_eff + (1.0 - gamma) * mu, gamma * mu_eff * mu_eff
 
 
-def effective_gamma(mu: float, gamma: float, mu_eff):
+def effective_gamma(mu: float, gamma: float, mu_eff: ArrayLike) -> np.ndarray:
     """``gamma_eff = gamma mu_eff / (gamma mu_eff + (1 - gamma) mu)`` (1 without a spring,
     0 at ``gamma = 0``); infinite where the denominator vanishes."""
+    mu_eff = np.asarray(mu_eff)
     if gamma == 0.0:
-        return np.zeros_like(np.asarray(mu_eff))
+        return np.zeros_like(mu_eff)
     if no_spring(mu, gamma):
-        return np.ones_like(np.asarray(mu_eff))
+        return np.ones_like(mu_eff)
     with np.errstate(divide="ignore", invalid="ignore"):
         return gamma * mu_eff / (gamma * mu_eff + (1.0 - gamma) * mu)
 
 
-def effective_matrix(mu: float, gamma: float, mu_eff, q, rho_a, rho_b, kind):
+def effective_matrix(mu: float, gamma: float, mu_eff: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, kind: ArrayLike) -> tuple[np.ndarray, _basis.Ends]:
     """The 3 x 3 systems ``M (P,3,3)`` for ``psi_j = f_j - f_j(0) phi_0`` and the ends.
 
     ``mu_eff`` and ``q = -lambda`` are 1-D (real or complex), ``rho_a, rho_b`` the roots of

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._actuation import PAPER_AMPLITUDE, propulsive_force
 from .checks import check_gamma, check_mu, check_range
@@ -41,7 +42,7 @@ def _sp_grid(lo, hi, n):
     return np.linspace(start, hi, n)
 
 
-def force_extrema(mu, gamma, amplitude=PAPER_AMPLITUDE, sp_range=(0.0, 5.0), n_grid=400):
+def force_extrema(mu: float, gamma: float, amplitude: float=PAPER_AMPLITUDE, sp_range: tuple[float, float]=(0.0, 5.0), n_grid: int=400) -> list[Extremum]:
     """Local extrema of ``Upsilon_x(Sp)`` inside ``sp_range`` (default ``(0, 5]``, Fig. 4)."""
     from scipy.optimize import minimize_scalar   # here: start-up time of the package
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
@@ -60,7 +61,7 @@ def force_extrema(mu, gamma, amplitude=PAPER_AMPLITUDE, sp_range=(0.0, 5.0), n_g
     return out
 
 
-def force_zeros(mu, gamma, sp_range=(0.0, 20.0), n_grid=800):
+def force_zeros(mu: float, gamma: float, sp_range: tuple[float, float]=(0.0, 20.0), n_grid: int=800) -> list[float]:
     """Sp values in ``sp_range`` (default ``(0, 20]``) where ``Upsilon_x`` changes sign.
 
     The trivial zero at ``Sp = 0`` is excluded.  Independent of the amplitude.
@@ -69,7 +70,7 @@ def force_zeros(mu, gamma, sp_range=(0.0, 20.0), n_grid=800):
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     lo, hi = _check_interval(sp_range, "sp_range")
     sp = _sp_grid(lo, hi, n_grid)
-    u = propulsive_force(sp, mu, gamma, 1.0)
+    u = np.asarray(propulsive_force(sp, mu, gamma, 1.0))
     idx = np.nonzero(np.sign(u[:-1]) * np.sign(u[1:]) < 0)[0]
     return [brentq(lambda x: propulsive_force(x, mu, gamma, 1.0), sp[i], sp[i + 1], xtol=1e-13)
             for i in idx]
@@ -79,7 +80,7 @@ def _principal_extremum(mu, gamma, amplitude, lo, hi, n_coarse=48, n_golden=40):
     """Vectorised: value and location of the largest-|.| interior extremum per point."""
     mu = np.asarray(mu, float).ravel(); gamma = np.asarray(gamma, float).ravel()
     sp = _sp_grid(lo, hi, n_coarse)
-    u = propulsive_force(sp[None, :], mu[:, None], gamma[:, None], 1.0)     # (P, n)
+    u = np.asarray(propulsive_force(sp[None, :], mu[:, None], gamma[:, None], 1.0))     # (P, n)
     du = np.diff(u, axis=1)
     interior = np.zeros(u.shape, bool)
     interior[:, 1:-1] = np.sign(du[:, :-1]) * np.sign(du[:, 1:]) < 0
@@ -127,7 +128,7 @@ class SignMap:
     separatrix_gamma: np.ndarray
 
 
-def extremum_sign_map(mu, gamma, amplitude=PAPER_AMPLITUDE, sp_range=(0.0, 5.0), refine=True):
+def extremum_sign_map(mu: ArrayLike, gamma: ArrayLike, amplitude: ArrayLike=PAPER_AMPLITUDE, sp_range: tuple[float, float]=(0.0, 5.0), refine: bool=True) -> SignMap:
     """Sign map of the principal extremum of ``Upsilon_x`` over the grid ``mu x gamma``.
 
     The separatrix is located for every ``mu`` column between grid rows where the

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis, _collocation, _effective, _quadrature
 from .checks import check_arclength, check_gamma, check_positive_int, check_scalar
@@ -114,7 +115,7 @@ class _Motors:
         return float((mu + p) * self.tau / (2.0 * self.n0 * self.c * (self.K - self.b)))
 
 
-def _motors(duty_ratio, force_ratio, binding_time, sliding_time) -> _Motors:
+def _motors(duty_ratio: float, force_ratio: float, binding_time: float, sliding_time: float) -> _Motors:
     eta = check_scalar(duty_ratio, "duty_ratio (eta)", low=0.0, high=1.0, low_open=True, high_open=True)
     fstar = check_scalar(force_ratio, "force_ratio (f*)", low=0.0, high=FORCE_RATIO_MAX)
     tau = check_scalar(binding_time, "binding_time (tau, units T)", low=0.0, high=TIME_MAX, low_open=True)
@@ -127,22 +128,22 @@ def _motors(duty_ratio, force_ratio, binding_time, sliding_time) -> _Motors:
     return m
 
 
-def _mu_gamma(mu, gamma) -> tuple[float, float]:
+def _mu_gamma(mu: float, gamma: float) -> tuple[float, float]:
     mu = check_scalar(mu, "mu (sliding resistance)", low=0.0, high=HOPF_MU_MAX)
     return mu, float(check_gamma(gamma))
 
 
-def _activity(activity) -> float:
+def _activity(activity: float) -> float:
     return check_scalar(activity, "activity (mu_a)", low=0.0, high=1e30)
 
 
-def quiescent_fraction(duty_ratio=0.1, force_ratio=2.0) -> float:
+def quiescent_fraction(duty_ratio: float=0.1, force_ratio: float=2.0) -> float:
     """Bound fraction of both motor populations at rest, ``n0 = eta/(eta + (1 - eta) e^{f*})``."""
     return _motors(duty_ratio, force_ratio, 1.0, 0.0).n0
 
 
-def motor_stiffness(lam, activity, duty_ratio=0.1, force_ratio=2.0, binding_time=1e-3,
-                    sliding_time=1e-3):
+def motor_stiffness(lam: ArrayLike, activity: float, duty_ratio: float=0.1, force_ratio: float=2.0, binding_time: float=1e-3,
+                    sliding_time: float=1e-3) -> np.ndarray:
     r"""The motors' complex cross-link stiffness ``chi(lambda)`` (``mu_eff = mu - chi``).
 
     ``chi = 2 mu_a n0 c lambda [(1 - eta) e^{f*} f* / (tau lambda + b) - 1]``,
@@ -155,12 +156,12 @@ def motor_stiffness(lam, activity, duty_ratio=0.1, force_ratio=2.0, binding_time
 # ---------------------------------------------------------------------------------------
 # exact method: the exponential-mode determinant with complex mu_eff
 # ---------------------------------------------------------------------------------------
-def _layout(mu_eff: complex, q: complex):
+def _layout(mu_eff: complex, q: complex) -> tuple[int, complex, complex]:
     """Basis kind and root order for one point: Taylor when both roots are small, else each
     pair E when ``Re sqrt(rho) > 1`` (then far from the square root's cut) and CS otherwise
     (entire in ``rho``), the CS pair first."""
-    rb, rs = _basis.roots(np.array([mu_eff]), np.array([q]))
-    rb, rs = complex(rb[0]), complex(rs[0])
+    big, small = _basis.roots(np.array([mu_eff]), np.array([q]))
+    rb, rs = complex(big[0]), complex(small[0])
     if max(abs(rb), abs(rs)) <= _basis.TAYLOR_RADIUS ** 2:
         return _basis.KIND_TAYLOR, rs, rb
     e_big, e_small = np.sqrt(rb).real > 1.0, np.sqrt(rs).real > 1.0
@@ -191,14 +192,14 @@ class _Determinant:
     def mu_eff(self, activity: float, lam: complex) -> complex:
         return complex(self.mu - self.motors.stiffness(lam, activity))
 
-    def _roots(self, mu_eff: complex, q: complex):
-        rb, rs = _basis.roots(np.array([mu_eff]), np.array([q]))
-        rb, rs = complex(rb[0]), complex(rs[0])
+    def _roots(self, mu_eff: complex, q: complex) -> tuple[complex, complex]:
+        big, small = _basis.roots(np.array([mu_eff]), np.array([q]))
+        rb, rs = complex(big[0]), complex(small[0])
         if abs(rb - self.rho_a) + abs(rs - self.rho_b) < abs(rs - self.rho_a) + abs(rb - self.rho_b):
             return rb, rs
         return rs, rb
 
-    def matrix(self, activity: float, lam: complex):
+    def matrix(self, activity: float, lam: complex) -> tuple[np.ndarray, _basis.Ends]:
         mu_eff = self.mu_eff(activity, lam)
         if hasattr(self, "scale"):
             rho_a, rho_b = self._roots(mu_eff, -lam)
@@ -212,7 +213,8 @@ class _Determinant:
         M, _ = self.matrix(activity, lam)
         return complex(np.linalg.det(M[0] / self.scale[:, None]))
 
-    def root_in_lambda(self, activity: float, lam: complex, tol: float = 1e-14, maxiter: int = 50):
+    def root_in_lambda(self, activity: float, lam: complex, tol: float = 1e-14,
+                       maxiter: int = 50) -> complex | None:
         """Newton on ``lambda`` at fixed activity (``None`` if it does not converge)."""
         for _ in range(maxiter):
             h = 1e-7 * max(abs(lam), 1.0)
@@ -226,7 +228,8 @@ class _Determinant:
                 return lam
         return None
 
-    def hopf_point(self, activity: float, omega: float, tol: float = 1e-14, maxiter: int = 60):
+    def hopf_point(self, activity: float, omega: float, tol: float = 1e-14,
+                   maxiter: int = 60) -> tuple[float, float, bool]:
         r"""Newton on the real pair ``Re f = Im f = 0`` for ``(mu_a, omega)``, ``lambda = i omega``.
 
         Returns ``(mu_a, omega, converged)``; the Jacobian by central differences (the
@@ -279,39 +282,39 @@ class MotorMode:
     _b: float = field(repr=False)
     _fields: Callable = field(repr=False)         # (s, k) -> d^k theta~/ds^k, k = -1 the integral
 
-    def __call__(self, s) -> np.ndarray:
+    def __call__(self, s: ArrayLike) -> np.ndarray:
         """``theta~(s)``."""
         return self.theta_tilde(s)
 
-    def theta_tilde(self, s) -> np.ndarray:
+    def theta_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude ``theta~(s)`` of the tangent angle."""
         return self._field(s, 0)
 
-    def derivative(self, s, order: int) -> np.ndarray:
+    def derivative(self, s: ArrayLike, order: int) -> np.ndarray:
         """``d^k theta~/ds^k``, ``order`` k in 0..3."""
         if order not in (0, 1, 2, 3):
             raise ValueError(f"order must be 0, 1, 2 or 3, got {order!r}")
         return self._field(s, order)
 
-    def y_tilde(self, s) -> np.ndarray:
+    def y_tilde(self, s: ArrayLike) -> np.ndarray:
         """Lateral displacement ``y~(s) = int_0^s theta~`` (pinned base)."""
         return self._field(s, -1)
 
-    def sliding_tilde(self, s) -> np.ndarray:
+    def sliding_tilde(self, s: ArrayLike) -> np.ndarray:
         """``Delta~(s)/a = Delta~0 + theta~(s)``."""
         return self.basal_sliding + self.theta_tilde(s)
 
-    def motor_tilde(self, s) -> np.ndarray:
+    def motor_tilde(self, s: ArrayLike) -> np.ndarray:
         """``dn~(s) = dn~+ - dn~-`` (the symmetric part is zero in this mode)."""
         lam = self.eigenvalue
         return self._kappa * lam * self.sliding_tilde(s) / (self._tau * lam + self._b)
 
-    def theta(self, s, t, amplitude: float = 1.0) -> np.ndarray:
+    def theta(self, s: ArrayLike, t: ArrayLike, amplitude: float = 1.0) -> np.ndarray:
         """``Re{amplitude theta~(s) e^{lambda t}}`` on broadcast ``s``, ``t``."""
         s_b, t_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(t, float))
         return np.real(amplitude * self.theta_tilde(s_b) * np.exp(self.eigenvalue * t_b))
 
-    def phase(self, s) -> np.ndarray:
+    def phase(self, s: ArrayLike) -> np.ndarray:
         """``arg theta~(s)``, unwrapped from the tip (where it is 0) towards the base."""
         s = np.asarray(check_arclength(s), float)
         order = np.argsort(-s.ravel())
@@ -320,7 +323,7 @@ class MotorMode:
         out[order] = ph
         return out.reshape(s.shape)
 
-    def phase_gradient(self, s) -> np.ndarray:
+    def phase_gradient(self, s: ArrayLike) -> np.ndarray:
         """``d arg theta~/ds = Im(conj(theta~) theta~')/|theta~|^2``."""
         th, d1 = self.theta_tilde(s), self.derivative(s, 1)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -351,7 +354,8 @@ class MotorMode:
         return self._fields(s.ravel(), k).reshape(s.shape)
 
 
-def _exact_fields(det: _Determinant, activity: float, lam: complex):
+def _exact_fields(det: _Determinant, activity: float, lam: complex) \
+        -> tuple[Callable, np.ndarray, _basis.Ends, complex]:
     """``(fields, w)`` of the null vector of the exact system, ``theta~(1) = 1``."""
     M, E = det.matrix(activity, lam)
     w = _effective.mode_weights(M[0], E)
@@ -381,7 +385,8 @@ def _basal_of(mu: float, gamma: float, mu_eff: complex, w: np.ndarray, E: _basis
     return (np.conj(mu_eff) * r1 + np.conj(D) * r2) / (abs(mu_eff) ** 2 + abs(D) ** 2)
 
 
-def _exact_mode(mu, gamma, motors: _Motors, det: _Determinant, activity, lam) -> MotorMode:
+def _exact_mode(mu: float, gamma: float, motors: _Motors, det: _Determinant, activity: float,
+                lam: complex) -> MotorMode:
     fields, w, E, mu_eff = _exact_fields(det, activity, lam)
     return MotorMode(complex(lam), activity, True, complex(_basal_of(mu, gamma, mu_eff, w, E)), True,
                      mu_eff, motors.kappa, motors.tau, motors.b, fields)
@@ -391,13 +396,14 @@ def _no_bending(s: np.ndarray, k: int) -> np.ndarray:
     return np.zeros(s.shape, complex)
 
 
-def _uniform_mode(mu: float, motors: _Motors, activity, lam) -> MotorMode:
+def _uniform_mode(mu: float, motors: _Motors, activity: float, lam: complex) -> MotorMode:
     return MotorMode(complex(lam), activity, False, 1.0 + 0.0j, True,
                      complex(mu - motors.stiffness(lam, activity)), motors.kappa, motors.tau, motors.b,
                      _no_bending)
 
 
-def _collocation_mode(mu: float, motors: _Motors, activity, lam, sp: _collocation.Spectrum, i) -> MotorMode:
+def _collocation_mode(mu: float, motors: _Motors, activity: float, lam: complex, sp: _collocation.Spectrum,
+                      i: int) -> MotorMode:
     """A mode represented by the Chebyshev interpolant of its collocation values."""
     C = np.polynomial.chebyshev
     theta = sp.theta[i]
@@ -419,7 +425,8 @@ def _collocation_mode(mu: float, motors: _Motors, activity, lam, sp: _collocatio
 # ---------------------------------------------------------------------------------------
 # the spectrum
 # ---------------------------------------------------------------------------------------
-def _collocate(mu, gamma, motors: _Motors, activity, N: int, vectors: bool = True) -> _collocation.Spectrum:
+def _collocate(mu: float, gamma: float, motors: _Motors, activity: float, N: int,
+              vectors: bool = True) -> _collocation.Spectrum:
     return _collocation.spectrum(N, mu, gamma,
                                  friction=motors.friction(activity), activity=activity, rate=motors.b,
                                  binding_time=motors.tau, kappa=motors.kappa, vectors=vectors)
@@ -466,8 +473,8 @@ class MotorSpectrum:
         return float(self.eigenvalues[0].real)
 
 
-def motor_spectrum(mu, gamma, activity, duty_ratio=0.1, force_ratio=2.0, binding_time=1e-3,
-                   sliding_time=1e-3, n_modes: int = 10) -> MotorSpectrum:
+def motor_spectrum(mu: float, gamma: float, activity: float, duty_ratio: float=0.1, force_ratio: float=2.0, binding_time: float=1e-3,
+                   sliding_time: float=1e-3, n_modes: int = 10) -> MotorSpectrum:
     r"""The ``n_modes`` leading eigenvalues ``lambda`` (units ``1/T``) and modes at ``activity``.
 
     From the full linear system ``(theta, dn+, dn-, Delta^0)`` about the quiescent state:
@@ -624,7 +631,7 @@ def _crossing(mu, gamma, motors, lo, hi, lam_hi, tol=1e-14):
             if side == -1:
                 fb *= 0.5
             side = -1
-    return c, lc.imag, det
+    return None
 
 
 def _first_crossing(mu, gamma, motors, lo, hi, bending_only, N):
@@ -638,7 +645,7 @@ def _first_crossing(mu, gamma, motors, lo, hi, bending_only, N):
     return best
 
 
-def hopf(mu, gamma, duty_ratio=0.1, force_ratio=2.0, binding_time=1e-3, sliding_time=1e-3,
+def hopf(mu: float, gamma: float, duty_ratio: float=0.1, force_ratio: float=2.0, binding_time: float=1e-3, sliding_time: float=1e-3,
          bending_only: bool = False) -> HopfOnset:
     r"""First Hopf onset of the quiescent bundle: the smallest ``mu_a`` with an eigenvalue ``i omega``.
 
@@ -705,7 +712,7 @@ def _scan(mu, gamma, motors, lower, bending_only, N):
     ratio = 2.0 ** 0.125
     stable = True
     tol = 1e-9 * motors.b / motors.tau
-    samples = []
+    samples: list[tuple[float, float]] = []
     a = lower
     while True:
         g, g_all = _growth(mu, gamma, motors, a, bending_only, N)

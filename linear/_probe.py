@@ -16,8 +16,10 @@ mu = 0 parabola and the mu = MU_SERIES solution (theta is analytic in mu: error
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["probe_shape", "MU_SERIES"]
 
@@ -25,7 +27,7 @@ __all__ = ["probe_shape", "MU_SERIES"]
 MU_SERIES = 1e-4
 
 
-def probe_shape(mu, gamma, position, force_y):
+def probe_shape(mu: float, gamma: float, position: float, force_y: float) -> Callable[[ArrayLike], np.ndarray]:
     """Linear static theta(s) (theta_b = 0) under a small transverse force Fy at
     s_p (module docstring). Returns a callable theta(s). Exponentials in
     sqrt(mu) s are formed directly (fine for mu up to ~1e5)."""
@@ -36,10 +38,10 @@ def probe_shape(mu, gamma, position, force_y):
         w = mu / MU_SERIES
         return lambda s: (1.0 - w) * t0(s) + w * t1(s)
     if mu == 0.0:
-        def theta(s):
+        def cantilever(s: ArrayLike) -> np.ndarray:
             s = np.asarray(s, float)
             return np.where(s < sp, Fy * (sp * s - 0.5 * s * s), 0.5 * Fy * sp * sp)
-        return theta
+        return cantilever
     q = math.sqrt(mu)
     ch, sh = math.cosh(q * sp), math.sinh(q * sp)
     ch1, sh1 = math.cosh(q * (1 - sp)), math.sinh(q * (1 - sp))

@@ -27,7 +27,7 @@ def breakpoints(layer_width: float) -> np.ndarray:
     return np.unique(np.array(edges))
 
 
-def graded_rule(layer_width: float):
+def graded_rule(layer_width: float) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and weights of the graded composite rule on [0, 1]."""
     e = breakpoints(layer_width)
     a, b = e[:-1, None], e[1:, None]

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis, _effective, _system
 from .checks import (check_arclength, check_gamma, check_mu, check_positive_int, check_range,
@@ -61,7 +62,7 @@ def _eigen_q1(mu, gamma, n):
     from scipy.optimize import brentq     # here: the simulator's start-up never needs it
     lam_min = 1.8                                 # below the cantilever value 1.8751
     q1_lo = np.sqrt((np.sqrt(mu * mu + 4 * lam_min ** 4) - mu) / 2)
-    roots = []
+    roots: list[float] = []
     upper = q1_lo + (n + 2) * np.pi
     while len(roots) < n:
         grid = np.linspace(q1_lo, upper, int(200 * (upper - q1_lo)) + 2)
@@ -75,7 +76,7 @@ def _eigen_q1(mu, gamma, n):
     return np.array(roots[:n])
 
 
-def _check_friction(sliding_friction) -> float:
+def _check_friction(sliding_friction: float) -> float:
     return check_scalar(sliding_friction, "sliding_friction (Kelvin-Voigt xi)", low=0.0, high=XI_MAX)
 
 
@@ -172,7 +173,7 @@ def _kv_spectrum(mu, gamma, xi, n, bending_only):
     return sigma, q1
 
 
-def relaxation_rates(mu, gamma, sliding_friction=0.0, n_modes: int = 3,
+def relaxation_rates(mu: float, gamma: float, sliding_friction: float=0.0, n_modes: int = 3,
                      bending_only: bool = False) -> np.ndarray:
     r"""Rates ``sigma_1 > sigma_2 > ...`` (all ``<= 0``) of the clamped relaxation, ``theta ~ e^{sigma t}``.
 
@@ -198,7 +199,7 @@ def relaxation_rates(mu, gamma, sliding_friction=0.0, n_modes: int = 3,
     return _kv_spectrum(mu, gamma, xi, n, bool(bending_only))[0]
 
 
-def relaxation_eigenvalues(mu, gamma, n=3, sliding_friction=0.0) -> np.ndarray:
+def relaxation_eigenvalues(mu: float, gamma: float, n: int=3, sliding_friction: float=0.0) -> np.ndarray:
     """Eigenvalues ``lambda_1 < ... < lambda_n`` of the clamped relaxation (decay ``lambda^4``).
 
     ``mu = 0`` gives the Euler–Bernoulli cantilever, ``lambda_1 = 1.8751040687...``.
@@ -288,31 +289,31 @@ class RelaxationMode:
             B = _basis.evaluate_pairs([mu_eff], [q], [rho_a], [rho_b], s.ravel(), kind)
         return _system.combine(self._w[None], getattr(B, name))[0].real.reshape(s.shape)
 
-    def shape(self, s) -> np.ndarray:
+    def shape(self, s: ArrayLike) -> np.ndarray:
         """``S_n(s)``."""
         return self._field(s, "hat")
 
-    def curvature(self, s) -> np.ndarray:
+    def curvature(self, s: ArrayLike) -> np.ndarray:
         """``S_n'(s)``."""
         return self._field(s, "d1")
 
-    def derivative(self, s, order: int) -> np.ndarray:
+    def derivative(self, s: ArrayLike, order: int) -> np.ndarray:
         """``d^k S_n/ds^k`` for ``order`` k in 0..3."""
         if order not in (0, 1, 2, 3):
             raise ValueError(f"order must be 0, 1, 2 or 3, got {order!r}")
         return self._field(s, ("hat", "d1", "d2", "d3")[order])
 
-    def integral(self, s) -> np.ndarray:
+    def integral(self, s: ArrayLike) -> np.ndarray:
         """``int_0^s S_n``."""
         return self._field(s, "Fhat")
 
-    def sliding(self, s) -> np.ndarray:
+    def sliding(self, s: ArrayLike) -> np.ndarray:
         """Sliding ``Delta/a = S(s) + Delta^0`` of the mode (``Delta^0 = -gamma_eff int_0^1 S``)."""
         if self._kv is not None:
             return self.shape(s) + self._kv[6]
         return self.shape(s) - self.gamma * float(self._field(np.array([1.0]), "Fhat")[0])
 
-    def theta(self, s, t, amplitude=1.0) -> np.ndarray:
+    def theta(self, s: ArrayLike, t: ArrayLike, amplitude: ArrayLike=1.0) -> np.ndarray:
         """``amplitude * S_n(s) exp(sigma_n t)`` (``s``, ``t`` broadcast)."""
         s_b, t_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(t, float))
         return amplitude * self.shape(s_b) * np.exp(-self.decay_rate * t_b)
@@ -325,7 +326,7 @@ def _normalised(mode: RelaxationMode) -> tuple[float, float]:
     return (1.0 if vals[-1] >= 0 else -1.0), scale
 
 
-def _kv_mode(mu, gamma, xi, n) -> RelaxationMode:
+def _kv_mode(mu: float, gamma: float, xi: float, n: int) -> RelaxationMode:
     sigma, q1 = _kv_spectrum(mu, gamma, xi, n, False)
     sig, q = float(sigma[-1]), float(q1[-1])
     lam = (-sig) ** 0.25
@@ -357,7 +358,7 @@ def _kv_mode(mu, gamma, xi, n) -> RelaxationMode:
     return RelaxationMode(mu, gamma, n, lam, w, xi, spec + (sig, basal))
 
 
-def relaxation_mode(mu, gamma, n=1, sliding_friction=0.0) -> RelaxationMode:
+def relaxation_mode(mu: float, gamma: float, n: int=1, sliding_friction: float=0.0) -> RelaxationMode:
     """Mode ``n`` (1-based) of the clamped relaxation with its eigenvalue and sliding.
 
     ``sliding_friction = xi > 0``: Kelvin–Voigt cross-links (mode ``n`` of
@@ -385,7 +386,7 @@ def relaxation_mode(mu, gamma, n=1, sliding_friction=0.0) -> RelaxationMode:
     return RelaxationMode(mu, gamma, n, float(lam), w * (sign / scale))
 
 
-def relaxation_time(L, mu0, gamma):
+def relaxation_time(L: ArrayLike, mu0: float, gamma: float) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
     r"""Fundamental relaxation time ``tau_1(L) = (L/lambda_1(mu0 L^2))^4`` and its exponent.
 
     ``L`` is the length in units of the reference length ``L0`` (so ``mu = mu0 L^2``);

@@ -35,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis, _quadrature
 from .checks import check_arclength, check_gamma, check_mu, check_range, check_scalar, check_sp
@@ -68,7 +69,7 @@ def _spheroid_denominators(e):
     return (1 + e * e) * L - 2 * e, 2 * e + (3 * e * e - 1) * L
 
 
-def head_drag_coefficients(head_radius, head_aspect=1.0, viscosity=DEFAULT_VISCOSITY):
+def head_drag_coefficients(head_radius: float, head_aspect: float=1.0, viscosity: float=DEFAULT_VISCOSITY) -> tuple[float, float, float]:
     r"""Stokes drag coefficients ``(c_par, c_perp, c_rot)`` of a prolate spheroidal head.
 
     ``head_radius`` = semi-major axis ``a`` (along the swimmer's axis, units of ``L``),
@@ -167,21 +168,21 @@ class SwimmerSolution:
             out.append((self._c @ hom + part).reshape(s.shape))
         return out
 
-    def y_tilde(self, s):
+    def y_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude ``y~(s)`` of the lateral displacement (head motion included)."""
         return self._fields(check_arclength(s), ["y"])[0]
 
-    def theta_tilde(self, s):
+    def theta_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude ``theta~(s) = y~'(s)`` of the tangent angle."""
         return self._fields(check_arclength(s), ["d1"])[0]
 
-    def derivative(self, s, order):
+    def derivative(self, s: ArrayLike, order: int) -> np.ndarray:
         """``d^k y~/ds^k`` for ``order`` k in 0..3."""
         if order not in (0, 1, 2, 3):
             raise ValueError(f"order must be 0, 1, 2 or 3, got {order!r}")
         return self._fields(check_arclength(s), [("y", "d1", "d2", "d3")[order]])[0]
 
-    def active_tilde(self, s):
+    def active_tilde(self, s: ArrayLike) -> np.ndarray:
         """Complex amplitude of the active sliding force ``f_a = A sin(ks - t)``: ``-i A e^{iks}``."""
         s = check_arclength(s)
         return -1j * self.amplitude * np.exp(1j * self.wavenumber * s)
@@ -192,7 +193,7 @@ class SwimmerSolution:
         d10 = self.theta_tilde(np.array([0.0]))[0]
         return y1 - y0 - d10, -1j * self.amplitude * _active_mean(self.wavenumber)
 
-    def sliding_tilde(self, s):
+    def sliding_tilde(self, s: ArrayLike) -> np.ndarray:
         r"""Complex amplitude of ``Delta(s)/a = theta - theta(0) - gamma I + (gamma/mu) J``.
 
         The basal sliding ``Delta0/a = -gamma I + (gamma/mu) int f_a`` carries the motors'
@@ -209,27 +210,27 @@ class SwimmerSolution:
     # -- real fields -------------------------------------------------------------
     _real = staticmethod(_basis.real_harmonic)
 
-    def y(self, s, t):
+    def y(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Lateral displacement ``y(s, t)`` in the swimmer's mean frame (``x = s``)."""
         return self._real(self.y_tilde, s, t)
 
-    def theta(self, s, t):
+    def theta(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Tangent angle ``theta(s, t)``; ``theta(0, t)`` is the head's angle."""
         return self._real(self.theta_tilde, s, t)
 
-    def sliding(self, s, t):
+    def sliding(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Sliding ``Delta(s, t)/a`` including the basal sliding."""
         return self._real(self.sliding_tilde, s, t)
 
-    def active_force(self, s, t):
+    def active_force(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         """The drive ``f_a(s, t)`` in units ``E/(a L^2)``."""
         return self._real(self.active_tilde, s, t)
 
-    def head_heave(self, t):
+    def head_heave(self, t: ArrayLike) -> np.ndarray:
         """Lateral position of the head centre ``y_c(t) = y(0,t) - b theta(0,t)``."""
         return np.real(self._head_tilde() * np.exp(-1j * np.asarray(t, float)))
 
-    def head_angle(self, t):
+    def head_angle(self, t: ArrayLike) -> np.ndarray:
         """Head (and base tangent) angle ``theta(0, t)``."""
         return self.theta(0.0, t)
 
@@ -242,7 +243,7 @@ class SwimmerSolution:
         rho_big, _ = _basis.roots(self.mu, 1j * self.Sp ** 4)
         return _rule(1.0 / np.sqrt(abs(complex(rho_big))), self.wavenumber, self.Sp)
 
-    def net_force_and_torque(self):
+    def net_force_and_torque(self) -> tuple[complex, complex, float]:
         r"""Complex amplitudes of the total lateral fluid force and z-torque (about the base).
 
         Bundle: ``i Sp^4 int y~``, ``i Sp^4 int s y~``; head: ``i Sp^4 c_perp y~_c`` and
@@ -279,28 +280,28 @@ class SwimmerSolution:
         return V, diss
 
     @property
-    def mean_velocity(self):
+    def mean_velocity(self) -> float:
         """Mean x-velocity ``V_x`` (units ``L omega``) in the frame above; ``U = -V_x``."""
         return float(self._second_order[0])
 
     @property
-    def swimming_speed(self):
+    def swimming_speed(self) -> float:
         r"""``U = -V_x``, the mean speed along the heading (``> 0``: head first), ``∝ A^2``."""
         return -self.mean_velocity
 
     @property
-    def rotation_rate(self):
+    def rotation_rate(self) -> float:
         """Mean rotation rate: zero at second order (and every order) by mirror symmetry."""
         return 0.0
 
     @property
-    def power(self):
+    def power(self) -> float:
         r"""Mean power dissipated in the fluid, units ``E omega / L``:
         ``Sp^4 [<int y_t^2> + c_perp <y_c,t^2> + c_rot <theta_0,t^2>]``; equals the motors'
         mean power ``<int f_a d_t(Delta/a)>`` (tests)."""
         return float(self.Sp ** 4 * self._second_order[1])
 
-    def motor_power(self):
+    def motor_power(self) -> float:
         r"""Mean power of the motors ``<int_0^1 f_a d_t(Delta/a) ds>`` (units ``E omega / L``).
 
         Equal to :attr:`power` in the periodic state.  It is the small out-of-phase part of
@@ -317,7 +318,7 @@ class SwimmerSolution:
         return float(0.5 * np.real(fa * np.conj(-1j * dl)) @ w)
 
     @property
-    def efficiency(self):
+    def efficiency(self) -> float:
         r"""Lighthill efficiency ``(zeta_par L + zeta_h,par) U^2 / P``: the power needed to tow
         the straight swimmer (bundle and head) at ``U`` over the mean power ``P`` it spends;
         ``∝ A^2`` at small amplitude."""
@@ -326,8 +327,8 @@ class SwimmerSolution:
         return float((self.drag_ratio + c_par) * V * V / diss)
 
 
-def swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=0.0, drag_ratio=0.5,
-             head_aspect=1.0, viscosity=DEFAULT_VISCOSITY, head_drag=None) -> SwimmerSolution:
+def swimming(Sp: float, mu: float, gamma: float, amplitude: float, wavenumber: float, head_radius: float=0.0, drag_ratio: float=0.5,
+             head_aspect: float=1.0, viscosity: float=DEFAULT_VISCOSITY, head_drag: tuple[float, float, float] | None=None) -> SwimmerSolution:
     r"""Small-amplitude free swimmer driven by ``f_a = amplitude sin(wavenumber s - t)``.
 
     ``Sp > 0``, ``mu >= 0``, ``gamma in [0, 1]`` as for :func:`actuation`; ``amplitude`` in
@@ -353,7 +354,7 @@ def swimming(Sp, mu, gamma, amplitude, wavenumber, head_radius=0.0, drag_ratio=0
         if isinstance(head_drag, (str, bytes)) or np.size(head_drag) != 3:
             raise ValueError(f"{name} must be three numbers >= 0, got {head_drag!r}")
         arr = check_range(head_drag, name, low=0.0).ravel()
-        drags = tuple(float(x) for x in arr)
+        drags = (float(arr[0]), float(arr[1]), float(arr[2]))
     c_par, c_perp, c_rot = drags
     c, P, kind = _solve(Sp, mu, gamma, A, k, b, c_perp, c_rot)
     return SwimmerSolution(Sp, mu, gamma, float(A), float(k), float(b), float(r),

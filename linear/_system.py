@@ -15,18 +15,19 @@ They give ``M c = -A b0`` (actuation, ``q = i Sp^4``) and ``det M(lambda) = 0``
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _basis
 
 __all__ = ["combine", "condition_rows", "reduced_system", "weights_from_coefficients"]
 
 
-def _real_or_complex(x) -> np.ndarray:
+def _real_or_complex(x: ArrayLike) -> np.ndarray:
     x = np.asarray(x)
     return x.astype(complex if np.iscomplexobj(x) else float)
 
 
-def condition_rows(E: _basis.Ends, mu, gamma) -> np.ndarray:
+def condition_rows(E: _basis.Ends, mu: ArrayLike, gamma: ArrayLike) -> np.ndarray:
     """The three boundary rows for each of the four basis functions, shape ``(P, 3, 4)``.
 
     For exponential-type slots the tip force uses ``-f'' + mu fhat = (mu - rho) f - mu f(0)``,

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["BASES", "TransverseSolution"]
 
@@ -49,7 +50,7 @@ class TransverseSolution:
     #: the base conditions solved
     BASES = BASES
 
-    def __init__(self, Sp, mu, gamma, amplitude, base="clamped"):
+    def __init__(self, Sp: float, mu: float, gamma: float, amplitude: float, base: str="clamped"):
         if base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {base!r}")
         self.Sp, self.mu, self.gamma = float(Sp), float(mu), float(gamma)
@@ -84,25 +85,25 @@ class TransverseSolution:
         e = np.exp(np.multiply.outer(s, self.r) - self.r * self.shift)
         return e @ (self.r ** n * self.coef)
 
-    def y_tilde(self, s):
+    def y_tilde(self, s: ArrayLike) -> np.ndarray:
         return self._eval(0, s)
 
-    def theta_tilde(self, s):
+    def theta_tilde(self, s: ArrayLike) -> np.ndarray:
         return self._eval(1, s)
 
-    def y(self, s, t):
+    def y(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         return np.real(self.y_tilde(s) * np.exp(-1j * np.asarray(t)))
 
-    def theta(self, s, t):
+    def theta(self, s: ArrayLike, t: ArrayLike) -> np.ndarray:
         return np.real(self.theta_tilde(s) * np.exp(-1j * np.asarray(t)))
 
-    def theta_amplitude(self, s):
+    def theta_amplitude(self, s: ArrayLike) -> np.ndarray:
         return np.abs(self.theta_tilde(s))
 
-    def theta_phase(self, s):
+    def theta_phase(self, s: ArrayLike) -> np.ndarray:
         return np.unwrap(np.angle(self.theta_tilde(s)))
 
-    def upsilon_x(self):
+    def upsilon_x(self) -> float:
         x, w = np.polynomial.legendre.leggauss(200)
         s = 0.5 * (x + 1.0)
         integrand = np.real(-1j * self.y_tilde(s) * np.conj(self.theta_tilde(s)))

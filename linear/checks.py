@@ -2,7 +2,10 @@
 and its allowed range (``gamma must be in [0, 1], got 1.5``)."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["AMPLITUDE_MAX", "MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
            "check_mu", "check_positive", "check_positive_int", "check_range", "check_scalar",
@@ -17,15 +20,16 @@ SP_MAX = 1e5
 MU_MAX = 1e20
 
 
-def as_float_array(value, name: str) -> np.ndarray:
+def as_float_array(value: Any, name: str) -> np.ndarray:
     """Convert ``value`` to a float array, rejecting non-numeric input (strings, booleans,
     None) by name."""
     bad = isinstance(value, (str, bytes, bool, np.bool_)) or value is None
     try:
-        arr = None if bad else np.asarray(value)
-        bad = bad or arr.dtype.kind not in "iuf"
         if not bad:
-            return np.asarray(arr, dtype=float)
+            arr = np.asarray(value)
+            bad = arr.dtype.kind not in "iuf"
+            if not bad:
+                return np.asarray(arr, dtype=float)
     except (TypeError, ValueError, OverflowError):
         bad = True
     text = repr(value)
@@ -33,8 +37,8 @@ def as_float_array(value, name: str) -> np.ndarray:
                      f"{text if len(text) <= 60 else text[:57] + '...'}") from None
 
 
-def check_range(value, name: str, low=None, high=None, low_open=False, high_open=False,
-                allow_inf=False) -> np.ndarray:
+def check_range(value: Any, name: str, low: float | None=None, high: float | None=None, low_open: bool=False, high_open: bool=False,
+                allow_inf: bool=False) -> np.ndarray:
     """Return ``value`` as a float array after checking ``low (<|<=) value (<|<=) high``.
 
     The error message names the argument and the allowed range, e.g.
@@ -61,15 +65,15 @@ def check_range(value, name: str, low=None, high=None, low_open=False, high_open
     return arr
 
 
-def check_mu(mu) -> np.ndarray:
+def check_mu(mu: ArrayLike) -> np.ndarray:
     return check_range(mu, "mu (sliding resistance)", low=0.0, high=MU_MAX)
 
 
-def check_gamma(gamma) -> np.ndarray:
+def check_gamma(gamma: ArrayLike) -> np.ndarray:
     return check_range(gamma, "gamma (basal compliance)", low=0.0, high=1.0)
 
 
-def check_sp(sp) -> np.ndarray:
+def check_sp(sp: ArrayLike) -> np.ndarray:
     return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True, high=SP_MAX)
 
 
@@ -77,12 +81,12 @@ def check_sp(sp) -> np.ndarray:
 AMPLITUDE_MAX = 1e100
 
 
-def check_amplitude(amplitude) -> np.ndarray:
+def check_amplitude(amplitude: ArrayLike) -> np.ndarray:
     return check_range(amplitude, "amplitude (base angle, rad)", low=-AMPLITUDE_MAX,
                        high=AMPLITUDE_MAX)
 
 
-def check_positive_int(n, name: str) -> int:
+def check_positive_int(n: int, name: str) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
     if not 1 <= n <= 10 ** 9:                  # (a count beyond a billion is garbage)
@@ -90,11 +94,12 @@ def check_positive_int(n, name: str) -> int:
     return int(n)
 
 
-def check_arclength(s) -> np.ndarray:
+def check_arclength(s: ArrayLike) -> np.ndarray:
     return check_range(s, "s (arclength, units of L)", low=0.0, high=1.0)
 
 
-def check_scalar(value, name: str, low=None, high=None, low_open=False, high_open=False) -> float:
+def check_scalar(value: Any, name: str, low: float | None = None, high: float | None = None,
+                 low_open: bool = False, high_open: bool = False) -> float:
     """One finite real number in the given range, as a float (messages as check_range)."""
     if isinstance(value, (bool, np.bool_, str, bytes)) or value is None or np.ndim(value) != 0:
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -107,11 +112,11 @@ def check_scalar(value, name: str, low=None, high=None, low_open=False, high_ope
     return float(check_range(v, name, low, high, low_open, high_open))
 
 
-def check_positive(name: str, value) -> float:
+def check_positive(name: str, value: Any) -> float:
     """One finite real number > 0."""
     return check_scalar(value, name, low=0.0, low_open=True)
 
 
-def check_finite(name: str, value) -> float:
+def check_finite(name: str, value: Any) -> float:
     """One finite real number."""
     return check_scalar(value, name)

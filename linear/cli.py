@@ -4,8 +4,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import (PAPER_AMPLITUDE, NoOnsetError, actuation, extremum_sign_map, force_extrema, force_zeros,
                hopf, motor_spectrum, propulsive_force, relaxation_eigenvalues, relaxation_mode,
@@ -36,7 +38,7 @@ def _floats(text):
             f"expected a comma list like 1,2,4 or finite start:stop:count with count in [1, {POINTS_MAX}], got {text!r}") from None
 
 
-def add_parser(sub):
+def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("linear", help="linear theory (Coy & Gadelha 2017): tables or JSON",
                        description="Linear theory of the cross-linked bundle. Without a "
                                    "subcommand prints a summary of the paper's default case.")
@@ -136,7 +138,7 @@ def _g(x):
     return f"{x:.10g}"
 
 
-def actuation_report(Sp, mu, gamma, amplitude, points):
+def actuation_report(Sp: float, mu: float, gamma: float, amplitude: float, points: int) -> dict:
     sol = actuation(Sp, mu, gamma, amplitude)
     s = np.linspace(0, 1, points)
     return {
@@ -150,7 +152,7 @@ def actuation_report(Sp, mu, gamma, amplitude, points):
     }
 
 
-def force_report(Sp, mu, gamma, amplitude):
+def force_report(Sp: ArrayLike, mu: float, gamma: float, amplitude: float) -> dict:
     sp = np.asarray(Sp, float)
     return {
         "parameters": dict(mu=mu, gamma=gamma, amplitude=amplitude),
@@ -161,7 +163,7 @@ def force_report(Sp, mu, gamma, amplitude):
     }
 
 
-def relaxation_report(mu, gamma, n, L, sliding_friction=0.0):
+def relaxation_report(mu: float, gamma: float, n: int, L: list[float], sliding_friction: float = 0.0) -> dict:
     lam = relaxation_eigenvalues(mu, gamma, n, sliding_friction=sliding_friction)
     s = np.linspace(0, 1, 11)
     modes = [relaxation_mode(mu, gamma, k + 1, sliding_friction=sliding_friction) for k in range(n)]
@@ -186,7 +188,7 @@ def _c(z):
     return [float(np.real(z)), float(np.imag(z))]
 
 
-def hopf_report(args):
+def hopf_report(args: argparse.Namespace) -> dict:
     if not 1 <= args.modes <= 50:
         raise ValueError(f"--modes must be an integer in [1, 50], got {args.modes}")
     motor = dict(duty_ratio=args.duty_ratio, force_ratio=args.force_ratio, binding_time=args.binding_time,
@@ -234,7 +236,7 @@ def _print_hopf(rep):
     print(_table(["Re lambda", "Im lambda"], [(_g(a), _g(b)) for a, b in rep["spectrum_at_onset"]]))
 
 
-def swimmer_report(args):
+def swimmer_report(args: argparse.Namespace) -> dict:
     sw = swimming(args.Sp, args.mu, args.gamma, args.amplitude, args.wavenumber, head_radius=args.head_radius,
                   drag_ratio=args.drag_ratio, head_aspect=args.head_aspect, viscosity=args.viscosity)
     s = np.linspace(0, 1, args.points)
@@ -267,7 +269,7 @@ def _print_swimmer(rep):
     print(_table(["s", "|y~|", "|theta~|", "|Delta~/a|"], rows))
 
 
-def summary_report():
+def summary_report() -> dict:
     d = PAPER_DEFAULT
     force = force_report([1, 2, 4, 8], d["mu"], d["gamma"], d["amplitude"])
     rel = relaxation_report(d["mu"], d["gamma"], 3, [1, 10, 100])
@@ -327,7 +329,7 @@ def _check_points(points):
         raise ValueError(f"--points must be an integer in [2, {POINTS_MAX}], got {points}")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     cmd = args.linear_command
     if cmd is None:
         rep = summary_report()
