@@ -2,7 +2,10 @@
 
 Exact eigen-solutions of ``zeta_perp theta_t = -E theta_ssss + a^2 k theta_ss`` with the
 pinned/clamped base, the basal spring and the free tip; the yardstick the nonlinear
-simulator is validated against.  All quantities are dimensionless (see ``linear/PHYSICS.md``).
+simulator is validated against.  Also: visco-elastic (Kelvin–Voigt) cross-links
+(``relaxation_rates(..., sliding_friction=xi)``) and the Hopf onset of the bundle driven by
+sliding-controlled dynein motors (``hopf``, ``motor_spectrum``).  All quantities are
+dimensionless (see ``linear/PHYSICS.md``).
 """
 from ._actuation import PAPER_AMPLITUDE, ActuationSolution, actuation, propulsive_force
 

@@ -11,11 +11,13 @@ Chebyshev–Lobatto points of ``[0, 1]``: ``w = theta''``, the antisymmetric mot
 ``n(s) = -theta'' + F = -lambda int_s^1 y``, ``y = int_0^s theta`` (``y_t = n'``,
 ``n'(0) = 0``, ``n(1) = 0``).  Only integration operators appear, so the pencil stays well
 conditioned (a fourth-order differentiation matrix would grow like ``N^8``).  With
-``F = (mu + xi lambda) Delta^ - mu_a dn``, ``Delta^ = Delta^0 + theta``:
+``F = (mu + xi lambda) Delta^ - f_a``, ``Delta^ = Delta^0 + theta``, with the active force
+``f_a = mu_a dn`` as the motor unknown (``dn`` itself is ``O(c/tau)`` small: in units of
+force the pencil stays balanced when ``mu_a`` is large):
 
 .. math::
-    w - (\mu + \xi\lambda)(\hat\Delta_0 + Tw) + \mu_a\,dn - \lambda\,Y T w = 0,\qquad
-    (\tau\lambda + b)\,dn = \kappa\lambda(\hat\Delta_0 + Tw),\qquad
+    w - (\mu + \xi\lambda)(\hat\Delta_0 + Tw) + f_a - \lambda\,Y T w = 0,\qquad
+    (\tau\lambda + b)\,f_a = \mu_a\kappa\lambda(\hat\Delta_0 + Tw),\qquad
     (1-\gamma)\mu\hat\Delta_0 + \gamma\int_0^1 F = 0,
 
 ``Y f = int_s^1 int_0^{s'} f``, linear in ``lambda``: a generalised eigenproblem
@@ -103,12 +105,12 @@ def spectrum(N: int, mu: float, gamma: float, friction: float = 0.0, activity: f
     B[iw, iw] = friction * g.T + g.YT
     B[iw, ib] = friction * one
     if motors:
-        idn = slice(n, 2 * n)
-        A[iw, idn] = activity * np.eye(n)
+        idn = slice(n, 2 * n)                    # f_a = mu_a dn
+        A[iw, idn] = np.eye(n)
         A[idn, idn] = rate * np.eye(n)
-        B[idn, iw] = kappa * g.T
+        B[idn, iw] = activity * kappa * g.T
         B[idn, idn] = -binding_time * np.eye(n)
-        B[idn, ib] = kappa * one
+        B[idn, ib] = activity * kappa * one
     weights = g.J[-1]
     if gamma == 0.0 or (mu == 0.0 and friction == 0.0 and not motors):
         # Delta0 = 0; or nothing acts on the sliding at all (F = 0), so Delta0 is idle
@@ -120,7 +122,7 @@ def spectrum(N: int, mu: float, gamma: float, friction: float = 0.0, activity: f
         B[ib, iw] = -gamma * friction * (weights @ g.T)
         B[ib, ib] = -gamma * friction
         if motors:
-            A[ib, idn] = -gamma * activity * weights
+            A[ib, idn] = -gamma * weights
     if vectors:
         lam, V = scipy.linalg.eig(A, B)
     else:
@@ -134,5 +136,5 @@ def spectrum(N: int, mu: float, gamma: float, friction: float = 0.0, activity: f
         return Spectrum(lam, empty, empty, np.zeros(lam.size), g.s)
     V = V[:, finite][:, order]
     theta = (g.T @ V[iw]).T
-    dn = V[n:2 * n].T if motors else np.zeros_like(theta)
+    dn = V[n:2 * n].T / activity if motors else np.zeros_like(theta)
     return Spectrum(lam, theta, dn, V[ib], g.s)

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from . import _basis, _collocation, _effective, _quadrature
 from .checks import check_arclength, check_gamma, check_positive_int, check_scalar
 
-__all__ = ["ACTIVITY_SCAN", "DEGREE_MAX", "FORCE_RATIO_MAX", "HOPF_MU_MAX", "MOTOR_RATE_MAX", "SCAN_DEGREE", "TIME_MAX",
+__all__ = ["ACTIVITY_SCAN", "DEGREE_MAX", "FORCE_RATIO_MAX", "HOPF_MU_MAX", "MOTOR_RATE_MAX", "MOTOR_RATE_MIN", "SCAN_DEGREE", "TIME_MAX",
            "HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "hopf", "motor_spectrum",
            "motor_stiffness", "quiescent_fraction"]
 
@@ -42,6 +42,10 @@ FORCE_RATIO_MAX = 100.0
 #: largest motor rate b/tau (per T) the solver resolves: the onset frequency is of that
 #: order, and the bending wavenumber (omega)^(1/4) and the collocation size grow with it
 MOTOR_RATE_MAX = 1e8
+#: smallest motor rate b/tau (per T): slower motors oscillate below omega_max ~ b/tau, so
+#: slowly against the bending rates that a whole-spectrum eigensolver loses the digits of
+#: the growth rate (the independent check holds 3e-10 at b/tau = 0.07)
+MOTOR_RATE_MIN = 0.05
 #: largest binding_time and sliding_time (units T)
 TIME_MAX = 1e6
 #: largest mu for the motor problem: the onset needs mu_a >= mu tau / (2 n0 c (K - b)) and
@@ -121,10 +125,11 @@ def _motors(duty_ratio: float, force_ratio: float, binding_time: float, sliding_
     tau = check_scalar(binding_time, "binding_time (tau, units T)", low=0.0, high=TIME_MAX, low_open=True)
     c = check_scalar(sliding_time, "sliding_time (c, units T)", low=0.0, high=TIME_MAX)
     m = _Motors(eta, fstar, tau, c)
-    if m.b / tau > MOTOR_RATE_MAX:
-        raise ValueError(f"binding_time (tau, units T) must be >= {m.b / MOTOR_RATE_MAX:.6g} for "
-                         f"duty_ratio {eta:g} and force_ratio {fstar:g} (motor rate (eta + (1 - eta) "
-                         f"e^f*)/tau <= {MOTOR_RATE_MAX:g} per T), got {tau:g}")
+    if not MOTOR_RATE_MIN <= m.b / tau <= MOTOR_RATE_MAX:
+        raise ValueError(f"binding_time (tau, units T) must be in [{m.b / MOTOR_RATE_MAX:.6g}, "
+                         f"{m.b / MOTOR_RATE_MIN:.6g}] for duty_ratio {eta:g} and force_ratio {fstar:g} "
+                         f"(motor rate (eta + (1 - eta) e^f*)/tau in [{MOTOR_RATE_MIN:g}, "
+                         f"{MOTOR_RATE_MAX:g}] per T), got {tau:g}")
     return m
 
 

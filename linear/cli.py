@@ -112,7 +112,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     h.add_argument("--duty-ratio", type=float, default=0.1, help="eta in (0, 1) (default %(default)g)")
     h.add_argument("--force-ratio", type=float, default=2.0,
                    help="load sensitivity f* = f0/fc in [0, 100] (default %(default)g)")
-    h.add_argument("--binding-time", type=float, default=1e-3, help="tau in (0, 1e6], units T (default %(default)g)")
+    h.add_argument("--binding-time", type=float, default=1e-3, help="tau in (0, 1e6], units T, with (eta + (1 - eta) e^f*)/tau in [0.05, 1e8] (default %(default)g)")
     h.add_argument("--sliding-time", type=float, default=1e-3,
                    help="c = a/(v0 T) in [0, 1e6], units T (default %(default)g)")
     h.add_argument("--bending-only", action="store_true",

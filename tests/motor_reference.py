@@ -192,21 +192,30 @@ def pencil(N, mu, gamma, activity=0.0, eta=0.1, f=2.0, tau=1e-3, c=1e-3, xi_kv=0
 
 
 def _balanced(A, B):
-    # balance the rows: the boundary rows scale like mu and N^4
-    s = np.maximum(np.max(np.abs(A), axis=1), np.max(np.abs(B), axis=1))
-    s[s == 0] = 1
-    return A / s[:, None], B / s[:, None]
+    """Equilibrate rows and columns (the boundary rows scale like mu and N^4, the motor
+    unknowns like c/tau): ``(A', B', dc)`` with ``z = dc * z'``; the eigenvalues are unchanged."""
+    dc = np.ones(A.shape[1])
+    for _ in range(3):
+        s = np.maximum(np.max(np.abs(A), axis=1), np.max(np.abs(B), axis=1))
+        s[s == 0] = 1
+        A, B = A / s[:, None], B / s[:, None]
+        col = np.maximum(np.max(np.abs(A), axis=0), np.max(np.abs(B), axis=0))
+        col[col == 0] = 1
+        A, B = A / col[None, :], B / col[None, :]
+        dc = dc / col
+    return A, B, dc
 
 
 def spectrum(N, mu, gamma, activity=0.0, eta=0.1, f=2.0, tau=1e-3, c=1e-3, xi_kv=0.0, full=False,
              vectors=False):
     """Finite eigenvalues sorted by decreasing real part (and the eigenvectors if ``vectors``)."""
-    A, B = _balanced(*pencil(N, mu, gamma, activity, eta, f, tau, c, xi_kv, full))
+    A, B, dc = _balanced(*pencil(N, mu, gamma, activity, eta, f, tau, c, xi_kv, full))
     if not vectors:
         w = scipy.linalg.eig(A, B, right=False)
         w = w[np.isfinite(w)]
         return w[np.argsort(-w.real, kind="stable")]
     w, V = scipy.linalg.eig(A, B)
+    V = dc[:, None] * V
     keep = np.isfinite(w)
     w, V = w[keep], V[:, keep]
     order = np.argsort(-w.real, kind="stable")
