@@ -191,7 +191,7 @@ class _Determinant:
         self.mu, self.gamma, self.motors = mu, gamma, motors
         mu_eff = self.mu_eff(activity, lam)
         self.kind, self.rho_a, self.rho_b = _layout(mu_eff, -lam)
-        M, _ = self.matrix(activity, lam)
+        M, _ = self._system(mu_eff, -lam, self.rho_a, self.rho_b)
         self.scale = np.max(np.abs(M[0]), axis=1)
 
     def mu_eff(self, activity: float, lam: complex) -> complex:
@@ -204,15 +204,15 @@ class _Determinant:
             return rb, rs
         return rs, rb
 
-    def matrix(self, activity: float, lam: complex) -> tuple[np.ndarray, _basis.Ends]:
-        mu_eff = self.mu_eff(activity, lam)
-        if hasattr(self, "scale"):
-            rho_a, rho_b = self._roots(mu_eff, -lam)
-        else:
-            rho_a, rho_b = self.rho_a, self.rho_b
-        M, E = _effective.effective_matrix(self.mu, self.gamma, np.array([mu_eff]), np.array([-lam]),
+    def _system(self, mu_eff: complex, q: complex, rho_a: complex,
+                rho_b: complex) -> tuple[np.ndarray, _basis.Ends]:
+        return _effective.effective_matrix(self.mu, self.gamma, np.array([mu_eff]), np.array([q]),
                                            np.array([rho_a]), np.array([rho_b]), self.kind)
-        return M, E
+
+    def matrix(self, activity: float, lam: complex) -> tuple[np.ndarray, _basis.Ends]:
+        """The 3 x 3 system at ``(mu_a, lambda)`` and the basis' boundary values."""
+        mu_eff = self.mu_eff(activity, lam)
+        return self._system(mu_eff, -lam, *self._roots(mu_eff, -lam))
 
     def __call__(self, activity: float, lam: complex) -> complex:
         M, _ = self.matrix(activity, lam)
@@ -220,7 +220,11 @@ class _Determinant:
 
     def root_in_lambda(self, activity: float, lam: complex, tol: float = 1e-14,
                        maxiter: int = 50) -> complex | None:
-        """Newton on ``lambda`` at fixed activity (``None`` if it does not converge)."""
+        """Newton on ``lambda`` at fixed activity (``None`` if it does not converge).
+
+        Converged when the step is below ``tol`` relative, or below 1e-11 and no longer
+        shrinking (the rounding floor of the determinant)."""
+        last = np.inf
         for _ in range(maxiter):
             h = 1e-7 * max(abs(lam), 1.0)
             f = self(activity, lam)
@@ -229,8 +233,10 @@ class _Determinant:
                 return None
             step = f / df
             lam = lam - step
-            if abs(step) <= tol * max(abs(lam), 1.0):
+            size = abs(step) / max(abs(lam), 1.0)
+            if size <= tol or (size <= 1e-11 and size >= 0.5 * last):
                 return lam
+            last = size
         return None
 
     def hopf_point(self, activity: float, omega: float, tol: float = 1e-14,
@@ -242,6 +248,7 @@ class _Determinant:
         """
         x = np.array([activity, omega], float)
         converged = False
+        last = np.inf
         for _ in range(maxiter):
             f = self(x[0], 1j * x[1])
             ha, hw = 1e-7 * x[0], 1e-7 * x[1]
@@ -253,9 +260,11 @@ class _Determinant:
             except np.linalg.LinAlgError:
                 break
             x = x + step
-            if np.all(np.abs(step) <= tol * np.abs(x)):
+            size = float(np.max(np.abs(step) / np.abs(x)))
+            if size <= tol or (size <= 1e-12 and size >= 0.5 * last):     # or the rounding floor
                 converged = True
                 break
+            last = size
         return float(x[0]), float(x[1]), converged
 
 
