@@ -30,33 +30,42 @@ Index 0 of every basis is ``phi_0``; the functions are returned as arrays with s
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-__all__ = ["TAYLOR_RADIUS", "Basis", "Ends", "ends", "evaluate", "kinds", "real_harmonic",
-           "roots"]
+__all__ = ["KIND_CS_CS", "KIND_CS_E", "KIND_E_E", "KIND_TAYLOR", "TAYLOR_RADIUS", "Basis", "Ends",
+           "ends", "ends_pairs", "evaluate", "evaluate_pairs", "kinds", "real_harmonic", "roots"]
 
 TAYLOR_RADIUS = 1.5   # use the power-series basis when every |r| <= this
 _SERIES_Z = 4.0       # entire functions by series for |z| <= this
 _N_SERIES = 22        # terms of those series (4**22 / 44! ~ 1e-41)
 _N_TAYLOR = 48        # Taylor terms of the fundamental solutions (1.5**48/48! ~ 1e-53)
 
-KIND_TAYLOR, KIND_CS_E, KIND_E_E = 0, 1, 2
+#: basis kinds: Taylor (both pairs small); first pair cosh/sinh (CS) or scaled exponentials (E),
+#: second pair E or (KIND_CS_CS) also CS.  ``evaluate`` puts the small root in the first pair
+#: and the big one in the second; ``evaluate_pairs`` takes the two roots in the caller's order.
+KIND_TAYLOR, KIND_CS_E, KIND_E_E, KIND_CS_CS = 0, 1, 2, 3
 
 # 1/(2n+2k)! and 1/(2n+2k+1)! for the entire functions below.
 _INV_EVEN = np.array([[1.0 / math.factorial(2 * (n + k)) for n in range(_N_SERIES)] for k in range(3)])
 _INV_ODD = np.array([[1.0 / math.factorial(2 * (n + k) + 1) for n in range(_N_SERIES)] for k in range(3)])
 
 
-def roots(mu, q):
-    """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``.
+def roots(mu: ArrayLike, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Roots ``(rho_big, rho_small)`` of ``rho^2 - mu rho - q = 0``, ``|rho_big| >= |rho_small|``.
 
-    ``rho_big = (mu + sqrt(mu^2 + 4 q))/2`` has no cancellation for ``mu >= 0`` and
-    ``Re q >= 0``; ``rho_small = -q / rho_big`` avoids the cancellation of the other sign.
+    ``rho_big = (mu + d)/2`` with the sign of ``d = +-sqrt(mu^2 + 4 q)`` that makes
+    ``Re(conj(mu) d) >= 0``: no cancellation for any complex ``mu`` (for ``mu >= 0`` the
+    principal root is always that sign).  ``rho_small = -q / rho_big`` avoids the
+    cancellation of the other sign.
     """
     mu = np.asarray(mu, dtype=complex)
     q = np.asarray(q, dtype=complex)
-    rho_big = 0.5 * (mu + np.sqrt(mu * mu + 4.0 * q))
+    d = np.sqrt(mu * mu + 4.0 * q)
+    d = np.where(mu.real * d.real + mu.imag * d.imag < 0.0, -d, d)
+    rho_big = 0.5 * (mu + d)
     rho_small = -q / rho_big
     return rho_big, rho_small
 
@@ -102,14 +111,18 @@ class Basis:
 
     fields = ("hat", "d1", "d2", "d3", "Fhat", "G")
 
-    def __init__(self, P, ns):
-        for name in self.fields:
-            setattr(self, name, np.zeros((P, 4, ns), complex))
+    def __init__(self, P: int, ns: int):
+        self.hat = np.zeros((P, 4, ns), complex)
+        self.d1 = np.zeros((P, 4, ns), complex)
+        self.d2 = np.zeros((P, 4, ns), complex)
+        self.d3 = np.zeros((P, 4, ns), complex)
+        self.Fhat = np.zeros((P, 4, ns), complex)
+        self.G = np.zeros((P, 4, ns), complex)
         self.f0 = np.zeros((P, 4), complex)
         self.base_row = np.zeros((P, 4), complex)
         self.rho_other = np.full((P, 4), np.nan, complex)   # mu - rho of the slot's pair
 
-    def assign(self, mask, other: "Basis"):
+    def assign(self, mask: np.ndarray, other: "Basis") -> None:
         for name in self.fields + ("f0", "base_row", "rho_other"):
             getattr(self, name)[mask] = getattr(other, name)
 
@@ -185,7 +198,7 @@ def _taylor(mu, q, s, out):
     for n in range(_N_TAYLOR - 4):
         a[:, :, n + 4] = (mu[:, None] * ((n + 2) * (n + 1)) * a[:, :, n + 2] + q[:, None] * a[:, :, n]) / (
             (n + 4) * (n + 3) * (n + 2) * (n + 1))
-    n = np.arange(_N_TAYLOR)
+    nn = np.arange(_N_TAYLOR)
     # Horner on s for each needed derivative/antiderivative of the series without a_0.
     ah = a.copy(); ah[:, :, 0] = 0.0
 
@@ -198,19 +211,19 @@ def _taylor(mu, q, s, out):
         return res
 
     out.hat[:] = poly(ah, 0)
-    d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * n[1:]
-    d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * n[1:]
-    d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * n[1:]
+    d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * nn[1:]
+    d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * nn[1:]
+    d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * nn[1:]
     out.d1[:] = poly(d1, 0)
     out.d2[:] = poly(d2, 0)
     out.d3[:] = poly(d3, 0)
-    out.Fhat[:] = poly(ah / (n + 1), 1)
-    out.G[:] = poly(ah / ((n + 1) * (n + 2)), 2)
+    out.Fhat[:] = poly(ah / (nn + 1), 1)
+    out.G[:] = poly(ah / ((nn + 1) * (nn + 2)), 2)
     out.f0[:] = a[:, :, 0]
     out.base_row[:] = -6.0 * a[:, :, 3] + mu[:, None] * a[:, :, 1]
 
 
-def kinds(mu, q):
+def kinds(mu: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Basis kind for each parameter point (see module docstring)."""
     rho_big, rho_small = roots(mu, q)
     r_small = np.sqrt(rho_small)
@@ -219,40 +232,63 @@ def kinds(mu, q):
     return np.where(taylor, KIND_TAYLOR, kind)
 
 
-def evaluate(mu, q, s, kind=None) -> Basis:
+def _mu_array(mu: ArrayLike) -> np.ndarray:
+    """``mu`` as a 1-D float array, or complex if it is complex (an effective stiffness)."""
+    mu = np.asarray(mu)
+    return mu.astype(complex if np.iscomplexobj(mu) else float).ravel()
+
+
+def evaluate(mu: ArrayLike, q: ArrayLike, s: ArrayLike, kind: ArrayLike | None = None) -> Basis:
     """Evaluate the basis for parameter points ``mu, q`` (1-D) at arclengths ``s`` (1-D).
 
     ``kind`` (array of KIND_*) forces the basis kind; by default it is chosen per point.
+    ``mu`` may be complex (the effective stiffness of visco-elastic or active cross-links).
     """
-    mu = np.asarray(mu, float).ravel()
+    mu = _mu_array(mu)
     q = np.asarray(q, complex).ravel()
-    s = np.asarray(s, float).ravel()
-    P = mu.size
     if kind is None:
         kind = kinds(mu, q)
-    kind = np.broadcast_to(np.asarray(kind), (P,))
     rho_big, rho_small = roots(mu, q)
-    present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E) if np.any(kind == k)]
+    return evaluate_pairs(mu, q, rho_small, rho_big, s, kind)
+
+
+def evaluate_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, s: ArrayLike, kind: ArrayLike) -> Basis:
+    """The basis with the root ``rho_a`` in slots 0-1 and ``rho_b`` in slots 2-3.
+
+    ``rho_a + rho_b = mu`` and ``rho_a rho_b = -q`` (the two roots, in the caller's order);
+    ``kind`` (KIND_*, scalar or per point) says which pair is CS and which E.  A caller that
+    scans a parameter keeps the order and the kinds continuous, so the determinant does not
+    change sign by a relabelling (CS -> E multiplies it by ``2 r e^{-r}``, > 0 for real r).
+    """
+    mu = _mu_array(mu)
+    q = np.asarray(q, complex).ravel()
+    rho_a = np.asarray(rho_a, complex).ravel()
+    rho_b = np.asarray(rho_b, complex).ravel()
+    s = np.asarray(s, float).ravel()
+    P = mu.size
+    kind = np.broadcast_to(np.asarray(kind), (P,))
+    present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E, KIND_CS_CS) if np.any(kind == k)]
     if len(present) == 1:                       # common case: no gather/scatter copies
         out = Basis(P, s.size)
-        _fill(present[0], mu, q, rho_big, rho_small, s, out)
+        _fill(present[0], mu, q, rho_a, rho_b, s, out)
         return out
     out = Basis(P, s.size)
     for k in present:
         m = np.flatnonzero(kind == k)           # integer scatter is much faster than a mask
         part = Basis(m.size, s.size)
-        _fill(k, mu[m], q[m], rho_big[m], rho_small[m], s, part)
+        _fill(k, mu[m], q[m], rho_a[m], rho_b[m], s, part)
         out.assign(m, part)
     return out
 
 
-def _fill(kind, mu, q, rho_big, rho_small, s, out):
+def _fill(kind, mu, q, rho_a, rho_b, s, out):
     if kind == KIND_TAYLOR:
         _taylor(mu, q, s, out)
-    else:
-        small_pair = _pair_cs if kind == KIND_CS_E else _pair_e
-        small_pair(rho_small, rho_big, s, out, 0)
-        _pair_e(rho_big, rho_small, s, out, 2)
+        return
+    first = _pair_e if kind == KIND_E_E else _pair_cs
+    second = _pair_cs if kind == KIND_CS_CS else _pair_e
+    first(rho_a, rho_b, s, out, 0)
+    second(rho_b, rho_a, s, out, 2)
 
 
 class Ends:
@@ -265,15 +301,15 @@ class Ends:
 
     fields = ("f0", "base_row", "rho_other", "slope0", "hat1", "slope1", "curv1", "Fhat1", "G1")
 
-    def __init__(self, **arrays):
-        for name in self.fields:
-            setattr(self, name, arrays[name])
+    def __init__(self, *, f0: np.ndarray, base_row: np.ndarray, rho_other: np.ndarray, slope0: np.ndarray,
+                 hat1: np.ndarray, slope1: np.ndarray, curv1: np.ndarray, Fhat1: np.ndarray, G1: np.ndarray):
+        self.f0, self.base_row, self.rho_other, self.slope0 = f0, base_row, rho_other, slope0
+        self.hat1, self.slope1, self.curv1, self.Fhat1, self.G1 = hat1, slope1, curv1, Fhat1, G1
 
-    def take(self, idx):
+    def take(self, idx: np.ndarray) -> Ends:
         return Ends(**{name: getattr(self, name)[idx] for name in self.fields})
 
-
-    def broadcast(self, shape, full_shape):
+    def broadcast(self, shape: tuple[int, ...], full_shape: tuple[int, ...]) -> Ends:
         """Fields for points laid out in ``shape``, broadcast to ``full_shape`` and flattened.
 
         The basis depends on ``(mu, q)`` only, not on ``gamma``: a grid over ``gamma`` is
@@ -286,17 +322,23 @@ class Ends:
         return Ends(**{name: expand(getattr(self, name)) for name in self.fields})
 
 
-def ends(mu, q, kind=None) -> Ends:
-    """Boundary values for parameter points ``mu, q`` (1-D)."""
-    mu = np.asarray(mu, float).ravel()
-    q = np.asarray(q, complex).ravel()
-    B = evaluate(mu, q, [0.0, 1.0], kind)
+def _ends_of(B: Basis) -> Ends:
     return Ends(f0=B.f0, base_row=B.base_row, rho_other=B.rho_other, slope0=B.d1[:, :, 0],
                 hat1=B.hat[:, :, 1], slope1=B.d1[:, :, 1], curv1=B.d2[:, :, 1],
                 Fhat1=B.Fhat[:, :, 1], G1=B.G[:, :, 1])
 
 
-def real_harmonic(amp_fn, s, t):
+def ends(mu: ArrayLike, q: ArrayLike, kind: ArrayLike | None = None) -> Ends:
+    """Boundary values for parameter points ``mu, q`` (1-D)."""
+    return _ends_of(evaluate(_mu_array(mu), np.asarray(q, complex).ravel(), [0.0, 1.0], kind))
+
+
+def ends_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, kind: ArrayLike) -> Ends:
+    """Boundary values of :func:`evaluate_pairs`."""
+    return _ends_of(evaluate_pairs(mu, q, rho_a, rho_b, [0.0, 1.0], kind))
+
+
+def real_harmonic(amp_fn: Callable[[np.ndarray], np.ndarray], s: ArrayLike, t: ArrayLike) -> np.ndarray:
     """``Re{amp_fn(s) e^{-i t}}`` on broadcast ``s``, ``t``; the complex amplitude is
     evaluated once per distinct ``s``."""
     s_b, t_b = np.broadcast_arrays(np.asarray(s, float), np.asarray(t, float))
