@@ -3,9 +3,11 @@
 The user API is exported here; the layers below it are modules of their own, each
 importing only from the ones before it:
 
-    parameters, terms  ->  model (+ newton)  ->  solvers (+ _ndf, _chain_ndf)  ->  scenes,
-    analysis  ->  observers, stops, h5md (trackers and writers)  ->  simulation (the
-    driver: one run, one periodic orbit)  ->  batch (many problems per call)  ->
+    parameters, terms  ->  _layout (a model packed into p), _assembly (its right-hand
+    side and Newton operator, once)  ->  model  ->  _executors (the BDF loop of _ndf,
+    compiled or interpreted), solvers, odesolvers  ->  scenes, analysis  ->  observers,
+    stops, h5md (trackers and writers)  ->  simulation (the driver: one run, one
+    periodic orbit)  ->  _grouploop, _lockstep, batch (many problems per call)  ->
     estimate (simulate, find_periodic: with error bars, whose coarse levels are a
     batch), restarting, scenefile, plotting, cli
 
@@ -25,7 +27,6 @@ _EXPORTS = {
     "Relaxation": "scenes",
     "Probe": "scenes",
     "TransverseDrive": "scenes",
-    "LinearTransverse": "transverse",
     "segment_midpoints": "scenes",
     "simulate": "estimate",
     "find_periodic": "estimate",

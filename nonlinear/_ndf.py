@@ -6,10 +6,11 @@ the NDF/BDF quasi-constant step formulas with the kappa of the NDFs) ported to n
 step for step: the same backward-difference array D, the same error constants,
 Newton iteration (at most 4 iterations, convergence-rate test), step rejection,
 order selection from the error estimates of orders k - 1, k, k + 1 and dense output
-by the interpolating polynomial of the differences.
+by the interpolating polynomial of the differences. scipy's licence (below) covers the
+ported parts.
 
-A problem is three numba functions (module-level, ``cache=True``, taking arrays, no
-closures over run parameters):
+A problem is three functions (module-level, taking arrays, no closures over run
+parameters):
 
     rhs(t, y, p) -> ydot (n,)
     factor(t, y, c, p) -> (fac, info)     # factorise I - c J(t, y); info != 0: singular
@@ -18,18 +19,53 @@ closures over run parameters):
 ``p`` is a float64 array of the problem's parameters; ``fac`` any tuple of arrays.
 :func:`specialise` compiles the generic loop for one problem: the kernels become the
 globals RHS, FACTOR, SOLVE of a copy of :func:`_bdf_start` / :func:`_bdf_advance`,
-named after the problem and a hash of the kernels' source, cached like every kernel.
+named after the problem and a hash of the kernels' source (:func:`source_digest`, which
+follows every function they call), cached like every kernel.
 (Passing the kernels as dispatcher *arguments* is the textbook numba way, but a
 dispatcher value that lives across basic blocks is lowered as a process address, and
 numba then refuses to cache the caller: "uses dynamic globals", i.e. a recompile of
-~1 min in every process.)  As everywhere in numba, the cache does not see edits of
-callees in other files (kernels.py): a released install has fresh files anyway.
+~1 min in every process.)  :func:`interpreted` gives the same loop run by the Python
+interpreter over plain Python problem functions (ChainBDF), every O(n) piece of a step
+still a compiled kernel: the same algorithm step for step.
 
 The integrator state lives in arrays owned by the caller (``st``, ``cnt``, ``D``,
 ``yj``), so Python is touched once per call of :func:`_bdf_advance` (its specialisation), which runs until
 t_stop, until its history buffer (dense output of every step) is full, or until a
 failure; states at requested times (``t_eval``) are filled on the way.
 """
+# The BDF formulas, constants and step control are ported from SciPy
+# (scipy/integrate/_ivp/bdf.py, SciPy 1.17), distributed under this licence:
+#
+# Copyright (c) 2001-2002 Enthought, Inc. 2003, SciPy Developers.
+# All rights reserved.
+#
+# Redistribution and use in source and binary forms, with or without
+# modification, are permitted provided that the following conditions
+# are met:
+#
+# 1. Redistributions of source code must retain the above copyright
+#    notice, this list of conditions and the following disclaimer.
+#
+# 2. Redistributions in binary form must reproduce the above
+#    copyright notice, this list of conditions and the following
+#    disclaimer in the documentation and/or other materials provided
+#    with the distribution.
+#
+# 3. Neither the name of the copyright holder nor the names of its
+#    contributors may be used to endorse or promote products derived
+#    from this software without specific prior written permission.
+#
+# THIS SOFTWARE IS PROVIDED BY THE COPYRIGHT HOLDERS AND CONTRIBUTORS
+# "AS IS" AND ANY EXPRESS OR IMPLIED WARRANTIES, INCLUDING, BUT NOT
+# LIMITED TO, THE IMPLIED WARRANTIES OF MERCHANTABILITY AND FITNESS FOR
+# A PARTICULAR PURPOSE ARE DISCLAIMED. IN NO EVENT SHALL THE COPYRIGHT
+# OWNER OR CONTRIBUTORS BE LIABLE FOR ANY DIRECT, INDIRECT, INCIDENTAL,
+# SPECIAL, EXEMPLARY, OR CONSEQUENTIAL DAMAGES (INCLUDING, BUT NOT
+# LIMITED TO, PROCUREMENT OF SUBSTITUTE GOODS OR SERVICES; LOSS OF USE,
+# DATA, OR PROFITS; OR BUSINESS INTERRUPTION) HOWEVER CAUSED AND ON ANY
+# THEORY OF LIABILITY, WHETHER IN CONTRACT, STRICT LIABILITY, OR TORT
+# (INCLUDING NEGLIGENCE OR OTHERWISE) ARISING IN ANY WAY OUT OF THE USE
+# OF THIS SOFTWARE, EVEN IF ADVISED OF THE POSSIBILITY OF SUCH DAMAGE.
 import hashlib
 import inspect
 import types
@@ -40,8 +76,9 @@ from ._jit import njit
 
 __all__ = ["CNT_KEVAL", "CNT_NFEV", "CNT_NJEV", "CNT_NLU", "CNT_REJECT", "CNT_SIZE", "CNT_STATUS",
            "CNT_STEPS", "FINISHED", "MAX_ORDER", "MAX_STEPS", "MESSAGES", "RUNNING", "ST_SIZE",
-           "ST_REFRESH", "ST_T", "band_factor", "band_solve", "dense_eval", "history_eval", "interpreted",
-           "specialise", "specialise_kernels"]
+           "ST_REFRESH", "ST_T", "band_factor", "band_solve", "compile_family", "copy_function",
+           "dense_eval", "history_eval", "interpreted", "source_digest", "specialise",
+           "specialise_kernels"]
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -534,33 +571,111 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
 # placeholders: each specialisation binds the problem's kernels to these names
 RHS = FACTOR = SOLVE = None
 
+#: modules whose functions a digest does not follow (libraries, not our kernels)
+_LIBRARIES = ("numpy", "numba", "llvmlite", "scipy", "math", "cmath", "builtins")
+_SOURCE: dict = {}                      # id(function) -> (function, sha1 of its own source)
 
-def _digest(funcs, depends=()):
-    """sha1 of the functions' source (bytecode when there is none, e.g. a zipped install)
-    and of the modules they call into."""
+
+def _own_source(f) -> bytes:
+    hit = _SOURCE.get(id(f))
+    if hit is None or hit[0] is not f:
+        try:
+            text = inspect.getsource(f).encode()
+        except (OSError, TypeError):     # no source (e.g. a zipped install): the bytecode
+            text = f.__code__.co_code + repr(f.__code__.co_consts).encode()
+        hit = _SOURCE[id(f)] = (f, hashlib.sha1(text).digest())
+    return hit[1]
+
+
+def _names(code) -> set:
+    """The global and attribute names a code object (and its nested ones) uses."""
+    out = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            out |= _names(c)
+    return out
+
+
+def _library(obj) -> bool:
+    mod = getattr(obj, "__module__", None) or getattr(obj, "__name__", "")
+    return str(mod).split(".")[0] in _LIBRARIES
+
+
+def _follow(name, value, names, digest, seen):
+    if hasattr(value, "py_func") or isinstance(value, types.FunctionType):
+        if not _library(value):
+            _walk(value, digest, seen)
+    elif isinstance(value, types.ModuleType):
+        if not _library(value) and id(value) not in seen:
+            seen.add(id(value))
+            for attr in sorted(names):
+                if attr in vars(value):
+                    _follow(attr, vars(value)[attr], set(), digest, seen)
+    elif isinstance(value, (bool, int, float, str, tuple)):
+        digest.update(f"{name}={value!r};".encode())
+    elif isinstance(value, np.ndarray):
+        digest.update(name.encode() + hashlib.sha1(value.tobytes()).digest())
+
+
+def _walk(f, digest, seen):
+    f = getattr(f, "py_func", f)
+    if id(f) in seen:
+        return
+    seen.add(id(f))
+    digest.update(f.__qualname__.encode() + _own_source(f))
+    if f.__defaults__:
+        digest.update(repr(f.__defaults__).encode())
+    names = _names(f.__code__)
+    g = f.__globals__
+    for name in sorted(names):
+        if name in g:
+            _follow(name, g[name], names, digest, seen)
+
+
+def source_digest(funcs) -> str:
+    """10 hex digits of sha1 over the functions' source and everything they reach: the
+    functions and numba dispatchers they name as globals (through module attributes too,
+    ``module.kernel``), followed recursively, and the constants they read. It names a
+    specialisation: numba's on-disk cache checks only the file of the function it
+    compiles, so a callee edited in another file must change the caller's name, or the
+    cache would keep the stale callee compiled into it."""
     digest = hashlib.sha1()
+    seen: set = set()
     for f in funcs:
-        f = getattr(f, "py_func", f)
-        try:
-            digest.update(inspect.getsource(f).encode())
-        except (OSError, TypeError):
-            digest.update(f.__code__.co_code)
-    for mod in depends:
-        try:
-            digest.update(inspect.getsource(mod).encode())
-        except (OSError, TypeError):
-            digest.update(repr(sorted(vars(mod))).encode())
+        _walk(f, digest, seen)
     return digest.hexdigest()[:10]
 
 
-def _compile(f, scope, tag):
-    g = types.FunctionType(f.__code__, scope, f"{f.__name__}_{tag}", f.__defaults__)
+def copy_function(f, scope: dict, name: str | None = None):
+    """A copy of the plain function ``f`` whose globals are ``scope`` (the trick that binds
+    a problem's kernels into a template: they are globals, never arguments)."""
+    g = types.FunctionType(f.__code__, scope, name or f.__name__, f.__defaults__)
     g.__qualname__ = g.__name__
     g.__doc__ = f.__doc__
-    return njit(cache=True)(g)
+    return g
 
 
-def specialise(name, rhs, factor, solve, depends=()):
+def compile_family(name: str, funcs, scope: dict, compiled: bool = True,
+                   inline: bool = False) -> dict:
+    """{function name: copy} of plain functions that call each other (and the kernels of
+    ``scope``) by name, all bound in ``scope``: compiled (numba, cached, each named
+    ``<function>_<name>_<digest of the family>``; ``inline``: inlined into their compiled
+    callers, never compiled on their own unless Python calls them) or, ``compiled``
+    False, plain Python copies (an interpreted problem calling the same kernels)."""
+    copies = {f.__name__: copy_function(f, scope) for f in funcs}
+    scope.update(copies)
+    if not compiled:
+        return copies
+    tag = f"{name}_{source_digest(copies.values())}"
+    out = {}
+    for key, g in copies.items():
+        g.__name__ = g.__qualname__ = f"{key}_{tag}"
+        out[key] = njit(cache=True, inline="always")(g) if inline else njit(cache=True)(g)
+    scope.update(out)
+    return out
+
+
+def specialise(name, rhs, factor, solve):
     """(start, advance): :func:`_bdf_start` and :func:`_bdf_advance` compiled for the
     problem kernels rhs, factor, solve (numba dispatchers), cached on disk.
 
@@ -568,46 +683,30 @@ def specialise(name, rhs, factor, solve, depends=()):
     advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
             hist_t, hist_h, hist_order, hist_D)
 
-    Their names carry a hash of the kernels' source and of the ``depends`` modules,
-    so an edited kernel (or callee) gives a new cache entry, never a stale one.
+    Their names carry :func:`source_digest` of the kernels (and of all they call), so an
+    edited kernel or callee gives a new cache entry, never a stale one.
     """
-    tag = f"{name}_{_digest((rhs, factor, solve), depends)}"
+    tag = f"{name}_{source_digest((rhs, factor, solve, _bdf_start, _bdf_advance))}"
     scope = dict(globals(), RHS=rhs, FACTOR=factor, SOLVE=solve)
-    return tuple(_compile(f, scope, tag) for f in (_bdf_start, _bdf_advance))
-
-
-def specialise_kernels(name, rhs, factor, solve, depends=(), helpers=()):
-    """(rhs, factor, solve, start, advance) from plain Python problem functions.
-
-    The three kernels are compiled too, named (like start and advance) by the hash of
-    their source and of the modules in ``depends`` (those whose kernels they call):
-    numba's per-file cache checks only the caller's own file, so a kernel calling a
-    kernel of another module would otherwise keep a stale compiled callee after that
-    module changed. ``factor`` may call ``rhs`` by its global name; ``helpers`` are plain
-    functions they call by name, compiled with them (so no dispatcher of theirs exists
-    before a problem is specialised).
-    """
-    depends = tuple(depends) + tuple(helpers)     # their source names the kernels too
-    tag = f"{name}_{_digest((rhs, factor, solve), depends)}"
-    scope = dict(rhs.__globals__)
-    for f in helpers:
-        scope[f.__name__] = _compile(f, scope, tag)
     out = []
-    for f in (rhs, factor, solve):
-        out.append(_compile(f, scope, tag))
-        scope[f.__name__] = out[-1]      # the compiled copies call each other
-    return tuple(out) + specialise(name, *out, depends=depends)
+    for f in (_bdf_start, _bdf_advance):
+        out.append(njit(cache=True)(copy_function(f, scope, f"{f.__name__}_{tag}")))
+    return tuple(out)
+
+
+def specialise_kernels(name, rhs, factor, solve, scope: dict):
+    """(rhs, factor, solve, start, advance) from plain Python problem functions that call
+    the kernels of ``scope`` by name: the three compiled as a family
+    (:func:`compile_family`, inlined into the loop: they are only glue), the loop for
+    them (:func:`specialise`)."""
+    fam = compile_family(name, (rhs, factor, solve), scope, inline=True)
+    kernels = (fam[rhs.__name__], fam[factor.__name__], fam[solve.__name__])
+    return kernels + specialise(name, *kernels)
 
 
 def interpreted(rhs, factor, solve):
     """(start, advance) as :func:`specialise` gives, but run by the Python interpreter
-    with plain Python problem functions: any problem whose kernels cannot be compiled
-    (e.g. a model with a term that has no compiled kernel) gets the same algorithm, step
-    for step; every O(n) piece of the loop is still a compiled kernel."""
+    with plain Python problem functions: the same algorithm, step for step; every O(n)
+    piece of the loop is still a compiled kernel."""
     scope = dict(globals(), RHS=rhs, FACTOR=factor, SOLVE=solve)
-    out = []
-    for f in (_bdf_start, _bdf_advance):
-        g = types.FunctionType(f.__code__, scope, f.__name__, f.__defaults__)
-        g.__doc__ = f.__doc__
-        out.append(g)
-    return tuple(out)
+    return tuple(copy_function(f, scope) for f in (_bdf_start, _bdf_advance))

@@ -7,8 +7,8 @@ of scenes (either may be a single one, used for every problem) and return one
 :func:`.simulation.find_periodic` give one at a time.
 
 How: the compiled BDF (:mod:`._ndf`) takes a problem's parameters as an array p
-(:func:`._chain_ndf.chain_parameters`), so problems of the same *structure* (the same
-compiled adapter and the same N; actuation and relaxation share one) are stacked and
+(:meth:`.model.Model.packed`), so problems of the same *structure* (the same
+compiled program and state and parameter sizes; every scene shares one) are stacked and
 integrated by one compiled loop over the stack (:func:`_group_run`, specialised to the
 adapter's start/advance kernels and cached like them): Python runs once per group, not
 once per step, frame or problem.  :func:`find_periodic_batch` runs the shooting of every
@@ -31,19 +31,16 @@ anything runs, with a one-line error naming the problem and the field.
 """
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import threading
 import time
-import types
 import warnings
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 
-from . import _chain_ndf, _ndf
+from . import _executors, _ndf
 from ._jit import njit
 from .observers import FRAME_FIELDS
 from .parameters import BundleParameters, brief
@@ -56,7 +53,7 @@ from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_warmup,
                          check_real, default_warmup, find_periodic, frame_schedule, observe,
                          scene_grid, shoot, simulate, tighter_tolerances)
-from .solvers import SolverStats, StiffIntegrator
+from .solvers import SolverStats, StiffIntegrator, compiled_coverage
 from .stops import RunStatus, SignalStop
 from .units import ParameterWarning, warn_parameters
 
@@ -64,7 +61,7 @@ __all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "companion_runs
            "find_periodic_batch", "integrate_batch", "periodic_companions",
            "simulate_batch", "simulate_companions"]
 
-METHOD = _chain_ndf.METHOD
+METHOD = _executors.METHOD
 #: problems shot in lock step at a time by find_periodic_batch (one thread each: a few
 #: MB of address space apiece, which a sweep's memory limit counts)
 MAX_LOCKSTEP = 64
@@ -92,8 +89,7 @@ def _group_run(P, T0, Y0, T1, K0, rtol, atol, max_steps, chunk, TE, YE, ST, CNT,
     for b in range(first, P.shape[0]):
         done[0] = b
         START(P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
-        if _REFRESH >= 0:            # the default Jacobian refresh, as _chain_ndf's _State
-            ST[b, _REFRESH] = 1.0
+        ST[b, _ndf.ST_REFRESH] = 1.0     # the default Jacobian refresh, as simulate's
         CNT[b, _ndf.CNT_KEVAL] = K0[b]
         while CNT[b, _ndf.CNT_STATUS] == _ndf.RUNNING:
             ADVANCE(P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
@@ -102,40 +98,29 @@ def _group_run(P, T0, Y0, T1, K0, rtol, atol, max_steps, chunk, TE, YE, ST, CNT,
 
 
 START = ADVANCE = None          # bound to an adapter's kernels in each specialisation
-#: the state's Jacobian-refresh flag (set after start, as _chain_ndf's _State), if any
-_REFRESH = getattr(_ndf, "ST_REFRESH", -1)
-
-
-def _name(f):
-    return getattr(f, "py_func", f).__name__
 
 
 @dataclass(frozen=True)
 class _Adapter:
-    """A compiled problem family: p from a model (ValueError: not covered), its kernels."""
+    """A compiled problem family: the compiled start/advance of one assembly program
+    (:meth:`._assembly.Program.compiled`), every model of it (held or free base)."""
 
     name: str
-    parameters: object
     start: object
     advance: object
 
     def loop(self):
-        """:func:`_group_run` compiled for this adapter's kernels (cached on disk; the
-        name hashes the loop's source and the kernels' names, which hash their own
-        source, so a cached loop never calls stale kernels)."""
+        """:func:`_group_run` compiled for this adapter's kernels (cached on disk, named by
+        the digest of the loop and everything it calls)."""
         if self.name not in _LOOPS:
-            text = inspect.getsource(_group_run) + _name(self.start) + _name(self.advance)
-            tag = hashlib.sha1(text.encode()).hexdigest()[:10]
+            tag = _ndf.source_digest((_group_run, self.start, self.advance))
             scope = dict(globals(), START=self.start, ADVANCE=self.advance)
-            g = types.FunctionType(_group_run.__code__, scope, f"_group_run_{self.name}_{tag}")
-            g.__qualname__ = g.__name__
-            _LOOPS[self.name] = njit(cache=True)(g)
+            _LOOPS[self.name] = njit(cache=True)(_ndf.copy_function(
+                _group_run, scope, f"_group_run_{self.name}_{tag}"))
         return _LOOPS[self.name]
 
 
 _LOOPS: dict = {}
-ADAPTERS = (_Adapter("chain", _chain_ndf.chain_parameters, _chain_ndf.chain_start,
-                     _chain_ndf.chain_advance),)
 
 
 def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
@@ -150,24 +135,22 @@ def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
 
 
 def _resolved(method, model):
-    """The method StiffIntegrator runs the model with. (Bridge: resolved_method takes
-    the model where "auto" depends on the compiled coverage, N before that.)"""
-    integ = StiffIntegrator(method)
-    try:
-        return integ.resolved_method(model)
-    except TypeError:
-        return integ.resolved_method(model.N)
+    """The method StiffIntegrator runs the model with."""
+    return StiffIntegrator(method).resolved_method(model)
 
 
 def _adapter_for(model):
-    """(adapter, p) of the first compiled adapter covering the model, or (None, reason)."""
-    reason = "no compiled adapter"
-    for ad in ADAPTERS:
-        try:
-            return ad, np.ascontiguousarray(ad.parameters(model), dtype=float)
-        except ValueError as exc:
-            reason = str(exc)
-    return None, reason
+    """(adapter, p): the compiled program of the model, or (None, reason)."""
+    try:
+        why = compiled_coverage(model)
+    except ValueError as exc:
+        return None, str(exc)
+    if why is not None:
+        return None, why
+    prog = model.program
+    start, advance = prog.compiled()[3:]
+    return _Adapter(prog.name, start, advance), np.ascontiguousarray(model.packed(),
+                                                                      dtype=float)
 
 
 @dataclass
@@ -209,7 +192,7 @@ def _chunk_for(n):
     """CompiledBDF's steps per call for n unknowns: simulate takes its steps in calls of
     this many (each call refactorises on entry), so the batch does too, to take the very
     same steps."""
-    return int(max(16, min(512, _chain_ndf.HISTORY_FLOATS // (6 * n))))
+    return _executors.chunk_steps_for(n)
 
 
 def _structures(jobs, tolerances=False):
@@ -303,7 +286,7 @@ def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
 
     models : models (:meth:`.scenes.Scene.build_model`) a compiled adapter covers
     (ValueError otherwise); y0s, t_spans, t_evals : one per model (t_eval None: the end).
-    Returns a list of dicts as :func:`._chain_ndf.integrate` (t, y (n, m), success,
+    Returns a list of dicts as :func:`._executors.integrate` (t, y (n, m), success,
     status, message, nfev, njev, nlu, steps, rejected); a failed integration has
     success False and NaN for the states it did not reach."""
     models = list(models)
@@ -324,8 +307,9 @@ def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
         if times.size and (times.min() < t0 or times.max() > t1 or np.any(np.diff(times) < 0)):
             raise ValueError(f"t_evals[{i}] must be sorted and within t_spans[{i}]")
         y0 = np.ascontiguousarray(y0, dtype=float)
-        if y0.shape != (mdl.N,):
-            raise ValueError(f"y0s[{i}] must have {mdl.N} values, got shape {y0.shape}")
+        if y0.shape != (mdl.state_size,):
+            raise ValueError(f"y0s[{i}] must have {mdl.state_size} values, got shape "
+                             f"{y0.shape}")
         jobs.append(_Job(ad, p, y0, t0, t1, times, float(rtol), float(atol)))
     _run(jobs, max_steps)
     return [dict(t=j.times, y=j.y.T, success=j.success, status=j.status, message=j.message,
@@ -457,15 +441,16 @@ def _check(i, fn, *args, **kw):
         raise ValueError(f"problem {i}: {exc}") from None
 
 
-def _initial(i, scene, params, N, initial, lengths):
+def _initial(i, scene, params, N, initial, lengths, size):
     if initial is None:
         return np.ascontiguousarray(scene_initial_state(scene, params, N, lengths), dtype=float)
     try:
         y0 = np.asarray(initial, dtype=float)
     except (TypeError, ValueError):
         y0 = np.empty(0)
-    if y0.shape != (N,) or not np.all(np.isfinite(y0)):
-        raise InputError("initial", f"problem {i}: initial must be {N} finite angles")
+    if y0.shape != (size,) or not np.all(np.isfinite(y0)):
+        what = "angles" if size == N else "state values (angles, head)"
+        raise InputError("initial", f"problem {i}: initial must be {size} finite {what}")
     return np.ascontiguousarray(y0)
 
 
@@ -566,7 +551,7 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
     sim = _Sim(i, params, scene, N)
     sim.lengths = scene_grid(scene, params, N, grid, grading)
     model = sim.model = scene_model(scene, params, N, sim.lengths)
-    y0 = _initial(i, scene, params, N, initial, sim.lengths)
+    y0 = _initial(i, scene, params, N, initial, sim.lengths, model.state_size)
     t0, t1 = scene.t_span
     sim.frames = frame_schedule((t0, t1), n_frames, frame_interval)
     if own:
@@ -589,12 +574,14 @@ def _finish(sim, observables, method=METHOD):
     at = np.searchsorted(j.times, sim.frames)
     nf = int(np.searchsorted(at, j.filled)) if not j.success else sim.frames.size
     t = sim.frames[:nf]
-    theta = j.y[at[:nf]]
+    states = j.y[at[:nf]]
+    theta = np.ascontiguousarray(states[:, :sim.N])
     status = RunStatus.COMPLETE.text() if j.success else RunStatus.FAILED.text(
         j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
+    observables = check_observables(observables, scene)     # the scene's own fields too
     data = {}
     if observables and nf:
-        rows = [observe(model, tk, th, observables) for tk, th in zip(t, theta)]
+        rows = [observe(model, tk, y, observables) for tk, y in zip(t, states)]
         data = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     stats = SolverStats(method, j.counters.get("nfev", 0), j.counters.get("njev", 0),
                         j.counters.get("nlu", 0), j.counters.get("steps", 0), j.wall,

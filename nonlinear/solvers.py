@@ -3,50 +3,53 @@
 Methods:
 
 * "CompiledBDF": the variable-order BDF (scipy's algorithm, orders 1-5) with its whole
-  stepping loop, the bundle's right-hand side and its O(N) Newton solve compiled
-  (:mod:`._ndf`, :mod:`._chain_ndf`); covers every model whose terms, base angle and base
-  motion declare a compiled form, and the free swimmer (:class:`~.model.SwimmerModel`:
-  head state, active drive, the bordered Newton operator) -- all shipped scenes.
-* "ChainBDF": the same BDF, step for step, run by the interpreter on the model's own
-  ``rhs`` and O(N) ``newton_operator``: any :class:`~.model.ModelInterface`.
-* scipy's "LSODA", "BDF", "Radau" with the dense analytic Jacobian ``model.jac``
-  (O(N^2) to form, O(N^3) to factorise; references).
+  stepping loop and the model's assembly (right-hand side, O(N) Newton solve) compiled
+  (:mod:`._ndf`, :mod:`._assembly`, :mod:`._executors`): every model whose terms' kernels
+  are numba functions and whose prescribed base declares harmonics -- all shipped scenes,
+  the free swimmer included.
+* "ChainBDF": the same BDF and the same assembly, step for step, run by the interpreter
+  (its O(N) kernels compiled): every model.
+* scipy's "LSODA", "BDF", "Radau" with the dense exact Jacobian ``model.jac``
+  (the assembly's columns; O(N^2) to form, O(N^3) to factorise; references).
 
-"auto" is CompiledBDF when the model is covered (:func:`._chain_ndf.compiled_parameters`),
-else ChainBDF. (LSODA is no default: its stiff/non-stiff switching can fall into the
-explicit Adams method on a stiff problem and crawl -- measured: mu = 1000, gamma = 0.5,
-Sp = 1, N = 20, rtol 1e-10: ~1e6 steps of 6e-8 in 13 s for 1 % of a beat.)
-validation/bench_compiled.py and bench_nonlinear.py compare them.
-
-An integrator sees only the model's :class:`~.model.ModelInterface`
-(``N``, ``rhs``, ``jac``, ``newton_operator``) and knows no physics.
+"auto" is CompiledBDF when it covers the model (:func:`compiled_coverage`), else ChainBDF
+with a one-line notice (:class:`InterpretedNotice`). (LSODA is no default: its
+stiff/non-stiff switching can fall into the explicit Adams method on a stiff problem and
+crawl -- measured: mu = 1000, gamma = 0.5, Sp = 1, N = 20, rtol 1e-10: ~1e6 steps of 6e-8
+in 13 s for 1 % of a beat.) validation/bench_compiled.py and bench_nonlinear.py compare
+them.
 
 scipy is imported only where a scipy method (or ``solve_ivp``) runs: scipy.integrate and
 scipy.optimize cost ~0.35 s of a fresh process's start, and ``simulate`` on the loop
-solvers needs neither. ``ChainBDF`` and ``CompiledBDF`` of this module are the loop
-solvers as ``scipy.integrate.OdeSolver`` subclasses (``solve_ivp(..., method=CompiledBDF,
-model=model)``), built on first access.
+solvers needs neither. :mod:`.odesolvers` has the two loop solvers as
+``scipy.integrate.OdeSolver`` classes (``solve_ivp(..., method=CompiledBDF, model=model)``).
 """
 from __future__ import annotations
 
-import functools
 import time
+import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 
-from . import _chain_ndf
+from . import _executors
+from ._executors import LoopSolver, compiled_coverage
 
-__all__ = ["ChainBDF", "CompiledBDF", "DEFAULT_METHOD", "METHODS", "SolverStats",
-           "StiffIntegrator", "blas_limit", "compiled_coverage"]
+__all__ = ["DEFAULT_METHOD", "InterpretedNotice", "METHODS", "SolverStats", "StiffIntegrator",
+           "blas_limit", "compiled_coverage"]
 
 METHODS = ("auto", "LSODA", "BDF", "Radau", "ChainBDF", "CompiledBDF")
 DEFAULT_METHOD = "auto"
 #: the loop-based solvers (Python once per call of many steps)
-_LOOP = {"ChainBDF": _chain_ndf.ChainBDF, "CompiledBDF": _chain_ndf.CompiledBDF}
+_LOOP = ("ChainBDF", "CompiledBDF")
 _NO_LIMIT = nullcontext()
+
+
+class InterpretedNotice(UserWarning):
+    """"auto" runs a model on ChainBDF (the interpreted executor): the compiled one does
+    not cover it (the message says why)."""
 
 
 def blas_limit(compiled=False):
@@ -58,39 +61,10 @@ def blas_limit(compiled=False):
     return threadpool_limits(1)
 
 
-def __getattr__(name):
-    if name in _LOOP:
-        return _ode_solver(name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-@functools.cache
-def _ode_solver(name):
-    """The loop solver ``name`` as a scipy.integrate.OdeSolver subclass (its own step(),
-    dense_output() and __init__; the base makes ``solve_ivp`` accept it)."""
-    from scipy.integrate import OdeSolver
-    loop = _LOOP[name]
-    return type(name, (loop, OdeSolver), {"__module__": __name__, "__doc__": loop.__doc__})
-
-
 def _scipy_method(name):
-    """The class solve_ivp runs for ``name``."""
-    if name in _LOOP:
-        return _ode_solver(name)
+    """The scipy class solve_ivp runs for ``name``."""
     from scipy.integrate import BDF, LSODA, Radau
     return {"LSODA": LSODA, "BDF": BDF, "Radau": Radau}[name]
-
-
-def compiled_coverage(model):
-    """None when CompiledBDF covers ``model``, else the reason (one line): every shipped
-    scene's model is covered (held bases and the free swimmer); a model with a term, base
-    angle or base motion that declares no compiled form, or a subclass overriding the
-    model's rhs/Newton operator, is not (``"auto"`` then runs it on ChainBDF)."""
-    try:
-        _chain_ndf.compiled_parameters(model)
-    except ValueError as exc:
-        return str(exc)
-    return None
 
 
 @dataclass
@@ -126,19 +100,25 @@ class StiffIntegrator:
 
     def resolved_method(self, model) -> str:
         """The method that runs ``model``: "auto" is CompiledBDF when it covers the model,
-        else ChainBDF."""
+        else ChainBDF (with an :class:`InterpretedNotice`)."""
         if self.method == "auto":
-            return "CompiledBDF" if compiled_coverage(model) is None else "ChainBDF"
+            why = compiled_coverage(model)
+            if why is None:
+                return "CompiledBDF"
+            warnings.warn(f"method 'auto' runs this model interpreted (ChainBDF): {why}",
+                          InterpretedNotice, stacklevel=3)
+            return "ChainBDF"
         return self.method
 
     def make_solver(self, model, t0, y0, t_bound):
-        """An OdeSolver stepping y' = model.rhs(t, y) from t0 to t_bound.
+        """An OdeSolver-like stepper of y' = model.rhs(t, y) from t0 to t_bound.
 
         The caller steps it (``solver.step()``) and owns the BLAS thread limit.
         """
         name = self.resolved_method(model)
         if name in _LOOP:
-            return _LOOP[name](model, t0, y0, t_bound, rtol=self.rtol, atol=self.atol)
+            return LoopSolver(model, t0, y0, t_bound, rtol=self.rtol, atol=self.atol,
+                              compiled=name == "CompiledBDF")
         cls = _scipy_method(name)
         return cls(model.rhs, t0, np.asarray(y0, float), t_bound, rtol=self.rtol,
                    atol=self.atol, jac=model.jac)
@@ -146,16 +126,17 @@ class StiffIntegrator:
     def integrate(self, model, t_span, y0, t_eval=None, dense_output=False):
         """Integrate y' = model.rhs(t, y); returns (OdeResult, SolverStats)."""
         name = self.resolved_method(model)
-        if name in _LOOP and not dense_output:
+        if name in _LOOP:
+            if dense_output:
+                return self._integrate_dense(name, model, t_span, y0, t_eval)
             return self._integrate_loop(name, model, t_span, y0, t_eval)
         from scipy.integrate import solve_ivp
         cls = _scipy_method(name)
-        kw = dict(model=model) if name in _LOOP else dict(jac=model.jac)
         t0 = time.perf_counter()
         with blas_limit():
             sol = solve_ivp(model.rhs, t_span, np.asarray(y0, float), method=cls,
                             rtol=self.rtol, atol=self.atol, t_eval=t_eval,
-                            dense_output=dense_output, **kw)
+                            dense_output=dense_output, jac=model.jac)
         wall = time.perf_counter() - t0
         if not sol.success:
             raise RuntimeError(f"{name} integration failed: {sol.message}")
@@ -164,12 +145,39 @@ class StiffIntegrator:
                             int(steps), wall, bool(sol.success), str(sol.message))
         return sol, stats
 
+    def _integrate_dense(self, name, model, t_span, y0, t_eval):
+        """integrate() with the dense solution (an OdeSolution over the loop's steps)."""
+        from scipy.integrate import OdeSolution
+        t0 = time.perf_counter()
+        compiled = name == "CompiledBDF"
+        solver = LoopSolver(model, float(t_span[0]), y0, float(t_span[1]), rtol=self.rtol,
+                            atol=self.atol, compiled=compiled)
+        ts, pieces = [solver.t], []
+        with blas_limit(compiled):
+            while solver.status == "running":
+                message = solver.step()
+                if solver.status == "failed":
+                    raise RuntimeError(f"{name} integration failed: {message}")
+                ts.append(solver.t)
+                pieces.append(solver.dense_output())
+        wall = time.perf_counter() - t0
+        sol = OdeSolution(ts, pieces)
+        t_out = np.asarray(ts) if t_eval is None else np.asarray(t_eval, float)
+        y_out = sol(t_out)
+        res = SimpleNamespace(t=t_out, y=y_out, sol=sol, success=True, status=0,
+                              message="The solver successfully reached the end of the "
+                                      "integration interval.",
+                              nfev=solver.nfev, njev=solver.njev, nlu=solver.nlu)
+        stats = SolverStats(name, solver.nfev, solver.njev, solver.nlu, solver.n_steps, wall,
+                            True, res.message)
+        return res, stats
+
     def _integrate_loop(self, name, model, t_span, y0, t_eval):
         """integrate() in one call of the BDF loop (states at t_eval)."""
         t0 = time.perf_counter()
         compiled = name == "CompiledBDF"
         with blas_limit(compiled):
-            r = _chain_ndf.integrate(model, t_span, y0, t_eval=t_eval, rtol=self.rtol,
+            r = _executors.integrate(model, t_span, y0, t_eval=t_eval, rtol=self.rtol,
                                      atol=self.atol, compiled=compiled)
         wall = time.perf_counter() - t0
         if not r["success"]:

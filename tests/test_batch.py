@@ -7,7 +7,7 @@ import pytest
 
 from counterbend.nonlinear import (Actuation, BatchResult, BundleParameters, Probe, Relaxation,
                                    find_periodic, find_periodic_batch, simulate, simulate_batch)
-from counterbend.nonlinear import _chain_ndf, batch
+from counterbend.nonlinear import _executors, batch
 from counterbend.nonlinear.simulation import InputError
 
 pytestmark = pytest.mark.filterwarnings("ignore::counterbend.nonlinear.units.ParameterWarning")
@@ -37,7 +37,7 @@ def _by_N(out):
     by = {}
     for key, idx in out.groups:
         if key[0] != "one at a time":
-            assert key[0] == "chain" and all(out[i].N == key[1] for i in idx)
+            assert key[0] == "bundle" and all(out[i].N == key[1] for i in idx)
             by.setdefault(key[1], []).extend(idx)
     return {n: sorted(v) for n, v in by.items()}
 
@@ -85,19 +85,20 @@ def test_mixed_structures_are_grouped():
     assert out[3].scene_output["converged"]
 
 
-def test_a_scene_without_batched_kernels_runs_alone():
+def test_free_swimmers_run_in_the_compiled_groups_too():
+    """The free base is a base condition of the one assembly: swimmers (with and without
+    a head) are integrated by the same compiled group loop, equal to one at a time."""
     from counterbend.nonlinear import Swimmer
-    swim = Swimmer(periods=0.05, head_radius=0.0)
+    swims = [Swimmer(periods=0.05, head_radius=0.0), Swimmer(periods=0.05, head_radius=0.1)]
     p = BundleParameters(mu=10.0, Sp=4.0)
-    out = simulate_batch(p, [swim, DRIVE], N=12, n_frames=3)
+    out = simulate_batch(p, swims + [DRIVE], N=12, n_frames=3)
     assert out.failed == []
-    assert [k for k, _ in out.groups if k[0] == "one at a time"] == [
-        ("one at a time", "the free swimmer is not batched: the chain kernels hold the base, "
-                          "its own (swim_kernels) run one problem per call")]
-    assert out[0].stats.method == "CompiledBDF"
-    one = simulate(p, swim, N=12, n_frames=3, observables=())
-    _same(out[0], one)
-    assert out[0].scene_output.keys() == one.scene_output.keys()
+    assert not [k for k, _ in out.groups if k[0] == "one at a time"]
+    for i, swim in enumerate(swims):
+        assert out[i].stats.method == "CompiledBDF"
+        one = simulate(p, swim, N=12, n_frames=3, observables=())
+        _same(out[i], one)
+        assert out[i].scene_output.keys() == one.scene_output.keys()
 
 
 def test_a_failing_member_is_reported_and_the_others_complete():
@@ -164,15 +165,13 @@ def test_integrate_batch_equals_the_single_compiled_call(monkeypatch):
     te = np.linspace(0.0, 2.0, 7)
     out = batch.integrate_batch(models, y0s, [(0.0, 2.0)] * 4, [te] * 4)
     for m, y0, r in zip(models, y0s, out):
-        one = _chain_ndf.integrate(m, (0.0, 2.0), y0, t_eval=te)
+        one = _executors.integrate(m, (0.0, 2.0), y0, t_eval=te)
         assert r["success"] and r["steps"] == one["steps"]
         np.testing.assert_array_equal(r["y"], one["y"])
-    def refuse(model):
-        raise ValueError("no compiled kernel for this model")
-
-    monkeypatch.setattr(batch, "ADAPTERS", (batch._Adapter("chain", refuse, None, None),))
-    with pytest.raises(ValueError, match="models\\[0\\]: no compiled kernel for this model"):
-        batch.integrate_batch(models[:1], y0s[:1], [(0.0, 1.0)])
+    from counterbend.nonlinear.model import BundleModel
+    lam = BundleModel(14, 1.0, 0.0, 1.0, 0.5, lambda t: 0.1)     # no compiled form
+    with pytest.raises(ValueError, match="models\\[0\\]: the base angle function declares"):
+        batch.integrate_batch([lam], y0s[:1], [(0.0, 1.0)])
 
 
 @pytest.mark.parametrize("call, kwargs, key, text", [

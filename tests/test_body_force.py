@@ -5,6 +5,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from dense_reference import hessian
+
 from counterbend.nonlinear import BundleParameters, Relaxation, simulate
 from counterbend.nonlinear.grid import segment_grid
 from counterbend.nonlinear.model import Model
@@ -41,7 +43,7 @@ def test_body_force_gradient_hessian_jacobian(mu, gamma, graded):
                        atol=1e-7 * np.abs(g).max())
     Hfd = np.array([(m.gradient(0.0, th + eps * e) - m.gradient(0.0, th - eps * e)) / (2 * eps)
                     for e in E]).T
-    assert np.allclose(m.dense_hessian(0.0, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
+    assert np.allclose(hessian(m, 0.0, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
     J = m.jac(0.0, th)
     Jfd = np.array([(m.rhs(0.0, th + eps * e) - m.rhs(0.0, th - eps * e)) / (2 * eps)
                     for e in E]).T

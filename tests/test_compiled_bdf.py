@@ -1,4 +1,5 @@
-"""The compiled BDF (nonlinear/_ndf.py) and its chain adapter (nonlinear/_chain_ndf.py)."""
+"""The compiled BDF (nonlinear/_ndf.py), the model assembly it runs (nonlinear/_assembly.py)
+and its two executors (nonlinear/_executors.py: compiled and interpreted)."""
 import math
 import subprocess
 import sys
@@ -8,8 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import lapack
 
+from dense_reference import banded_newton, exact_jacobian, hessian, resistance
+
 from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
-from counterbend.nonlinear import _chain_ndf, _ndf, solvers
+from counterbend.nonlinear import _assembly, _executors, _ndf, odesolvers
 from counterbend.nonlinear._jit import njit
 from counterbend.nonlinear.simulation import SimulationFailed
 from counterbend.nonlinear.solvers import StiffIntegrator
@@ -178,7 +181,7 @@ def test_bundle_matches_solve_ivp_bdf(mu, gamma):
     model = scene.build_model(p, 20)
     y0 = scene.initial_state(p, 20)
     t_eval = np.linspace(0, 2 * math.pi, 9)
-    r = _chain_ndf.integrate(model, (0, 2 * math.pi), y0, t_eval=t_eval, rtol=1e-7, atol=1e-9)
+    r = _executors.integrate(model, (0, 2 * math.pi), y0, t_eval=t_eval, rtol=1e-7, atol=1e-9)
     assert r["success"], r["message"]
     ref = solve_ivp(model.rhs, (0, 2 * math.pi), y0, method="BDF", jac=model.jac,
                     rtol=1e-11, atol=1e-13, t_eval=t_eval)
@@ -195,19 +198,19 @@ def test_chain_newton_solve_is_the_dense_algebra(exact):
     rng = np.random.default_rng(0)
     theta = 0.4 + 0.3 * rng.standard_normal(12)
     t, c = 0.7, 0.013
-    pp = _chain_ndf.chain_parameters(model, exact_jacobian=exact)
-    fac, info = _chain_ndf.chain_factor(t, theta, c, pp)
+    rhs, factor, solve = model.program.compiled()[:3]
+    pp = model.packed(exact)
+    fac, info = factor(t, theta, c, pp)
     b = rng.standard_normal(12)
-    x = _chain_ndf.chain_solve(fac, b, pp)
+    x = solve(fac, b, pp)
     if exact:
-        jac = model.jac(t, theta)
+        jac = exact_jacobian(model, t, theta)
     else:   # modified Newton: J ~ -R^{-1} H
-        from counterbend.nonlinear.model import resistance_matrix_dense
-        R = resistance_matrix_dense(theta, model.zeta_perp, model.zeta_par)
-        jac = -np.linalg.solve(R, model.hessian)
+        R = resistance(theta, model.zeta_perp, model.zeta_par)
+        jac = -np.linalg.solve(R, hessian(model, t, theta))
     assert info == 0
     np.testing.assert_allclose(x, np.linalg.solve(np.eye(12) - c * jac, b), rtol=1e-8)
-    np.testing.assert_allclose(_chain_ndf.chain_rhs(t, theta, pp), model.rhs(t, theta))
+    np.testing.assert_allclose(rhs(t, theta, pp), model.rhs(t, theta))
 
 
 def _scene_models(N=12):
@@ -241,21 +244,30 @@ def _scene_models(N=12):
 
 @pytest.mark.parametrize("name", list(_scene_models()))
 @pytest.mark.parametrize("exact", [False, True])
-def test_compiled_kernels_are_the_models_in_every_scene(name, exact):
-    """rhs and the Newton solve of the one compiled adapter equal the model's own (the
-    reference path: Model.rhs, Model.newton_operator) for every scene's structure."""
+def test_compiled_assembly_is_the_interpreted_one_and_the_references(name, exact):
+    """rhs and the Newton solve of the compiled assembly equal the interpreted one (the
+    model's rhs, newton_operator: the same glue run by Python) bit for bit, and the
+    independent references: the LAPACK band operator (tests/dense_reference.py) and, for
+    the modified operator, dense algebra from the generalised force."""
     model = _scene_models()[name]
     rng = np.random.default_rng(1)
     theta = 0.3 + 0.3 * rng.standard_normal(12)
     t, c = 0.7, 0.013
-    pp = _chain_ndf.compiled_parameters(model, exact_jacobian=exact)
-    np.testing.assert_allclose(_chain_ndf.chain_rhs(t, theta, pp), model.rhs(t, theta),
-                               rtol=1e-12, atol=1e-12)
-    fac, info = _chain_ndf.chain_factor(t, theta, c, pp)
+    rhs, factor, solve = model.program.compiled()[:3]
+    pp = model.packed(exact)
+    assert np.array_equal(rhs(t, theta, pp), model.rhs(t, theta))
+    fac, info = factor(t, theta, c, pp)
     assert info == 0
     b = rng.standard_normal(12)
-    ref = model.newton_operator(t, theta, c, exact).solve(b)
-    np.testing.assert_allclose(_chain_ndf.chain_solve(fac, b, pp), ref, rtol=1e-9, atol=1e-12)
+    x = solve(fac, b, pp)
+    assert np.array_equal(x, model.newton_operator(t, theta, c, exact).solve(b))
+    ref = banded_newton(model, t, theta, c, exact).solve(b)
+    np.testing.assert_allclose(x, ref, rtol=1e-9, atol=1e-12)
+    if not exact:
+        R = resistance(theta, model.zeta_perp, model.zeta_par, model.h)
+        dense = np.linalg.solve(np.eye(12) + c * np.linalg.solve(R, hessian(model, t, theta)),
+                                b)
+        np.testing.assert_allclose(x, dense, rtol=1e-9, atol=1e-12)
 
 
 def test_chain_elimination_is_the_dense_solve_and_refuses_indefinite():
@@ -267,10 +279,12 @@ def test_chain_elimination_is_the_dense_solve_and_refuses_indefinite():
         lengths = rng.uniform(0.5, 2.0, N)             # graded segments too
         drag = RFTDrag(N, 30.0, 15.0, lengths / lengths.sum())
         H = Bending(N).hessian(None, None)
+        rdiag = rng.uniform(0.0, 1.0, N) * (N > 2)     # a resistance diagonal (friction)
         for c in (1e-7, 1e-2, 1.0):
-            M = drag.resistance_dense(theta) + c * H.dense()
+            M = drag.resistance_dense(theta) + np.diag(rdiag) + c * H.dense()
             fac = np.empty((N, 6))
-            assert chain_newton_factor(theta, c, drag.h, 30.0, 15.0, H.diag, H.off, fac) == 0
+            assert chain_newton_factor(theta, c, drag.h, 30.0, 15.0, H.diag, H.off, rdiag,
+                                       fac) == 0
             q = rng.standard_normal(N)
             y = chain_newton_solve(fac, q, np.empty(N))
             np.testing.assert_allclose(y, np.linalg.solve(M, q), rtol=1e-9,
@@ -279,7 +293,7 @@ def test_chain_elimination_is_the_dense_solve_and_refuses_indefinite():
     # takes the pivoting band LU)
     fac = np.empty((9, 6))
     assert chain_newton_factor(np.zeros(9), 1.0, np.full(9, 1 / 9), 1.0, 0.5, -np.ones(9),
-                               np.zeros(8), fac) > 0
+                               np.zeros(8), np.zeros(9), fac) > 0
 
 
 def test_compressed_probe_falls_back_to_the_band_lu():
@@ -288,13 +302,14 @@ def test_compressed_probe_falls_back_to_the_band_lu():
     from counterbend.nonlinear.model import BundleModel
     from counterbend.nonlinear.scenes.base import ConstantBase
     m = BundleModel(10, 0.0, 0.0, 1.0, 0.5, ConstantBase(0.0), point_force=(-400.0, 0.0))
-    pp = _chain_ndf.compiled_parameters(m)
+    _, factor, solve = m.program.compiled()[:3]
+    pp = m.packed()
     theta = np.full(10, 0.01)
-    fac, info = _chain_ndf.chain_factor(0.0, theta, 0.5, pp)
+    fac, info = factor(0.0, theta, 0.5, pp)
     assert info == 0 and fac[1].shape[0] == 50          # the band factors are in use
     b = np.arange(10.0)
-    np.testing.assert_allclose(_chain_ndf.chain_solve(fac, b, pp),
-                               m.newton_operator(0.0, theta, 0.5).solve(b), rtol=1e-9)
+    np.testing.assert_allclose(solve(fac, b, pp), banded_newton(m, 0.0, theta, 0.5).solve(b),
+                               rtol=1e-9)
 
 
 def _every_scene():
@@ -324,46 +339,104 @@ def test_every_scene_compiled_equals_chainbdf_and_lsoda(k):
     assert a.status.split(" at ")[0] == lsoda.status.split(" at ")[0]
 
 
+def _python_body_force():
+    """A body force whose kernels are plain Python (not numba): a term no compiled
+    executor can run; the same physics as BodyForce (its kernels' Python functions)."""
+    from counterbend.nonlinear.terms import Term, TermKernels
+    from counterbend.nonlinear.terms.body_force import (BodyForce, body_force_term_gradient,
+                                                        body_force_term_stiffness)
+
+    class PythonWeight(BodyForce):
+        kernels = TermKernels(gradient=body_force_term_gradient.py_func,
+                              stiffness=body_force_term_stiffness.py_func)
+
+    assert issubclass(PythonWeight, Term)
+    return PythonWeight
+
+
 def test_auto_falls_back_to_chainbdf_for_what_is_not_compiled():
-    """A term without a compiled kernel (e.g. a new physical ingredient) or a base angle
-    without declared harmonics runs under auto on ChainBDF, O(N), no scipy internals."""
+    """A term whose kernels are plain Python, or a base angle without declared harmonics,
+    runs under auto on ChainBDF (the same assembly interpreted) with a one-line notice;
+    CompiledBDF refuses it in one line; a subclass keeping its parent's kernels runs
+    compiled (the kernels are the physics)."""
     from counterbend.nonlinear.model import BundleModel, Model
-    from counterbend.nonlinear.solvers import compiled_coverage
+    from counterbend.nonlinear.solvers import InterpretedNotice, compiled_coverage
     from counterbend.nonlinear.terms import Bending, Clamped, RFTDrag, Sliding
     from counterbend.nonlinear.terms.body_force import BodyForce
 
-    class Heavier(BodyForce):           # a subclass: may change the physics, not compiled
+    class Heavier(BodyForce):           # the parent's kernels: compiled
         pass
 
-    class Subclassed(BundleModel):     # e.g. extra state or dynamics: not what is compiled
-        def rhs(self, t, theta):
-            return super().rhs(t, theta)
-
     N = 12
-    assert "overrides it" in compiled_coverage(Subclassed(N, 1.0, 0.0, 1.0, 0.5, None))
-    new_term = Model(N, (Bending(N), Sliding(N, 10.0, 0.0), Heavier(N, (0.0, -1.0))),
-                     RFTDrag(N, 2.0, 1.0), Clamped(0.1))
+
+    def with_term(term):
+        return Model(N, (Bending(N), Sliding(N, 10.0, 0.0), term), RFTDrag(N, 2.0, 1.0),
+                     Clamped(0.1))
+
+    assert compiled_coverage(with_term(Heavier(N, (0.0, -1.0)))) is None
+    python_term = with_term(_python_body_force()(N, (0.0, -1.0)))
     lam = BundleModel(N, 10.0, 0.0, 2.0, 0.5, lambda t: 0.2 * math.sin(2 * t))
-    for model, why in ((new_term, "no compiled kernel for the term Heavier"),
-                       (lam, "needs a base angle of the form")):
+    compiled = {id(python_term): with_term(BodyForce(N, (0.0, -1.0))),
+                id(lam): None}
+    for model, why in ((python_term, "are not numba functions"),
+                       (lam, "declares no harmonics")):
         assert why in compiled_coverage(model)
         with pytest.raises(ValueError, match=why):
             StiffIntegrator("CompiledBDF").integrate(model, (0, 0.3), np.zeros(N))
         auto = StiffIntegrator("auto", rtol=1e-9, atol=1e-11)
-        assert auto.resolved_method(model) == "ChainBDF"
-        sol, stats = auto.integrate(model, (0, 0.3), np.zeros(N))
+        with pytest.warns(InterpretedNotice, match=why):
+            assert auto.resolved_method(model) == "ChainBDF"
+        with pytest.warns(InterpretedNotice):
+            sol, stats = auto.integrate(model, (0, 0.3), np.zeros(N))
         ref = solve_ivp(model.rhs, (0, 0.3), np.zeros(N), method="LSODA", jac=model.jac,
                         rtol=1e-11, atol=1e-13)
         assert stats.method == "ChainBDF"
         np.testing.assert_allclose(sol.y[:, -1], ref.y[:, -1], atol=1e-8)
+        twin = compiled[id(model)]
+        if twin is not None:            # the Python kernels are the compiled term's
+            c = StiffIntegrator("CompiledBDF", rtol=1e-9, atol=1e-11).integrate(
+                twin, (0, 0.3), np.zeros(N))
+            np.testing.assert_allclose(sol.y[:, -1], c[0].y[:, -1], rtol=0, atol=1e-12)
+            assert c[1].steps == stats.steps
+
+
+def test_what_no_executor_can_run_is_refused_in_one_line():
+    """Another drag law (even a subclass of RFTDrag that does not declare it), a free base
+    with an external load, a model class overriding its assembled methods: refused in one
+    line, by both executors -- never run as different physics."""
+    from counterbend.nonlinear.model import BundleModel, Model
+    from counterbend.nonlinear.terms import (Bending, FreeBase, Head, PointLoad, RFTDrag,
+                                             Sliding)
+
+    class Lubricated(RFTDrag):          # may change the law: not declared as RFT
+        pass
+
+    N = 8
+    with pytest.raises(ValueError, match="drag must be resistive force theory"):
+        Model(N, (Bending(N),), Lubricated(N, 1.0, 0.5))
+    with pytest.raises(ValueError, match="free base takes internal terms only.*PointLoad"):
+        Model(N, (Bending(N), PointLoad(N, (0.0, 1.0))), RFTDrag(N, 1.0, 0.5),
+              FreeBase(Head(0.1, 2.0, 0.5, 1.0)))
+
+    class Subclassed(BundleModel):
+        def rhs(self, t, theta):
+            return 2.0 * super().rhs(t, theta)
+
+    m = Subclassed(N, 1.0, 0.0, 1.0, 0.5, None)
+    for method in ("CompiledBDF", "ChainBDF", "auto"):
+        with pytest.raises(ValueError, match="overrides Model.rhs"):
+            StiffIntegrator(method).integrate(m, (0, 0.1), np.zeros(N))
+    Model(N, (Bending(N), Sliding(N, 1.0, 0.5)), RFTDrag(N, 1.0, 0.5))     # fine
 
 
 @pytest.mark.parametrize("cls", ["CompiledBDF", "ChainBDF"])
 def test_solvers_are_public_odesolvers_for_solve_ivp(cls):
+    from scipy.integrate import OdeSolver
     p = BundleParameters(mu=20.0, gamma=0.2, Sp=3)
     model = Actuation(amplitude=0.3).build_model(p, 10)
-    solver = getattr(solvers, cls)          # the loop solver as a scipy OdeSolver
-    assert issubclass(solver, getattr(_chain_ndf, cls))
+    solver = getattr(odesolvers, cls)       # one class: the loop solver, an OdeSolver
+    assert issubclass(solver, _executors.LoopSolver) and issubclass(solver, OdeSolver)
+    assert isinstance(solver(model, 0.0, np.zeros(10), 1.0), OdeSolver)
     t_eval = np.linspace(0, 2.0, 7)
     sol = solve_ivp(model.rhs, (0, 2.0), np.zeros(10), method=solver, model=model,
                     rtol=1e-9, atol=1e-11, t_eval=t_eval, dense_output=True)
@@ -381,12 +454,12 @@ def test_not_finite_state_fails_cleanly(compiled):
     model = Actuation(amplitude=0.3).build_model(BundleParameters(Sp=3), 8)
     y0 = np.zeros(8)
     y0[3] = np.nan
-    r = _chain_ndf.integrate(model, (0, 1.0), y0, compiled=compiled)
+    r = _executors.integrate(model, (0, 1.0), y0, compiled=compiled)
     assert not r["success"] and "not finite" in r["message"] and r["steps"] == 0
     with pytest.raises(RuntimeError, match="not finite"):
         StiffIntegrator("CompiledBDF" if compiled else "ChainBDF").integrate(model, (0, 1.0), y0)
     with pytest.raises(ValueError, match="must be finite"):     # OdeSolver's own check
-        (_chain_ndf.CompiledBDF if compiled else _chain_ndf.ChainBDF)(model, 0.0, y0, 1.0)
+        (odesolvers.CompiledBDF if compiled else odesolvers.ChainBDF)(model, 0.0, y0, 1.0)
 
 
 def test_refresh_policy_off_is_scipys_jacobian_reuse():
@@ -395,10 +468,11 @@ def test_refresh_policy_off_is_scipys_jacobian_reuse():
     model = Actuation(amplitude=0.05).build_model(BundleParameters(Sp=4), 20)
     y0 = np.full(20, 0.05)
     out = {}
+    start, advance = model.program.compiled()[3:]
     for refresh in (False, True):
-        st = _chain_ndf._State(_chain_ndf.chain_start, _chain_ndf.compiled_parameters(model),
-                               0.0, y0, 2.0, 1e-6, 1e-8, refresh=refresh)
-        _chain_ndf.chain_advance(st.p, st.st, st.cnt, st.D, st.yj, 2.0, 10**6,
+        st = _executors._State(start, model.packed(), 0.0, y0, 2.0, 1e-6, 1e-8,
+                               refresh=refresh)
+        advance(st.p, st.st, st.cnt, st.D, st.yj, 2.0, 10**6,
                                  np.zeros(0), np.zeros((0, 1)), np.zeros(0), np.zeros(0),
                                  np.zeros(0, dtype=np.int64), np.zeros((0, 1, 1)))
         assert st.status == _ndf.FINISHED
@@ -409,16 +483,16 @@ def test_refresh_policy_off_is_scipys_jacobian_reuse():
 
 
 def test_chainbdf_builds_no_dense_matrix():
-    """ChainBDF holds no N x N array (O(N) memory) and never forms the dense Hessian."""
+    """ChainBDF holds no N x N array (O(N) memory): neither its state nor the model."""
     from counterbend.nonlinear.model import BundleModel
     N = 200
     m = BundleModel(N, 100.0, 0.0, 256.0, 0.5, lambda t: 0.05 * np.cos(t))
-    s = _chain_ndf.ChainBDF(m, 0.0, np.full(N, 0.05), 0.1, rtol=1e-6, atol=1e-8)
+    s = odesolvers.ChainBDF(m, 0.0, np.full(N, 0.05), 0.1, rtol=1e-6, atol=1e-8)
     s.step()
-    for name, value in list(vars(s).items()) + list(vars(s._st).items()):
+    for name, value in list(vars(s).items()) + list(vars(s._st).items()) + list(
+            vars(m).items()):
         assert not (isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[1] == N
                     and value.shape[0] >= N), name
-    assert "hessian" not in m.__dict__
 
 
 def test_simulate_compiled_relaxation_and_small_chunks():
@@ -430,7 +504,7 @@ def test_simulate_compiled_relaxation_and_small_chunks():
     # chunks of 3 steps: dense output spans several steps per call
     model = scene.build_model(p, 16)
     y0 = scene.initial_state(p, 16)
-    s = _chain_ndf.CompiledBDF(model, 0.0, y0, 0.05, rtol=1e-8, atol=1e-10, chunk_steps=3)
+    s = odesolvers.CompiledBDF(model, 0.0, y0, 0.05, rtol=1e-8, atol=1e-10, chunk_steps=3)
     t_q, y_q = [], []
     while s.status == "running":
         t_old = s.t
@@ -486,19 +560,22 @@ def test_scene_file_and_cli_select_compiled_bdf(tmp_path, capsys):
 
 
 def test_specialisations_are_cached_and_named_by_their_kernels():
-    # the chain specialisation is cached on disk (no "dynamic globals" refusal), and its
-    # name carries a hash of the kernels' source: editing a kernel gives a new cache entry
-    start, advance = _chain_ndf.chain_start, _chain_ndf.chain_advance
+    # the one specialisation of the built-in terms is cached on disk (no "dynamic
+    # globals" refusal), and its name carries the digest of everything it runs: editing
+    # a kernel anywhere gives a new cache entry
+    model = Actuation(amplitude=0.05).build_model(BundleParameters(Sp=4), 8)
+    start, advance = model.program.compiled()[3:]
     assert advance._cache.__class__.__name__ == "_FunctionCache"
-    assert advance.py_func.__name__.startswith("_bdf_advance_chain_")
-    import subprocess
-    import sys
-    code = ("import numpy as np, math; from counterbend.nonlinear import _chain_ndf as C, "
+    assert advance.py_func.__name__.startswith("_bdf_advance_bundle_")
+    # every model built from the package's terms shares it: free swimmer included
+    from counterbend.nonlinear import Swimmer
+    swim = Swimmer().build_model(BundleParameters(mu=10.0, gamma=0.5, Sp=4), 8)
+    assert swim.program is model.program
+    code = ("import numpy as np, math; from counterbend.nonlinear import _executors as E, "
             "Actuation, BundleParameters; p = BundleParameters(Sp=4); "
             "m = Actuation(amplitude=0.05).build_model(p, 8); "
-            "C.integrate(m, (0, 1.0), np.zeros(8)); "
-            "print(sum(C.chain_advance.stats.cache_hits.values()), "
-            "sum(C.chain_advance.stats.cache_misses.values()))")
+            "E.integrate(m, (0, 1.0), np.zeros(8)); adv = m.program.compiled()[4]; "
+            "print(sum(adv.stats.cache_hits.values()), sum(adv.stats.cache_misses.values()))")
     for _ in range(2):       # the first run fills the cache if this test runs alone
         out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
                              text=True, check=True).stdout.split()
@@ -506,18 +583,43 @@ def test_specialisations_are_cached_and_named_by_their_kernels():
     assert start.py_func.__name__ != lin_start.py_func.__name__
 
 
-def test_chain_kernels_are_named_by_their_callees_source():
-    # numba's cache checks only the caller's file: the chain kernels call the term
-    # modules' kernels, so their names (cache keys) hash those modules' source too
-    from counterbend.nonlinear.terms import drag, sliding
-    tag = _chain_ndf.chain_advance.py_func.__name__.split("_bdf_advance_")[1]
-    for k, name in ((_chain_ndf.chain_rhs, "_rhs"), (_chain_ndf.chain_factor, "_factor"),
-                    (_chain_ndf.chain_solve, "_solve")):
-        assert k.py_func.__name__ == f"{name}_{tag}"
-        assert k._cache.__class__.__name__ == "_FunctionCache"
-    funcs = (_chain_ndf._rhs, _chain_ndf._factor, _chain_ndf._solve)
-    assert _ndf._digest(funcs, (drag,)) != _ndf._digest(funcs, (sliding,))
-    assert _ndf._digest(funcs, (drag,)) != _ndf._digest(funcs)
+def test_digest_follows_every_callee(tmp_path):
+    """numba's cache checks only the caller's file: a specialisation's name hashes the
+    source of every function it reaches (across modules, through module attributes) and
+    the constants they read, derived by walking them -- no hand-kept dependency list."""
+    import importlib.util
+    import textwrap
+    base = _ndf.source_digest((_assembly.rhs, _assembly.factor, _assembly.solve))
+    assert base == _ndf.source_digest((_assembly.rhs, _assembly.factor, _assembly.solve))
+
+    def load(name, text):
+        path = tmp_path / f"{name}.py"
+        path.write_text(textwrap.dedent(text))
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+        return mod
+
+    digests = []
+    for k, (body, scale) in enumerate((("x + 1.0", 2.0), ("x + 2.0", 2.0),
+                                       ("x + 2.0", 3.0))):
+        load(f"callee{k}", f"""
+            import numba
+            @numba.njit
+            def leaf(x):
+                return {body}
+            """)
+        caller = load(f"caller{k}", f"""
+            import numba
+            import callee{k} as callee
+            SCALE = {scale}
+            def top(x):
+                return SCALE * callee.leaf(x)
+            """)
+        digests.append(_ndf.source_digest((caller.top,)))
+    # the callee's source (another file, through a module attribute), then a constant
+    assert len(set(digests)) == 3, digests
 
 
 def test_parameters_come_from_the_declarations():
@@ -537,26 +639,29 @@ def test_parameters_come_from_the_declarations():
         def velocity_harmonics(self):
             return (0.0, 0.0), (0.0, 0.02), (0.0, 0.0)
 
-    for motion, why in ((Shake(), "base motion of the form"),
-                        (Liar(), "does not match its declared harmonics")):
-        with pytest.raises(ValueError, match=why):
-            _chain_ndf.compiled_parameters(BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1),
-                                                       base_motion=motion))
-    pp = _chain_ndf.compiled_parameters(BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1)))
-    assert pp[_chain_ndf.P_A1] == 0.1 and pp[_chain_ndf.P_NTERMS] == 2
-    # ..., coupling (N), h (N), then the terms: bending (), sliding (mu, gamma)
-    assert pp.size == _chain_ndf.P_HEAD + 4 * 10 - 1 + 2 + 4
+    from counterbend.nonlinear import _layout as L
+    from counterbend.nonlinear.solvers import compiled_coverage
+    shaken = BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1), base_motion=Shake())
+    assert "declares no velocity_harmonics" in compiled_coverage(shaken)
+    with pytest.raises(ValueError, match="does not match its declared harmonics"):
+        BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1), base_motion=Liar())
+    pp = BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1)).packed()
+    assert pp[L.P_A1] == 0.1 and pp[L.P_NTERMS] == 2
+    # header, h, diagonal, off-diagonal, coupling, resistance diagonal (N each, N-1), no
+    # low rank (gamma = 0), then the terms' rows (code, m, flags, rank, q): bending (),
+    # sliding (mu, gamma)
+    assert pp.size == L.HEADER + 5 * 10 - 1 + 4 + 6
 
 
 def test_simulate_imports_no_scipy_optimize_or_integrate():
     """Start-up time: a fresh process's import and first CompiledBDF beat leave out
     scipy.optimize and scipy.integrate (~0.35 s); find_periodic and the scipy methods
-    import them when they run, and solvers.CompiledBDF is built on first access."""
+    import them when they run, and odesolvers (solve_ivp's classes) is not imported."""
     code = ("import sys; from counterbend.nonlinear import Actuation, BundleParameters, "
             "simulate; simulate(BundleParameters(Sp=4), Actuation(amplitude=0.05, "
             "periods=0.05), N=12, n_frames=2); "
             "print(sorted({m for m in sys.modules if m.startswith(('scipy.optimize', "
-            "'scipy.integrate', 'threadpoolctl'))}))")
+            "'scipy.integrate', 'threadpoolctl', 'counterbend.nonlinear.odesolvers'))}))")
     out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
                          text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout

@@ -14,7 +14,7 @@ from counterbend.nonlinear.fitting import (DataError, fit_beat, fit_probe, fit_r
 from counterbend.nonlinear.fitting.data import angles_from_positions
 from counterbend.nonlinear.fitting.estimator import laplace_covariance
 from counterbend.nonlinear.fitting.synthetic import probe_data, relaxation_data, write_csv
-from counterbend.nonlinear.probe import linear_probe_shape
+from counterbend.nonlinear.scenes.probe import linear_probe_shape
 
 
 def inside(res, name, true):

@@ -13,7 +13,7 @@ from counterbend.nonlinear.cli import main
 from counterbend.nonlinear.fitting import (ProbeProblem, build_result, compute_intervals,
                                            estimate, fit_probe, shape_data)
 from counterbend.nonlinear.fitting.profile import GAMMA_GRID
-from counterbend.nonlinear.probe import linear_probe_shape
+from counterbend.nonlinear.scenes.probe import linear_probe_shape
 
 S = np.linspace(0, 1, 21)
 FORCE, POSITION = (0.0, 1.0), 0.6

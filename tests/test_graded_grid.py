@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from dense_reference import hessian
 
 from counterbend.linear import actuation
 from counterbend.nonlinear import Actuation, BundleParameters, TransverseDrive, simulate
@@ -118,7 +119,7 @@ def test_hinged_graded_reduced_energy_gradient_and_hessian(gamma):
     np.testing.assert_allclose(g, gfd, atol=1e-6 * np.abs(g).max())
     Hfd = np.array([(m.gradient(t, th + eps * e) - m.gradient(t, th - eps * e)) / (2 * eps)
                     for e in E]).T
-    np.testing.assert_allclose(m.dense_hessian(t, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
+    np.testing.assert_allclose(hessian(m, t, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
 
 
 # -- runs on a graded grid ----------------------------------------------------------------
@@ -248,7 +249,7 @@ def test_probe_on_a_graded_grid_balances_and_converges_to_the_linear_shape():
     closer than the uniform grid (measured errors at N = 40, 80, 160: uniform 4.2e-2,
     1.5e-2, 4.3e-3; graded 5.2e-3, 1.4e-3, 3.7e-4)."""
     from counterbend.nonlinear import Probe
-    from counterbend.nonlinear.probe import linear_probe_shape
+    from counterbend.nonlinear.scenes.probe import linear_probe_shape
     mu, gamma, sp, Fy = 1000.0, 0.5, 0.61, 1e-4
     lin = linear_probe_shape(mu, gamma, sp, Fy)
     errs = {}

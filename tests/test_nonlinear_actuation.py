@@ -151,7 +151,7 @@ def test_chain_bdf_through_solve_ivp(exact):
     """ChainBDF (O(N) Newton solves) agrees with LSODA (dense exact Jacobian)."""
     from scipy.integrate import solve_ivp
     from counterbend.nonlinear.simulation import build_model
-    from counterbend.nonlinear.solvers import ChainBDF
+    from counterbend.nonlinear.odesolvers import ChainBDF
     p = BundleParameters(mu=100.0, gamma=0.3, Sp=SP)
     scene = Actuation(amplitude=0.4362, periods=1)
     m = build_model(p, scene, 30)

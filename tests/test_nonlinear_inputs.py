@@ -90,7 +90,7 @@ def test_numba_cache_lives_outside_the_package():
     editable install (found installing the README's two commands one after the other)."""
     import os
 
-    from counterbend.nonlinear import kernels
-    pkg = os.path.dirname(os.path.abspath(kernels.__file__))
+    from counterbend.nonlinear.terms import bending as kernels
+    pkg = os.path.dirname(os.path.dirname(os.path.abspath(kernels.__file__)))
     cache = os.path.abspath(kernels.bending_energy._cache.cache_path)
     assert os.path.commonpath([cache, pkg]) != pkg

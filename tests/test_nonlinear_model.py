@@ -3,8 +3,11 @@ uniform grid and on a graded one (segment lengths h_i, every term)."""
 import numpy as np
 import pytest
 
+from dense_reference import banded_newton, elastic_hessian, exact_jacobian, hessian
+from dense_reference import resistance as resistance_matrix_dense
+
 from counterbend.nonlinear.grid import segment_grid
-from counterbend.nonlinear.model import BundleModel, elastic_hessian, resistance_matrix_dense
+from counterbend.nonlinear.model import BundleModel
 from counterbend.nonlinear.terms import drag as D
 from counterbend.nonlinear.terms import sliding as S
 
@@ -77,10 +80,13 @@ def test_chain_solve_matches_dense_resistance(N, mu, gamma, zp, ratio, grid):
 @pytest.mark.parametrize("grid", GRIDS)
 @pytest.mark.parametrize("mu,gamma,zp,ratio", CASES)
 def test_analytic_jacobian_matches_finite_differences(mu, gamma, zp, ratio, grid):
+    """The assembly's dense Jacobian (the exact operator's columns) against finite
+    differences of the right-hand side and the dense reference R J = dQ/dtheta - H."""
     N = 12
     m = _model(N, mu, gamma, zp, ratio, grid=grid)
     th = _state(N, seed=3, scale=0.7)
     J = m.jac(0.9, th)
+    assert np.allclose(J, exact_jacobian(m, 0.9, th), rtol=1e-9, atol=1e-9 * np.abs(J).max())
     eps = 1e-6
     Jfd = np.empty((N, N))
     for k in range(N):
@@ -104,8 +110,9 @@ def test_gradient_and_hessian_of_elastic_energy(mu, gamma, grid):
     assert np.allclose(g, gfd, rtol=1e-7, atol=1e-7 * np.abs(g).max())
     Hfd = np.array([(m.gradient(t, th + eps * e) - m.gradient(t, th - eps * e)) / (2 * eps)
                     for e in np.eye(N)]).T
-    assert np.allclose(m.hessian, Hfd, atol=1e-6 * np.abs(m.hessian).max())
-    assert np.allclose(elastic_hessian(N, mu, gamma, lengths=_lengths(N, grid)), m.hessian)
+    H = m.hessian_structure(t, th).dense()
+    assert np.allclose(H, Hfd, atol=1e-6 * np.abs(H).max())
+    assert np.allclose(elastic_hessian(N, mu, gamma, lengths=_lengths(N, grid)), H)
 
 
 @pytest.mark.parametrize("grid", GRIDS)
@@ -153,14 +160,17 @@ def test_chain_newton_matrix_matches_dense(N, mu, gamma, exact, grid):
     m = _model(N, mu, gamma, zp, ratio, grid=grid)
     th = _state(N, seed=11)
     if exact:
-        J = m.jac(t, th)
+        J = exact_jacobian(m, t, th)
     else:
         J = -np.linalg.solve(resistance_matrix_dense(th, zp, ratio * zp, _lengths(N, grid)),
-                             m.hessian)
+                             hessian(m, t, th))
     b = np.random.default_rng(4).normal(size=N)
     x_dense = np.linalg.solve(np.eye(N) - c * J, b)
     x = m.newton_operator(t, th, c, exact).solve(b)
     assert np.allclose(x, x_dense, rtol=1e-9, atol=1e-9 * np.abs(x_dense).max())
+    # and the former LAPACK band operator (an independent O(N) implementation)
+    ref = banded_newton(m, t, th, c, exact).solve(b)
+    assert np.allclose(x, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
 
 
 def test_elastic_jacobian_is_exact_at_rest():
@@ -169,7 +179,7 @@ def test_elastic_jacobian_is_exact_at_rest():
     m = BundleModel(N, 30.0, 0.4, 1.0, 0.5, lambda t: 0.2)
     th = np.full(N, 0.2)
     R = resistance_matrix_dense(th, 1.0, 0.5)
-    assert np.allclose(m.jac(0.0, th), -np.linalg.solve(R, m.hessian), atol=1e-9)
+    assert np.allclose(m.jac(0.0, th), -np.linalg.solve(R, hessian(m, 0.0, th)), atol=1e-9)
 
 
 @pytest.mark.parametrize("grid", GRIDS)
@@ -183,7 +193,7 @@ def test_hessian_structure_matvec_solve_and_dense_agree(mu, gamma, hinged, grid)
                     point_force=(0.3, -0.8), force_position=0.6, lengths=_lengths(N, grid))
     th = _state(N, seed=9, scale=0.3)
     H = m.hessian_structure(0.0, th)
-    Hd = m.dense_hessian(0.0, th)
+    Hd = hessian(m, 0.0, th)
     assert np.allclose(H.dense(), Hd)
     b = np.random.default_rng(2).normal(size=N)
     assert np.allclose(H.matvec(b), Hd @ b)

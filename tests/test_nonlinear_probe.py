@@ -8,8 +8,9 @@ from counterbend.nonlinear import BundleParameters, simulate
 from counterbend.nonlinear.model import BundleModel
 from counterbend.nonlinear.grid import segment_grid
 from counterbend.nonlinear.terms import loads as K
-from counterbend.nonlinear.model import resistance_matrix_dense
-from counterbend.nonlinear.probe import (Probe, balance_residual, linear_probe_shape,
+from dense_reference import hessian
+from dense_reference import resistance as resistance_matrix_dense
+from counterbend.nonlinear.scenes.probe import (Probe, balance_residual, linear_probe_shape,
                                          newton_equilibrium)
 
 KW = dict(rtol=1e-8, atol=1e-10, n_frames=21)
@@ -62,7 +63,7 @@ def test_load_gradient_hessian_and_jacobian(mu, gamma, sp):
     assert np.allclose(g, gfd, atol=1e-7 * np.abs(g).max())
     Hfd = np.array([(m.potential_gradient(0.0, th + eps * e)
                      - m.potential_gradient(0.0, th - eps * e)) / (2 * eps) for e in E]).T
-    assert np.allclose(m.potential_hessian(0.0, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
+    assert np.allclose(hessian(m, 0.0, th), Hfd, atol=1e-6 * np.abs(Hfd).max())
     w = m.rhs(0.0, th)
     R = resistance_matrix_dense(th, 1.0, 0.5)
     assert np.allclose(w, np.linalg.solve(R, -g), rtol=1e-10, atol=1e-12 * np.abs(w).max())

@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 
 from counterbend.nonlinear import BundleParameters, find_periodic, simulate
-from counterbend.nonlinear.model import BundleModel, Model, resistance_matrix_dense
+from dense_reference import hessian
+from dense_reference import resistance as resistance_matrix_dense
+
+from counterbend.nonlinear.model import BundleModel, Model
 from counterbend.nonlinear.terms import (Bending, Clamped, DrivenAngle, Pinned, PointLoad,
                                          RFTDrag, Sliding)
 from counterbend.nonlinear.terms import drag as D
-from counterbend.nonlinear.transverse import (LinearTransverse, TransverseBase,
+from counterbend.nonlinear.scenes.transverse import (LinearTransverse, TransverseBase,
                                               TransverseDrive, transverse_analysis)
 
 SP = 4.0
@@ -89,10 +92,10 @@ def test_moving_and_hinged_base_against_dense_algebra(mu, gamma, hinged):
     assert np.allclose(g, gfd, atol=1e-7 * np.abs(g).max())
     Hfd = np.array([(m.gradient(t, th + eps * e) - m.gradient(t, th - eps * e)) / (2 * eps)
                     for e in E]).T
-    assert np.allclose(m.hessian, Hfd, atol=1e-6 * np.abs(m.hessian).max())
+    assert np.allclose(hessian(m, t, th), Hfd, atol=1e-6 * np.abs(hessian(m, t, th)).max())
     b = np.random.default_rng(4).normal(size=N)
     for exact in (True, False):
-        Jx = J if exact else -np.linalg.solve(R, m.hessian)
+        Jx = J if exact else -np.linalg.solve(R, hessian(m, t, th))
         x_dense = np.linalg.solve(np.eye(N) - 0.013 * Jx, b)
         x = m.newton_operator(t, th, 0.013, exact).solve(b)
         assert np.allclose(x, x_dense, rtol=1e-9, atol=1e-9 * np.abs(x_dense).max())
@@ -109,7 +112,8 @@ def test_hinged_base_angle_carries_no_moment(mu, gamma):
     tb = m.base_tangent(0.0, th)
     d, _ = m.sliding(0.0, th)
     assert abs(2 * (th[0] - tb) * N + mu * d.sum() / N) < 1e-10
-    assert np.allclose(m.hessian @ np.ones(N), 0.0, atol=1e-9 * np.abs(m.hessian).max())
+    H = hessian(m, 0.0, th)
+    assert np.allclose(H @ np.ones(N), 0.0, atol=1e-9 * np.abs(H).max())
     assert np.allclose(m.gradient(0.0, th + 0.4), m.gradient(0.0, th), atol=1e-10)
     if mu == 0.0:
         assert tb == th[0]

@@ -9,7 +9,8 @@ import pytest
 RUN = textwrap.dedent("""
     import warnings, numba
     before = numba.config.CACHE_DIR
-    from counterbend.nonlinear import kernels, simulate, BundleParameters, Relaxation
+    from counterbend.nonlinear import simulate, BundleParameters, Relaxation
+    from counterbend.nonlinear.terms import bending as kernels
     res = simulate(BundleParameters(mu=10, gamma=0.5), Relaxation(duration=1e-3), N=8, n_frames=3)
     assert res.status == "complete", res.status
     assert numba.config.CACHE_DIR == before, numba.config.CACHE_DIR
@@ -60,7 +61,7 @@ def test_users_own_cached_functions_are_not_redirected(tmp_path):
     code = textwrap.dedent("""
         import numba
         before = numba.config.CACHE_DIR
-        import counterbend.nonlinear.kernels
+        import counterbend.nonlinear.terms.bending
         import usermod
         assert usermod.twice(2) == 4
         assert numba.config.CACHE_DIR == before

@@ -102,7 +102,7 @@ def test_energies_only_trajectory(runs, tmp_path):
 
 
 def test_probe_sheets(tmp_path):
-    from counterbend.nonlinear.probe import Probe
+    from counterbend.nonlinear.scenes.probe import Probe
     res = simulate(BundleParameters(mu=100, gamma=0.5), Probe(force=(0.0, 20.0), position=0.5), N=N,
                    output=tmp_path / "probe.h5")
     assert "equilibrium_positions" in res.scene_output

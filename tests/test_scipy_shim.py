@@ -13,7 +13,8 @@ import pytest
 from scipy.integrate import OdeSolver, solve_ivp
 
 from counterbend.nonlinear import Actuation, BundleParameters
-from counterbend.nonlinear.solvers import ChainBDF, CompiledBDF, StiffIntegrator
+from counterbend.nonlinear.odesolvers import ChainBDF, CompiledBDF
+from counterbend.nonlinear.solvers import StiffIntegrator
 
 ROOT = Path(__file__).resolve().parents[1]
 

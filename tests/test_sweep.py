@@ -238,7 +238,7 @@ def test_transverse_string_axis_and_relaxation(tmp_path):
     """Other scenes: the transverse drive against its linear solution, over a string axis, on
     a running Dask cluster joined by its tcp:// address;
     a relaxation (no periodic orbit) on the "simulate" route."""
-    from counterbend.nonlinear.transverse import LinearTransverse
+    from counterbend.nonlinear.scenes.transverse import LinearTransverse
     sweep = _write(tmp_path, """
 base = "transverse"
 [axes]

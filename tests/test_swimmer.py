@@ -16,20 +16,26 @@ import numpy as np
 import pytest
 
 from counterbend.linear import swimming
-from counterbend.nonlinear import BundleParameters, _chain_ndf, restart, simulate, solvers
+from dense_reference import free_base_newton
+
+from counterbend.nonlinear import BundleParameters, _executors, restart, simulate, solvers
 from counterbend.nonlinear.analysis import first_harmonic
 from counterbend.nonlinear.cli import main
-from counterbend.nonlinear.model import SwimmerModel
+from counterbend.nonlinear.model import Model
 from counterbend.nonlinear.scenes import Swimmer, segment_midpoints
 from counterbend.nonlinear.simulation import SimulationFailed
-from counterbend.nonlinear.terms import ActiveSliding, BaseState, Head
+from counterbend.nonlinear.terms import (ActiveMoment, ActiveSliding, BaseState, Bending,
+                                         FreeBase, Head, RFTDrag, Sliding)
 
 SP = 4.0
 
 
-def _model(N, mu, gamma, radius, amplitude=30.0, k=3 * math.pi):
+def _model(N, mu, gamma, radius, amplitude=30.0, k=3 * math.pi, moment=0.0):
+    """The free swimmer: the one Model with the free base condition."""
     head = Head(radius, 2.0, 0.5, SP ** 4)
-    return SwimmerModel(N, mu, gamma, SP ** 4, 0.5, amplitude, k, head)
+    terms = (Bending(N), Sliding(N, mu, gamma), ActiveSliding(N, amplitude, k, gamma),
+             ActiveMoment(N, moment, k))
+    return Model(N, terms, RFTDrag(N, SP ** 4, 0.5 * SP ** 4), FreeBase(head))
 
 
 def _state(model, rng):
@@ -68,7 +74,7 @@ def test_force_and_torque_free_and_exact_jacobian_and_newton(radius, mu, gamma):
     F, T = m.net_load(t, y)
     # rotation invariance, which the rates use: dU/dphi = -sum_i dU/dtheta_i
     base = m.base(t, y)
-    g = m._gradient(y[:12], base)
+    g = m.gradient(t, y)[:12]
     g_phi = sum(term.base_gradient_at(t, y[:12], base.theta_b) for term in m.terms)
     assert g_phi == pytest.approx(-g.sum(), abs=1e-10 * np.abs(g).sum())
     scale = np.abs(fb).max() + np.abs(fh).max() + 1.0
@@ -81,6 +87,10 @@ def test_force_and_torque_free_and_exact_jacobian_and_newton(radius, mu, gamma):
     c, b = 0.01, rng.standard_normal(y.size)
     x = m.newton_operator(t, y, c, exact=True).solve(b)
     assert np.allclose(x - c * J @ x, b, atol=1e-11)
+    # the former LAPACK operator (tests/dense_reference.py): the same, by other code
+    assert np.allclose(x, free_base_newton(m, t, y, c, exact=True).solve(b), atol=1e-11)
+    assert np.allclose(free_base_newton(m, 0.0, y, 0.0, exact=True).jacobian(), m.jac(0.0, y),
+                       rtol=1e-9, atol=1e-9 * np.abs(J).max())
     # the modified operator drops only the O(velocity) geometry: at rest it is exact
     y0 = np.zeros_like(y)
     mod0 = _model(12, mu, gamma, radius, amplitude=0.0)
@@ -166,7 +176,7 @@ def test_energy_balance_motor_power_equals_dissipation():
     model = sc.build_model(p, 32)
     t, d = r.t[-65:], r.sliding[-65:]
     rate = np.gradient(d, t, axis=0, edge_order=2)
-    motor = np.array([model.active.power(ti, ri) for ti, ri in zip(t, rate)])
+    motor = np.array([model.term(ActiveSliding).power(ti, ri) for ti, ri in zip(t, rate)])
     mean_motor = np.trapezoid(motor, t) / (t[-1] - t[0])
     assert mean_motor == pytest.approx(r.scene_output["power"], rel=2e-3)
 
@@ -336,7 +346,7 @@ def test_active_moment_is_active_sliding_without_the_basal_shift():
     t = r.t[-65:]
     bend = r.theta[-65:] - r.head_orientation[-65:]
     rate = np.gradient(bend, t, axis=0, edge_order=2)
-    motor = np.array([model.active_moment.power(ti, ri) for ti, ri in zip(t, rate)])
+    motor = np.array([model.term(ActiveMoment).power(ti, ri) for ti, ri in zip(t, rate)])
     assert np.trapezoid(motor, t) / (t[-1] - t[0]) == pytest.approx(r.scene_output["power"],
                                                                     rel=2e-3)
 
@@ -347,7 +357,7 @@ def test_graded_grid_at_large_mu_converges_at_second_order():
     p, sc = _small(1000.0, 0.0, 0.1, k=2 * math.pi)
     lengths = np.linspace(0.5, 1.5, 20)
     model = sc.build_model(p, 20, lengths=lengths / lengths.sum())
-    assert model.active.forces(0.3).sum() == pytest.approx(
+    assert model.term(ActiveSliding).forces(0.3).sum() == pytest.approx(
         sc.amplitude / sc.wavenumber * (math.cos(-0.3) - math.cos(sc.wavenumber - 0.3)), rel=1e-12)
     lin = sc.linear(p).swimming_speed
     e = [simulate(p, sc, N=N, rtol=1e-10, atol=1e-13, n_frames=3).scene_output["swimming_speed"]
@@ -366,7 +376,7 @@ def test_to_xarray_carries_the_head():
 
 
 # ---------------------------------------------------------------------------
-# CompiledBDF: the swimmer's kernels in the compiled adapter (nonlinear/_chain_ndf.py)
+# CompiledBDF: the free base is a base condition of the one assembly (nonlinear/_assembly.py)
 # ---------------------------------------------------------------------------
 def _driven(N, mu, gamma, radius):
     """A swimmer with both drives (active sliding and an active moment), k = 3 pi (the
@@ -384,7 +394,7 @@ def test_compiled_swimmer_takes_the_steps_of_chainbdf(radius, mu, gamma):
     p, sc, m = _driven(24, mu, gamma, radius)
     y0 = sc.initial_state(p, 24)
     te = np.linspace(0.0, 1.0, 6)
-    a, b = (_chain_ndf.integrate(m, (0.0, 1.0), y0, te, rtol=1e-8, atol=1e-10, compiled=c)
+    a, b = (_executors.integrate(m, (0.0, 1.0), y0, te, rtol=1e-8, atol=1e-10, compiled=c)
             for c in (False, True))
     assert a["success"] and b["success"]
     assert (a["steps"], a["nfev"], a["nlu"]) == (b["steps"], b["nfev"], b["nlu"])
@@ -418,25 +428,26 @@ def test_compiled_swimmer_records_the_chainbdf_frames(radius):
 @pytest.mark.parametrize("radius", [0.1, 0.0])
 @pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0)])
 def test_compiled_newton_operator_is_the_finite_difference_jacobian(radius, mu, gamma):
-    rhs, factor, solve = _chain_ndf.swim_kernels()[:3]
     rng = np.random.default_rng(3)
     _, _, m = _driven(16, mu, gamma, radius)
-    pp = _chain_ndf.compiled_parameters(m)
+    rhs, factor, solve = m.program.compiled()[:3]
+    pp = m.packed()
     t, c = 0.7, 0.02
-    # driven, off equilibrium: the compiled operator is the model's (FreeBaseNewton)
+    # driven, off equilibrium: the compiled operator is the interpreted one, and the
+    # former LAPACK one (tests/dense_reference.py: FreeBaseNewton)
     y = _state(m, rng)
     fac, info = factor(t, y, c, pp)
     assert info == 0
-    assert np.allclose(rhs(t, y, pp), m.rhs(t, y), rtol=1e-13, atol=1e-13 * np.abs(
-        m.rhs(t, y)).max())
+    assert np.array_equal(rhs(t, y, pp), m.rhs(t, y))
     for b in rng.standard_normal((3, y.size)):
-        ref = m.newton_operator(t, y, c).solve(b)
-        assert np.abs(solve(fac, b, pp) - ref).max() < 1e-12 * np.abs(ref).max()
+        x = solve(fac, b, pp)
+        assert np.array_equal(x, m.newton_operator(t, y, c).solve(b))
+        ref = free_base_newton(m, t, y, c).solve(b)
+        assert np.abs(x - ref).max() < 1e-12 * np.abs(ref).max()
     # at rest (straight, turned, drive off) the modified Newton matrix is exact:
     # (I - c J) x = b with J the finite differences of the compiled right-hand side
-    _, _, rest = _driven(16, mu, gamma, radius)
-    rest.active.amplitude = rest.active_moment.amplitude = 0.0
-    pr = _chain_ndf._pack(rest, False)
+    rest = _model(16, mu, gamma, radius, amplitude=0.0)
+    pr = rest.packed()
     y = np.concatenate([np.full(16, 0.4), [0.4] if rest.free_angle else [], [0.3, -0.2]])
     assert np.abs(rhs(t, y, pr)).max() < 1e-10
     eps = 1e-6
@@ -448,22 +459,24 @@ def test_compiled_newton_operator_is_the_finite_difference_jacobian(radius, mu, 
         assert np.abs(x - c * J @ x - b).max() < 1e-7 * np.abs(b).max()
 
 
-def test_auto_runs_the_swimmer_compiled_not_on_the_models_python(monkeypatch):
+def test_auto_runs_the_swimmer_compiled_not_on_python(monkeypatch):
     """auto = CompiledBDF for the swimmer, whose compiled loop never calls the model's
-    Python Newton operator (a silent fallback to ChainBDF would, and fail here)."""
+    interpreted assembly (a silent fallback to ChainBDF would, and fail here)."""
     p, sc, m = _driven(16, 100.0, 0.0, 0.1)
     assert solvers.compiled_coverage(m) is None
     assert solvers.StiffIntegrator("auto").resolved_method(m) == "CompiledBDF"
 
     def refuse(*args, **kwargs):
-        raise AssertionError("the model's Python Newton operator was called")
+        raise AssertionError("the interpreted assembly was called")
 
-    monkeypatch.setattr(SwimmerModel, "newton_operator", refuse)
     short = Swimmer(amplitude=60.0, wavenumber=3 * math.pi, active_moment=25.0, start="rest",
                     periods=0.2)
+    glue = short.build_model(p, 16).glue
+    monkeypatch.setitem(glue, "factor", refuse)
+    monkeypatch.setitem(glue, "start", refuse)
     r = simulate(p, short, N=16, n_frames=3)
     assert r.stats.method == "CompiledBDF" and r.stats.steps > 20
-    with pytest.raises(SimulationFailed, match="Python Newton operator"):
+    with pytest.raises(SimulationFailed, match="interpreted assembly"):
         simulate(p, short, N=16, n_frames=3, method="ChainBDF")
 
 
@@ -473,10 +486,10 @@ def test_compiled_exact_newton_operator_is_the_finite_difference_jacobian(radius
     """exact_jacobian: the KKT band with the geometry columns, bordered by the head, is
     (I - c J)^{-1} with J the finite differences of the compiled rates, off equilibrium
     with both drives on, and it is FreeBaseNewton's exact operator."""
-    rhs, factor, solve = _chain_ndf.swim_kernels()[:3]
     rng = np.random.default_rng(4)
     _, _, m = _driven(14, mu, gamma, radius)
-    pp = _chain_ndf.compiled_parameters(m, exact_jacobian=True)
+    rhs, factor, solve = m.program.compiled()[:3]
+    pp = m.packed(exact=True)
     t, c = 0.4, 0.02
     y = _state(m, rng)
     eps = 1e-6
@@ -487,34 +500,23 @@ def test_compiled_exact_newton_operator_is_the_finite_difference_jacobian(radius
     for b in rng.standard_normal((3, y.size)):
         x = solve(fac, b, pp)
         assert np.abs(x - c * J @ x - b).max() < 1e-7 * np.abs(b).max()
-        ref = m.newton_operator(t, y, c, exact=True).solve(b)
+        ref = free_base_newton(m, t, y, c, exact=True).solve(b)
         assert np.abs(x - ref).max() < 1e-11 * np.abs(ref).max()
 
 
-def test_exact_jacobian_runs_take_the_same_steps_and_the_batch_leaves_swimmers_alone():
+def test_exact_jacobian_runs_take_the_same_steps_and_the_batch_runs_swimmers():
     p, sc, m = _driven(16, 100.0, 1.0, 0.1)
     y0 = sc.initial_state(p, 16)
-    a, b = (_chain_ndf.integrate(m, (0.0, 1.0), y0, [1.0], rtol=1e-8, atol=1e-10,
+    a, b = (_executors.integrate(m, (0.0, 1.0), y0, [1.0], rtol=1e-8, atol=1e-10,
                                  exact_jacobian=True, compiled=cc) for cc in (False, True))
     assert a["steps"] == b["steps"] and a["nlu"] == b["nlu"]
     assert np.abs(a["y"] - b["y"]).max() < 1e-10 * np.abs(a["y"]).max()
-    # the batch's chain kernels are for held bases only
-    with pytest.raises(ValueError, match="not batched"):
-        _chain_ndf.chain_parameters(m)
-
-
-def test_a_held_scene_never_loads_the_swimmer_kernels():
-    """The cold start of a held scene pays nothing for the swimmer: its kernels are
-    specialised on first use only (a fresh process: this one may have loaded them)."""
-    code = ("from counterbend.nonlinear import Actuation, BundleParameters, simulate, _chain_ndf\n"
-            "from counterbend.nonlinear.terms import head\n"
-            "simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=0.1),"
-            " N=16)\n"
-            "loaded = [f for f in (head.free_base_rate, head.head_block) if f.overloads]\n"
-            "print(len(_chain_ndf._SWIM), len(loaded))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ["0", "0"]
+    # the batch's compiled group loop runs the free base too (one program for all)
+    from counterbend.nonlinear import batch
+    one = _executors.integrate(m, (0.0, 1.0), y0, [0.5, 1.0])
+    out, = batch.integrate_batch([m], [y0], [(0.0, 1.0)], [[0.5, 1.0]])
+    assert out["steps"] == one["steps"]
+    np.testing.assert_array_equal(out["y"], one["y"])
 
 
 def test_base_velocity_loads_are_the_drags_generalised_force_and_total_force():

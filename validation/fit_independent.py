@@ -41,7 +41,7 @@ from counterbend.nonlinear import BundleParameters
 from counterbend.nonlinear.fitting import fit_beat, fit_probe, fit_relaxation
 from counterbend.nonlinear.fitting.models import midpoint_interpolant, quiet_model
 from counterbend.nonlinear.fitting.synthetic import write_csv
-from counterbend.nonlinear.probe import Probe
+from counterbend.nonlinear.scenes.probe import Probe
 from counterbend.nonlinear.scenes import Actuation, Relaxation
 from counterbend.nonlinear.simulation import find_periodic, simulate
 

@@ -907,7 +907,7 @@ def _long_case(mu, gamma, Sp, A, N, periods):
 
 def _probe_case(mu, gamma, F, angle_deg, N):
     from counterbend.nonlinear import BundleParameters, simulate
-    from counterbend.nonlinear.probe import Probe
+    from counterbend.nonlinear.scenes.probe import Probe
     f = (F * math.cos(math.radians(angle_deg)), F * math.sin(math.radians(angle_deg)))
     res = simulate(BundleParameters(mu=mu, gamma=gamma), Probe(force=f, position=1.0, duration=5.0),
                    N=N, rtol=1e-8, atol=1e-10, n_frames=201, observables=("energies", "positions"))
@@ -949,7 +949,7 @@ def _lsoda_case(N):
 
 def section_extreme(cfg, out_dir):
     try:
-        from counterbend.nonlinear.probe import Probe  # noqa: F401
+        from counterbend.nonlinear.scenes.probe import Probe  # noqa: F401
         probe_ok, probe_why = True, ""
     except Exception as exc:
         probe_ok, probe_why = False, _reason(exc)

@@ -28,7 +28,7 @@ from threadpoolctl import threadpool_limits
 from counterbend.linear import actuation as linear_actuation
 
 from ..parameters import BundleParameters
-from ..probe import Probe, linear_probe_shape
+from ..scenes.probe import Probe, linear_probe_shape
 from ..scenes import Actuation, Relaxation, segment_midpoints
 from ..batch import find_periodic_batch, integrate_batch
 from ..simulation import simulate

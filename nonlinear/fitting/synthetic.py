@@ -9,7 +9,7 @@ import numpy as np
 from counterbend.linear import relaxation_eigenvalues
 
 from ..parameters import BundleParameters
-from ..probe import Probe
+from ..scenes.probe import Probe
 from ..scenes import Actuation, Relaxation
 from ..simulation import find_periodic, simulate
 from .models import midpoint_interpolant, quiet_model

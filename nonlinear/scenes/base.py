@@ -10,19 +10,26 @@ static stop threshold (``stop_tolerance``). It knows nothing of solvers or files
 Subclasses that set ``kind`` are registered under it (scene files and trajectory
 files name scenes by kind); a module in this package is found without editing
 any other file.
+
+A user adds a physical ingredient of their own to any scene with
+:meth:`Scene.using` (``Relaxation(...).using(MyTerm, stiffness=50.0)``,
+as PyElastica's ``add_forcing_to(rod).using(...)``): a :class:`~..terms.Term` subclass with
+numba kernels, defined in their script, runs compiled (``nonlinear/examples/user_term.py``).
 """
 from __future__ import annotations
 
-import inspect
+import dataclasses
+import functools
 import math
-from typing import ClassVar, Optional
+from typing import Any, ClassVar, Optional
 
 import numpy as np
 
 from ..model import BundleModel, Model
 from ..parameters import brief, scalar
+from ..terms import Term
 
-__all__ = ["ConstantBase", "CosineBase", "Scene", "scene_class", "scene_classes",
+__all__ = ["ConstantBase", "CosineBase", "Scene", "TermSpecs", "scene_class", "scene_classes",
            "scene_initial_state", "scene_model", "segment_midpoints"]
 
 _REGISTRY: dict = {}
@@ -169,27 +176,115 @@ class Scene:
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
                            params.drag_ratio, base_angle, lengths=lengths)
 
+    def using(self, term_class: type, **parameters: Any) -> "Scene":
+        """This scene with one more physical ingredient in its model:
+        ``term_class(N, lengths=..., **parameters)`` (a :class:`~..terms.Term` subclass,
+        e.g. defined in the user's script; its kernels numba functions, it then runs
+        compiled under method "auto"). Declarative: the result is a scene like this one
+        (same fields, same behaviour; ``dataclasses.replace`` keeps the terms), picklable
+        when the term class is importable, and chains: ``scene.using(A, ...).using(B)``.
+        A trajectory file records it as a scene it cannot restore (the terms are the
+        user's code): restart such a run from the script."""
+        root = _plain(type(self))
+        specs = getattr(self, "extra_terms", TermSpecs()) + TermSpecs(((term_class,
+                                                                        parameters),))
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if f.init and f.name != "extra_terms"}
+        return _with_terms(root)(**fields, extra_terms=specs)
 
-def _with_lengths(scene, method, args, lengths):
-    """scene.<method>(*args, lengths=...) -- a scene written before graded grids (no
-    ``lengths`` argument) runs on the uniform grid only."""
-    fn = getattr(scene, method)
-    if lengths is None:
-        return fn(*args)
-    if "lengths" not in inspect.signature(fn).parameters:
-        raise ValueError(f"grid: scene {type(scene).__name__}.{method} takes no segment "
-                         f"lengths (add a lengths=None argument); use grid 'uniform'")
-    return fn(*args, lengths=lengths)
+
+class TermSpecs:
+    """The terms :meth:`Scene.using` adds to a scene's model: (class, parameters) pairs;
+    ``specs(N, lengths)`` builds them for a grid. (Callable: a trajectory file records a
+    scene field it cannot restore.)"""
+
+    __slots__ = ("specs",)
+
+    def __init__(self, specs=()):
+        out = []
+        for cls, params in specs:
+            if not (isinstance(cls, type) and issubclass(cls, Term)):
+                raise ValueError(f"using: the ingredient must be a Term subclass "
+                                 f"(counterbend.nonlinear.terms.Term), got {brief(cls)}")
+            items = tuple(sorted(dict(params).items()))
+            try:
+                hash(items)
+            except TypeError:
+                raise ValueError(f"using: the parameters of {cls.__name__} must be numbers, "
+                                 f"strings or tuples (hashable), got {brief(dict(items))}"
+                                 ) from None
+            cls(4, **dict(items))        # bad parameters fail here, in one line
+            out.append((cls, items))
+        self.specs = tuple(out)
+
+    def __add__(self, other: "TermSpecs") -> "TermSpecs":
+        new = TermSpecs()
+        new.specs = self.specs + other.specs
+        return new
+
+    def __call__(self, N: int, lengths) -> list:
+        return [cls(int(N), lengths=lengths, **dict(items)) for cls, items in self.specs]
+
+    def __eq__(self, other):
+        return isinstance(other, TermSpecs) and self.specs == other.specs
+
+    def __hash__(self):
+        return hash(self.specs)
+
+    def __repr__(self):
+        def one(cls, items):
+            args = ", ".join(f"{k}={v!r}" for k, v in items)
+            return f"{cls.__module__}.{cls.__qualname__}({args})"
+        return "TermSpecs(" + ", ".join(one(c, i) for c, i in self.specs) + ")"
+
+    def __reduce__(self):
+        return (TermSpecs, (tuple((c, dict(i)) for c, i in self.specs),))
+
+
+def _plain(cls):
+    """The scene class :meth:`Scene.using` extended (itself for a plain one)."""
+    while "extra_terms" in getattr(cls, "__dataclass_fields__", {}) and \
+            cls.__dict__.get("_extended", False):
+        cls = cls.__bases__[0]
+    return cls
+
+
+def _rebuild(root, fields):
+    return _with_terms(root)(**fields)
+
+
+@functools.cache
+def _with_terms(root):
+    """The scene class ``root`` with the field ``extra_terms`` (:class:`TermSpecs`) and a
+    model that adds them (not registered: its kind is the root's)."""
+
+    def build_model(self, params, N, lengths=None):
+        model = root.build_model(self, params, N, lengths=lengths)
+        return model.with_terms(self.extra_terms(N, model.h))
+
+    def __reduce__(self):
+        return (_rebuild, (root, {f.name: getattr(self, f.name)
+                                  for f in dataclasses.fields(self) if f.init}))
+
+    cls = dataclasses.make_dataclass(
+        root.__name__, [("extra_terms", TermSpecs,
+                         dataclasses.field(default=TermSpecs(), kw_only=True))],
+        bases=(root,), frozen=True,
+        namespace={"build_model": build_model, "__reduce__": __reduce__, "_extended": True,
+                   "__doc__": root.__doc__})
+    cls.__module__ = root.__module__
+    cls.__qualname__ = f"{root.__qualname__}.using"
+    return cls
 
 
 def scene_model(scene, params, N, lengths=None) -> Model:
     """The scene's model on segments of ``lengths`` (None: uniform)."""
-    return _with_lengths(scene, "build_model", (params, int(N)), lengths)
+    return scene.build_model(params, int(N), lengths=lengths)
 
 
 def scene_initial_state(scene, params, N, lengths=None) -> np.ndarray:
-    """The scene's initial angles at the midpoints of segments of ``lengths``."""
-    return _with_lengths(scene, "initial_state", (params, int(N)), lengths)
+    """The scene's initial state at the midpoints of segments of ``lengths``."""
+    return scene.initial_state(params, int(N), lengths=lengths)
 
 
 def scene_classes() -> dict:

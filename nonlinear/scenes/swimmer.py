@@ -9,7 +9,8 @@ prolate spheroid (semi-major axis ``head_radius`` L along the axis, ``head_aspec
 viscosity ``eta/zeta_perp``), the base tangent fixed along its axis
 (:mod:`counterbend.nonlinear.terms.head`); head_radius = 0 is a bare free bundle.  The
 swimmer is force- and torque-free at every instant
-(:class:`~counterbend.nonlinear.model.SwimmerModel`).
+(a :class:`~counterbend.nonlinear.model.Model` with the free base condition
+:class:`~counterbend.nonlinear.terms.FreeBase`).
 
 Results (``result.scene_output``, ``/counterbend/results`` of the file), over the last
 beat: ``swimming_speed`` U (the mean velocity of the head centre along the mean heading,
@@ -32,8 +33,9 @@ import numpy as np
 from counterbend.linear import swimming
 
 from ..analysis import last_period, spectral_rates
-from ..model import SwimmerModel
-from ..terms import Head
+from ..model import Model
+from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDrag, Sliding,
+                     segment_lengths)
 from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
 from ..parameters import scalar
 
@@ -135,9 +137,16 @@ class Swimmer(Scene):
         return Head(self.head_radius, self.head_aspect, self.viscosity, self.zeta_perp(params))
 
     def build_model(self, params, N, lengths=None):
-        return SwimmerModel(N, params.mu, params.gamma, self.zeta_perp(params),
-                            params.drag_ratio, self.amplitude, self.wavenumber,
-                            self.head(params), self.active_moment, lengths=lengths)
+        """Bending + sliding + active sliding (+ the active moment) against RFT drag, the
+        free base with this scene's head."""
+        N = int(N)
+        h = segment_lengths(N, lengths)
+        zp = self.zeta_perp(params)
+        terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h),
+                 ActiveSliding(N, self.amplitude, self.wavenumber, params.gamma, h),
+                 ActiveMoment(N, self.active_moment, self.wavenumber, h))
+        return Model(N, terms, RFTDrag(N, zp, params.drag_ratio * zp, h),
+                     FreeBase(self.head(params)))
 
     def linear(self, params):
         """The small-amplitude theory at these parameters (:func:`counterbend.linear.swimming`)."""
@@ -176,7 +185,7 @@ class Swimmer(Scene):
 
 
 def swimmer_analysis(params, model, sample):
-    """Last-beat swimming of a SwimmerModel run (module docstring for the keys)."""
+    """Last-beat swimming of a free-base model's run (module docstring for the keys)."""
     tp, yp = last_period(sample)
     poses = [model.head_pose(t, y) for t, y in zip(tp, yp)]
     rc = np.array([p[0] for p in poses])

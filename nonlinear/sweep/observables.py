@@ -20,7 +20,7 @@ from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
 from ..scenefile import KeyReader, parse_scene
 from ..simulation import SimulationFailed
-from ..transverse import LinearTransverse
+from ..scenes.transverse import LinearTransverse
 
 __all__ = ["ESTIMATED", "batch_key", "observables_for", "describe", "is_text", "run_case",
            "run_cases"]

@@ -30,7 +30,7 @@ from ..batch import simulate_batch
 from ..parameters import BundleParameters
 from ..scenes import Actuation
 from ..simulation import simulate
-from ..transverse import TransverseDrive
+from ..scenes.transverse import TransverseDrive
 from .observables import run_case, run_cases
 
 __all__ = ["CaseRunner", "run_batch_isolated", "run_isolated", "worker_main", "START_TIMEOUT"]

@@ -42,9 +42,10 @@ import math
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import BaseState, HessianStructure, Term
+from ._core import Term, TermKernels
 
-__all__ = ["ActiveMoment", "ActiveSliding", "active_force", "active_gradient"]
+__all__ = ["ActiveMoment", "ActiveSliding", "active_base_force", "active_force",
+           "active_gradient", "active_term_gradient"]
 
 
 @kernel
@@ -74,11 +75,23 @@ def active_gradient(t, h, amplitude, wavenumber, gamma):
     return f
 
 
+@kernel
+def active_term_gradient(t, y, b, h, q, out):
+    """The term kernel, q = (A, k, gamma): out += -(F_i - gamma h_i J)."""
+    out[:h.shape[0]] += active_gradient(t, h, q[0], q[1], q[2])
+
+
+@kernel
+def active_base_force(t, h, q):
+    """dU/dtheta_b = (1 - gamma) J: the motors' moment on the base (module docstring)."""
+    return (1.0 - q[2]) * np.sum(active_force(t, h, q[0], q[1]))
+
+
 class ActiveSliding(Term):
     """The motors' travelling wave of sliding force ``amplitude sin(wavenumber s - t)``."""
 
-    #: it depends on t: the model passes t through the base state
-    time_dependent = True
+    kernels = TermKernels(gradient=active_term_gradient, base_force=active_base_force)
+    internal = True
 
     def __init__(self, N: int, amplitude: float, wavenumber: float, gamma: float,
                  lengths=None):
@@ -94,15 +107,8 @@ class ActiveSliding(Term):
         """F_i, the drive integrated over each segment (units E/(a L))."""
         return active_force(float(t), self.h, self.amplitude, self.wavenumber)
 
-    def gradient(self, theta, base: BaseState):
-        return active_gradient(float(base.t), self.h, self.amplitude, self.wavenumber,
-                               self.gamma)
-
-    def hessian(self, theta, base: BaseState) -> HessianStructure:
-        return HessianStructure.zeros(self.N)
-
-    def base_gradient_at(self, t, theta, theta_b):
-        return (1.0 - self.gamma) * float(np.sum(self.forces(t)))
+    def packed(self):
+        return (self.amplitude, self.wavenumber, self.gamma)
 
     def basal_shift(self, t, mu):
         """(gamma/mu) J: the motors' part of Delta0/a (inf at mu = 0 with gamma J != 0)."""

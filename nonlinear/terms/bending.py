@@ -25,9 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import BaseState, HessianStructure, Term
+from ._core import BaseState, HessianStructure, Term, TermKernels
 
-__all__ = ["Bending", "bending_energy", "bending_gradient", "joint_spacings"]
+__all__ = ["Bending", "bending_energy", "bending_gradient", "bending_term_gradient",
+           "joint_spacings"]
 
 
 @kernel
@@ -64,8 +65,17 @@ def bending_gradient(theta, theta_b, h):
     return g
 
 
+@kernel
+def bending_term_gradient(t, y, b, h, q, out):
+    """The term kernel (:class:`~._core.TermKernels`): out += dU_b/dtheta."""
+    out[:h.shape[0]] += bending_gradient(y[:h.shape[0]], b[0], h)
+
+
 class Bending(Term):
     """Elastic bending of the filaments (bending stiffness E = 1)."""
+
+    kernels = TermKernels(gradient=bending_term_gradient)
+    internal = True
 
     def __init__(self, N: int, lengths=None):
         super().__init__(N, lengths)
@@ -75,16 +85,10 @@ class Bending(Term):
         self._hessian = HessianStructure(diag, -inv[1:], ())
 
     def energies(self, theta, base: BaseState) -> dict:
-        return {"bending": float(bending_energy(theta, base.theta_b, self.h))}
+        return {"bending": float(bending_energy(theta[:self.N], base.theta_b, self.h))}
 
-    def gradient(self, theta, base: BaseState):
-        return bending_gradient(theta, base.theta_b, self.h)
-
-    def hessian(self, theta, base: BaseState) -> HessianStructure:
+    def constant_hessian(self) -> HessianStructure:
         return self._hessian
-
-    def base_gradient(self, theta, theta_b):
-        return -(theta[0] - theta_b) / (0.5 * self.h[0])
 
     def base_coupling(self):
         c = np.zeros(self.N)

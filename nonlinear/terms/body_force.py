@@ -17,9 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import BaseState, HessianStructure, Term
+from ._core import BaseState, Term, TermKernels
 
-__all__ = ["BodyForce", "body_force_gradient", "body_force_levers", "body_force_stiffness"]
+__all__ = ["BodyForce", "body_force_gradient", "body_force_levers", "body_force_stiffness",
+           "body_force_term_gradient", "body_force_term_stiffness"]
 
 
 @kernel
@@ -56,10 +57,23 @@ def body_force_stiffness(theta, h, f):
     return d
 
 
+@kernel
+def body_force_term_gradient(t, y, b, h, q, out):
+    """The term kernel, q = (fx, fy): out += dV/dtheta."""
+    out[:h.shape[0]] += body_force_gradient(y[:h.shape[0]], h, q[:2])
+
+
+@kernel
+def body_force_term_stiffness(t, y, b, h, q, out):
+    """The term's diagonal stiffness kernel: out += c_i f . t_i."""
+    out += body_force_stiffness(y[:h.shape[0]], h, q[:2])
+
+
 class BodyForce(Term):
     """Uniform lab-fixed force density ``density`` = (fx, fy) along the bundle."""
 
-    constant_hessian = False
+    kernels = TermKernels(gradient=body_force_term_gradient,
+                          stiffness=body_force_term_stiffness)
 
     def __init__(self, N: int, density=(0.0, -1.0), lengths=None):
         super().__init__(N, lengths)
@@ -71,14 +85,11 @@ class BodyForce(Term):
     def is_zero(self) -> bool:
         return not np.any(self.density)
 
+    def packed(self):
+        return (self.density[0], self.density[1])
+
     def energies(self, theta, base: BaseState) -> dict:
+        theta = np.asarray(theta, float)[:self.N]
         seg = self.h[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
         mid = np.cumsum(seg, axis=0) - 0.5 * seg + base.position
         return {"load": -float(np.sum(self.h * (mid @ self.density)))}
-
-    def gradient(self, theta, base: BaseState):
-        return body_force_gradient(theta, self.h, self.density)
-
-    def hessian(self, theta, base: BaseState) -> HessianStructure:
-        d = body_force_stiffness(np.asarray(theta, float), self.h, self.density)
-        return HessianStructure(d, np.zeros(self.N - 1), ())

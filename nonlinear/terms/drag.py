@@ -345,7 +345,7 @@ def drag_angle_derivative(theta, omega, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff):
+def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag):
     """LAPACK band storage (2 kl + ku + 1, 5N), kl = ku = 9, of the KKT matrix
     of  min_y  1/2 y.R y + c/2 y.H_s y - q.y  with the chain constraints.
 
@@ -357,10 +357,11 @@ def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff):
                   - h n_i . lambda_i = q_i
         lambda_i: u_i - u_{i-1} - h n_i y_i = 0          (u_0 = 0)
 
-    Eliminating u and lambda leaves (R + c H_s) y = q exactly; H_s is the
+    Eliminating u and lambda leaves (R + D_r + c H_s) y = q exactly; H_s is the
     tridiagonal part of the model's Hessian (diagonal ``hdiag``, off-diagonal
     ``hoff``, assembled from the terms; its low-rank part is handled by
-    Woodbury outside).
+    Woodbury outside), D_r = diag(``rdiag``) a resistance of each segment's own rate
+    (the sliding friction's xi_i h_i; zeros without).
     """
     n = theta.shape[0]
     kl = 9
@@ -399,7 +400,7 @@ def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff):
         ab[off + (iu + 1) - (il + 1), il + 1] += 1.0
         ab[off + (il + 1) - (iu + 1), iu + 1] += 1.0
         # y_i <-> y_i: zeta_perp h^3/4 + c_r + c (H_s)_ii
-        ab[off, iy] += 0.25 * hi * hi * hi * zeta_perp + cr + c * hdiag[i]
+        ab[off, iy] += 0.25 * hi * hi * hi * zeta_perp + cr + c * hdiag[i] + rdiag[i]
         # y_i <-> lambda_i : -h n_i
         ab[off + iy - il, il] += -hi * nx
         ab[off + il - iy, iy] += -hi * nx
@@ -497,8 +498,9 @@ def chain_rate(theta, g, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, fac):
-    """Factorise M = R(theta) + c H_s (H_s = tridiag(hoff, hdiag, hoff)) in O(N) by the
+def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag, fac):
+    """Factorise M = R(theta) + D_r + c H_s (H_s = tridiag(hoff, hdiag, hoff), D_r =
+    diag(``rdiag``), a resistance of each segment's own rate) in O(N) by the
     chain's own tip-to-base elimination (a specialised block-tridiagonal LU of the KKT
     form :func:`kkt_band_matrix`, an order of magnitude fewer operations than its band LU).
 
@@ -510,7 +512,7 @@ def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, fac):
     (h = h_k)::
 
         m_k = (h^2/2) zeta_perp n_k + h K n_k + e,   w_k = c H_{k-1,k}
-        D_k = zeta_perp h^3/3 + c H_kk + h^2 n_k.K n_k + 2 h n_k.e + s
+        D_k = zeta_perp h^3/3 + c H_kk + D_r,kk + h^2 n_k.K n_k + 2 h n_k.e + s
         K <- K + h Z_k - m_k m_k^T / D_k,   e <- -m_k w_k / D_k,   s <- -w_k^2 / D_k
 
     (c = 0: :func:`chain_solve`'s recursion). ``fac`` (N, 6) receives
@@ -533,8 +535,8 @@ def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, fac):
         kny = k01 * nx + k11 * ny
         mx = 0.5 * hk * hk * zeta_perp * nx + hk * knx + ex
         my = 0.5 * hk * hk * zeta_perp * ny + hk * kny + ey
-        d = (zeta_perp * hk * hk * hk / 3.0 + c * hdiag[k] + hk * hk * (nx * knx + ny * kny)
-             + 2.0 * hk * (nx * ex + ny * ey) + s)
+        d = (zeta_perp * hk * hk * hk / 3.0 + c * hdiag[k] + rdiag[k]
+             + hk * hk * (nx * knx + ny * kny) + 2.0 * hk * (nx * ex + ny * ey) + s)
         if not (d > 0.0 and d < np.inf):
             return k + 1
         inv = 1.0 / d
@@ -629,7 +631,17 @@ def generalised_force(theta, omega, h, zeta_perp, zeta_par, u0):
 
 class RFTDrag:
     """Resistive force theory with normal and tangential coefficients
-    zeta_perp, zeta_par (in the scene's time unit) on N segments."""
+    zeta_perp, zeta_par (in the scene's time unit) on N segments.
+
+    The drag protocol: the model assembly (:mod:`.._assembly`) solves this drag's
+    equations with the chain kernels of this module; a drag class declares that it is
+    this law by ``assembly = "rft"`` in its own class body. A subclass that does not
+    (it may change the law) is refused by the model in one line, as any other drag:
+    no executor would integrate it as plain RFT.
+    """
+
+    #: the drag law the assembly's kernels solve (declared per class, never inherited)
+    assembly = "rft"
 
     def __init__(self, N: int, zeta_perp: float, zeta_par: float, lengths=None):
         self.N = int(N)
@@ -661,10 +673,12 @@ class RFTDrag:
         """dQ/dtheta at fixed rates, dense (N, N) (reference Jacobian only)."""
         return drag_angle_derivative(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def kkt_band(self, theta, c, hessian):
-        """Band storage of the KKT form of R + c H_tridiag (``hessian`` a HessianStructure)."""
+    def kkt_band(self, theta, c, hessian, rdiag=None):
+        """Band storage of the KKT form of R + D_r + c H_tridiag (``hessian`` a
+        HessianStructure, ``rdiag`` the diagonal D_r, default none)."""
+        rdiag = np.zeros(self.N) if rdiag is None else np.asarray(rdiag, float)
         return kkt_band_matrix(theta, c, self.h, self.zeta_perp, self.zeta_par,
-                               hessian.diag, hessian.off)
+                               hessian.diag, hessian.off, rdiag)
 
     def kkt_geometry(self, theta, omega, u0=_AT_REST):
         """Explicit theta-derivative of the chain equations, (N, 5)."""

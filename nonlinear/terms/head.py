@@ -41,9 +41,11 @@ import numpy as np
 from counterbend.linear import head_drag_coefficients
 
 from .._jit import njit as kernel
+from .base import AngleCondition
 from .drag import chain_eliminate, chain_sweep
 
-__all__ = ["Head", "free_base_rate", "head_block", "head_frame", "head_geometry", "head_load"]
+__all__ = ["FreeBase", "Head", "free_base_rate", "head_block", "head_frame", "head_geometry",
+           "head_load"]
 
 
 @kernel
@@ -184,3 +186,19 @@ class Head:
         """Power the head dissipates, -(F_h . v_h + T_h phidot)."""
         f, tq, v = self.load(phi, phidot, u0)
         return -float(f @ v + tq * phidot)
+
+
+class FreeBase(AngleCondition):
+    """The free base, a base condition (module docstring): nothing is held at s = 0. The
+    base joint r_0 is state; so is the head angle phi = theta_b when the head has a
+    rotational drag (``head.free_angle``); without (no head) phi is slaved by dU/dphi = 0,
+    as the hinged base. State (theta (N), [phi], x_0, y_0)."""
+
+    kind = "free"
+
+    def __init__(self, head: Head):
+        self.head = head
+
+    @property
+    def slaved(self) -> bool:
+        return not self.head.free_angle

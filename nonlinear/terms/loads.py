@@ -17,9 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import BaseState, HessianStructure, Term
+from ._core import BaseState, Term, TermKernels
 
-__all__ = ["PointLoad", "load_point", "load_segment", "point_load", "point_load_stiffness"]
+__all__ = ["PointLoad", "load_point", "load_segment", "point_load", "point_load_stiffness",
+           "point_load_term_gradient", "point_load_term_stiffness"]
 
 
 @kernel
@@ -74,10 +75,23 @@ def point_load_stiffness(theta, h, s_p, force):
     return d
 
 
+@kernel
+def point_load_term_gradient(t, y, b, h, q, out):
+    """The term kernel, q = (Fx, Fy, s_p): out -= Q."""
+    out[:h.shape[0]] -= point_load(y[:h.shape[0]], h, q[2], q[:2])
+
+
+@kernel
+def point_load_term_stiffness(t, y, b, h, q, out):
+    """The term's diagonal stiffness kernel: out += c_i F . t_i."""
+    out += point_load_stiffness(y[:h.shape[0]], h, q[2], q[:2])
+
+
 class PointLoad(Term):
     """A lab-fixed point force ``force`` = (Fx, Fy) at arclength ``position`` in (0, 1]."""
 
-    constant_hessian = False
+    kernels = TermKernels(gradient=point_load_term_gradient,
+                          stiffness=point_load_term_stiffness)
 
     def __init__(self, N: int, force=(0.0, 0.0), position: float = 1.0, lengths=None):
         super().__init__(N, lengths)
@@ -94,9 +108,12 @@ class PointLoad(Term):
     def is_zero(self) -> bool:
         return not np.any(self.force)
 
+    def packed(self):
+        return (self.force[0], self.force[1], self.position)
+
     def point(self, theta, base: BaseState):
         """Position r_p of the loaded material point, (2,)."""
-        x, y = load_point(np.asarray(theta, float), self.h, self.position)
+        x, y = load_point(np.asarray(theta, float)[:self.N], self.h, self.position)
         return np.array([x, y]) + base.position
 
     def segment(self):
@@ -107,10 +124,3 @@ class PointLoad(Term):
         if self.is_zero:
             return {"load": 0.0}
         return {"load": -float(self.force @ self.point(theta, base))}
-
-    def gradient(self, theta, base: BaseState):
-        return -point_load(theta, self.h, self.position, self.force)
-
-    def hessian(self, theta, base: BaseState) -> HessianStructure:
-        d = point_load_stiffness(np.asarray(theta, float), self.h, self.position, self.force)
-        return HessianStructure(d, np.zeros(self.N - 1), ())

@@ -24,10 +24,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import BaseState, HessianStructure, Term
+from ._core import BaseState, HessianStructure, Term, TermKernels
 
 __all__ = ["Sliding", "add_sliding_gradient", "sliding_displacement", "sliding_energy",
-           "sliding_gradient", "sliding_integral"]
+           "sliding_gradient", "sliding_integral", "sliding_term_gradient"]
 
 
 @kernel
@@ -77,8 +77,18 @@ def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
         out[i] += mu * h[i] * d[i]
 
 
+@kernel
+def sliding_term_gradient(t, y, b, h, q, out):
+    """The term kernel (:class:`~._core.TermKernels`), q = (mu, gamma): out += mu h_i
+    Delta_i/a."""
+    add_sliding_gradient(y[:h.shape[0]], b[0], h, q[0], q[1], out)
+
+
 class Sliding(Term):
     """Elastic cross-links (sliding resistance mu) and the basal spring (compliance gamma)."""
+
+    kernels = TermKernels(gradient=sliding_term_gradient)
+    internal = True
 
     @property
     def is_zero(self) -> bool:
@@ -96,24 +106,17 @@ class Sliding(Term):
         """(Delta_i/a, Delta0/a)."""
         return sliding_displacement(theta, theta_b, self.h, self.gamma)
 
+    def packed(self):
+        return (self.mu, self.gamma)
+
     def energies(self, theta, base: BaseState) -> dict:
         if self.mu == 0.0:
             return {"sliding": 0.0, "basal": 0.0}
-        us, u0 = sliding_energy(theta, base.theta_b, self.h, self.mu, self.gamma)
+        us, u0 = sliding_energy(theta[:self.N], base.theta_b, self.h, self.mu, self.gamma)
         return {"sliding": float(us), "basal": float(u0)}
 
-    def gradient(self, theta, base: BaseState):
-        return sliding_gradient(theta, base.theta_b, self.h, self.mu, self.gamma)
-
-    def add_gradient(self, theta, base: BaseState, out) -> None:
-        add_sliding_gradient(theta, base.theta_b, self.h, self.mu, self.gamma, out)
-
-    def hessian(self, theta, base: BaseState) -> HessianStructure:
+    def constant_hessian(self) -> HessianStructure:
         return self._hessian
-
-    def base_gradient(self, theta, theta_b):
-        return -self.mu * (1.0 - self.gamma) * sliding_integral(np.asarray(theta, float),
-                                                                 theta_b, self.h)
 
     def base_coupling(self):
         if self.mu * (1.0 - self.gamma) == 0.0:

@@ -1,24 +1,113 @@
-"""The O(N) Newton operator (I - c J)^{-1} of the assembled model.
+"""Independent references of the model assembly (tests only).
 
-With y = J x the linearised motion reads A dz + (D + H) x = 0, where A is the
-drag's KKT matrix of the motion z = (u, omega, lambda) (``RFTDrag.kkt_band``,
-bandwidth 9, holding c times the tridiagonal part of H in its omega rows), D
-the explicit theta-dependence of the chain equations (``RFTDrag.kkt_geometry``,
-exact operator only) and H the Hessian the terms declare. With x = b + c dz_omega
+The package states the right-hand side and the Newton operator once
+(nonlinear/_assembly.py); these are other ways to the same numbers, written apart from
+it, that the tests hold it to:
 
-    [A + c (D + H) P] dz = -(D + H) b
-
-(P picks the omega columns): a banded system (LAPACK gbtrf/gbtrs), and the
-low-rank part of H, sum_k sigma_k u_k u_k^T, by Woodbury. exact=False drops D
-(J ~ -R^{-1} H, a modified Newton iteration; D is O(velocity)).
+* dense algebra: the resistance R from the drag's generalised force column by column
+  (:func:`resistance`), the Hessian from the terms' own declarations (:func:`hessian`,
+  the hinged Schur complement included), the exact Jacobian R J = dQ/dtheta - H from the
+  drag's explicit angle derivative (:func:`exact_jacobian`), the modified-Newton
+  operator (I + c R^{-1} H)^{-1} (:func:`modified_newton_solve`);
+* the former O(N) operators on scipy's LAPACK band LU: :class:`BandedNewton` (a held
+  base) and :class:`FreeBaseNewton` (the free base bordered by the head's unknowns), with
+  :func:`banded_newton` and :func:`free_base_newton` building them from a model.
 """
-from __future__ import annotations
-
 import numpy as np
 
-from .terms.drag import KKT_BAND
+from counterbend.nonlinear.model import Model
+from counterbend.nonlinear.terms import Bending, HessianStructure, Hinged, Sliding
+from counterbend.nonlinear.terms.base import base_couplings, slaved_correction
+from counterbend.nonlinear.terms.drag import KKT_BAND, RFTDrag
 
-__all__ = ["BandedNewton", "FreeBaseNewton"]
+__all__ = ["BandedNewton", "FreeBaseNewton", "banded_newton", "elastic_hessian",
+           "exact_jacobian", "free_base_newton", "hessian", "modified_newton_solve",
+           "resistance"]
+
+
+def resistance(theta, zeta_perp, zeta_par, lengths=None):
+    """Dense R(theta) = -dQ/dthetadot, column by column from the generalised force."""
+    theta = np.asarray(theta, float)
+    return RFTDrag(theta.size, zeta_perp, zeta_par, lengths).resistance_dense(theta)
+
+
+def structure(model, t, y):
+    """The Hessian from the terms' declarations (constant parts, stiffness and low-rank
+    kernels) and the base condition (hinged / a free base without head: the Schur
+    complement of the reduced energy), written apart from the packed one."""
+    y = np.asarray(y, float)
+    N = model.N
+    base = model.base(t, y)
+    active = [term for term in model.terms if not term.is_zero]
+    H = HessianStructure.zeros(N)
+    for term in active:
+        H = H + term.hessian(y[:N], base)
+    if model.angle.slaved:
+        c, hbb, coupled = base_couplings(active, N)
+        if coupled:
+            H = H + slaved_correction(c, hbb, N)
+    return H
+
+
+def hessian(model, t, y):
+    """The dense N x N Hessian d gradient / d theta at (t, y)."""
+    return structure(model, t, y).dense()
+
+
+def elastic_hessian(N, mu, gamma, hinged=False, lengths=None):
+    """Dense Hessian of U = U_b + U_s + U_0 (hinged: the reduced energy), from the terms."""
+    N = int(N)
+    model = Model(N, (Bending(N, lengths), Sliding(N, mu, gamma, lengths)),
+                  RFTDrag(N, 1.0, 0.5, lengths), Hinged() if hinged else None)
+    return hessian(model, 0.0, np.zeros(N))
+
+
+def exact_jacobian(model, t, theta):
+    """d thetadot / d theta of a held base, dense: R J = dQ/dtheta - H (the drag's
+    explicit angle derivative at the current rates)."""
+    theta = np.asarray(theta, float)
+    base = model.base(t, theta)
+    drag = model.drag
+    w = drag.solve(theta, model.gradient(t, theta), base.velocity)
+    dq = drag.angle_derivative(theta, w, base.velocity)
+    return drag.solve(theta, hessian(model, t, theta) - dq)
+
+
+def modified_newton_solve(model, t, theta, c, b):
+    """x = (I - c J)^{-1} b with J = -R^{-1} H (held base), dense."""
+    theta = np.asarray(theta, float)
+    R = resistance(theta, model.zeta_perp, model.zeta_par, model.h)
+    J = -np.linalg.solve(R, hessian(model, t, theta))
+    return np.linalg.solve(np.eye(theta.size) - c * J, b)
+
+
+def banded_newton(model, t, theta, c, exact=False):
+    """The held model's (I - c J)^{-1} on LAPACK's band LU (:class:`BandedNewton`)."""
+    theta = np.asarray(theta, float)
+    H = structure(model, t, theta)
+    if not exact:
+        return BandedNewton(model.drag, theta, H, c)
+    base = model.base(t, theta)
+    w = model.drag.solve(theta, model.gradient(t, theta), base.velocity)
+    return BandedNewton(model.drag, theta, H, c, w, base.velocity)
+
+
+def free_base_newton(model, t, y, c, exact=False):
+    """A free-base model's (I - c J)^{-1} on LAPACK's band LU (:class:`FreeBaseNewton`)."""
+    y = np.asarray(y, float)
+    N = model.N
+    theta = y[:N]
+    phi = model.head_angle(t, y)
+    H = structure(model, t, y)
+    active = [term for term in model.terms if not term.is_zero]
+    cpl, hbb, _ = base_couplings(active, N)
+    cpl = cpl if model.free_angle else None
+    if not exact:
+        return FreeBaseNewton(model.drag, theta, H, c, model.head, phi, cpl, hbb)
+    rates = model.rhs(t, y)
+    phidot = rates[N] if model.free_angle else 0.0
+    return FreeBaseNewton(model.drag, theta, H, c, model.head, phi, cpl, hbb, rates[:N],
+                          phidot, rates[-2:])
 
 
 class BandedNewton:

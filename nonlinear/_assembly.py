@@ -1,0 +1,809 @@
+"""The model assembly: the right-hand side and the Newton operator, written once.
+
+Every model -- any terms, a prescribed, hinged or free base -- is the equation of
+motion of virtual work,
+
+    R(q) q' = -grad U(q) + Q(t)          (R the resistance, U the terms' energy),
+
+over the coordinates q = (theta (N), [r_0 (2), phi]) of a held (prescribed angle and
+joint, or hinged) or free base (:mod:`.terms.base`, :class:`.terms.head.FreeBase`).
+This module states it once, as plain functions over the packed model ``p``
+(:mod:`._layout`), in three layers:
+
+* **kernels** (``cache=True`` numba, arrays in, arrays out): every O(N) loop --
+  the base state, the rates (the drag's chain elimination with the base's 0, 2 or 3
+  bordered unknowns), the Newton factorisation and solve, the dense Jacobian's columns;
+* **term-table kernels** (:data:`TERM_TABLE`): the sums over the model's terms
+  (gradient, state-dependent diagonal and low-rank Hessian, the base force), through a
+  chain of small dispatch functions, one per registered term class, built from the
+  term classes' declarations (:func:`program`);
+* **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, calls of the above.
+
+CompiledBDF compiles the glue and the BDF loop for it (:func:`._ndf.specialise_kernels`);
+ChainBDF runs the very same glue functions, uncompiled, through the interpreted loop
+(:func:`._ndf.interpreted`), calling the same compiled kernels: both take the same steps.
+
+**The Newton operator.** With J ~ -R^{-1} H (modified Newton; H the Hessian the terms
+declare), x = (I - c J)^{-1} b = b + c z, (R + c H) z = -H b:
+
+* inner operator A = R_theta + c H_tridiag: the chain's own tip-to-base elimination
+  (:func:`.terms.drag.chain_newton_factor`) or, when it refuses (a pivot that is not
+  positive) and for the exact Jacobian (``p[P_EXACT]``), the band LU of the KKT form
+  with the geometry columns (:func:`.terms.drag.kkt_band_matrix`,
+  :func:`.terms.drag.kkt_geometry_columns`, the explicit theta-dependence of R at the
+  current motion);
+* the low-rank part of H (constant: packed; state-dependent: the terms' kernels) by
+  Woodbury: W = A^{-1} U, capacitance (1/(c sigma) + U^T W)^{-1};
+* the base's unknowns (a free base: u_0 (2) and, with a head, phidot) bordered around
+  it: [A E; E^T M] with E the chain's generalised force at a unit base velocity
+  (-Q_j, :func:`.terms.drag.base_velocity_loads`; -I in the first constraint's rows of
+  the KKT form) and c H_theta,phi (the summed base couplings), M the head's block
+  (:func:`.terms.head.head_block`) plus the chain's A_uu, c H_bb and the head's
+  geometry (exact); solved by the k x k Schur complement S = M - E^T A^{-1} E.
+
+With c = 0 and the exact Jacobian the same operator gives J's columns
+(:func:`dense_jacobian`: the dense Jacobian of the scipy methods, O(N^2)).
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from numba.extending import is_jitted
+
+from . import _ndf
+from ._layout import (ANGLE_FREE, ANGLE_PRESCRIBED, P_A0, P_A1, P_ANGLE, P_B1, P_EXACT,
+                      P_HBB, P_HEAD, P_I_PHI, P_I_R0, P_MOVING, P_N, P_NLOW, P_NSTATE,
+                      P_NTERMS, P_OFF_CPL, P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_LOW,
+                      P_OFF_RDIAG, P_OFF_TABLE, P_R0, P_RDYN, P_U0, P_ZP, P_ZPAR,
+                      T_BASE_FORCE, T_LOW_RANK, T_STIFFNESS)
+from .terms import registered_kernels
+from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
+                         chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
+from .terms.head import free_base_rate, head_block, head_geometry
+
+__all__ = ["KERNELS", "Program", "TERM_TABLE", "dense_jacobian", "factor", "jacobian",
+           "program", "rhs", "solve"]
+
+KL = KKT_BAND
+
+
+# =========================================================================================
+# kernels (compiled once per process as the family "assembly", :func:`_kernels`)
+# =========================================================================================
+def _lengths(p):
+    """h (N,)."""
+    o = int(p[P_OFF_H])
+    return p[o:o + int(p[P_N])]
+
+
+def _hdiag0(p):
+    """The constant Hessian's diagonal (N,)."""
+    o = int(p[P_OFF_HDIAG])
+    return p[o:o + int(p[P_N])]
+
+
+def _hoff(p):
+    """The constant Hessian's off-diagonal (N-1,)."""
+    o = int(p[P_OFF_HOFF])
+    return p[o:o + int(p[P_N]) - 1]
+
+
+def _coupling(p):
+    """c = sum of the terms' base couplings (N,)."""
+    o = int(p[P_OFF_CPL])
+    return p[o:o + int(p[P_N])]
+
+
+def _rdiag(p):
+    """The resistance's extra diagonal (N,): zeros without sliding friction."""
+    o = int(p[P_OFF_RDIAG])
+    return p[o:o + int(p[P_N])]
+
+
+def _low_vector(p, ulow, k):
+    """u_k of the low-rank Hessian: the constant ones (p), then the state-dependent."""
+    nlow = int(p[P_NLOW])
+    if k < nlow:
+        n = int(p[P_N])
+        o = int(p[P_OFF_LOW]) + nlow + k * n
+        return p[o:o + n]
+    return ulow[k - nlow]
+
+
+def _low_sigma(p, slow, k):
+    nlow = int(p[P_NLOW])
+    if k < nlow:
+        return p[int(p[P_OFF_LOW]) + k]
+    return slow[k - nlow]
+
+
+def _inverse(a):
+    """Inverse of a small dense matrix (Gauss-Jordan, partial pivoting; no LAPACK)."""
+    k = a.shape[0]
+    m = a.copy()
+    inv = np.eye(k)
+    for j in range(k):
+        piv = j
+        for i in range(j + 1, k):
+            if abs(m[i, j]) > abs(m[piv, j]):
+                piv = i
+        for c in range(k):
+            m[j, c], m[piv, c] = m[piv, c], m[j, c]
+            inv[j, c], inv[piv, c] = inv[piv, c], inv[j, c]
+        f = 1.0 / m[j, j]
+        for c in range(k):
+            m[j, c] *= f
+            inv[j, c] *= f
+        for i in range(k):
+            if i != j and m[i, j] != 0.0:
+                g = m[i, j]
+                for c in range(k):
+                    m[i, c] -= g * m[j, c]
+                    inv[i, c] -= g * inv[j, c]
+    return inv
+
+
+def _dot(a, b):
+    """a.b by a loop (no BLAS call in the compiled loop)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+def base_state(t, y, fb, p):
+    """b = (theta_b, x_0, y_0, u_0x, u_0y) at (t, y): theta_b prescribed a0 + a1 cos t +
+    b1 sin t, slaved -(c . theta + fb)/H_bb (``fb`` the terms' base force; hinged, or a
+    free base without head), or a free head's phi (state); r_0 and u_0 prescribed
+    (harmonics) or, free, r_0 from the state (u_0 is then an unknown: 0 here)."""
+    b = np.zeros(5)
+    mode = p[P_ANGLE]
+    if mode == ANGLE_PRESCRIBED:
+        b[0] = p[P_A0] + p[P_A1] * np.cos(t) + p[P_B1] * np.sin(t)
+    elif mode == ANGLE_FREE:
+        b[0] = y[int(p[P_I_PHI])]
+    else:
+        cpl = _coupling(p)
+        s = 0.0
+        for i in range(cpl.shape[0]):
+            s += cpl[i] * y[i]
+        b[0] = -(s + fb) / p[P_HBB]
+    if p[P_I_R0] >= 0.0:
+        i = int(p[P_I_R0])
+        b[1] = y[i]
+        b[2] = y[i + 1]
+    elif p[P_MOVING] != 0.0:
+        c = np.cos(t)
+        s = np.sin(t)
+        for j in range(2):
+            b[1 + j] = (p[P_R0 + j] + p[P_U0 + j] * t + p[P_U0 + 2 + j] * s
+                        + p[P_U0 + 4 + j] * (1.0 - c))
+            b[3 + j] = p[P_U0 + j] + p[P_U0 + 2 + j] * c + p[P_U0 + 4 + j] * s
+    return b
+
+
+def rates(t, y, b, g, p):
+    """y' from the terms' gradient g at the base b: R q' = -g (-B u_0): the chain
+    elimination and sweep (held: from the prescribed u_0); a free base solves its 2 or 3
+    bordered unknowns between them (:func:`.terms.head.free_base_rate`), its torque
+    balance with dU/dphi = -sum_i g_i (every term of a free base is internal: it depends
+    on theta_i - phi only)."""
+    n = int(p[P_N])
+    h = _lengths(p)
+    if p[P_I_R0] < 0.0:
+        return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
+    free = p[P_ANGLE] == ANGLE_FREE
+    gt = g[:n].copy()
+    g_phi = -np.sum(gt) if free else 0.0
+    w, phidot, u0 = free_base_rate(y[:n], gt, b[0], g_phi, h, p[P_ZP], p[P_ZPAR],
+                                   p[P_HEAD:P_HEAD + 4], free)
+    out = np.empty(y.shape[0])
+    out[:n] = w
+    if free:
+        out[int(p[P_I_PHI])] = phidot
+    i = int(p[P_I_R0])
+    out[i] = u0[0]
+    out[i + 1] = u0[1]
+    return out
+
+
+def _band_factor(theta, c, h, zp, zpar, hdiag, hoff, rdiag, geom):
+    """(ab, piv, info): band LU of the KKT matrix of R + D_r + c H_s
+    (:func:`.terms.drag.kkt_band_matrix`) with c times the geometry columns added."""
+    n = theta.shape[0]
+    band = kkt_band_matrix(theta, c, h, zp, zpar, hdiag, hoff, rdiag)
+    for i in range(n):
+        for r in range(5):
+            band[2 * KL + r - 2, 5 * i + 2] += c * geom[i, r]
+    ab = np.ascontiguousarray(band.T)     # columns contiguous (LAPACK's layout)
+    piv, info = _ndf.band_factor(ab, KL, KL)
+    return ab, piv, info
+
+
+def _inner_solve(ric, ab, piv, v):
+    """A^{-1} v in the operator's own space (N: chain elimination; 5N: KKT band)."""
+    if ab.shape[0] == 0:
+        return chain_newton_solve(ric, v, np.empty(v.shape[0]))
+    _ndf.band_solve(ab, KL, KL, piv, v)
+    return v
+
+
+def _theta_index(band, i):
+    return 5 * i + 2 if band else i
+
+
+def _woodbury_factors(ric, ab, piv, c, ulow, slow, p, info):
+    """W = A^{-1} U (rows, in A's space) and the capacitance inverse
+    (1/(c sigma) + U^T W)^{-1} of the whole low-rank part (none at c = 0: H is then on
+    the right-hand side only)."""
+    n = int(p[P_N])
+    band = ab.shape[0] != 0
+    m = 5 * n if band else n
+    r = int(p[P_NLOW]) + ulow.shape[0]
+    if c == 0.0 or info != 0:
+        r = 0
+    w = np.zeros((r, m))
+    cap = np.zeros((r, r))
+    if r > 0:
+        for k in range(r):
+            uk = _low_vector(p, ulow, k)
+            v = np.zeros(m)
+            for i in range(n):
+                v[_theta_index(band, i)] = uk[i]
+            w[k] = _inner_solve(ric, ab, piv, v)
+        mat = np.zeros((r, r))
+        for k in range(r):
+            mat[k, k] = 1.0 / (c * _low_sigma(p, slow, k))
+            uk = _low_vector(p, ulow, k)
+            for j in range(r):
+                s = 0.0
+                for i in range(n):
+                    s += uk[i] * w[j, _theta_index(band, i)]
+                mat[k, j] += s
+        cap = _inverse(mat)
+    return w, cap
+
+
+def _wood_solve(ric, ab, piv, w, cap, ulow, p, v):
+    """(A + c U Sigma U^T)^{-1} v (v in A's space, overwritten)."""
+    z = _inner_solve(ric, ab, piv, v)
+    r = w.shape[0]
+    if r > 0:
+        n = int(p[P_N])
+        band = ab.shape[0] != 0
+        uz = np.empty(r)
+        for k in range(r):
+            uk = _low_vector(p, ulow, k)
+            s = 0.0
+            for i in range(n):
+                s += uk[i] * z[_theta_index(band, i)]
+            uz[k] = s
+        for k in range(r):
+            s = 0.0
+            for j in range(r):
+                s += cap[k, j] * uz[j]
+            for i in range(z.shape[0]):
+                z[i] -= s * w[k, i]
+    return z
+
+
+def _border_size(p):
+    """The base's bordered unknowns: u_0 (2) and phidot (1) of a free base."""
+    if p[P_I_R0] < 0.0:
+        return 0
+    return 3 if p[P_I_PHI] >= 0.0 else 2
+
+
+def _border(theta, c, b, hgeom, band, e, p):
+    """E (rows, in A's space, into ``e``) and M (returned) of the bordered unknowns
+    (module docstring): u_0 through the chain's generalised force at a unit base velocity
+    (the KKT form: -I in the first constraint), phidot through c H_theta,phi."""
+    k = e.shape[0]
+    n = theta.shape[0]
+    zp = p[P_ZP]
+    mh = head_block(b[0], zp, p[P_HEAD:P_HEAD + 4])
+    m = np.zeros((k, k))
+    if band:
+        e[0, 3] = -1.0
+        e[1, 4] = -1.0
+        for i in range(2):
+            for j in range(2):
+                m[i, j] = mh[i, j]
+    else:
+        q, force = base_velocity_loads(theta, _lengths(p), zp, p[P_ZPAR])
+        for j in range(2):
+            for i in range(n):
+                e[j, i] = -q[j, i]
+        for i in range(2):
+            for j in range(2):
+                m[i, j] = mh[i, j] - force[i, j]
+    if k == 3:
+        cpl = _coupling(p)
+        for i in range(n):
+            e[2, _theta_index(band, i)] = c * cpl[i]
+        for i in range(2):
+            m[i, 2] = mh[i, 2]
+            m[2, i] = mh[2, i]
+        m[2, 2] = mh[2, 2] + c * p[P_HBB]
+        for i in range(3):
+            m[i, 2] += c * hgeom[i]
+    return m
+
+
+def newton_factor(t, y, c, b, hd, ulow, slow, ydot, p):
+    """(factors of I - c J at (t, y), info): the inner operator, Woodbury, the border
+    (module docstring). ``hd`` the Hessian's diagonal, (``ulow``, ``slow``) its
+    state-dependent low-rank part, ``ydot`` the rates (exact Jacobian only)."""
+    n = int(p[P_N])
+    theta = y[:n]
+    h, zp, zpar = _lengths(p), p[P_ZP], p[P_ZPAR]
+    hoff, rdiag = _hoff(p), _rdiag(p)
+    exact = p[P_EXACT] != 0.0
+    ric = np.empty((n, 6))
+    info = 1
+    if not exact:
+        info = chain_newton_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, ric)
+    geom = np.zeros((n, 5))
+    hgeom = np.zeros(3)
+    ab = np.empty((0, 3 * KL + 1))
+    piv = np.empty(0, dtype=np.int64)
+    if info != 0:
+        if exact:
+            if p[P_I_R0] >= 0.0:
+                i = int(p[P_I_R0])
+                u0 = ydot[i:i + 2].copy()
+                if p[P_I_PHI] >= 0.0:
+                    hgeom = head_geometry(b[0], ydot[int(p[P_I_PHI])], u0, zp,
+                                          p[P_HEAD:P_HEAD + 4])
+            else:
+                u0 = b[3:5].copy()
+            geom = kkt_geometry_columns(theta, ydot[:n].copy(), h, zp, zpar, u0)
+        ab, piv, info = _band_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, geom)
+    band = ab.shape[0] != 0
+    m = 5 * n if band else n
+    w, cap = _woodbury_factors(ric, ab, piv, c, ulow, slow, p, info)
+    k = _border_size(p)
+    e = np.zeros((k, m))
+    z = np.zeros((k, m))
+    s_inv = np.zeros((k, k))
+    if k > 0 and info == 0:
+        mb = _border(theta, c, b, hgeom, band, e, p)
+        for j in range(k):
+            z[j] = _wood_solve(ric, ab, piv, w, cap, ulow, p, e[j].copy())
+        s = np.empty((k, k))
+        for i in range(k):
+            for j in range(k):
+                s[i, j] = mb[i, j] - _dot(e[i], z[j])
+        s_inv = _inverse(s)
+    return (ric, ab, piv, geom, w, cap, hd, ulow, slow, e, z, s_inv, hgeom,
+            np.array([c])), info
+
+
+def _minus_hessian(bt, hd, ulow, slow, p):
+    """-H b (theta block): the tridiagonal part (diagonal ``hd``) and the low-rank part."""
+    n = bt.shape[0]
+    hoff = _hoff(p)
+    r = np.empty(n)
+    for i in range(n):
+        r[i] = -hd[i] * bt[i]
+    for i in range(n - 1):
+        r[i] -= hoff[i] * bt[i + 1]
+        r[i + 1] -= hoff[i] * bt[i]
+    for k in range(int(p[P_NLOW]) + ulow.shape[0]):
+        uk = _low_vector(p, ulow, k)
+        s = 0.0
+        for i in range(n):
+            s += uk[i] * bt[i]
+        s *= _low_sigma(p, slow, k)
+        for i in range(n):
+            r[i] -= s * uk[i]
+    return r
+
+
+def newton_response(fac, bv, p):
+    """(z in A's space, d (k,)) of (R + c H) (z, d) = -H b (+ the geometry part of the
+    exact operator): z's theta components and d the bordered unknowns' (u_0, phidot)."""
+    ric, ab, piv, geom, w, cap, hd, ulow, slow, e, zb, s_inv, hgeom, sc = fac
+    n = int(p[P_N])
+    band = ab.shape[0] != 0
+    k = s_inv.shape[0]
+    bt = bv[:n]
+    r = _minus_hessian(bt, hd, ulow, slow, p)
+    bphi = 0.0
+    if k == 3:
+        cpl = _coupling(p)
+        bphi = bv[int(p[P_I_PHI])]
+        for i in range(n):
+            r[i] -= cpl[i] * bphi
+    if band:
+        rc = np.empty(5 * n)
+        for i in range(n):
+            for q in range(5):
+                rc[5 * i + q] = -geom[i, q] * bt[i]
+            rc[5 * i + 2] += r[i]
+    else:
+        rc = r
+    z = _wood_solve(ric, ab, piv, w, cap, ulow, p, rc)
+    d = np.zeros(k)
+    if k > 0:
+        rb = np.zeros(k)
+        if k == 3:
+            for i in range(3):
+                rb[i] = -hgeom[i] * bphi
+            rb[2] -= _dot(_coupling(p), bt) + p[P_HBB] * bphi
+        for j in range(k):
+            rb[j] -= _dot(e[j], z)
+        for i in range(k):
+            s = 0.0
+            for j in range(k):
+                s += s_inv[i, j] * rb[j]
+            d[i] = s
+        for j in range(k):
+            for i in range(z.shape[0]):
+                z[i] -= zb[j, i] * d[j]
+    return z, d
+
+
+def newton_solve(fac, bv, p):
+    """x = (I - c J)^{-1} b = b + c (z_theta, [dphidot], du_0) (r_0' = u_0)."""
+    z, d = newton_response(fac, bv, p)
+    c = fac[13][0]
+    n = int(p[P_N])
+    band = fac[1].shape[0] != 0
+    x = bv.copy()
+    for i in range(n):
+        x[i] += c * z[_theta_index(band, i)]
+    if d.shape[0] > 0:
+        if d.shape[0] == 3:
+            x[int(p[P_I_PHI])] += c * d[2]
+        i = int(p[P_I_R0])
+        x[i] += c * d[0]
+        x[i + 1] += c * d[1]
+    return x
+
+
+def dense_jacobian(fac, p):
+    """The dense J (factors of the exact operator at c = 0): column j is the response to
+    the unit perturbation e_j, O(N) each (r_0 enters no equation: its columns are 0)."""
+    ns = int(p[P_NSTATE])
+    n = int(p[P_N])
+    band = fac[1].shape[0] != 0
+    jac = np.zeros((ns, ns))
+    e = np.zeros(ns)
+    for j in range(ns):
+        e[:] = 0.0
+        e[j] = 1.0
+        z, d = newton_response(fac, e, p)
+        for i in range(n):
+            jac[i, j] = z[_theta_index(band, i)]
+        if d.shape[0] > 0:
+            if d.shape[0] == 3:
+                jac[int(p[P_I_PHI]), j] = d[2]
+            i = int(p[P_I_R0])
+            jac[i, j] = d[0]
+            jac[i + 1, j] = d[1]
+    return jac
+
+
+#: the kernels, compiled on their own
+_KERNEL_FUNCTIONS = (base_state, rates, newton_factor, newton_solve, dense_jacobian,
+                     _inverse, _band_factor, _inner_solve, _woodbury_factors, _wood_solve,
+                     _border, _minus_hessian, newton_response)
+#: the small helpers: inlined into the kernels (numba links every callee into each caller
+#: and compiles it again there: a deep tree of small functions compiles slowly)
+_HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _low_vector, _low_sigma, _dot,
+            _theta_index, _border_size)
+
+
+@functools.cache
+def _kernels():
+    """The kernels above compiled (once per process; cached on disk under names that hash
+    them and everything they call)."""
+    scope = dict(globals())
+    out = _ndf.compile_family("assemblyhelpers", _HELPERS, scope, inline=True)
+    out.update(_ndf.compile_family("assembly", _KERNEL_FUNCTIONS, scope))
+    return out
+
+
+#: the kernel names (the scope of the term tables and the glue)
+KERNELS = tuple(f.__name__ for f in _KERNEL_FUNCTIONS + _HELPERS)
+
+
+# =========================================================================================
+# the term table: a dispatch chain over the registered term classes
+# =========================================================================================
+def _gradient_link(code, t, y, b, h, q, out):
+    """One link of the gradient chain: the gradient kernel of term class CODE, else NEXT."""
+    if code == CODE:
+        KERNEL(t, y, b, h, q, out)
+    else:
+        NEXT(code, t, y, b, h, q, out)
+
+
+def _stiffness_link(code, t, y, b, h, q, out):
+    """One link of the stiffness chain (the state-dependent diagonal)."""
+    if code == CODE:
+        KERNEL(t, y, b, h, q, out)
+    else:
+        NEXT(code, t, y, b, h, q, out)
+
+
+def _low_rank_link(code, t, y, b, h, q, u, s):
+    """One link of the low-rank chain (the state-dependent low-rank Hessian)."""
+    if code == CODE:
+        KERNEL(t, y, b, h, q, u, s)
+    else:
+        NEXT(code, t, y, b, h, q, u, s)
+
+
+def _base_force_link(code, t, h, q):
+    """One link of the base-force chain (the t-only part of dU/dtheta_b)."""
+    if code == CODE:
+        return KERNEL(t, h, q)
+    return NEXT(code, t, h, q)
+
+
+def _end_vector(code, t, y, b, h, q, out):
+    """The end of a chain: a code no registered class (with this kernel) has."""
+    if code >= 0:
+        raise ValueError("a term code no term class of this program has")
+
+
+def _end_low_rank(code, t, y, b, h, q, u, s):
+    if code >= 0:
+        raise ValueError("a term code no term class of this program has")
+
+
+def _end_force(code, t, h, q):
+    if code >= 0:
+        raise ValueError("a term code no term class of this program has")
+    return 0.0
+
+
+#: per operation: (link template, chain end, the TermKernels attribute)
+_CHAINS = {"GRADIENT_CHAIN": (_gradient_link, _end_vector, "gradient"),
+           "STIFFNESS_CHAIN": (_stiffness_link, _end_vector, "stiffness"),
+           "LOW_RANK_CHAIN": (_low_rank_link, _end_low_rank, "low_rank"),
+           "BASE_FORCE_CHAIN": (_base_force_link, _end_force, "base_force")}
+
+
+def terms_gradient(t, y, b, p):
+    """sum of the active terms' gradients (the state's length)."""
+    out = np.zeros(y.shape[0])
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        GRADIENT_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], out)
+        pos += 4 + m
+    return out
+
+
+def terms_stiffness(t, y, b, p):
+    """The Hessian's diagonal: the constant one plus the state-dependent terms'."""
+    out = _hdiag0(p).copy()
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_STIFFNESS:
+            STIFFNESS_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], out)
+        pos += 4 + m
+    return out
+
+
+def terms_low_rank(t, y, b, p):
+    """(u (r, N), sigma (r,)): the state-dependent low-rank Hessian of the terms."""
+    n = int(p[P_N])
+    r = int(p[P_RDYN])
+    u = np.zeros((r, n))
+    s = np.zeros(r)
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    k = 0
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_LOW_RANK:
+            rank = int(p[pos + 3])
+            LOW_RANK_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], u[k:k + rank],
+                           s[k:k + rank])
+            k += rank
+        pos += 4 + m
+    return u, s
+
+
+def terms_base_force(t, p):
+    """sum of the terms' base forces (the t-only part of dU/dtheta_b)."""
+    fb = 0.0
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_BASE_FORCE:
+            fb += BASE_FORCE_CHAIN(int(p[pos]), t, h, p[pos + 4:pos + 4 + m])
+        pos += 4 + m
+    return fb
+
+
+#: the term-table functions (compiled per program)
+TERM_TABLE = ("terms_gradient", "terms_stiffness", "terms_low_rank", "terms_base_force")
+CODE = NEXT = KERNEL = None          # template globals of the links
+GRADIENT_CHAIN = STIFFNESS_CHAIN = LOW_RANK_CHAIN = BASE_FORCE_CHAIN = None
+
+
+# =========================================================================================
+# the glue (O(1) work): run compiled by CompiledBDF, interpreted by ChainBDF
+# =========================================================================================
+def rhs(t, y, p):
+    """y' at (t, y)."""
+    b = BASE(t, y, terms_base_force(t, p), p)
+    return rates(t, y, b, terms_gradient(t, y, b, p), p)
+
+
+def factor(t, y, c, p):
+    """(factors of I - c J at (t, y), info)."""
+    b = BASE(t, y, terms_base_force(t, p), p)
+    hd = terms_stiffness(t, y, b, p)
+    u, s = terms_low_rank(t, y, b, p)
+    if p[P_EXACT] != 0.0:
+        ydot = rates(t, y, b, terms_gradient(t, y, b, p), p)
+    else:
+        ydot = y[:0]
+    return newton_factor(t, y, c, b, hd, u, s, ydot, p)
+
+
+def solve(fac, b, p):
+    """x = (I - c J)^{-1} b."""
+    return newton_solve(fac, b, p)
+
+
+def base_of(t, y, p):
+    """The base state b (theta_b, x_0, y_0, u_0) at (t, y) (diagnostics)."""
+    return BASE(t, y, terms_base_force(t, p), p)
+
+
+def jacobian(t, y, p):
+    """The dense exact Jacobian (``p`` packed with the exact flag), O(N^2)."""
+    fac, info = factor(t, y, 0.0, p)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular chain operator (info={info})")
+    return dense_jacobian(fac, p)
+
+
+BASE = None      # base_state, or a Python function for a base Python must evaluate
+_GLUE = (rhs, factor, solve)
+
+
+# =========================================================================================
+# programs: the assembly bound to one term table
+# =========================================================================================
+def _python_base(angle_fn, motion):
+    """base_state with a prescribed angle and/or base motion evaluated by Python (the
+    interpreted executor only: a callable without declared harmonics)."""
+    kernel = _kernels()["base_state"]
+
+    def base(t, y, fb, p):
+        b = kernel(t, y, fb, p)
+        if angle_fn is not None:
+            b[0] = float(angle_fn(t))
+        if motion is not None:
+            b[1:3] = motion.position(t)
+            b[3:5] = motion.velocity(t)
+        return b
+
+    return base
+
+
+class Program:
+    """The assembly for the term classes ``kernel_sets`` (their TermKernels, in code
+    order 1, 2, ...): the dispatch chain, the term-table functions and the glue, run
+    interpreted (:meth:`interpreted`) or compiled (:meth:`compiled`).
+
+    ``not_compiled``: why the compiled executor cannot run it (a term class whose kernels
+    are not numba functions), else None."""
+
+    def __init__(self, name, kernel_sets):
+        self.name = name
+        self.kernel_sets = tuple(kernel_sets)
+        self.codes = {id(k): i + 1 for i, k in enumerate(self.kernel_sets)}
+        bad = [f"{getattr(f, '__qualname__', f)}" for k in self.kernel_sets
+               for f in k.functions() if not is_jitted(f)]
+        self.not_compiled = (f"the term kernels {', '.join(bad)} are not numba functions"
+                             if bad else None)
+        self._interp = {}
+        self._compiled = None
+        self._table = None
+
+    def _scope(self):
+        scope = dict(globals())
+        scope.update(_kernels())
+        return scope
+
+    def table(self, compiled):
+        """The term-table functions {name: function} (compiled, or plain Python calling the
+        term kernels: a program with Python kernels)."""
+        if compiled and self._table is not None:
+            return self._table
+        scope = self._scope()
+        chains = {}
+        for chain, (link, end, attr) in _CHAINS.items():
+            # one chain per operation, links for the classes that have the kernel; inlined
+            # (a chain of separately compiled links compiles each link with every link
+            # below it again: numba links callees into each caller)
+            nxt = _ndf.compile_family(f"{self.name}{attr}end", (end,), dict(scope), compiled,
+                                      inline=True)[end.__name__]
+            for code in range(len(self.kernel_sets), 0, -1):
+                kernel = getattr(self.kernel_sets[code - 1], attr)
+                if kernel is None:
+                    continue
+                nxt = _ndf.compile_family(f"{self.name}{attr}{code}", (link,),
+                                          dict(scope, CODE=code, NEXT=nxt, KERNEL=kernel),
+                                          compiled, inline=True)[link.__name__]
+            chains[chain] = nxt
+        fam = _ndf.compile_family(self.name, tuple(globals()[f] for f in TERM_TABLE),
+                                  dict(scope, **chains), compiled)
+        if compiled:
+            self._table = fam
+        return fam
+
+    def interpreted(self, angle_fn=None, motion=None):
+        """{rhs, factor, solve, base_of, jacobian, start, advance}: the glue run by Python
+        (term tables compiled when the kernels allow), for a base whose angle/motion Python
+        evaluates (``angle_fn``, ``motion``) or not."""
+        key = (id(angle_fn), id(motion))
+        if key not in self._interp:
+            scope = self._scope()
+            scope.update(self.table(self.not_compiled is None))
+            if angle_fn is not None or motion is not None:
+                scope["BASE"] = _python_base(angle_fn, motion)
+            else:
+                scope["BASE"] = scope["base_state"]
+            glue = {f.__name__: _ndf.copy_function(f, scope)
+                    for f in (rhs, factor, solve, base_of, jacobian)}
+            scope.update(glue)
+            glue.update({name: scope[name] for name in TERM_TABLE})
+            glue["start"], glue["advance"] = _ndf.interpreted(glue["rhs"], glue["factor"],
+                                                              glue["solve"])
+            glue["_keep"] = (angle_fn, motion)
+            self._interp[key] = glue
+        return self._interp[key]
+
+    def compiled(self):
+        """(rhs, factor, solve, start, advance) compiled (cached on disk, named by the
+        digest of everything they run); ValueError when the kernels are not numba."""
+        if self.not_compiled is not None:
+            raise ValueError(self.not_compiled)
+        if self._compiled is None:
+            scope = self._scope()
+            scope.update(self.table(True))
+            scope["BASE"] = scope["base_state"]
+            self._compiled = _ndf.specialise_kernels(self.name, rhs, factor, solve, scope)
+        return self._compiled
+
+
+_PROGRAMS: dict = {}
+
+
+def _builtin():
+    return tuple(k for k, owner in registered_kernels()
+                 if owner.__module__.startswith("counterbend."))
+
+
+def program(kernel_sets) -> Program:
+    """The program for a model whose active terms have these TermKernels: the built-in
+    one (every term class of the package: one specialisation for every model built from
+    them) or, with term classes of the user's, the built-in chain plus theirs (named by
+    their kernels' digest)."""
+    builtin = _builtin()
+    extra = []
+    for k in kernel_sets:
+        if k not in builtin and k not in extra:
+            extra.append(k)
+    key = tuple(id(k) for k in builtin + tuple(extra))
+    if key not in _PROGRAMS:
+        name = "bundle"
+        if extra:
+            name = f"bundle{_ndf.source_digest([f for k in extra for f in k.functions()])}"
+        _PROGRAMS[key] = Program(name, builtin + tuple(extra))
+    return _PROGRAMS[key]
