@@ -68,22 +68,34 @@ def test_profile_equals_laplace_for_a_nearly_linear_fit():
     assert res.info["interval_details"]["evaluations"] < 60
 
 
-def _fit_from(data, gamma_start, method):
+def _fit_within(data, gamma_range, method):
+    """A fit whose gamma is confined to ``gamma_range`` while it is fitted (start in the
+    middle of it), then given gamma's whole range [0, 1] back for its intervals: where
+    the fit leaves gamma is then known by construction, not by where an optimiser on
+    this CPU happens to land."""
     pb = ProbeProblem(data, FORCE, POSITION)
+    j = pb.free.index("gamma")
     start = pb.start()
-    pb.start = lambda: {**start, "mu": 0.0, "gamma": gamma_start}
+    pb.start = lambda: {**start, "mu": 0.0, "gamma": sum(gamma_range) / 2}
+    lo, hi = pb.bounds()
+    lo[j], hi[j] = gamma_range
+    pb.bounds = lambda: (lo.copy(), hi.copy())
     est = estimate(pb, model="linear")
+    del pb.bounds                                    # the class's bounds: gamma in [0, 1]
+    assert gamma_range[0] <= est.final.x[j] <= gamma_range[1]
+    assert tuple(pb.bounds()[k][j] for k in (0, 1)) == (0.0, 1.0)
     return build_result(est, None, compute_intervals(est, method))
 
 
 @pytest.mark.parametrize("method", ["profile", "laplace"])
 def test_mu_interval_does_not_depend_on_where_gamma_lands(method):
-    """mu = 0: gamma changes nothing, so the fit leaves it where it started.  The mu
-    interval is the union over gamma's range: the same from either start, and covering
+    """mu = 0: gamma is not identifiable (it changes nothing at mu = 0), so a fit may
+    leave it anywhere in [0, 1].  Two fits made to leave it apart (gamma <= 0.1 and
+    gamma >= 0.9) must give the same mu interval: the union over gamma's range, covering
     the fits with gamma known to be 0 and 1."""
     data = probe(0.0, 0.5, 5e-3, 3)
-    a, b = _fit_from(data, 0.05, method), _fit_from(data, 0.95, method)
-    assert abs(a.value("gamma") - b.value("gamma")) > 0.5          # gamma landed apart
+    a, b = _fit_within(data, (0.0, 0.1), method), _fit_within(data, (0.9, 1.0), method)
+    assert abs(a.value("gamma") - b.value("gamma")) >= 0.8        # apart by construction
     for r in (a, b):
         assert r["gamma"]["identifiable"] is False
         assert r.info["interval_details"]["gamma_grid"]["grid"] == list(GAMMA_GRID)
@@ -93,9 +105,9 @@ def test_mu_interval_does_not_depend_on_where_gamma_lands(method):
         known = fit_probe(data, FORCE, POSITION, model="linear", known={"gamma": g},
                           method=method)
         assert a.ci95("mu")[1] >= 0.98 * known.ci95("mu")[1], (g, known.ci95("mu"))
-    # at the fitted gamma alone the bound was arbitrary: at least one start gave less
-    single = [r["mu"]["ci95_laplace"][1] for r in (a, b)]
-    assert min(single) < 0.9 * a.ci95("mu")[1]
+    # the interval at the fitted gamma alone depends on where gamma was left (the union
+    # is what makes the reported one not): the fit left at gamma <= 0.1 gives less
+    assert a["mu"]["ci95_laplace"][1] < 0.9 * a.ci95("mu")[1]
 
 
 def test_mcmc_interval_matches_profile():
