@@ -8,9 +8,14 @@ first that is writable:
 
 1. ``NUMBA_CACHE_DIR`` when the user set it (their choice is respected);
 2. ``$XDG_CACHE_HOME/counterbend/numba`` (default ``~/.cache/counterbend/numba``);
-3. ``<tempdir>/counterbend-numba-<uid>``, with one warning;
+3. ``<tempdir>/counterbend-numba-<uid>``, with one warning, and only if no one else
+   controls it: created with mode 700, or already there as a real folder (not a symbolic
+   link: checked with ``lstat``) owned by this user and not writable by group or others.
+   numba's cache index files are pickles, so whoever can write that folder would choose
+   what this process loads;
 
-and are compiled without a cache (one warning) when none is writable.  The cache is
+and are compiled without a cache (one warning naming the folders and why) when none
+qualifies.  The cache is
 attached to our dispatchers only: numba's global configuration (``numba.config``, its
 list of cache locators) is never changed, so a user's own ``@numba.njit(cache=True)``
 functions are cached exactly where numba would put them.
@@ -18,39 +23,67 @@ functions are cached exactly where numba would put them.
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 import warnings
 
 import numba
 from numba.core import caching
 
-__all__ = ["njit", "cache_root", "CacheWarning"]
+__all__ = ["njit", "cache_root", "choose_root", "CacheWarning"]
 
 
 class CacheWarning(UserWarning):
     """The compiled-kernel cache fell back to a temporary folder, or is off."""
 
 
-def _writable(path: str) -> bool:
+def _writable(path: str):
+    """None if ``path`` is (made) a folder we can write in, else why not."""
     try:
         os.makedirs(path, exist_ok=True)
         tempfile.TemporaryFile(dir=path).close()
-        return True
-    except OSError:
-        return False
+        return None
+    except OSError as exc:
+        return f"is not writable ({exc.strerror or exc})"
+
+
+def _private(path: str):
+    """None if ``path`` is a folder only this user controls (created with mode 700 when
+    missing), else why not.  Never follows a symbolic link."""
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        return f"cannot be created ({exc.strerror or exc})"
+    try:
+        st = os.lstat(path)
+    except OSError as exc:
+        return f"cannot be examined ({exc.strerror or exc})"
+    if stat.S_ISLNK(st.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a folder"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"belongs to another user (uid {st.st_uid})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):o})"
+    return _writable(path)
 
 
 def _candidates():
+    """(path, check, note): the folders in order of preference, the check each must pass,
+    and the warning its use gives (None: silent)."""
     if numba.config.CACHE_DIR:
-        yield numba.config.CACHE_DIR, None
+        yield numba.config.CACHE_DIR, _writable, None
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    yield os.path.join(base, "counterbend", "numba"), None
+    yield os.path.join(base, "counterbend", "numba"), _writable, None
     try:
         tmp = tempfile.gettempdir()
     except OSError:                    # no usable temporary folder at all
         return
     uid = os.getuid() if hasattr(os, "getuid") else "user"
-    yield (os.path.join(tmp, f"counterbend-numba-{uid}"),
+    yield (os.path.join(tmp, f"counterbend-numba-{uid}"), _private,
            f"{base} is not writable; compiled kernels are cached in {{path}} for now")
 
 
@@ -63,19 +96,26 @@ def _warn(message):
 _ROOT: list = []                       # [path or None], decided once per process
 
 
+def choose_root():
+    """(folder or None, warning or None): where the kernels would be cached, and the one
+    warning that choice gives; no state kept (:func:`cache_root` keeps it)."""
+    refused = []
+    for path, check, note in _candidates():
+        why = check(path)
+        if why is None:
+            return path, (note.format(path=path) if note else None)
+        refused.append(f"{path} {why}")
+    return None, ("no folder for the compiled-kernel cache (" + "; ".join(refused)
+                  + "); kernels are compiled afresh in every process")
+
+
 def cache_root() -> str | None:
     """The folder our compiled kernels are cached in (None: caching is off)."""
     if not _ROOT:
-        for path, note in _candidates():
-            if _writable(path):
-                if note:
-                    _warn(note.format(path=path))
-                _ROOT.append(path)
-                break
-        else:
-            _warn("no writable folder for the compiled-kernel cache; kernels are compiled "
-                  "afresh in every process")
-            _ROOT.append(None)
+        path, message = choose_root()
+        if message:
+            _warn(message)
+        _ROOT.append(path)
     return _ROOT[0]
 
 

@@ -6,14 +6,17 @@ import textwrap
 
 import pytest
 
+# one small kernel compiled (a whole simulate would compile them all: ~25 s of CPU per
+# fresh cache); every kernel is decorated by the same _jit.njit
 RUN = textwrap.dedent("""
     import warnings, numba
+    import numpy as np
     before = numba.config.CACHE_DIR
-    from counterbend.nonlinear import kernels, simulate, BundleParameters, Relaxation
-    res = simulate(BundleParameters(mu=10, gamma=0.5), Relaxation(duration=1e-3), N=8, n_frames=3)
-    assert res.status == "complete", res.status
+    from counterbend.nonlinear import kernels
+    assert kernels.bending_energy(np.zeros(8), 0.5, np.full(8, 0.125)) == 0.5 * 0.25 / 0.0625
     assert numba.config.CACHE_DIR == before, numba.config.CACHE_DIR
-    print("CACHE", kernels.bending_energy._cache.cache_path)
+    cache = kernels.bending_energy._cache
+    print("CACHE", getattr(cache, "cache_path", None))
 """)
 
 
@@ -81,3 +84,107 @@ def test_numba_cache_dir_is_respected(tmp_path):
     p = _run(RUN, {"NUMBA_CACHE_DIR": str(tmp_path / "mine")}, tmp_path)
     assert p.returncode == 0, p.stderr
     assert p.stdout.split("CACHE ")[1].strip().startswith(str(tmp_path / "mine"))
+
+
+# -- the temporary fallback folder: used only if no one else controls it ----------------
+def _fallback(monkeypatch, tmp_path):
+    """choose_root() with an unwritable home and tmp_path as the temporary folder; the
+    fallback folder's path."""
+    import numba
+    from counterbend.nonlinear import _jit
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", "/proc/counterbend-no-home")
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    return _jit, tmp_path / f"counterbend-numba-{os.getuid()}"
+
+
+def test_fallback_folder_is_created_private(monkeypatch, tmp_path):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    os.umask(old := os.umask(0))                     # a permissive umask must not matter
+    try:
+        root, message = _jit.choose_root()
+    finally:
+        os.umask(old)
+    assert root == str(folder) and "cached in" in message and str(folder) in message
+    assert (os.lstat(folder).st_mode & 0o777) == 0o700
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to give a folder to another uid")
+def test_fallback_folder_of_another_user_is_not_used(monkeypatch, tmp_path):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    folder.mkdir(mode=0o700)
+    os.chown(folder, 4321, 4321)
+    root, message = _jit.choose_root()
+    assert root is None
+    assert f"{folder} belongs to another user (uid 4321)" in message
+    assert "compiled afresh" in message and "\n" not in message
+
+
+@pytest.mark.parametrize("mode", [0o777, 0o775, 0o722])
+def test_fallback_folder_writable_by_others_is_not_used(monkeypatch, tmp_path, mode):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    folder.mkdir()
+    os.chmod(folder, mode)
+    root, message = _jit.choose_root()
+    assert root is None
+    assert f"{folder} is writable by group or others (mode {mode:o})" in message
+    assert os.listdir(folder) == []                  # nothing written into it
+
+
+def test_fallback_folder_that_is_a_symlink_is_not_followed(monkeypatch, tmp_path):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    target = tmp_path / "elsewhere"
+    target.mkdir(mode=0o700)                         # private, ours: still not followed
+    folder.symlink_to(target)
+    root, message = _jit.choose_root()
+    assert root is None and f"{folder} is a symbolic link" in message
+    assert os.listdir(target) == []
+
+
+def test_fallback_path_that_is_a_file_is_not_used(monkeypatch, tmp_path):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    folder.write_text("")
+    root, message = _jit.choose_root()
+    assert root is None and f"{folder} is not a folder" in message
+
+
+def test_existing_private_fallback_folder_is_used(monkeypatch, tmp_path):
+    _jit, folder = _fallback(monkeypatch, tmp_path)
+    folder.mkdir()
+    os.chmod(folder, 0o755)                          # others may read, not write
+    assert _jit.choose_root()[0] == str(folder)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to give a folder to another uid")
+def test_foreign_fallback_folder_runs_uncached_with_one_warning(tmp_path):
+    """End to end: a fresh process whose fallback folder belongs to someone else compiles
+    without a cache, says so in one line naming the folder, and loads nothing from it."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    folder = tmp / f"counterbend-numba-{os.getuid()}"
+    folder.mkdir(mode=0o777)
+    os.chmod(folder, 0o777)
+    os.chown(folder, 4321, 4321)
+    p = _run(RUN, {"HOME": "/proc/counterbend-no-home", "TMPDIR": str(tmp)}, tmp_path)
+    assert p.returncode == 0, p.stderr
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and "CacheWarning" in lines[0], p.stderr
+    assert str(folder) in lines[0] and "belongs to another user (uid 4321)" in lines[0]
+    assert "CACHE None" in p.stdout
+    assert os.listdir(folder) == []
+
+
+def test_numba_private_api_is_used_only_in_jit():
+    """numba.core.caching (not public API) is reached from one module only, so a numba
+    release that changes it breaks one place (tested here against the installed numba)."""
+    import counterbend.nonlinear as pkg
+    root = os.path.dirname(pkg.__file__)
+    users = []
+    for folder, _, files in os.walk(root):
+        for f in files:
+            if f.endswith(".py"):
+                text = open(os.path.join(folder, f), encoding="utf-8").read()
+                if "numba.core" in text or "from numba import core" in text:
+                    users.append(os.path.relpath(os.path.join(folder, f), root))
+    assert users == ["_jit.py"], users
