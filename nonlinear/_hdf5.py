@@ -23,7 +23,8 @@ import struct
 
 __all__ = ["LIBVER", "HDF5FileError", "check_hdf5_file", "open_for_reading", "WriterLock",
            "WriterBusy", "reserve_space", "writer_alive", "KILLED_WRITER_HINT",
-           "clear_status_flags", "status_flags", "open_swmr_writer", "lookup3"]
+           "clear_status_flags", "status_flags", "open_swmr_writer", "lookup3",
+           "direct_chunk_layout", "compress_chunk", "writer_pid", "live_writer_phrase"]
 
 #: file-format bounds of every file we write (readable by HDF5 >= 1.10, SWMR-capable)
 LIBVER = ("v110", "v110")
@@ -263,6 +264,45 @@ def open_swmr_writer(path):
     return h5py.File(fid)
 
 
+#: HDF5's filter identifiers (H5Zpublic.h) of the pipeline :func:`compress_chunk` reproduces
+_FILTER_DEFLATE, _FILTER_SHUFFLE = 1, 2
+
+
+def direct_chunk_layout(ds):
+    """(frames per chunk, deflate level) of a dataset whose chunks :func:`compress_chunk`
+    can build, else None: float64, chunked along its first axis only (whole frames per
+    chunk), filters exactly shuffle then deflate (what :class:`.h5md.H5MDWriter` creates)."""
+    import h5py
+    import numpy as np
+
+    if ds.chunks is None or ds.dtype != np.dtype("<f8") or tuple(ds.chunks[1:]) != ds.shape[1:]:
+        return None
+    dcpl = ds.id.get_create_plist()
+    if dcpl.get_layout() != h5py.h5d.CHUNKED or dcpl.get_nfilters() != 2:
+        return None
+    first, second = dcpl.get_filter(0), dcpl.get_filter(1)
+    if first[0] != _FILTER_SHUFFLE or second[0] != _FILTER_DEFLATE or len(second[2]) != 1:
+        return None
+    return int(ds.chunks[0]), int(second[2][0])
+
+
+def compress_chunk(frames, chunk_frames, level):
+    """The bytes HDF5 stores for one chunk of ``chunk_frames`` frames holding ``frames``
+    (fewer at the end of a dataset: the rest is padding no reader sees), through its
+    shuffle (byte transposition, element size 8) and deflate (zlib) filters; written with
+    ``write_direct_chunk`` (filter mask 0).  Done before the file is opened, so the time
+    the file is open for an append is only the time to write these bytes."""
+    import zlib
+
+    import numpy as np
+
+    frames = np.asarray(frames, dtype="<f8")
+    full = np.zeros((chunk_frames,) + frames.shape[1:], dtype="<f8")
+    full[:frames.shape[0]] = frames
+    shuffled = full.reshape(-1).view(np.uint8).reshape(-1, 8).T.tobytes()
+    return zlib.compress(shuffled, level)
+
+
 def _reason(exc):
     text = str(exc)
     # h5py prefixes "Unable to synchronously open file (...)"; keep the part that says why
@@ -381,6 +421,28 @@ def writer_alive(path):
     finally:
         os.close(fd)
     return False
+
+
+def writer_pid(path):
+    """The process id written in the lock file of ``path``, if a live process holds its
+    writer lock (None if nobody does, or the id cannot be read)."""
+    if writer_alive(path) is not True:
+        return None
+    try:
+        fd = os.open(lock_path(path), os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        return _read_pid(fd)
+    finally:
+        os.close(fd)
+
+
+def live_writer_phrase(path):
+    """"being written by process N" (or "by another process"), for messages about a file
+    whose writer lock is held."""
+    pid = writer_pid(path)
+    return f"being written by process {pid}" if pid else "being written by another process"
 
 
 def reserve_space(path, nbytes: int) -> None:

@@ -12,6 +12,7 @@ import signal
 import sys
 import warnings
 
+from .userfiles import check_outputs
 from .units import ParameterWarning
 
 __all__ = ["OneLineParser", "build_parser", "main"]
@@ -239,6 +240,9 @@ def _run_with(args, interrupt) -> int:
             raise UserError("--restart FILE takes no scene file, no -o and no --error-estimate "
                             "(the file holds the run and its settings)")
         _nonempty(args.restart, "--restart")
+        # the trajectory is continued in place (its own output); its sidecars are rewritten
+        check_outputs(trajectory_outputs(args.restart)[1:], {args.restart: "the trajectory"},
+                      "run --restart")
         if args.units is not None:            # check before running, not after
             from .h5md import load
             _summary_units(load(args.restart).params, args.units)
@@ -275,8 +279,7 @@ def _run_with(args, interrupt) -> int:
     out = args.output or spec.output or f"{stem}.h5"
     if os.path.isdir(out):
         raise UserError(f"output file {out} is a directory; give a file name")
-    if args.scene is not None and os.path.exists(out) and os.path.samefile(out, args.scene):
-        raise UserError(f"output file {out} is the scene file itself; choose another -o")
+    check_outputs(trajectory_outputs(out), {args.scene: "the scene file"}, "run")
     if os.path.exists(out) and not args.force:
         raise UserError(f"output file {out} exists; use --force to overwrite it or "
                         f"--restart {out} to continue it")
@@ -299,6 +302,15 @@ def _run_with(args, interrupt) -> int:
     if not args.quiet:
         print(_summary(res, out, units))
     return 0
+
+
+def trajectory_outputs(path):
+    """Every file a run writing the trajectory ``path`` may create or replace: the
+    trajectory, its XDMF sidecars, its lock and its temporary files."""
+    from .xdmf import sidecar_paths
+    path = os.fspath(path)
+    sidecars = list(sidecar_paths(path))
+    return [path, *sidecars, path + ".lock", path + ".part", *(p + ".part" for p in sidecars)]
 
 
 def _with_grid(spec, grid, grading):
@@ -372,16 +384,19 @@ def _export(args) -> int:
     _nonempty(args.trajectory, "trajectory")
     if args.out is not None:
         _out_dir(args.out)
+    from .xdmf import sidecar_paths
+    stem = os.path.splitext(os.path.basename(args.trajectory))[0]
+    vtk_dir = args.out or stem + "_vtk"
+    check_outputs(([os.path.join(vtk_dir, stem + ".pvd"), os.path.join(vtk_dir, stem + ".pvd.part")]
+                   if args.vtk else []) + (list(sidecar_paths(args.trajectory, args.out))
+                                           if args.xdmf else []),
+                  {args.trajectory: "the trajectory"}, "export")
     if args.vtk:
-        import os
-
         from .vtk_export import export_vtk
-        out = args.out or os.path.splitext(os.path.basename(args.trajectory))[0] + "_vtk"
-        print(export_vtk(args.trajectory, out))
+        print(export_vtk(args.trajectory, vtk_dir))
     if args.xdmf:
         from .xdmf import write_xdmf
         if args.out is not None:
-            import os
             os.makedirs(args.out, exist_ok=True)
         print(write_xdmf(args.trajectory, args.out))
     return 0
@@ -391,6 +406,8 @@ def _repair(args) -> int:
     from .h5md import repair
     from .xdmf import write_xdmf
     _nonempty(args.trajectory, "trajectory")
+    check_outputs(trajectory_outputs(args.trajectory)[1:], {args.trajectory: "the trajectory"},
+                  "repair")
     if repair(args.trajectory):
         print(f"{args.trajectory}: repaired (every frame kept); HDF5 tools can open it again")
     else:
@@ -406,6 +423,7 @@ def _plot(args) -> int:
 
     from .plotting import plot_trajectory
     out = _out_dir(args.out or os.path.splitext(os.path.basename(args.trajectory))[0] + "_plots")
+    check_outputs([out], {args.trajectory: "the trajectory"}, "plot")
     for path in plot_trajectory(args.trajectory, out, units=args.units):
         print(path)
     return 0
@@ -416,6 +434,10 @@ def _animate(args) -> int:
 
     from .plotting import animate
     out = args.out or os.path.splitext(os.path.basename(args.trajectory))[0]
+    if not os.path.isdir(out):
+        stem = os.path.splitext(out)[0] if os.path.splitext(out)[1].lower() in (".mp4", ".gif") else out
+        check_outputs([stem + ".mp4", stem + ".gif"], {args.trajectory: "the trajectory"},
+                      "animate")
     path, how = animate(args.trajectory, out, scale=args.scale, fps=args.fps,
                         max_frames=args.max_frames, units=args.units)
     print(f"{path}: {how}")
@@ -478,8 +500,17 @@ def main(argv=None) -> int:
         return 130
 
 
+#: the status of a file whose run a second Ctrl-C ended before it was finished
+ABANDONED = "failed: interrupted (a second Ctrl-C ended the process before it finished the file)"
+
+
 def _exit_interrupted(signum, frame):
-    # nothing (more) is to be saved: say so in one line and leave at once
+    # nothing more is to be saved: mark the files being written (unless a write to one is
+    # in flight; readers then see its writer gone) and leave at once, in one line.  Not
+    # imported here: no trajectory is being written if h5md was never loaded.
+    h5md = sys.modules.get("counterbend.nonlinear.h5md")
+    if h5md is not None:
+        h5md.abandon_files(ABANDONED)
     os.write(2, b"counterbend: interrupted\n")
     os._exit(130)
 

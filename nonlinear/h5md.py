@@ -37,6 +37,7 @@ stops the run cleanly with every earlier frame intact.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import json
@@ -47,8 +48,9 @@ import time
 import numpy as np
 
 from ._hdf5 import (KILLED_WRITER_HINT, LIBVER, HDF5FileError, WriterLock, check_free_space,
-                    clear_status_flags, deferred_interrupt, open_for_reading, open_swmr_writer, reserve_space,
-                    writer_alive)
+                    clear_status_flags, compress_chunk, deferred_interrupt, direct_chunk_layout,
+                    live_writer_phrase, open_for_reading, open_swmr_writer, reserve_space,
+                    writer_alive, writer_pid)
 from .errorbars import ErrorEstimate
 from .observers import FRAME_FIELDS, OutputError, Tracker
 from .parameters import BundleParameters
@@ -57,7 +59,7 @@ from .scenes import scene_class
 from .solvers import SolverStats
 from .units import write_unit_attributes
 
-__all__ = ["DEAD_WRITER_STATUS", "H5MDWriter", "NotATrajectory", "TrajectoryWarning",
+__all__ = ["DEAD_WRITER_STATUS", "H5MDWriter", "abandon_files", "NotATrajectory", "TrajectoryWarning",
            "killed_writer", "load", "repair", "scene_from_json", "scene_to_json", "time_unit"]
 
 UNITS = {"theta": "rad", "sliding": "a", "basal_sliding": "a", "energy_bending": "E/L",
@@ -80,6 +82,13 @@ ATTRIBUTE_RESULTS = ("swimming_speed", "rotation_rate", "efficiency", "lateral_s
 LOCK_WAIT = 60.0
 #: bytes claimed on the disk before creating a file, and for its final attributes
 HEADER_RESERVE = 1 << 18
+#: frames per chunk of every per-frame dataset
+CHUNK_FRAMES = 64
+#: seconds between appends at least (blocks arriving sooner wait in memory): the file is
+#: marked open in its superblock only while an append is in flight, a few ms, so a kill
+#: lands inside one (and leaves a file plain HDF5 readers refuse until `repair`) in well
+#: under 1 % of kills however fast the frames come
+APPEND_INTERVAL = 1.0
 
 
 def _time_axis(has_positions):
@@ -166,6 +175,13 @@ class H5MDWriter(Tracker):
         self.pending = []              # blocks not yet written (file locked by a reader)
         self.lock = WriterLock(self.path)
         self.n = 0
+        # per value dataset: (frames per chunk, deflate level) when its chunks are built
+        # before the file is opened (None: written through HDF5's filters), and the frames
+        # already in its last, partial chunk (rewritten whole by the next append)
+        self.direct = {}
+        self.tail = {}
+        self.appended = -math.inf      # time.monotonic() of the last append
+        self.busy = False              # inside a write (abandon_files leaves the file alone)
 
     # -- helpers ---------------------------------------------------------------
     def _open(self, swmr=False, wait=0.0):
@@ -197,16 +213,40 @@ class H5MDWriter(Tracker):
         self.fields = [k for name in ("theta",) + tuple(run.observables) for k in FRAME_FIELDS[name]]
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
         try:
-            if self.append:
-                self._start_append()
-            else:
-                if not self.overwrite and os.path.exists(self.path):
-                    raise ValueError(f"output file {self.path} exists; choose another name, "
-                                     "allow overwriting, or restart it")
-                self._start_new(run)
+            with self._writing():
+                if self.append:
+                    self._start_append()
+                else:
+                    if not self.overwrite and os.path.exists(self.path):
+                        raise ValueError(f"output file {self.path} exists; choose another "
+                                         "name, allow overwriting, or restart it")
+                    self._start_new(run)
         except BaseException:
             self.lock.release()
             raise
+        _LIVE.add(self)
+
+    @contextlib.contextmanager
+    def _writing(self):
+        self.busy = True
+        try:
+            yield
+        finally:
+            self.busy = False
+
+    def abandon(self, status):
+        """Mark the file with ``status`` at once, without its pending frames, and release
+        the lock (a process that must end now: see :func:`abandon_files`); nothing is done
+        while a write is in flight (``busy``): the file is then left as it is."""
+        if self.busy or self.lock.fd is None:
+            return
+        try:
+            self._write_status(status, None, wait=0.0)
+        except (OutputError, OSError):
+            pass
+        finally:
+            _LIVE.discard(self)
+            self.lock.release()
 
     def _start_append(self):
         if not os.path.exists(self.path):
@@ -235,6 +275,7 @@ class H5MDWriter(Tracker):
                 self.n = min(self.n, int(self.truncate_to))
             for ds in [g["time"], g["step"]] + [f[PATHS[k] + "/value"] for k in self.fields]:
                 ds.resize((self.n,) + ds.shape[1:])   # drop frames to be recomputed
+            self._layout(f)
             if "solver" in cb:
                 cb.move("solver", f"solver_before_restart_{int(cb.attrs['restarts'])}")
 
@@ -277,7 +318,7 @@ class H5MDWriter(Tracker):
                 hbox.attrs["dimension"] = np.int32(2)
                 hbox.attrs["boundary"] = np.array([b"none", b"none"])
             g = f.create_group(_time_axis("positions" in self.fields))
-            chunk = 64
+            chunk = CHUNK_FRAMES
             step = g.create_dataset("step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(chunk,))
             tds = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
             tds.attrs["unit"] = time_unit(run.scene)
@@ -323,9 +364,22 @@ class H5MDWriter(Tracker):
             cb.attrs["version"] = run.version
             cb.attrs["time_unit"] = time_unit(run.scene)
             cb.attrs["restarts"] = 0
+            self._layout(f)
+
+    def _layout(self, f):
+        """The direct-chunk layout of each value dataset and the frames of its last
+        partial chunk (see __init__)."""
+        for name in self.fields:
+            ds = f[PATHS[name] + "/value"]
+            self.direct[name] = direct_chunk_layout(ds)
+            if self.direct[name] is not None:
+                first = self.n - self.n % self.direct[name][0]
+                self.tail[name] = ds[first:self.n]
 
     def frames(self, block):
         self.pending.append(block)
+        if time.monotonic() - self.appended < APPEND_INTERVAL:
+            return                     # kept for the next append (or finish)
         try:
             self._write_pending(wait=0.0)
         except BlockingIOError:        # a reader holds the file: keep the frames, try later
@@ -339,10 +393,31 @@ class H5MDWriter(Tracker):
         F = t.size
         frame_bytes = getattr(self, "frame_bytes", None) or (
             8 * sum(int(np.prod(data[k].shape[1:])) for k in self.fields) + 16)
-        with deferred_interrupt():     # Ctrl-C waits for the append to complete
+        # Ctrl-C waits for the append to complete (and then finds the writer idle)
+        with deferred_interrupt(), self._writing():
             self._append(t, data, F, frame_bytes, wait)
 
+    def _chunks(self, data):
+        """{name: [(chunk offset, bytes), ...]}: the compressed chunks that receive the
+        frames of ``data`` after the first ``self.n`` (a partial last chunk is rebuilt with
+        the frames it already holds); None for a dataset written through HDF5's filters."""
+        out = {}
+        for name in self.fields:
+            if self.direct.get(name) is None:
+                out[name] = None
+                continue
+            per, level = self.direct[name]
+            frames = np.concatenate([self.tail[name], data[name]])
+            first = self.n - self.tail[name].shape[0]
+            zeros = (0,) * (frames.ndim - 1)
+            out[name] = [((first + k,) + zeros, compress_chunk(frames[k:k + per], per, level))
+                         for k in range(0, frames.shape[0], per)]
+        return out
+
     def _append(self, t, data, F, frame_bytes, wait):
+        # compressed now, while the file is closed: it is then open (and marked open in its
+        # superblock, which plain HDF5 readers refuse after a kill) only to store the bytes
+        chunks = self._chunks(data)
         try:
             reserve_space(self.path, 2 * F * frame_bytes + HEADER_RESERVE // 4)
             f = self._open(swmr=True, wait=wait)
@@ -356,7 +431,11 @@ class H5MDWriter(Tracker):
                 for name in self.fields:
                     ds = f[PATHS[name] + "/value"]
                     ds.resize((self.n + F,) + ds.shape[1:])
-                    ds[self.n:self.n + F] = data[name]
+                    if chunks[name] is None:
+                        ds[self.n:self.n + F] = data[name]
+                    else:
+                        for offset, raw in chunks[name]:
+                            ds.id.write_direct_chunk(offset, raw)
                 f.flush()
                 g = self._time_group(f)
                 for name, values in (("step", np.arange(self.n, self.n + F)), ("time", t)):
@@ -368,6 +447,11 @@ class H5MDWriter(Tracker):
             raise self._failed(exc, f"appending frames {self.n}-{self.n + F - 1}") from None
         self.n += F
         self.pending = []
+        self.appended = time.monotonic()
+        for name in self.fields:
+            if self.direct.get(name) is not None:
+                frames = np.concatenate([self.tail[name], data[name]])
+                self.tail[name] = frames[frames.shape[0] - self.n % self.direct[name][0]:]
 
     def finish(self, status, result):
         """Write the frames still pending, the status and the scene's results; the writer
@@ -375,6 +459,7 @@ class H5MDWriter(Tracker):
         try:
             self._finish(status, result)
         finally:
+            _LIVE.discard(self)
             self.lock.release()
 
     def _finish(self, status, result):
@@ -393,10 +478,14 @@ class H5MDWriter(Tracker):
             raise
         self._write_status(status, result)
 
-    def _write_status(self, status, result):
+    def _write_status(self, status, result, wait=LOCK_WAIT):
+        with deferred_interrupt(), self._writing():     # never torn by Ctrl-C
+            self._write_status_now(status, result, wait)
+
+    def _write_status_now(self, status, result, wait):
         try:
             reserve_space(self.path, HEADER_RESERVE // 4)
-            f = self._open(wait=LOCK_WAIT)
+            f = self._open(wait=wait)
         except BlockingIOError:
             raise OutputError(f"could not finish {self.path}: another process kept it open "
                               f"for {LOCK_WAIT:g} s") from None
@@ -424,6 +513,18 @@ class H5MDWriter(Tracker):
                     _write_error_estimate(cb, res, result)
         except (OSError, RuntimeError) as exc:
             raise self._failed(exc, "writing its status") from None
+
+
+#: the writers of this process between their start and finish
+_LIVE: set = set()
+
+
+def abandon_files(status):
+    """Mark every trajectory this process is writing with ``status`` and release its lock,
+    unless a write to it is in flight: the last act of a process that must end at once (a
+    second Ctrl-C), so the file's status attribute does not go on saying ``running``."""
+    for writer in list(_LIVE):
+        writer.abandon(status)
 
 
 def _write_error_estimate(cb, res, result):
@@ -503,7 +604,8 @@ def load(path):
     """Read a trajectory file back into the SimulationResult a run returns.
 
     Works on complete, failed, killed and still-running files (``result.status`` says
-    which: a file still marked ``running`` whose writer has died reads as failed).
+    which: ``running: being written by process N`` while its writer holds the file's
+    lock; a file still marked ``running`` whose writer is gone reads as failed).
     Raises NotATrajectory, naming the file, for anything else: missing, a directory,
     not HDF5, truncated, another program's HDF5 file, damaged.
     """
@@ -520,14 +622,35 @@ def load(path):
     except (KeyError, ValueError, TypeError, OSError, RuntimeError, IndexError) as exc:
         raise NotATrajectory(f"{path}: damaged or incomplete counterbend trajectory "
                              f"({type(exc).__name__}: {exc})") from None
-    res.file_info["killed_writer"] = killed
-    if killed:
-        import warnings
-        warnings.warn(f"{path}: {KILLED_WRITER_HINT.format(path=path)}", TrajectoryWarning,
-                      stacklevel=2)
-    if res.status == "running" and writer_alive(path) is False:
-        res.status = DEAD_WRITER_STATUS
+    _true_state(res, path, killed)
     return res
+
+
+def _true_state(res, path, marked_open):
+    """What the file's state really is, whatever its status attribute says: a file whose
+    writer holds its lock is being written (``running: being written by process N``); one
+    marked running (or left marked open in its superblock) whose writer is gone was
+    interrupted, killed or crashed.  Warns (TrajectoryWarning) about a file read while
+    another process writes it, and about one left marked open by a killed writer."""
+    import warnings
+
+    pid = writer_pid(path)
+    alive = writer_alive(path) is True
+    res.file_info["killed_writer"] = marked_open and not alive
+    res.file_info["writer_pid"] = pid if alive else None
+    if alive:
+        if res.status == "running":
+            res.status = f"running: {live_writer_phrase(path)}"
+        if pid != os.getpid():                 # not our own run reading its file back
+            warnings.warn(f"{path}: {live_writer_phrase(path)}; read as far as its last "
+                          f"complete append ({res.t.size} frames)", TrajectoryWarning,
+                          stacklevel=3)
+        return
+    if marked_open:
+        warnings.warn(f"{path}: {KILLED_WRITER_HINT.format(path=path)}", TrajectoryWarning,
+                      stacklevel=3)
+    if res.status == "running":
+        res.status = DEAD_WRITER_STATUS
 
 
 def _read(f, path, BundleParameters, SimulationResult, SolverStats):

@@ -44,6 +44,7 @@ from .simulation import (MAX_FRAMES, InputError, Numerics, check_error_estimate,
                          check_numerics)
 from .solvers import METHODS
 from .units import UNIT_SYSTEMS
+from .userfiles import NotUTF8, decode_text
 
 __all__ = ["DEFAULT_SCENE", "KeyReader", "SceneFileError", "SceneSpec", "example_dir", "examples",
            "load_scene_file", "load_scene_text", "parse_scene", "read_input_text"]
@@ -169,15 +170,19 @@ def _wrap(reader, where, exc):
 
 
 def read_input_text(path, what, error=None) -> str:
-    """The text of an input file (undecodable bytes replaced, so TOML reports them);
-    an unreadable file raises ``error`` (default SceneFileError) naming it and ``what``."""
+    """The text of an input file, which must be UTF-8 (TOML requires it); an unreadable
+    or undecodable file raises ``error`` (default SceneFileError) naming it, ``what`` it
+    is and, if not UTF-8, the offset of the first bad byte (:func:`.userfiles.decode_text`)."""
+    error = error or SceneFileError
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
     except OSError as exc:
-        raise (error or SceneFileError)(f"{os.fspath(path)}: cannot read the {what} "
-                                        f"({exc.strerror})") from None
-    return raw.decode("utf-8", errors="replace")
+        raise error(f"{os.fspath(path)}: cannot read the {what} ({exc.strerror})") from None
+    try:
+        return decode_text(raw, os.fspath(path), what)
+    except NotUTF8 as exc:
+        raise error(str(exc)) from None
 
 
 def load_scene_file(path) -> SceneSpec:

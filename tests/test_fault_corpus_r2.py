@@ -291,7 +291,7 @@ CLI += [
      "head_radius"),
     ("sweep-swimmer-k-for-N", ["sweep", "{w}/sw_swim_k.toml", "-o", "{w}/b.nc", "--quiet"], 2, "N"),
     ("sweep-o-is-sweep-file", ["sweep", "{w}/sw_ok.toml", "-o", "{w}/sw_ok.toml", "--quiet"], 2,
-     "exists"),
+     "is the sweep file"),
     ("sweep-o-existing", ["sweep", "{w}/sw_ok.toml", "-o", "{victim}", "--quiet"], 2, "exists"),
     ("sweep-o-trajectory-resume", ["sweep", "{w}/sw_ok.toml", "-o", "{w}/swim.h5", "--resume",
                                    "--quiet"], 2, "swim.h5"),
@@ -505,16 +505,19 @@ def test_api_corpus_one_line_value_error(make, needle):
 # ---------------------------------------------------------------------------
 def test_two_sweeps_on_one_results_file_second_refused(w, tmp_path):
     """Two writers of one results file: the second (even with --force) exits 2 in one
-    line naming the file and the process; the first finishes a valid file."""
+    line naming the file and the process; the first, stopped by Ctrl-C once the second
+    was refused (it has cases enough to outlive the second's start), leaves a valid,
+    resumable file."""
+    import signal
     sweep = tmp_path / "s.toml"
-    sweep.write_text(SWEEP + '[axes]\n"bundle.mu" = { lin = [0, 100, 6] }\n')
+    sweep.write_text(SWEEP + '[axes]\n"bundle.mu" = { lin = [0, 100, 400] }\n')
     out = tmp_path / "r.nc"
     first = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.cli", "sweep", str(sweep),
                               "-o", str(out), "--workers", "1", "--quiet"],
                              stderr=subprocess.PIPE, text=True)
     try:
-        for _ in range(600):
-            if os.path.exists(str(out) + ".lock"):
+        for _ in range(1200):                  # its lock, and its first write, are there
+            if os.path.exists(str(out) + ".lock") and os.path.exists(out):
                 break
             time.sleep(0.05)
         second = _cli("sweep", sweep, "-o", out, "--workers", "1", "--quiet", "--force")
@@ -522,9 +525,12 @@ def test_two_sweeps_on_one_results_file_second_refused(w, tmp_path):
         assert second.returncode == 2 and len(lines) == 1, second.stderr
         assert "being written by another counterbend run" in lines[0] and str(out) in lines[0]
     finally:
-        assert first.wait(timeout=300) == 0, first.stderr.read()
+        first.send_signal(signal.SIGINT)
+        assert first.wait(timeout=300) == 130, first.stderr.read()
     from counterbend.nonlinear.sweep.store import read_results
-    assert list(read_results(out).status.ravel()) == ["complete"] * 6
+    status = set(read_results(out).status.ravel())
+    assert status <= {"complete", ""} and not os.path.exists(str(out) + ".lock")
+    assert "--resume completes it" in first.stderr.read()
 
 
 def test_fit_json_is_never_clobbered_and_force_overwrite_replaces(w, tmp_path, capsys):

@@ -327,6 +327,7 @@ def test_any_write_error_stops_the_run_naming_the_file(tmp_path, monkeypatch):
             raise OSError(errno.EIO, "Input/output error")
         return real(path, nbytes)
     monkeypatch.setattr(h5md, "reserve_space", flaky)
+    monkeypatch.setattr(h5md, "APPEND_INTERVAL", 0.0)      # one append per block
     path = tmp_path / "eio.h5"
     with pytest.raises(OutputFailed, match=r"eio\.h5.*Input/output error"):
         simulate(BundleParameters(mu=100, gamma=0, Sp=4), Actuation(periods=1), N=10,

@@ -1,14 +1,23 @@
-"""Kill running simulations at random moments and check every file is still readable.
+"""Kill running simulations at random moments and check what every reader makes of the file.
 
-    python validation/kill_stress.py [--kills 15] [--dir /tmp/kill_stress]
+    python validation/kill_stress.py [--kills 20] [--N 200] [--block-size 64] [--dir /tmp/kill_stress]
 
-Each round starts `simulate(..., output=FILE, block_size=8)` in a subprocess, waits until
-the file holds frames, sends SIGKILL after a random delay (0-0.3 s) and reads the file
-back with counterbend.nonlinear.load, then with plain h5py (after `counterbend repair`
-where the kill hit inside an append).
+Each round starts `simulate(Actuation, N=..., output=FILE)` in a subprocess, waits until
+the file holds its first frames, sends SIGKILL after a random delay (uniform over
+`--window` seconds) and then reads the file, before any repair, with
+
+* plain h5py (`h5py.File(path, "r")`, no SWMR): what every HDF5 program does;
+* `h5dump` (HDF5 1.10 from Debian's hdf5-tools, if installed): the whole file;
+* counterbend's reader (`load`): the status must say the run was interrupted, with its
+  frames finite;
+
+and the XDMF sidecar (`.xdmf.h5`, what ParaView reads) with plain h5py.  A file refused
+by a plain reader is then given to `counterbend repair` and read again.  The summary line
+counts the files plain readers opened as they were left; the target is >= 95 % of kills.
 """
 import argparse
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -16,11 +25,13 @@ import time
 
 import numpy as np
 
+# argv: output [N [block_size]] (the tests run it as it is: N = 30, blocks of 8)
 RUN = """
 import sys
 from counterbend.nonlinear import Actuation, BundleParameters, simulate
-simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=30,
-         n_frames=4001, output=sys.argv[1], block_size=8)
+N, block = (int(a) for a in (sys.argv[2:] + ["30", "8"])[:2])
+simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=N,
+         n_frames=4001, output=sys.argv[1], block_size=block)
 """
 
 
@@ -35,44 +46,94 @@ def frames_in(path):
         return 0
 
 
+def plain_h5py(path):
+    """None if plain h5py opens the file and reads its time axis, else the reason."""
+    import h5py
+    try:
+        with h5py.File(path, "r") as f:
+            for name in ("observables/theta/time", "frames"):
+                if name in f:
+                    f[name][()] if name.endswith("time") else len(f[name])
+        return None
+    except Exception as exc:                       # noqa: BLE001 (any refusal counts)
+        return f"{type(exc).__name__}: {str(exc)[:90]}"
+
+
+def h5dump(path):
+    """None if h5dump reads the whole file, else its first error line ('' if no h5dump)."""
+    if shutil.which("h5dump") is None:
+        return ""
+    p = subprocess.run(["h5dump", path], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True, timeout=120)
+    if p.returncode == 0:
+        return None
+    return (p.stderr.strip().splitlines() or [f"exit {p.returncode}"])[0][:90]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--kills", type=int, default=15)
+    ap.add_argument("--kills", type=int, default=20)
+    ap.add_argument("--N", type=int, default=200)
+    ap.add_argument("--block-size", type=int, default=64)
+    ap.add_argument("--window", type=float, default=3.0,
+                    help="the kill comes uniformly within this many seconds after the first frames")
     ap.add_argument("--dir", default="/tmp/kill_stress")
     args = ap.parse_args(argv)
-    import h5py
-
     from counterbend.nonlinear import load, repair
     os.makedirs(args.dir, exist_ok=True)
     rng = np.random.default_rng(0)
-    ok = repaired = 0
+    have_dump = shutil.which("h5dump") is not None
+    plain_ok = dump_ok = both_ok = ours_ok = sidecar_ok = repaired_ok = 0
+    t_start = time.perf_counter()
     for i in range(args.kills):
         path = os.path.join(args.dir, f"k{i}.h5")
-        for f in (path, path[:-3] + ".xdmf", path[:-3] + ".xdmf.h5"):
+        sidecar = path[:-3] + ".xdmf.h5"
+        for f in (path, path[:-3] + ".xdmf", sidecar, path + ".lock"):
             if os.path.exists(f):
                 os.remove(f)
-        proc = subprocess.Popen([sys.executable, "-c", RUN, path])
-        while frames_in(path) < 8:
+        proc = subprocess.Popen([sys.executable, "-c", RUN, path, str(args.N), str(args.block_size)])
+        while frames_in(path) < 1:
+            if proc.poll() is not None:
+                raise SystemExit(f"the run ended (exit {proc.returncode}) before its first frames")
             time.sleep(0.01)
-        time.sleep(rng.uniform(0, 0.3))
+        time.sleep(rng.uniform(0, args.window))
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
+        p_err, d_err = plain_h5py(path), h5dump(path)
+        s_err = plain_h5py(sidecar) if os.path.exists(sidecar) else None
+        plain_ok += p_err is None
+        dump_ok += d_err is None
+        both_ok += p_err is None and (d_err is None or not have_dump)
+        sidecar_ok += s_err is None
         try:
             r = load(path)
-            good = (r.status.startswith("failed: interrupted") and r.t.size >= 8
+            good = (r.status.startswith("failed: interrupted") and r.t.size >= 1
                     and bool(np.all(np.isfinite(r.theta))))
-            if repair(path):              # the kill hit inside an append
-                repaired += 1
-            with h5py.File(path, "r") as f:   # plain HDF5 readers open it now
-                good &= f["observables/theta/value"].shape[0] >= r.t.size
-            print(f"kill {i}: status {r.status}, {r.t.size} frames, "
-                  + ("readable" if good else "readable, but not as a killed run with >= 8 frames"))
-        except Exception as exc:
-            good = False
-            print(f"kill {i}: NOT READABLE: {exc}")
-        ok += good
-    print(f"readable after SIGKILL: {ok} / {args.kills} ({repaired} needed counterbend repair)")
-    return 0 if ok == args.kills else 1
+        except Exception as exc:                   # noqa: BLE001
+            good, r = False, None
+            print(f"kill {i}: load() failed: {exc}")
+        ours_ok += good
+        note = ""
+        if p_err is not None or (have_dump and d_err is not None):
+            repair(path)
+            after = plain_h5py(path), h5dump(path)
+            fixed = after[0] is None and (after[1] is None or not have_dump)
+            repaired_ok += fixed
+            note = (f"; refused ({p_err or d_err}); after counterbend repair: "
+                    + ("read" if fixed else f"still refused ({after})"))
+        frames = r.t.size if r is not None else "?"
+        print(f"kill {i}: {frames} frames, status {r.status if r else '?'!r}; plain h5py "
+              f"{'ok' if p_err is None else 'REFUSED'}, h5dump "
+              f"{'ok' if d_err is None else ('n/a' if d_err == '' else 'REFUSED')}, sidecar "
+              f"{'ok' if s_err is None else 'REFUSED'}{note}", flush=True)
+    n = args.kills
+    print(f"N = {args.N}, block size {args.block_size}, {n} kills in "
+          f"{time.perf_counter() - t_start:.0f} s: plain h5py opened {plain_ok}/{n}, h5dump "
+          + (f"{dump_ok}/{n}" if have_dump else "not installed")
+          + f", both {both_ok}/{n} ({100 * both_ok / n:.0f} %); counterbend load() {ours_ok}/{n}; "
+          f"XDMF sidecar (plain h5py) {sidecar_ok}/{n}; the refused ones after counterbend "
+          f"repair: {repaired_ok}/{n - both_ok}")
+    return 0 if both_ok >= 0.95 * n and ours_ok == n and repaired_ok == n - both_ok else 1
 
 
 if __name__ == "__main__":

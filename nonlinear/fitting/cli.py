@@ -7,6 +7,8 @@ import math
 import os
 import sys
 
+from ..userfiles import check_outputs
+
 __all__ = ['add_parser']
 
 EXPERIMENTS = ("relaxation", "probe", "beat")
@@ -139,9 +141,8 @@ def _fit(args):
     for flag in ("json", "plot"):
         if getattr(args, flag) is not None and not getattr(args, flag).strip():
             raise ValueError(f"--{flag}: the name is empty")
-    if args.json and os.path.exists(args.json) and os.path.exists(args.data) and \
-            os.path.samefile(args.json, args.data):
-        raise ValueError(f"--json {args.json}: is the data file itself; choose another name")
+    check_outputs([args.json, args.json and f"{args.json}.tmp{os.getpid()}", args.plot],
+                  {args.data: "the data file"}, "fit")
     if args.json and os.path.isfile(args.json) and not args.force_overwrite:
         raise ValueError(f"--json {args.json}: exists; use --force-overwrite to replace it")
     if args.json and os.path.isdir(args.json):

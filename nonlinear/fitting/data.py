@@ -22,6 +22,8 @@ import os
 
 import numpy as np
 
+from ..userfiles import NotUTF8, decode_text
+
 __all__ = [
     'DataError',
     'Table',
@@ -69,9 +71,9 @@ def read_table(path):
     if b"\x00" in raw:
         raise DataError(f"{label}: not a text CSV file (binary content)")
     try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise DataError(f"{label}: not a text CSV file (not UTF-8)") from None
+        text = decode_text(raw, label, "data file", strip_bom=True)
+    except NotUTF8 as exc:
+        raise DataError(str(exc)) from None
     header = None
     rows, lines = [], []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -269,6 +271,11 @@ def _build(table, length, need_time, min_times):
     for k in range(1, len(TH)):
         jump = np.round((TH[k][0] - TH[k - 1][0]) / (2 * np.pi))
         TH[k] = TH[k] - 2 * np.pi * jump
+    theta_all = np.concatenate(TH)
+    if need_time and np.ptp(theta_all) <= 1e-12:
+        raise DataError(f"{label}: theta is {theta_all[0]:.6g} rad at every point and time: "
+                        "the bundle neither bends nor moves, so the data say nothing about "
+                        "its parameters")
     sizes = np.cumsum([0] + [x.size for x in S])
     fr = [np.arange(sizes[k], sizes[k + 1]) for k in range(len(S))]
     t_all = np.concatenate(T)

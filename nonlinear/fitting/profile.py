@@ -50,8 +50,13 @@ MODEL_FAILURES = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgErr
 
 
 def prof_s2(stage):
-    """The noise variance of a stage's Laplace covariance (with its inflation)."""
-    return stage.rss / stage.dof * (1.0 + stage.rho) / (1.0 - stage.rho)
+    """The noise variance of a stage's Laplace covariance (with its inflation); a fit
+    that reproduces the data exactly has none to scale a deviance by (ValueError)."""
+    s2 = stage.rss / stage.dof * (1.0 + stage.rho) / (1.0 - stage.rho)
+    if not s2 > 0:
+        raise ValueError("the model reproduces the data exactly (residual sum of squares "
+                         f"{stage.rss:g}): there is no noise level to set intervals by")
+    return s2
 
 
 class FixedCoordinates:

@@ -49,8 +49,17 @@ def add_parser(sub):
 def handle(args) -> int:
     if args.plot:
         return _plot(args)
-    from .run import SweepInterrupted, check_workers, run_sweep
+    from .stopping import stop_on_signals
+    # from the first moment: a Ctrl-C or SIGTERM while the sweep starts (imports, the
+    # sweep file, its first write, workers starting) ends it as one later would
+    with stop_on_signals():
+        return _sweep(args)
+
+
+def _sweep(args) -> int:
+    from .run import SweepInterrupted, check_sweep_output, check_workers, run_sweep
     from .spec import load_sweep_file
+    from .stopping import stop_requested
 
     check_workers(args.workers)
     if args.workers is not None and args.scheduler:
@@ -69,22 +78,30 @@ def handle(args) -> int:
         raise ValueError("-o/--output: the file name is empty")
     spec = load_sweep_file(args.file, error_estimate=args.error_estimate)
     out = args.output or os.path.splitext(os.path.basename(args.file))[0] + ".nc"
+    check_sweep_output(spec, out)
     if not args.quiet:
         print(f"sweep of {spec.base_name} ({spec.kind}, route {spec.route}): {spec.n_cases} cases "
               f"over {' x '.join(f'{d} ({n})' for d, n in zip(spec.dims, spec.shape)) or 'no axes'}"
               + ("" if "N" in spec.dims else f", N = {spec.numerics['N']}")
               + (", with error bars (also N/2, N/4)" if spec.error_estimate else "")
               + f" -> {out}",
-              file=sys.stderr)
+              file=sys.stderr, flush=True)
     try:                               # run_sweep turns SIGINT/SIGTERM into a clean stop
+        if stop_requested():
+            raise SweepInterrupted(stop_requested(), written=False)
         store = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                           resume=args.resume, force=args.force, retry_failed=args.retry_failed,
                           progress=not args.quiet, write_interval=args.write_interval,
                           **({} if args.batch_size is None else
                              dict(batch_size=args.batch_size)))
     except SweepInterrupted as exc:
-        print(f"counterbend: {exc}; the cases finished so far are in {out} "
-              f"(counterbend sweep {args.file} -o {out} --resume completes it)", file=sys.stderr)
+        if exc.written:
+            print(f"counterbend: {exc}; the cases finished so far are in {out} "
+                  f"(counterbend sweep {args.file} -o {out} --resume completes it)",
+                  file=sys.stderr)
+        else:
+            print(f"counterbend: {exc} before the sweep started; {out} was not written",
+                  file=sys.stderr)
         return 143 if str(exc) == TERMINATED else 130
     except FileExistsError as exc:
         raise ValueError(str(exc)) from None

@@ -9,47 +9,28 @@ import math
 import os
 import sys
 import time
+import itertools
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 from .._hdf5 import WriterLock
+from ..userfiles import check_outputs
+from .stopping import POLL, request_stop, stop_on_signals, stop_requested
 from .observables import batch_key
 from .store import ResultStore
 from .worker import CaseRunner, run_batch_isolated
 
 __all__ = ["BATCH_SIZE", "check_workers", "run_sweep", "LocalPool", "DaskBackend", "SweepInterrupted",
-           "SweepProgress", "batch_units", "request_stop", "backend_for"]
+           "SweepProgress", "batch_units", "iter_units", "request_stop", "backend_for",
+           "stop_on_signals", "stop_requested", "check_sweep_output"]
 
 
 class SweepInterrupted(Exception):
-    """Ctrl-C or SIGTERM during a sweep; the results so far are written."""
+    """Ctrl-C or SIGTERM during a sweep; the results so far are written (``written``:
+    False when the stop came before the results file was first written)."""
 
-
-#: stop requests (reasons) from signal handlers; the driver checks between results
-_STOP = []
-#: how often a waiting driver looks at _STOP, s
-POLL = 0.2
-
-
-def request_stop(reason):
-    """Ask the running sweep to stop: it writes what finished and raises SweepInterrupted.
-    Safe in a signal handler (it only records the request)."""
-    _STOP.append(str(reason))
-
-
-def _stop_handlers():
-    """SIGINT/SIGTERM -> request_stop while a sweep runs in the main thread (an exception
-    raised by a signal inside the HDF5 writer could leave a half-written temporary file and
-    a confused library; a flag is checked between cases instead). Returns the previous
-    handlers to restore."""
-    import signal
-    import threading
-    if threading.current_thread() is not threading.main_thread():
-        return {}
-    names = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated (SIGTERM)"}
-    previous = {}
-    for sig, why in names.items():
-        previous[sig] = signal.signal(sig, lambda signum, frame, why=why: request_stop(why))
-    return previous
+    def __init__(self, reason, written=True):
+        super().__init__(reason)
+        self.written = written
 
 
 def check_workers(workers):
@@ -75,12 +56,19 @@ class LocalPool:
         self.name = f"local pool of {self.workers} worker processes"
 
     def map(self, units, timeout):
-        """(index, status, values) of every case of ``units`` (lists of payloads run
-        together) as they finish."""
+        """(index, status, values) of every case of ``units`` (an iterable of lists of
+        payloads run together) as they finish; units are taken from it as workers free
+        up (two per worker in flight), so a sweep of millions starts at once."""
+        CaseRunner.accept()
         self.ex = ThreadPoolExecutor(self.workers, thread_name_prefix="sweep")
-        pending = {self.ex.submit(run_batch_isolated, u, timeout) for u in units}
+        units = iter(units)
+        pending = set()
         try:
-            while pending and not _STOP:
+            while not stop_requested():
+                for u in itertools.islice(units, max(0, 2 * self.workers - len(pending))):
+                    pending.add(self.ex.submit(run_batch_isolated, u, timeout))
+                if not pending:
+                    break
                 done, pending = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
                 for fut in done:
                     yield from fut.result()
@@ -119,20 +107,33 @@ class DaskBackend:
             self.name = f"Dask cluster at {address}"
 
     def map(self, units, timeout):
+        """As :meth:`LocalPool.map`: units are submitted as the cluster's workers free up
+        (four per worker in flight, at least 64)."""
         from distributed import as_completed as dask_completed
-        futs = {self.client.submit(run_batch_isolated, u, timeout, pure=False,
-                                   key=f"counterbend-case-{u[0]['index']}-{time.time_ns()}"): u
-                for u in units}
+        units = iter(units)
+        futs = {}
+        window = max(64, 4 * len(self.client.scheduler_info().get("workers", {})))
+
+        def submit(n):
+            for u in itertools.islice(units, n):
+                fut = self.client.submit(run_batch_isolated, u, timeout, pure=False,
+                                         key=f"counterbend-case-{u[0]['index']}-{time.time_ns()}")
+                futs[fut] = u
+                queue.add(fut)
+
+        queue = dask_completed([])
         try:
-            queue = dask_completed(futs)
-            while not queue.is_empty() and not _STOP:
+            submit(window)
+            while not queue.is_empty() and not stop_requested():
                 for fut in queue.next_batch(block=False) or ():
+                    u = futs.pop(fut)
                     try:
                         yield from fut.result()
                     except Exception as exc:      # the task itself failed (e.g. worker lost)
-                        for p in futs[fut]:
+                        for p in u:
                             yield (p["index"],
                                    f"failed: dask task: {type(exc).__name__}: {exc}", None)
+                submit(window - len(futs))
                 if not queue.has_ready():
                     time.sleep(POLL / 4)
         finally:
@@ -193,22 +194,31 @@ BATCH_SIZE = 16
 
 
 def batch_units(payloads, batch_size, workers=None):
-    """The payloads in units run together: cases of one batch key
-    (:func:`.observables.batch_key`) in batches of at most ``batch_size`` (and small
-    enough to give every worker at least two), the others alone; in case order."""
-    groups, units = {}, []
+    """The payloads (a list) in units run together (:func:`iter_units`), in case order."""
+    return sorted(iter_units(payloads, batch_size, workers, len(payloads)),
+                  key=lambda u: u[0]["index"])
+
+
+def iter_units(payloads, batch_size, workers=None, total=None):
+    """Units run together, from an iterable of payloads in case order: cases of one batch
+    key (:func:`.observables.batch_key`) in batches of at most ``batch_size`` (and, of
+    ``total`` cases, small enough to give every worker at least two), the others alone.
+    A unit is yielded as soon as it is full, so a sweep of millions of cases is batched
+    as it runs, not before."""
+    size = batch_size
+    if workers and total:
+        size = max(1, min(size, math.ceil(total / (2 * workers))))
+    open_batches = {}
     for p in payloads:
-        key = batch_key(p) if batch_size > 1 else None
+        key = batch_key(p) if size > 1 else None
         if key is None:
-            units.append([p])
-        else:
-            groups.setdefault(key, []).append(p)
-    for group in groups.values():
-        size = batch_size
-        if workers:
-            size = max(1, min(size, math.ceil(len(group) / (2 * workers))))
-        units += [group[i:i + size] for i in range(0, len(group), size)]
-    return sorted(units, key=lambda u: u[0]["index"])
+            yield [p]
+            continue
+        group = open_batches.setdefault(key, [])
+        group.append(p)
+        if len(group) >= size:
+            yield open_batches.pop(key)
+    yield from open_batches.values()
 
 
 def run_sweep(spec, output, workers=None, scheduler=None, resume=False, force=False,
@@ -227,14 +237,39 @@ def run_sweep(spec, output, workers=None, scheduler=None, resume=False, force=Fa
         time: a second one on the same file is refused (WriterBusy, a ValueError), as
         ``counterbend run`` refuses a second writer of a trajectory."""
     output = os.fspath(output)
+    check_sweep_output(spec, output)
     if not os.path.isdir(os.path.dirname(os.path.abspath(output))):
         raise FileNotFoundError(f"directory of {output} does not exist")
-    lock = WriterLock(output).acquire()
-    try:
-        return _run_locked(spec, output, workers, scheduler, resume, force, retry_failed,
-                           progress, write_interval, backend, batch_size)
-    finally:
-        lock.release()
+    with stop_on_signals():
+        lock = WriterLock(output).acquire()
+        try:
+            return _run_locked(spec, output, workers, scheduler, resume, force, retry_failed,
+                               progress, write_interval, backend, batch_size)
+        finally:
+            lock.release()
+
+
+def check_sweep_output(spec, output):
+    """Refuse a results file that is one of the files the sweep reads (its sweep file, its
+    base scene), with or without --force (:func:`.userfiles.check_outputs`)."""
+    output = os.fspath(output)
+    check_outputs([output, output + ".lock", f"{output}.tmp{os.getpid()}"], spec.inputs(),
+                  "sweep")
+
+
+def _payloads(spec, todo, traj_dir, out_dir):
+    """The payload of each case of ``todo``, made as the cases are handed out."""
+    for i in todo:
+        p = spec.payload(int(i))
+        if traj_dir:
+            p["trajectory_rel"] = _payload_rel(spec, i, traj_dir)
+            p["trajectory"] = os.path.join(out_dir, p["trajectory_rel"])
+        yield p
+
+
+def _check_stop(written=True):
+    if stop_requested():
+        raise SweepInterrupted(stop_requested(), written)
 
 
 def _run_locked(spec, output, workers, scheduler, resume, force, retry_failed, progress,
@@ -254,57 +289,54 @@ def _run_locked(spec, output, workers, scheduler, resume, force, retry_failed, p
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
         raise FileNotFoundError(f"directory of {output} does not exist")
+    _check_stop(written=False)
     todo = store.missing(retry_failed)
-    payloads = []
-    for i in todo:
-        p = spec.payload(i)
-        if traj_dir:
-            os.makedirs(traj_dir, exist_ok=True)
-            rel = os.path.join(os.path.basename(traj_dir), f"case{i:0{len(str(spec.n_cases))}d}.h5")
-            p["trajectory"] = os.path.join(out_dir, rel)
-            p["trajectory_rel"] = rel
-        payloads.append(p)
-    for i in todo:                       # missing again until they finish
-        store.record(i, "", None)
-    store.write()
+    store.reset(todo)                    # missing again until they finish
     done, failed, _ = store.counts()
     bar = SweepProgress(spec.n_cases, done + failed, force=progress == "force") if progress else None
-    by_index = {p["index"]: p for p in payloads}
+    if bar:                              # at once, before the first write
+        bar.update(done + failed, failed)
+    if traj_dir and todo.size:
+        os.makedirs(traj_dir, exist_ok=True)
+    store.write()
     own = backend is None
-    if own and payloads:
-        backend = backend_for(workers, scheduler)
-    store.backend_name = getattr(backend, "name", "") if payloads else "nothing to run"
     t0 = time.monotonic()
     aborted = True
-    _STOP.clear()
-    previous = _stop_handlers()
     try:
-        if payloads:
-            units = batch_units(payloads, batch_size, getattr(backend, "workers", None))
+        _check_stop()                    # from here on the file is there to --resume
+        if own and todo.size:
+            backend = backend_for(workers, scheduler)
+        store.backend_name = getattr(backend, "name", "") if todo.size else "nothing to run"
+        _check_stop()
+        if todo.size:
+            units = iter_units(_payloads(spec, todo, traj_dir, out_dir), batch_size,
+                               getattr(backend, "workers", None), int(todo.size))
             for index, status, values in backend.map(units, spec.timeout):
-                rel = by_index[index].get("trajectory_rel") if status == "complete" else None
+                rel = (_payload_rel(spec, index, traj_dir)
+                       if status == "complete" and traj_dir else None)
                 store.record(index, status, values, rel)
                 store.maybe_write()
                 if bar:
                     d, f, _ = store.counts()
                     bar.update(d + f, f)
-                if _STOP:
+                if stop_requested():
                     break
-        if _STOP:
-            raise SweepInterrupted(_STOP[0])
+        _check_stop()
         aborted = False
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:            # outside the main thread's handlers
         raise SweepInterrupted("interrupted") from None
     finally:
-        import signal
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        _STOP.clear()
         store.wall_s = time.monotonic() - t0
         store.write()
         if bar:
             d, f, _ = store.counts()
             bar.update(d + f, f, final=True)
-        if own and payloads:
+        if own and backend is not None and todo.size:
             backend.close(abort=aborted)
     return store
+
+
+def _payload_rel(spec, index, traj_dir):
+    """The trajectory path of case ``index`` relative to the results file."""
+    return os.path.join(os.path.basename(traj_dir),
+                        f"case{int(index):0{len(str(spec.n_cases))}d}.h5")

@@ -32,8 +32,10 @@
     maxiter = 50
 
 Every case is checked before anything runs (by the scene-file parser, so the limits are
-the scene files'); errors are one line naming the file, the table and key, and the nearest
-valid key (:class:`SweepFileError`, a ``ValueError``).
+the scene files'; in a sweep of more than :data:`CHECK_CASES` cases, or an axis of more
+than :data:`CHECK_VALUES` values, that many spread evenly with both ends, and every case
+again when it runs); errors are one line naming the file, the table and key, and the
+nearest valid key (:class:`SweepFileError`, a ``ValueError``).
 """
 from __future__ import annotations
 
@@ -63,6 +65,12 @@ DRIVEN = ("actuation", "transverse")
 #: integer-valued keys (never sampled from a range)
 INTEGER_KEYS = ("numerics.N",)
 MAX_CASES = 10_000_000
+#: distinct values of one key, and cases, parsed one by one before anything runs; a larger
+#: sweep has this many of each checked, spread evenly with both ends included, so that it
+#: starts at once (about 0.1 ms a parse), and every case is checked again by the worker
+#: that runs it (a bad one is recorded as failed, with the reason)
+CHECK_VALUES = 200
+CHECK_CASES = 1000
 
 __all__ = ["SweepSpec", "Factor", "SweepFileError", "load_sweep_file", "load_sweep_text"]
 
@@ -111,6 +119,16 @@ class SweepSpec:
     maxiter: int
     numerics: dict
     error_estimate: bool = False
+    base_path: str | None = None       # the base scene's file (None: a shipped scene)
+
+    def inputs(self):
+        """{path: what it is} of the files the sweep reads (none for a sweep from text)."""
+        out = {}
+        if os.path.isfile(self.path):
+            out[self.path] = "the sweep file"
+        if self.base_path is not None:
+            out[self.base_path] = "its base scene"
+        return out
 
     @property
     def shape(self):
@@ -122,7 +140,7 @@ class SweepSpec:
 
     @property
     def n_cases(self):
-        return int(np.prod(self.shape, dtype=np.int64)) if self.factors else 1
+        return math.prod(self.shape)          # Python integers: no overflow
 
     def case_values(self, flat):
         """{key: value} of case ``flat`` (C order over the factors)."""
@@ -207,7 +225,7 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
         r.fail("base", "missing key: the base scene, a shipped scene name "
                        f"({', '.join(examples())}) or a scene file path")
     base_name = r.string("base", base)
-    base_text, base_path = _base_scene_text(r, base_name)
+    base_text, base_path, base_file = _base_scene_text(r, base_name)
     try:
         base_data = tomllib.loads(base_text)
     except tomllib.TOMLDecodeError as exc:
@@ -262,9 +280,9 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
             r.fail(f"[zip {dim}]", "zipped lists must have equal lengths, got "
                    + ", ".join(f"{k}: {n}" for k, n in lengths.items()))
         rows = list(zip(*vals.values()))
-        if len(set(rows)) != len(rows):
-            dup = next(x for x in rows if rows.count(x) > 1)
-            r.fail(f"[zip {dim}]", f"repeated row {dict(zip(vals, dup))} (each case once)")
+        dup = _first_repeat(rows)
+        if dup is not None:
+            r.fail(f"[zip {dim}]", f"repeated row {dict(zip(vals, dup[0]))} (each case once)")
         factors.append(Factor(dim, "zip", vals, sp))
     if "sample" in data:
         factors.append(_sample_factor(r, data["sample"], allowed))
@@ -324,7 +342,7 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
                      tol=None if tol is None else float(tol), maxiter=int(maxiter),
                      numerics=dict(N=base_spec.N, rtol=base_spec.rtol, atol=base_spec.atol,
                                    method=base_spec.method),
-                     error_estimate=bool(base_spec.error_estimate))
+                     error_estimate=bool(base_spec.error_estimate), base_path=base_file)
     if spec.n_cases > MAX_CASES:
         r.fail("[axes]", f"{spec.n_cases} cases; at most {MAX_CASES} allowed")
     _check_values(r, spec)
@@ -352,15 +370,14 @@ def _scene_and_table(text):
 def _base_scene_text(r, name):
     shipped = examples()
     if name in shipped:
-        return shipped[name][1], f"(shipped scene '{name}')"
+        return shipped[name][1], f"(shipped scene '{name}')", None
     here = os.path.dirname(os.path.abspath(r.path)) if os.path.exists(r.path) else os.getcwd()
     for cand in (os.path.join(here, name), name):
         if os.path.isfile(cand):
             try:
-                with open(cand, "rb") as fh:
-                    return fh.read().decode("utf-8", errors="replace"), cand
-            except OSError as exc:
-                r.fail("base", f"cannot read the scene file {cand} ({exc.strerror})")
+                return read_input_text(cand, "base scene", SceneFileError), cand, cand
+            except SceneFileError as exc:
+                r.fail("base", str(exc))
     import difflib
     close = difflib.get_close_matches(name, list(shipped), n=1, cutoff=0.6)
     hint = f"; did you mean {close[0]!r}?" if close else ""
@@ -432,9 +449,7 @@ def _axis_values(r, where, key, v, unique=True):
             vals = np.geomspace(a, b, n) if n > 1 else np.array([float(a)])
         else:
             vals = np.linspace(a, b, n)
-        vals = [float(x) for x in vals]
-        if key in INTEGER_KEYS:
-            vals = [int(round(x)) for x in vals]
+        vals = (np.rint(vals).astype(np.int64) if key in INTEGER_KEYS else vals).tolist()
         spacing = how
     elif isinstance(v, list):
         if not v:
@@ -451,10 +466,37 @@ def _axis_values(r, where, key, v, unique=True):
     else:
         r.fail(where, f"expected a list, {{lin = [a, b, n]}} or {{log = [a, b, n]}}, "
                       f"got {type(v).__name__} {v!r}")
-    if unique and len(set(vals)) != len(vals):
-        dup = next(x for x in vals if vals.count(x) > 1)
-        r.fail(where, f"repeated value {dup!r}")
+    dup = _first_repeat(vals) if unique else None
+    if dup is not None:
+        r.fail(where, f"repeated value {dup[0]!r}")
     return vals, spacing
+
+
+def _first_repeat(seq):
+    """(the first item that occurs twice,) or None (a million values: well under a
+    second)."""
+    try:
+        numbers = np.asarray(seq, dtype=float)
+    except (TypeError, ValueError):
+        numbers = None
+    if numbers is not None and numbers.ndim == 1:
+        if np.unique(numbers).size == numbers.size:
+            return None
+    elif len(set(seq)) == len(seq):
+        return None
+    seen = set()
+    for x in seq:
+        if x in seen:
+            return (x,)
+        seen.add(x)
+    return None
+
+
+def _spread(n, k):
+    """Indices into n items: all of them if n <= k, else k spread evenly, both ends in."""
+    if n <= k:
+        return range(n)
+    return sorted(set(np.linspace(0, n - 1, k).round().astype(np.int64).tolist()))
 
 
 def _sample_factor(r, table, allowed):
@@ -507,7 +549,7 @@ def _sample_factor(r, table, allowed):
             x = np.exp(np.log(lo) + u[:, j] * (np.log(hi) - np.log(lo)))
         else:
             x = lo + u[:, j] * (hi - lo)
-        values[key] = [float(v) for v in x]
+        values[key] = np.asarray(x, float).tolist()
     return Factor(dim, "sample", values, spacing)
 
 
@@ -524,14 +566,14 @@ def _check_values(r, spec):
     for f in spec.factors:
         for key, vals in f.values.items():
             table = f"[axes] {key}" if f.kind == "grid" else f"[{f.kind} {f.dim}] {key}"
-            for v in dict.fromkeys(vals):
+            picked = (dict.fromkeys(vals) if len(vals) <= CHECK_VALUES else
+                      dict.fromkeys(vals[j] for j in _spread(len(vals), CHECK_VALUES)))
+            for v in picked:
                 try:
                     parse(_with_values(spec.base_data, {key: v}))
                 except SceneFileError as exc:
                     r.fail(f"{table} = {v!r}", reason(exc))
-    if spec.n_cases > 200_000:           # too many to check one by one; workers check again
-        return
-    for i in range(spec.n_cases):
+    for i in _spread(spec.n_cases, CHECK_CASES):
         try:
             parse(spec.case_data(i))
         except SceneFileError as exc:

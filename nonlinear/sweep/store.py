@@ -59,16 +59,36 @@ class ResultStore:
         self.created = _now()
         self._last = -np.inf
         self.dirty = False
+        self._fingerprint = None
+
+    @property
+    def fingerprint(self):
+        """The sweep's fingerprint, computed once (a million axis values take a second)."""
+        if self._fingerprint is None:
+            self._fingerprint = self.spec.fingerprint()
+        return self._fingerprint
 
     # -- cases ---------------------------------------------------------------
     def index(self, flat):
         return np.unravel_index(flat, self.spec.shape) if self.spec.factors else ()
 
     def missing(self, retry_failed=False):
-        """Flat indices of the cases still to run."""
+        """Flat indices of the cases still to run (an int64 array, in order)."""
         st = self.status.reshape(-1)
-        return [i for i in range(st.size)
-                if st[i] == "" or (retry_failed and st[i].startswith("failed"))]
+        todo = st == ""
+        if retry_failed:
+            todo |= _failed(st)
+        return np.flatnonzero(todo)
+
+    def reset(self, flat):
+        """Mark the cases ``flat`` (indices) as not run yet: no status, no values."""
+        for arr in (self.status, self.trajectory):
+            if arr is not None:
+                arr.reshape(-1)[flat] = ""
+        for k, arr in self.values.items():
+            arr.reshape(-1)[flat] = "" if is_text(k) else np.nan
+        self._recount()
+        self.dirty = True
 
     def record(self, flat, status, values, trajectory=None):
         idx = self.index(flat)
@@ -91,8 +111,8 @@ class ResultStore:
 
     def _recount(self):
         st = self.status.reshape(-1)
-        self._count = {"complete": int(sum(1 for s in st if s == "complete")),
-                       "failed": int(sum(1 for s in st if s.startswith("failed")))}
+        self._count = {"complete": int(np.count_nonzero(st == "complete")),
+                       "failed": int(np.count_nonzero(_failed(st)))}
 
     def counts(self):
         """(complete, failed, missing) cases (kept up to date by record: O(1))."""
@@ -120,7 +140,7 @@ class ResultStore:
                     title=f"counterbend sweep of {spec.base_name}", format=FORMAT,
                     source=f"counterbend {_version()}", created=self.created, updated=_now(),
                     sweep_file=spec.path, sweep_text=spec.text, base_scene=spec.base_name,
-                    base_scene_text=spec.base_text, fingerprint=spec.fingerprint(),
+                    base_scene_text=spec.base_text, fingerprint=self.fingerprint,
                     scene_kind=spec.kind, route=spec.route, cases_total=spec.n_cases,
                     error_estimate=int(spec.error_estimate),
                     cases_complete=done, cases_failed=failed, cases_missing=missing,
@@ -144,7 +164,7 @@ class ResultStore:
                 extra = {"coordinates": " ".join(coords)} if coords else {}
                 for k, arr in self.values.items():
                     v = _strings(f, k, dims, arr) if is_text(k) else \
-                        f.create_variable(k, dims, data=arr, dtype="f8")
+                        f.create_variable(k, dims, data=arr, dtype="f8", **_packed(arr))
                     v.attrs.update(long_name=describe(k), **extra)
                 s = _strings(f, "status", dims, self.status)
                 s.attrs.update(long_name='"complete", "failed: <reason>" or "" (not run yet)', **extra)
@@ -167,12 +187,12 @@ class ResultStore:
         old = read_results(self.path)
         was = bool(old.attrs.get("error_estimate", 0))
         if was != self.spec.error_estimate and old.attrs.get("fingerprint") != \
-                self.spec.fingerprint():
+                self.fingerprint:
             raise NotASweepFile(f"{self.path} holds the sweep {'with' if was else 'without'} "
                                 "error bars; resume it "
                                 f"{'with' if was else 'without'} --error-estimate "
                                 "([numerics] error_estimate), or write to a new file")
-        if old.attrs.get("fingerprint") != self.spec.fingerprint():
+        if old.attrs.get("fingerprint") != self.fingerprint:
             raise NotASweepFile(f"{self.path} holds a different sweep (the sweep file, the base "
                                 "scene or what is recorded changed); write to a new file or use --force")
         if tuple(old.status.shape) != self.spec.shape:
@@ -187,10 +207,31 @@ class ResultStore:
         self._recount()
 
 
+#: elementwise "failed..." of an object array of status strings
+_failed_one = np.frompyfunc(lambda s: s.startswith("failed"), 1, 1)
+
+
+def _failed(status):
+    return _failed_one(status).astype(bool)
+
+
+#: per-case variables of at least this many cases are chunked and compressed: a sweep of
+#: a million cases starts with a file of NaN and "" (a few MB, not 180 MB to write first)
+PACK_CASES = 1 << 16
+
+
+def _packed(arr):
+    """Chunking and compression options for a per-case variable (none when small)."""
+    arr = np.asarray(arr)
+    if arr.size < PACK_CASES:
+        return {}
+    return dict(compression="gzip", compression_opts=1, shuffle=arr.dtype != object)
+
+
 def _strings(f, name, dims, arr):
     import h5py
-    return f.create_variable(name, dims, data=np.asarray(arr, dtype=object),
-                             dtype=h5py.string_dtype())
+    arr = np.asarray(arr, dtype=object)
+    return f.create_variable(name, dims, data=arr, dtype=h5py.string_dtype(), **_packed(arr))
 
 
 def _variable(f, name, dims, vals):

@@ -131,6 +131,9 @@ class CaseRunner:
 
     _all = []
     _lock = threading.Lock()
+    #: set by close_all(kill=True): no runner starts a worker until :meth:`accept` (a
+    #: sweep that is stopping must not get fresh processes from its pool's threads)
+    _stopping = False
 
     def __init__(self):
         self.proc = None
@@ -141,6 +144,8 @@ class CaseRunner:
 
     def _start(self):
         with CaseRunner._lock:
+            if CaseRunner._stopping:
+                return "worker process was stopped (the sweep is ending)"
             if self not in CaseRunner._all:
                 CaseRunner._all.append(self)
         env = dict(os.environ)
@@ -151,13 +156,14 @@ class CaseRunner:
         if self.memory_mb:
             env["COUNTERBEND_SWEEP_MEMORY_MB"] = repr(float(self.memory_mb))
         self.log = tempfile.TemporaryFile()
-        self.proc = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.sweep.worker"],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=self.log, env=env, start_new_session=True)
+        proc = self.proc = subprocess.Popen(
+            [sys.executable, "-m", "counterbend.nonlinear.sweep.worker"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
+            start_new_session=True)
         try:
-            msg = _recv(self.proc.stdout.fileno(), time.monotonic() + START_TIMEOUT)
-        except (EOFError, TimeoutError):
-            reason = self._died("did not start")
+            msg = _recv(proc.stdout.fileno(), time.monotonic() + START_TIMEOUT)
+        except (EOFError, TimeoutError, OSError, ValueError):
+            reason = self._died(proc, "did not start")
             self.kill()
             return reason
         if msg[0] != "ready":
@@ -166,12 +172,12 @@ class CaseRunner:
             return self.broken
         return None
 
-    def _died(self, what):
+    def _died(self, proc, what):
         try:
-            self.proc.wait(5)
+            proc.wait(5)
         except subprocess.TimeoutExpired:
             pass
-        code = self.proc.returncode
+        code = proc.returncode
         how = (f"killed by signal {signal.Signals(-code).name}" if code is not None and code < 0
                else f"exit code {code}")
         tail = ""
@@ -192,18 +198,23 @@ class CaseRunner:
         if memory != self.memory_mb:       # a worker of another sweep (e.g. on Dask)
             self.kill()
             self.memory_mb = memory
+        if CaseRunner._stopping:
+            return "failed: worker process was stopped (the sweep is ending)", None
         if self.proc is None or self.proc.poll() is not None:
             err = self._start()
             if err:
                 return f"failed: {err}", None
+        proc = self.proc                   # kill() (another thread: a stop) may clear it
+        if proc is None:
+            return "failed: worker process was stopped (the sweep is ending)", None
         try:
-            _send(self.proc.stdin.fileno(), payload)
-            status, value = _recv(self.proc.stdout.fileno(), time.monotonic() + timeout)
+            _send(proc.stdin.fileno(), payload)
+            status, value = _recv(proc.stdout.fileno(), time.monotonic() + timeout)
         except TimeoutError:
             self.kill()
             return f"failed: time limit of {timeout:g} s exceeded", None
-        except (EOFError, BrokenPipeError, OSError):
-            reason = self._died("died")
+        except (EOFError, OSError, ValueError):     # ValueError: its pipe closed by kill()
+            reason = self._died(proc, "died")
             self.kill()
             return f"failed: {reason}", None
         if status == "ok":
@@ -211,38 +222,48 @@ class CaseRunner:
         return f"failed: {value.splitlines()[0]}", None
 
     def kill(self):
-        if self.proc is not None:
+        """Kill the worker (safe from any thread, and twice: a stopping sweep and the
+        thread waiting for the worker may both call it)."""
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            pass
+        for fh in (proc.stdin, proc.stdout, getattr(self, "log", None)):
             try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
+                fh.close()
+            except (OSError, AttributeError):
                 pass
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                pass
-            for fh in (self.proc.stdin, self.proc.stdout, self.log):
-                try:
-                    fh.close()
-                except OSError:
-                    pass
-            self.proc = None
 
     def close(self):
         """End the worker: EOF on its input lets it exit; kill it if it does not."""
-        if self.proc is None:
+        proc = self.proc
+        if proc is None:
             return
         try:
-            self.proc.stdin.close()
-            self.proc.wait(5)
-        except (OSError, subprocess.TimeoutExpired):
+            proc.stdin.close()
+            proc.wait(5)
+        except (OSError, ValueError, subprocess.TimeoutExpired):
             pass
         self.kill()
+
+    @classmethod
+    def accept(cls):
+        """Let runners start workers again (a new sweep after a stopped one)."""
+        cls._stopping = False
 
     @classmethod
     def close_all(cls, kill=False):
         """End every worker of this process (``kill``: at once, e.g. on Ctrl-C)."""
         with cls._lock:
             runners, cls._all = list(cls._all), []
+            cls._stopping = cls._stopping or kill
         for r in runners:
             r.kill() if kill else r.close()
 
