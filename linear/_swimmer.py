@@ -33,6 +33,7 @@ Second order: the mean x-force balance gives the swimming velocity (see ``PHYSIC
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 
@@ -320,8 +321,10 @@ class SwimmerSolution:
     def efficiency(self):
         r"""Lighthill efficiency ``(zeta_par L + zeta_h,par) U^2 / P``: the power needed to tow
         the straight swimmer (bundle and head) at ``U`` over the mean power ``P`` it spends;
-        ``∝ A^2`` at small amplitude."""
+        ``∝ A^2`` at small amplitude.  Undefined (NaN) at zero drive (amplitude 0: U = P = 0)."""
         V, diss = self._second_order
+        if diss == 0.0:
+            return math.nan
         c_par = self.head_drag[0]
         return float((self.drag_ratio + c_par) * V * V / diss)
 

@@ -518,16 +518,15 @@ def _exit_interrupted(signum, frame):
 def console_main() -> int:
     """Entry point of the installed ``counterbend`` program.
 
-    Ctrl-C while a run is going on raises KeyboardInterrupt, so the run marks its file and
-    exits 130; during start-up and shut-down (imports, interpreter exit) it ends the
-    process at once with the same status and line, never a traceback.
+    Ctrl-C ends the process at once with exit status 130 and one line, never a traceback
+    (a KeyboardInterrupt raised inside an import of a compiled extension surfaces as an
+    ImportError): at start-up and shut-down (imports, interpreter exit) and in commands
+    with nothing to finish.  ``run`` and ``sweep`` catch it themselves as soon as they
+    start (the run finishes its file, the sweep writes what finished; a second Ctrl-C of a
+    run leaves at once, marking its file), and end with 130 too.
     """
     signal.signal(signal.SIGINT, _exit_interrupted)
-    try:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        return main()
-    finally:
-        signal.signal(signal.SIGINT, _exit_interrupted)
+    return main()
 
 
 def _main(argv) -> int:

@@ -501,6 +501,8 @@ class H5MDWriter(Tracker):
                     for k, v in dataclasses.asdict(result.stats).items():
                         st.attrs[k] = v
                     res = cb.require_group("results")
+                    undefined = getattr(result.scene, "undefined_results", lambda out: {})(
+                        result.scene_output)
                     for k, v in result.scene_output.items():
                         if k in res:
                             del res[k]
@@ -510,6 +512,8 @@ class H5MDWriter(Tracker):
                             res.create_dataset(k, data=np.asarray(v, dtype=float))
                             if k in ATTRIBUTE_RESULTS:
                                 res.attrs[k] = float(v)
+                            if k in undefined:          # NaN on purpose: say why
+                                res[k].attrs["undefined"] = undefined[k]
                     _write_error_estimate(cb, res, result)
         except (OSError, RuntimeError) as exc:
             raise self._failed(exc, "writing its status") from None

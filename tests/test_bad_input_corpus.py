@@ -510,3 +510,29 @@ def test_simulate_rejects_bad_run_options(kw, name):
     with pytest.raises(ValueError) as info:
         simulate(P, Actuation(periods=0.05), N=8, **kw)
     assert str(info.value).split()[0] == name
+
+
+# ---------------------------------------------------------------------------
+# the default run keeps one case per error class (tests/conftest.py); the rest is `slow`
+# ---------------------------------------------------------------------------
+def _value_class(value):
+    """What check a bad value trips: its type, its finiteness, or its range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "type"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nonfinite"
+    return "range"
+
+
+def _field_class(case):
+    _, kind, table, key, value = case
+    return (kind if table == "scene" else table, key, _value_class(value))
+
+
+CORPUS = {
+    # a field's check x the kind of bad value (shared tables checked once, not per kind)
+    "test_every_key_of_every_scene_kind_rejects_bad_values":
+        lambda id_, params: _field_class(params["case"]),
+    # the command line's path for each table
+    "test_cli_run_exits_2_with_one_line": lambda id_, params: params["case"][2],
+}

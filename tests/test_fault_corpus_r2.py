@@ -617,3 +617,29 @@ def test_fault_stress_smoke(tmp_path):
                               only=("swimmer SIGKILL", "sweep SIGKILL"))
     assert report["failures"] == [], report["failures"]
     assert report["cases"] == 2
+
+
+# ---------------------------------------------------------------------------
+# the default run keeps one case per error class (tests/conftest.py); the rest is `slow`
+# ---------------------------------------------------------------------------
+_BAD_VALUE_CLASS = {"nan": "nonfinite", "inf": "nonfinite", "neg": "range", "bigint": "range",
+                    "text": "type", "bool": "type", "list": "type", "complex": "type"}
+
+
+def _api_class(id_, params):
+    """An argument's check x the kind of bad value (nonfinite, out of range, wrong type)."""
+    field, _, value = id_.partition("=")
+    return (field, _BAD_VALUE_CLASS.get(value, value))
+
+
+def _cli_class(id_, params):
+    """Each command on the bad trajectory files: every command once and every kind of bad
+    file once; every other case is its own class."""
+    for bad in BAD_TRAJ:
+        if id_.endswith("-" + bad):
+            return [("command", id_[:-len(bad) - 1]), ("file", bad)]
+    return id_
+
+
+CORPUS = {"test_api_corpus_one_line_value_error": _api_class,
+          "test_cli_corpus_one_line_exit_2": _cli_class}

@@ -290,7 +290,7 @@ def test_version_and_output_names(tmp_path, capsys):
     before = scene.read_text()
     for argv, needle in ((["run", str(scene), "-o", ""], "empty"),
                          (["run", str(scene), "-o", "  "], "empty"),
-                         (["run", str(scene), "-o", str(scene), "--force"], "scene file itself"),
+                         (["run", str(scene), "-o", str(scene), "--force"], "is the scene file"),
                          (["run", "--restart", ""], "empty"),
                          (["run", str(scene), "-o", str(tmp_path)], "directory"),
                          (["run", str(scene), "-o", str(tmp_path / "r.xdmf")], ".xdmf")):

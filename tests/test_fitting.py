@@ -49,7 +49,7 @@ BAD = {
     "comments_only": ("# nothing\n\n# here\n", r"empty data file"),
     "header_only": ("t,s,theta\n", r"no data rows"),
     "binary": (b"\x00\x01\x02garbage\xff", r"not a text CSV file"),
-    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not a text CSV file"),
+    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not UTF-8 text: byte 0xe9 at offset 14"),
 }
 
 

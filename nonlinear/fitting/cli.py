@@ -141,6 +141,8 @@ def _fit(args):
     for flag in ("json", "plot"):
         if getattr(args, flag) is not None and not getattr(args, flag).strip():
             raise ValueError(f"--{flag}: the name is empty")
+    if args.plot and os.path.exists(args.plot) and not os.path.isdir(args.plot):
+        raise ValueError(f"--plot {args.plot}: exists and is not a directory")
     check_outputs([args.json, args.json and f"{args.json}.tmp{os.getpid()}", args.plot],
                   {args.data: "the data file"}, "fit")
     if args.json and os.path.isfile(args.json) and not args.force_overwrite:
@@ -149,8 +151,6 @@ def _fit(args):
         raise ValueError(f"--json {args.json}: is a directory")
     if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
         raise ValueError(f"--json {args.json}: its directory does not exist")
-    if args.plot and os.path.exists(args.plot) and not os.path.isdir(args.plot):
-        raise ValueError(f"--plot {args.plot}: exists and is not a directory")
     try:
         if args.experiment == "relaxation":
             res = fit_relaxation(args.data, **kw)

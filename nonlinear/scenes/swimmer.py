@@ -16,7 +16,9 @@ beat: ``swimming_speed`` U (the mean velocity of the head centre along the mean 
 the head's forward axis -t(phi): U > 0 head first, as the linear theory's),
 ``mean_velocity`` (2,), ``heading`` (2,), ``lateral_speed`` (across the heading),
 ``rotation_rate`` (mean dphi/dt), ``power`` (mean power dissipated, E omega/L),
-``efficiency`` (Lighthill: (zeta_par L + zeta_h,par) U^2 / power, as the linear theory's),
+``efficiency`` (Lighthill: (zeta_par L + zeta_h,par) U^2 / power, as the linear theory's;
+undefined at zero drive, amplitude = 0 with no active moment: stored as NaN, its dataset's
+``undefined`` attribute saying why),
 ``periodicity`` (max change of the shape theta - phi over the beat) and
 ``linear_swimming_speed`` / ``linear_efficiency`` (the small-amplitude theory at these
 parameters).  Frames: the head centre and angle (``/particles/head``) and the net force
@@ -162,6 +164,15 @@ class Swimmer(Scene):
         r0 = rc + self.head_radius * np.array([math.cos(phi), math.sin(phi)])
         free = self.head(result.params).free_angle
         return np.concatenate([result.theta[j], [phi] if free else [], r0])
+
+    def undefined_results(self, output):
+        """{result: why} for results that are NaN because they have no meaning here."""
+        if output.get("power") == 0.0:
+            why = ("undefined at zero drive: the swimmer neither swims nor spends power "
+                   "(U = P = 0)")
+            return {k: why for k in ("efficiency", "linear_efficiency")
+                    if k in output and math.isnan(output[k])}
+        return {}
 
     def analyse(self, params, model, sample):
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
