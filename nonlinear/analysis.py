@@ -63,8 +63,8 @@ def period_mean_force(model, t, y):
     """Period average of the total fluid force, trapezoid rule on M uniform
     samples (spectrally accurate for periodic integrands), velocities from
     :func:`spectral_rates`; the model supplies the drag (a moving base included)."""
-    w = spectral_rates(t, y)
-    return model.total_drag_forces(t[:-1], y[:-1], w[:-1]).sum(axis=0) / (t.size - 1)
+    w = spectral_rates(t, y)            # M rates, at t_0 .. t_{M-1}: one per sample used
+    return model.total_drag_forces(t[:-1], y[:-1], w).sum(axis=0) / (t.size - 1)
 
 
 def periodic_analysis(params, model, sample):

@@ -78,14 +78,26 @@ class _Heavy:
     def append(self, t, positions, cells):
         import h5py
         F = t.size
-        reserve_space(self.path, 2 * F * 8 * (2 * (self.N + 1) + len(cells) * self.N) + 65536)
-        with deferred_interrupt(), h5py.File(self.path, "r+", libver=LIBVER) as f:
-            frames = f["frames"]
+        # the block's groups are made in memory first; the sidecar is then open (and marked
+        # open in its superblock, which HDF5 readers refuse after a kill) only while HDF5
+        # copies them in, a tenth of the time making them there took
+        block = h5py.File(f"{self.path}.block{id(self)}", "w", driver="core",
+                          backing_store=False, libver=LIBVER)
+        try:
+            names = []
             for j in range(F):
-                g = frames.create_group(f"{len(self.times) + j:07d}")
+                names.append(f"{len(self.times) + j:07d}")
+                g = block.create_group(names[-1])
                 g.create_dataset("position", data=positions[j])
                 for name in self.cell_fields:
                     g.create_dataset(name, data=cells[name][j])
+            reserve_space(self.path, 2 * F * 8 * (2 * (self.N + 1) + len(cells) * self.N) + 65536)
+            with deferred_interrupt(), h5py.File(self.path, "r+", libver=LIBVER) as f:
+                frames = f["frames"]
+                for name in names:
+                    block.copy(block[name], frames, name=name)
+        finally:
+            block.close()
         self.times.extend(float(x) for x in t)
 
 

@@ -448,9 +448,11 @@ def test_readme_sweep_file_loads():
 
 
 def test_readme_test_command_is_what_ci_runs():
+    """.ci/run runs the README's test command, then the tests behind the slow marker."""
     with open(os.path.join(ROOT, ".ci", "run"), encoding="utf-8") as fh:
-        ci = [line for line in fh.read().splitlines() if line and not line.startswith("#")][-1]
-    assert _block(_readme(), "sh", "python -m pip install").strip() == ci
+        ci = [line for line in fh.read().splitlines() if line and not line.startswith("#")][-2:]
+    assert _block(_readme(), "sh", "python -m pip install").strip() == ci[0]
+    assert ci[1] == "python -m pytest -q -m slow"
 
 
 def _slug(heading):

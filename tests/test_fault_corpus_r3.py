@@ -713,6 +713,25 @@ def test_direct_chunks_read_back_by_other_readers(tmp_path, monkeypatch, block):
 
 
 # ---------------------------------------------------------------------------
+# 9. the library range pyproject allows (numpy >= 1.24): no dependence on memory layout
+# ---------------------------------------------------------------------------
+def test_the_period_mean_force_does_not_depend_on_the_rates_memory_layout(monkeypatch):
+    """numpy < 2 returns the spectral rates Fortran-ordered.  The analysis handed M - 1 of
+    the M rates to a kernel that reads M rows: with numpy 2's C-ordered rates the extra
+    row was the right one by accident, with numpy 1.26 a contiguous copy was made and the
+    row read past its end (Upsilon_x -0.49, -0.52 or -18818 instead of -0.5331 from one
+    run to the next).  Found running the suite under numba 0.59.1 / numpy 1.26.4."""
+    from counterbend.nonlinear import analysis
+    P = BundleParameters(mu=100, gamma=0, Sp=4)
+    ref = simulate(P, Actuation(periods=2, start="rest"), N=16, n_frames=3).upsilon_x
+    real = analysis.spectral_rates
+    monkeypatch.setattr(analysis, "spectral_rates", lambda t, y: np.asfortranarray(real(t, y)))
+    for _ in range(3):
+        got = simulate(P, Actuation(periods=2, start="rest"), N=16, n_frames=3).upsilon_x
+        assert got == pytest.approx(ref, rel=1e-12, abs=0)
+
+
+# ---------------------------------------------------------------------------
 # one case per error class in the default run (tests/conftest.py)
 # ---------------------------------------------------------------------------
 CORPUS = {
