@@ -352,21 +352,26 @@ def test_cli_run_broken_files(tmp_path, capsys, name):
     assert rc == 2 and len(lines) == 1 and where in lines[0], cap.err
 
 
-def test_cli_subprocess_bad_inputs(tmp_path):
+@pytest.mark.parametrize("what", ["directory", "random-bytes", "nan"])
+def test_cli_subprocess_bad_inputs(tmp_path, what):
     """The real interpreter: a directory, binary garbage and NaN, each exit 2, one line."""
-    bins = _binary_files(tmp_path)
-    d = tmp_path / "adir.toml"
-    d.mkdir()
-    nan = tmp_path / "nan.toml"
-    nan.write_text(toml_text(_mutated("actuation", "bundle", "mu", math.nan)))
-    for p, where in ((d, str(d)), (bins["random-bytes"], str(bins["random-bytes"])),
-                     (nan, "[bundle] mu")):
-        proc = subprocess.run([sys.executable, "-m", "counterbend.nonlinear.cli", "run", str(p),
-                               "-o", str(tmp_path / "o.h5"), "--quiet"],
-                              capture_output=True, text=True, timeout=120)
-        lines = proc.stderr.strip().splitlines()
-        assert proc.returncode == 2, proc.stderr
-        assert len(lines) == 1 and where in lines[0] and "Traceback" not in proc.stderr
+    if what == "directory":
+        p = tmp_path / "adir.toml"
+        p.mkdir()
+        where = str(p)
+    elif what == "random-bytes":
+        p = _binary_files(tmp_path)["random-bytes"]
+        where = str(p)
+    else:
+        p = tmp_path / "nan.toml"
+        p.write_text(toml_text(_mutated("actuation", "bundle", "mu", math.nan)))
+        where = "[bundle] mu"
+    proc = subprocess.run([sys.executable, "-m", "counterbend.nonlinear.cli", "run", str(p),
+                           "-o", str(tmp_path / "o.h5"), "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and where in lines[0] and "Traceback" not in proc.stderr
 
 
 # ---------------------------------------------------------------------------
@@ -535,4 +540,6 @@ CORPUS = {
         lambda id_, params: _field_class(params["case"]),
     # the command line's path for each table
     "test_cli_run_exits_2_with_one_line": lambda id_, params: params["case"][2],
+    # a fresh interpreter once (the in-process cases cover the kinds of bad file)
+    "test_cli_subprocess_bad_inputs": lambda id_, params: "subprocess",
 }

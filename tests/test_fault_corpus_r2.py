@@ -609,6 +609,7 @@ def test_sigterm_ends_commands_other_than_run(w):
     assert code in (-signal.SIGTERM, 143, 0)
 
 
+@pytest.mark.slow        # its faults have tests of their own in the default run
 def test_fault_stress_smoke(tmp_path):
     """The process-fault sweep (validation/fault_stress.py): one SIGKILL of a swimmer run
     and one of a sweep (the full sweep adds SIGINT, export while writing, full disk)."""

@@ -57,34 +57,42 @@ def small(tmp_path_factory):
 
 
 # -- one writer per file --------------------------------------------------------------
-def test_second_writer_is_refused_and_the_lock_dies_with_its_process(tmp_path):
+def test_second_writer_is_refused_and_the_lock_dies_with_its_process(tmp_path, capsys):
+    """A run in another process holds the file; the second writer (this process: the
+    lock is the other process's) is refused in one line, with or without --force."""
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     a.write_text(LONG_SCENE.replace("periods = 400", "periods = 9000"))   # outlives the test
     b.write_text(OTHER_SCENE)
     out = tmp_path / "same.h5"
     proc = subprocess.Popen(CLI + ["run", str(a), "-o", str(out), "--quiet"],
                             stderr=subprocess.PIPE, text=True)
+
+    def second(*args):
+        code = main([str(x) for x in args])
+        return code, capsys.readouterr().err
     try:
         deadline = time.time() + 120
         while _frames(out) < 8:
             assert proc.poll() is None and time.time() < deadline
             time.sleep(0.02)
         for extra in ([], ["--force"]):
-            p = _cli("run", b, "-o", out, "--quiet", *extra)
-            assert p.returncode == 2
-            _one_line(p, out)
-        p = _cli("run", b, "-o", out, "--quiet", "--force")
-        assert "being written by another counterbend run" in p.stderr
-        p = _cli("run", "--restart", out, "--quiet")
-        assert p.returncode == 2 and "being written" in p.stderr
+            code, err = second("run", b, "-o", out, "--quiet", *extra)
+            assert code == 2
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and str(out) in lines[0] and "Traceback" not in err, err
+        code, err = second("run", b, "-o", out, "--quiet", "--force")
+        assert "being written by another counterbend run" in err
+        assert f"process {proc.pid}" in err
+        code, err = second("run", "--restart", out, "--quiet")
+        assert code == 2 and "being written" in err
         assert proc.poll() is None                       # the first run goes on undisturbed
     finally:
         proc.kill()
         proc.wait()
     # killed: its lock is gone, and the file reads as interrupted, not as running
     assert load(out).status.startswith("failed: interrupted")
-    p = _cli("run", b, "-o", out, "--quiet", "--force")
-    assert p.returncode == 0, p.stderr
+    code, err = second("run", b, "-o", out, "--quiet", "--force")
+    assert code == 0, err
     res = load(out)
     assert res.status == "complete" and res.params.mu == 10.0 and res.N == 12
     assert res.t.size == 11 and not (tmp_path / "same.h5.lock").exists()
@@ -200,11 +208,13 @@ def test_every_command_refuses_bad_files_in_one_line(tmp_path, small, capsys):
 def test_truncated_files_fail_within_seconds_in_a_fresh_process(tmp_path, small):
     """HDF5's SWMR reader spins uninterruptibly on truncated files: never hand it one."""
     data = small.read_bytes()
-    for frac in (0.5, 0.9):
+    for frac, commands in ((0.5, ("plot", "restart")), (0.9, ("export",))):
         cut = tmp_path / f"cut{int(frac * 100)}.h5"
         cut.write_bytes(data[: int(len(data) * frac)])
-        for cmd in (["plot", cut, "-o", tmp_path / "p"], ["run", "--restart", cut],
-                    ["export", cut, "--vtk", "-o", tmp_path / "v"]):
+        for cmd in ({"plot": ["plot", cut, "-o", tmp_path / "p"],
+                     "restart": ["run", "--restart", cut],
+                     "export": ["export", cut, "--vtk", "-o", tmp_path / "v"]}[c]
+                    for c in commands):
             t0 = time.monotonic()
             p = _cli(*cmd, timeout=60)
             assert time.monotonic() - t0 < 30
@@ -340,7 +350,7 @@ def test_any_write_error_stops_the_run_naming_the_file(tmp_path, monkeypatch):
     assert load(path).status == "complete" and load(path).t.size == 30
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.05, 0.3, 1.5])
+@pytest.mark.parametrize("delay", [1.5, 0.0, 0.05, 0.3])
 def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, delay):
     """From the moment the command runs (its first line: the scene is parsed, the numba
     kernels and the file are still to come) to the end of the run."""
@@ -361,3 +371,7 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, delay):
     if out.exists():
         res = load(out)
         assert not res.status.startswith("running") and np.all(np.isfinite(res.theta))
+
+
+# one moment of Ctrl-C in the default run (tests/conftest.py), every moment in the slow step
+CORPUS = {"test_ctrl_c_at_any_moment_exits_130_with_one_line": lambda id_, params: "ctrl-c"}

@@ -161,6 +161,7 @@ def relax_clean():
                            relaxation_times=1.5, N=160)[1]
 
 
+@pytest.mark.slow                       # a coverage study: 20 fits (~80 s of CPU)
 def test_relaxation_coverage_discrete_linear_model(relax_clean):
     """Simulator data (N = 160) + noise, fitted from N = 12 upwards: the intervals (noise +
     discretisation) cover mu, gamma and time_scale in >= 90 % of 20 draws."""
