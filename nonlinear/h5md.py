@@ -26,10 +26,14 @@ Layout (H5MD 1.1, https://www.nongnu.org/h5md/)::
 
 Files are written in the HDF5 1.10 format (:data:`._hdf5.LIBVER`), which every HDF5
 >= 1.10 reads.  Every value dataset is chunked (one block of frames per chunk) and
-gzip-compressed.  The writer opens the file only to append a block (in SWMR mode, whose
-ordered metadata writes keep the file consistent if the process dies mid-append) and
-closes it again, so between blocks any HDF5 reader can open it, and a run killed at any
-moment leaves every appended frame.  A file whose writer was killed inside an append is
+gzip-compressed.  The writer opens the file only to append (in SWMR mode, whose ordered
+metadata writes keep the file consistent if the process dies mid-append), at most once a
+second (:data:`APPEND_INTERVAL`; blocks arriving sooner wait in memory), with its chunks
+compressed before the file is opened (:func:`._hdf5.compress_chunk`, written with
+``write_direct_chunk``), and closes it again: the file is marked open in its superblock
+for a few milliseconds a second, so between appends (about 99 % of the time: a SIGKILL
+then leaves a file every HDF5 reader opens, ``validation/kill_stress.py``) any reader
+opens it; a run killed at any moment leaves every appended frame.  A file whose writer was killed inside an append is
 still read by :func:`load` (SWMR read); :func:`repair` makes it a plain file again.
 One process writes a file at a time (:class:`._hdf5.WriterLock`); disk space for every
 write is claimed before HDF5 writes (:func:`._hdf5.reserve_space`), so a full disk
@@ -86,8 +90,8 @@ HEADER_RESERVE = 1 << 18
 CHUNK_FRAMES = 64
 #: seconds between appends at least (blocks arriving sooner wait in memory): the file is
 #: marked open in its superblock only while an append is in flight, a few ms, so a kill
-#: lands inside one (and leaves a file plain HDF5 readers refuse until `repair`) in well
-#: under 1 % of kills however fast the frames come
+#: lands inside one (and leaves a file plain HDF5 readers refuse until `repair`) in about
+#: 1 % of kills however fast the frames come
 APPEND_INTERVAL = 1.0
 
 

@@ -93,6 +93,7 @@ error_estimate = true
         assert out["tip_angle_error"] > 0 and out["tip_angle_regime"]
 
 
+@pytest.mark.slow     # five sweeps with error bars (~8 s of CPU)
 def test_the_command_line_flag_and_the_file_key_give_the_same_file(tmp_path, capsys):
     xr = pytest.importorskip("xarray")
     plain = tmp_path / "plain.toml"

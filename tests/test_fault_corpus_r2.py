@@ -594,12 +594,12 @@ def test_outputs_into_a_read_only_directory_fail_in_one_line(w, tmp_path, capsys
 
 
 def test_sigterm_ends_commands_other_than_run(w):
-    """Only `run` turns SIGTERM into a clean stop after its current step; every other
+    """Only `run` and `sweep` turn SIGTERM into a clean stop (after the current step or case); every other
     command ends at once (a slow linear table used to ignore SIGTERM)."""
     p = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.cli", "linear",
                           "relaxation", "-n", "100"], stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE)
-    time.sleep(4.0)
+    time.sleep(2.0)            # past its imports, inside the table (and either way: ended)
     p.send_signal(signal.SIGTERM)
     try:
         code = p.wait(timeout=20)

@@ -346,6 +346,7 @@ def test_cli_synthesize_fit_json_and_plots(tmp_path, capsys):
     assert "mu" in text and "95%" in text
 
 
+@pytest.mark.slow     # a nonlinear relaxation fit N = 12..48 through the CLI (~13 s of CPU)
 def test_cli_relaxation_positions(tmp_path):
     data = tmp_path / "relax.csv"
     assert main(["fit", "synthesize", "relaxation", "-o", str(data), "--mu", "5",

@@ -12,7 +12,11 @@ Each round, at a random moment:
   * export (VTK) a swimmer trajectory while it is being written: one line (exit 0 or 2),
     and the run still completes a valid file;
   * full disk (root only: a 400 kB tmpfs): the swimmer run stops with exit 3 and one line,
-    every earlier frame readable, and `--restart` completes it once there is room.
+    every earlier frame readable, and `--restart` completes it once there is room;
+  * Ctrl-C twice (the second at once): exit 130, and the status attribute plain h5py reads
+    is not `running`;
+  * SIGINT or SIGTERM while a sweep starts (imports, its first write, workers starting):
+    exit 130 or 143 in one line, never a traceback, and `--resume` completes the file.
 
 Prints one line per case and returns the count of failures (0: all passed).
 """
@@ -196,6 +200,8 @@ def _export_while_writing(d, i, failures, quick):
                        text=True, timeout=120)
     if p.returncode not in (0, 2) or (p.returncode and not _one_line(p.stderr)):
         failures.append(f"{name}: export exit {p.returncode}: {p.stderr.strip()[-300:]}")
+    if "killed" in p.stderr:                       # it was being written, not killed
+        failures.append(f"{name}: a live file said to be killed: {p.stderr.strip()[-300:]}")
     if proc.wait(timeout=600) != 0:
         failures.append(f"{name}: the run failed: {proc.stderr.read().strip()[-300:]}")
     from counterbend.nonlinear import load
@@ -230,6 +236,62 @@ def _full_disk(d, i, failures, quick):
     return None
 
 
+def _double_ctrl_c(d, i, rng, failures, quick):
+    import h5py
+    name = f"swimmer double Ctrl-C {i}"
+    scene = d / f"swim2c{i}.toml"
+    scene.write_text(SWIMMER.format(periods=3 if quick else 10, frames=4001))
+    out = d / f"swim2c{i}.h5"
+    proc = subprocess.Popen(_cli("run", scene, "-o", out, "--quiet"), stderr=subprocess.PIPE,
+                            text=True, preexec_fn=_default_sigint)
+    if not _wait(lambda: _frames(out) > 0 or proc.poll() is not None):
+        proc.kill()
+        failures.append(f"{name}: no frame within the time limit")
+        return
+    time.sleep(rng.uniform(0, 0.3))
+    proc.send_signal(signal.SIGINT)
+    time.sleep(rng.uniform(0, 0.05))
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=120)
+    err = proc.stderr.read()
+    if code not in (0, 130) or (code == 130 and not _one_line(err)):
+        failures.append(f"{name}: exit {code}: {err.strip()[-200:]}")
+    from counterbend.nonlinear import repair
+    repair(out)
+    with h5py.File(out, "r") as f:
+        status = str(f["counterbend"].attrs["status"])
+    if status == "running":
+        failures.append(f"{name}: the status attribute still says running")
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)   # as a terminal's, even from a script
+
+
+def _sweep_startup_signal(d, i, rng, failures, quick):
+    from counterbend.nonlinear.sweep.store import read_results
+    sig = (signal.SIGINT, signal.SIGTERM)[i % 2]
+    name = f"sweep {signal.Signals(sig).name} at start-up {i}"
+    sweep = d / f"sweeps{i}.toml"
+    sweep.write_text(SWEEP.format(n=4))
+    out = d / f"sweeps{i}.nc"
+    proc = subprocess.Popen(_cli("sweep", sweep, "-o", out, "--workers", "2", "--batch-size", "1"),
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
+    time.sleep(rng.uniform(0.3, 3.0))
+    proc.send_signal(sig)
+    code = proc.wait(timeout=120)
+    err = proc.stderr.read()
+    lines = [x for x in err.strip().splitlines() if not x.startswith("sweep of")]
+    if code != 0 and (code != {signal.SIGINT: 130, signal.SIGTERM: 143}[sig]
+                      or len(lines) > 1 or "Traceback" in err):
+        failures.append(f"{name}: exit {code}: {err.strip()[-300:]}")
+    if os.path.exists(out):
+        p = subprocess.run(_cli("sweep", sweep, "-o", out, "--workers", "1", "--quiet",
+                                "--resume"), capture_output=True, text=True, timeout=600)
+        if p.returncode != 0 or set(read_results(out).status.ravel()) != {"complete"}:
+            failures.append(f"{name}: --resume exit {p.returncode}: {p.stderr.strip()[-200:]}")
+
+
 def run(directory, rounds=3, quick=False, seed=0, say=lambda msg: None, only=None):
     """Run every fault (or those named in ``only``) ``rounds`` times in ``directory``;
     returns a report dict."""
@@ -246,7 +308,11 @@ def run(directory, rounds=3, quick=False, seed=0, say=lambda msg: None, only=Non
                           ("sweep SIGKILL", lambda: _sweep_kill(d, i, rng, failures, quick)),
                           ("export while writing", lambda: _export_while_writing(d, i, failures,
                                                                                  quick)),
-                          ("full disk", lambda: _full_disk(d, i, failures, quick))):
+                          ("full disk", lambda: _full_disk(d, i, failures, quick)),
+                          ("swimmer double Ctrl-C", lambda: _double_ctrl_c(d, i, rng, failures,
+                                                                           quick)),
+                          ("sweep signal at start-up",
+                           lambda: _sweep_startup_signal(d, i, rng, failures, quick))):
             if only is not None and label not in only:
                 continue
             n_before = len(failures)

@@ -1,6 +1,6 @@
 """Kill running simulations at random moments and check what every reader makes of the file.
 
-    python validation/kill_stress.py [--kills 20] [--N 200] [--block-size 64] [--dir /tmp/kill_stress]
+    python validation/kill_stress.py [--kills 20] [--N 200] [--block-size 64] [--beats 400] [--dir /tmp/kill_stress]
 
 Each round starts `simulate(Actuation, N=..., output=FILE)` in a subprocess, waits until
 the file holds its first frames, sends SIGKILL after a random delay (uniform over
@@ -25,13 +25,15 @@ import time
 
 import numpy as np
 
-# argv: output [N [block_size]] (the tests run it as it is: N = 30, blocks of 8)
+# argv: output [N [block_size [beats]]] (the tests run it as it is: N = 30, blocks of 8,
+# 40 beats; they shorten it by replacing "periods=40" and "n_frames=4001")
 RUN = """
 import sys
 from counterbend.nonlinear import Actuation, BundleParameters, simulate
-N, block = (int(a) for a in (sys.argv[2:] + ["30", "8"])[:2])
-simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0), Actuation(periods=40), N=N,
-         n_frames=4001, output=sys.argv[1], block_size=block)
+N, block, beats = (int(a) for a in (sys.argv[2:] + ["30", "8", "40"][len(sys.argv) - 2:])[:3])
+simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0),
+         Actuation(periods=40 if beats == 40 else beats), N=N,
+         n_frames=4001 if beats == 40 else 100 * beats + 1, output=sys.argv[1], block_size=block)
 """
 
 
@@ -75,6 +77,8 @@ def main(argv=None):
     ap.add_argument("--kills", type=int, default=20)
     ap.add_argument("--N", type=int, default=200)
     ap.add_argument("--block-size", type=int, default=64)
+    ap.add_argument("--beats", type=int, default=400,
+                    help="beats simulated (100 frames each): long enough to outlive --window")
     ap.add_argument("--window", type=float, default=3.0,
                     help="the kill comes uniformly within this many seconds after the first frames")
     ap.add_argument("--dir", default="/tmp/kill_stress")
@@ -91,7 +95,8 @@ def main(argv=None):
         for f in (path, path[:-3] + ".xdmf", sidecar, path + ".lock"):
             if os.path.exists(f):
                 os.remove(f)
-        proc = subprocess.Popen([sys.executable, "-c", RUN, path, str(args.N), str(args.block_size)])
+        proc = subprocess.Popen([sys.executable, "-c", RUN, path, str(args.N),
+                                 str(args.block_size), str(args.beats)])
         while frames_in(path) < 1:
             if proc.poll() is not None:
                 raise SystemExit(f"the run ended (exit {proc.returncode}) before its first frames")
@@ -99,6 +104,9 @@ def main(argv=None):
         time.sleep(rng.uniform(0, args.window))
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
+        if proc.returncode != -signal.SIGKILL:
+            raise SystemExit(f"kill {i}: the run ended (exit {proc.returncode}) before the kill; "
+                             "give more --beats")
         p_err, d_err = plain_h5py(path), h5dump(path)
         s_err = plain_h5py(sidecar) if os.path.exists(sidecar) else None
         plain_ok += p_err is None
