@@ -183,7 +183,7 @@ NOT_UTF8 = [
     ("sweep-base-scene", "sweep-base", "base.toml", LATIN1 + SCENE.encode(), "base scene", 5),
     ("fit-probe-csv", "fit", "probe.csv", b"s,theta\n0,0\n# \xe9\n0.5,0.1\n1,0.2\n", "data file",
      14),
-    ("fit-csv-header", "fit", "probe.csv", b"s,th\xe9ta\n0,0\n", "data file", 5),
+    ("fit-csv-header", "fit", "probe.csv", b"s,th\xe9ta\n0,0\n", "data file", 4),
 ]
 
 
@@ -261,7 +261,7 @@ def test_a_signal_while_a_command_starts_ends_it_cleanly(w, tmp_path, case):
             "fit": ["fit", "probe", w / "probe.csv", "--force", "0,1", "--position", "0.5",
                     "--json", tmp_path / "f.json"],
             "export": ["export", w / "traj.h5", "--vtk", "-o", tmp_path / "vtk"],
-            "run": ["run", w / "scene.toml", "-o", tmp_path / "r.h5"]}[cmd]
+            "run": ["run", w / "scene.toml", "-o", tmp_path / "r.h5", "--quiet"]}[cmd]
     proc = _start(argv, tmp_path)
     before = set(_pids_of_workers(proc.pid)) if when == "workers" else set()
     deadline = time.monotonic() + 120
@@ -343,7 +343,8 @@ LARGE = [
      None),
     ("zip-1e6", None, None),
     ("sample-1e6", None, None),
-    ("bad-value-at-the-end", '"bundle.mu" = { lin = [0, 1e30, 1000000] }\n', "1e+30"),
+    ("bad-values-in-the-upper-half", '"bundle.mu" = { lin = [0, 1e30, 1000000] }\n',
+     "[bundle] mu: must be in"),
 ]
 
 
