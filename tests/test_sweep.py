@@ -84,6 +84,7 @@ def test_local_pool_results_file(reference):
         np.testing.assert_array_equal(nc["Sp"][:], xr_values["Sp"])
 
 
+@pytest.mark.slow     # a Dask LocalCluster start (~5 s); the string-axis test also runs on Dask
 def test_dask_local_cluster_identical(reference, tmp_path):
     """The atlas subset on a 2-worker LocalCluster: the same numbers, bit for bit."""
     pytest.importorskip("distributed")
@@ -186,6 +187,7 @@ def test_worker_killed_mid_case_is_a_failure_and_the_next_case_runs():
         runner.close()
 
 
+@pytest.mark.slow     # a two-worker sweep of zip and sample groups (~5 s of CPU)
 def test_zip_and_sample_dimensions(tmp_path):
     xr = pytest.importorskip("xarray")
     sweep = _write(tmp_path, """
