@@ -220,8 +220,11 @@ def test_a_utf8_scene_with_accents_still_runs(tmp_path, capsys):
 # ---------------------------------------------------------------------------
 # 3. signals while a command starts: exit 130 / 143 in one line, files resumable
 # ---------------------------------------------------------------------------
+# "ready" once the interpreter has started: a SIGINT before console_main installs its
+# handler (Python's own start-up, not counterbend's) is ignored, not a KeyboardInterrupt
 READY = textwrap.dedent("""
-    import sys
+    import signal, sys
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     from counterbend.nonlinear.cli import console_main
     print("ready", file=sys.stderr, flush=True)
     sys.exit(console_main())
