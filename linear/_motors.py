@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _basis, _collocation, _effective, _quadrature
-from .checks import check_arclength, check_gamma, check_positive_int, check_scalar
+from .checks import check_arclength, check_gamma, check_positive_int, check_scalar, number_text
 
 __all__ = ["ACTIVITY_SCAN", "DEGREE_MAX", "FORCE_RATIO_MAX", "HOPF_MU_MAX", "MOTOR_RATE_MAX", "MOTOR_RATE_MIN", "SCAN_DEGREE", "TIME_MAX",
            "HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "hopf", "motor_spectrum",
@@ -129,7 +129,8 @@ def _motors(duty_ratio: float, force_ratio: float, binding_time: float, sliding_
         raise ValueError(f"binding_time (tau, units T) must be in [{m.b / MOTOR_RATE_MAX:.6g}, "
                          f"{m.b / MOTOR_RATE_MIN:.6g}] for duty_ratio {eta:g} and force_ratio {fstar:g} "
                          f"(motor rate (eta + (1 - eta) e^f*)/tau in [{MOTOR_RATE_MIN:g}, "
-                         f"{MOTOR_RATE_MAX:g}] per T), got {tau:g}")
+                         f"{MOTOR_RATE_MAX:g}] per T), got "
+                         f"{number_text(tau, m.b / MOTOR_RATE_MAX, m.b / MOTOR_RATE_MIN)}")
     return m
 
 

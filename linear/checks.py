@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 
 __all__ = ["AMPLITUDE_MAX", "MU_MAX", "SP_MAX", "as_float_array", "check_amplitude", "check_arclength", "check_finite", "check_gamma",
            "check_mu", "check_positive", "check_positive_int", "check_range", "check_scalar",
-           "check_sp"]
+           "check_sp", "number_text"]
 
 
 #: largest Sp: beyond, the boundary layer 1/Sp is so thin that Upsilon_x loses digits
@@ -18,6 +18,23 @@ __all__ = ["AMPLITUDE_MAX", "MU_MAX", "SP_MAX", "as_float_array", "check_amplitu
 SP_MAX = 1e5
 #: largest mu: beyond, products such as mu * amplitude^2 overflow (1e300 does)
 MU_MAX = 1e20
+
+
+def number_text(value: Any, *bounds: float | None) -> str:
+    """A number as an error message shows it: ``{:g}`` (six significant digits, so 0.1 +
+    0.2 reads 0.3, not 0.30000000000000004), or every digit it takes (its shortest
+    round-trip form) where six would put it on a bound or the other side of one:
+    gamma = 1.0000001 is refused as 1.0000001, never as "1"."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        text = " ".join(repr(value).split())
+        return text if len(text) <= 60 else text[:57] + "..."
+    short = f"{v:g}"
+    if float(short) != v and any((float(short) - b) * (v - b) <= 0 for b in bounds
+                                 if b is not None and np.isfinite(b) and v != b):
+        return repr(v)
+    return short
 
 
 def as_float_array(value: Any, name: str) -> np.ndarray:
@@ -61,7 +78,7 @@ def check_range(value: Any, name: str, low: float | None=None, high: float | Non
     if high is not None:
         bad |= (arr >= high) if high_open else (arr > high)
     if np.any(bad):
-        raise ValueError(f"{name} must be in {allowed}, got {arr[bad].flat[0]:g}")
+        raise ValueError(f"{name} must be in {allowed}, got {number_text(arr[bad].flat[0], low, high)}")
     return arr
 
 

@@ -333,8 +333,9 @@ def deferred_interrupt():
         signal.signal(signal.SIGINT, previous)
     if caught and previous is signal.default_int_handler:
         raise KeyboardInterrupt
-    if caught and callable(previous):
-        previous(signal.SIGINT, None)
+    if callable(previous):
+        for signum in caught:          # each press, as it would have been seen: a second
+            previous(signum, None)     # one may mean "leave now"
 
 
 def lock_path(path) -> str:

@@ -320,9 +320,9 @@ def _run_with(args, interrupt) -> int:
 def trajectory_outputs(path):
     """Every file a run writing the trajectory ``path`` may create or replace: the
     trajectory, its XDMF sidecars, its lock and its temporary files."""
-    from .xdmf import sidecar_paths
+    from .xdmf import sidecar_files
     path = os.fspath(path)
-    sidecars = list(sidecar_paths(path))
+    sidecars = sidecar_files(path)
     return [path, *sidecars, path + ".lock", path + ".part", *(p + ".part" for p in sidecars)]
 
 
@@ -397,11 +397,11 @@ def _export(args) -> int:
     _nonempty(args.trajectory, "trajectory")
     if args.out is not None:
         _out_dir(args.out)
-    from .xdmf import sidecar_paths
+    from .xdmf import sidecar_files
     stem = os.path.splitext(os.path.basename(args.trajectory))[0]
     vtk_dir = args.out or stem + "_vtk"
     check_outputs(([os.path.join(vtk_dir, stem + ".pvd"), os.path.join(vtk_dir, stem + ".pvd.part")]
-                   if args.vtk else []) + (list(sidecar_paths(args.trajectory, args.out))
+                   if args.vtk else []) + (sidecar_files(args.trajectory, args.out)
                                            if args.xdmf else []),
                   {args.trajectory: "the trajectory"}, "export")
     if args.vtk:

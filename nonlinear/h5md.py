@@ -220,19 +220,27 @@ class H5MDWriter(Tracker):
     def start(self, run):
         self.fields = list(recorded_fields(run.observables))
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
+        made = False
         try:
-            with self._writing():
-                if self.append:
-                    self._start_append()
-                else:
-                    if not self.overwrite and os.path.exists(self.path):
-                        raise ValueError(f"output file {self.path} exists; choose another "
-                                         "name, allow overwriting, or restart it")
-                    self._start_new(run)
+            # Ctrl-C waits until the file is made (or reopened) and known to abandon_files:
+            # a second press then marks it instead of leaving it `running`, open for writing
+            with deferred_interrupt():
+                with self._writing():
+                    if self.append:
+                        self._start_append()
+                    else:
+                        if not self.overwrite and os.path.exists(self.path):
+                            raise ValueError(f"output file {self.path} exists; choose another "
+                                             "name, allow overwriting, or restart it")
+                        self._start_new(run)
+                made = True
+                _LIVE.add(self)
         except BaseException:
+            if made:                   # the Ctrl-C held back while the file was made
+                self.abandon("failed: interrupted")
+            _LIVE.discard(self)
             self.lock.release()
             raise
-        _LIVE.add(self)
 
     @contextlib.contextmanager
     def _writing(self):

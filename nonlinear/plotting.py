@@ -35,6 +35,8 @@ from typing import Optional, Union
 
 import numpy as np
 
+from counterbend.linear.checks import number_text
+
 from . import plotstyle
 from .fields import frame_fields, frame_groups
 from .h5md import NotATrajectory, load
@@ -891,13 +893,13 @@ def animate(source: Union[str, os.PathLike[str], SimulationResult],
     except (TypeError, ValueError):
         raise ValueError(f"scale must be a number >= 0 (units of L), got {scale!r}") from None
     if not (math.isfinite(scale) and scale >= 0):
-        raise ValueError(f"scale must be a finite number >= 0 (units of L), got {scale!r}")
+        raise ValueError(f"scale must be a finite number >= 0 (units of L), got {number_text(scale, 0)}")
     try:
         fps = float(fps)
     except (TypeError, ValueError):
         raise ValueError(f"fps must be a positive number, got {fps!r}") from None
     if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
+        raise ValueError(f"fps must be a positive number, got {number_text(fps, 0)}")
     try:
         bad = int(max_frames) != max_frames or max_frames < 1
     except (TypeError, ValueError):

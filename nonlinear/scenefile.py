@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from counterbend.linear.checks import number_text
+
 from .observers import OBSERVABLES
 from .parameters import BundleParameters
 from .scenes import scene_class, scene_classes
@@ -305,7 +307,7 @@ def parse_scene(data, reader, text=""):
         reader.fail("[output] frames", f"must be an integer >= 2, got {n_frames}")
     interval = reader.number("[output] interval", out["interval"]) if "interval" in out else None
     if interval is not None and not (math.isfinite(interval) and interval > 0):
-        reader.fail("[output] interval", f"must be in (0, inf), got {interval!r}")
+        reader.fail("[output] interval", f"must be in (0, inf), got {number_text(interval, 0)}")
     obs = out.get("observables", list(OBSERVABLES))
     if not isinstance(obs, list):
         reader.fail("[output] observables", f"expected an array of strings, got {obs!r}")

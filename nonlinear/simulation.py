@@ -17,6 +17,8 @@ from typing import Optional
 
 import numpy as np
 
+from counterbend.linear.checks import number_text
+
 # the analysis helpers had their home here (old imports keep working)
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
@@ -117,7 +119,8 @@ def _real(key, value, low, high, low_open=False):
     bad = not math.isfinite(v) or v > high or (v <= low if low_open else v < low)
     if bad:
         lo = "(" if low_open else "["
-        raise InputError(key, f"{key} must be in {lo}{low:g}, {high:g}], got {brief(value)}")
+        raise InputError(key, f"{key} must be in {lo}{low:g}, {high:g}], got "
+                              f"{number_text(value, low, high)}")
     return v
 
 
@@ -223,7 +226,7 @@ def frame_schedule(t_span: tuple, n_frames: Optional[int] = None,
     t0, t1 = t_span
     if frame_interval is not None:
         if not (np.isfinite(frame_interval) and frame_interval > 0):
-            raise ValueError(f"frame_interval must be in (0, inf), got {frame_interval!r}")
+            raise ValueError(f"frame_interval must be in (0, inf), got {number_text(frame_interval, 0)}")
         count = (t1 - t0) / frame_interval
         if count > MAX_FRAMES:
             raise ValueError(f"frame_interval {frame_interval:g} gives {count:.3g} frames over "
@@ -599,7 +602,8 @@ class _Run:
                 what = "angles" if size == self.N else "state values (angles, head)"
                 raise ValueError(f"initial must be {size} finite {what}")
         if not (t0 <= self.t_start < self.t1):
-            raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got {self.t_start!r}")
+            raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got "
+                             f"{number_text(self.t_start, t0, self.t1)}")
         self.skip = (int(np.searchsorted(self.times, self.t_start, side="right"))
                      if self.t_start > t0 else 0)
         trackers = list(trackers)

@@ -34,6 +34,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from counterbend.linear.checks import number_text
+
 from . import _executors
 from ._executors import LoopSolver, compiled_coverage
 
@@ -93,7 +95,7 @@ class StiffIntegrator:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         for name, v in (("rtol", rtol), ("atol", atol)):
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be in (0, inf), got {v!r}")
+                raise ValueError(f"{name} must be in (0, inf), got {number_text(v, 0)}")
         self.method = method
         self.rtol = float(rtol)
         self.atol = float(atol)

@@ -9,22 +9,31 @@ one plain dataset per frame because every XDMF reader handles that: ParaView's
 reads float32 unless ``Precision="8"`` is given.  Both files are derived from the H5MD
 trajectory and can be rewritten from it at any time (:func:`write_xdmf`,
 ``counterbend export run.h5 --xdmf``).
+
+A kill at any moment leaves files every reader opens: no sidecar file is ever changed in
+place.  During a run the frames gathered since the last description go, every
+``XML_INTERVAL`` seconds, into a new part ``run.xdmf.K.h5`` (K = 1, 2, ...), made in
+memory and moved into place whole, and only then does the description (written to a
+temporary name and moved, too) refer to it.  When the run ends the parts are merged into
+``run.xdmf.h5`` the same way and removed.
 """
 from __future__ import annotations
 
+import glob
 import math
 import os
+import re
 import time
 
 import numpy as np
 
-from ._hdf5 import LIBVER, deferred_interrupt, reserve_space
+from ._hdf5 import LIBVER, check_free_space
 from .h5md import load
 from .observers import OutputError, Tracker
 
-__all__ = ["XDMFWriter", "write_xdmf", "sidecar_paths"]
+__all__ = ["XDMFWriter", "write_xdmf", "sidecar_paths", "sidecar_files"]
 
-#: seconds between rewrites of the XML description during a run
+#: seconds between rewrites of the XML description (and new parts of the heavy data)
 XML_INTERVAL = 10.0
 
 
@@ -36,18 +45,38 @@ def sidecar_paths(trajectory, folder=None):
     return stem + ".xdmf", stem + ".xdmf.h5"
 
 
+def _part_path(heavy, k):
+    """Part ``k`` of the heavy data: ``stem.xdmf.h5`` for 0, ``stem.xdmf.K.h5`` after."""
+    return heavy if k == 0 else f"{heavy[:-3]}.{k}.h5"
+
+
+def _parts_on_disk(heavy):
+    """The parts ``stem.xdmf.K.h5`` (K >= 1) that exist, in order."""
+    found = [(int(m.group(1)), p) for p in glob.glob(glob.escape(heavy[:-3]) + ".*.h5")
+             if (m := re.fullmatch(re.escape(heavy[:-3]) + r"\.(\d+)\.h5", p))]
+    return [p for _, p in sorted(found)]
+
+
+def sidecar_files(trajectory, folder=None):
+    """Every sidecar file of ``trajectory`` that a writer may create, replace or remove:
+    the description, the heavy data and the parts a killed run left."""
+    xml_path, heavy_path = sidecar_paths(trajectory, folder)
+    return [xml_path, heavy_path, *_parts_on_disk(heavy_path)]
+
+
 def _item(dims, path, number="Float"):
     return (f'<DataItem Dimensions="{dims}" NumberType="{number}" Precision="8" '
             f'Format="HDF">{path}</DataItem>')
 
 
-def xdmf_text(heavy_name, N, times, cell_fields):
-    """The XML: a temporal collection of polylines of N two-node cells."""
+def xdmf_text(heavy_name, N, times, cell_fields, files=None):
+    """The XML: a temporal collection of polylines of N two-node cells (frame i's data in
+    ``files[i]``, default all in ``heavy_name``, which holds the topology)."""
     topo = (f'<Topology TopologyType="Polyline" NodesPerElement="2" NumberOfElements="{N}">'
             + _item(f"{N} 2", f"{heavy_name}:/topology", "Int") + "</Topology>")
     grids = []
     for i, t in enumerate(times):
-        g = f"{heavy_name}:/frames/{i:07d}"
+        g = f"{heavy_name if files is None else files[i]}:/frames/{i:07d}"
         attrs = "".join(
             f'<Attribute Name="{name}" AttributeType="Scalar" Center="Cell">'
             + _item(f"{N}", f"{g}/{name}") + "</Attribute>" for name in cell_fields)
@@ -60,45 +89,77 @@ def xdmf_text(heavy_name, N, times, cell_fields):
 
 
 class _Heavy:
-    """The per-frame datasets of the sidecar, appended block by block."""
+    """The per-frame datasets of the sidecar, in whole files: part 0 (``stem.xdmf.h5``,
+    with the topology) and the parts added during a run."""
 
     def __init__(self, path, N, cell_fields):
         self.path, self.N, self.cell_fields = path, N, cell_fields
-        self.times = []
+        self.times = []                # the frames on disk
+        self.files = []                # the file (base name) of each
+        self.parts = 1                 # parts written: part 0, then 1 .. parts - 1
 
-    def create(self):
-        import h5py
-        tmp = self.path + ".part"
-        with h5py.File(tmp, "w", libver=LIBVER) as f:
-            conn = np.stack([np.arange(self.N), np.arange(1, self.N + 1)], axis=1)
-            f.create_dataset("topology", data=conn.astype(np.int64))
-            f.create_group("frames")
-        os.replace(tmp, self.path)
+    def _frame_bytes(self):
+        return 8 * (2 * (self.N + 1) + len(self.cell_fields) * self.N) + 512
 
-    def append(self, t, positions, cells):
+    def write(self, t, positions, cells, new_part=True):
+        """Store frames: in a new part, or (``new_part=False``) as part 0 with the frames
+        already in it dropped (the first write, or all frames at once)."""
         import h5py
-        F = t.size
-        # the block's groups are made in memory first; the sidecar is then open (and marked
-        # open in its superblock, which HDF5 readers refuse after a kill) only while HDF5
-        # copies them in, a tenth of the time making them there took
-        block = h5py.File(f"{self.path}.block{id(self)}", "w", driver="core",
-                          backing_store=False, libver=LIBVER)
+        k = self.parts if new_part else 0
+        path = _part_path(self.path, k)
+        first = len(self.times) if new_part else 0
+        tmp = path + ".part"
+        check_free_space(tmp, 2 * t.size * self._frame_bytes() + 65536)
         try:
-            names = []
-            for j in range(F):
-                names.append(f"{len(self.times) + j:07d}")
-                g = block.create_group(names[-1])
-                _small_dataset(g, "position", positions[j])
-                for name in self.cell_fields:
-                    _small_dataset(g, name, cells[name][j])
-            reserve_space(self.path, 2 * F * 8 * (2 * (self.N + 1) + len(cells) * self.N) + 65536)
-            with deferred_interrupt(), h5py.File(self.path, "r+", libver=LIBVER) as f:
-                frames = f["frames"]
-                for name in names:
-                    block.copy(block[name], frames, name=name)
+            # made in memory, written out whole at close: never half a file on the disk
+            with h5py.File(tmp, "w", driver="core", backing_store=True, libver=LIBVER) as f:
+                if k == 0:
+                    conn = np.stack([np.arange(self.N), np.arange(1, self.N + 1)], axis=1)
+                    f.create_dataset("topology", data=conn.astype(np.int64))
+                frames = f.create_group("frames")
+                for j in range(t.size):
+                    g = frames.create_group(f"{first + j:07d}")
+                    _small_dataset(g, "position", positions[j])
+                    for name in self.cell_fields:
+                        _small_dataset(g, name, cells[name][j])
+            os.replace(tmp, path)
         finally:
-            block.close()
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        del self.times[first:], self.files[first:]
         self.times.extend(float(x) for x in t)
+        self.files.extend([os.path.basename(path)] * t.size)
+        self.parts = k + 1 if new_part else max(self.parts, 1)
+
+    def merge(self):
+        """Every part into part 0 (a new file moved into place); returns the parts now
+        unused (to remove once the description no longer names them)."""
+        import h5py
+        if self.parts == 1:
+            return []
+        paths = [_part_path(self.path, k) for k in range(self.parts)]
+        tmp = self.path + ".part"
+        check_free_space(tmp, 2 * sum(os.path.getsize(p) for p in paths) + 65536)
+        try:
+            with h5py.File(tmp, "w", driver="core", backing_store=True, libver=LIBVER) as f:
+                frames = f.create_group("frames")
+                for p in paths:
+                    with h5py.File(p, "r") as src:
+                        if "topology" in src:
+                            src.copy(src["topology"], f, name="topology")
+                        for name in src["frames"]:
+                            src.copy(src["frames"][name], frames, name=name)
+            os.replace(tmp, self.path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        self.files = [os.path.basename(self.path)] * len(self.times)
+        self.parts = 1
+        return paths[1:]
+
+    def xml(self):
+        return xdmf_text(os.path.basename(self.path), self.N, self.times, self.cell_fields,
+                         self.files)
 
 
 def _small_dataset(group, name, data):
@@ -125,8 +186,17 @@ def _write_text(path, text):
     os.replace(tmp, path)
 
 
+def _remove(paths):
+    for p in paths:
+        try:
+            os.remove(p)
+        except FileNotFoundError:
+            pass
+
+
 class XDMFWriter(Tracker):
-    """Keeps ``stem.xdmf`` + ``stem.xdmf.h5`` beside a trajectory during a run.
+    """Keeps ``stem.xdmf`` + ``stem.xdmf.h5`` beside a trajectory during a run (see the
+    module docstring for how a kill leaves them readable).
 
     Needs the ``positions`` observable (without it the tracker does nothing).
     ``rebuild_frames``: on a restart, the first frames are copied from the trajectory
@@ -144,6 +214,7 @@ class XDMFWriter(Tracker):
                                      "overwriting")
         self.rebuild_frames = rebuild_frames
         self.heavy = None
+        self.pending = []              # frame blocks not yet in a part
         self._xml_written = -math.inf
 
     def start(self, run):
@@ -151,15 +222,17 @@ class XDMFWriter(Tracker):
             return
         fields = ["theta"] + (["sliding"] if "sliding" in run.observables else [])
         self.heavy = _Heavy(self.heavy_path, run.N, _cell_fields(fields))
+        stale = _parts_on_disk(self.heavy_path)        # a killed run's (restart, overwrite)
         try:
-            self.heavy.create()
-            if self.rebuild_frames:
-                prev = load(self.trajectory)
-                n = int(self.rebuild_frames)
-                self.heavy.append(prev.t[:n], prev.positions[:n],
-                                  {"theta": prev.theta[:n], "sliding": prev.sliding[:n]
-                                   if prev.sliding is not None else None})
-            self._write_xml(force=True)
+            n = int(self.rebuild_frames or 0)
+            prev = load(self.trajectory) if n else None
+            self.heavy.write(prev.t[:n] if n else np.zeros(0),
+                             prev.positions[:n] if n else None,
+                             {"theta": prev.theta[:n], "sliding": prev.sliding[:n]
+                              if prev.sliding is not None else None} if n else {},
+                             new_part=False)
+            self._write_xml()
+            _remove(stale)
         except OSError as exc:
             raise self._failed(exc) from None
 
@@ -170,32 +243,48 @@ class XDMFWriter(Tracker):
     def frames(self, block):
         if self.heavy is None:
             return
-        try:
-            self.heavy.append(block.t, block.data["positions"], block.data)
-            self._write_xml()
-        except OSError as exc:
-            raise self._failed(exc) from None
+        self.pending.append((block.t, block.data["positions"],
+                             {k: block.data[k] for k in self.heavy.cell_fields}))
+        if time.monotonic() - self._xml_written >= XML_INTERVAL:
+            try:
+                self._store_pending()
+            except OSError as exc:
+                raise self._failed(exc) from None
 
-    def _write_xml(self, force=False):
-        now = time.monotonic()
-        if not force and now - self._xml_written < XML_INTERVAL:
-            return
-        self._xml_written = now
-        _write_text(self.xml_path, xdmf_text(os.path.basename(self.heavy_path), self.heavy.N,
-                                             self.heavy.times, self.heavy.cell_fields))
+    def _store_pending(self):
+        """The frames gathered since the last description into a part, then the
+        description naming it."""
+        if self.pending:
+            t = np.concatenate([p[0] for p in self.pending])
+            positions = np.concatenate([p[1] for p in self.pending])
+            cells = {k: np.concatenate([p[2][k] for p in self.pending])
+                     for k in self.heavy.cell_fields}
+            # the first frames of a run may rewrite part 0 (it holds the topology only)
+            self.heavy.write(t, positions, cells, new_part=bool(self.heavy.times))
+            self.pending = []
+        self._write_xml()
+
+    def _write_xml(self):
+        self._xml_written = time.monotonic()
+        _write_text(self.xml_path, self.heavy.xml())
 
     def finish(self, status, result):
         if self.heavy is None:
             return
         try:
-            self._write_xml(force=True)
+            self._store_pending()
+            unused = self.heavy.merge()
+            if unused:
+                self._write_xml()
+                _remove(unused)
         except OSError as exc:
             raise self._failed(exc) from None
 
 
 def write_xdmf(trajectory, folder=None):
     """Write ``stem.xdmf`` + ``stem.xdmf.h5`` for a trajectory file (beside it, or in
-    ``folder``).  Returns the path of the ``.xdmf`` file."""
+    ``folder``), removing parts a killed run left there.  Returns the path of the
+    ``.xdmf`` file."""
     res = load(trajectory)
     if res.positions is None:
         raise ValueError(f"{trajectory}: the run did not record positions "
@@ -203,11 +292,12 @@ def write_xdmf(trajectory, folder=None):
     xml_path, heavy_path = sidecar_paths(trajectory, folder)
     heavy = _Heavy(heavy_path, res.N, _cell_fields(["theta"] + (["sliding"] if res.sliding
                                                                  is not None else [])))
+    stale = _parts_on_disk(heavy_path)
     try:
-        heavy.create()
-        heavy.append(res.t, res.positions, {"theta": res.theta, "sliding": res.sliding})
-        _write_text(xml_path, xdmf_text(os.path.basename(heavy_path), res.N, heavy.times,
-                                        heavy.cell_fields))
+        heavy.write(res.t, res.positions, {"theta": res.theta, "sliding": res.sliding},
+                    new_part=False)
+        _write_text(xml_path, heavy.xml())
+        _remove(stale)
     except OSError as exc:
         raise OutputError(f"cannot write {heavy_path}: {getattr(exc, 'strerror', None) or exc}") from None
     return xml_path

@@ -576,9 +576,11 @@ def test_specialisations_are_cached_and_named_by_their_kernels():
             "m = Actuation(amplitude=0.05).build_model(p, 8); "
             "E.integrate(m, (0, 1.0), np.zeros(8)); adv = m.program.compiled()[4]; "
             "print(sum(adv.stats.cache_hits.values()), sum(adv.stats.cache_misses.values()))")
-    for _ in range(2):       # the first run fills the cache if this test runs alone
+    for _ in range(2):       # a second run if the first filled the cache (this test alone)
         out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
                              text=True, check=True).stdout.split()
+        if out == ["1", "0"]:
+            break
     assert out == ["1", "0"], out
     assert start.py_func.__name__ != lin_start.py_func.__name__
 

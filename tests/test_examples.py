@@ -97,22 +97,34 @@ def _run(script, folder):
     return p.returncode, p.stdout, p.stderr
 
 
+#: the examples the default run keeps (a few seconds each): one driven beat against the
+#: linear theory, the free swimmer, and the ParaView script; the others (fits, sweeps,
+#: relaxation laws, the paper's figure, and user_term.py, which tests/test_user_term.py
+#: runs too) in the slow step
+DEFAULT = {"large_amplitude.py", "free_swimmer.py", "paraview_view.py"}
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """Every example, two at a time (each is one process on one core)."""
-    folders = {s: tmp_path_factory.mktemp(s[:-3]) for s in SCRIPTS}
+def runs(request, tmp_path_factory):
+    """Every example this session selected, two at a time (each is one process on one
+    core)."""
+    chosen = sorted({item.callspec.params["script"] for item in request.session.items
+                     if getattr(item, "originalname", None) == "test_example_runs_and_says_what_it_shows"})
+    folders = {s: tmp_path_factory.mktemp(s[:-3]) for s in chosen}
     with ThreadPoolExecutor(max_workers=2) as pool:
-        done = {s: pool.submit(_run, s, str(folders[s])) for s in SCRIPTS}
+        done = {s: pool.submit(_run, s, str(folders[s])) for s in chosen}
     return {s: (folders[s], *f.result()) for s, f in done.items()}
 
 
 def test_every_example_is_checked_or_known():
     """A new example needs its facts here; the core engineer's user_term.py prints its own."""
     assert set(CHECKS) <= set(SCRIPTS), set(CHECKS) - set(SCRIPTS)
+    assert DEFAULT <= set(SCRIPTS), DEFAULT - set(SCRIPTS)
     assert len(CHECKS) >= 8
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+@pytest.mark.parametrize("script", [s if s in DEFAULT else pytest.param(s, marks=pytest.mark.slow)
+                                    for s in SCRIPTS])
 def test_example_runs_and_says_what_it_shows(runs, script):
     folder, code, out, err = runs[script]
     assert code == 0, out + err[-3000:]

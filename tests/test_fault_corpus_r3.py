@@ -592,6 +592,46 @@ def test_a_double_ctrl_c_leaves_no_running_status(tmp_path, gap):
     assert load(out).status.startswith("failed: interrupted")
 
 
+# Ctrl-C pressed twice while the writer makes (or, on a restart, reopens) its file: the
+# two signals are sent from inside the writer's start, where a real press may land
+EARLY_CTRL_C = textwrap.dedent("""
+    import os, signal, sys
+    from counterbend.nonlinear import h5md
+    from counterbend.nonlinear.cli import console_main
+    layout = h5md.H5MDWriter._layout
+    def pressed_twice(self, f):
+        layout(self, f)
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)
+    h5md.H5MDWriter._layout = pressed_twice
+    sys.exit(console_main())
+""")
+
+
+@pytest.mark.parametrize("how", ["restart", "new"])
+def test_a_double_ctrl_c_while_the_file_is_made_leaves_no_running_status(tmp_path, how):
+    out = tmp_path / "e.h5"
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    if how == "restart":
+        assert main(["run", str(scene), "-o", str(out), "--quiet"]) == 0
+        with h5py.File(out, "r+") as f:
+            f["counterbend"].attrs["status"] = "failed: interrupted"
+        argv = ["run", "--restart", str(out), "--quiet"]
+    else:
+        argv = ["run", str(scene), "-o", str(out), "--quiet"]
+    p = subprocess.run([sys.executable, "-c", EARLY_CTRL_C, *argv], capture_output=True,
+                       text=True, timeout=120, cwd=tmp_path)
+    assert p.returncode == 130, p.stderr
+    _one_line(p.stderr, "interrupted")
+    from counterbend.nonlinear._hdf5 import status_flags
+    assert status_flags(out) == 0                  # plain readers open it as it is
+    with h5py.File(out, "r") as f:
+        assert str(f["counterbend"].attrs["status"]).startswith("failed: interrupted")
+    assert not os.path.exists(str(out) + ".part") and not os.path.exists(str(out) + ".lock")
+    assert load(out).status.startswith("failed: interrupted")
+
+
 def test_a_file_marked_running_with_no_lock_reads_as_interrupted(tmp_path):
     """A writer that ended without finishing the file and without its lock file (a status
     write that failed, an os._exit): `running` is not true any more."""
@@ -754,5 +794,7 @@ CORPUS = {
     "test_a_signal_while_a_command_starts_ends_it_cleanly": lambda id_, p: p["case"][1],
     "test_a_fit_of_data_that_do_not_move_is_one_line": lambda id_, p: "constant",
     "test_a_double_ctrl_c_leaves_no_running_status": lambda id_, p: "double",
+    "test_a_double_ctrl_c_while_the_file_is_made_leaves_no_running_status":
+        lambda id_, p: "early",
     "test_direct_chunks_read_back_by_other_readers": lambda id_, p: "direct",
 }

@@ -374,4 +374,7 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, delay):
 
 
 # one moment of Ctrl-C in the default run (tests/conftest.py), every moment in the slow step
-CORPUS = {"test_ctrl_c_at_any_moment_exits_130_with_one_line": lambda id_, params: "ctrl-c"}
+CORPUS = {"test_ctrl_c_at_any_moment_exits_130_with_one_line": lambda id_, params: "ctrl-c",
+          # the writer killed with the file open in SWMR mode (as in an append) by default
+          "test_killed_while_writing_is_read_repaired_and_restarted":
+              lambda id_, params: "killed-open"}

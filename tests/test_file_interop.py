@@ -111,6 +111,51 @@ def test_xdmf_sidecar_through_meshio(trajectory):
             np.testing.assert_array_equal(cell_data["sliding"][0], res.sliding[k])
 
 
+def test_xdmf_sidecar_is_whole_whenever_a_run_stops(tmp_path, monkeypatch):
+    """No sidecar file is changed in place: a run whose sidecar write fails half-way (as
+    a kill would leave it) keeps a description whose every frame the vtk reader and
+    meshio read, in parts; a finished run merges its parts into one heavy file."""
+    pytest.importorskip("vtkmodules.vtkIOXdmf2")
+    meshio = pytest.importorskip("meshio")
+    from counterbend.nonlinear import xdmf
+    from counterbend.nonlinear.simulation import OutputFailed
+    monkeypatch.setattr(xdmf, "XML_INTERVAL", 0.0)          # a part per block of frames
+    P, scene = BundleParameters(mu=100, gamma=0.5, Sp=4), Actuation(amplitude=0.3, periods=1)
+    whole = simulate(P, scene, N=8, n_frames=25, block_size=4, output=tmp_path / "whole.h5")
+    assert sorted(p.name for p in tmp_path.iterdir() if "xdmf" in p.name) == [
+        "whole.xdmf", "whole.xdmf.h5"]                       # parts merged
+    times, frames = _vtk_xdmf_frames(tmp_path / "whole.xdmf")
+    np.testing.assert_array_equal(times, whole.t)
+    parts, write, small = [], xdmf._Heavy.write, xdmf._small_dataset
+
+    def fails_in_the_fourth_write(heavy, t, *args, **kw):
+        parts.append(t.size)
+        if len(parts) == 4:     # (the start's, then two with frames) half-way through a part
+            monkeypatch.setattr(xdmf, "_small_dataset", lambda g, name, data: (
+                small(g, name, data) if len(g) < 2 else exec("raise OSError(28, 'No space')")))
+        return write(heavy, t, *args, **kw)
+    monkeypatch.setattr(xdmf._Heavy, "write", fails_in_the_fourth_write)
+    with pytest.raises(OutputFailed, match="cannot write"):
+        simulate(P, scene, N=8, n_frames=25, block_size=4, output=tmp_path / "cut.h5")
+    assert not list(tmp_path.glob("cut.xdmf*.part"))
+    times, frames = _vtk_xdmf_frames(tmp_path / "cut.xdmf")
+    assert len(parts) >= 4 and times.size == sum(parts[:3]) > 0   # the writes before it
+    for k, (npts, ncells, pts, theta, sliding) in enumerate(frames):
+        np.testing.assert_array_equal(pts[:, :2], whole.positions[k])
+        np.testing.assert_array_equal(theta, whole.theta[k])
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "cut.xdmf")) as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == times.size
+        k = times.size - 1
+        t, _, cell_data = reader.read_data(k)
+        assert t == whole.t[k] and np.array_equal(cell_data["sliding"][0], whole.sliding[k])
+    # the export writes it whole again, the parts gone
+    monkeypatch.undo()
+    assert main(["export", str(tmp_path / "cut.h5"), "--xdmf"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("cut.xdmf")) == [
+        "cut.xdmf", "cut.xdmf.h5"]
+
+
 def test_vtk_export_through_vtk_xml_reader(trajectory, tmp_path, capsys):
     pytest.importorskip("vtkmodules.vtkIOXML")
     from vtkmodules.util.numpy_support import vtk_to_numpy

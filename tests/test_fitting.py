@@ -188,6 +188,7 @@ def test_discretisation_error_enters_the_interval(relax_clean):
         assert inside(res, name, true), (name, res[name])
 
 
+@pytest.mark.slow     # a validation of the Laplace intervals: 200 refits (~3 s of CPU)
 def test_laplace_matches_bootstrap():
     """The Laplace standard errors agree with a residual bootstrap (200 refits)."""
     mu, gamma, F, sp = 30.0, 0.5, 1.0, 0.6

@@ -56,8 +56,12 @@ def test_motor_stiffness_is_the_linearised_model(lam):
 # -- the onset: two methods ------------------------------------------------------------
 SLOW = pytest.mark.slow
 CASES = [  # (mu, gamma, motor parameters): gamma = 0, 1 (below), mu = 0, large mu, realistic values
-    (100.0, 0.0, REAL), (10.0, 0.9, REAL), (0.0, 0.5, REAL), (1e4, 0.3, REAL),
-    (50.0, 0.7, dict(duty_ratio=0.3, force_ratio=3.0, binding_time=1e-2, sliding_time=1e-3)),
+    # one case in the default run; the other regimes in the slow step
+    (10.0, 0.9, REAL),
+    pytest.param(100.0, 0.0, REAL, marks=SLOW), pytest.param(0.0, 0.5, REAL, marks=SLOW),
+    pytest.param(1e4, 0.3, REAL, marks=SLOW),
+    pytest.param(50.0, 0.7, dict(duty_ratio=0.3, force_ratio=3.0, binding_time=1e-2,
+                                 sliding_time=1e-3), marks=SLOW),
     pytest.param(100.0, 0.5, REAL, marks=SLOW), pytest.param(0.0, 0.0, REAL, marks=SLOW),
     pytest.param(300.0, 0.2, dict(duty_ratio=0.05, force_ratio=1.5, binding_time=1e-4, sliding_time=1e-4),
                  marks=SLOW),

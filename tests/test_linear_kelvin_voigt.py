@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid     # np.trapezoid needs numpy >= 2
 
 import motor_reference as ref
 from counterbend.linear import relaxation_eigenvalues, relaxation_mode, relaxation_rates
@@ -82,7 +83,7 @@ def test_modes_are_the_passive_problem_at_mu_eff_gamma_eff(mu, gamma, xi):
 
 def _quad(f, n=4001):
     x = np.linspace(0.0, 1.0, n)
-    return np.trapezoid(f(x), x)
+    return trapezoid(f(x), x)
 
 
 @pytest.mark.parametrize("mu,gamma,xi", [(100.0, 0.0, 1.0), (50.0, 0.6, 2.0), (20.0, 1.0, 0.5)])

@@ -3,6 +3,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid     # np.trapezoid needs numpy >= 2
 
 import chebyshev_reference as cheb
 from counterbend.linear import (actuation, extremum_sign_map, force_extrema, force_zeros,
@@ -43,7 +44,7 @@ def test_modes_satisfy_ode_and_boundary_conditions(mu, gamma):
     x = np.linspace(0, 1, 20001)
     y1, y2 = relaxation_mode(mu, gamma, 1).integral(x), relaxation_mode(mu, gamma, 2).integral(x)
     if mu <= 1e4:
-        cos = np.trapezoid(y1 * y2, x) / np.sqrt(np.trapezoid(y1 * y1, x) * np.trapezoid(y2 * y2, x))
+        cos = trapezoid(y1 * y2, x) / np.sqrt(trapezoid(y1 * y1, x) * trapezoid(y2 * y2, x))
         assert abs(cos) < 1e-7
 
 

@@ -94,3 +94,40 @@ def test_numba_cache_lives_outside_the_package():
     pkg = os.path.dirname(os.path.dirname(os.path.abspath(kernels.__file__)))
     cache = os.path.abspath(kernels.bending_energy._cache.cache_path)
     assert os.path.commonpath([cache, pkg]) != pkg
+
+
+def test_total_drag_forces_refuses_mismatched_shapes_in_one_line():
+    """The compiled sum reads M rows of every argument without bounds checks: mismatched
+    shapes are refused before it runs, and matching ones give the sum of the segments'."""
+    from counterbend.nonlinear.terms import RFTDrag
+    drag = RFTDrag(6, 1.0, 0.5)
+    rng = np.random.default_rng(1)
+    theta, omega, u0 = rng.normal(size=(3, 6)), rng.normal(size=(3, 6)), rng.normal(size=(3, 2))
+    for args in ((theta, omega[:2], u0), (theta, omega, u0[:2]), (theta[:, :5], omega[:, :5], u0),
+                 (theta[0], omega[0], u0[0])):
+        with pytest.raises(ValueError, match=r"^total_forces needs theta and omega of shape "
+                                             r"\(M, 6\) and u0 of shape \(M, 2\), got [^\n]*$"):
+            drag.total_forces(*args)
+    total = drag.total_forces(theta, omega, u0)
+    assert np.allclose(total, [drag.forces(theta[k], omega[k], u0[k])[0].sum(axis=0)
+                               for k in range(3)], rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("call,line", [
+    (lambda: BundleParameters(gamma=1 + 0.1 + 0.2), r"gamma must be in \[0, 1\], got 1\.3"),
+    (lambda: simulate(BundleParameters(Sp=4), Actuation(periods=1), N=8, rtol=-(0.1 + 0.2)),
+     r"rtol must be in \[1e-13, 0\.1\], got -0\.3"),
+    (lambda: simulate(BundleParameters(Sp=4), Actuation(periods=1), N=8,
+                      frame_interval=-(0.1 + 0.2)), r"frame_interval must be in \(0, inf\], got -0\.3"),
+    # six digits would print it as the bound it exceeds: every digit it takes instead
+    (lambda: BundleParameters(gamma=1.0000000000000002),
+     r"gamma must be in \[0, 1\], got 1\.0000000000000002"),
+    (lambda: simulate(BundleParameters(Sp=4), Actuation(periods=1), N=8, rtol=0.1 + 1e-12),
+     r"rtol must be in \[1e-13, 0\.1\], got 0\.10000000000100001"),
+], ids=["gamma", "rtol", "frame_interval", "gamma-at-bound", "rtol-at-bound"])
+def test_range_messages_print_numbers_as_written_not_their_binary_expansion(call, line):
+    """0.1 + 0.2 is refused as 0.3 (``{:g}``), not 0.30000000000000004; a value that six
+    digits would show on its bound keeps the digits that tell it apart."""
+    with pytest.raises(ValueError, match=f"^{line}$"):
+        call()
+

@@ -3,6 +3,7 @@ import functools
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid     # np.trapezoid needs numpy >= 2
 
 from counterbend.nonlinear import BundleParameters, simulate
 from counterbend.nonlinear.model import BundleModel
@@ -84,7 +85,7 @@ def test_load_point_and_generalised_force(graded):
         # r_p by integrating the piecewise-constant tangent up to s_p
         s = np.linspace(0, sp, 20001)
         seg = np.minimum(np.searchsorted(joints, s, side="right") - 1, N - 1)
-        ref = np.trapezoid(np.stack([np.cos(th[seg]), np.sin(th[seg])]), s, axis=1)
+        ref = trapezoid(np.stack([np.cos(th[seg]), np.sin(th[seg])]), s, axis=1)
         assert np.allclose([x, y], ref, atol=1e-4)
         F = np.array([0.4, -0.9])
         Q = K.point_load(th, h, sp, F)

@@ -24,6 +24,8 @@ def _load():
 
 pf = _load()
 ALL = ("fig2", "fig3", "fig4", "fig5", "fig6")
+#: the per-figure checks: fig4 (made in 0.3 s) in the default run, the others in the slow step
+EACH = [n if n == "fig4" else pytest.param(n, marks=pytest.mark.slow) for n in ALL]
 
 # parameter statements each caption must make (regex, case-sensitive)
 CAPTION_PARAMS = {
@@ -45,6 +47,22 @@ def quick_set(tmp_path_factory):
     return out, paths
 
 
+@pytest.fixture(scope="module")
+def figure(tmp_path_factory):
+    """figure(name): the folder holding that quick figure, each made once (the default
+    run checks one figure; the slow step all five)."""
+    out = tmp_path_factory.mktemp("one_by_one")
+    made = set()
+
+    def make(name):
+        if name not in made:
+            pf.make_figures(out, which=[name], quick=True)
+            made.add(name)
+        return out
+    return make
+
+
+@pytest.mark.slow     # every figure at once (~10 s of CPU); the default run makes fig4
 def test_all_files_written(quick_set):
     out, paths = quick_set
     expected = [out / f"{n}.{ext}" for n in ALL for ext in ("png", "txt")]
@@ -54,10 +72,10 @@ def test_all_files_written(quick_set):
     assert sorted(f.name for f in out.iterdir()) == sorted(p.name for p in expected)
 
 
-@pytest.mark.parametrize("name", ALL)
-def test_png_valid_and_not_blank(quick_set, name):
+@pytest.mark.parametrize("name", EACH)
+def test_png_valid_and_not_blank(figure, name):
     import matplotlib.image as mpimg
-    out, _ = quick_set
+    out = figure(name)
     path = out / f"{name}.png"
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     img = mpimg.imread(path)
@@ -73,19 +91,19 @@ def test_png_valid_and_not_blank(quick_set, name):
     assert (chroma > 0.2).mean() > 0.002          # coloured curves/maps are present
 
 
-@pytest.mark.parametrize("name", ALL)
-def test_caption_mentions_parameters(quick_set, name):
-    out, _ = quick_set
+@pytest.mark.parametrize("name", EACH)
+def test_caption_mentions_parameters(figure, name):
+    out = figure(name)
     text = (out / f"{name}.txt").read_text(encoding="utf-8")
     assert text.startswith(f"Fig. {name[3:]}")
     for pattern in CAPTION_PARAMS[name]:
         assert re.search(pattern, text), (name, pattern, text)
 
 
-def test_fig4_caption_numbers_match_theory(quick_set):
+def test_fig4_caption_numbers_match_theory(figure):
     """The extrema reported in the caption are the ones force_extrema finds."""
     from counterbend.linear import force_extrema
-    out, _ = quick_set
+    out = figure("fig4")
     text = (out / "fig4.txt").read_text(encoding="utf-8")
     ex = force_extrema(100, 0)
     assert len(ex) == 1 and ex[0].kind == "min" and ex[0].upsilon_x < 0
@@ -99,8 +117,8 @@ def test_which_selects_only_that_figure(tmp_path):
 
 
 def test_which_accepts_string_and_keeps_paper_order(tmp_path):
-    paths = pf.make_figures(tmp_path / "sub", which=["fig3", "fig2"], quick=True)
-    assert [p.name for p in paths] == ["fig2.png", "fig2.txt", "fig3.png", "fig3.txt"]
+    paths = pf.make_figures(tmp_path / "sub", which=["fig4", "fig3"], quick=True)
+    assert [p.name for p in paths] == ["fig3.png", "fig3.txt", "fig4.png", "fig4.txt"]
     paths = pf.make_figures(tmp_path / "one", which="fig3", quick=True)
     assert [p.name for p in paths] == ["fig3.png", "fig3.txt"]
 
@@ -147,3 +165,4 @@ def test_cli_figures_command(tmp_path, capsys):
     assert "fig4.png" in capsys.readouterr().out
     assert main(["figures", "--out", str(tmp_path), "--only", "fig9"]) == 2
     assert "allowed: fig2" in capsys.readouterr().err
+

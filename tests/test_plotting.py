@@ -63,6 +63,7 @@ def test_sheets_from_path(runs, tmp_path):
     assert "μ = 100" in caption and "Sp = 4" in caption
 
 
+@pytest.mark.slow     # the sheets of test_sheets_from_path again, from results (~4 s of CPU)
 def test_sheets_from_result(runs, tmp_path):
     # an in-memory result (no file): stem "trajectory"
     paths = plot_trajectory(runs["act"], tmp_path)

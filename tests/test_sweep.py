@@ -236,6 +236,7 @@ trajectories = true
     assert any(p.endswith("upsilon_x.png") for p in paths)
 
 
+@pytest.mark.slow     # a Dask LocalCluster start (~7 s of CPU), as the other Dask test
 def test_transverse_string_axis_and_relaxation(tmp_path):
     """Other scenes: the transverse drive against its linear solution, over a string axis, on
     a running Dask cluster joined by its tcp:// address;

@@ -14,6 +14,7 @@ import sys
 import h5py
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid     # np.trapezoid needs numpy >= 2
 
 from counterbend.linear import swimming
 from dense_reference import free_base_newton
@@ -177,7 +178,7 @@ def test_energy_balance_motor_power_equals_dissipation():
     t, d = r.t[-65:], r.sliding[-65:]
     rate = np.gradient(d, t, axis=0, edge_order=2)
     motor = np.array([model.term(ActiveSliding).power(ti, ri) for ti, ri in zip(t, rate)])
-    mean_motor = np.trapezoid(motor, t) / (t[-1] - t[0])
+    mean_motor = trapezoid(motor, t) / (t[-1] - t[0])
     assert mean_motor == pytest.approx(r.scene_output["power"], rel=2e-3)
 
 
@@ -347,7 +348,7 @@ def test_active_moment_is_active_sliding_without_the_basal_shift():
     bend = r.theta[-65:] - r.head_orientation[-65:]
     rate = np.gradient(bend, t, axis=0, edge_order=2)
     motor = np.array([model.term(ActiveMoment).power(ti, ri) for ti, ri in zip(t, rate)])
-    assert np.trapezoid(motor, t) / (t[-1] - t[0]) == pytest.approx(r.scene_output["power"],
+    assert trapezoid(motor, t) / (t[-1] - t[0]) == pytest.approx(r.scene_output["power"],
                                                                     rel=2e-3)
 
 

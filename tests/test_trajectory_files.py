@@ -121,11 +121,13 @@ def _start_and_kill(path, min_frames):
 
 def test_killed_run_leaves_readable_file_and_restart_completes_it(tmp_path):
     path = tmp_path / "killed.h5"
-    _start_and_kill(path, 24)
+    # killed soon after its first append (one block of 8 frames; the next comes a second
+    # later, and the whole run may take little more than that)
+    _start_and_kill(path, 8)
     back = load(path)
     assert back.status.startswith("failed: interrupted")   # marked running, writer dead
     n = back.t.size
-    assert n >= 24 and n < 4001
+    assert n >= 8 and n < 4001
     assert np.all(np.diff(back.t) > 0) and np.all(np.isfinite(back.theta))
     assert back.theta.shape == (n, 30) and back.positions.shape == (n, 31, 2)
     # restart continues from the last frame to the end, appending

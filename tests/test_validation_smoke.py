@@ -8,6 +8,7 @@ import pytest
 suite = pytest.importorskip("counterbend.validation.suite")
 
 
+@pytest.mark.slow     # a validation run (~6 s of CPU); the entry point's wiring runs by default
 def test_smoke_suite_writes_a_complete_report(tmp_path):
     out = tmp_path / "report"
     summary = suite.run_suite(str(out), smoke=True)

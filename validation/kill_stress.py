@@ -1,6 +1,6 @@
 """Kill running simulations at random moments and check what every reader makes of the file.
 
-    python validation/kill_stress.py [--kills 20] [--N 200] [--block-size 64] [--beats 400] [--dir /tmp/kill_stress] [--write [FILE]]
+    python validation/kill_stress.py [--kills 20] [--N 200] [--block-size 64] [--beats 400] [--xml-interval 0.25] [--dir /tmp/kill_stress] [--write [FILE]]
 
 Each round starts `simulate(Actuation, N=..., output=FILE)` in a subprocess, waits until
 the file holds its first frames, sends SIGKILL after a random delay (uniform over
@@ -11,11 +11,14 @@ the file holds its first frames, sends SIGKILL after a random delay (uniform ove
 * counterbend's reader (`load`): the status must say the run was interrupted, with its
   frames finite;
 
-and the XDMF sidecar (`.xdmf.h5`, what ParaView reads) with plain h5py.  A file refused
-by a plain reader is then given to `counterbend repair` and read again.  The summary line
-counts the files plain readers opened as they were left; the target is >= 95 % of kills.
+and the XDMF sidecar (what ParaView reads) as a reader of the `.xdmf` description does:
+every dataset it names opened with plain h5py in the heavy-data file it names, with the
+shape it states.  A file refused by a plain reader is then given to `counterbend repair`
+and read again.  The summary line counts the files plain readers opened as they were
+left; the target is >= 95 % of kills.
 """
 import argparse
+import glob
 import os
 import shutil
 import signal
@@ -27,12 +30,15 @@ import numpy as np
 
 from counterbend.validation._record import add_write_option, write_results
 
-# argv: output [N [block_size [beats]]] (the tests run it as it is: N = 30, blocks of 8,
-# 40 beats; they shorten it by replacing "periods=40" and "n_frames=4001")
+# argv: output [N [block_size [beats [xml_interval]]]] (the tests run it as it is: N = 30,
+# blocks of 8, 40 beats; they shorten it by replacing "periods=40" and "n_frames=4001")
 RUN = """
 import sys
+import counterbend.nonlinear.xdmf as xdmf
 from counterbend.nonlinear import Actuation, BundleParameters, simulate
 N, block, beats = (int(a) for a in (sys.argv[2:] + ["30", "8", "40"][len(sys.argv) - 2:])[:3])
+if len(sys.argv) > 5:                  # the XDMF sidecar's parts come this often
+    xdmf.XML_INTERVAL = float(sys.argv[5])
 simulate(BundleParameters(mu=100.0, gamma=0.0, Sp=4.0),
          Actuation(periods=40 if beats == 40 else beats), N=N,
          n_frames=4001 if beats == 40 else 100 * beats + 1, output=sys.argv[1], block_size=block)
@@ -63,6 +69,31 @@ def plain_h5py(path):
         return f"{type(exc).__name__}: {str(exc)[:90]}"
 
 
+def sidecar(xdmf):
+    """None if every dataset the XDMF description names opens (plain h5py, the heavy-data
+    file it names, the shape it states), else the reason."""
+    import xml.etree.ElementTree as ET
+
+    import h5py
+    try:
+        items = ET.parse(xdmf).getroot().iter("DataItem")
+        files = {}
+        try:
+            for item in items:
+                name, dataset = item.text.strip().split(":", 1)
+                if name not in files:
+                    files[name] = h5py.File(os.path.join(os.path.dirname(xdmf), name), "r")
+                shape = tuple(int(d) for d in item.get("Dimensions").split())
+                if files[name][dataset].shape != shape:
+                    return f"{name}:{dataset} has shape {files[name][dataset].shape}, not {shape}"
+        finally:
+            for fh in files.values():
+                fh.close()
+        return None
+    except Exception as exc:                       # noqa: BLE001 (any refusal counts)
+        return f"{type(exc).__name__}: {str(exc)[:90]}"
+
+
 def h5dump(path):
     """None if h5dump reads the whole file, else its first error line ('' if no h5dump)."""
     if shutil.which("h5dump") is None:
@@ -83,6 +114,9 @@ def main(argv=None):
                     help="beats simulated (100 frames each): long enough to outlive --window")
     ap.add_argument("--window", type=float, default=3.0,
                     help="the kill comes uniformly within this many seconds after the first frames")
+    ap.add_argument("--xml-interval", type=float, default=0.25,
+                    help="seconds between the XDMF sidecar's parts (runs: 10 s), so that kills "
+                         "land in its writes as often as in the trajectory's")
     ap.add_argument("--dir", default="/tmp/kill_stress")
     add_write_option(ap, "kill_stress")
     args = ap.parse_args(argv)
@@ -94,12 +128,12 @@ def main(argv=None):
     t_start = time.perf_counter()
     for i in range(args.kills):
         path = os.path.join(args.dir, f"k{i}.h5")
-        sidecar = path[:-3] + ".xdmf.h5"
-        for f in (path, path[:-3] + ".xdmf", sidecar, path + ".lock"):
+        xdmf = path[:-3] + ".xdmf"
+        for f in [path, xdmf, path + ".lock", *glob.glob(glob.escape(xdmf) + "*")]:
             if os.path.exists(f):
                 os.remove(f)
         proc = subprocess.Popen([sys.executable, "-c", RUN, path, str(args.N),
-                                 str(args.block_size), str(args.beats)])
+                                 str(args.block_size), str(args.beats), str(args.xml_interval)])
         while frames_in(path) < 1:
             if proc.poll() is not None:
                 raise SystemExit(f"the run ended (exit {proc.returncode}) before its first frames")
@@ -111,7 +145,7 @@ def main(argv=None):
             raise SystemExit(f"kill {i}: the run ended (exit {proc.returncode}) before the kill; "
                              "give more --beats")
         p_err, d_err = plain_h5py(path), h5dump(path)
-        s_err = plain_h5py(sidecar) if os.path.exists(sidecar) else None
+        s_err = sidecar(xdmf)
         plain_ok += p_err is None
         dump_ok += d_err is None
         both_ok += p_err is None and (d_err is None or not have_dump)
@@ -136,13 +170,13 @@ def main(argv=None):
         print(f"kill {i}: {frames} frames, status {r.status if r else '?'!r}; plain h5py "
               f"{'ok' if p_err is None else 'REFUSED'}, h5dump "
               f"{'ok' if d_err is None else ('n/a' if d_err == '' else 'REFUSED')}, sidecar "
-              f"{'ok' if s_err is None else 'REFUSED'}{note}", flush=True)
+              f"{'ok' if s_err is None else f'REFUSED ({s_err})'}{note}", flush=True)
     n = args.kills
     print(f"N = {args.N}, block size {args.block_size}, {n} kills in "
           f"{time.perf_counter() - t_start:.0f} s: plain h5py opened {plain_ok}/{n}, h5dump "
           + (f"{dump_ok}/{n}" if have_dump else "not installed")
           + f", both {both_ok}/{n} ({100 * both_ok / n:.0f} %); counterbend load() {ours_ok}/{n}; "
-          f"XDMF sidecar (plain h5py) {sidecar_ok}/{n}; the refused ones after counterbend "
+          f"XDMF sidecar (every dataset its .xdmf names) {sidecar_ok}/{n}; the refused ones after counterbend "
           f"repair: {repaired_ok}/{n - both_ok}")
     if args.write:
         write_results(
@@ -152,15 +186,19 @@ def main(argv=None):
                       sidecar=sidecar_ok, repaired=repaired_ok),
             settings=(f"An actuation run at N = {args.N} appending blocks of {args.block_size} "
                       f"frames is sent SIGKILL after a random delay (uniform over "
-                      f"{args.window:g} s, seed 0); the file is then read, before any repair, "
+                      f"{args.window:g} s, seed 0; the XDMF sidecar gets a new part every "
+                      f"{args.xml_interval:g} s instead of 10 s, so kills land in its writes); "
+                      "the file is then read, before any repair, "
                       "by plain h5py, by h5dump (HDF5 1.10) and by counterbend's load(); the "
-                      "XDMF sidecar (what ParaView reads) by plain h5py; a refused file is "
+                      "XDMF sidecar (what ParaView reads) by opening every dataset its "
+                      "description names with plain h5py; a refused file is "
                       "given to `counterbend repair` and read again."),
             body=("| kills | plain h5py | h5dump | both | load() | XDMF sidecar | refused, then read after repair |\n"
                   "|---|---|---|---|---|---|---|\n"
                   f"| {n} | {plain_ok} | {dump_ok if have_dump else 'n/a'} | {both_ok} | {ours_ok} | "
                   f"{sidecar_ok} | {repaired_ok} of {n - both_ok} |"))
-    return 0 if both_ok >= 0.95 * n and ours_ok == n and repaired_ok == n - both_ok else 1
+    return 0 if (both_ok >= 0.95 * n and sidecar_ok >= 0.95 * n and ours_ok == n
+                 and repaired_ok == n - both_ok) else 1
 
 
 if __name__ == "__main__":

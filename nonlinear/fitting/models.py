@@ -26,6 +26,7 @@ from scipy.interpolate import CubicSpline
 from threadpoolctl import threadpool_limits
 
 from counterbend.linear import actuation as linear_actuation
+from counterbend.linear.checks import number_text
 
 from ..parameters import BundleParameters
 from ..scenes.probe import Probe, linear_probe_shape
@@ -180,7 +181,7 @@ class FitProblem:
                     t.kind == "log" and value <= 0):
                 lo = "(" if t.kind == "log" else "["
                 raise ValueError(f"--known {name} must be in {lo}{t.low:g}, {t.high:g}], "
-                                 f"got {value:g}")
+                                 f"got {number_text(value, t.low, t.high)}")
         self.nuisance = ()
 
     # -- parameter vector -----------------------------------------------------------

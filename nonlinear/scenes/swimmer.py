@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Optional
 import numpy as np
 
 from counterbend.linear import swimming
+from counterbend.linear.checks import number_text
 
 from ..analysis import last_period, spectral_rates
 from ..fields import FrameField, frame_group
@@ -184,7 +185,7 @@ class Swimmer(Scene):
                                                        HEAD_RADIUS_MAX))
         if 0.0 < self.head_radius < HEAD_RADIUS_MIN:
             raise ValueError(f"head_radius must be 0 (no head) or in [{HEAD_RADIUS_MIN:g}, "
-                             f"{HEAD_RADIUS_MAX:g}], got {self.head_radius!r}")
+                             f"{HEAD_RADIUS_MAX:g}], got {number_text(self.head_radius, HEAD_RADIUS_MIN)}")
         object.__setattr__(self, "head_aspect", scalar("head_aspect", self.head_aspect, 1.0,
                                                        HEAD_ASPECT_MAX))
         object.__setattr__(self, "viscosity", _positive("viscosity", self.viscosity,

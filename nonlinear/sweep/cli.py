@@ -65,7 +65,7 @@ def _sweep(args) -> int:
     if args.workers is not None and args.scheduler:
         raise ValueError("give either --workers (local pool) or --scheduler (Dask), not both")
     if not (args.write_interval >= 0 and args.write_interval < float("inf")):
-        raise ValueError(f"--write-interval must be in [0, inf) seconds, got {args.write_interval}")
+        raise ValueError(f"--write-interval must be in [0, inf) seconds, got {args.write_interval:g}")
     if args.only:
         raise ValueError("--only needs --plot")
     if args.batch_size is not None and args.batch_size < 1:

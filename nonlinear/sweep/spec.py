@@ -51,6 +51,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from counterbend.linear.checks import number_text
+
 from ..scenefile import (BUNDLE_KEYS, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
                          examples, parse_scene, read_input_text)
 from ..scenes import scene_class, scene_classes
@@ -322,17 +324,17 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
         r.fail("[record] trajectories", f"expected true or false, got {traj!r}")
     timeout = r.number("[run] timeout", run.get("timeout", 600.0))
     if not (math.isfinite(timeout) and timeout > 0):
-        r.fail("[run] timeout", f"must be in (0, inf) seconds, got {timeout!r}")
+        r.fail("[run] timeout", f"must be in (0, inf) seconds, got {number_text(timeout, 0)}")
     memory = run.get("memory")
     if memory is not None:
         memory = r.number("[run] memory", memory)
         if not (math.isfinite(memory) and memory >= 256):
-            r.fail("[run] memory", f"must be at least 256 (MB of address space per worker), got {memory!r}")
+            r.fail("[run] memory", f"must be at least 256 (MB of address space per worker), got {number_text(memory, 256)}")
     tol = run.get("tol")
     if tol is not None:
         tol = r.number("[run] tol", tol)
         if not (math.isfinite(tol) and tol > 0):
-            r.fail("[run] tol", f"must be in (0, inf), got {tol!r}")
+            r.fail("[run] tol", f"must be in (0, inf), got {number_text(tol, 0)}")
     maxiter = r.number("[run] maxiter", run.get("maxiter", 50), integer=True)
     if maxiter < 1:
         r.fail("[run] maxiter", f"must be an integer >= 1, got {maxiter}")
@@ -531,9 +533,9 @@ def _sample_factor(r, table, allowed):
             r.fail(where, f"expected a range [lo, hi] or {{log = [lo, hi]}}, got {v!r}")
         lo, hi = (r.number(f"{where}[{i}]", _value(r, f"{where}[{i}]", x)) for i, x in enumerate(v))
         if not lo < hi:
-            r.fail(where, f"expected lo < hi, got [{lo!r}, {hi!r}]")
+            r.fail(where, f"expected lo < hi, got [{number_text(lo, hi)}, {number_text(hi, lo)}]")
         if how == "log" and lo <= 0:
-            r.fail(where, f"a log range needs lo > 0, got {lo!r}")
+            r.fail(where, f"a log range needs lo > 0, got {number_text(lo, 0)}")
         bounds.append((float(lo), float(hi), how))
         spacing[key] = how
     rng = np.random.default_rng(seed)

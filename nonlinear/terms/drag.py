@@ -667,6 +667,12 @@ class RFTDrag:
 
     def total_forces(self, theta, omega, u0):
         """Total fluid force (M, 2) of M states (M, N) with base velocities u0 (M, 2)."""
+        theta, omega, u0 = (np.ascontiguousarray(a, dtype=float) for a in (theta, omega, u0))
+        # the kernel reads M rows of each without bounds checks: a short one is garbage
+        if not (theta.ndim == 2 and theta.shape[1] == self.N and omega.shape == theta.shape
+                and u0.shape == (theta.shape[0], 2)):
+            raise ValueError(f"total_forces needs theta and omega of shape (M, {self.N}) and "
+                             f"u0 of shape (M, 2), got {theta.shape}, {omega.shape}, {u0.shape}")
         return total_drag_forces(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
     def angle_derivative(self, theta, omega, u0=_AT_REST):
