@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from ._hdf5 import LIBVER, check_free_space
+from ._hdf5 import LIBVER, check_free_space, reserve_space
 from .h5md import load
 from .observers import OutputError, Tracker
 
@@ -57,11 +57,20 @@ def _parts_on_disk(heavy):
     return [p for _, p in sorted(found)]
 
 
+def _leftovers(heavy):
+    """What a killed writer of ``heavy`` may have left: its parts and temporary files."""
+    stem = heavy[:-3]                      # stem.xdmf
+    temps = [p for p in glob.glob(glob.escape(stem) + "*.part")
+             if p in (stem + ".part", heavy + ".part")
+             or re.fullmatch(re.escape(stem) + r"\.\d+\.h5\.part", p)]
+    return _parts_on_disk(heavy) + sorted(temps)
+
+
 def sidecar_files(trajectory, folder=None):
     """Every sidecar file of ``trajectory`` that a writer may create, replace or remove:
-    the description, the heavy data and the parts a killed run left."""
+    the description, the heavy data and what a killed run left (parts, temporary files)."""
     xml_path, heavy_path = sidecar_paths(trajectory, folder)
-    return [xml_path, heavy_path, *_parts_on_disk(heavy_path)]
+    return [xml_path, heavy_path, *_leftovers(heavy_path)]
 
 
 def _item(dims, path, number="Float"):
@@ -139,9 +148,13 @@ class _Heavy:
             return []
         paths = [_part_path(self.path, k) for k in range(self.parts)]
         tmp = self.path + ".part"
-        check_free_space(tmp, 2 * sum(os.path.getsize(p) for p in paths) + 65536)
+        need = 2 * sum(os.path.getsize(p) for p in paths) + 65536
+        check_free_space(tmp, need)
         try:
-            with h5py.File(tmp, "w", driver="core", backing_store=True, libver=LIBVER) as f:
+            # on the disk (the whole run's frames need not fit in memory), its room
+            # claimed first: HDF5 never meets a full disk half-way
+            with h5py.File(tmp, "w", libver=LIBVER) as f:
+                reserve_space(tmp, need)
                 frames = f.create_group("frames")
                 for p in paths:
                     with h5py.File(p, "r") as src:
@@ -222,7 +235,7 @@ class XDMFWriter(Tracker):
             return
         fields = ["theta"] + (["sliding"] if "sliding" in run.observables else [])
         self.heavy = _Heavy(self.heavy_path, run.N, _cell_fields(fields))
-        stale = _parts_on_disk(self.heavy_path)        # a killed run's (restart, overwrite)
+        stale = _leftovers(self.heavy_path)            # a killed run's (restart, overwrite)
         try:
             n = int(self.rebuild_frames or 0)
             prev = load(self.trajectory) if n else None
@@ -292,7 +305,7 @@ def write_xdmf(trajectory, folder=None):
     xml_path, heavy_path = sidecar_paths(trajectory, folder)
     heavy = _Heavy(heavy_path, res.N, _cell_fields(["theta"] + (["sliding"] if res.sliding
                                                                  is not None else [])))
-    stale = _parts_on_disk(heavy_path)
+    stale = _leftovers(heavy_path)
     try:
         heavy.write(res.t, res.positions, {"theta": res.theta, "sliding": res.sliding},
                     new_part=False)
