@@ -118,8 +118,9 @@ class _Heavy:
         path = _part_path(self.path, k)
         first = len(self.times) if new_part else 0
         tmp = path + ".part"
-        check_free_space(tmp, 2 * t.size * self._frame_bytes() + 65536)
         try:
+            open(tmp, "wb").close()    # an unwritable folder says so before the disk's room
+            check_free_space(tmp, 2 * t.size * self._frame_bytes() + 65536)
             # made in memory, written out whole at close: never half a file on the disk
             with h5py.File(tmp, "w", driver="core", backing_store=True, libver=LIBVER) as f:
                 if k == 0:
@@ -149,8 +150,9 @@ class _Heavy:
         paths = [_part_path(self.path, k) for k in range(self.parts)]
         tmp = self.path + ".part"
         need = 2 * sum(os.path.getsize(p) for p in paths) + 65536
-        check_free_space(tmp, need)
         try:
+            open(tmp, "wb").close()
+            check_free_space(tmp, need)
             # on the disk (the whole run's frames need not fit in memory), its room
             # claimed first: HDF5 never meets a full disk half-way
             with h5py.File(tmp, "w", libver=LIBVER) as f:

@@ -264,8 +264,8 @@ def _sweep_numbers(path):
             {k: v for k, v in res.variables.items() if k != "wall_s"})
 
 
-@pytest.mark.parametrize("text, units", [(SWEEP, [3, 3]),
-                                         pytest.param(FAILING, [2, 1], marks=pytest.mark.slow)])
+@pytest.mark.parametrize("text, units", [pytest.param(SWEEP, [3, 3], marks=pytest.mark.slow),
+                                         (FAILING, [2, 1])])
 def test_sweep_batches_give_the_numbers_of_cases_run_alone(tmp_path, text, units):
     from counterbend.nonlinear.cli import main
     from counterbend.nonlinear.sweep import load_sweep_text

@@ -1,7 +1,6 @@
 """The numpy lower bound in pyproject.toml covers what the code calls: no name numpy
 added after that release is used by the package, the validation scripts or the tests
 (they all run on every numpy pyproject allows)."""
-import ast
 import pathlib
 import re
 import tomllib
@@ -31,18 +30,15 @@ def numpy_floor():
     return tuple(int(x) for x in re.search(r">=\s*([\d.]+)", spec).group(1).split("."))[:2]
 
 
-def _numpy_names(tree):
-    """'name' / 'linalg.name' for every ``np.name``, ``numpy.name``, ``np.linalg.name``."""
-    aliases = {a.asname or a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
-               for a in node.names if a.name == "numpy"}
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute):
-            base = node.value
-            if isinstance(base, ast.Name) and base.id in aliases:
-                yield node.attr, node.lineno
-            elif (isinstance(base, ast.Attribute) and base.attr == "linalg"
-                  and isinstance(base.value, ast.Name) and base.value.id in aliases):
-                yield f"linalg.{node.attr}", node.lineno
+def _numpy_names(text):
+    """(name or 'linalg.name', line) of every ``np.name``, ``numpy.name``, ``np.linalg.name``
+    in a source text, whatever numpy is imported as (a scan of the text: parsing every
+    module would take seconds)."""
+    aliases = {"numpy"} | set(re.findall(r"^\s*import numpy as (\w+)", text, re.M))
+    pattern = re.compile(rf"\b(?:{'|'.join(map(re.escape, aliases))})\.((?:linalg\.)?\w+)")
+    for m in pattern.finditer(text):
+        if "#" not in text[text.rfind("\n", 0, m.start()) + 1:m.start()]:   # not a comment
+            yield m.group(1), text.count("\n", 0, m.start()) + 1
 
 
 def test_no_numpy_name_newer_than_the_floor_is_called():
@@ -50,7 +46,7 @@ def test_no_numpy_name_newer_than_the_floor_is_called():
     late = []
     for folder in ("linear", "nonlinear", "validation", "tests"):
         for path in sorted((ROOT / folder).rglob("*.py")):
-            for name, line in _numpy_names(ast.parse(path.read_text())):
+            for name, line in _numpy_names(path.read_text()):
                 if ADDED.get(name, (0, 0)) > floor:
                     late.append(f"{path.relative_to(ROOT)}:{line}: numpy.{name} needs numpy >= "
                                 f"{'.'.join(map(str, ADDED[name]))}")
@@ -60,5 +56,6 @@ def test_no_numpy_name_newer_than_the_floor_is_called():
 
 
 def test_the_scan_sees_numpy_names_however_numpy_is_imported():
-    tree = ast.parse("import numpy as xp\nimport numpy\nxp.trapezoid(1)\nnumpy.linalg.vecdot(1)\n")
-    assert {("linalg.vecdot", 4), ("trapezoid", 3)} <= set(_numpy_names(tree))
+    text = ("import numpy as xp\nimport numpy\nxp.trapezoid(1)\nnumpy.linalg.vecdot(1)\n"
+            "x = 1  # np.concat in a comment\n")
+    assert set(_numpy_names(text)) == {("linalg.vecdot", 4), ("trapezoid", 3)}

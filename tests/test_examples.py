@@ -97,11 +97,11 @@ def _run(script, folder):
     return p.returncode, p.stdout, p.stderr
 
 
-#: the examples the default run keeps (a few seconds each): one driven beat against the
-#: linear theory, the free swimmer, and the ParaView script; the others (fits, sweeps,
-#: relaxation laws, the paper's figure, and user_term.py, which tests/test_user_term.py
-#: runs too) in the slow step
-DEFAULT = {"large_amplitude.py", "free_swimmer.py", "paraview_view.py"}
+#: the examples the default run keeps: one driven beat against the linear theory and the
+#: ParaView script; the others (fits, sweeps, relaxation laws, the paper's figure, the
+#: free swimmer and user_term.py, which tests/test_swimmer.py and tests/test_user_term.py
+#: run from the command line too; a few seconds each) in the slow step
+DEFAULT = {"large_amplitude.py", "paraview_view.py"}
 
 
 @pytest.fixture(scope="module")

@@ -291,8 +291,8 @@ def test_a_signal_while_a_command_starts_ends_it_cleanly(w, tmp_path, case):
         from counterbend.nonlinear.sweep.store import read_results
         assert set(read_results(out).status.ravel()) <= {"complete", ""}
         assert not (tmp_path / "r.nc.lock").exists()
-    if cmd == "sweep" and out.exists() and name != STARTUP_SIGNALS[0][0]:
-        # resumable: --resume completes it (the default run's case skips the second sweep)
+    if cmd == "sweep" and out.exists():
+        # resumable: --resume completes it
         p = _cli("sweep", w / "sw.toml", "-o", out, "--resume", "--quiet", "--workers", "1")
         assert p.returncode == 0, p.stderr
         from counterbend.nonlinear.sweep.store import read_results

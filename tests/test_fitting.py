@@ -269,6 +269,7 @@ def test_relaxation_new_irregular_grid_each_frame_noise_free():
     assert abs(res.value("time_scale") / tau - 1) < 2e-3, res.value("time_scale")
 
 
+@pytest.mark.slow     # a continuum-data fit (~2 s of CPU); the relaxation one runs by default
 def test_beat_continuum_fitted_quick(tmp_path):
     """As below with gamma known and N = 8 -> 16 (default run)."""
     mu, gamma, Sp, f, A = 40.0, 0.2, 3.0, 25.0, 0.05

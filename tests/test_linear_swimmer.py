@@ -68,7 +68,9 @@ REFERENCE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("Sp,mu,gamma,A,k,b,aspect", REFERENCE_CASES)
+@pytest.mark.parametrize("Sp,mu,gamma,A,k,b,aspect", [   # one (sliding, basal, head) by default
+    case if case == REFERENCE_CASES[2] else pytest.param(*case, marks=pytest.mark.slow)
+    for case in REFERENCE_CASES])
 def test_waveform_matches_independent_bvp(Sp, mu, gamma, A, k, b, aspect):
     sol = swimming(Sp, mu, gamma, A, k, head_radius=b, head_aspect=aspect)
     ref = _reference(Sp, mu, gamma, A, k, b, sol.head_drag)

@@ -116,6 +116,7 @@ def test_probe_sheets(tmp_path):
     assert "force F" in caption and "s_p = 0.5" in caption
 
 
+@pytest.mark.slow     # the movie's frames in detail; `counterbend animate` runs by default
 def test_gif_movie(runs, tmp_path):
     from PIL import Image
     path, fmt = animate(runs["act_path"], tmp_path / "movie.gif", scale=0.03, fps=10, max_frames=6)

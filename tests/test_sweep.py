@@ -96,8 +96,9 @@ def test_dask_local_cluster_identical(reference, tmp_path):
     assert compare(out, out2) == (True, "identical")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL,
-                                 pytest.param(signal.SIGTERM, marks=pytest.mark.slow)])
+@pytest.mark.slow     # a killed sweep and its resume, bit for bit (~8 s of CPU); by default a
+# sweep signalled while its workers start is resumed (tests/test_fault_corpus_r3.py)
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_resume_after_sigkill_identical(reference, tmp_path, sig):
     sweep, out = reference
     part = str(tmp_path / "killed.nc")
@@ -135,6 +136,8 @@ def test_resume_after_sigkill_identical(reference, tmp_path, sig):
     assert main(["sweep", sweep, "-o", part, "--resume", "--quiet"]) == 0
 
 
+@pytest.mark.slow     # a 1.5 s time limit run out twice (~6 s of CPU); a failed case recorded
+# beside complete ones runs by default in tests/test_batch.py
 def test_failed_cases_recorded_not_fatal(tmp_path):
     sweep = _write(tmp_path, """
 base = "actuation"

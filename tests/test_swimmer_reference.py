@@ -88,6 +88,7 @@ def test_transient_bare_keeps_its_end_torque_free():
         sr.Transient(4.0, 10.0, 0.5, 20.0, 3 * math.pi, M=16).run(np.linspace(0, 1, 3))
 
 
+@pytest.mark.slow     # a second reference comparison (~1.5 s of CPU)
 def test_active_moment_option():
     kw = dict(head_radius=0.1, head_aspect=2.0, M=24, K=24)
     # at gamma = 0 the active moment is the sliding drive; at gamma = 0.5 with J != 0

@@ -275,7 +275,7 @@ def test_sidecar_and_output_directory_are_checked(tmp_path):
 def test_sigterm_marks_the_file_and_exits_143(tmp_path):
     scene = tmp_path / "long.toml"
     scene.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "actuation"\n'
-                     'periods = 600\n[numerics]\nN = 30\n[output]\nframes = 6001\n')
+                     'periods = 60\n[numerics]\nN = 30\n[output]\nframes = 601\n')
     out = tmp_path / "long.h5"
     proc = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.cli", "run", str(scene),
                              "-o", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)

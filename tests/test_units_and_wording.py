@@ -521,6 +521,7 @@ def test_one_colour_map_per_quantity():
         assert not re.search(r"colormaps\[\"", src), mod.__name__
 
 
+@pytest.mark.slow     # a movie and sheets again (~2 s of CPU); plots in physical units by default
 def test_animate_and_timeseries_in_physical_units(su_run, tmp_path):
     from counterbend.nonlinear.plotting import animate, plot_trajectory
     res, path = su_run
