@@ -102,6 +102,7 @@ def test_energies_only_trajectory(runs, tmp_path):
     assert Image.open(path).n_frames == 4
 
 
+@pytest.mark.slow     # a third scene's sheets (~2 s of CPU)
 def test_probe_sheets(tmp_path):
     from counterbend.nonlinear.scenes.probe import Probe
     res = simulate(BundleParameters(mu=100, gamma=0.5), Probe(force=(0.0, 20.0), position=0.5), N=N,

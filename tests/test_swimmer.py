@@ -304,6 +304,7 @@ def test_swimmer_results_in_physical_units():
     np.testing.assert_allclose(d.head_position, r.head_position * L)
 
 
+@pytest.mark.slow     # a sweep of swimmers (~2 s of CPU): sweeps and swimmers each run by default
 def test_sweep_of_swimmers_over_mu(tmp_path):
     from counterbend.nonlinear.sweep.store import read_results
     sweep = tmp_path / "s.toml"

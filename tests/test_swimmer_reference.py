@@ -64,6 +64,8 @@ def test_simulator_matches_reference_at_large_amplitude():
     assert "| test |" in sr.table([row], (40, 80))
 
 
+@pytest.mark.slow     # a transient from rest against the reference (~2 s of CPU); the
+# periodic swim at large amplitude is compared by default
 def test_transient_path_and_heading_from_rest():
     # the start-up transient fixes the heading and the path, which the periodic state does
     # not: the simulator's head (its own state) against the time-integrated continuum
