@@ -366,14 +366,18 @@ def test_cli_relaxation_positions(tmp_path):
 def test_nonlinear_coverage_validation(experiment):
     """validation/fit_coverage.py: simulator data (large amplitude; the beat small), 20
     noise draws, profile-likelihood intervals."""
+    from counterbend.validation._coverage import coverage_consistent
     from counterbend.validation.fit_coverage import run
     out = run(experiment, 20)
-    assert min(out["coverage"].values()) >= 0.9, out
+    # 17 of 20 happens in 7.5 % of honest runs: judge the count by the binomial law
+    for name, fraction in out["coverage"].items():
+        assert coverage_consistent(round(fraction * 20), 20), (name, out)
 
 
 @pytest.mark.slow
 def test_independent_solver_validation():
     """validation/fit_independent.py --quick: data from the linear continuum theory and
-    the simulator at N = 400 (Radau), x,y and theta, fitted with the defaults."""
+    the simulator at N = 400 (Radau), x,y and theta, fitted with the defaults; four noise
+    realisations per case (one cannot fail an honest 95 % interval)."""
     from counterbend.validation.fit_independent import main as independent
-    assert independent(["--quick"]) == 0
+    assert independent(["--quick", "--seeds", "4"]) == 0

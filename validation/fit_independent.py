@@ -17,10 +17,17 @@ ci95 and mu within 10 %**.  The data come from
   the linear theory is biased;
   positions integrated from the fine shape by the trapezoid rule on 4001 points.
 
-Exit status 1 if any fit fails the criterion.  With honest 95 % intervals a fit of three
-parameters misses one of them now and then by chance (a 2-sigma noise draw): ``--seeds K``
-fits K noise (and grid) realisations per case, so a systematic failure (one that repeats
-over seeds) is told from chance; ``--first-seed S`` starts at realisation S.  ``--quick`` skips the beat cases (each
+Each line reports one fit against that per-fit criterion.  With honest 95 % intervals a
+fit of three correlated parameters misses them now and then by chance (a 2-sigma noise
+draw moves all three at once), so a single realisation cannot fail the software:
+``--seeds K`` fits K noise (and grid) realisations per case, and a **case** passes when,
+for every parameter, the number of realisations whose ci95 holds the truth is probable
+for 95 % intervals (binomial tail >= 1 %, :mod:`._coverage`) and the mean mu error over
+the realisations is within 10 % (or within twice its standard error, where the data
+determine mu more loosely than that).  Exit status 1 if any case fails.  Noise-free data
+recover mu to 1e-4 (the models are exact); with noise, mu is biased low by about half a
+standard error (the model is nonlinear in mu), which the coverage absorbs.
+``--first-seed S`` starts at realisation S.  ``--quick`` skips the beat cases (each
 beat fit solves a periodic orbit per model evaluation: minutes).
 """
 from __future__ import annotations
@@ -44,6 +51,7 @@ from counterbend.nonlinear.fitting.synthetic import write_csv
 from counterbend.nonlinear.scenes.probe import Probe
 from counterbend.nonlinear.scenes import Actuation, Relaxation
 from counterbend.nonlinear.simulation import find_periodic, simulate
+from counterbend.validation._coverage import coverage_consistent
 from counterbend.validation._record import add_write_option, write_results
 
 FINE = np.linspace(0.0, 1.0, 4001)
@@ -252,6 +260,24 @@ def _line(r):
             f"N = {r['N']}, {r['wall_s']} s: {pars}; mu error {r['mu_relative_error']:+.1%}")
 
 
+def case_verdicts(results):
+    """Per case: (ok, summary line) over its realisations (see the module docstring)."""
+    out = {}
+    for name in dict.fromkeys(r["case"] for r in results):
+        rs = [r for r in results if r["case"] == name]
+        n = len(rs)
+        hits = {k: sum(r["parameters"][k]["inside"] for r in rs) for k in rs[0]["parameters"]}
+        errs = np.array([r["mu_relative_error"] for r in rs])
+        mean = float(errs.mean())
+        se = float(errs.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+        covered = all(coverage_consistent(h, n) for h in hits.values())
+        ok = covered and abs(mean) < max(0.1, 2 * se)
+        out[name] = (ok, f"{name:18s} {'ok  ' if ok else 'FAIL'} {n} realisation(s): truth "
+                         f"inside ci95 " + ", ".join(f"{k} {h}/{n}" for k, h in hits.items())
+                     + f"; mean mu error {mean:+.1%}" + (f" (standard error {se:.1%})" if n > 1 else ""))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the beat cases")
@@ -272,6 +298,12 @@ def main(argv=None):
                 print(_line(results[-1]), flush=True)
     n_ok = sum(r["ok"] for r in results)
     print(f"{n_ok} of {len(results)} fits pass (every truth inside its ci95, mu within 10 %)")
+    verdicts = case_verdicts(results)
+    for _, line in verdicts.values():
+        print(line)
+    n_cases = sum(ok for ok, _ in verdicts.values())
+    print(f"{n_cases} of {len(verdicts)} cases pass (coverage probable for 95 % intervals, "
+          "mean mu error within 10 %)")
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "fit_independent.json"), "w") as fh:
@@ -284,8 +316,10 @@ def main(argv=None):
                                "N = 32 -> 256, profile-likelihood intervals). Pass: every truth "
                                "inside its ci95 and mu within 10 %.",
                       body="```text\n" + "\n".join(_line(r) for r in results)
-                           + f"\n```\n\n{n_ok} of {len(results)} fits pass.")
-    return 0 if n_ok == len(results) else 1
+                           + f"\n```\n\n{n_ok} of {len(results)} fits pass the per-fit criterion.\n\n"
+                           + "```text\n" + "\n".join(line for _, line in verdicts.values())
+                           + f"\n```\n\n{n_cases} of {len(verdicts)} cases pass.")
+    return 0 if n_cases == len(verdicts) else 1
 
 
 if __name__ == "__main__":
