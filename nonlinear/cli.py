@@ -520,10 +520,11 @@ ABANDONED = "failed: interrupted (a second Ctrl-C ended the process before it fi
 def _exit_interrupted(signum, frame):
     # nothing more is to be saved: mark the files being written (unless a write to one is
     # in flight; readers then see its writer gone) and leave at once, in one line.  Not
-    # imported here: no trajectory is being written if h5md was never loaded.
-    h5md = sys.modules.get("counterbend.nonlinear.h5md")
-    if h5md is not None:
-        h5md.abandon_files(ABANDONED)
+    # imported here: no trajectory is being written if h5md was never loaded, nor while
+    # its import is still running (the signal can land inside it: no abandon_files yet).
+    abandon = getattr(sys.modules.get("counterbend.nonlinear.h5md"), "abandon_files", None)
+    if abandon is not None:
+        abandon(ABANDONED)
     os.write(2, b"counterbend: interrupted\n")
     os._exit(130)
 

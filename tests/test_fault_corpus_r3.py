@@ -756,3 +756,16 @@ CORPUS = {
     "test_a_double_ctrl_c_leaves_no_running_status": lambda id_, p: "double",
     "test_direct_chunks_read_back_by_other_readers": lambda id_, p: "direct",
 }
+
+
+def test_ctrl_c_inside_the_trajectory_writer_import_ends_in_one_line():
+    """A SIGINT can land while counterbend.nonlinear.h5md is still being imported: the
+    module is in sys.modules without its functions yet (seen on a loaded CI machine as an
+    AttributeError traceback and exit 1). The interrupt still ends with 130 and one line."""
+    code = ("import sys, types\n"
+            "from counterbend.nonlinear.cli import _exit_interrupted\n"
+            "sys.modules['counterbend.nonlinear.h5md'] = types.ModuleType('counterbend.nonlinear.h5md')\n"
+            "_exit_interrupted(2, None)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 130, p.stderr
+    assert p.stderr.strip() == "counterbend: interrupted", p.stderr
