@@ -356,7 +356,9 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, delay):
     kernels and the file are still to come) to the end of the run."""
     import signal
     scene = tmp_path / "s.toml"
-    scene.write_text(LONG_SCENE)
+    # long enough to outlive the latest Ctrl-C on a fast, idle machine (400 beats at N = 30
+    # took less than 1.5 s there once the recording was fast)
+    scene.write_text(LONG_SCENE.replace("periods = 400", "periods = 9000"))
     out = tmp_path / "c.h5"
     proc = subprocess.Popen(CLI + ["run", str(scene), "-o", str(out)],
                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -365,7 +367,7 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, delay):
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, (proc.returncode, err)
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     if out.exists():
