@@ -6,10 +6,11 @@ importing only from the ones before it:
     parameters, terms  ->  _layout (a model packed into p), _assembly (its right-hand
     side and Newton operator, once)  ->  model  ->  _executors (the BDF loop of _ndf,
     compiled or interpreted), solvers, odesolvers  ->  scenes, analysis  ->  observers,
-    stops, h5md (trackers and writers)  ->  simulation (the driver: one run, one
-    periodic orbit)  ->  _grouploop, _lockstep, batch (many problems per call)  ->
-    estimate (simulate, find_periodic: with error bars, whose coarse levels are a
-    batch), restarting, scenefile, plotting, cli
+    stops, h5md (trackers and writers)  ->  options (the option groups)  ->  simulation
+    (the driver: run_scene, one run; run_periodic, one periodic orbit)  ->  batch
+    (simulate_batch, find_periodic_batch: many problems per call)  ->  estimate
+    (simulate, find_periodic: the user API of one problem, with error bars whose coarse
+    levels are a batch), restarting, scenefile, plotting, cli
 
 A new scene is one file in ``scenes/`` (registered by its ``kind``, exported here by
 class name); a new physical ingredient one file in ``terms/`` (README: "Adding a
@@ -33,9 +34,11 @@ _EXPORTS = {
     "simulate_batch": "batch",
     "find_periodic_batch": "batch",
     "BatchResult": "batch",
-    "Numerics": "simulation",
-    "Recording": "simulation",
-    "Start": "simulation",
+    "Numerics": "options",
+    "Recording": "options",
+    "Start": "options",
+    "Shooting": "options",
+    "PeriodicInfo": "result",
     "SimulationFailed": "simulation",
     "SimulationResult": "result",
     "RunStatus": "stops",

@@ -3,8 +3,9 @@
 :func:`simulate_batch` and :func:`find_periodic_batch` take a list of bundles and a list
 of scenes (either may be a single one, used for every problem) and return one
 :class:`~.result.SimulationResult` per problem, with the same frames and scene results
-(Upsilon_x, the first harmonic, the periodicity...) as :func:`.simulation.simulate` and
-:func:`.simulation.find_periodic` give one at a time.
+(Upsilon_x, the first harmonic, the periodicity...) as :func:`.estimate.simulate` and
+:func:`.estimate.find_periodic` give one at a time; they take the same options (names,
+groups and defaults, :mod:`.options`).
 
 How: the compiled BDF (:mod:`._ndf`) takes a problem's parameters as an array p
 (:meth:`.model.Model.packed`), so problems of the same *structure* (the same
@@ -18,7 +19,7 @@ round, the one-beat maps every problem asks for are integrated in one compiled c
 the results agree to round-off (tests/test_batch.py: 1e-12).
 
 Problems no compiled adapter covers, and scenes with a stop rule (Probe), run one at a
-time through simulate / find_periodic (``BatchResult.groups`` says which, and why).
+time through the driver, as simulate / find_periodic would (``BatchResult.groups`` says which, and why).
 Each problem has its own N, rtol and atol; problems are grouped by structure and
 tolerances.  Error bars (:mod:`.errorbars`): :func:`simulate_companions` and
 :func:`periodic_companions` run the coarse levels of many problems' error estimates (N/4,
@@ -35,24 +36,29 @@ import math
 import threading
 import time
 import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Optional
+from typing import Any, Optional, Union, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _executors, _ndf
 from ._jit import njit
+from .errorbars import apply_estimate
 from .fields import record_block
+from .model import Model
+from .options import (PERIODIC_TOLERANCES, SIMULATE_TOLERANCES, Numerics, OptionGroups,
+                      Recording, Shooting, Start, default, given_options, keyword_only,
+                      option_groups)
 from .parameters import BundleParameters, brief
-from .result import SimulationResult
+from .result import PeriodicInfo, SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .errorbars import apply_estimate
-from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
-                         check_error_estimate, check_inputs, check_max_steps, check_observables,
-                         check_warmup,
-                         check_real, default_warmup, find_periodic, frame_schedule,
-                         scene_grid, shoot, simulate, tighter_tolerances)
+from .simulation import (MAX_BEATS, SOLVERS, InputError, check_count, check_error_estimate,
+                         check_inputs, check_max_steps, check_observables, check_real,
+                         check_warmup, default_warmup, frame_schedule, run_periodic,
+                         run_scene, scene_grid, shoot, tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator, compiled_coverage
 from .stops import RunStatus, SignalStop
 from .units import ParameterWarning, warn_parameters
@@ -62,6 +68,9 @@ __all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "companion_runs
            "simulate_batch", "simulate_companions"]
 
 METHOD = _executors.METHOD
+#: the methods a batch integrates in compiled groups (where a compiled program covers the
+#: problem; the others run one at a time with "auto")
+GROUPED = ("auto", METHOD)
 #: problems shot in lock step at a time by find_periodic_batch (one thread each: a few
 #: MB of address space apiece, which a sweep's memory limit counts)
 MAX_LOCKSTEP = 64
@@ -123,7 +132,8 @@ class _Adapter:
 _LOOPS: dict = {}
 
 
-def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
+def batchable(params: BundleParameters, scene: Scene, N: int, method: str = METHOD,
+              grid: str = "auto", grading: Optional[float] = None) -> bool:
     """Whether simulate_batch / find_periodic_batch integrate this problem in a compiled
     group (rather than one at a time): ``method`` resolves to CompiledBDF, the scene
     has a compiled form and no stop rule, and a compiled adapter covers its model (on
@@ -280,8 +290,11 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
         j.wall = wall
 
 
-def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
-                    max_steps=10_000_000):
+def integrate_batch(models: Sequence[Model], y0s: Sequence[ArrayLike],
+                    t_spans: Sequence[tuple[float, float]],
+                    t_evals: Optional[Sequence[Optional[ArrayLike]]] = None,
+                    rtol: float = 1e-6, atol: float = 1e-8,
+                    max_steps: int = 10_000_000) -> list[dict[str, Any]]:
     """States of many models at their t_eval in one compiled call per structure.
 
     models : models (:meth:`.scenes.Scene.build_model`) a compiled adapter covers
@@ -312,57 +325,85 @@ def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
                              f"{y0.shape}")
         jobs.append(_Job(ad, p, y0, t0, t1, times, float(rtol), float(atol)))
     _run(jobs, max_steps)
-    return [dict(t=j.times, y=j.y.T, success=j.success, status=j.status, message=j.message,
+    return [dict(t=j.times, y=cast(np.ndarray, j.y).T, success=j.success, status=j.status, message=j.message,
                  **j.counters) for j in jobs]
 
 
 # --------------------------------------------------------------------------
 # the result
 # --------------------------------------------------------------------------
+#: simulate_companions' problem: (params, scene, coarse levels, rtol, atol)
+CompanionProblem = tuple[BundleParameters, Scene, Sequence[int], float, float]
+#: periodic_companions' problem: (params, scene, coarse levels, rtol, atol, tol, warmup)
+PeriodicCompanionProblem = tuple[BundleParameters, Scene, Sequence[int], float, float, float,
+                                 int]
+#: a group of problems integrated together: (structure, problem indices); the structure
+#: is (adapter, N, size of the parameter array p) for a compiled group, ("one at a time",
+#: reason) otherwise
+Group = tuple[tuple[Any, ...], list[int]]
+
+
+@dataclass
 class BatchResult:
     """One :class:`~.result.SimulationResult` per problem, in input order (a sequence:
     ``len``, indexing, iteration).
 
-    status : each problem's status ("complete" or "failed: <reason>")
-    failed : indices of the failed problems
-    info : find_periodic_batch: per problem the info dict of find_periodic (residual,
-        converged, map_evaluations, wall_s (the batch's shooting time per problem),
-        solver); None for simulate_batch
-    groups : [(structure, indices)]: the problems integrated together, structure
-        (adapter, N, size of the parameter array p) for a compiled group (terms that
-        vanish, e.g. sliding at mu = 0, are left out of p), ("one at a time", reason)
-        otherwise
-    wall_s : wall time of the whole call
+    Attributes
+    ----------
+    results : list of SimulationResult
+        The problems' results (also ``out[i]``).
+    groups : list of (structure, indices)
+        The problems integrated together: structure (adapter, N, size of the parameter
+        array p) for a compiled group (terms that vanish, e.g. sliding at mu = 0, are
+        left out of p), ("one at a time", reason) otherwise.
+    wall_s : float
+        Wall time of the whole call, s.
+    info : list of PeriodicInfo (or None), or None
+        find_periodic_batch: per problem find_periodic's
+        :class:`~.result.PeriodicInfo` (``wall_s``: the batch's shooting time per
+        problem), None for a problem whose integration failed; None for simulate_batch.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate_batch
+    >>> out = simulate_batch([BundleParameters(mu=mu, Sp=4) for mu in (10, 100)],
+    ...                      Actuation(periods=1, start="linear"), N=20, observables=())
+    >>> len(out), out.status
+    (2, ['complete', 'complete'])
     """
 
-    def __init__(self, results, groups, wall_s, info=None):
-        self.results, self.groups, self.wall_s, self.info = results, groups, wall_s, info
+    results: list[SimulationResult]
+    groups: list[Group]
+    wall_s: float
+    info: Optional[list[Optional[PeriodicInfo]]] = None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.results)
 
-    def __getitem__(self, i):
+    def __getitem__(self, i: int) -> SimulationResult:
         return self.results[i]
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[SimulationResult]:
         return iter(self.results)
 
     @property
-    def status(self):
+    def status(self) -> list[str]:
+        """Each problem's status, "complete" or "failed: <reason>"."""
         return [r.status for r in self.results]
 
     @property
-    def failed(self):
+    def failed(self) -> list[int]:
+        """Indices of the failed problems."""
         return [i for i, r in enumerate(self.results)
                 if RunStatus.of(r.status) is RunStatus.FAILED]
 
-    def values(self, name):
+    def values(self, name: str) -> np.ndarray:
         """A scalar result per problem as an array (NaN where a problem has none):
         ``"upsilon_x"``, ``"periodicity"``, ``"tip_amplitude"`` / ``"tip_phase"`` (first
         harmonic of the tip segment), ``"tip_angle"`` (last frame), or a scene output."""
         out = np.full(len(self.results), np.nan)
         for i, r in enumerate(self.results):
-            v = None
+            v: Any = None
             if name == "tip_amplitude" and r.harmonic_amplitude is not None:
                 v = r.harmonic_amplitude[-1]
             elif name == "tip_phase" and r.harmonic_phase is not None:
@@ -377,7 +418,7 @@ class BatchResult:
                 out[i] = float(v)
         return out
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"BatchResult({len(self)} problems, {len(self.failed)} failed, "
                 f"{len(self.groups)} groups, {self.wall_s:.3g} s)")
 
@@ -525,20 +566,22 @@ class _Sim:
     """One problem of simulate_batch: inputs, model, the job, its result."""
 
     index: int
-    params: object
-    scene: object
+    params: BundleParameters
+    scene: Scene
     N: int
-    model: object = None
+    # set by _prepare (the model, its frame times, its job) and the run (its result)
+    model: Any = None
     lengths: Optional[np.ndarray] = None     # segment lengths (None: uniform)
-    frames: np.ndarray = None
-    job: _Job = None
-    result: SimulationResult = None
+    frames: np.ndarray = cast(np.ndarray, None)
+    job: _Job = cast(_Job, None)
+    result: SimulationResult = cast(SimulationResult, None)
     fallback: str = ""
 
 
 def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol, method,
              grid, grading):
-    own = method == METHOD and not getattr(scene, "compiled_bdf", True)
+    grouped = method in GROUPED
+    own = grouped and not getattr(scene, "compiled_bdf", True)
     if n_frames is None and frame_interval is None:
         raise InputError("n_frames", "n_frames must be an integer >= 2 (or give "
                                      "frame_interval), got None")
@@ -546,8 +589,7 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
     check_inputs(params, scene, N, n_frames, rtol, atol, "auto" if own else method,
                  frame_interval, grid, grading)
     N = int(N)
-    # the warning points at the caller of simulate_batch (above _check and the listcomp)
-    warn_parameters(params, scene, N, stacklevel=6)
+    warn_parameters(params, scene, N)        # pointing at the caller of the batch function
     sim = _Sim(i, params, scene, N)
     sim.lengths = scene_grid(scene, params, N, grid, grading)
     model = sim.model = scene_model(scene, params, N, sim.lengths)
@@ -557,7 +599,7 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
     if own:
         ad, p = None, f"the {scene.kind} scene has no compiled form"
     else:
-        ad, p = _adapter_for(model) if method == METHOD else (None, f"method {method!r}")
+        ad, p = _adapter_for(model) if grouped else (None, f"method {method!r}")
     if ad is None or scene.stop_tolerance is not None:
         sim.fallback = p if ad is None else "the scene has a stop rule"
         sim.job = _Job(None, np.empty(0), y0, t0, t1, sim.frames, float(rtol), float(atol))
@@ -599,8 +641,9 @@ def _finish(sim, observables, method=METHOD):
     return res
 
 
-def _one_at_a_time(sim, observables, run):
-    """A problem no compiled group covers, through simulate/find_periodic (``run``)."""
+def _one_at_a_time(sim, run):
+    """A problem no compiled group covers, through the driver (``run``: run_scene or
+    run_periodic)."""
     try:
         return run()
     except Exception as exc:
@@ -621,14 +664,60 @@ def _groups(run, groups, sims):
     return out + [(("one at a time", why), idx) for why, idx in loose.items()]
 
 
-def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
-                   frame_interval=None, observables=(), initial=None, max_steps=2_000_000,
-                   method=METHOD, grid="auto", grading=None, error_estimate=False,
-                   stops=()) -> BatchResult:
+#: the options' former positional order (the TypeError of a positional call spells it)
+_SIMULATE_ORDER = ("N", "rtol", "atol", "n_frames", "frame_interval", "observables", "initial",
+                   "max_steps", "method", "grid", "grading", "error_estimate", "trackers")
+_PERIODIC_ORDER = ("N", "rtol", "atol", "tol", "maxiter", "initial", "n_frames", "warmup",
+                   "solver", "observables", "method", "grid", "grading", "error_estimate")
+
+
+def _batch_groups(what: str, options: dict[str, Any], numerics: Optional[Numerics],
+                  recording: Optional[Recording], start: Optional[Start],
+                  shooting: Optional[Shooting], tolerances: tuple[float, float]
+                  ) -> OptionGroups:
+    """The option groups of a batch call; what a batch does not do (write a file, show
+    progress, start mid-run) is refused, naming the option."""
+    groups = option_groups(options, numerics, recording, start, shooting, tolerances)
+    rec, st = groups.recording, groups.start
+    refused = [("output", rec.output, rec.output is not None,
+                "writes no files: give output to simulate, or run a sweep for many files"),
+               ("progress", rec.progress, bool(rec.progress), "shows no progress bar"),
+               ("t_start", st.t_start, st.t_start is not None,
+                "starts every problem at its scene's start"),
+               ("restart_of", st.restart_of, st.restart_of is not None,
+                "continues no file (restart does)"),
+               ("first_frame", st.first_frame, st.first_frame != 0,
+                "continues no file (restart does)")]
+    for key, value, bad, why in refused:
+        if bad:
+            raise InputError(key, f"{what} {why}; got {key} = {brief(value)}")
+    return groups
+
+
+@keyword_only(("bundles", "scenes"), _SIMULATE_ORDER, renamed={"stops": "trackers"})
+def simulate_batch(bundles: Union[BundleParameters, Sequence[BundleParameters]],
+                   scenes: Union[Scene, Sequence[Scene]], *,
+                   N: Union[int, Sequence[int]] = default(Numerics.N),
+                   rtol: Union[float, Sequence[float]] = default(SIMULATE_TOLERANCES[0]),
+                   atol: Union[float, Sequence[float]] = default(SIMULATE_TOLERANCES[1]),
+                   method: str = default(Numerics.method),
+                   max_steps: int = default(Numerics.max_steps),
+                   grid: str = default(Numerics.grid),
+                   grading: Optional[float] = default(Numerics.grading),
+                   error_estimate: bool = default(Numerics.error_estimate),
+                   n_frames: Optional[int] = default(Recording.n_frames),
+                   frame_interval: Optional[float] = default(Recording.frame_interval),
+                   observables: Sequence[str] = default(Recording.observables),
+                   initial: Optional[Sequence[Optional[ArrayLike]]] = default(None),
+                   numerics: Optional[Numerics] = None, recording: Optional[Recording] = None,
+                   start: Optional[Start] = None,
+                   trackers: Sequence[SignalStop] = ()) -> BatchResult:
     """:func:`~counterbend.nonlinear.simulate` for many problems in one call.
 
     Problems of the same structure (the same N and terms) are stacked and integrated by
     one compiled loop, with the same steps, hence the same numbers, as one at a time.
+    The options, their names, groups and defaults are simulate's; ``N``, ``rtol``,
+    ``atol`` and ``initial`` may also be given once per problem.
 
     Parameters
     ----------
@@ -637,23 +726,27 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
         problem.
     N, rtol, atol : int, float, or one per problem
         As :func:`~counterbend.nonlinear.simulate`'s (defaults 80, 1e-6, 1e-8).
-    n_frames, frame_interval, max_steps :
+    method : str, default "auto"
+        "auto" and "CompiledBDF": problems a compiled program covers are grouped by
+        structure and tolerances, one compiled call per group; the others, and every
+        problem of another method, run one at a time (``BatchResult.groups`` says
+        which, and why).
+    max_steps, grid, grading, n_frames, frame_interval :
         As simulate's, for every problem.
-    observables : tuple, default ()
-        Per-frame observables as simulate's (default none: theta only).
-    initial : None or one state (or None) per problem
-        Start states (rad); None: each scene's own.
-    method : str, default "CompiledBDF"
-        Problems are grouped by structure and tolerances, one compiled call per group;
-        other methods, and problems the compiled loop does not cover, run one at a time.
-    grid, grading :
-        The segment grid of every problem, as simulate's.
+    observables : sequence of str, default every one
+        Per-frame observables as simulate's (``()``: theta only, the fastest).
     error_estimate : bool, default False
         Every problem with error bars; the coarse levels of all problems run afterwards
         as one more batch.
-    stops : sequence of SignalStop, optional
+    initial : None or one state (or None) per problem
+        Start states (rad); None: each scene's own.
+    numerics, recording, start : Numerics, Recording, Start, optional
+        The options above, grouped (a batch writes no file, shows no progress bar and
+        starts every problem at its scene's start: ``output``, ``progress``,
+        ``t_start`` are refused).
+    trackers : sequence of SignalStop, optional
         Once one is requested, the problems not integrated yet get status
-        "failed: <its reason>".
+        "failed: <its reason>" (``stops=`` is the deprecated name).
 
     Returns
     -------
@@ -672,17 +765,22 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
     --------
     >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate_batch
     >>> bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4) for mu in (0, 10, 100)]
-    >>> out = simulate_batch(bundles, Actuation(periods=2, start="linear"), N=40)
+    >>> out = simulate_batch(bundles, Actuation(periods=2, start="linear"), N=40,
+    ...                      observables=())
     >>> len(out.values("upsilon_x")), out.failed
     (3, [])
     """
     wall0 = time.perf_counter()
-    observables = check_observables(observables)
-    check_max_steps(max_steps)
-    bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
-    rl, al = _per_problem("rtol", rtol, len(bl)), _per_problem("atol", atol, len(bl))
-    levels = _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
-    halt = _halt(stops)
+    num, rec, st, _ = _batch_groups("simulate_batch", given_options(locals()), numerics,
+                                    recording, start, None, SIMULATE_TOLERANCES)
+    method, grid, grading = num.method, num.grid, num.grading
+    observables = check_observables(rec.observables)
+    max_steps = check_max_steps(num.max_steps)
+    n_frames, frame_interval = rec.n_frames, rec.frame_interval
+    bl, sl, nl, il = _broadcast(bundles, scenes, num.N, st.initial)
+    rl, al = _per_problem("rtol", num.rtol, len(bl)), _per_problem("atol", num.atol, len(bl))
+    levels = _levels(num.error_estimate, bl, sl, nl, rl, al, il, method, grid, grading)
+    halt = _halt(trackers)
     sims = [_check(i, _prepare, i, b, s, n, ini, n_frames, frame_interval, r, a, method,
                    grid, grading)
             for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
@@ -690,20 +788,20 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
     groups = _run([s.job for s in batched], max_steps, AS_SIMULATE, halt)
     for s in batched:
         s.result = _finish(s, observables)
+    alone = Recording(n_frames=n_frames, frame_interval=frame_interval, observables=observables)
     for s in sims:
         if s.fallback:
-            s.result = _one_at_a_time(s, observables, lambda s=s: simulate(
-                s.params, s.scene, N=s.N, rtol=s.job.rtol, atol=s.job.atol,
-                method=method if method != METHOD else "auto", n_frames=n_frames,
-                frame_interval=frame_interval, observables=observables, max_steps=max_steps,
-                initial=s.job.y0, grid=grid, grading=grading, trackers=list(stops)))
+            one = replace(num, N=s.N, rtol=s.job.rtol, atol=s.job.atol, error_estimate=False,
+                          method=method if method != METHOD else "auto")
+            s.result = _one_at_a_time(s, lambda s=s, one=one: run_scene(
+                s.params, s.scene, one, alone, Start(initial=s.job.y0), list(trackers)))
     out = BatchResult([s.result for s in sims], _groups(batched, groups, sims),
                       time.perf_counter() - wall0)
-    if error_estimate:
+    if num.error_estimate:
         done = [i for i in range(len(out)) if i not in out.failed]
         found = simulate_companions([(bl[i], sl[i], levels[i], rl[i], al[i]) for i in done],
                                     n_frames, frame_interval, max_steps, method, grid, grading,
-                                    stops)
+                                    trackers)
         for i, kw in zip(done, found):
             apply_estimate(out[i], **kw)
         out.wall_s = time.perf_counter() - wall0
@@ -725,15 +823,18 @@ def _levels(error_estimate, bl, sl, nl, rl, al, il, method, grid, grading):
             for i, (b, s, n, r, a, ini) in enumerate(zip(bl, sl, nl, rl, al, il))]
 
 
-def _halt(stops):
-    """_run's halt: the reason of the first requested stop, or None."""
-    if isinstance(stops, (str, bytes)) or not hasattr(stops, "__iter__"):
-        raise InputError("stops", f"stops must be a sequence of SignalStop, got {brief(stops)}")
-    stops = list(stops)
+def _halt(trackers):
+    """_run's halt: the reason of the first requested stop, or None (a batch's trackers
+    are SignalStop rules only: it has no observers and no per-step checks)."""
+    if isinstance(trackers, (str, bytes)) or not hasattr(trackers, "__iter__"):
+        raise InputError("trackers", f"trackers must be a sequence of SignalStop, got "
+                                     f"{brief(trackers)}")
+    stops = list(trackers)
     for tr in stops:
         if not isinstance(tr, SignalStop):
-            raise InputError("stops", f"stops must be SignalStop rules (counterbend.nonlinear."
-                                      f"SignalStop), got {brief(tr)}")
+            raise InputError("trackers", f"a batch's trackers must be SignalStop rules "
+                                         f"(counterbend.nonlinear.SignalStop; observers and "
+                                         f"other stop rules need simulate), got {brief(tr)}")
     if not stops:
         return None
     return lambda: next((tr.reason for tr in stops if tr.requested), None)
@@ -742,7 +843,8 @@ def _halt(stops):
 # --------------------------------------------------------------------------
 # error estimates: the coarse levels of many problems in one batch call
 # --------------------------------------------------------------------------
-def companion_runs(levels, rtol, atol):
+def companion_runs(levels: Sequence[int], rtol: float,
+                   atol: float) -> list[tuple[int, float, float, bool]]:
     """[(N, rtol, atol, tighter)]: an error estimate's coarse levels, and the coarsest
     once more at tenfold tighter tolerances (not when rtol is the smallest allowed)."""
     tight = tighter_tolerances(rtol, atol)
@@ -788,8 +890,11 @@ def _quietly(fn, *args, **kw):
         return fn(*args, **kw)
 
 
-def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
-                        method=METHOD, grid="auto", grading=None, stops=()):
+def simulate_companions(problems: Sequence[CompanionProblem], n_frames: Optional[int],
+                        frame_interval: Optional[float], max_steps: int = 2_000_000,
+                        method: str = METHOD, grid: str = "auto",
+                        grading: Optional[float] = None,
+                        trackers: Sequence[SignalStop] = ()) -> list[dict[str, Any]]:
     """The coarse runs of ``error_estimate`` for simulate: ``problems`` are (params,
     scene, levels, rtol, atol); every problem's levels (and tighter run) go into one
     :func:`simulate_batch` call (one per recording: a relaxation records its frames'
@@ -800,7 +905,7 @@ def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
     plan = _plan(problems)
     results = [None] * len(plan)
     method = METHOD if method in ("auto", METHOD) else method
-    by_recording = {}
+    by_recording: dict[tuple[str, ...], list[int]] = {}
     for j, (k, *_) in enumerate(plan):
         # what the scene's error observables are computed from (a relaxation's decay
         # rate: the energies of its frames); nothing: two frames
@@ -808,25 +913,27 @@ def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
         by_recording.setdefault(frames, []).append(j)
     for frames, js in by_recording.items():
         rec = dict(n_frames=n_frames, frame_interval=frame_interval,
-                   observables=frames) if frames else dict(n_frames=2)
+                   observables=frames) if frames else dict(n_frames=2, observables=())
         out = _quietly(simulate_batch, [problems[plan[j][0]][0] for j in js],
                        [problems[plan[j][0]][1] for j in js], N=[plan[j][1] for j in js],
                        rtol=[plan[j][2] for j in js], atol=[plan[j][3] for j in js],
                        max_steps=max_steps, method=method, grid=grid, grading=grading,
-                       stops=stops, **rec)
+                       trackers=trackers, **rec)
         for j, res in zip(js, out):
             results[j] = res
     wall = (time.perf_counter() - wall0) / max(len(problems), 1)
     return _gathered(plan, results, len(problems), wall)
 
 
-def periodic_companions(problems, maxiter=50, solver="anderson", method=METHOD, grid="auto",
-                        grading=None):
+def periodic_companions(problems: Sequence[PeriodicCompanionProblem], maxiter: int = 50,
+                        solver: str = "anderson", method: str = METHOD, grid: str = "auto",
+                        grading: Optional[float] = None, trackers: Sequence[SignalStop] = ()
+                        ) -> list[tuple[dict[str, Any], bool]]:
     """The coarse runs of ``error_estimate`` for find_periodic: ``problems`` are (params,
     scene, levels, rtol, atol, tol, warmup); every problem's levels (and the coarsest at
     rtol, atol and tol ten times smaller), each from the scene's own initial state, in
-    one :func:`find_periodic_batch` call. Returns per problem (apply_estimate's keywords,
-    whether every coarse orbit converged)."""
+    one :func:`find_periodic_batch` call (``trackers``: its SignalStops). Returns per
+    problem (apply_estimate's keywords, whether every coarse orbit converged)."""
     wall0 = time.perf_counter()
     plan = _plan(problems)
     tol = [problems[k][5] / (10.0 if tighter else 1.0) for k, _, _, _, tighter in plan]
@@ -834,14 +941,15 @@ def periodic_companions(problems, maxiter=50, solver="anderson", method=METHOD, 
                    [problems[k][1] for k, *_ in plan], N=[p[1] for p in plan],
                    rtol=[p[2] for p in plan], atol=[p[3] for p in plan], tol=tol,
                    maxiter=maxiter, warmup=[problems[k][6] for k, *_ in plan], solver=solver,
-                   n_frames=2, method=METHOD if method in ("auto", METHOD) else method,
-                   grid=grid, grading=grading)
+                   n_frames=2, observables=(),
+                   method=METHOD if method in ("auto", METHOD) else method, grid=grid,
+                   grading=grading, trackers=trackers)
     wall = (time.perf_counter() - wall0) / max(len(problems), 1)
     found = _gathered(plan, list(out), len(problems), wall)
     converged = [True] * len(problems)
     for (k, *_), inf in zip(plan, out.info):
         if inf is not None:                  # a failed level: the estimate says so
-            converged[k] = converged[k] and bool(inf["converged"])
+            converged[k] = converged[k] and bool(inf.converged)
     return list(zip(found, converged))
 
 
@@ -936,15 +1044,37 @@ class _Lockstep:
         return out
 
 
-def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, maxiter=50,
-                        initial=None, n_frames=101, warmup=None, solver="anderson",
-                        observables=(), method=METHOD, grid="auto", grading=None,
-                        error_estimate=False) -> BatchResult:
+@keyword_only(("bundles", "scenes"), _PERIODIC_ORDER)
+def find_periodic_batch(bundles: Union[BundleParameters, Sequence[BundleParameters]],
+                        scenes: Union[Scene, Sequence[Scene]], *,
+                        N: Union[int, Sequence[int]] = default(Numerics.N),
+                        rtol: Union[float, Sequence[float]] = default(PERIODIC_TOLERANCES[0]),
+                        atol: Union[float, Sequence[float]] = default(PERIODIC_TOLERANCES[1]),
+                        method: str = default(Numerics.method),
+                        max_steps: int = default(Numerics.max_steps),
+                        grid: str = default(Numerics.grid),
+                        grading: Optional[float] = default(Numerics.grading),
+                        error_estimate: bool = default(Numerics.error_estimate),
+                        tol: Union[float, Sequence[float]] = default(Shooting.tol),
+                        maxiter: int = default(Shooting.maxiter),
+                        warmup: Union[Optional[int], Sequence[Optional[int]]] =
+                        default(Shooting.warmup),
+                        solver: str = default(Shooting.solver),
+                        n_frames: Optional[int] = default(Recording.n_frames),
+                        frame_interval: Optional[float] = default(Recording.frame_interval),
+                        observables: Sequence[str] = default(Recording.observables),
+                        initial: Optional[Sequence[Optional[ArrayLike]]] = default(None),
+                        numerics: Optional[Numerics] = None,
+                        recording: Optional[Recording] = None, start: Optional[Start] = None,
+                        shooting: Optional[Shooting] = None,
+                        trackers: Sequence[SignalStop] = ()) -> BatchResult:
     """:func:`~counterbend.nonlinear.find_periodic` for many problems in one call.
 
     Every problem is shot exactly as find_periodic would; each round, the one-beat maps
     all problems ask for are integrated together (one compiled call per structure and
-    tolerances).
+    tolerances).  The options, their names, groups and defaults are find_periodic's;
+    ``N``, ``rtol``, ``atol``, ``tol``, ``warmup`` and ``initial`` may also be given
+    once per problem.
 
     Parameters
     ----------
@@ -952,42 +1082,56 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         As :func:`simulate_batch`'s; the scenes are driven.
     N, rtol, atol, tol, warmup : one value or one per problem
         As find_periodic's (defaults 80, 1e-9, 1e-11, 1e-7, None).
-    maxiter, solver, n_frames :
-        As find_periodic's, for every problem.
-    initial, observables, method, grid, grading :
+    maxiter, solver, max_steps, grid, grading :
+        As find_periodic's, for every problem (``max_steps``: of the recorded beat).
+    n_frames, frame_interval, observables :
+        The recorded beat's, as find_periodic's (default 101 frames, every observable).
+    method : str, default "auto"
         As :func:`simulate_batch`'s.
     error_estimate : bool, default False
         Every problem with error bars; the coarse levels of all problems are shot
-        afterwards as one more batch (``info[i]["error_estimate"]``).
+        afterwards as one more batch (``info[i].error_estimate``).
+    initial : None or one state (or None) per problem
+        Starts of the shooting (rad); None: each scene's own.
+    numerics, recording, start, shooting : option groups, optional
+        The options above, grouped (as :func:`simulate_batch`'s).
+    trackers : sequence of SignalStop, optional
+        Once one is requested, the problems whose shooting is not finished get status
+        "failed: <its reason>".
 
     Returns
     -------
     BatchResult
         The one-beat result from each periodic state, with ``info`` (find_periodic's
-        info dict per problem). A problem whose integration fails gets status
-        "failed: ..." and info None; one that does not converge keeps ``converged``
-        False.
+        :class:`~counterbend.nonlinear.PeriodicInfo` per problem). A problem whose
+        integration fails gets status "failed: ..." and info None; one that does not
+        converge keeps ``converged`` False.
 
     Examples
     --------
     >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic_batch
     >>> bundles = [BundleParameters(mu=100, gamma=0, Sp=sp) for sp in (2, 4, 8)]
     >>> out = find_periodic_batch(bundles, Actuation(amplitude=0.4362, start="linear"), N=40)
-    >>> [info["converged"] for info in out.info]
+    >>> [info.converged for info in out.info]
     [True, True, True]
     """
     wall0 = time.perf_counter()
-    observables = check_observables(observables)
-    if not isinstance(solver, str) or solver not in ("anderson", "newton_krylov"):
+    num, rec, st, sh = _batch_groups("find_periodic_batch", given_options(locals()), numerics,
+                                     recording, start, shooting, PERIODIC_TOLERANCES)
+    method, grid, grading, solver, maxiter = num.method, num.grid, num.grading, sh.solver, \
+        sh.maxiter
+    observables = check_observables(rec.observables)
+    max_steps = check_max_steps(num.max_steps)
+    if not isinstance(solver, str) or solver not in SOLVERS:
         raise InputError("solver", f"solver must be 'anderson' or 'newton_krylov', got "
                                    f"{brief(solver)}")
     if check_count("maxiter", maxiter, 1) > MAX_BEATS:
         raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got {maxiter}")
-    bl, sl, nl, il = _broadcast(bundles, scenes, N, initial)
+    bl, sl, nl, il = _broadcast(bundles, scenes, num.N, st.initial)
     B = len(bl)
-    tols, rl, al = (_per_problem(k, v, B) for k, v in (("tol", tol), ("rtol", rtol),
-                                                        ("atol", atol)))
-    warm = _per_problem("warmup", warmup, B)
+    tols, rl, al = (_per_problem(k, v, B) for k, v in (("tol", sh.tol), ("rtol", num.rtol),
+                                                        ("atol", num.atol)))
+    warm = _per_problem("warmup", sh.warmup, B)
     for i, (t, w) in enumerate(zip(tols, warm)):
         _check(i, check_real, "tol", t, 0.0, 1.0, low_open=True)
         _check(i, check_warmup, w)
@@ -998,18 +1142,19 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
                                        f"driven scene (Actuation, TransverseDrive), got "
                                        f"{type(s).__name__}")
     # a periodic orbit does not depend on its start: the coarse levels shoot from their own
-    levels = _levels(error_estimate, bl, sl, nl, rl, al, [None] * B, method, grid, grading)
-    sims = [_check(i, _prepare, i, b, replace(s, periods=1.0), n, ini, n_frames, None, r,
-                   a, method, grid, grading)
+    levels = _levels(num.error_estimate, bl, sl, nl, rl, al, [None] * B, method, grid, grading)
+    halt = _halt(trackers)
+    sims = [_check(i, _prepare, i, b, replace(s, periods=1.0), n, ini, rec.n_frames,
+                   rec.frame_interval, r, a, method, grid, grading)
             for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
     batched = [s for s in sims if not s.fallback]
-    info = [None] * len(sims)
+    info: list[Optional[PeriodicInfo]] = [None] * len(sims)
     shots = {}
     for k in range(0, len(batched), MAX_LOCKSTEP):
         part = batched[k:k + MAX_LOCKSTEP]
         t_shoot = time.perf_counter()
-        last = {}
-        out = _Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, last)).run(
+        last: dict = {}
+        out = _Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, last, halt)).run(
             {n: (lambda beat, s=s: shoot(beat, s.job.y0, tols[s.index], maxiter,
                                          warm[s.index], solver, s.job.rtol))
              for n, s in enumerate(part)})
@@ -1022,12 +1167,13 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         if isinstance(value, BaseException):
             if not isinstance(value, Exception):
                 raise value
-            s.result = _failed(s, RunStatus.FAILED.text(_reason(value)), per)
+            why = str(value) if isinstance(value, _Halted) else _reason(value)
+            s.result = _failed(s, RunStatus.FAILED.text(why), per)
             continue
         x, converged, count = value
         x = np.ascontiguousarray(x, dtype=float)
-        info[s.index] = dict(residual=None, converged=converged, map_evaluations=count,
-                             wall_s=per, solver=solver)
+        info[s.index] = PeriodicInfo(residual=math.nan, converged=converged,
+                                     map_evaluations=count, wall_s=per, solver=solver)
         final.append(s)
         # the shooting's last beat started from x: it is the final beat when it took the
         # steps simulate takes (one call, <= a chunk of steps), else integrate again
@@ -1037,49 +1183,59 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         else:
             s.job = replace(s.job, y0=x)
             again.append(s.job)
-    _run(again, 2_000_000, AS_SIMULATE)
+    _run(again, max_steps, AS_SIMULATE, halt)
     groups = _structures([s.job for s in final])
     for s in final:
         s.result = _finish(s, observables)
-        info[s.index]["residual"] = s.result.periodicity
+        found = info[s.index]
+        if found is not None and s.result.periodicity is not None:
+            found.residual = float(s.result.periodicity)
+    alone = Recording(n_frames=rec.n_frames, frame_interval=rec.frame_interval,
+                      observables=observables)
     for s in sims:
         if s.fallback:
-            def run(s=s):
-                res, inf = find_periodic(s.params, sl[s.index], N=s.N, rtol=s.job.rtol,
-                                         atol=s.job.atol,
-                                         method=method if method != METHOD else "auto",
-                                         tol=tols[s.index], maxiter=maxiter,
-                                         initial=il[s.index], n_frames=n_frames,
-                                         warmup=warm[s.index], solver=solver, grid=grid,
-                                         grading=grading)
-                info[s.index] = inf
+            def run(s: _Sim = s) -> SimulationResult:
+                i = s.index
+                one = replace(num, N=s.N, rtol=s.job.rtol, atol=s.job.atol, error_estimate=False,
+                              method=method if method != METHOD else "auto")
+                res, info[i] = run_periodic(
+                    s.params, sl[i], one, alone, Start(initial=il[i]),
+                    Shooting(tol=tols[i], maxiter=maxiter, warmup=warm[i], solver=solver),
+                    list(trackers))
                 return res
-            s.result = _one_at_a_time(s, observables, run)
+            s.result = _one_at_a_time(s, run)
     out = BatchResult([s.result for s in sims], _groups(final, groups, sims),
                       time.perf_counter() - wall0, info)
-    if error_estimate:
+    if num.error_estimate:
         done = [i for i in range(B) if i not in out.failed and info[i] is not None]
         found = periodic_companions([(bl[i], sl[i], levels[i], rl[i], al[i], tols[i], warm[i])
-                                     for i in done], maxiter, solver, method, grid, grading)
+                                     for i in done], maxiter, solver, method, grid, grading,
+                                    trackers)
         for i, (kw, converged) in zip(done, found):
-            info[i]["error_estimate"] = apply_estimate(out[i], **kw)
-            info[i]["converged"] = info[i]["converged"] and converged
-            info[i]["wall_s"] += kw["wall_s"]
+            inf = info[i]
+            assert inf is not None
+            inf.error_estimate = apply_estimate(out[i], **kw)
+            inf.converged = inf.converged and converged
+            inf.wall_s += kw["wall_s"]
         out.wall_s = time.perf_counter() - wall0
     return out
 
 
-def _beats(part, reqs, last):
+class _Halted(RuntimeError):
+    """A beat not integrated because a stop was requested (the message is its reason)."""
+
+
+def _beats(part, reqs, last, halt=None):
     """One beat (t = 0 .. 2 pi) from each requested state, as simulation.period_map
     (which asks for the state at 2 pi only; the states at the final beat's frame and
     analysis times come on the way, from the same steps); ``last[n]`` keeps the latest
-    (start bytes, job) of each problem."""
+    (start bytes, job) of each problem; ``halt`` as :func:`_run`'s."""
     jobs = {}
     for n, x in reqs.items():
         x = np.ascontiguousarray(x)
         jobs[n] = replace(part[n].job, y0=x, t0=0.0, t1=2.0 * math.pi, y=None)
         last[n] = (x.tobytes(), jobs[n])
-    _run(list(jobs.values()), 10_000_000)
-    return {n: (j.y[-1].copy() if j.success else
+    _run(list(jobs.values()), 10_000_000, halt=halt)
+    return {n: (j.y[-1].copy() if j.success else _Halted(j.message) if j.status == HALTED else
                 RuntimeError(f"{METHOD} integration failed: {j.message}"))
             for n, j in jobs.items()}

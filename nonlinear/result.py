@@ -3,6 +3,7 @@ registry's (:mod:`.fields`)."""
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
@@ -16,7 +17,7 @@ from .solvers import SolverStats
 from .units import (check_units, driven, input_units, inputs_in, physical_unit,
                     propulsive_force_dimensional, scale_of, scales, simulator_units)
 
-__all__ = ["DimensionalResult", "SceneOutput", "SimulationResult"]
+__all__ = ["DimensionalResult", "PeriodicInfo", "SceneOutput", "SimulationResult"]
 
 #: a scene's results by name: numbers, flags and arrays
 SceneOutput = dict[str, Union[float, bool, np.ndarray]]
@@ -413,3 +414,50 @@ class DimensionalResult(_FrameAttributes):
         if self.propulsive_force is not None and self.units is not None:
             parts.append(f"propulsive_force={self.propulsive_force:.4g} {u['force']}")
         return f"DimensionalResult({', '.join(parts)})"
+
+
+@dataclass
+class PeriodicInfo:
+    """How :func:`~counterbend.nonlinear.find_periodic` found a periodic orbit (the
+    second item it returns; ``BatchResult.info[i]`` of find_periodic_batch).
+
+    Attributes
+    ----------
+    residual : float
+        The returned beat's periodicity max |theta(2 pi) - theta(0)|, rad.
+    converged : bool
+        The shooting reached ``tol`` (with ``error_estimate``: the coarse levels' did too).
+    map_evaluations : int
+        One-beat maps integrated by the shooting (the warm-up beats included).
+    wall_s : float
+        Wall time of the shooting, s (with ``error_estimate``: and of the coarse levels;
+        a batch's: its shooting time per problem).
+    solver : str
+        The nonlinear solver, "anderson" or "newton_krylov".
+    error_estimate : ErrorEstimate or None
+        With ``error_estimate=True``: the estimate (also ``result.error_estimate``).
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import Actuation, BundleParameters, find_periodic
+    >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
+    ...                            Actuation(amplitude=0.4362, start="linear"), N=40)
+    >>> info.converged, info.residual < 1e-7
+    (True, True)
+    """
+
+    residual: float
+    converged: bool
+    map_evaluations: int
+    wall_s: float
+    solver: str
+    error_estimate: Optional[ErrorEstimate] = None
+
+    def __getitem__(self, key: str) -> Any:
+        """The former dict spelling ``info["converged"]`` (deprecated: ``info.converged``)."""
+        warnings.warn(f"info[{key!r}] is deprecated; use info.{key} (find_periodic returns a "
+                      "PeriodicInfo)", DeprecationWarning, stacklevel=2)
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None

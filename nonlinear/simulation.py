@@ -1,19 +1,27 @@
-"""The driver: simulate a scene, find the periodic state of a drive (``restart``, which
-continues a stored run, is :mod:`.restart`).
+"""The driver: one run of a scene, one periodic orbit of a drive.
 
-:func:`simulate` steps a stiff integrator (:mod:`.solvers`) over the scene's time span,
+:func:`run_scene` steps a stiff integrator (:mod:`.solvers`) over the scene's time span,
 samples output frames from its dense output, and hands them in blocks to observers
 (:mod:`.observers`: in-memory recorder, progress bar, HDF5 writer).  The loop knows
 nothing of files; a failed or interrupted run still finishes every observer, so what was
-written stays readable and is marked ``failed: <reason>``.
+written stays readable and is marked ``failed: <reason>``.  :func:`run_periodic` shoots
+for the periodic orbit of a drive and records one beat from it.
+
+These are the layer below the user API: ``counterbend.nonlinear.simulate`` and
+``find_periodic`` (:mod:`.estimate`, which adds the error estimate) and the batch
+functions (:mod:`.batch`) call them with the option groups of :mod:`.options` merged;
+``restart``, which continues a stored run, is :mod:`.restarting`.
 """
 from __future__ import annotations
 
 import math
 import os
 import time
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Optional
+
+from numpy.typing import ArrayLike
 
 import numpy as np
 
@@ -25,10 +33,11 @@ from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_k
 from .fields import record_block, selectable_observables
 from .grid import check_grid, grid_ratio, segment_grid
 from .h5md import H5MDWriter
-from .observers import (OBSERVABLES, FrameBlock, FrameRecorder, OutputError, ProgressBar,
-                        RunInfo, Tracker)
+from .model import Model
+from .observers import FrameBlock, FrameRecorder, OutputError, ProgressBar, RunInfo, Tracker
+from .options import BLOCK_SIZE, Numerics, Recording, Shooting, Start
 from .parameters import BundleParameters, brief
-from .result import SimulationResult
+from .result import PeriodicInfo, SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
 from .solvers import DEFAULT_METHOD, METHODS, SolverStats, StiffIntegrator, blas_limit
@@ -36,17 +45,17 @@ from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
 from .units import warn_parameters
 from .xdmf import XDMFWriter
 
-__all__ = ["BLOCK_SIZE", "InputError", "MAX_BEATS", "MAX_FRAMES", "N_MAX", "Numerics", "OutputFailed", "Recording",
-           "SimulationFailed", "Start", "build_model", "check_count", "check_error_estimate",
-           "check_inputs", "check_max_steps", "check_periodic_inputs", "check_warmup", "run_scene",
-           "simulate_options", "tighter_tolerances", "check_numerics", "check_observables",
-           "check_real",
-           "default_warmup", "find_periodic", "frame_schedule", "observe", "period_map",
-           "scene_grid", "shoot", "simulate"]
+__all__ = ["BLOCK_SIZE", "Companions", "InputError", "MAX_BEATS", "MAX_FRAMES", "N_MAX",
+           "Numerics", "OutputFailed", "Recording", "SOLVERS", "Shooting", "SimulationFailed",
+           "Start", "build_model", "check_count", "check_error_estimate", "check_inputs",
+           "check_max_steps", "check_numerics", "check_observables", "check_periodic_inputs",
+           "check_real", "check_warmup", "default_warmup", "frame_schedule", "initial_state",
+           "observe", "period_map", "run_periodic", "run_scene", "scene_grid", "shoot",
+           "tighter_tolerances"]
 
-#: frames handed to observers at a time (HDF5 appends in blocks: 64 frames 0.5 s,
-#: one at a time 25 s for the same 2000 frames of N = 500)
-BLOCK_SIZE = 64
+#: the nonlinear solvers of the shooting (:class:`.options.Shooting`)
+SOLVERS = ("anderson", "newton_krylov")
+
 #: ... or after this many seconds of wall time, whichever comes first (few, costly frames)
 FLUSH_SECONDS = 5.0
 #: largest frame schedule accepted
@@ -56,7 +65,7 @@ MAX_FRAMES = 10_000_000
 class SimulationFailed(RuntimeError):
     """The integrator failed or the run was interrupted; ``result`` holds the frames so far."""
 
-    def __init__(self, message, result=None):
+    def __init__(self, message: str, result: Optional[SimulationResult] = None) -> None:
         super().__init__(message)
         self.result = result
 
@@ -101,9 +110,13 @@ MAX_FRAME_VALUES = 5e7
 class InputError(ValueError):
     """Bad input to simulate(); ``key`` is the argument (or parameter) it names."""
 
-    def __init__(self, key, message):
+    def __init__(self, key: str, message: str) -> None:
         super().__init__(message)
         self.key = key
+
+
+#: run_scene's hook after the integration: ``companions(run, status) -> status``
+Companions = Callable[["_Run", str], str]
 
 
 def _real(key, value, low, high, low_open=False):
@@ -128,7 +141,9 @@ def _count(key, value, low):
     return int(value)
 
 
-def check_numerics(N, rtol, atol, method, grid="auto", grading=None):
+def check_numerics(N: int, rtol: Optional[float], atol: Optional[float], method: str,
+                   grid: str = "auto",
+                   grading: Optional[float] = None) -> None:
     """Range checks of the numerical knobs (messages name the argument and the range)."""
     try:
         check_grid(grid, grading)
@@ -149,8 +164,10 @@ def check_numerics(N, rtol, atol, method, grid="auto", grading=None):
     _real("atol", atol, 0.0, ATOL_MAX, low_open=True)
 
 
-def check_inputs(params, scene, N, n_frames, rtol=1e-6, atol=1e-8, method="auto",
-                  frame_interval=None, grid="auto", grading=None):
+def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optional[int],
+                 rtol: Optional[float] = 1e-6, atol: Optional[float] = 1e-8,
+                 method: str = "auto", frame_interval: Optional[float] = None, grid: str = "auto",
+                 grading: Optional[float] = None) -> None:
     if not isinstance(params, BundleParameters):
         raise InputError("params", f"params must be a BundleParameters, got {type(params).__name__}")
     if not isinstance(scene, Scene):
@@ -202,7 +219,8 @@ def check_inputs(params, scene, N, n_frames, rtol=1e-6, atol=1e-8, method="auto"
                               "ask for fewer frames")
 
 
-def scene_grid(scene, params, N, grid="auto", grading=None):
+def scene_grid(scene: Scene, params: BundleParameters, N: int, grid: str = "auto",
+               grading: Optional[float] = None) -> Optional[np.ndarray]:
     """The segment lengths (None: uniform) of a scene's run: the grid choice at the
     bundle's mu, refined at the scene's interior layer points."""
     points = getattr(scene, "layer_points", lambda: ())()
@@ -210,7 +228,7 @@ def scene_grid(scene, params, N, grid="auto", grading=None):
 
 
 def build_model(params: BundleParameters, scene: Scene, N: int, grid: str = "auto",
-                grading=None):
+                grading: Optional[float] = None) -> Model:
     """The model a scene defines for these parameters, on the segment grid ``grid``
     (:mod:`.grid`)."""
     return scene_model(scene, params, N, scene_grid(scene, params, N, grid, grading))
@@ -233,6 +251,8 @@ def frame_schedule(t_span: tuple, n_frames: Optional[int] = None,
         tol = 1e-9 * frame_interval
         times = times[times < t1 - tol]        # the end time is added exactly below
         return np.append(times, t1)
+    if n_frames is None:
+        raise ValueError("give n_frames or frame_interval")
     if n_frames > MAX_FRAMES:
         raise ValueError(f"n_frames must be at most {MAX_FRAMES:g}, got {n_frames}")
     return np.linspace(t0, t1, int(n_frames))
@@ -242,15 +262,16 @@ class DenseSample:
     """States at arbitrary times inside the analysis window, from the kept dense outputs;
     ``y_end`` is the state at ``t_end`` (where the run ended or stopped)."""
 
-    def __init__(self, t_start, t_end, stopped):
+    def __init__(self, t_start: float, t_end: float, stopped: bool) -> None:
         self.t_start, self.t_end, self.stopped = t_start, t_end, stopped
-        self.y_end = None
-        self.pieces = []              # (t_old, t_new, dense) in time order
+        self.y_end: Optional[np.ndarray] = None
+        # (t_old, t_new, dense) in time order
+        self.pieces: list[tuple[float, float, Callable[[ArrayLike], np.ndarray]]] = []
 
-    def add(self, t_old, t_new, dense):
+    def add(self, t_old: float, t_new: float, dense: Callable[[ArrayLike], np.ndarray]) -> None:
         self.pieces.append((t_old, t_new, dense))
 
-    def __call__(self, times):
+    def __call__(self, times: ArrayLike) -> np.ndarray:
         times = np.atleast_1d(np.asarray(times, float))
         ends = np.array([p[1] for p in self.pieces])
         idx = np.minimum(np.searchsorted(ends, times), len(self.pieces) - 1)
@@ -264,7 +285,8 @@ class DenseSample:
 # ---------------------------------------------------------------------------
 # frames
 # ---------------------------------------------------------------------------
-def observe(model, t: float, y: np.ndarray, observables) -> dict[str, np.ndarray]:
+def observe(model: Model, t: float, y: np.ndarray,
+            observables: Sequence[str]) -> dict[str, np.ndarray]:
     """Per-frame quantities of one state (theta and the requested observables): a block
     of one frame (:func:`.fields.record_block`)."""
     return {k: v[0] for k, v in record_block(model, np.array([t], float),
@@ -318,7 +340,7 @@ def _check_observables(observables, scene=None):
 check_real, check_count, check_observables = _real, _count, _check_observables
 
 
-def check_max_steps(max_steps):
+def check_max_steps(max_steps: int) -> int:
     """An integer in [1, 1e12] (the compiled loop counts steps in 64 bits)."""
     if _count("max_steps", max_steps, 1) > MAX_STEPS_LIMIT:
         raise InputError("max_steps", f"max_steps must be an integer in [1, {MAX_STEPS_LIMIT:g}], "
@@ -326,184 +348,31 @@ def check_max_steps(max_steps):
     return int(max_steps)
 
 
-@dataclass(frozen=True)
-class Numerics:
-    """How to integrate: N segments, tolerances, integrator, step budget, and the
-    segment grid (``grid`` "auto", "uniform" or "graded" with density ratio
-    ``grading``; :mod:`.grid`); with ``error_estimate`` the run is repeated at N/2 and
-    N/4 (and the coarsest once more at tenfold tighter tolerances) and its scalar
-    results are Richardson-extrapolated, each with its estimated error
-    (:mod:`.errorbars`)."""
-
-    N: int = 80
-    rtol: float = 1e-6
-    atol: float = 1e-8
-    method: str = DEFAULT_METHOD
-    max_steps: int = 2_000_000
-    grid: str = "auto"
-    grading: Optional[float] = None
-    error_estimate: bool = False
+def initial_state(initial: ArrayLike, size: int, N: int) -> np.ndarray:
+    """A given start state as ``size`` finite floats (ValueError naming ``initial``)."""
+    try:
+        y0 = np.asarray(initial, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        y0 = np.empty(0)
+    if y0.shape != (size,) or not np.all(np.isfinite(y0)):
+        what = "angles" if size == N else "state values (angles, head)"
+        raise InputError("initial", f"initial must be {size} finite {what}")
+    return y0
 
 
-@dataclass(frozen=True)
-class Recording:
-    """What to record: the frame schedule (``n_frames`` uniform frames or one every
-    ``frame_interval``), the per-frame ``observables``, an HDF5 ``file`` (``overwrite``
-    it if it exists), a ``progress`` bar, frames per block handed to observers."""
-
-    n_frames: Optional[int] = 101
-    frame_interval: Optional[float] = None
-    observables: tuple = OBSERVABLES
-    file: Optional[str] = None
-    overwrite: bool = False
-    progress: bool = False
-    block_size: int = BLOCK_SIZE
-
-
-@dataclass(frozen=True)
-class Start:
-    """Where to start: ``initial`` state (None: the scene's), ``t_start`` (None: the
-    scene's start); a continuation also names the file it continues (``restart_of``)
-    and the index of its first frame in the full schedule (``first_frame``)."""
-
-    initial: Optional[np.ndarray] = None
-    t_start: Optional[float] = None
-    restart_of: Optional[str] = None
-    first_frame: int = 0
-
-
-class _Unset:
-    """Default of simulate's positional options: not given (None is a value, and wrong)."""
-
-    def __repr__(self):
-        return "<from the option group>"
-
-
-_UNSET = _Unset()
-
-#: simulate's keyword arguments by option group (``output`` is Recording.file)
-_GROUPS = {Numerics: ("N", "rtol", "atol", "method", "max_steps", "grid", "grading",
-                      "error_estimate"),
-           Recording: ("n_frames", "frame_interval", "observables", "output", "overwrite",
-                       "progress", "block_size"),
-           Start: ("initial", "t_start", "restart_of", "first_frame")}
-
-
-def _grouped(numerics, recording, start, flat):
-    """The three option groups, with the flat keyword arguments applied on top."""
-    groups = {Numerics: numerics or Numerics(), Recording: recording or Recording(),
-              Start: start or Start()}
-    for cls, names in _GROUPS.items():
-        kw = {("file" if n == "output" else n): flat.pop(n) for n in names if n in flat}
-        if kw:
-            groups[cls] = replace(groups[cls], **kw)
-    if flat:
-        raise TypeError(f"simulate() got unexpected keyword arguments {sorted(flat)}")
-    return groups[Numerics], groups[Recording], groups[Start]
-
-
-def simulate(params: BundleParameters, scene: Scene, N=_UNSET, rtol=_UNSET, atol=_UNSET,
-             method=_UNSET, n_frames=_UNSET, initial=_UNSET, *, numerics: Optional[Numerics] = None,
-             recording: Optional[Recording] = None, start: Optional[Start] = None,
-             trackers=(), **options) -> SimulationResult:
-    """Simulate ``scene`` for the bundle ``params``: its frames and its results.
-
-    Dimensionless throughout: lengths in units of L, forces in E/L^2, energies in E/L,
-    angles in rad; time in the scene's unit (1/omega for driven scenes, zeta_perp L^4/E
-    otherwise).
-
-    Parameters
-    ----------
-    params : BundleParameters
-        The bundle: ``mu`` (sliding resistance), ``gamma`` (basal compliance), ``Sp``
-        (sperm number; driven scenes only), ``drag_ratio``.
-    scene : Scene
-        What to run and for how long: ``Actuation``, ``Relaxation``, ``Probe``,
-        ``TransverseDrive``, ``Swimmer`` (or a scene of your own).
-    N : int, default 80
-        Number of segments, in [2, 20000] ([2, 2000] for the dense scipy methods).
-    rtol, atol : float, default 1e-6 and 1e-8
-        Tolerances of the stiff integrator: the accuracy knob (there is no time step).
-    method : str, default "auto"
-        "auto" (CompiledBDF for every model it covers, else ChainBDF), "CompiledBDF",
-        "ChainBDF" (the same steps, interpreted), or scipy's "LSODA", "BDF", "Radau".
-    n_frames : int, default 101
-        Frames recorded, uniformly over the run (or ``frame_interval=`` in time units).
-    initial : array of N angles, optional
-        The start (rad, at the segment midpoints); default: the scene's own.
-    numerics, recording, start : Numerics, Recording, Start, optional
-        The options above and below, grouped; a keyword argument overrides its group's
-        field.
-    trackers : sequence, optional
-        Observers and stop rules (``counterbend.nonlinear.stops``: ``StaticStop``,
-        ``MaxSteps``, ``SignalStop``).
-    **options
-        Any field of the groups: ``max_steps`` (default 2e6: a crawl fails rather than
-        runs forever), ``grid`` ("auto", "uniform", "graded") and ``grading``,
-        ``error_estimate`` (bool), ``frame_interval``, ``observables`` (a subset of
-        "positions", "sliding", "energies", "fluid"; theta is always recorded),
-        ``output`` (path of an H5MD trajectory file streamed during the run, with its
-        XDMF sidecar for ParaView), ``overwrite``, ``progress``, ``t_start``.
-
-    Returns
-    -------
-    SimulationResult
-        ``t`` (F,), ``theta`` (F, N), ``positions`` (F, N+1, 2), ``sliding`` (F, N) as
-        Delta/a, ``energy_*`` (F,), ``fluid_force`` (F, 2), ``status``, ``stats``; a
-        driven scene adds ``upsilon_x`` and the first harmonic of theta over the last
-        beat, every scene its ``scene_output``. With ``error_estimate=True`` the scene
-        also runs at N/2 and N/4 (one batch call, nothing written), the scalar results
-        are Richardson-extrapolated and ``estimated_error`` maps each to its error.
-
-    Raises
-    ------
-    ValueError
-        Bad input, before anything runs: one line naming the field and its range.
-    SimulationFailed
-        The integrator failed or the run was interrupted; ``.result`` holds the frames
-        so far, and a trajectory file written so far is kept and marked failed.
-
-    Notes
-    -----
-    This is ``counterbend.nonlinear.simulate``; the driver underneath,
-    ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses
-    ``error_estimate=True``.
-
-    Examples
-    --------
-    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate
-    >>> p = BundleParameters(mu=100, gamma=0, Sp=4)
-    >>> res = simulate(p, Actuation(amplitude=0.4362, periods=5, start="linear"), N=80)
-    >>> res.status, round(res.upsilon_x, 4)
-    ('complete', -0.5098)
-    >>> res = simulate(p, Actuation(periods=5, start="linear"), N=80, error_estimate=True)
-    >>> res.error_estimate.status, res.estimated_error["upsilon_x"] < 1e-4
-    ('asymptotic', True)
-    """
-    num, rec, st = simulate_options(N, rtol, atol, method, n_frames, initial, numerics=numerics,
-                                    recording=recording, start=start, **options)
-    if check_error_estimate(params, scene, num, st):
+def run_scene(params: BundleParameters, scene: Scene, num: Numerics, rec: Recording,
+              st: Start, trackers: Sequence[Tracker] = (),
+              companions: Optional[Companions] = None) -> SimulationResult:
+    """simulate's run from its option groups (merged, :mod:`.options`), one level: check,
+    integrate, then (unless that failed) ``companions(run, status) -> status``
+    (error_estimate: sets ``run.estimate``, the coarse runs for
+    :func:`.errorbars.apply_estimate`), then the analysis and every observer finished
+    (:meth:`_Run.finish`).  ``counterbend.nonlinear.simulate`` is this with the error
+    estimate as companions."""
+    if companions is None and num.error_estimate in (True,):      # np.True_ too
         raise InputError("error_estimate", "error_estimate=True is counterbend.nonlinear."
                                            "simulate's (the coarse levels run as a batch); "
-                                           "counterbend.nonlinear.simulation.simulate runs one "
-                                           "level")
-    return run_scene(params, scene, num, rec, st, trackers)
-
-
-def simulate_options(N=_UNSET, rtol=_UNSET, atol=_UNSET, method=_UNSET, n_frames=_UNSET,
-                     initial=_UNSET, *, numerics=None, recording=None, start=None, **options):
-    """simulate's arguments as its three option groups (Numerics, Recording, Start)."""
-    flat = dict(options, **{k: v for k, v in dict(N=N, rtol=rtol, atol=atol, method=method,
-                                                   n_frames=n_frames, initial=initial).items()
-                            if v is not _UNSET})
-    return _grouped(numerics, recording, start, flat)
-
-
-def run_scene(params, scene, num, rec, st, trackers=(), companions=None) -> SimulationResult:
-    """simulate's run from its option groups: integrate, then (unless that failed)
-    ``companions(run, status) -> status`` (error_estimate: sets ``run.estimate``, the
-    coarse runs for :func:`.errorbars.apply_estimate`), then the analysis and every
-    observer finished (:meth:`_Run.finish`)."""
+                                           "the driver's run_scene runs one level")
     run = _Run(params, scene, num, rec, st, trackers)
     status = run.integrate()
     if companions is not None and RunStatus.of(status) is not RunStatus.FAILED:
@@ -511,7 +380,8 @@ def run_scene(params, scene, num, rec, st, trackers=(), companions=None) -> Simu
     return run.finish(status)
 
 
-def check_error_estimate(params, scene, num, st=None):
+def check_error_estimate(params: BundleParameters, scene: Scene, num: Numerics,
+                         st: Optional[Start] = None) -> list[int]:
     """The coarse levels of ``num.error_estimate`` ([] without it), checked before
     anything runs (InputError naming ``error_estimate``); ``st``: the Start group."""
     st = st or Start()
@@ -551,7 +421,7 @@ def _valid_level(params, scene, n, num):
     return True
 
 
-def tighter_tolerances(rtol, atol):
+def tighter_tolerances(rtol: float, atol: float) -> Optional[tuple[float, float]]:
     """Tolerances ten times tighter (None if rtol is already the smallest allowed)."""
     if rtol <= RTOL_RANGE[0] * (1 + 1e-12):
         return None
@@ -565,9 +435,9 @@ class _Run:
         if rec.n_frames is None and rec.frame_interval is None:
             raise InputError("n_frames", "n_frames must be an integer >= 2 (or give "
                                          "frame_interval), got None")
-        if rec.file is not None and not isinstance(rec.file, (str, os.PathLike)):
+        if rec.output is not None and not isinstance(rec.output, (str, os.PathLike)):
             raise InputError("output", f"output must be a file name (str or os.PathLike), "
-                                       f"got {brief(rec.file)}")
+                                       f"got {brief(rec.output)}")
         check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
                       rec.frame_interval, num.grid, num.grading)
         self.observables = _check_observables(rec.observables, scene)
@@ -576,9 +446,8 @@ class _Run:
         self.params, self.scene, self.N = params, scene, int(num.N)
         if st.restart_of is None:
             # one ParameterWarning per boundary value, pointing at the caller of simulate
-            # (warn_parameters, _Run, run_scene, simulate, its caller)
-            warn_parameters(params, scene, self.N, stacklevel=5)
-        self.integ = StiffIntegrator(num.method, num.rtol, num.atol)
+            warn_parameters(params, scene, self.N)
+        self.integ = StiffIntegrator(num.method, *num.tolerances)
         self.grid = (num.grid, grid_ratio(num.grid, params.mu, num.grading))
         self.lengths = scene_grid(scene, params, self.N, num.grid, num.grading)
         self.model = scene_model(scene, params, self.N, self.lengths)
@@ -590,23 +459,16 @@ class _Run:
         if st.initial is None:
             self.y0 = scene_initial_state(scene, params, self.N, self.lengths)
         else:
-            try:
-                self.y0 = np.asarray(st.initial, dtype=float)
-            except (TypeError, ValueError, OverflowError):
-                self.y0 = np.empty(0)
-            size = self.model.state_size
-            if self.y0.shape != (size,) or not np.all(np.isfinite(self.y0)):
-                what = "angles" if size == self.N else "state values (angles, head)"
-                raise ValueError(f"initial must be {size} finite {what}")
+            self.y0 = initial_state(st.initial, self.model.state_size, self.N)
         if not (t0 <= self.t_start < self.t1):
             raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got {self.t_start!r}")
         self.skip = (int(np.searchsorted(self.times, self.t_start, side="right"))
                      if self.t_start > t0 else 0)
         trackers = list(trackers)
-        if rec.file is not None:
-            trackers.append(H5MDWriter(rec.file, append=st.restart_of is not None,
+        if rec.output is not None:
+            trackers.append(H5MDWriter(rec.output, append=st.restart_of is not None,
                                        overwrite=rec.overwrite))
-            trackers.append(XDMFWriter(rec.file, overwrite=rec.overwrite))
+            trackers.append(XDMFWriter(rec.output, overwrite=rec.overwrite))
         if rec.progress:
             trackers.append(ProgressBar())
         self.recorder = FrameRecorder()
@@ -770,9 +632,9 @@ def _stats(method, solver, steps, wall, status):
                        RunStatus.of(status) is not RunStatus.FAILED, status)
 
 
-def period_map(params: BundleParameters, scene: Scene, N: int, theta0, rtol: float = 1e-8,
-               atol: float = 1e-10, method: str = DEFAULT_METHOD, grid: str = "auto",
-               grading=None) -> np.ndarray:
+def period_map(params: BundleParameters, scene: Scene, N: int, theta0: ArrayLike,
+               rtol: float = 1e-8, atol: float = 1e-10, method: str = DEFAULT_METHOD,
+               grid: str = "auto", grading: Optional[float] = None) -> np.ndarray:
     """Integrate one beat of a periodic drive from t = 0: theta(2 pi; theta0)."""
     model = build_model(params, scene, N, grid, grading)
     integ = StiffIntegrator(method, rtol, atol)
@@ -780,140 +642,88 @@ def period_map(params: BundleParameters, scene: Scene, N: int, theta0, rtol: flo
     return sol.y[:, -1]
 
 
-def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: float = 1e-9,
-                  atol: float = 1e-11, method: str = DEFAULT_METHOD, tol: float = 1e-7,
-                  maxiter: int = 50, initial=None, n_frames: int = 101,
-                  warmup: Optional[int] = None, solver: str = "anderson",
-                  grid: str = "auto", grading=None,
-                  error_estimate: bool = False) -> tuple[SimulationResult, dict]:
-    """The periodic orbit of a driven scene, by shooting on the one-beat map P.
-
-    Solves P(theta0) - theta0 = 0 (max-norm residual <= ``tol``, rad) from the scene's
-    initial state (``start="linear"``, the linear periodic solution, is a good guess)
-    after ``warmup`` plain beats, and returns one recorded beat from the periodic state.
-
-    Parameters
-    ----------
-    params : BundleParameters
-        The bundle (``Sp`` required: the scene is driven).
-    scene : Actuation or TransverseDrive
-        The drive; its ``periods`` is ignored (one beat is 2 pi in units of 1/omega).
-    N : int, default 80
-        Number of segments.
-    rtol, atol : float, default 1e-9 and 1e-11
-        Integrator tolerances; they must sit below ``tol`` (at N ~ 1000, rtol below
-        ~1e-8 fails: the stiffness ~ (N/Sp)^4 amplifies round-off).
-    method : str, default "auto"
-        As :func:`simulate`'s.
-    tol : float, default 1e-7
-        Residual of the periodic orbit, rad.
-    maxiter : int, default 50
-        Evaluations of P allowed to the nonlinear solver.
-    initial : array of N angles, optional
-        Start of the shooting; default: the scene's initial state.
-    n_frames : int, default 101
-        Frames of the returned beat.
-    warmup : int, optional
-        Plain beats before shooting (default 0 from ``initial`` or ``start="linear"``,
-        2 from rest).
-    solver : {"anderson", "newton_krylov"}, default "anderson"
-        Anderson-accelerated fixed-point iteration (P is strongly contracting except
-        for the slowest modes: a few evaluations, no finite differences), or
-        Newton-Krylov with finite-difference products (more evaluations, sensitive to
-        integrator noise at large N).
-    grid, grading :
-        The segment grid, as :func:`simulate`'s.
-    error_estimate : bool, default False
-        Also find the periodic state at N/2 and N/4 and at N/4 with tenfold tighter
-        tolerances (one batch call); the scalar results are Richardson-extrapolated,
-        with ``result.estimated_error``.
-
-    Returns
-    -------
-    result : SimulationResult
-        One beat from the periodic state (``upsilon_x``, the first harmonic of theta,
-        ``periodicity``, the frames).
-    info : dict
-        ``residual`` (that beat's periodicity, rad), ``converged``,
-        ``map_evaluations``, ``wall_s``; with ``error_estimate`` also the
-        ``error_estimate`` and the coarse levels' ``converged``.
-
-    Notes
-    -----
-    This is ``counterbend.nonlinear.find_periodic``; the driver underneath,
-    ``counterbend.nonlinear.simulation.find_periodic``, finds one level and refuses
-    ``error_estimate=True``.
-
-    Examples
-    --------
-    >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic
-    >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
-    ...                            Actuation(amplitude=0.4362, start="linear"), N=80)
-    >>> info["converged"], info["residual"] < 1e-7, round(beat.upsilon_x, 4)
-    (True, True, -0.5098)
-    """
-    if check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
-                             warmup, solver, grid, grading, error_estimate):
+def run_periodic(params: BundleParameters, scene: Scene, num: Numerics, rec: Recording,
+                 st: Start, shooting: Shooting, trackers: Sequence[Tracker] = (),
+                 companions: Optional[Companions] = None
+                 ) -> tuple[SimulationResult, PeriodicInfo]:
+    """find_periodic's run from its option groups, one level (``counterbend.nonlinear.
+    find_periodic`` adds the error estimate): shoot on the one-beat map from
+    ``st.initial`` (None: the scene's initial state) after the warm-up beats, then record
+    one beat from the orbit found, through :func:`run_scene` (``rec``, ``trackers`` and
+    ``companions`` as there).  Bad input raises before anything runs
+    (:func:`check_periodic_inputs`)."""
+    if companions is None and num.error_estimate in (True,):      # np.True_ too
         raise InputError("error_estimate", "error_estimate=True is counterbend.nonlinear."
                                            "find_periodic's (the coarse levels run as a "
-                                           "batch); counterbend.nonlinear.simulation."
-                                           "find_periodic finds one level")
-    N = int(N)
-    lengths = scene_grid(scene, params, N, grid, grading)
-    x0 = (scene_initial_state(scene, params, N, lengths) if initial is None
-          else np.asarray(initial, float))
-    wall0 = time.perf_counter()
-    if warmup is None:
-        warmup = default_warmup(scene, initial)
+                                           "batch); the driver's run_periodic finds one level")
+    check_periodic_inputs(params, scene, replace(num, error_estimate=False), rec, st, shooting)
+    N = int(num.N)
+    lengths = scene_grid(scene, params, N, num.grid, num.grading)
     model = scene_model(scene, params, N, lengths)   # one model and integrator for every beat
-    integ = StiffIntegrator(method, rtol, atol)
+    x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
+          else initial_state(st.initial, model.state_size, N))
+    wall0 = time.perf_counter()
+    warmup = default_warmup(scene, st.initial) if shooting.warmup is None else shooting.warmup
+    integ = StiffIntegrator(num.method, *num.tolerances)
 
     def beat(x):
         sol, _ = integ.integrate(model, (0.0, 2.0 * math.pi), x, t_eval=[2.0 * math.pi])
         return sol.y[:, -1]
 
-    x, converged, count = shoot(beat, x0, tol, maxiter, warmup, solver, rtol)
+    x, converged, count = shoot(beat, x0, shooting.tol, shooting.maxiter, warmup,
+                                shooting.solver, num.tolerances[0])
     wall = time.perf_counter() - wall0
-    one = replace(scene, periods=1.0)
-    res = simulate(params, one, N=N, rtol=rtol, atol=atol, method=method,
-                   n_frames=n_frames, initial=x, grid=grid, grading=grading)
-    info = dict(residual=res.periodicity, converged=converged, map_evaluations=count,
-                wall_s=wall, solver=solver)
+    res = run_scene(params, replace(scene, periods=1.0), num, rec, Start(initial=x), trackers,
+                    companions)
+    residual = math.nan if res.periodicity is None else float(res.periodicity)
+    info = PeriodicInfo(residual=residual, converged=converged, map_evaluations=count,
+                        wall_s=wall, solver=shooting.solver)
     return res, info
 
 
-def check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
-                          warmup, solver, grid, grading, error_estimate=False):
-    """find_periodic's arguments checked before anything runs (ValueError / InputError
-    naming the argument); returns the coarse levels of ``error_estimate`` ([] without)."""
+def check_periodic_inputs(params: BundleParameters, scene: Scene, num: Numerics,
+                          rec: Recording, st: Start, shooting: Shooting) -> list[int]:
+    """find_periodic's options checked before anything runs (InputError naming the
+    field); returns the coarse levels of ``num.error_estimate`` ([] without)."""
     if not (isinstance(scene, Scene) and scene.periodic):
-        raise ValueError(f"find_periodic needs a periodically driven scene (Actuation, "
-                         f"TransverseDrive), got {type(scene).__name__}")
-    if not isinstance(solver, str) or solver not in ("anderson", "newton_krylov"):
-        raise ValueError(f"solver must be 'anderson' or 'newton_krylov', got {brief(solver)}")
-    check_inputs(params, scene, N, n_frames, rtol, atol, method, grid=grid, grading=grading)
-    _real("tol", tol, 0.0, 1.0, low_open=True)
-    if _count("maxiter", maxiter, 1) > MAX_BEATS:
-        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got {maxiter}")
-    check_warmup(warmup)
-    return check_error_estimate(params, scene, Numerics(N=N, rtol=rtol, atol=atol, method=method,
-                                                        grid=grid, grading=grading,
-                                                        error_estimate=error_estimate))
+        raise InputError("scene", f"find_periodic needs a periodically driven scene "
+                                  f"(Actuation, TransverseDrive), got {type(scene).__name__}")
+    if not isinstance(shooting.solver, str) or shooting.solver not in SOLVERS:
+        raise InputError("solver", f"solver must be 'anderson' or 'newton_krylov', got "
+                                   f"{brief(shooting.solver)}")
+    if rec.n_frames is None and rec.frame_interval is None:
+        raise InputError("n_frames", "n_frames must be an integer >= 2 (or give "
+                                     "frame_interval), got None")
+    check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
+                 rec.frame_interval, num.grid, num.grading)
+    _real("tol", shooting.tol, 0.0, 1.0, low_open=True)
+    if _count("maxiter", shooting.maxiter, 1) > MAX_BEATS:
+        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got "
+                                    f"{shooting.maxiter}")
+    check_warmup(shooting.warmup)
+    for key in ("t_start", "restart_of"):
+        if getattr(st, key) is not None:
+            raise InputError(key, f"find_periodic records one beat from t = 0 of the orbit it "
+                                  f"finds: {key} is simulate's, got {brief(getattr(st, key))}")
+    # a periodic orbit does not depend on its start: the coarse levels shoot from their own
+    return check_error_estimate(params, scene, num)
 
 
-def check_warmup(warmup):
+def check_warmup(warmup: Optional[int]) -> None:
     """None (the default) or an integer number of beats in [0, MAX_BEATS]."""
     if warmup is not None and _count("warmup", warmup, 0) > MAX_BEATS:
         raise InputError("warmup", f"warmup must be an integer in [0, {MAX_BEATS}] beats, got {warmup}")
 
 
-def default_warmup(scene, initial):
+def default_warmup(scene: Scene, initial: Optional[ArrayLike]) -> int:
     """find_periodic's plain beats before shooting: 0 from an explicit ``initial`` or
     start="linear", 2 from rest."""
     return 0 if (initial is not None or getattr(scene, "start", "rest") == "linear") else 2
 
 
-def shoot(beat, x0, tol, maxiter, warmup=0, solver="anderson", rtol=1e-9):
+def shoot(beat: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, tol: float, maxiter: int,
+          warmup: int = 0, solver: str = "anderson",
+          rtol: float = 1e-9) -> tuple[np.ndarray, bool, int]:
     """Fixed point of the one-beat map ``beat`` (x -> P(x)) from x0 after ``warmup``
     plain beats: F(x) = P(x) - x = 0 by scipy's ``anderson`` or ``newton_krylov`` (see
     :func:`find_periodic`; ``rtol`` sets newton_krylov's difference step). Returns

@@ -26,11 +26,14 @@ exponents ("N m2", "pN s um-2").
 from __future__ import annotations
 
 import math
+import os
+import sys
 import warnings
+from types import FrameType
 from typing import Any, Mapping, Optional, Sequence, Union
 
 __all__ = ["QUANTITIES", "ParameterWarning", "check_units", "driven", "factor", "input_units",
-           "inputs_in", "parameter_warnings", "physical_unit", "propulsive_force_dimensional",
+           "inputs_in", "outside_stacklevel", "parameter_warnings", "physical_unit", "propulsive_force_dimensional",
            "scale_of", "scales", "simulator_unit", "simulator_units", "unit_string",
            "warn_parameters", "write_unit_attributes"]
 
@@ -276,12 +279,32 @@ def parameter_warnings(params: Any, scene: Any = None, N: Optional[int] = None) 
     return out
 
 
+#: the package's folder, and the gallery inside it (scripts: a user's code)
+_PACKAGE = os.path.dirname(os.path.abspath(__file__)) + os.sep
+_GALLERY = os.path.join(_PACKAGE, "examples") + os.sep
+
+
+def outside_stacklevel() -> int:
+    """``warnings.warn``'s stacklevel, for a warning its caller issues, that names the
+    first frame outside counterbend.nonlinear: the user's call, however many package
+    frames (option merging, batch, driver) lie between."""
+    level, frame = 1, sys._getframe(1)        # type: int, Optional[FrameType]
+    while frame is not None:
+        name = os.path.abspath(frame.f_code.co_filename)
+        if not name.startswith(_PACKAGE) or name.startswith(_GALLERY):
+            break
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def warn_parameters(params: Any, scene: Any = None, N: Optional[int] = None,
-                    stacklevel: int = 3) -> list[str]:
-    """Issue a :class:`ParameterWarning` for each message of :func:`parameter_warnings`."""
+                    stacklevel: Optional[int] = None) -> list[str]:
+    """Issue a :class:`ParameterWarning` for each message of :func:`parameter_warnings`;
+    it points at ``stacklevel`` (None: the first caller outside the package)."""
     msgs = parameter_warnings(params, scene, N)
+    level = outside_stacklevel() if stacklevel is None and msgs else stacklevel or 1
     for m in msgs:
-        warnings.warn(m, ParameterWarning, stacklevel=stacklevel)
+        warnings.warn(m, ParameterWarning, stacklevel=level)
     return msgs
 
 

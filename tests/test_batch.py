@@ -47,8 +47,11 @@ def test_simulate_batch_equals_simulate_one_at_a_time():
     assert isinstance(out, BatchResult) and len(out) == len(BUNDLES)
     assert out.failed == [] and _by_N(out) == {16: [0, 1, 2, 3]}
     for p, r in zip(BUNDLES, out):
-        one = simulate(p, DRIVE, N=16, n_frames=9, method="CompiledBDF", observables=())
+        one = simulate(p, DRIVE, N=16, n_frames=9)        # the same defaults
         _same(r, one)
+        assert r.frames.keys() == one.frames.keys() and r.stats.method == one.stats.method
+        for k in one.frames:
+            np.testing.assert_allclose(r.frames[k], one.frames[k], rtol=0, atol=1e-12)
         assert r.upsilon_x is not None and math.isfinite(r.upsilon_x)
     ups = out.values("upsilon_x")
     assert ups.shape == (4,) and np.all(np.isfinite(ups))
@@ -119,10 +122,10 @@ def test_find_periodic_batch_equals_find_periodic(monkeypatch):
     assert out.failed == [] and len(out.info) == 4
     for p, r, info in zip(BUNDLES, out, out.info):
         one, ione = find_periodic(p, DRIVE, N=12, n_frames=9, tol=1e-7, method="CompiledBDF")
-        assert info["map_evaluations"] == ione["map_evaluations"]
-        assert info["converged"] == ione["converged"] is True
+        assert info.map_evaluations == ione.map_evaluations
+        assert info.converged == ione.converged is True
         np.testing.assert_allclose(one.theta, r.theta, atol=1e-12, rtol=0)
-        assert abs(info["residual"] - ione["residual"]) < 1e-12
+        assert abs(info.residual - ione.residual) < 1e-12
         _same(r, one)
 
 
@@ -133,10 +136,10 @@ def test_find_periodic_batch_from_rest_with_newton_krylov_and_unconverged():
     for p, r, info in zip(BUNDLES[:2], out, out.info):
         one, ione = find_periodic(p, rest, N=10, n_frames=3, solver="newton_krylov", tol=1e-6,
                                   method="CompiledBDF")
-        assert info["map_evaluations"] == ione["map_evaluations"]
+        assert info.map_evaluations == ione.map_evaluations
         np.testing.assert_allclose(one.theta, r.theta, atol=1e-12, rtol=0)
     few = find_periodic_batch(BUNDLES[:2], rest, N=10, n_frames=3, maxiter=1, tol=1e-12)
-    assert [i["converged"] for i in few.info] == [False, False]
+    assert [i.converged for i in few.info] == [False, False]
     assert few.failed == []                     # not converged is not failed (as find_periodic)
 
 

@@ -533,7 +533,7 @@ def test_find_periodic_with_compiled_bdf():
     a, ia = find_periodic(p, scene, N=24, method="ChainBDF", rtol=1e-8, atol=1e-10, tol=1e-8)
     b, ib = find_periodic(p, scene, N=24, method="CompiledBDF", rtol=1e-8, atol=1e-10,
                           tol=1e-8)
-    assert ib["converged"] and ib["residual"] < 1e-8
+    assert ib.converged and ib.residual < 1e-8
     np.testing.assert_allclose(b.harmonic_amplitude, a.harmonic_amplitude, rtol=1e-7)
 
 

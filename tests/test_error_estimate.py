@@ -162,7 +162,7 @@ def test_find_periodic_with_a_given_initial_state_estimates_from_each_levels_own
                        method="CompiledBDF")[0].theta[0]
     res, info = find_periodic(PAPER, Actuation(start="linear", periods=1), N=24,
                               method="CompiledBDF", initial=x0, error_estimate=True)
-    assert info["error_estimate"] is res.error_estimate and info["converged"]
+    assert info.error_estimate is res.error_estimate and info.converged
     assert res.error_estimate.levels == (12, 24)          # N/4 = 6 is below 8: two levels
     assert res.error_estimate.status.startswith("upsilon_x: two levels")
 
@@ -483,12 +483,11 @@ def _same_estimate(a, b):
     (TransverseDrive(amplitude=0.05, periods=1), 32),
 ])
 def test_simulate_coarse_levels_in_one_batch_are_the_loops_numbers(scene, N):
-    from counterbend.nonlinear import simulation
     from counterbend.nonlinear.errorbars import apply_estimate
     from counterbend.validation.bench_error_estimate import loop_simulate_companions
     p = BundleParameters(mu=100.0, gamma=0.5, Sp=4.0)
     res = simulate(p, scene, N=N, n_frames=5, error_estimate=True)
-    plain = simulation.simulate(p, scene, N=N, n_frames=5)
+    plain = simulate(p, scene, N=N, n_frames=5)
     ref = apply_estimate(plain, **loop_simulate_companions(p, scene, [N // 4, N // 2], 1e-6,
                                                            1e-8, n_frames=5))
     _same_estimate(res.error_estimate, ref)
@@ -496,24 +495,25 @@ def test_simulate_coarse_levels_in_one_batch_are_the_loops_numbers(scene, N):
 
 
 def test_find_periodic_coarse_levels_in_one_batch_are_the_loops_numbers():
-    from counterbend.nonlinear import simulation
     from counterbend.nonlinear.errorbars import apply_estimate
     from counterbend.validation.bench_error_estimate import loop_periodic_companions
     scene = Actuation(amplitude=0.4362, start="linear")
     res, info = find_periodic(PAPER, scene, N=40, error_estimate=True)
-    plain, _ = simulation.find_periodic(PAPER, scene, N=40)
+    plain, _ = find_periodic(PAPER, scene, N=40)
     kw, converged = loop_periodic_companions(PAPER, scene, [10, 20], 1e-9, 1e-11, 1e-7, 0)
-    _same_estimate(info["error_estimate"], apply_estimate(plain, **kw))
-    assert info["converged"] == converged
+    _same_estimate(info.error_estimate, apply_estimate(plain, **kw))
+    assert info.error_estimate is res.error_estimate
+    assert info.converged == converged
 
 
 def test_the_driver_alone_refuses_error_estimate():
     """counterbend.nonlinear.simulation runs one level; the error bars are the face's."""
-    from counterbend.nonlinear import simulation
+    from counterbend.nonlinear import Numerics, Recording, Shooting, Start, simulation
+    num = Numerics(N=32, rtol=1e-6, atol=1e-8, error_estimate=True)
     with pytest.raises(InputError, match="counterbend.nonlinear.simulate"):
-        simulation.simulate(PAPER, Actuation(periods=1), N=32, error_estimate=True)
+        simulation.run_scene(PAPER, Actuation(periods=1), num, Recording(), Start())
     with pytest.raises(InputError, match="counterbend.nonlinear.find_periodic"):
-        simulation.find_periodic(PAPER, Actuation(), N=32, error_estimate=True)
+        simulation.run_periodic(PAPER, Actuation(), num, Recording(), Start(), Shooting())
 
 
 def test_swimmer_estimate_against_its_converged_sequence():
@@ -540,7 +540,8 @@ def test_batches_with_error_bars_are_the_single_runs_with_error_bars():
     from counterbend.nonlinear import find_periodic_batch, simulate_batch
     bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4.0) for mu in (0.0, 100.0)]
     scene = Actuation(amplitude=0.3, periods=1, start="linear")
-    out = simulate_batch(bundles, scene, N=[32, 40], n_frames=3, error_estimate=True)
+    out = simulate_batch(bundles, scene, N=[32, 40], n_frames=3, observables=(),
+                         error_estimate=True)
     for b, n, res in zip(bundles, (32, 40), out):
         one = simulate(b, scene, N=n, n_frames=3, observables=(), error_estimate=True)
         _same_estimate(res.error_estimate, one.error_estimate)
@@ -548,24 +549,29 @@ def test_batches_with_error_bars_are_the_single_runs_with_error_bars():
     per = find_periodic_batch(bundles, scene, N=32, error_estimate=True)
     for b, res, inf in zip(bundles, per, per.info):
         one, info = find_periodic(b, scene, N=32, error_estimate=True)
-        _same_estimate(inf["error_estimate"], info["error_estimate"])
-        assert res.upsilon_x == one.upsilon_x and inf["converged"] == info["converged"]
+        _same_estimate(inf.error_estimate, info.error_estimate)
+        assert res.upsilon_x == one.upsilon_x and inf.converged == info.converged
 
 
 def test_batch_error_estimate_and_stops_inputs():
-    from counterbend.nonlinear import simulate_batch
+    from counterbend.nonlinear import find_periodic_batch, simulate_batch
     scene = Actuation(amplitude=0.3, periods=1, start="linear")
     with pytest.raises(InputError, match="error_estimate must be True or False"):
         simulate_batch(PAPER, scene, N=32, error_estimate="yes")
     with pytest.raises(InputError, match="problem 1: error_estimate needs N/2 >= 8"):
         simulate_batch(PAPER, scene, N=[32, 12], error_estimate=True)
-    with pytest.raises(InputError, match="stops must be SignalStop"):
-        simulate_batch(PAPER, scene, N=32, stops=[object()])
+    with pytest.raises(InputError, match="trackers must be SignalStop"):
+        simulate_batch(PAPER, scene, N=32, trackers=[object()])
     # a requested stop: the problems not integrated yet fail with its reason
     stop = SignalStop()
     stop.requested = True
-    out = simulate_batch(PAPER, scene, N=[16, 24], stops=[stop])
+    out = simulate_batch(PAPER, scene, N=[16, 24], trackers=[stop])
     assert out.status == ["failed: terminated (SIGTERM)"] * 2
+    with pytest.warns(DeprecationWarning, match=r"stops=\.\.\.\) is deprecated; use trackers="):
+        old = simulate_batch(PAPER, scene, N=[16, 24], stops=[stop])
+    assert old.status == out.status
+    per = find_periodic_batch(PAPER, scene, N=[16, 24], trackers=[stop])
+    assert per.status == ["failed: terminated (SIGTERM)"] * 2
 
 
 def test_cli_swimmer_with_error_bars_prints_and_stores_them(tmp_path, capsys):

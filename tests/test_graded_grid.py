@@ -14,7 +14,8 @@ from counterbend.nonlinear.cli import main
 from counterbend.nonlinear.h5md import load
 from counterbend.nonlinear.model import BundleModel
 from counterbend.nonlinear.scenefile import load_scene_text
-from counterbend.nonlinear.simulation import InputError, find_periodic
+from counterbend.nonlinear import find_periodic
+from counterbend.nonlinear.simulation import InputError
 from counterbend.nonlinear.terms import Bending, Sliding
 
 
@@ -130,7 +131,7 @@ def _periodic_errors(mu, gamma, Sp, N, grid, A=1e-3):
     res, info = find_periodic(p, Actuation(amplitude=A, start="linear"), N=N, rtol=1e-10,
                               atol=1e-10 * A, tol=1e-7 * A, n_frames=2, grid=grid,
                               method="ChainBDF")
-    assert info["converged"]
+    assert info.converged
     amp = np.abs(np.asarray(lin.amplitude_profile(res.s), float))
     ups = float(lin.propulsive_force())
     return abs(res.upsilon_x / ups - 1), float(np.max(np.abs(res.harmonic_amplitude - amp))) / A

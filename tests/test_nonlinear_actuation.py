@@ -53,7 +53,7 @@ def test_small_amplitude_matches_linear_theory_at_second_order(mu, gamma):
     errs = []
     for N in NS:
         res, info = periodic(mu, gamma, N)
-        assert info["converged"] and res.periodicity < 1e-7 * A
+        assert info.converged and res.periodicity < 1e-7 * A
         errs.append(errors(res, ref))
     errs = np.array(errs)
     # N = 80 (measured): amplitude error / max amplitude 1.9e-4 .. 2.3e-3 (worst
@@ -77,7 +77,7 @@ def test_periodic_from_rest_and_mirror_in_amplitude():
     assert np.isclose(a.upsilon_x, b.upsilon_x, rtol=1e-6)
     assert a.periodicity < 1e-3 * 0.2
     per, info = find_periodic(p, Actuation(amplitude=0.2, periods=1), N=30, tol=1e-10)
-    assert info["converged"] and per.periodicity < 1e-8
+    assert info.converged and per.periodicity < 1e-8
     assert np.isclose(per.upsilon_x, a.upsilon_x, rtol=1e-2)
     # fluid force sign convention: Upsilon_x > 0 means the mean x-force on
     # the bundle points to -x
@@ -90,7 +90,7 @@ def test_large_amplitude_propulsion_is_finite_and_ordered():
     p = BundleParameters(mu=0.0, gamma=0.0, Sp=SP)
     res, info = find_periodic(p, Actuation(amplitude=0.4362, periods=1), N=30, tol=1e-7)
     lin = LinearActuation(SP, 0.0, 0.0, 0.4362).upsilon_x()
-    assert info["converged"] and res.periodicity < 1e-6
+    assert info.converged and res.periodicity < 1e-6
     assert res.upsilon_x > 0 and abs(res.upsilon_x / lin - 1) < 0.05
 
 
@@ -122,7 +122,7 @@ def test_find_periodic_solvers_agree(solver):
     res, info = find_periodic(p, Actuation(amplitude=0.1, periods=1), N=20, tol=1e-8,
                               solver=solver)
     ref, _ = find_periodic(p, Actuation(amplitude=0.1, periods=1), N=20, tol=1e-8)
-    assert info["converged"] and info["solver"] == solver and res.periodicity < 1e-7
+    assert info.converged and info.solver == solver and res.periodicity < 1e-7
     assert np.allclose(res.theta[0], ref.theta[0], atol=1e-6)
     with pytest.raises(ValueError, match="solver must be"):
         find_periodic(p, Actuation(amplitude=0.1, periods=1), N=20, solver="picard")
@@ -140,10 +140,10 @@ def test_find_periodic_from_a_periodic_start_takes_one_beat_and_does_not_warn(so
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         res, info = find_periodic(p, sc, N=20, tol=1e-6, initial=ref.theta[0], solver=solver)
-    assert info["converged"] and info["map_evaluations"] == 1
+    assert info.converged and info.map_evaluations == 1
     assert np.array_equal(res.theta[0], ref.theta[0])
     _, cold = find_periodic(p, sc, N=20, tol=1e-8, solver=solver)
-    assert cold["map_evaluations"] >= 2
+    assert cold.map_evaluations >= 2
 
 
 @pytest.mark.parametrize("exact", [True, False])

@@ -220,7 +220,7 @@ def test_small_amplitude_matches_linear_theory_at_second_order(mu, gamma, base, 
     errs = []
     for N in NS:
         res, info = periodic(mu, gamma, base, N, A)
-        assert info["converged"] and res.periodicity < 1e-7 * A
+        assert info.converged and res.periodicity < 1e-7 * A
         errs.append(errors(res, lin))
     errs = np.array(errs)
     ups = max(abs(lin.upsilon_x() / A**2), 1.0)

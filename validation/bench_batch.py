@@ -90,7 +90,7 @@ def main(argv=None):
 
     runs = {
         "simulate": (
-            lambda: simulate_batch(bundles, scenes, N=N, n_frames=2),
+            lambda: simulate_batch(bundles, scenes, N=N, n_frames=2, observables=()),
             lambda: [simulate(p, s, N=N, n_frames=2, observables=(), method=METHOD)
                      for p, s in zip(bundles, scenes)]),
         "periodic": (

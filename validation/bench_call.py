@@ -139,7 +139,7 @@ def part_b(repeats):
 #: does not exist (the code moved on) is listed as absent, not an error
 PHASES = [
     ("simulate (the whole call)", "counterbend.nonlinear.simulation", "run_scene"),
-    ("validation: options", "counterbend.nonlinear.simulation", "simulate_options"),
+    ("validation: options", "counterbend.nonlinear.estimate", "option_groups"),
     ("validation: error_estimate check", "counterbend.nonlinear.estimate", "check_error_estimate"),
     ("validation: check_inputs", "counterbend.nonlinear.simulation", "check_inputs"),
     ("validation: observables", "counterbend.nonlinear.simulation", "_check_observables"),

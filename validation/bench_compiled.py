@@ -122,8 +122,8 @@ def main(argv=None):
                                           N=N, rtol=rtol_p, atol=rtol_p * AMPLITUDE,
                                           tol=2e-6 * AMPLITUDE, method=REFERENCE, n_frames=2)
                 per_walls.append(clock() - t0)
-                shoot.append(info["wall_s"])
-            wall_per, info["wall_s"] = float(np.median(per_walls)), float(np.median(shoot))
+                shoot.append(info.wall_s)
+            wall_per, wall_shoot = float(np.median(per_walls)), float(np.median(shoot))
             walls = {m: [] for m in methods}
             err, stats = {}, {}
             ref = tip_reference_amplitude(mu, 0.0, N)
@@ -150,10 +150,10 @@ def main(argv=None):
             print(f"{mu:5g} {N:5d} {err[REFERENCE]:9.2e}{'' if same else '*'}"
                   + " ".join(f"{med[m]:18.5f}" for m in methods) + " "
                   + " ".join(f"{med[m] / med[REFERENCE]:16.1f}" for m in others)
-                  + f" {wall_per:10.4f} {info['wall_s']:10.4f} {st.steps:5d} {st.nfev:5d} "
+                  + f" {wall_per:10.4f} {wall_shoot:10.4f} {st.steps:5d} {st.nfev:5d} "
                   f"{st.nlu:4d}", flush=True)
             records.append(dict(mu=mu, N=N, error=err[REFERENCE], errors=err, s_per_beat=med,
-                                s_periodic=wall_per, s_shooting=info["wall_s"], steps=st.steps,
+                                s_periodic=wall_per, s_shooting=wall_shoot, steps=st.steps,
                                 nfev=st.nfev, nlu=st.nlu, exponent=None))
         if len(rows) > 1:
             slope = np.polyfit(np.log([r[0] for r in rows]), np.log([r[1] for r in rows]), 1)[0]

@@ -31,8 +31,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from counterbend.nonlinear import Actuation, BundleParameters, find_periodic, simulate
-from counterbend.nonlinear import simulation
+from counterbend.nonlinear import (Actuation, BundleParameters, Numerics, Recording,
+                                   SimulationFailed, find_periodic, simulate)
 from counterbend.nonlinear.batch import companion_runs, periodic_companions, simulate_companions
 from counterbend.nonlinear.stops import RunStatus
 from counterbend.nonlinear.units import ParameterWarning
@@ -65,21 +65,20 @@ def loop_simulate_companions(params, scene, levels, rtol, atol, n_frames=101,
                              frame_interval=None, numerics=None):
     """The companions of simulate's error estimate as the Python loop of single runs
     (the reference of :func:`~counterbend.nonlinear.batch.simulate_companions`)."""
-    num = numerics or simulation.Numerics()
+    num = numerics or Numerics()
     frames = tuple(scene.error_frame_observables)     # a relaxation's: its energies
-    rec = simulation.Recording(n_frames=n_frames if frames else 2,
-                               frame_interval=frame_interval if frames else None,
-                               observables=frames)
+    rec = Recording(n_frames=n_frames if frames else 2,
+                    frame_interval=frame_interval if frames else None, observables=frames)
     wall0 = time.perf_counter()
     runs, results = companion_runs(levels, rtol, atol), []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ParameterWarning)
         for n, r, a, _ in runs:
             try:
-                results.append(simulation.simulate(
+                results.append(simulate(
                     params, scene, numerics=replace(num, N=n, rtol=r, atol=a,
                                                     error_estimate=False), recording=rec))
-            except simulation.SimulationFailed as exc:
+            except SimulationFailed as exc:
                 results.append(exc.result)
     return _gather(runs, results, time.perf_counter() - wall0)
 
@@ -93,11 +92,10 @@ def loop_periodic_companions(params, scene, levels, rtol, atol, tol, warmup, max
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ParameterWarning)
         for n, r, a, tighter in runs:
-            res, inf = simulation.find_periodic(params, scene, N=n, rtol=r, atol=a,
-                                                tol=tol / 10.0 if tighter else tol,
-                                                maxiter=maxiter, n_frames=2, warmup=warmup,
-                                                solver=solver, method=method)
-            converged = converged and inf["converged"]
+            res, inf = find_periodic(params, scene, N=n, rtol=r, atol=a,
+                                     tol=tol / 10.0 if tighter else tol, maxiter=maxiter,
+                                     n_frames=2, warmup=warmup, solver=solver, method=method)
+            converged = converged and inf.converged
             results.append(res)
     return _gather(runs, results, time.perf_counter() - wall0), converged
 
@@ -148,15 +146,14 @@ def main(argv=None):
                       args.repeats))
     whole_s = lambda: simulate(PAPER, beat, N=N, n_frames=2, observables=(),  # noqa: E731
                                error_estimate=True)
-    plain_s = lambda: simulation.simulate(PAPER, beat, N=N, n_frames=2,  # noqa: E731
-                                          observables=())
+    plain_s = lambda: simulate(PAPER, beat, N=N, n_frames=2, observables=())  # noqa: E731
     tw, tp = _median_pair(whole_s, plain_s, args.repeats)
     print(f"{'simulate(error_estimate=True) whole call':58s} {1e3 * tw:8.2f} ms   "
           f"(plain run at N {1e3 * tp:.2f} ms: the estimate costs {tw / tp:.2f}x)")
     whole = [("simulate, one beat", tw, tp)]
     whole_p = lambda: find_periodic(PAPER, beat, N=N, n_frames=2,  # noqa: E731
                                     error_estimate=True)
-    plain_p = lambda: simulation.find_periodic(PAPER, beat, N=N, n_frames=2)  # noqa: E731
+    plain_p = lambda: find_periodic(PAPER, beat, N=N, n_frames=2)  # noqa: E731
     tw, tp = _median_pair(whole_p, plain_p, args.repeats)
     print(f"{'find_periodic(error_estimate=True) whole call':58s} {1e3 * tw:8.2f} ms   "
           f"(plain at N {1e3 * tp:.2f} ms: the estimate costs {tw / tp:.2f}x)")

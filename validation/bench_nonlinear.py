@@ -67,8 +67,8 @@ def run_case(mu, gamma, N, method, rtol, repeats, clock="wall"):
     return dict(N=N, mu=mu, gamma=gamma, Sp=SP, amplitude=AMPLITUDE, method=res.stats.method,
                 method_requested=method,
                 rtol=rtol, wall_s_per_beat=float(np.median(walls)),
-                wall_s_periodic=wall_periodic, periodic_residual=info["residual"],
-                map_evaluations=info["map_evaluations"],
+                wall_s_periodic=wall_periodic, periodic_residual=info.residual,
+                map_evaluations=info.map_evaluations,
                 rel_error=abs(res.harmonic_amplitude[-1] / ref - 1.0),
                 upsilon_x=res.upsilon_x, nfev=res.stats.nfev, njev=res.stats.njev,
                 nlu=res.stats.nlu, steps=res.stats.steps)

@@ -138,7 +138,7 @@ def reference(Sp, mu, gamma, amplitude=A_PAPER, N=REF_N, method="CompiledBDF", r
                               Actuation(amplitude=amplitude, start="linear", periods=1), N=N,
                               rtol=rtol, atol=atol, tol=1e-10, method=method,
                               error_estimate=True)
-    return _twice(info["error_estimate"])
+    return _twice(info.error_estimate)
 
 
 def linear_reference(Sp, mu, gamma, amplitude):
@@ -169,9 +169,9 @@ def compare(Sp, mu, gamma, ref, N=80, amplitude=A_PAPER, rtol=1e-9, atol=1e-11, 
                               Actuation(amplitude=amplitude, start="linear", periods=1), N=N,
                               rtol=rtol, atol=atol, tol=tol, method=method, error_estimate=True)
     wall = time.perf_counter() - t0
-    return _rows(info["error_estimate"], ref, NAMES,
+    return _rows(info.error_estimate, ref, NAMES,
                  dict(Sp=Sp, mu=mu, gamma=gamma, N=N, wall_s=wall,
-                      converged=bool(info["converged"])), continuum)
+                      converged=bool(info.converged)), continuum)
 
 
 def _beat(params, scene, N, x, rtol, atol, method, repeats):

@@ -37,13 +37,12 @@ import time
 import numpy as np
 
 from counterbend.linear import actuation, probe_shape, relaxation_eigenvalues, relaxation_mode
-from counterbend.nonlinear import BundleParameters
+from counterbend.nonlinear import BundleParameters, find_periodic, simulate
 from counterbend.nonlinear.fitting import fit_beat, fit_probe, fit_relaxation
 from counterbend.nonlinear.fitting.models import midpoint_interpolant, quiet_model
 from counterbend.nonlinear.fitting.synthetic import write_csv
 from counterbend.nonlinear.scenes.probe import Probe
 from counterbend.nonlinear.scenes import Actuation, Relaxation
-from counterbend.nonlinear.simulation import find_periodic, simulate
 from counterbend.validation._record import add_write_option, write_results
 
 FINE = np.linspace(0.0, 1.0, 4001)

@@ -211,8 +211,8 @@ def periodic_beat(p, A, N, rtol, method="auto", atol=None, tol=None, n_frames=2,
                        grid=grid, grading=grading)
         walls.append(res.stats.wall_s)
     return res, dict(wall_s_per_beat=float(np.median(walls)), wall_s_periodic=wall_p,
-                     map_evaluations=info["map_evaluations"], residual=info["residual"],
-                     converged=bool(info["converged"]), method=res.stats.method,
+                     map_evaluations=info.map_evaluations, residual=info.residual,
+                     converged=bool(info.converged), method=res.stats.method,
                      steps=res.stats.steps, nfev=res.stats.nfev, njev=res.stats.njev,
                      nlu=res.stats.nlu)
 

@@ -45,7 +45,7 @@ for ax, mu in zip(axes, (0.0, 100.0)):
     ax.set(title=f"μ = {mu:g}" + (" (Euler–Bernoulli)" if mu == 0 else ", γ = 0 (bundle)"),
            xlabel="x / L")
     print(f"mu = {mu:g}: Upsilon_x linear {lin.propulsive_force():+.4f}, simulator {beat.upsilon_x:+.4f} "
-          f"(N = {N}, A = {A} rad; periodic to {info['residual']:.0e} rad)")
+          f"(N = {N}, A = {A} rad; periodic to {info.residual:.0e} rad)")
 axes[0].set_ylabel("y / L")
 axes[0].legend(fontsize=7, loc="lower left")
 fig.suptitle(f"Sp = {Sp:g}, base angle {A} cos t: linear theory (colour) and simulator (dashed)",

@@ -34,7 +34,8 @@ mu, gamma = 100.0, 0.0
 
 grid = [(Sp, A) for Sp in Sps for A in amps]
 beats = find_periodic_batch([BundleParameters(mu=mu, gamma=gamma, Sp=Sp) for Sp, _ in grid],
-                            [Actuation(amplitude=A, start="linear") for _, A in grid], N=N)
+                            [Actuation(amplitude=A, start="linear") for _, A in grid], N=N,
+                            observables=())           # theta only: the results are scalars
 ratio = {"Υx": [], "tip amplitude": []}                  # simulator / linear theory
 for (Sp, A), beat in zip(grid, beats):
     lin = actuation(Sp=Sp, mu=mu, gamma=gamma, amplitude=A)

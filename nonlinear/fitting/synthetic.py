@@ -3,6 +3,9 @@ the README and the tests (``counterbend fit synthesize``)."""
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Iterable, Sequence
+from typing import Any, Union
 
 import numpy as np
 
@@ -11,7 +14,7 @@ from counterbend.linear import relaxation_eigenvalues
 from ..parameters import BundleParameters
 from ..scenes.probe import Probe
 from ..scenes import Actuation, Relaxation
-from ..simulation import find_periodic, simulate
+from ..estimate import find_periodic, simulate
 from .models import midpoint_interpolant, quiet_model
 
 __all__ = ['relaxation_data', 'probe_data', 'beat_data', 'write_csv']
@@ -43,9 +46,11 @@ def _table(times, s, frames, base, noise, rng, positions, with_time=True):
     return rows if with_time else rows[:, 1:]
 
 
-def relaxation_data(mu, gamma, time_scale=1.0, initial=("arc", 1.0), clamp_angle=0.0,
-                    relaxation_times=2.0, n_times=21, n_s=41, noise=0.0, seed=0, N=200,
-                    drag_ratio=0.5, positions=False):
+def relaxation_data(mu: float, gamma: float, time_scale: float = 1.0,
+                    initial: Any = ("arc", 1.0), clamp_angle: float = 0.0,
+                    relaxation_times: float = 2.0, n_times: int = 21, n_s: int = 41,
+                    noise: float = 0.0, seed: int = 0, N: int = 200, drag_ratio: float = 0.5,
+                    positions: bool = False) -> tuple[str, np.ndarray]:
     """Relaxation frames at n_times uniform times over ``relaxation_times`` fundamental
     relaxation times (linear tau_1 = time_scale / lambda_1^4), n_s uniform arclengths
     (s = 0 and 1 included). Returns (header, rows (t, s, theta))."""
@@ -67,8 +72,10 @@ def relaxation_data(mu, gamma, time_scale=1.0, initial=("arc", 1.0), clamp_angle
     return head, rows
 
 
-def probe_data(mu, gamma, force=(0.0, 2.0), position=0.5, clamp_angle=0.0, n_s=41, noise=0.0,
-               seed=0, N=200, positions=False):
+def probe_data(mu: float, gamma: float, force: tuple[float, float] = (0.0, 2.0),
+               position: float = 0.5, clamp_angle: float = 0.0, n_s: int = 41,
+               noise: float = 0.0, seed: int = 0, N: int = 200,
+               positions: bool = False) -> tuple[str, np.ndarray]:
     """The static shape under a point force; returns (header, rows (s, theta))."""
     p = BundleParameters(mu=mu, gamma=gamma)
     with quiet_model():
@@ -84,8 +91,11 @@ def probe_data(mu, gamma, force=(0.0, 2.0), position=0.5, clamp_angle=0.0, n_s=4
     return head, rows
 
 
-def beat_data(mu, gamma, Sp, amplitude=0.4362, frequency=1.0, phase=0.0, periods=1.0,
-              n_times=32, n_s=41, noise=0.0, seed=0, N=200, drag_ratio=0.5, positions=False):
+def beat_data(mu: float, gamma: float, Sp: float, amplitude: float = 0.4362,
+              frequency: float = 1.0, phase: float = 0.0, periods: float = 1.0,
+              n_times: int = 32, n_s: int = 41, noise: float = 0.0, seed: int = 0,
+              N: int = 200, drag_ratio: float = 0.5,
+              positions: bool = False) -> tuple[str, np.ndarray]:
     """The periodic beat, n_times per period over ``periods`` periods, t in seconds for
     ``frequency`` Hz, base angle amplitude cos(omega t + phase). Returns (header, rows)."""
     p = BundleParameters(mu=mu, gamma=gamma, Sp=Sp, drag_ratio=drag_ratio)
@@ -112,7 +122,8 @@ def beat_data(mu, gamma, Sp, amplitude=0.4362, frequency=1.0, phase=0.0, periods
     return head, rows
 
 
-def write_csv(path, header, rows, columns):
+def write_csv(path: Union[str, os.PathLike[str]], header: str, rows: Iterable[Sequence[float]],
+              columns: Sequence[str]) -> Union[str, os.PathLike[str]]:
     with open(path, "w") as fh:
         fh.write(f"# {header}\n")
         fh.write(",".join(columns) + "\n")

@@ -33,18 +33,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Optional
+from typing import Any, Optional, TYPE_CHECKING
 
 import numpy as np
 
 from counterbend.linear import TransverseSolution
 
 from ..analysis import first_harmonic, last_period, periodic_analysis
-from ..model import BundleModel
+from ..model import BundleModel, Model
 from ..parameters import BundleParameters
 from ..report import percent, plus_minus, quantity_text, relative_difference
 from ._drive import PeriodicDrive
-from .base import (ANGLE_MAX, PERIODS_MAX, ConstantBase, _choice, _finite, _positive,
+from .base import (DenseSolution, ANGLE_MAX, PERIODS_MAX, ConstantBase, _choice, _finite, _positive,
                    segment_midpoints)
 
 if TYPE_CHECKING:                      # results are built above the scenes
@@ -63,16 +63,16 @@ AMPLITUDE_MAX = 1.0
 class TransverseBase:
     """Base joint r_0 = (0, A sin t), u_0 = (0, A cos t) (picklable)."""
 
-    def __init__(self, amplitude):
+    def __init__(self, amplitude: float) -> None:
         self.amplitude = float(amplitude)
 
-    def position(self, t):
+    def position(self, t: float) -> tuple[float, float]:
         return (0.0, self.amplitude * math.sin(t))
 
-    def velocity(self, t):
+    def velocity(self, t: float) -> tuple[float, float]:
         return (0.0, self.amplitude * math.cos(t))
 
-    def velocity_harmonics(self):
+    def velocity_harmonics(self) -> tuple[tuple[float, float], ...]:
         """u_0 = a0 + a1 cos t + b1 sin t as ((a0x, a0y), (a1x, a1y), (b1x, b1y)) (read by
         the compiled integrator)."""
         return (0.0, 0.0), (0.0, self.amplitude), (0.0, 0.0)
@@ -114,7 +114,7 @@ class TransverseDrive(PeriodicDrive):
     >>> from counterbend.nonlinear import BundleParameters, TransverseDrive, find_periodic
     >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
     ...                            TransverseDrive(amplitude=0.05, base="hinged", start="linear"), N=40)
-    >>> info["converged"]
+    >>> info.converged
     True
     """
 
@@ -146,29 +146,32 @@ class TransverseDrive(PeriodicDrive):
             raise ValueError("start 'linear' needs clamp_angle = 0 (the linear theory drives "
                              f"across the x axis), got clamp_angle {self.clamp_angle!r}")
 
-    def zeta_perp(self, params):
+    def zeta_perp(self, params: BundleParameters) -> float:
         return params.Sp ** 4
 
     @property
-    def t_span(self):
+    def t_span(self) -> tuple[float, float]:
         return (0.0, 2.0 * math.pi * self.periods)
 
-    def linear(self, params):
+    def linear(self, params: BundleParameters) -> TransverseSolution:
         return LinearTransverse(params.Sp, params.mu, params.gamma, self.amplitude, self.base)
 
-    def initial_state(self, params, N, lengths=None):
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         N = int(N)
         if self.start == "rest":
             return np.full(N, self.clamp_angle)
         return np.asarray(self.linear(params).theta(segment_midpoints(N, lengths), 0.0),
                           float).reshape(N)
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), hinged=self.base == "hinged",
                            base_motion=TransverseBase(self.amplitude), lengths=lengths)
 
-    def analyse(self, params, model, sample):
+    def analyse(self, params: BundleParameters, model: Model,
+                sample: DenseSolution) -> dict[str, Any]:
         return transverse_analysis(params, model, sample)
 
     # -- outside the run -------------------------------------------------------------
@@ -220,7 +223,8 @@ class TransverseDrive(PeriodicDrive):
         return {k: float(out[k]) for k in ("upsilon_x", "tip_amplitude", "tip_phase")}
 
 
-def transverse_analysis(params, model, sample):
+def transverse_analysis(params: BundleParameters, model: Model,
+                        sample: DenseSolution) -> dict[str, Any]:
     """Last-period results: the actuation keys (upsilon_x, mean_fluid_force,
     harmonic_amplitude, harmonic_phase, periodicity; from
     simulation.periodic_analysis, whose drag includes the base velocity) plus tip_amplitude/tip_phase of y(1, t) = a cos(t - phi) + c

@@ -18,7 +18,7 @@ from typing import Any, Optional, Union, cast
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
-from ..result import SimulationResult
+from ..result import PeriodicInfo, SimulationResult
 from ..scenefile import KeyReader, SceneSpec, parse_scene
 from ..scenes import Scene, scene_class, scene_classes
 from ..simulation import SimulationFailed
@@ -116,7 +116,7 @@ def run_case(payload: dict[str, Any]) -> dict[str, Union[float, str]]:
                                   method=spec.method, tol=_tolerance(payload, spec, scene),
                                   maxiter=payload["maxiter"], n_frames=2, grid=spec.grid,
                                   grading=spec.grading, error_estimate=spec.error_estimate)
-        out.update(converged=float(info["converged"]), map_evaluations=float(info["map_evaluations"]))
+        out.update(converged=float(info.converged), map_evaluations=float(info.map_evaluations))
         if traj:
             simulate(spec.params, dataclasses.replace(scene, periods=1.0), N=N, rtol=spec.rtol,
                      atol=spec.atol, method=spec.method, initial=res.theta[0], output=traj,
@@ -165,11 +165,12 @@ def run_cases(payloads: list[dict[str, Any]]) -> list[Union[dict[str, Union[floa
         tols = [_tolerance(p, s, sc) for p, s, sc in zip(payloads, specs, scenes)]
         out = find_periodic_batch(params, scenes, N=first.N, rtol=first.rtol, atol=first.atol,
                                   tol=tols, maxiter=payloads[0]["maxiter"], n_frames=2,
-                                  method=METHOD, grid=first.grid, grading=first.grading,
+                                  observables=(), method=METHOD, grid=first.grid, grading=first.grading,
                                   error_estimate=first.error_estimate)
     else:
         out = simulate_batch(params, [s.scene for s in specs], N=first.N, rtol=first.rtol,
-                             atol=first.atol, n_frames=2, method=METHOD, grid=first.grid,
+                             atol=first.atol, n_frames=2, observables=(), method=METHOD,
+                             grid=first.grid,
                              grading=first.grading, error_estimate=first.error_estimate)
     wall = (time.perf_counter() - t0) / len(payloads)
     answers: list[Union[dict[str, Union[float, str]], Exception]] = []
@@ -180,9 +181,9 @@ def run_cases(payloads: list[dict[str, Any]]) -> list[Union[dict[str, Union[floa
                 continue
             extra: dict[str, Union[float, str]] = {}
             if route == "periodic":
-                info = out.info[k]
-                extra.update(converged=float(info["converged"]),
-                             map_evaluations=float(info["map_evaluations"]))
+                info = cast(list[PeriodicInfo], out.info)[k]
+                extra.update(converged=float(info.converged),
+                             map_evaluations=float(info.map_evaluations))
             else:
                 extra["tip_angle"] = float(res.theta[-1, -1])
             answers.append(_values(p, s, res, extra, wall))
@@ -195,7 +196,7 @@ def _values(payload: dict[str, Any], spec: SceneSpec, res: SimulationResult,
             out: dict[str, Union[float, str]], wall: float) -> dict[str, Union[float, str]]:
     """The recorded values of a finished case (``out``: those the route set)."""
     want = tuple(payload["observables"])
-    scene = cast(Scene, spec.scene)
+    scene = spec.scene
     st = res.stats
     est = res.error_estimate                 # error_estimate: extrapolated values, errors
     out.update(wall_s=wall, steps=float(st.steps), nfev=float(st.nfev), njev=float(st.njev),

@@ -29,7 +29,7 @@ import traceback
 from ..batch import simulate_batch
 from ..parameters import BundleParameters
 from ..scenes import Actuation
-from ..simulation import simulate
+from ..estimate import simulate
 from ..scenes.transverse import TransverseDrive
 from .observables import run_case, run_cases
 
@@ -129,7 +129,7 @@ def worker_main():
 class CaseRunner:
     """One persistent worker process; :meth:`run` one case with a time limit."""
 
-    _all = []
+    _all: list[CaseRunner] = []
     _lock = threading.Lock()
 
     def __init__(self):
