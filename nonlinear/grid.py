@@ -31,6 +31,8 @@ and the observed order is 2 again.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Optional
 
 import numpy as np
 
@@ -86,7 +88,7 @@ def auto_grading(mu: float) -> float:
     return min(GRADING_DEFAULT * (1.0 + grow), GRADING_RANGE[1])
 
 
-def check_grid(grid, grading=None):
+def check_grid(grid: str, grading: Optional[float] = None) -> None:
     """Range checks (one-line errors naming the field and the allowed values)."""
     if not isinstance(grid, str) or grid not in GRIDS:
         raise ValueError(f"grid must be one of {', '.join(GRIDS)}, got {brief(grid)}")
@@ -104,7 +106,7 @@ def check_grid(grid, grading=None):
                          "'uniform'")
 
 
-def grid_ratio(grid="auto", mu=0.0, grading=None) -> float:
+def grid_ratio(grid: str = "auto", mu: float = 0.0, grading: Optional[float] = None) -> float:
     """The density ratio r a grid choice gives at this mu (1: uniform)."""
     check_grid(grid, grading)
     if grid == "uniform":
@@ -126,7 +128,8 @@ def _cumulative(s, r, delta, points=()):
     return g
 
 
-def graded_joints(N: int, r: float, delta: float, points=()) -> np.ndarray:
+def graded_joints(N: int, r: float, delta: float,
+                  points: Sequence[float] = ()) -> np.ndarray:
     """Joints s_0 = 0 < s_1 < ... < s_N = 1 of the graded map (module docstring),
     by bisection on the monotone G (to round-off)."""
     N = int(N)
@@ -143,7 +146,8 @@ def graded_joints(N: int, r: float, delta: float, points=()) -> np.ndarray:
     return s
 
 
-def segment_grid(N: int, grid="auto", mu=0.0, grading=None, points=()):
+def segment_grid(N: int, grid: str = "auto", mu: float = 0.0, grading: Optional[float] = None,
+                 points: Sequence[float] = ()) -> Optional[np.ndarray]:
     """Segment lengths h (N,) of a grid choice, or None for the uniform grid (ratio 1:
     every term then uses h = 1/N exactly). ``points``: interior layer points in (0, 1)."""
     N = int(N)

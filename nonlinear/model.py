@@ -19,17 +19,22 @@ diagnostics of one state (positions, sliding, energies, fluid loads).
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _assembly
 from ._layout import (P_I_PHI, P_I_R0, P_NLOW, P_NSTATE, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_LOW,
                       check_lengths, pack)
 from .terms import (AngleCondition, BaseState, Bending, Clamped, DrivenAngle, FreeBase,
-                    HessianStructure, Hinged, Moving, Pinned, PointLoad, RFTDrag, Sliding, Term,
+                    Head, HessianStructure, Hinged, Moving, Pinned, PointLoad, RFTDrag, Sliding, Term,
                     Translation, segment_lengths)
+from .terms.base import BaseMotion
 from .terms.drag import midpoint_velocities
+
+#: a term class (Model.term's argument and result)
+TermT = TypeVar("TermT", bound=Term)
 
 __all__ = ["BundleModel", "Model", "NewtonOperator"]
 
@@ -39,10 +44,11 @@ class NewtonOperator:
 
     __slots__ = ("fac", "_solve", "_p")
 
-    def __init__(self, fac, solve, p):
+    def __init__(self, fac: np.ndarray,
+                 solve: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], p: np.ndarray):
         self.fac, self._solve, self._p = fac, solve, p
 
-    def solve(self, b) -> np.ndarray:
+    def solve(self, b: ArrayLike) -> np.ndarray:
         """x = (I - c J)^{-1} b."""
         return self._solve(self.fac, np.ascontiguousarray(b, dtype=float), self._p)
 
@@ -74,8 +80,8 @@ class Model:
         self.angle = angle if angle is not None else Clamped(0.0)
         #: the free base (a swimmer): its head (None: a held base)
         self.free = isinstance(self.angle, FreeBase)
-        self.head = self.angle.head if self.free else None
-        self.free_angle = bool(self.free and self.head.free_angle)
+        self.head: Optional[Head] = self.angle.head if isinstance(self.angle, FreeBase) else None
+        self.free_angle = bool(self.head is not None and self.head.free_angle)
         if self.free:
             if translation is not None and not isinstance(translation, Pinned):
                 raise ValueError("a free base has no prescribed base motion (its base joint "
@@ -122,15 +128,16 @@ class Model:
                              f"{y.shape}")
         return y
 
-    def angles(self, y) -> np.ndarray:
+    def angles(self, y: ArrayLike) -> np.ndarray:
         """The segment angles theta of a state y."""
         return np.asarray(y, float)[:self.N]
 
-    def rhs(self, t, y) -> np.ndarray:
+    def rhs(self, t: float, y: ArrayLike) -> np.ndarray:
         """y' at (t, y), O(N)."""
         return self._glue["rhs"](float(t), self._state(y), self._p)
 
-    def newton_operator(self, t, y, c, exact=False) -> NewtonOperator:
+    def newton_operator(self, t: float, y: ArrayLike, c: float,
+                        exact: bool = False) -> NewtonOperator:
         """(I - c J)^{-1} in O(N), J exact (``exact``) or -R^{-1} H (modified Newton)."""
         p = self.packed(exact)
         fac, info = self._glue["factor"](float(t), self._state(y), float(c), p)
@@ -138,7 +145,7 @@ class Model:
             raise np.linalg.LinAlgError(f"singular chain Newton matrix (info={info})")
         return NewtonOperator(fac, self._glue["solve"], p)
 
-    def jac(self, t, y) -> np.ndarray:
+    def jac(self, t: float, y: ArrayLike) -> np.ndarray:
         """The exact dy'/dy, dense (state_size^2), O(N) per column."""
         return self._glue["jacobian"](float(t), self._state(y), self.packed(True))
 
@@ -146,24 +153,24 @@ class Model:
     def _base_vector(self, t, y):
         return self._glue["base_of"](float(t), self._state(y), self._p)
 
-    def base(self, t: float, y) -> BaseState:
+    def base(self, t: float, y: ArrayLike) -> BaseState:
         """theta_b, u_0, r_0 at (t, y) (a free base's u_0 is a rate: 0 here)."""
         b = self._base_vector(t, y)
         return BaseState(t, float(b[0]), b[3:5].copy(), b[1:3].copy())
 
-    def base_tangent(self, t, y) -> float:
+    def base_tangent(self, t: float, y: ArrayLike) -> float:
         """theta(0): prescribed, slaved to the segments (hinged), or the head angle phi."""
         return float(self._base_vector(t, y)[0])
 
-    def head_angle(self, t, y) -> float:
+    def head_angle(self, t: float, y: ArrayLike) -> float:
         """phi = theta(0) of a free base: integrated, or slaved by dU/dphi = 0."""
         return self.base_tangent(t, y)
 
-    def base_velocity(self, t) -> np.ndarray:
+    def base_velocity(self, t: float) -> np.ndarray:
         """u_0(t) of a held base."""
         return np.array(self.translation.velocity(t), dtype=float)
 
-    def base_position(self, t, y=None) -> np.ndarray:
+    def base_position(self, t: float, y: Optional[ArrayLike] = None) -> np.ndarray:
         """r_0: prescribed (held), or from the state y (free)."""
         if self.free:
             i = int(self._p[P_I_R0])
@@ -178,7 +185,7 @@ class Model:
         return np.asarray(self.translation.velocity(t), float).reshape(2)
 
     # -- the energy and its derivatives ---------------------------------------------
-    def gradient(self, t, y) -> np.ndarray:
+    def gradient(self, t: float, y: ArrayLike) -> np.ndarray:
         """sum of the terms' gradients over the state (zero at a static equilibrium;
         0 at a free base's phi and r_0)."""
         y = self._state(y)
@@ -199,7 +206,8 @@ class Model:
         low += tuple((u[k].copy(), float(s[k])) for k in range(len(s)))
         return HessianStructure(diag, off, low)
 
-    def hessian_structure(self, t, y, base=None) -> HessianStructure:
+    def hessian_structure(self, t: float, y: ArrayLike,
+                          base: Optional[BaseState] = None) -> HessianStructure:
         """d gradient / d theta as tridiagonal + low-rank parts (O(N)): what the Newton
         operator factorises (a hinged base: the reduced Hessian)."""
         y = self._state(y)
@@ -235,7 +243,7 @@ class Model:
         return term.gamma if term is not None else 0.0
 
     # -- diagnostics (one state) ----------------------------------------------------
-    def term(self, kind: type) -> Optional[Term]:
+    def term(self, kind: type[TermT]) -> Optional[TermT]:
         """The first term of this class, or None."""
         for term in self.terms:
             if isinstance(term, kind):
@@ -247,7 +255,7 @@ class Model:
         return Model(self.N, self.terms + tuple(extra), self.drag, self.angle,
                      self.translation)
 
-    def joint_positions(self, t, y) -> np.ndarray:
+    def joint_positions(self, t: float, y: ArrayLike) -> np.ndarray:
         """Joint positions r_0(t)..r_N at time t, shape (N+1, 2)."""
         y = np.asarray(y, float)
         theta = y[:self.N]
@@ -260,7 +268,7 @@ class Model:
             r += self.translation.position(t)
         return r
 
-    def positions(self, theta, t=None) -> np.ndarray:
+    def positions(self, theta: ArrayLike, t: Optional[float] = None) -> np.ndarray:
         """Joint positions of a pinned base (a moving base needs t)."""
         if (self.free or self.translation.moving) and t is None:
             raise ValueError("positions of a moving-base model need t: use "
@@ -275,7 +283,7 @@ class Model:
             return 0.0
         return sum(term.basal_shift(t, mu) for term in self._active)
 
-    def sliding(self, t, y):
+    def sliding(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """(Delta_i/a per segment, Delta0/a) (zeros without cross-links), the motors'
         basal shift (gamma/mu) J included."""
         term = self.term(Sliding)
@@ -287,7 +295,7 @@ class Model:
             return d, d0
         return d + shift, d0 + shift
 
-    def energy_terms(self, t, y) -> dict:
+    def energy_terms(self, t: float, y: ArrayLike) -> dict:
         """Every term's energies by name (bending, sliding, basal, load, ...); terms that
         share a name add up (e.g. every external load's potential is "load"). With the
         motors' basal shift, the cross-link and basal-spring energies of the actual
@@ -306,23 +314,24 @@ class Model:
                             if gamma > 0 and mu > 0 else 0.0)
         return out
 
-    def energies(self, t, y):
+    def energies(self, t: float, y: ArrayLike) -> tuple[float, float, float]:
         """(bending, sliding, basal) energies (0 for a term the model lacks)."""
         e = self.energy_terms(t, y)
         return e.get("bending", 0.0), e.get("sliding", 0.0), e.get("basal", 0.0)
 
-    def load_potential(self, t, y):
+    def load_potential(self, t: float, y: ArrayLike) -> float:
         """Potential of the external loads, e.g. -F . r_p (0 without load);
         U + load_potential never increases for a fixed base."""
         return self.energy_terms(t, y).get("load", 0.0)
 
-    def drag_forces(self, t, y, rates):
+    def drag_forces(self, t: float, y: ArrayLike,
+                    rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fluid force on each segment (N, 2) and torque about its midpoint (N,) at the
         state rates (a held base: the angular rates, the base velocity at t included)."""
         rates = np.asarray(rates, float)
         return self.drag.forces(self.angles(y), rates[:self.N], self._rates_u0(t, rates))
 
-    def total_drag_forces(self, t, y, rates):
+    def total_drag_forces(self, t: np.ndarray, y: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """Total fluid force (M, 2) at M times t with states y, rates (M, n)."""
         y = np.ascontiguousarray(np.asarray(y, float)[:, :self.N])
         rates = np.asarray(rates, float)
@@ -341,19 +350,22 @@ class Model:
         torque = float(np.sum(mid[:, 0] * f[:, 1] - mid[:, 1] * f[:, 0]) + np.sum(tq))
         return f.sum(axis=0), torque
 
-    def fluid_load(self, t, y):
+    def fluid_load(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """Total fluid force on the bundle (2,) and torque about the base joint r_0(t)."""
         return self._bundle_load(t, y, self.rhs(t, y))
 
     # -- a free base ----------------------------------------------------------------
-    def head_pose(self, t, y):
+    def head_pose(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """(centre r_c (2,), angle phi) of the head."""
         phi = self.head_angle(t, y)
+        assert self.head is not None, "head_pose is a free base's"
         return self.head.centre(self.base_position(t, y), phi), phi
 
-    def loads(self, t, y, rates=None):
+    def loads(self, t: float, y: ArrayLike,
+              rates: Optional[np.ndarray] = None) -> tuple[tuple[np.ndarray, float], tuple[np.ndarray, float]]:
         """Fluid force and torque (about the base joint r_0) on the bundle and on the head:
         ((F_bundle, T_bundle), (F_head, T_head)); rates default to rhs(t, y)."""
+        assert self.head is not None, "loads is a free base's (fluid_load: a held base's)"
         rates = self.rhs(t, y) if rates is None else np.asarray(rates, float)
         bundle = self._bundle_load(t, y, rates)
         phi = self.head_angle(t, y)
@@ -362,13 +374,14 @@ class Model:
         arm = -self.head.radius * np.array([np.cos(phi), np.sin(phi)])
         return bundle, (fh, float(arm[0] * fh[1] - arm[1] * fh[0] + th))
 
-    def net_load(self, t, y, rates=None):
+    def net_load(self, t: float, y: ArrayLike,
+                 rates: Optional[np.ndarray] = None) -> tuple[np.ndarray, float]:
         """Total fluid force (2,) and torque about r_0 on the swimmer (bundle + head):
         zero at every instant (force- and torque-free)."""
         (fb, tb), (fh, th) = self.loads(t, y, rates)
         return fb + fh, tb + th
 
-    def head_frame(self, t, y):
+    def head_frame(self, t: float, y: ArrayLike) -> dict[str, Any]:
         """Per-frame fields of the head: centre (1, 2), angle (1,), and the net fluid force
         (2,) and torque about r_0 on the swimmer (round-off)."""
         rc, phi = self.head_pose(t, y)
@@ -376,7 +389,7 @@ class Model:
         return {"head_position": rc.reshape(1, 2), "head_orientation": np.array([phi]),
                 "net_force": force, "net_torque": torque}
 
-    def power(self, t, y, rates):
+    def power(self, t: float, y: ArrayLike, rates: np.ndarray) -> float:
         """Power dissipated in the fluid at the state rates (bundle + head), E omega/L."""
         rates = np.asarray(rates, float)
         theta = self.angles(y)
@@ -411,8 +424,11 @@ class BundleModel(Model):
         graded grids: :func:`counterbend.nonlinear.grid.segment_grid`)
     """
 
-    def __init__(self, N, mu, gamma, zeta_perp, drag_ratio, base_angle, *, hinged=False,
-                 base_motion=None, point_force=None, force_position=1.0, lengths=None):
+    def __init__(self, N: int, mu: float, gamma: float, zeta_perp: float, drag_ratio: float,
+                 base_angle: Optional[Callable[[float], float]], *, hinged: bool = False,
+                 base_motion: Optional[BaseMotion] = None,
+                 point_force: Optional[tuple[float, float]] = None, force_position: float = 1.0,
+                 lengths: Optional[np.ndarray] = None):
         N = int(N)
         lengths = segment_lengths(N, lengths)
         self.base_angle = base_angle
@@ -430,11 +446,11 @@ class BundleModel(Model):
     force_position = property(lambda self: self.load.position)
     loaded = property(lambda self: not self.load.is_zero)
 
-    def potential_gradient(self, t, theta):
+    def potential_gradient(self, t: float, theta: ArrayLike) -> np.ndarray:
         """grad (U - F . r_p): zero at a static equilibrium."""
         return self.gradient(t, theta)
 
-    def load_point(self, t, theta):
+    def load_point(self, t: float, theta: ArrayLike) -> np.ndarray:
         """Position r_p of the loaded material point, (2,)."""
         theta = np.asarray(theta, float)
         return self.load.point(theta, self.base(t, theta))

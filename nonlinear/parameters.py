@@ -1,6 +1,8 @@
 """Dimensionless material and fluid parameters of a cross-linked bundle."""
+from __future__ import annotations
+
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 import math
 
 import numpy as np
@@ -12,13 +14,15 @@ from .units import check_units
 __all__ = ["BundleParameters", "brief", "scalar"]
 
 
-def brief(value, width=60):
+def brief(value: object, width: int = 60) -> str:
     """repr(value) on one line, shortened: error messages stay one line."""
     text = " ".join(repr(value).split())
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
-def scalar(name, value, low=None, high=None, low_open=False, high_open=False):
+def scalar(name: str, value: object, low: Optional[float] = None,
+           high: Optional[float] = None, low_open: bool = False,
+           high_open: bool = False) -> float:
     """One finite real number in the range (check_scalar), never a string, a bool or an
     array (whose repr would break the one-line message)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
@@ -114,7 +118,9 @@ class BundleParameters:
                            _check_range("drag_ratio", self.drag_ratio, 0.0, 10.0, lo_open=True))
 
     @classmethod
-    def from_dimensional(cls, E, a, k, kappa_e, zeta_perp, zeta_par, L, omega=None, units="SI"):
+    def from_dimensional(cls, E: float, a: float, k: float, kappa_e: float, zeta_perp: float,
+                         zeta_par: float, L: float, omega: Optional[float] = None,
+                         units: str = "SI") -> BundleParameters:
         """The groups from dimensional inputs, which are kept for results in physical
         units (``SimulationResult.to_dimensional``, the ``--units`` of the commands).
 
@@ -157,7 +163,7 @@ class BundleParameters:
             gamma = 0.0                      # no cross-links: mu = 0 and gamma is irrelevant
         else:
             gamma = k * L / (k * L + kappa_e)
-        kw = dict(mu=mu, gamma=gamma, drag_ratio=zeta_par / zeta_perp)
+        kw: dict[str, Any] = dict(mu=mu, gamma=gamma, drag_ratio=zeta_par / zeta_perp)
         if omega is not None:
             _check_range("omega", omega, 0.0, math.inf, lo_open=True, hi_open=True)
             kw["Sp"] = L * (zeta_perp * omega / E) ** 0.25
@@ -178,15 +184,15 @@ class BundleParameters:
         return hash(self._key())
 
     @property
-    def has_Sp(self):
+    def has_Sp(self) -> bool:
         """True when the sperm number was given."""
         return not math.isnan(self.Sp)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """Dimensionless groups, derived lengths (in units of L) and, if known,
         the dimensional inputs (key "dimensional") with the time units
         1/omega (actuation) and zeta_perp L^4 / E (relaxation)."""
-        out = {
+        out: dict[str, Any] = {
             "mu": self.mu,
             "gamma": self.gamma,
             "Sp": self.Sp,

@@ -6,9 +6,18 @@ module does not load it.
 """
 from __future__ import annotations
 
+import pathlib
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:          # matplotlib loads only when a picture is drawn
+    from matplotlib.axes import Axes
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Colormap, Normalize
+    from matplotlib.figure import Figure
 
 __all__ = ["COLORMAPS", "DPI", "colored_line", "colormap", "gamma_colors", "new_figure",
            "pi_label", "save", "time_colors"]
@@ -16,7 +25,7 @@ __all__ = ["COLORMAPS", "DPI", "colored_line", "colormap", "gamma_colors", "new_
 DPI = 150
 
 
-def pi_label(x, denominator=8):
+def pi_label(x: float, denominator: int = 8) -> str:
     """``x`` (a multiple of pi) as ``0``, ``π/4``, ``3π/4``, ``π`` ..."""
     f = Fraction(float(x) / np.pi).limit_denominator(denominator)
     if f == 0:
@@ -39,29 +48,30 @@ COLORMAPS = {
 }
 
 
-def colormap(quantity):
+def colormap(quantity: str) -> Colormap:
     """The colour map of a quantity (:data:`COLORMAPS`)."""
     from matplotlib import colormaps
     return colormaps[COLORMAPS[quantity]]
 
 
-def new_figure(size):
+def new_figure(size: tuple[float, float]) -> Figure:
     from matplotlib.figure import Figure
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
 
-def colored_line(ax, x, y, c, cmap, norm, lw=2.5, **kw):
+def colored_line(ax: Axes, x: ArrayLike, y: ArrayLike, c: ArrayLike, cmap: Colormap | str,
+                 norm: Normalize, lw: float = 2.5, **kw: Any) -> LineCollection:
     """A line through ``(x, y)`` coloured by ``c`` (segment midpoints); returns the collection."""
     from matplotlib.collections import LineCollection
     pts = np.column_stack([x, y]).reshape(-1, 1, 2)
     segs = np.concatenate([pts[:-1], pts[1:]], axis=1)
-    lc = LineCollection(segs, cmap=cmap, norm=norm, linewidths=lw, capstyle="round", **kw)
+    lc = LineCollection(list(segs), cmap=cmap, norm=norm, linewidths=lw, capstyle="round", **kw)
     lc.set_array(0.5 * (np.asarray(c)[:-1] + np.asarray(c)[1:]))
     ax.add_collection(lc)
     return lc
 
 
-def save(fig, out_dir, name, caption):
+def save(fig: Figure, out_dir: pathlib.Path, name: str, caption: str) -> list[pathlib.Path]:
     png = out_dir / f"{name}.png"
     txt = out_dir / f"{name}.txt"
     fig.savefig(png, dpi=DPI)
@@ -69,11 +79,11 @@ def save(fig, out_dir, name, caption):
     return [png, txt]
 
 
-def gamma_colors(n):
+def gamma_colors(n: int) -> list[tuple[float, float, float, float]]:
     return [colormap("gamma")(v) for v in np.linspace(0.0, 0.9, n)]
 
 
-def time_colors(n):
+def time_colors(n: int) -> list[tuple[float, float, float, float]]:
     return [colormap("time")(v) for v in np.linspace(0.0, 0.85, n)]
 
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from .observers import OBSERVABLES
 from .parameters import BundleParameters
-from .scenes import scene_class, scene_classes
+from .scenes import Scene, scene_class, scene_classes
 from .grid import GRIDS
 from .simulation import (MAX_FRAMES, InputError, Numerics, check_error_estimate, check_inputs,
                          check_numerics)
@@ -65,7 +65,7 @@ class SceneSpec:
     """Everything a scene file says: inputs of :func:`counterbend.nonlinear.simulate`."""
 
     params: BundleParameters
-    scene: object
+    scene: Scene
     N: int
     rtol: float
     atol: float

@@ -31,11 +31,16 @@ import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any, ContextManager, Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _executors
 from ._executors import LoopSolver, compiled_coverage
+
+if TYPE_CHECKING:
+    from .model import Model
 
 __all__ = ["DEFAULT_METHOD", "InterpretedNotice", "METHODS", "SolverStats", "StiffIntegrator",
            "blas_limit", "compiled_coverage"]
@@ -52,7 +57,7 @@ class InterpretedNotice(UserWarning):
     not cover it (the message says why)."""
 
 
-def blas_limit(compiled=False):
+def blas_limit(compiled: bool = False) -> ContextManager[Any]:
     """BLAS pinned to one thread around an interpreted solver (its small dense solves
     fight over the cores otherwise); a no-op context for the compiled loop."""
     if compiled:
@@ -88,7 +93,8 @@ class StiffIntegrator:
     rtol, atol : the accuracy knob, passed to the scipy solver
     """
 
-    def __init__(self, method=DEFAULT_METHOD, rtol=1e-6, atol=1e-8):
+    def __init__(self, method: str = DEFAULT_METHOD, rtol: float = 1e-6,
+                 atol: float = 1e-8) -> None:
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         for name, v in (("rtol", rtol), ("atol", atol)):
@@ -98,7 +104,7 @@ class StiffIntegrator:
         self.rtol = float(rtol)
         self.atol = float(atol)
 
-    def resolved_method(self, model) -> str:
+    def resolved_method(self, model: Model) -> str:
         """The method that runs ``model``: "auto" is CompiledBDF when it covers the model,
         else ChainBDF (with an :class:`InterpretedNotice`)."""
         if self.method == "auto":
@@ -110,7 +116,7 @@ class StiffIntegrator:
             return "ChainBDF"
         return self.method
 
-    def make_solver(self, model, t0, y0, t_bound):
+    def make_solver(self, model: Model, t0: float, y0: ArrayLike, t_bound: float) -> Any:
         """An OdeSolver-like stepper of y' = model.rhs(t, y) from t0 to t_bound.
 
         The caller steps it (``solver.step()``) and owns the BLAS thread limit.
@@ -123,7 +129,9 @@ class StiffIntegrator:
         return cls(model.rhs, t0, np.asarray(y0, float), t_bound, rtol=self.rtol,
                    atol=self.atol, jac=model.jac)
 
-    def integrate(self, model, t_span, y0, t_eval=None, dense_output=False):
+    def integrate(self, model: Model, t_span: tuple[float, float], y0: ArrayLike,
+                  t_eval: Optional[ArrayLike] = None,
+                  dense_output: bool = False) -> tuple[Any, SolverStats]:
         """Integrate y' = model.rhs(t, y); returns (OdeResult, SolverStats)."""
         name = self.resolved_method(model)
         if name in _LOOP:

@@ -17,11 +17,16 @@ import enum
 import signal
 import threading
 from dataclasses import dataclass
-from typing import Optional
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from .observers import Tracker
+from .model import Model
+from .observers import RunInfo, Tracker
+
+if TYPE_CHECKING:
+    from .result import SimulationResult
 
 __all__ = ["MaxSteps", "RunStatus", "SignalStop", "StaticStop", "Step", "Stop", "TERMINATED"]
 
@@ -69,7 +74,7 @@ class Step:
     count: int           # integrator steps so far in this run
     running: bool        # the integrator has not reached its end time
     method: str
-    model: object
+    model: Model
 
 
 class StaticStop(Tracker):
@@ -108,7 +113,7 @@ class SignalStop(Tracker):
     def __init__(self, signum: int = signal.SIGTERM, reason: str = TERMINATED):
         self.signum, self.reason = signum, reason
         self.requested = False
-        self._previous = None
+        self._previous: Union[Callable[[int, Optional[FrameType]], Any], int, None] = None
         self._installed = False
         self._by_start = False
 
@@ -128,7 +133,7 @@ class SignalStop(Tracker):
             signal.signal(self.signum, self._previous)
             self._installed = False
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
         if not self._installed:
             self.requested = False
             self.install()
@@ -137,7 +142,7 @@ class SignalStop(Tracker):
     def check(self, step: Step) -> Optional[Stop]:
         return Stop(RunStatus.FAILED, self.reason) if self.requested else None
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
         if self._by_start:
             self.uninstall()
             self._by_start = False

@@ -30,11 +30,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 import time
+from collections.abc import Sequence
+from typing import Callable, Optional
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .models import transform
+from numpy.typing import ArrayLike
+
+from .models import FitProblem, transform
 
 __all__ = [
     'Stage',
@@ -68,20 +72,20 @@ class Stage:
     nfev: int
     status: str
     wall_s: float
-    residuals: np.ndarray = field(repr=False, default=None)
+    residuals: Optional[np.ndarray] = field(repr=False, default=None)
     rho: float = 0.0             # residual lag-1 autocorrelation (covariance inflated by it)
-    jac: np.ndarray = field(repr=False, default=None)   # Jacobian at x (profile intervals)
+    jac: Optional[np.ndarray] = field(repr=False, default=None)   # Jacobian at x (profile intervals)
 
     @property
-    def dof(self):
+    def dof(self) -> int:
         return max(self.n - self.x.size, 1)
 
     @property
-    def sigma(self):
+    def sigma(self) -> np.ndarray:
         return np.sqrt(np.diag(self.cov))
 
 
-def laplace_covariance(J, rss, n):
+def laplace_covariance(J: np.ndarray, rss: float, n: int) -> np.ndarray:
     """s^2 (J^T J)^-1 by a column-scaled pseudo-inverse; parameters on (near-)null
     directions get infinite variance."""
     p = J.shape[1]
@@ -143,7 +147,8 @@ class _Objective:
         return J
 
 
-def fit_stage(problem, model, N, x0, max_nfev=None):
+def fit_stage(problem: FitProblem, model: str, N: int, x0: ArrayLike,
+              max_nfev: Optional[int] = None) -> Stage:
     """least_squares on the problem's residuals from x0 (fit coordinates)."""
     lo, hi = problem.bounds()
     x0 = np.clip(np.asarray(x0, float), lo, hi)
@@ -163,7 +168,7 @@ def fit_stage(problem, model, N, x0, max_nfev=None):
                  time.perf_counter() - t0, r, rho, res.jac)
 
 
-def residual_correlation(r, frames):
+def residual_correlation(r: np.ndarray, frames: Sequence[np.ndarray]) -> float:
     """Lag-1 autocorrelation of the residuals along s within frames, clipped to [0, 0.95].
 
     White noise gives ~0.  A systematic misfit (the data's own solver or unit conversion,
@@ -184,18 +189,19 @@ def residual_correlation(r, frames):
 class Estimate:
     """The result of :func:`estimate` (see :mod:`.report` for the JSON form)."""
 
-    problem: object
+    problem: FitProblem
     final: Stage
     stages: list
     delta: np.ndarray            # discretisation error per free parameter (fit coords)
     converged_N: bool
-    linear: Stage = None         # the linear-model fit (auto/nonlinear), for the bias
+    linear: Optional[Stage] = None         # the linear-model fit (auto/nonlinear), for the bias
 
-    def half_width(self):
+    def half_width(self) -> np.ndarray:
         return np.sqrt((Z95 * self.final.sigma) ** 2 + self.delta ** 2)
 
 
-def estimate(problem, model="auto", N=32, N_max=256, progress=None):
+def estimate(problem: FitProblem, model: str = "auto", N: int = 32, N_max: int = 256,
+             progress: Optional[Callable[[str], None]] = None) -> Estimate:
     """Fit ``problem`` (a :class:`.models.FitProblem`); returns an :class:`Estimate`."""
     if model not in ("auto", "linear", "nonlinear"):
         raise ValueError(f"model must be one of auto, linear, nonlinear, got {model!r}")

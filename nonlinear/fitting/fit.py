@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Callable, Optional, Union
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from .models import BeatProblem, ProbeProblem, RelaxationProblem
 from .profile import INTERVAL_METHODS, compute_intervals
 from .report import FitResult, build_result
 from ..simulation import N_MAX, check_count, check_real
+
+#: the data of a fit: a CSV file's path or the data read from it
+DataInput = Union[str, os.PathLike[str], ShapeData]
 
 __all__ = ["fit_relaxation", "fit_probe", "fit_beat"]
 
@@ -69,9 +73,10 @@ def _finish(pb, method, extra, progress, mcmc_steps, **fit):
     return build_result(est, extra, intervals)
 
 
-def fit_relaxation(data, *, drag_ratio=0.5, known=None, model="auto", N=32, N_max=256,
-                   length=1.0, progress=None, method="profile",
-                   mcmc_steps=DEFAULT_STEPS):
+def fit_relaxation(data: DataInput, *, drag_ratio: float = 0.5, known: Optional[dict[str, float]] = None,
+                   model: str = "auto", N: int = 32, N_max: int = 256, length: float = 1.0,
+                   progress: Optional[Callable[[str], None]] = None, method: str = "profile",
+                   mcmc_steps: int = DEFAULT_STEPS) -> FitResult:
     """Fit mu, gamma and time_scale (zeta_perp L^4 / E in the data's time unit) to the
     relaxation of a clamped bundle (columns t,s,theta or t,x,y)."""
     _check_args(drag_ratio, known, N, N_max, length)
@@ -81,9 +86,11 @@ def fit_relaxation(data, *, drag_ratio=0.5, known=None, model="auto", N=32, N_ma
                    mcmc_steps, model=model, N=N, N_max=N_max)
 
 
-def fit_probe(data, force, position, *, drag_ratio=0.5, known=None, model="auto", N=32,
-              N_max=256, length=1.0, progress=None, method="profile",
-              mcmc_steps=DEFAULT_STEPS):
+def fit_probe(data: DataInput, force: tuple[float, float], position: float, *,
+                   drag_ratio: float = 0.5, known: Optional[dict[str, float]] = None,
+                   model: str = "auto", N: int = 32, N_max: int = 256, length: float = 1.0,
+                   progress: Optional[Callable[[str], None]] = None, method: str = "profile",
+                   mcmc_steps: int = DEFAULT_STEPS) -> FitResult:
     """Fit mu and gamma to the static shape of a clamped bundle under the lab-fixed point
     force ``force`` = (Fx, Fy) (units E/L^2) at arclength ``position`` (columns s,theta
     or x,y)."""
@@ -93,8 +100,11 @@ def fit_probe(data, force, position, *, drag_ratio=0.5, known=None, model="auto"
                    mcmc_steps, model=model, N=N, N_max=N_max)
 
 
-def fit_beat(data, frequency, *, drag_ratio=0.5, known=None, model="auto", N=32, N_max=256,
-             length=1.0, progress=None, method="profile", mcmc_steps=DEFAULT_STEPS):
+def fit_beat(data: DataInput, frequency: float, *,
+                   drag_ratio: float = 0.5, known: Optional[dict[str, float]] = None,
+                   model: str = "auto", N: int = 32, N_max: int = 256, length: float = 1.0,
+                   progress: Optional[Callable[[str], None]] = None, method: str = "profile",
+                   mcmc_steps: int = DEFAULT_STEPS) -> FitResult:
     """Fit mu, gamma and Sp to at least one period of the beat of a pinned bundle driven
     by its base angle, at ``frequency`` (Hz, in the data's time unit)."""
     _check_args(drag_ratio, known, N, N_max, length, frequency=frequency)

@@ -14,9 +14,12 @@ simulator's relaxation and beat.
 from __future__ import annotations
 
 import math
+from types import ModuleType
+from typing import Callable, Optional
 
 import numpy as np
 
+from .estimator import Estimate
 from .profile import Intervals, prof_s2
 
 __all__ = ['mcmc_intervals', 'check_steps', 'require_emcee', 'DEFAULT_STEPS']
@@ -24,7 +27,7 @@ __all__ = ['mcmc_intervals', 'check_steps', 'require_emcee', 'DEFAULT_STEPS']
 DEFAULT_STEPS = 600
 
 
-def require_emcee():
+def require_emcee() -> ModuleType:
     """The emcee module, or a one-line error naming the extra that installs it."""
     try:
         import emcee
@@ -34,13 +37,14 @@ def require_emcee():
     return emcee
 
 
-def check_steps(steps):
+def check_steps(steps: int) -> int:
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 20:
         raise ValueError(f"mcmc steps must be an integer >= 20, got {steps!r}")
     return int(steps)
 
 
-def mcmc_intervals(est, steps=DEFAULT_STEPS, walkers=None, seed=0, progress=None):
+def mcmc_intervals(est: Estimate, steps: int = DEFAULT_STEPS, walkers: Optional[int] = None,
+                   seed: int = 0, progress: Optional[Callable[[str], None]] = None) -> Intervals:
     """:class:`.profile.Intervals` of the physical parameters from an emcee run at
     ``est``'s final stage (``steps`` per walker, ``walkers`` >= 2 (number of coordinates)
     + 2)."""

@@ -16,11 +16,14 @@ error is measured by refitting at 2N (:mod:`.estimator`).
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any, Callable, Optional
 import math
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike
 from numpy.polynomial import chebyshev as C
 from scipy.interpolate import CubicSpline
 from threadpoolctl import threadpool_limits
@@ -31,8 +34,9 @@ from ..parameters import BundleParameters
 from ..scenes.probe import Probe, linear_probe_shape
 from ..scenes import Actuation, Relaxation, segment_midpoints
 from ..batch import find_periodic_batch, integrate_batch
-from ..simulation import simulate
+from ..estimate import simulate
 from ..units import ParameterWarning
+from .data import ShapeData
 
 __all__ = [
     'quiet_model',
@@ -54,7 +58,7 @@ INF = math.inf
 
 
 @contextmanager
-def quiet_model():
+def quiet_model() -> Iterator[None]:
     """The fit runs coarse N on purpose and measures their error itself, and visits
     parameters on boundaries (gamma = 1e-14): the simulator's ParameterWarnings and scipy
     BDF's inf-difference warning at start say nothing to the user here."""
@@ -67,17 +71,17 @@ def quiet_model():
 class Transform:
     """Fit coordinate x of a natural parameter p, with p's allowed range."""
 
-    def __init__(self, kind, low=-INF, high=INF):
+    def __init__(self, kind: str, low: float = -INF, high: float = INF) -> None:
         self.kind, self.low, self.high = kind, low, high
 
-    def to_x(self, p):
+    def to_x(self, p: float) -> float:
         if self.kind == "log1p":
             return math.log1p(p)
         if self.kind == "log":
             return math.log(p)
         return float(p)
 
-    def to_p(self, x):
+    def to_p(self, x: float) -> float:
         if self.kind == "log1p":
             return math.expm1(x) if x < 700 else INF
         if self.kind == "log":
@@ -85,7 +89,7 @@ class Transform:
         return float(x)
 
     @property
-    def x_bounds(self):
+    def x_bounds(self) -> tuple[float, float]:
         lo = self.to_x(self.low) if self.low > -INF and self.kind != "log" else -INF
         hi = self.to_x(self.high) if self.high < INF else INF
         return lo, hi
@@ -100,16 +104,16 @@ TRANSFORMS = {
 }
 
 
-def transform(name):
+def transform(name: str) -> Transform:
     return TRANSFORMS.get(name, Transform("id"))
 
 
-def tip_value(theta):
+def tip_value(theta: np.ndarray) -> np.ndarray:
     """theta(1) from the last two midpoint values with theta_s(1) = 0 (second order)."""
     return theta[..., -1] - (theta[..., -2] - theta[..., -1]) / 8.0
 
 
-def midpoint_interpolant(theta, base):
+def midpoint_interpolant(theta: ArrayLike, base: ArrayLike) -> CubicSpline:
     """Callable s -> theta(s) for frames of midpoint angles ``theta`` (F, N) and base
     angles ``base`` (F,): spline through s = 0, the midpoints, s = 1, theta_s(1) = 0."""
     theta = np.atleast_2d(theta)
@@ -121,10 +125,10 @@ def midpoint_interpolant(theta, base):
                        bc_type=("not-a-knot", (1, np.zeros(theta.shape[0]))))
 
 
-_MATRICES = {}
+_MATRICES: dict[tuple[int, bytes], np.ndarray] = {}
 
 
-def interpolation_matrix(N, s):
+def interpolation_matrix(N: int, s: ArrayLike) -> np.ndarray:
     """W (len(s), N + 1) with W @ [theta_b, theta_1..theta_N] = the spline of
     :func:`midpoint_interpolant` at ``s`` (the spline is linear in the values; cached)."""
     s = np.asarray(s, float)
@@ -144,7 +148,8 @@ def interpolation_matrix(N, s):
     return W
 
 
-def frames_to_data(data, frames, base, N):
+def frames_to_data(data: ShapeData, frames: np.ndarray, base: np.ndarray,
+                   N: int) -> np.ndarray:
     """Model frames (F, N) with base angles (F,) at the data's arclengths (flat)."""
     out = np.empty(data.n)
     for k, idx in enumerate(data.frames):
@@ -163,10 +168,11 @@ class FitProblem:
     """
 
     experiment = ""
-    physical = ()
+    physical: tuple[str, ...] = ()
     linear_uses_N = False
 
-    def __init__(self, data, drag_ratio=0.5, known=None):
+    def __init__(self, data: ShapeData, drag_ratio: float = 0.5,
+                 known: Optional[dict[str, float]] = None) -> None:
         self.data = data
         self.drag_ratio = float(drag_ratio)
         BundleParameters(drag_ratio=self.drag_ratio)      # range check
@@ -181,45 +187,57 @@ class FitProblem:
                 lo = "(" if t.kind == "log" else "["
                 raise ValueError(f"--known {name} must be in {lo}{t.low:g}, {t.high:g}], "
                                  f"got {value:g}")
-        self.nuisance = ()
+        self.nuisance: tuple[str, ...] = ()
+
+    # -- what each experiment defines ------------------------------------------------
+    def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:
+        """The model's theta at the data's points for natural parameters ``p`` (rad)."""
+        raise NotImplementedError
+
+    def start(self) -> dict[str, float]:
+        """Natural parameters to start the fit from."""
+        raise NotImplementedError
 
     # -- parameter vector -----------------------------------------------------------
     @property
-    def free(self):
+    def free(self) -> tuple[str, ...]:
         return tuple(n for n in self.physical if n not in self.known) + tuple(self.nuisance)
 
-    def to_x(self, p):
+    def to_x(self, p: dict[str, float]) -> np.ndarray:
         return np.array([transform(n).to_x(p[n]) for n in self.free])
 
-    def to_p(self, x):
+    def to_p(self, x: Sequence[float] | np.ndarray) -> dict[str, float]:
         p = dict(self.known)
         for n, v in zip(self.free, x):
             p[n] = transform(n).to_p(float(v))
         return p
 
-    def bounds(self):
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         b = [transform(n).x_bounds for n in self.free]
         return np.array([v[0] for v in b]), np.array([v[1] for v in b])
 
-    def residuals(self, x, N, model):
+    def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray:
         return self.predict(self.to_p(x), N, model) - self.data.theta
 
-    def residuals_many(self, xs, N, model):
+    def residuals_many(self, xs: Sequence[np.ndarray], N: int,
+                       model: str) -> list[np.ndarray]:
         """Residuals at many points (a finite-difference Jacobian's columns), through
         :meth:`predict_many`."""
         return [f - self.data.theta for f in self.predict_many([self.to_p(x) for x in xs],
                                                                N, model)]
 
-    def predict_many(self, ps, N, model):
+    def predict_many(self, ps: Sequence[dict[str, float]], N: int,
+                     model: str) -> list[np.ndarray]:
         """predict at many parameter sets; subclasses run the simulator on them as one
         batch (:mod:`counterbend.nonlinear.batch`)."""
         return [self.predict(p, N, model) for p in ps]
 
-    def bundle(self, p, **extra):
+    def bundle(self, p: dict[str, float], **extra: Any) -> BundleParameters:
         return BundleParameters(mu=min(p["mu"], 1e10), gamma=min(max(p["gamma"], 0.0), 1.0),
                                 drag_ratio=self.drag_ratio, **extra)
 
-    def grid_start(self, grid, evaluate):
+    def grid_start(self, grid: Iterable[dict[str, float]],
+                   evaluate: Callable[[dict[str, float]], float]) -> dict[str, float]:
         """Best of a coarse grid (natural dicts) by the sum of squares ``evaluate(p)``."""
         best, best_cost = None, INF
         for p in grid:
@@ -243,7 +261,7 @@ def _mu_grid():
 # ---------------------------------------------------------------------------
 # relaxation
 # ---------------------------------------------------------------------------
-def shape_basis(s, K):
+def shape_basis(s: ArrayLike, K: int) -> np.ndarray:
     """P_k(s) = T_k(2s - 1) - T_k(-1), k = 1..K (Chebyshev, zero at the base): (len(s), K)."""
     x = 2.0 * np.asarray(s, float) - 1.0
     out = np.empty((x.size, K))
@@ -254,12 +272,13 @@ def shape_basis(s, K):
     return out
 
 
-def choose_shape_degree(s, theta, k_max=12):
+def choose_shape_degree(s: np.ndarray, theta: np.ndarray,
+                        k_max: int = 12) -> tuple[int, float, np.ndarray]:
     """Degree K of the initial-shape basis by BIC on the first frame (theta = alpha +
     sum c_k P_k(s)); returns (K, alpha, c)."""
     n = s.size
     k_max = max(1, min(k_max, n - 2))
-    best = None
+    best: Optional[tuple[float, int, np.ndarray]] = None
     for K in range(1, k_max + 1):
         A = np.column_stack([np.ones(n), shape_basis(s, K)])
         coef, *_ = np.linalg.lstsq(A, theta, rcond=None)
@@ -267,6 +286,7 @@ def choose_shape_degree(s, theta, k_max=12):
         bic = n * math.log(max(rss / n, 1e-300)) + (K + 1) * math.log(n)
         if best is None or bic < best[0] - 1e-9:
             best = (bic, K, coef)
+    assert best is not None                # k_max >= 1: one degree at least
     _, K, coef = best
     return K, float(coef[0]), coef[1:]
 
@@ -285,7 +305,9 @@ class RelaxationProblem(FitProblem):
     physical = ("mu", "gamma", "time_scale")
     linear_uses_N = True
 
-    def __init__(self, data, drag_ratio=0.5, known=None, shape_degree=None):
+    def __init__(self, data: ShapeData, drag_ratio: float = 0.5,
+                 known: Optional[dict[str, float]] = None,
+                 shape_degree: Optional[int] = None) -> None:
         super().__init__(data, drag_ratio, known)
         s0, th0 = data.frame(0)
         K, alpha, c = choose_shape_degree(s0, th0)
@@ -299,19 +321,19 @@ class RelaxationProblem(FitProblem):
         self.nuisance = ("alpha",) + tuple(f"c{k + 1}" for k in range(K))
         self.t0 = float(data.times[0])
         self.span = float(data.times[-1] - data.times[0])
-        self._lin_cache = {}
+        self._lin_cache: dict[Any, Any] = {}
 
-    def initial_shape(self, p, N):
+    def initial_shape(self, p: dict[str, float], N: int) -> np.ndarray:
         c = np.array([p[f"c{k + 1}"] for k in range(self.K)])
         return shape_basis(segment_midpoints(N), self.K) @ c
 
     def _frames_to_data(self, frames, alpha, N):
         return frames_to_data(self.data, frames, np.full(frames.shape[0], alpha), N)
 
-    def model_times(self, tau):
+    def model_times(self, tau: float) -> np.ndarray:
         return (self.data.times - self.t0) / tau
 
-    def predict(self, p, N, model):
+    def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:
         tau = p["time_scale"]
         alpha = p["alpha"]
         shape = self.initial_shape(p, N)
@@ -323,7 +345,8 @@ class RelaxationProblem(FitProblem):
             return self._frames_to_data(frames + alpha, alpha, N)
         return self.predict_many([p], N, model)[0]
 
-    def predict_many(self, ps, N, model):
+    def predict_many(self, ps: Sequence[dict[str, float]], N: int,
+                     model: str) -> list[np.ndarray]:
         """The simulator's frames for every parameter set in one compiled batch
         (:func:`counterbend.nonlinear.batch.integrate_batch`, CompiledBDF)."""
         if model == "linear":
@@ -363,7 +386,7 @@ class RelaxationProblem(FitProblem):
             self._lin_cache[key] = (w, V, Vinv)
         return self._lin_cache[key]
 
-    def start(self, N=24):
+    def start(self, N: int = 24) -> dict[str, float]:
         """Grid over (mu, gamma, time_scale) with the linear model, shape fixed from the
         first frame; the best point starts the fit."""
         base = dict(self.shape0)
@@ -389,7 +412,8 @@ class ProbeProblem(FitProblem):
     experiment = "probe"
     physical = ("mu", "gamma")
 
-    def __init__(self, data, force, position, drag_ratio=0.5, known=None):
+    def __init__(self, data: ShapeData, force: tuple[float, float], position: float,
+                 drag_ratio: float = 0.5, known: Optional[dict[str, float]] = None) -> None:
         super().__init__(data, drag_ratio, known)
         Probe(force=force, position=position)          # range checks
         self.force = (float(force[0]), float(force[1]))
@@ -401,9 +425,9 @@ class ProbeProblem(FitProblem):
         s, th = data.frame(0)
         self.alpha0 = float(th[0] if s[0] < 0.05 else
                             np.polyval(np.polyfit(s[:3], th[:3], 1), 0.0))
-        self._warm = {}
+        self._warm: dict[int, np.ndarray] = {}
 
-    def predict(self, p, N, model):
+    def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:
         alpha = p["alpha"]
         s = self.data.s
         if model == "linear":
@@ -425,7 +449,7 @@ class ProbeProblem(FitProblem):
         self._warm[N] = th - alpha
         return interpolation_matrix(N, s) @ np.concatenate([[alpha], th])
 
-    def start(self):
+    def start(self) -> dict[str, float]:
         def cost(p):
             r = self.predict({**p, "alpha": self.alpha0}, 0, "linear") - self.data.theta
             return float(r @ r)
@@ -454,7 +478,8 @@ class BeatProblem(FitProblem):
     physical = ("mu", "gamma", "Sp")
     frames_per_beat = 64
 
-    def __init__(self, data, frequency, drag_ratio=0.5, known=None):
+    def __init__(self, data: ShapeData, frequency: float, drag_ratio: float = 0.5,
+                 known: Optional[dict[str, float]] = None) -> None:
         super().__init__(data, drag_ratio, known)
         if not (math.isfinite(frequency) and frequency > 0):
             raise ValueError(f"--frequency must be in (0, inf) Hz, got {frequency!r}")
@@ -481,13 +506,13 @@ class BeatProblem(FitProblem):
         (c0, a, b), *_ = np.linalg.lstsq(M, base, rcond=None)
         self.drive0 = dict(A=float(max(math.hypot(a, b), 1e-6)), phi=float(math.atan2(-b, a)),
                            c0=float(c0))
-        self._warm = {}
-        self._frames = {}
+        self._warm: dict[int, np.ndarray] = {}
+        self._frames: dict[Any, np.ndarray] = {}
 
-    def phase(self, p):
+    def phase(self, p: dict[str, float]) -> np.ndarray:
         return self.omega * self.data.t + p["phi"]
 
-    def predict(self, p, N, model):
+    def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:
         tp = self.phase(p)
         A, c0 = p["A"], p["c0"]
         if model == "linear":
@@ -510,18 +535,21 @@ class BeatProblem(FitProblem):
             out[idx] = np.einsum("ij,ij->i", W, vals[idx])
         return c0 + out
 
-    def predict_many(self, ps, N, model):
+    def predict_many(self, ps: Sequence[dict[str, float]], N: int,
+                     model: str) -> list[np.ndarray]:
         """predict at many parameter sets, their periodic states found in one batch."""
         if model != "linear":
             self.periodic_states([(p["mu"], p["gamma"], p["Sp"], p["A"]) for p in ps], N)
         return super().predict_many(ps, N, model)
 
-    def periodic_frames(self, mu, gamma, Sp, A, N):
+    def periodic_frames(self, mu: float, gamma: float, Sp: float, A: float,
+                        N: int) -> np.ndarray:
         """theta at M uniform phases of the periodic state (cached: the phase and offset
         columns of the Jacobian reuse them)."""
         return self.periodic_states([(mu, gamma, Sp, A)], N)[0]
 
-    def periodic_states(self, drives, N):
+    def periodic_states(self, drives: Sequence[tuple[float, float, float, float]],
+                        N: int) -> list[np.ndarray]:
         """periodic_frames for many (mu, gamma, Sp, A): those not cached are found by one
         :func:`counterbend.nonlinear.batch.find_periodic_batch` (CompiledBDF), each from
         the last periodic state found at this N."""
@@ -541,14 +569,15 @@ class BeatProblem(FitProblem):
             with threadpool_limits(1), quiet_model():
                 out = find_periodic_batch(params, scenes, N=N, rtol=1e-9,
                                           atol=1e-11 * min(abs(k[3]) for k in todo), tol=tol,
-                                          n_frames=M + 1, initial=[self._warm.get(N)] * len(todo),
+                                          n_frames=M + 1, observables=(),
+                                          initial=[self._warm.get(N)] * len(todo),
                                           grid="uniform")
-            for k, res, info in zip(todo, out, out.info):
+            for k, res, info in zip(todo, out, out.info or []):
                 if info is None:
                     raise RuntimeError(f"no periodic state found ({res.status})")
-                if not info["converged"] and info["residual"] > 100 * tol:
+                if not info.converged and info.residual > 100 * tol:
                     raise RuntimeError(f"no periodic state found (residual "
-                                       f"{info['residual']:.2g})")
+                                       f"{info.residual:.2g})")
             if len(self._frames) + len(todo) > 32:
                 self._frames.clear()
             for k, res in zip(todo, out):
@@ -556,7 +585,7 @@ class BeatProblem(FitProblem):
             self._warm[N] = out[len(todo) - 1].theta[0]
         return [found[k] for k in keys]
 
-    def start(self):
+    def start(self) -> dict[str, float]:
         d = self.drive0
 
         def cost(p):

@@ -4,8 +4,11 @@ Agg canvases (no pyplot, no change to matplotlib's global state)."""
 from __future__ import annotations
 
 import os
+from typing import Union
 
 import numpy as np
+
+from .report import FitResult
 
 __all__ = ['plot_fit']
 
@@ -25,12 +28,14 @@ def _frames_to_show(n, at_most=6):
     return sorted(set(np.linspace(0, n - 1, at_most).round().astype(int).tolist()))
 
 
-def plot_fit(result, out_dir):
+def plot_fit(result: FitResult, out_dir: Union[str, os.PathLike[str]]) -> list[str]:
     """Write fit_waveforms.png, fit_residuals.png, fit_correlation.png into ``out_dir``;
     returns the paths."""
     from matplotlib import colormaps
 
     est = result.estimate
+    if est is None:
+        raise ValueError("plot_fit needs the fit's estimate (a FitResult from a fit function)")
     pb, st = est.problem, est.final
     data = pb.data
     pred = pb.predict(pb.to_p(st.x), st.N, st.model)

@@ -5,11 +5,16 @@ from dataclasses import dataclass
 import json
 import math
 import os
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 import numpy as np
 
 from .estimator import Z95
 from .models import transform
+
+if TYPE_CHECKING:          # the intervals are computed above the report
+    from .estimator import Estimate
+    from .profile import Intervals
 
 __all__ = ['FitResult', 'build_result', 'identifiable']
 
@@ -38,18 +43,18 @@ class FitResult:
     residual_rms: float
     noise: float
     info: dict
-    estimate: object = None
+    estimate: Optional[Estimate] = None
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> dict[str, Any]:
         return self.parameters[name]
 
-    def value(self, name):
+    def value(self, name: str) -> float:
         return self.parameters[name]["value"]
 
-    def ci95(self, name):
+    def ci95(self, name: str) -> tuple[float, float]:
         return tuple(self.parameters[name]["ci95"])
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         out = {"experiment": self.experiment,
                "parameters": self.parameters,
                "residual_rms": self.residual_rms,
@@ -60,7 +65,7 @@ class FitResult:
         out.update(self.info)
         return out
 
-    def to_json(self, path):
+    def to_json(self, path: Union[str, os.PathLike[str]]) -> Union[str, os.PathLike[str]]:
         """Write the JSON report (atomically: an existing file is replaced only when the
         new one is complete)."""
         text = json.dumps(self.as_dict(), indent=2, allow_nan=False)
@@ -70,7 +75,7 @@ class FitResult:
         os.replace(tmp, path)
         return path
 
-    def summary(self):
+    def summary(self) -> str:
         lines = [f"{self.experiment} fit, {self.model} model"
                  + (f", N = {self.N}" if self.N else "")
                  + f": residual rms {self.residual_rms:.3g} rad over {self.info['n_data']} points"]
@@ -100,7 +105,7 @@ class FitResult:
         return "\n".join(lines)
 
 
-def identifiable(name, hw):
+def identifiable(name: str, hw: float) -> bool:
     """Whether a 95 % half-width ``hw`` (fit coordinate) pins the parameter down."""
     if not math.isfinite(hw):
         return False
@@ -142,7 +147,8 @@ def _entry(name, x, sigma, hw, delta, bounds=None):
             "at_bound": at_bound, "fixed": False}
 
 
-def build_result(est, extra=None, intervals=None):
+def build_result(est: Estimate, extra: Optional[dict[str, Any]] = None,
+                 intervals: Optional[Intervals] = None) -> FitResult:
     """FitResult from an :class:`.estimator.Estimate`; ``intervals`` (a
     :class:`.profile.Intervals`) gives the ci95 (widened by the discretisation error),
     otherwise the Laplace interval is the ci95."""
@@ -151,7 +157,8 @@ def build_result(est, extra=None, intervals=None):
     free = pb.free
     sig = st.sigma
     hw = est.half_width()
-    params, nuis = {}, {}
+    params: dict[str, dict[str, Any]] = {}
+    nuis: dict[str, dict[str, Any]] = {}
     for i, name in enumerate(free):
         b = intervals.bounds.get(name) if intervals is not None else None
         e = _entry(name, float(st.x[i]), float(sig[i]), float(hw[i]), float(est.delta[i]), b)

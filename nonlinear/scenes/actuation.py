@@ -3,17 +3,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import Any, Optional, TYPE_CHECKING
 
 import numpy as np
 
-from counterbend.linear import actuation
+from counterbend.linear import ActuationSolution, actuation
 
 from ..analysis import periodic_analysis
+from ..model import Model
 from ..parameters import BundleParameters
 from ..report import percent, plus_minus, relative_difference
 from ._drive import PeriodicDrive
-from .base import (AMPLITUDE_MAX, PERIODS_MAX, CosineBase, _choice, _finite, _positive,
+from .base import (BaseAngle, DenseSolution, AMPLITUDE_MAX, PERIODS_MAX, CosineBase, _choice, _finite, _positive,
                    segment_midpoints)
 
 if TYPE_CHECKING:                      # results are built above the scenes
@@ -22,7 +23,7 @@ if TYPE_CHECKING:                      # results are built above the scenes
 __all__ = ["Actuation", "linear_actuation"]
 
 
-def linear_actuation(Sp, mu, gamma, amplitude):
+def linear_actuation(Sp: float, mu: float, gamma: float, amplitude: float) -> ActuationSolution:
     """The linear periodic solution (counterbend.linear.actuation), with .theta(s, t)."""
     return actuation(Sp, mu, gamma, amplitude)
 
@@ -79,26 +80,29 @@ class Actuation(PeriodicDrive):
         object.__setattr__(self, "periods", _positive("periods", self.periods, PERIODS_MAX))
         _choice("start", self.start, ("rest", "linear"))
 
-    def zeta_perp(self, params):
+    def zeta_perp(self, params: BundleParameters) -> float:
         return params.Sp ** 4
 
-    def base_angle(self):
+    def base_angle(self) -> BaseAngle:
         return CosineBase(self.amplitude)
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         return self.pinned_model(params, N, self.base_angle(), lengths)
 
-    def analyse(self, params, model, sample):
+    def analyse(self, params: BundleParameters, model: Model,
+                sample: DenseSolution) -> dict[str, Any]:
         """Period averages over the last beat (needs at least one simulated beat)."""
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
             return {}
         return periodic_analysis(params, model, sample)
 
     @property
-    def t_span(self):
+    def t_span(self) -> tuple[float, float]:
         return (0.0, 2.0 * math.pi * self.periods)
 
-    def initial_state(self, params, N, lengths=None):
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         s = segment_midpoints(N, lengths)
         if self.start == "rest":
             return np.full(N, self.amplitude)

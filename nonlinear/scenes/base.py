@@ -21,7 +21,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Optional
+from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Optional, Protocol, Union
+
+from numpy.typing import ArrayLike
 
 import numpy as np
 
@@ -32,13 +34,26 @@ from ..terms import Term
 if TYPE_CHECKING:          # results are built above the scenes (they hold one)
     from ..result import SimulationResult
 
-__all__ = ["ConstantBase", "CosineBase", "Scene", "TermSpecs", "scene_class", "scene_classes",
+__all__ = ["BaseAngle", "ConstantBase", "CosineBase", "DenseSolution", "Scene", "TermSpecs", "scene_class", "scene_classes",
            "scene_initial_state", "scene_model", "segment_midpoints"]
 
 _REGISTRY: dict = {}
 
 
-def segment_midpoints(N, lengths=None):
+class DenseSolution(Protocol):
+    """What :meth:`Scene.analyse` gets: the run's dense solution over the analysis window
+    (called at times, in the scene's unit, it gives the states as rows), its start and
+    end times, whether a stop rule ended the run, and the state at ``t_end``."""
+
+    t_start: float
+    t_end: float
+    stopped: bool
+    y_end: Optional[np.ndarray]
+
+    def __call__(self, times: ArrayLike) -> np.ndarray: ...
+
+
+def segment_midpoints(N: int, lengths: Optional[np.ndarray] = None) -> np.ndarray:
     """Where the segment angles live: s_i = (i - 1/2)/N (uniform), or the midpoints
     h_1 + ... + h_{i-1} + h_i/2 of the segment ``lengths``."""
     if lengths is None:
@@ -88,13 +103,13 @@ def _choice(name, value, choices):
 class CosineBase:
     """theta_b(t) = A cos t (picklable callable)."""
 
-    def __init__(self, amplitude):
+    def __init__(self, amplitude: float) -> None:
         self.amplitude = float(amplitude)
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> float:
         return self.amplitude * math.cos(t)
 
-    def harmonics(self):
+    def harmonics(self) -> tuple[float, float, float]:
         """(a0, a1, b1) of theta_b = a0 + a1 cos t + b1 sin t (the compiled integrator
         evaluates it in compiled code)."""
         return 0.0, self.amplitude, 0.0
@@ -103,15 +118,19 @@ class CosineBase:
 class ConstantBase:
     """theta_b(t) = alpha (clamped base)."""
 
-    def __init__(self, angle):
+    def __init__(self, angle: float) -> None:
         self.angle = float(angle)
 
-    def __call__(self, t):
+    def __call__(self, t: float) -> float:
         return self.angle
 
-    def harmonics(self):
+    def harmonics(self) -> tuple[float, float, float]:
         """(a0, a1, b1): see :meth:`CosineBase.harmonics`."""
         return self.angle, 0.0, 0.0
+
+
+#: a base-angle law theta_b(t)
+BaseAngle = Union[CosineBase, ConstantBase]
 
 
 class Scene:
@@ -143,6 +162,9 @@ class Scene:
       ``moving_base`` and :meth:`base_path`, ``snapshot_caption``, :meth:`plot_title`,
       :meth:`point_load`, :meth:`head_axes`.
     """
+
+    if TYPE_CHECKING:      # every scene is a frozen dataclass (dataclasses.replace applies)
+        __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     kind: ClassVar[str] = ""
     needs: ClassVar[tuple] = ()
@@ -193,7 +215,7 @@ class Scene:
         if cls.__dict__.get("kind"):
             _REGISTRY[cls.kind] = cls
 
-    def zeta_perp(self, params) -> float:
+    def zeta_perp(self, params: BundleParameters) -> float:
         """Normal drag coefficient in the scene's time unit."""
         raise NotImplementedError
 
@@ -201,19 +223,21 @@ class Scene:
     def t_span(self) -> tuple:
         raise NotImplementedError
 
-    def initial_state(self, params, N, lengths=None) -> np.ndarray:
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         """Initial angles at the segment midpoints (``lengths``: the segment lengths,
         None for the uniform grid)."""
         raise NotImplementedError
 
-    def build_model(self, params, N, lengths=None) -> Model:
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         """The model on N segments of ``lengths`` (None: uniform)."""
         raise NotImplementedError
 
-    def check_resolution(self, params, N):
+    def check_resolution(self, params: BundleParameters, N: int) -> None:
         """ValueError (naming N) when N segments cannot resolve the scene (default: any N)."""
 
-    def state_from_frame(self, result, j):
+    def state_from_frame(self, result: SimulationResult, j: int) -> np.ndarray:
         """The integrated state at frame j of a stored run (restart): its angles."""
         return result.theta[j]
 
@@ -222,7 +246,8 @@ class Scene:
         graded grid refines there too, :mod:`..grid`); none by default."""
         return ()
 
-    def analyse(self, params, model, sample) -> dict:
+    def analyse(self, params: BundleParameters, model: Model,
+                sample: DenseSolution) -> dict[str, Any]:
         """Scene results of a finished run (``sample``: the dense solution)."""
         return {}
 
@@ -289,7 +314,8 @@ class Scene:
         """Semi-axes (along, across) of a head drawn at the base ((0, 0): no outline)."""
         return 0.0, 0.0
 
-    def pinned_model(self, params, N, base_angle, lengths=None):
+    def pinned_model(self, params: BundleParameters, N: int, base_angle: BaseAngle,
+                     lengths: Optional[np.ndarray] = None) -> BundleModel:
         """The bundle with its base point pinned at the origin, driven by ``base_angle``."""
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
                            params.drag_ratio, base_angle, lengths=lengths)
@@ -318,7 +344,7 @@ class TermSpecs:
 
     __slots__ = ("specs",)
 
-    def __init__(self, specs=()):
+    def __init__(self, specs: tuple[tuple[type[Term], dict[str, Any]], ...] = ()) -> None:
         out = []
         for cls, params in specs:
             if not (isinstance(cls, type) and issubclass(cls, Term)):
@@ -376,7 +402,8 @@ def _with_terms(root):
     """The scene class ``root`` with the field ``extra_terms`` (:class:`TermSpecs`) and a
     model that adds them (not registered: its kind is the root's)."""
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         model = root.build_model(self, params, N, lengths=lengths)
         return model.with_terms(self.extra_terms(N, model.h))
 
@@ -395,12 +422,13 @@ def _with_terms(root):
     return cls
 
 
-def scene_model(scene, params, N, lengths=None) -> Model:
+def scene_model(scene: Scene, params: BundleParameters, N: int, lengths: Optional[np.ndarray] = None) -> Model:
     """The scene's model on segments of ``lengths`` (None: uniform)."""
     return scene.build_model(params, int(N), lengths=lengths)
 
 
-def scene_initial_state(scene, params, N, lengths=None) -> np.ndarray:
+def scene_initial_state(scene: Scene, params: BundleParameters, N: int,
+                        lengths: Optional[np.ndarray] = None) -> np.ndarray:
     """The scene's initial state at the midpoints of segments of ``lengths``."""
     return scene.initial_state(params, int(N), lengths=lengths)
 
@@ -410,7 +438,7 @@ def scene_classes() -> dict:
     return dict(_REGISTRY)
 
 
-def scene_class(kind):
+def scene_class(kind: str) -> type[Scene]:
     """The scene class for a ``kind`` name (as stored in trajectory files and scene files)."""
     if kind not in _REGISTRY:
         raise ValueError(f"scene kind must be one of {sorted(_REGISTRY)}, got {kind!r}")

@@ -36,18 +36,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Optional
+from typing import Any, Optional, TYPE_CHECKING
 
 import numpy as np
 
 from counterbend.linear import probe_shape
 
-from ..model import BundleModel
+from ..model import BundleModel, Model
 from ..parameters import BundleParameters, brief, scalar
 from ..report import plus_minus
 from ..terms.bending import joint_spacings
 from ..units import unit_string
-from .base import ANGLE_MAX, DURATION_MAX, ConstantBase, Scene, _finite, _positive
+from .base import DenseSolution, ANGLE_MAX, DURATION_MAX, ConstantBase, Scene, _finite, _positive
 
 if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
@@ -147,11 +147,11 @@ class Probe(Scene):
 
     # -- scene interface -------------------------------------------------------
     @property
-    def force_magnitude(self):
+    def force_magnitude(self) -> float:
         return math.hypot(*self.force)
 
     @property
-    def stop_tolerance(self):
+    def stop_tolerance(self) -> float:  # type: ignore[override]  # scales with the force
         """Absolute stop threshold on max|thetadot|: tolerance * |F| (tolerance
         itself when F = 0)."""
         fm = self.force_magnitude
@@ -160,17 +160,19 @@ class Probe(Scene):
     #: analyse needs only the final state (the loop hands it over as sample.y_end)
     analysis_window = 0.0
 
-    def zeta_perp(self, params):
+    def zeta_perp(self, params: BundleParameters) -> float:
         return 1.0
 
     @property
-    def t_span(self):
+    def t_span(self) -> tuple[float, float]:
         return (0.0, self.duration)
 
-    def initial_state(self, params, N, lengths=None):
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         return np.full(int(N), self.clamp_angle)
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), point_force=self.force,
                            force_position=self.position, lengths=lengths)
@@ -178,12 +180,14 @@ class Probe(Scene):
     def dimensional_inputs(self) -> dict[str, tuple[Any, str]]:
         return {"force": (np.asarray(self.force, float), "force")}
 
-    def layer_points(self):
+    def layer_points(self) -> tuple[float, ...]:
         """The point load: theta'' jumps there, a layer of width mu^(-1/2) at large mu."""
         return (self.position,) if self.position < 1.0 else ()
 
-    def analyse(self, params, model, sample):
+    def analyse(self, params: BundleParameters, model: Model,
+                sample: DenseSolution) -> dict[str, Any]:
         theta_end = _final_state(sample)
+        assert isinstance(model, BundleModel)              # build_model's
         return probe_analysis(self, model, sample.t_end, theta_end, bool(sample.stopped))
 
     # -- outside the run -------------------------------------------------------------
@@ -254,7 +258,8 @@ def _final_state(sample):
     return np.asarray(sample.y_end, float)
 
 
-def newton_equilibrium(model, theta, tol=1e-13, maxiter=30):
+def newton_equilibrium(model: BundleModel, theta: np.ndarray, tol: float = 1e-13,
+                       maxiter: int = 30) -> tuple[np.ndarray, bool, int]:
     """Solve grad(U - F.r_p) = 0 by Newton's method from theta (exact Hessian:
     elastic + diagonal load stiffness, solved in O(N) from its structure).
     Returns (theta, converged, iterations)."""
@@ -269,7 +274,7 @@ def newton_equilibrium(model, theta, tol=1e-13, maxiter=30):
     return th, bool(np.max(np.abs(g)) <= 1e3 * tol * scale), maxiter
 
 
-def balance_residual(model, theta):
+def balance_residual(model: BundleModel, theta: np.ndarray) -> tuple[np.ndarray, float]:
     """Residual of the exact discrete moment balance at the joints j = 0..N-1:
 
         M_j + mu sum_{i>=j} h_i Delta_i - ((r_p - r_j) x F)_z [joint j before s_p]
@@ -294,7 +299,7 @@ def balance_residual(model, theta):
     return res, max(float(np.max(np.abs(mom))), 1e-300)
 
 
-def sign_changes(s, kappa, floor):
+def sign_changes(s: np.ndarray, kappa: np.ndarray, floor: float) -> np.ndarray:
     """Arclengths where kappa(s) changes sign, ignoring |kappa| <= floor
     (zero by linear interpolation between the bracketing significant points)."""
     sel = np.abs(kappa) > floor
@@ -306,7 +311,8 @@ def sign_changes(s, kappa, floor):
     return np.array(out)
 
 
-def probe_analysis(scene, model, t_end, theta_end, stopped):
+def probe_analysis(scene: Probe, model: BundleModel, t_end: float, theta_end: np.ndarray,
+                   stopped: bool) -> dict[str, Any]:
     """The probe scene's results from the final state (see Probe.analyse).
 
     curvature: joint curvatures (theta_{i+1} - theta_i)/d_i at the joints s_i,

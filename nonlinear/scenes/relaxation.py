@@ -3,17 +3,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import Any, Callable, Optional, TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from counterbend.linear import relaxation_eigenvalues, relaxation_mode
 
 from ..analysis import decay_rate
-from ..parameters import brief
+from ..model import Model
+from ..parameters import BundleParameters, brief
 from ..report import late_decay_rate, n_text, percent, plus_minus, relative_difference
 
-from .base import (ANGLE_MAX, DURATION_MAX, MODE_MAX, SHAPE_ANGLE_MAX, ConstantBase, Scene,
+from .base import (BaseAngle, ANGLE_MAX, DURATION_MAX, MODE_MAX, SHAPE_ANGLE_MAX, ConstantBase, Scene,
                    _finite, _positive, segment_midpoints)
 
 if TYPE_CHECKING:                      # results are built above the scenes
@@ -22,7 +24,7 @@ if TYPE_CHECKING:                      # results are built above the scenes
 __all__ = ["Relaxation", "linear_relaxation_shape"]
 
 
-def linear_relaxation_shape(mu, gamma, n):
+def linear_relaxation_shape(mu: float, gamma: float, n: int) -> Callable[[ArrayLike], np.ndarray]:
     """Callable S_n(s) of linear relaxation mode n, max |S| = 1."""
     return relaxation_mode(mu, gamma, n).shape
 
@@ -113,20 +115,22 @@ class Relaxation(Scene):
                                  f"clamp), got {float(np.max(np.abs(arr))):g}")
             object.__setattr__(self, "initial", arr)
 
-    def zeta_perp(self, params):
+    def zeta_perp(self, params: BundleParameters) -> float:
         return 1.0
 
-    def base_angle(self):
+    def base_angle(self) -> BaseAngle:
         return ConstantBase(self.clamp_angle)
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         return self.pinned_model(params, N, self.base_angle(), lengths)
 
     @property
-    def t_span(self):
+    def t_span(self) -> tuple[float, float]:
         return (0.0, self.duration)
 
-    def initial_state(self, params, N, lengths=None):
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         s = segment_midpoints(N, lengths)
         ini = self.initial
         if isinstance(ini, tuple) and isinstance(ini[0], str):
@@ -140,9 +144,9 @@ class Relaxation(Scene):
             if shape.shape != (N,) or not np.all(np.isfinite(shape)):
                 raise ValueError(f"initial callable must return {N} finite values at the midpoints")
         else:
-            if ini.size != N:
-                raise ValueError(f"initial array length must equal N = {N}, got {ini.size}")
-            shape = ini
+            shape = np.asarray(ini, dtype=float)
+            if shape.size != N:
+                raise ValueError(f"initial array length must equal N = {N}, got {shape.size}")
         return self.clamp_angle + shape
 
     # -- outside the run -------------------------------------------------------------

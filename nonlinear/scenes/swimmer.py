@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import Any, Optional, TYPE_CHECKING
 
 import numpy as np
 
-from counterbend.linear import swimming
+from counterbend.linear import SwimmerSolution, swimming
 
 from ..analysis import last_period, spectral_rates
 from ..fields import FrameField, frame_group
@@ -41,7 +41,7 @@ from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDr
                      segment_lengths)
 from ..units import unit_string
 from ._drive import deviation
-from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
+from .base import DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
 from ..parameters import BundleParameters, scalar
 
 if TYPE_CHECKING:                      # results are built above the scenes
@@ -194,23 +194,24 @@ class Swimmer(Scene):
             raise ValueError("start 'linear' needs active_moment = 0 (the linear theory has "
                              f"no active moment), got active_moment {self.active_moment!r}")
 
-    def check_resolution(self, params, N):
+    def check_resolution(self, params: BundleParameters, N: int) -> None:
         need = math.ceil(SEGMENTS_PER_WAVELENGTH * abs(self.wavenumber) / (2.0 * math.pi))
         if N < need:
             raise ValueError(f"N must be at least {need} for wavenumber {self.wavenumber:g} "
                              f"({SEGMENTS_PER_WAVELENGTH} segments per wavelength), got {N}")
 
-    def zeta_perp(self, params):
+    def zeta_perp(self, params: BundleParameters) -> float:
         return params.Sp ** 4
 
     @property
-    def t_span(self):
+    def t_span(self) -> tuple[float, float]:
         return (0.0, 2.0 * math.pi * self.periods)
 
-    def head(self, params):
+    def head(self, params: BundleParameters) -> Head:
         return Head(self.head_radius, self.head_aspect, self.viscosity, self.zeta_perp(params))
 
-    def build_model(self, params, N, lengths=None):
+    def build_model(self, params: BundleParameters, N: int,
+                    lengths: Optional[np.ndarray] = None) -> Model:
         """Bending + sliding + active sliding (+ the active moment) against RFT drag, the
         free base with this scene's head."""
         N = int(N)
@@ -222,13 +223,14 @@ class Swimmer(Scene):
         return Model(N, terms, RFTDrag(N, zp, params.drag_ratio * zp, h),
                      FreeBase(self.head(params)))
 
-    def linear(self, params):
+    def linear(self, params: BundleParameters) -> SwimmerSolution:
         """The small-amplitude theory at these parameters (:func:`counterbend.linear.swimming`)."""
         return swimming(params.Sp, params.mu, params.gamma, self.amplitude, self.wavenumber,
                         head_radius=self.head_radius, drag_ratio=params.drag_ratio,
                         head_aspect=self.head_aspect, viscosity=self.viscosity)
 
-    def initial_state(self, params, N, lengths=None):
+    def initial_state(self, params: BundleParameters, N: int,
+                      lengths: Optional[np.ndarray] = None) -> np.ndarray:
         N = int(N)
         free = self.head(params).free_angle
         if self.start == "rest":
@@ -238,15 +240,17 @@ class Swimmer(Scene):
         phi = [float(lin.theta(0.0, 0.0))] if free else []
         return np.concatenate([theta, phi, [0.0, float(lin.y(0.0, 0.0))]])
 
-    def state_from_frame(self, result, j):
+    def state_from_frame(self, result: SimulationResult, j: int) -> np.ndarray:
         """The state of frame j of a stored run (restart): theta, phi, r_0 = r_c + b t(phi)."""
+        assert result.head_orientation is not None and result.head_position is not None
         phi = float(result.head_orientation[j, 0])
         rc = np.asarray(result.head_position[j, 0], float)
         r0 = rc + self.head_radius * np.array([math.cos(phi), math.sin(phi)])
         free = self.head(result.params).free_angle
         return np.concatenate([result.theta[j], [phi] if free else [], r0])
 
-    def analyse(self, params, model, sample):
+    def analyse(self, params: BundleParameters, model: Model,
+                sample: DenseSolution) -> dict[str, Any]:
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
             return {}
         out = swimmer_analysis(params, model, sample)
@@ -312,7 +316,7 @@ class Swimmer(Scene):
         return out
 
 
-def swimmer_analysis(params, model, sample):
+def swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution) -> dict[str, Any]:
     """Last-beat swimming of a free-base model's run (module docstring for the keys)."""
     tp, yp = last_period(sample)
     poses = [model.head_pose(t, y) for t, y in zip(tp, yp)]
@@ -325,6 +329,7 @@ def swimmer_analysis(params, model, sample):
     lateral = float(heading[0] * velocity[1] - heading[1] * velocity[0])
     rates = spectral_rates(tp, yp)
     power = float(np.mean([model.power(t, y, r) for t, y, r in zip(tp[:-1], yp[:-1], rates)]))
+    assert model.head is not None                      # a free-base model
     towing = (params.drag_ratio + model.head.coefficients[0]) * model.zeta_perp
     shape = np.asarray(yp[:, :model.N]) - phi[:, None]
     return dict(swimming_speed=speed, mean_velocity=velocity, heading=heading,

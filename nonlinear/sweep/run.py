@@ -25,7 +25,7 @@ class SweepInterrupted(Exception):
 
 
 #: stop requests (reasons) from signal handlers; the driver checks between results
-_STOP = []
+_STOP: list[str] = []
 #: how often a waiting driver looks at _STOP, s
 POLL = 0.2
 

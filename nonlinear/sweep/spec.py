@@ -46,6 +46,7 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -212,7 +213,7 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         r.fail("base", f"{base_path}: not valid TOML: {exc}")
     base_data.pop("output", None)        # the sweep decides what is written
-    scene_over = data.get("scene") if isinstance(data.get("scene"), dict) else {}
+    scene_over: dict[str, Any] = data["scene"] if isinstance(data.get("scene"), dict) else {}
     for t, over in (("scene", scene_over), ("bundle", data.get("bundle", {})),
                     ("numerics", data.get("numerics", {}))):
         if t == "scene" and "kind" in over:

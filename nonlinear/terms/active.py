@@ -39,6 +39,8 @@ from __future__ import annotations
 
 import math
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -49,7 +51,7 @@ __all__ = ["ActiveMoment", "ActiveSliding", "active_base_force", "active_force",
 
 
 @kernel
-def active_force(t, h, amplitude, wavenumber):
+def active_force(t: float, h: np.ndarray, amplitude: float, wavenumber: float) -> np.ndarray:
     """F_i = h_i A sin(k s_i - t) sinc(k h_i/2): f_a integrated over segment i of length
     h_i (midpoint s_i), (N,)."""
     n = h.shape[0]
@@ -64,7 +66,8 @@ def active_force(t, h, amplitude, wavenumber):
 
 
 @kernel
-def active_gradient(t, h, amplitude, wavenumber, gamma):
+def active_gradient(t: float, h: np.ndarray, amplitude: float, wavenumber: float,
+                    gamma: float) -> np.ndarray:
     """-(F_i - gamma h_i J), J = sum F_i (module docstring)."""
     f = active_force(t, h, amplitude, wavenumber)
     j = 0.0
@@ -76,13 +79,14 @@ def active_gradient(t, h, amplitude, wavenumber, gamma):
 
 
 @kernel
-def active_term_gradient(t, y, b, h, q, out):
+def active_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                         out: np.ndarray) -> None:
     """The term kernel, q = (A, k, gamma): out += -(F_i - gamma h_i J)."""
     out[:h.shape[0]] += active_gradient(t, h, q[0], q[1], q[2])
 
 
 @kernel
-def active_base_force(t, h, q):
+def active_base_force(t: float, h: np.ndarray, q: np.ndarray) -> float:
     """dU/dtheta_b = (1 - gamma) J: the motors' moment on the base (module docstring)."""
     return (1.0 - q[2]) * np.sum(active_force(t, h, q[0], q[1]))
 
@@ -94,7 +98,7 @@ class ActiveSliding(Term):
     internal = True
 
     def __init__(self, N: int, amplitude: float, wavenumber: float, gamma: float,
-                 lengths=None):
+                 lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         self.amplitude, self.wavenumber = float(amplitude), float(wavenumber)
         self.gamma = float(gamma)
@@ -107,17 +111,17 @@ class ActiveSliding(Term):
         """F_i, the drive integrated over each segment (units E/(a L))."""
         return active_force(float(t), self.h, self.amplitude, self.wavenumber)
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         return (self.amplitude, self.wavenumber, self.gamma)
 
-    def basal_shift(self, t, mu):
+    def basal_shift(self, t: float, mu: float) -> float:
         """(gamma/mu) J: the motors' part of Delta0/a (inf at mu = 0 with gamma J != 0)."""
         j = float(np.sum(self.forces(t)))
         if self.gamma * j == 0.0:
             return 0.0
         return self.gamma * j / mu if mu > 0 else math.copysign(math.inf, self.gamma * j)
 
-    def power(self, t, rate_of_sliding):
+    def power(self, t: float, rate_of_sliding: np.ndarray) -> float:
         """Motor power sum_i F_i d(Delta_i/a)/dt (units E omega / L)."""
         return float(self.forces(t) @ rate_of_sliding)
 
@@ -126,12 +130,13 @@ class ActiveMoment(ActiveSliding):
     """An active moment density ``amplitude sin(wavenumber s - t)`` (module docstring): the
     drive of :class:`ActiveSliding` with no part carried by the basal spring."""
 
-    def __init__(self, N: int, amplitude: float, wavenumber: float, lengths=None):
+    def __init__(self, N: int, amplitude: float, wavenumber: float,
+                 lengths: Optional[np.ndarray] = None):
         super().__init__(N, amplitude, wavenumber, 0.0, lengths)
 
-    def basal_shift(self, t, mu):
+    def basal_shift(self, t: float, mu: float) -> float:
         return 0.0
 
-    def power(self, t, rate_of_bending):
+    def power(self, t: float, rate_of_bending: np.ndarray) -> float:
         """Motor power sum_i M_i d(theta_i - theta_b)/dt (units E omega / L)."""
         return float(self.forces(t) @ rate_of_bending)

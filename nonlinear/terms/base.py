@@ -36,6 +36,7 @@ from __future__ import annotations
 from typing import Callable, ClassVar, Optional, Protocol, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._core import HessianStructure, Term
 
@@ -66,7 +67,7 @@ class DrivenAngle(AngleCondition):
     def __init__(self, base_angle: Optional[Callable[[float], float]]):
         self.base_angle = base_angle
 
-    def prescribed(self):
+    def prescribed(self) -> Callable[[float], float]:
         return self.base_angle if self.base_angle is not None else _Constant(0.0)
 
 
@@ -77,7 +78,7 @@ class Clamped(DrivenAngle):
         self.alpha = float(alpha)
         super().__init__(None)
 
-    def prescribed(self):
+    def prescribed(self) -> Callable[[float], float]:
         return _Constant(self.alpha)
 
 
@@ -130,9 +131,9 @@ class Hinged(AngleCondition):
 class BaseMotion(Protocol):
     """A prescribed base joint motion."""
 
-    def position(self, t: float): ...
+    def position(self, t: float) -> ArrayLike: ...
 
-    def velocity(self, t: float): ...
+    def velocity(self, t: float) -> ArrayLike: ...
 
 
 class Translation:
@@ -158,10 +159,10 @@ class Pinned(Translation):
     def __init__(self):
         self._zero = np.zeros(2)
 
-    def position(self, t):
+    def position(self, t: float) -> np.ndarray:
         return self._zero
 
-    def velocity(self, t):
+    def velocity(self, t: float) -> np.ndarray:
         return self._zero
 
 
@@ -173,12 +174,12 @@ class Moving(Translation):
     def __init__(self, motion: BaseMotion):
         self.motion = motion
 
-    def position(self, t):
+    def position(self, t: float) -> np.ndarray:
         return np.asarray(self.motion.position(t), dtype=float).reshape(2)
 
-    def velocity(self, t):
+    def velocity(self, t: float) -> np.ndarray:
         return np.asarray(self.motion.velocity(t), dtype=float).reshape(2)
 
-    def harmonics(self):
+    def harmonics(self) -> Optional[tuple]:
         decl = getattr(self.motion, "velocity_harmonics", None)
         return None if decl is None else decl()

@@ -22,6 +22,8 @@ Hessian (constant, tridiagonal): diag 1/d_{i-1} + 1/d_i (1/d_N = 0), off-diagona
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -32,7 +34,7 @@ __all__ = ["Bending", "bending_energy", "bending_gradient", "bending_term_gradie
 
 
 @kernel
-def joint_spacings(h):
+def joint_spacings(h: np.ndarray) -> np.ndarray:
     """d_0 = h_1/2, d_j = (h_j + h_{j+1})/2 (j = 1..N-1): (N,)."""
     n = h.shape[0]
     d = np.empty(n)
@@ -43,7 +45,7 @@ def joint_spacings(h):
 
 
 @kernel
-def bending_energy(theta, theta_b, h):
+def bending_energy(theta: np.ndarray, theta_b: float, h: np.ndarray) -> float:
     """U_b (module docstring)."""
     u = 0.5 * (theta[0] - theta_b) ** 2 / (0.5 * h[0])
     for i in range(theta.shape[0] - 1):
@@ -53,7 +55,7 @@ def bending_energy(theta, theta_b, h):
 
 
 @kernel
-def bending_gradient(theta, theta_b, h):
+def bending_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray) -> np.ndarray:
     """dU_b/dtheta (module docstring)."""
     n = theta.shape[0]
     g = np.zeros(n)
@@ -66,7 +68,8 @@ def bending_gradient(theta, theta_b, h):
 
 
 @kernel
-def bending_term_gradient(t, y, b, h, q, out):
+def bending_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                          out: np.ndarray) -> None:
     """The term kernel (:class:`~._core.TermKernels`): out += dU_b/dtheta."""
     out[:h.shape[0]] += bending_gradient(y[:h.shape[0]], b[0], h)
 
@@ -77,20 +80,20 @@ class Bending(Term):
     kernels = TermKernels(gradient=bending_term_gradient)
     internal = True
 
-    def __init__(self, N: int, lengths=None):
+    def __init__(self, N: int, lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         inv = 1.0 / joint_spacings(self.h)          # 1/d_0 .. 1/d_{N-1}
         diag = inv.copy()
         diag[:-1] += inv[1:]
         self._hessian = HessianStructure(diag, -inv[1:], ())
 
-    def energies(self, theta, base: BaseState) -> dict:
+    def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         return {"bending": float(bending_energy(theta[:self.N], base.theta_b, self.h))}
 
     def constant_hessian(self) -> HessianStructure:
         return self._hessian
 
-    def base_coupling(self):
+    def base_coupling(self) -> Optional[tuple]:
         c = np.zeros(self.N)
         c[0] = -1.0 / (0.5 * self.h[0])
         return c, 1.0 / (0.5 * self.h[0])

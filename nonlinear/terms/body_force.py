@@ -14,6 +14,8 @@ base angle. Its energy is stored as "load" (energy_load of the frames).
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -24,7 +26,7 @@ __all__ = ["BodyForce", "body_force_gradient", "body_force_levers", "body_force_
 
 
 @kernel
-def body_force_levers(h):
+def body_force_levers(h: np.ndarray) -> np.ndarray:
     """c_i = h_i (sum_{j>i} h_j + h_i/2) (module docstring)."""
     n = h.shape[0]
     c = np.empty(n)
@@ -36,7 +38,7 @@ def body_force_levers(h):
 
 
 @kernel
-def body_force_gradient(theta, h, f):
+def body_force_gradient(theta: np.ndarray, h: np.ndarray, f: np.ndarray) -> np.ndarray:
     """dV/dtheta_i = -c_i f . n_i."""
     c = body_force_levers(h)
     n = theta.shape[0]
@@ -47,7 +49,7 @@ def body_force_gradient(theta, h, f):
 
 
 @kernel
-def body_force_stiffness(theta, h, f):
+def body_force_stiffness(theta: np.ndarray, h: np.ndarray, f: np.ndarray) -> np.ndarray:
     """d^2 V / dtheta_i^2 = c_i f . t_i (diagonal)."""
     c = body_force_levers(h)
     n = theta.shape[0]
@@ -58,13 +60,15 @@ def body_force_stiffness(theta, h, f):
 
 
 @kernel
-def body_force_term_gradient(t, y, b, h, q, out):
+def body_force_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                             out: np.ndarray) -> None:
     """The term kernel, q = (fx, fy): out += dV/dtheta."""
     out[:h.shape[0]] += body_force_gradient(y[:h.shape[0]], h, q[:2])
 
 
 @kernel
-def body_force_term_stiffness(t, y, b, h, q, out):
+def body_force_term_stiffness(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                              out: np.ndarray) -> None:
     """The term's diagonal stiffness kernel: out += c_i f . t_i."""
     out += body_force_stiffness(y[:h.shape[0]], h, q[:2])
 
@@ -75,7 +79,8 @@ class BodyForce(Term):
     kernels = TermKernels(gradient=body_force_term_gradient,
                           stiffness=body_force_term_stiffness)
 
-    def __init__(self, N: int, density=(0.0, -1.0), lengths=None):
+    def __init__(self, N: int, density: tuple[float, float] = (0.0, -1.0),
+                 lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         self.density = np.array([float(v) for v in density])
         if self.density.shape != (2,) or not np.all(np.isfinite(self.density)):
@@ -85,10 +90,10 @@ class BodyForce(Term):
     def is_zero(self) -> bool:
         return not np.any(self.density)
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         return (self.density[0], self.density[1])
 
-    def energies(self, theta, base: BaseState) -> dict:
+    def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         theta = np.asarray(theta, float)[:self.N]
         seg = self.h[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
         mid = np.cumsum(seg, axis=0) - 0.5 * seg + base.position

@@ -27,10 +27,12 @@ builds R column by column from :func:`generalised_force` (tests only).
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
-from ._core import segment_lengths
+from ._core import HessianStructure, segment_lengths
 
 __all__ = ["KKT_BAND", "RFTDrag", "base_velocity_loads", "chain_eliminate", "chain_elimination",
            "chain_newton_factor", "chain_newton_solve", "chain_rate", "chain_solve",
@@ -45,7 +47,8 @@ _AT_REST = np.zeros(2)
 
 
 @kernel
-def chain_solve(theta, g, h, zeta_perp, zeta_par, u0):
+def chain_solve(theta: np.ndarray, g: np.ndarray, h: np.ndarray, zeta_perp: float, zeta_par: float,
+                u0: np.ndarray) -> np.ndarray:
     """Solve R(theta) W = -G for a pinned-base overdamped chain in O(N M),
     the base joint moving at the prescribed velocity u_0 (2,).
 
@@ -77,7 +80,8 @@ def chain_solve(theta, g, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def chain_eliminate(theta, g, h, zeta_perp, zeta_par):
+def chain_eliminate(theta: np.ndarray, g: np.ndarray, h: np.ndarray, zeta_perp: float,
+                    zeta_par: float) -> tuple[np.ndarray, ...]:
     """Tip-to-base elimination of :func:`chain_solve`: (e (N, 2), 1/D (N,), n_k.b_k (N, M),
     K_0 as (K00, K01, K11), b_0 (2, M)); the load of the whole chain on the base joint is
     P_0 = -K_0 u_0 - b_0 (a free base solves its balance with it)."""
@@ -106,7 +110,8 @@ def chain_eliminate(theta, g, h, zeta_perp, zeta_par):
 
 
 @kernel
-def chain_elimination(theta, h, zeta_perp, zeta_par):
+def chain_elimination(theta: np.ndarray, h: np.ndarray, zeta_perp: float,
+                      zeta_par: float) -> tuple[np.ndarray, np.ndarray]:
     """The g-independent part of :func:`chain_eliminate`: ((N, 8) rows (e_k (2), h_k n_k (2),
     1/D_k, n_k (2), h_k), K_0 as (K00, K01, K11)) from the tip-to-base recursion of K_k."""
     n = theta.shape[0]
@@ -140,7 +145,7 @@ def chain_elimination(theta, h, zeta_perp, zeta_par):
 
 
 @kernel
-def chain_sweeps(work, g, u0, out):
+def chain_sweeps(work: np.ndarray, g: np.ndarray, u0: np.ndarray, out: np.ndarray) -> np.ndarray:
     """W = -R^{-1} (g + B u_0) for one column g from :func:`chain_elimination`: the
     tip-to-base sweep of b_k, then base to tip from u_0; written into ``out`` (the
     one-column form of chain_eliminate + chain_sweep: the right-hand side's hot path)."""
@@ -167,7 +172,8 @@ def chain_sweeps(work, g, u0, out):
 
 
 @kernel
-def chain_sweep(theta, g, h, e, invd, nb, ua, ub):
+def chain_sweep(theta: np.ndarray, g: np.ndarray, h: np.ndarray, e: np.ndarray, invd: np.ndarray,
+                nb: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> np.ndarray:
     """Base-to-tip sweep of :func:`chain_solve` from the base joint velocity (ua, ub)
     (one per column, arrays of length M); returns W (N, M)."""
     n = theta.shape[0]
@@ -194,7 +200,8 @@ def chain_sweep(theta, g, h, e, invd, nb, ua, ub):
 
 
 @kernel
-def midpoint_velocities(theta, omega, h, u0):
+def midpoint_velocities(theta: np.ndarray, omega: np.ndarray, h: np.ndarray,
+                        u0: np.ndarray) -> np.ndarray:
     """v_i = u_{i-1} + (h_i/2) omega_i n_i, u_i = u_{i-1} + h_i omega_i n_i, from the
     base velocity u_0 (2,)."""
     n = theta.shape[0]
@@ -213,7 +220,8 @@ def midpoint_velocities(theta, omega, h, u0):
 
 
 @kernel
-def drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
+def drag_forces(theta: np.ndarray, omega: np.ndarray, h: np.ndarray, zeta_perp: float,
+                zeta_par: float, u0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Fluid force on each segment, F_i = -h_i [zeta_perp (n_i.v_i) n_i
     + zeta_par (t_i.v_i) t_i], and torque about its midpoint,
     T_i = -zeta_perp h_i^3/12 omega_i, the base joint moving at u_0 (2,).
@@ -235,7 +243,8 @@ def drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def total_drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
+def total_drag_forces(theta: np.ndarray, omega: np.ndarray, h: np.ndarray, zeta_perp: float,
+                      zeta_par: float, u0: np.ndarray) -> np.ndarray:
     """sum_i F_i (:func:`drag_forces`) for each of M states: theta, omega (M, N), base
     velocities u0 (M, 2); returns (M, 2) (period averages without a Python loop)."""
     m = theta.shape[0]
@@ -249,7 +258,8 @@ def total_drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def drag_angle_derivative(theta, omega, h, zeta_perp, zeta_par, u0):
+def drag_angle_derivative(theta: np.ndarray, omega: np.ndarray, h: np.ndarray, zeta_perp: float,
+                          zeta_par: float, u0: np.ndarray) -> np.ndarray:
     """dQ_j/dtheta_k at fixed velocities, Q the fluid generalised force.
 
     Q_j = h_j n_j . S_j + T_j with S_j = sum_{i>j} F_i + F_j / 2. Using
@@ -345,7 +355,8 @@ def drag_angle_derivative(theta, omega, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag):
+def kkt_band_matrix(theta: np.ndarray, c: float, h: np.ndarray, zeta_perp: float, zeta_par: float,
+                    hdiag: np.ndarray, hoff: np.ndarray, rdiag: np.ndarray) -> np.ndarray:
     """LAPACK band storage (2 kl + ku + 1, 5N), kl = ku = 9, of the KKT matrix
     of  min_y  1/2 y.R y + c/2 y.H_s y - q.y  with the chain constraints.
 
@@ -421,7 +432,8 @@ def kkt_band_matrix(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag):
 
 
 @kernel
-def kkt_geometry_columns(theta, omega, h, zeta_perp, zeta_par, u0):
+def kkt_geometry_columns(theta: np.ndarray, omega: np.ndarray, h: np.ndarray, zeta_perp: float,
+                         zeta_par: float, u0: np.ndarray) -> np.ndarray:
     """d(chain equations of segment i)/d theta_i at the current motion.
 
     The chain equations of the KKT system above, with the motion
@@ -491,14 +503,17 @@ def kkt_geometry_columns(theta, omega, h, zeta_perp, zeta_par, u0):
 
 
 @kernel
-def chain_rate(theta, g, h, zeta_perp, zeta_par, u0):
+def chain_rate(theta: np.ndarray, g: np.ndarray, h: np.ndarray, zeta_perp: float, zeta_par: float,
+               u0: np.ndarray) -> np.ndarray:
     """:func:`chain_solve` for one right-hand side g (N,) (the right-hand side's kernel)."""
     work, _ = chain_elimination(theta, h, zeta_perp, zeta_par)
     return chain_sweeps(work, g, u0, np.empty(theta.shape[0]))
 
 
 @kernel
-def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag, fac):
+def chain_newton_factor(theta: np.ndarray, c: float, h: np.ndarray, zeta_perp: float,
+                        zeta_par: float, hdiag: np.ndarray, hoff: np.ndarray, rdiag: np.ndarray,
+                        fac: np.ndarray) -> int:
     """Factorise M = R(theta) + D_r + c H_s (H_s = tridiag(hoff, hdiag, hoff), D_r =
     diag(``rdiag``), a resistance of each segment's own rate) in O(N) by the
     chain's own tip-to-base elimination (a specialised block-tridiagonal LU of the KKT
@@ -557,7 +572,7 @@ def chain_newton_factor(theta, c, h, zeta_perp, zeta_par, hdiag, hoff, rdiag, fa
 
 
 @kernel
-def chain_newton_solve(fac, q, out):
+def chain_newton_solve(fac: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     """y = (R + c H_s)^{-1} q with the factors of :func:`chain_newton_factor`, into ``out``
     (may be q): the tip-to-base sweep of the linear terms (b, beta), then base to tip
     y_k = (q_k + h_k n_k.b + beta - m_k.u_{k-1} - w_k y_{k-1}) / D_k."""
@@ -584,7 +599,8 @@ def chain_newton_solve(fac, q, out):
 
 
 @kernel
-def base_velocity_loads(theta, h, zeta_perp, zeta_par):
+def base_velocity_loads(theta: np.ndarray, h: np.ndarray, zeta_perp: float,
+                        zeta_par: float) -> tuple[np.ndarray, np.ndarray]:
     """The chain at rest (thetadot = 0), its base joint moving at the unit velocity e_j
     (j = x, y): every segment moves at v_i = e_j, F_i = -h_i Z_i e_j. Returns the
     generalised forces Q_jk = h_k n_k . (sum_{i>k} F_i + F_k / 2) (2, N), i.e. -B e_j of
@@ -613,7 +629,8 @@ def base_velocity_loads(theta, h, zeta_perp, zeta_par):
 
 
 @kernel
-def generalised_force(theta, omega, h, zeta_perp, zeta_par, u0):
+def generalised_force(theta: np.ndarray, omega: np.ndarray, h: np.ndarray, zeta_perp: float,
+                      zeta_par: float, u0: np.ndarray) -> np.ndarray:
     """Q_j = h_j n_j . (sum_{i>j} F_i + F_j / 2) + T_j at the angular rates omega."""
     f, tq = drag_forces(theta, omega, h, zeta_perp, zeta_par, u0)
     n = theta.shape[0]
@@ -643,48 +660,53 @@ class RFTDrag:
     #: the drag law the assembly's kernels solve (declared per class, never inherited)
     assembly = "rft"
 
-    def __init__(self, N: int, zeta_perp: float, zeta_par: float, lengths=None):
+    def __init__(self, N: int, zeta_perp: float, zeta_par: float,
+                 lengths: Optional[np.ndarray] = None):
         self.N = int(N)
         #: segment lengths h_i (N,)
         self.h = segment_lengths(self.N, lengths)
         self.zeta_perp = float(zeta_perp)
         self.zeta_par = float(zeta_par)
 
-    def solve(self, theta, g, u0=_AT_REST):
+    def solve(self, theta: np.ndarray, g: np.ndarray, u0: np.ndarray = _AT_REST) -> np.ndarray:
         """W with R(theta) W = -G - B u_0; ``g`` (N,) or (N, M) (then every column sees
         the same u_0: pass the default 0 for derivative solves)."""
         if g.ndim == 1:
             return chain_rate(theta, g, self.h, self.zeta_perp, self.zeta_par, u0)
         return chain_solve(theta, g, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def rate(self, theta, g, u0=_AT_REST):
+    def rate(self, theta: np.ndarray, g: np.ndarray, u0: np.ndarray = _AT_REST) -> np.ndarray:
         """W with R(theta) W = -g - B u_0 for one right-hand side g (N,)."""
         return chain_rate(theta, g, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def forces(self, theta, omega, u0=_AT_REST):
+    def forces(self, theta: np.ndarray, omega: np.ndarray,
+               u0: np.ndarray = _AT_REST) -> tuple[np.ndarray, np.ndarray]:
         """(F (N, 2), T (N,)): fluid force on each segment and torque about its midpoint."""
         return drag_forces(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def total_forces(self, theta, omega, u0):
+    def total_forces(self, theta: np.ndarray, omega: np.ndarray, u0: np.ndarray) -> np.ndarray:
         """Total fluid force (M, 2) of M states (M, N) with base velocities u0 (M, 2)."""
         return total_drag_forces(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def angle_derivative(self, theta, omega, u0=_AT_REST):
+    def angle_derivative(self, theta: np.ndarray, omega: np.ndarray,
+                         u0: np.ndarray = _AT_REST) -> np.ndarray:
         """dQ/dtheta at fixed rates, dense (N, N) (reference Jacobian only)."""
         return drag_angle_derivative(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def kkt_band(self, theta, c, hessian, rdiag=None):
+    def kkt_band(self, theta: np.ndarray, c: float, hessian: HessianStructure,
+                 rdiag: Optional[np.ndarray] = None) -> np.ndarray:
         """Band storage of the KKT form of R + D_r + c H_tridiag (``hessian`` a
         HessianStructure, ``rdiag`` the diagonal D_r, default none)."""
         rdiag = np.zeros(self.N) if rdiag is None else np.asarray(rdiag, float)
         return kkt_band_matrix(theta, c, self.h, self.zeta_perp, self.zeta_par,
                                hessian.diag, hessian.off, rdiag)
 
-    def kkt_geometry(self, theta, omega, u0=_AT_REST):
+    def kkt_geometry(self, theta: np.ndarray, omega: np.ndarray,
+                     u0: np.ndarray = _AT_REST) -> np.ndarray:
         """Explicit theta-derivative of the chain equations, (N, 5)."""
         return kkt_geometry_columns(theta, omega, self.h, self.zeta_perp, self.zeta_par, u0)
 
-    def resistance_dense(self, theta):
+    def resistance_dense(self, theta: np.ndarray) -> np.ndarray:
         """R(theta) = -dQ/dthetadot (N x N, O(N^2); tests only)."""
         theta = np.asarray(theta, float)
         eye = np.eye(self.N)

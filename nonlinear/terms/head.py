@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from counterbend.linear import head_drag_coefficients
 
@@ -49,7 +50,7 @@ __all__ = ["FreeBase", "Head", "free_base_rate", "head_block", "head_frame", "he
 
 
 @kernel
-def head_frame(phi, zeta_perp, drag):
+def head_frame(phi: float, zeta_perp: float, drag: np.ndarray) -> tuple[float, ...]:
     """(zeta_perp c_par, zeta_perp c_perp, t_x, t_y, n_x, n_y) of the head at angle phi."""
     tx = math.cos(phi)
     ty = math.sin(phi)
@@ -57,7 +58,7 @@ def head_frame(phi, zeta_perp, drag):
 
 
 @kernel
-def head_block(phi, zeta_perp, drag):
+def head_block(phi: float, zeta_perp: float, drag: np.ndarray) -> np.ndarray:
     """The head's (u_0, phidot) block of the swimmer's resistance (3 x 3), zeta_perp
     [[C_h, -b c_perp n], [-b c_perp n^T, b^2 c_perp + c_rot]], C_h = c_par t t^T +
     c_perp n n^T (the matrix of the 3 x 3 solve in the module docstring, K_0 left out)."""
@@ -75,7 +76,9 @@ def head_block(phi, zeta_perp, drag):
 
 
 @kernel
-def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angle):
+def free_base_rate(theta: np.ndarray, g: np.ndarray, phi: float, g_phi: float, h: np.ndarray,
+                   zeta_perp: float, zeta_par: float, drag: np.ndarray,
+                   free_angle: bool) -> tuple[np.ndarray, float, np.ndarray]:
     """(thetadot (N,), phidot, u_0 (2,)) of the free swimmer (module docstring).
 
     ``drag`` = (c_par, c_perp, c_rot, b) of the head; ``g`` the terms' gradient, ``g_phi``
@@ -113,7 +116,8 @@ def free_base_rate(theta, g, phi, g_phi, h, zeta_perp, zeta_par, drag, free_angl
 
 
 @kernel
-def head_load(phi, phidot, u0, zeta_perp, drag):
+def head_load(phi: float, phidot: float, u0: np.ndarray, zeta_perp: float,
+              drag: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     """(F_h (2,), T_h about the centre, v_h (2,)): the fluid's force and torque on the head."""
     cpar, cperp, tx, ty, nx, ny = head_frame(phi, zeta_perp, drag)
     b = drag[3]
@@ -131,7 +135,8 @@ def head_load(phi, phidot, u0, zeta_perp, drag):
 
 
 @kernel
-def head_geometry(phi, phidot, u0, zeta_perp, drag):
+def head_geometry(phi: float, phidot: float, u0: np.ndarray, zeta_perp: float,
+                  drag: np.ndarray) -> np.ndarray:
     """d(head rows)/dphi at the current motion (3,): the explicit phi-dependence of
     C_h(phi) and n(phi) (u rows: zeta_perp [(c_par - c_perp)(n (t.v) + t (n.v))
     + c_par b phidot t]; phidot row: zeta_perp b c_perp t.v, v = v_h = u_0 - b phidot n)
@@ -164,25 +169,26 @@ class Head:
         #: the head angle has a rotational drag: a state variable (else slaved)
         self.free_angle = self.coefficients[2] > 0.0
 
-    def centre(self, r0, phi):
+    def centre(self, r0: ArrayLike, phi: float) -> np.ndarray:
         """r_c = r_0 - b t(phi)."""
         return np.asarray(r0, float) - self.radius * np.array([math.cos(phi), math.sin(phi)])
 
-    def block(self, phi):
+    def block(self, phi: float) -> np.ndarray:
         """The head's (u_0, phidot) block of the KKT matrix (3 x 3, :func:`head_block`)."""
         return head_block(float(phi), self.zeta_perp, self.drag)
 
-    def geometry(self, phi, phidot, u0):
+    def geometry(self, phi: float, phidot: float, u0: np.ndarray) -> np.ndarray:
         """d(head rows)/dphi at the current motion (3,) (:func:`head_geometry`)."""
         return head_geometry(float(phi), float(phidot), np.asarray(u0, float),
                              self.zeta_perp, self.drag)
 
-    def load(self, phi, phidot, u0):
+    def load(self, phi: float, phidot: float,
+             u0: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
         """(F_h, T_h about the centre, v_h) of :func:`head_load`."""
         return head_load(float(phi), float(phidot), np.asarray(u0, float), self.zeta_perp,
                          self.drag)
 
-    def dissipation(self, phi, phidot, u0):
+    def dissipation(self, phi: float, phidot: float, u0: np.ndarray) -> float:
         """Power the head dissipates, -(F_h . v_h + T_h phidot)."""
         f, tq, v = self.load(phi, phidot, u0)
         return -float(f @ v + tq * phidot)

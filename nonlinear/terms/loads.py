@@ -14,6 +14,8 @@ d^2 V / dtheta_i^2 = c_i F . t_i. The load does not see the base angle.
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -24,7 +26,7 @@ __all__ = ["PointLoad", "load_point", "load_segment", "point_load", "point_load_
 
 
 @kernel
-def load_segment(h, s_p):
+def load_segment(h: np.ndarray, s_p: float) -> tuple[int, float]:
     """(k, l): 0-based segment k containing arclength s_p in (0, 1] (the first
     with s_p <= s_{k+1}) and the lever l = s_p - s_k in [0, h_k] along it."""
     n = h.shape[0]
@@ -38,7 +40,7 @@ def load_segment(h, s_p):
 
 
 @kernel
-def load_point(theta, h, s_p):
+def load_point(theta: np.ndarray, h: np.ndarray, s_p: float) -> tuple[float, float]:
     """r_p - r_0 = sum_{j<k} h_j t_j + l t_k (point at arclength s_p)."""
     k, lever = load_segment(h, s_p)
     x = 0.0
@@ -52,7 +54,7 @@ def load_point(theta, h, s_p):
 
 
 @kernel
-def point_load(theta, h, s_p, force):
+def point_load(theta: np.ndarray, h: np.ndarray, s_p: float, force) -> np.ndarray:
     """Q_i = c_i F . n_i (module docstring)."""
     n = theta.shape[0]
     k, lever = load_segment(h, s_p)
@@ -64,7 +66,7 @@ def point_load(theta, h, s_p, force):
 
 
 @kernel
-def point_load_stiffness(theta, h, s_p, force):
+def point_load_stiffness(theta: np.ndarray, h: np.ndarray, s_p: float, force) -> np.ndarray:
     """d^2(-F.r_p)/dtheta_i^2 = c_i F . t_i (diagonal)."""
     n = theta.shape[0]
     k, lever = load_segment(h, s_p)
@@ -76,13 +78,15 @@ def point_load_stiffness(theta, h, s_p, force):
 
 
 @kernel
-def point_load_term_gradient(t, y, b, h, q, out):
+def point_load_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                             out: np.ndarray) -> None:
     """The term kernel, q = (Fx, Fy, s_p): out -= Q."""
     out[:h.shape[0]] -= point_load(y[:h.shape[0]], h, q[2], q[:2])
 
 
 @kernel
-def point_load_term_stiffness(t, y, b, h, q, out):
+def point_load_term_stiffness(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                              out: np.ndarray) -> None:
     """The term's diagonal stiffness kernel: out += c_i F . t_i."""
     out += point_load_stiffness(y[:h.shape[0]], h, q[2], q[:2])
 
@@ -93,7 +97,8 @@ class PointLoad(Term):
     kernels = TermKernels(gradient=point_load_term_gradient,
                           stiffness=point_load_term_stiffness)
 
-    def __init__(self, N: int, force=(0.0, 0.0), position: float = 1.0, lengths=None):
+    def __init__(self, N: int, force: tuple[float, float] = (0.0, 0.0), position: float = 1.0,
+                 lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         fx, fy = (float(v) for v in force)
         if not (np.isfinite(fx) and np.isfinite(fy)):
@@ -108,19 +113,19 @@ class PointLoad(Term):
     def is_zero(self) -> bool:
         return not np.any(self.force)
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         return (self.force[0], self.force[1], self.position)
 
-    def point(self, theta, base: BaseState):
+    def point(self, theta: np.ndarray, base: BaseState) -> np.ndarray:
         """Position r_p of the loaded material point, (2,)."""
         x, y = load_point(np.asarray(theta, float)[:self.N], self.h, self.position)
         return np.array([x, y]) + base.position
 
-    def segment(self):
+    def segment(self) -> tuple[int, float]:
         """(k, l) of :func:`load_segment`."""
         return load_segment(self.h, self.position)
 
-    def energies(self, theta, base: BaseState) -> dict:
+    def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         if self.is_zero:
             return {"load": 0.0}
         return {"load": -float(self.force @ self.point(theta, base))}

@@ -21,6 +21,8 @@ dU/dtheta_b = -mu (1 - gamma) I.
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -31,7 +33,7 @@ __all__ = ["Sliding", "add_sliding_gradient", "sliding_displacement", "sliding_e
 
 
 @kernel
-def sliding_integral(theta, theta_b, h):
+def sliding_integral(theta: np.ndarray, theta_b: float, h: np.ndarray) -> float:
     """I = sum_i h_i (theta_i - theta_b)."""
     s = 0.0
     for i in range(theta.shape[0]):
@@ -40,7 +42,8 @@ def sliding_integral(theta, theta_b, h):
 
 
 @kernel
-def sliding_displacement(theta, theta_b, h, gamma):
+def sliding_displacement(theta: np.ndarray, theta_b: float, h: np.ndarray,
+                         gamma: float) -> tuple[np.ndarray, float]:
     """(Delta_i/a (N,), Delta0/a)."""
     n = theta.shape[0]
     d0 = -gamma * sliding_integral(theta, theta_b, h)
@@ -51,7 +54,8 @@ def sliding_displacement(theta, theta_b, h, gamma):
 
 
 @kernel
-def sliding_energy(theta, theta_b, h, mu, gamma):
+def sliding_energy(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float,
+                   gamma: float) -> tuple[float, float]:
     """(U_s, U_0)."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     us = 0.0
@@ -63,14 +67,16 @@ def sliding_energy(theta, theta_b, h, mu, gamma):
 
 
 @kernel
-def sliding_gradient(theta, theta_b, h, mu, gamma):
+def sliding_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float,
+                     gamma: float) -> np.ndarray:
     """mu h_i Delta_i/a."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     return mu * h * d
 
 
 @kernel
-def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
+def add_sliding_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float, gamma: float,
+                         out: np.ndarray) -> None:
     """out += mu h_i Delta_i/a (in place)."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     for i in range(d.shape[0]):
@@ -78,7 +84,8 @@ def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
 
 
 @kernel
-def sliding_term_gradient(t, y, b, h, q, out):
+def sliding_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                          out: np.ndarray) -> None:
     """The term kernel (:class:`~._core.TermKernels`), q = (mu, gamma): out += mu h_i
     Delta_i/a."""
     add_sliding_gradient(y[:h.shape[0]], b[0], h, q[0], q[1], out)
@@ -94,7 +101,7 @@ class Sliding(Term):
     def is_zero(self) -> bool:
         return self.mu == 0.0
 
-    def __init__(self, N: int, mu: float, gamma: float, lengths=None):
+    def __init__(self, N: int, mu: float, gamma: float, lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         self.mu, self.gamma = float(mu), float(gamma)
         low = ()
@@ -102,14 +109,14 @@ class Sliding(Term):
             low = ((self.h.copy(), -self.mu * self.gamma),)
         self._hessian = HessianStructure(self.mu * self.h, np.zeros(self.N - 1), low)
 
-    def displacement(self, theta, theta_b):
+    def displacement(self, theta: np.ndarray, theta_b: float) -> tuple[np.ndarray, float]:
         """(Delta_i/a, Delta0/a)."""
         return sliding_displacement(theta, theta_b, self.h, self.gamma)
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         return (self.mu, self.gamma)
 
-    def energies(self, theta, base: BaseState) -> dict:
+    def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         if self.mu == 0.0:
             return {"sliding": 0.0, "basal": 0.0}
         us, u0 = sliding_energy(theta[:self.N], base.theta_b, self.h, self.mu, self.gamma)
@@ -118,7 +125,7 @@ class Sliding(Term):
     def constant_hessian(self) -> HessianStructure:
         return self._hessian
 
-    def base_coupling(self):
+    def base_coupling(self) -> Optional[tuple]:
         if self.mu * (1.0 - self.gamma) == 0.0:
             return None
         return -self.mu * (1.0 - self.gamma) * self.h, self.mu * (1.0 - self.gamma)
