@@ -69,7 +69,7 @@ def period_mean_force(model: Model, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Period average of the total fluid force, trapezoid rule on M uniform
     samples (spectrally accurate for periodic integrands), velocities from
     :func:`spectral_rates`; the model supplies the drag (a moving base included)."""
-    w = spectral_rates(t, y)
+    w = spectral_rates(t, y)            # M rates, at t_0 .. t_{M-1}: one per sample used
     return model.total_drag_forces(t[:-1], y[:-1], w).sum(axis=0) / (t.size - 1)
 
 

@@ -30,10 +30,14 @@ without a line of this module changing.
 
 Files are written in the HDF5 1.10 format (:data:`._hdf5.LIBVER`), which every HDF5
 >= 1.10 reads.  Every value dataset is chunked (one block of frames per chunk) and
-gzip-compressed.  The writer opens the file only to append a block (in SWMR mode, whose
-ordered metadata writes keep the file consistent if the process dies mid-append) and
-closes it again, so between blocks any HDF5 reader can open it, and a run killed at any
-moment leaves every appended frame.  A file whose writer was killed inside an append is
+gzip-compressed.  The writer opens the file only to append (in SWMR mode, whose ordered
+metadata writes keep the file consistent if the process dies mid-append), at most once a
+second (:data:`APPEND_INTERVAL`; blocks arriving sooner wait in memory), with its chunks
+compressed before the file is opened (:func:`._hdf5.compress_chunk`, written with
+``write_direct_chunk``), and closes it again: the file is marked open in its superblock
+for a few milliseconds a second, so between appends (about 99 % of the time: a SIGKILL
+then leaves a file every HDF5 reader opens, ``validation/kill_stress.py``) any reader
+opens it; a run killed at any moment leaves every appended frame.  A file whose writer was killed inside an append is
 still read by :func:`load` (SWMR read); :func:`repair` makes it a plain file again.
 One process writes a file at a time (:class:`._hdf5.WriterLock`); disk space for every
 write is claimed before HDF5 writes (:func:`._hdf5.reserve_space`), so a full disk
@@ -41,6 +45,7 @@ stops the run cleanly with every earlier frame intact.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import json
@@ -51,8 +56,9 @@ import time
 import numpy as np
 
 from ._hdf5 import (KILLED_WRITER_HINT, LIBVER, HDF5FileError, WriterLock, check_free_space,
-                    clear_status_flags, deferred_interrupt, open_for_reading, open_swmr_writer, reserve_space,
-                    writer_alive)
+                    clear_status_flags, compress_chunk, deferred_interrupt, direct_chunk_layout,
+                    live_writer_phrase, open_for_reading, open_swmr_writer, reserve_space,
+                    writer_alive, writer_pid)
 from .errorbars import ErrorEstimate
 from .fields import frame_field, frame_fields, recorded_fields
 from .observers import OutputError, Tracker
@@ -62,7 +68,7 @@ from .scenes import scene_class
 from .solvers import SolverStats
 from .units import driven, write_unit_attributes
 
-__all__ = ["DEAD_WRITER_STATUS", "H5MDWriter", "NotATrajectory", "TrajectoryWarning",
+__all__ = ["DEAD_WRITER_STATUS", "H5MDWriter", "abandon_files", "NotATrajectory", "TrajectoryWarning",
            "killed_writer", "load", "repair", "scene_from_json", "scene_to_json", "time_unit"]
 
 
@@ -78,6 +84,13 @@ ATTRIBUTE_RESULTS = ("swimming_speed", "rotation_rate", "efficiency", "lateral_s
 LOCK_WAIT = 60.0
 #: bytes claimed on the disk before creating a file, and for its final attributes
 HEADER_RESERVE = 1 << 18
+#: frames per chunk of every per-frame dataset
+CHUNK_FRAMES = 64
+#: seconds between appends at least (blocks arriving sooner wait in memory): the file is
+#: marked open in its superblock only while an append is in flight, a few ms, so a kill
+#: lands inside one (and leaves a file plain HDF5 readers refuse until `repair`) in about
+#: 1 % of kills however fast the frames come
+APPEND_INTERVAL = 1.0
 
 
 def _particle_groups(fields):
@@ -170,6 +183,13 @@ class H5MDWriter(Tracker):
         self.pending = []              # blocks not yet written (file locked by a reader)
         self.lock = WriterLock(self.path)
         self.n = 0
+        # per value dataset: (frames per chunk, deflate level) when its chunks are built
+        # before the file is opened (None: written through HDF5's filters), and the frames
+        # already in its last, partial chunk (rewritten whole by the next append)
+        self.direct = {}
+        self.tail = {}
+        self.appended = -math.inf      # time.monotonic() of the last append
+        self.busy = False              # inside a write (abandon_files leaves the file alone)
 
     # -- helpers ---------------------------------------------------------------
     def _open(self, swmr=False, wait=0.0):
@@ -201,16 +221,40 @@ class H5MDWriter(Tracker):
         self.fields = list(recorded_fields(run.observables))
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
         try:
-            if self.append:
-                self._start_append()
-            else:
-                if not self.overwrite and os.path.exists(self.path):
-                    raise ValueError(f"output file {self.path} exists; choose another name, "
-                                     "allow overwriting, or restart it")
-                self._start_new(run)
+            with self._writing():
+                if self.append:
+                    self._start_append()
+                else:
+                    if not self.overwrite and os.path.exists(self.path):
+                        raise ValueError(f"output file {self.path} exists; choose another "
+                                         "name, allow overwriting, or restart it")
+                    self._start_new(run)
         except BaseException:
             self.lock.release()
             raise
+        _LIVE.add(self)
+
+    @contextlib.contextmanager
+    def _writing(self):
+        self.busy = True
+        try:
+            yield
+        finally:
+            self.busy = False
+
+    def abandon(self, status):
+        """Mark the file with ``status`` at once, without its pending frames, and release
+        the lock (a process that must end now: see :func:`abandon_files`); nothing is done
+        while a write is in flight (``busy``): the file is then left as it is."""
+        if self.busy or self.lock.fd is None:
+            return
+        try:
+            self._write_status(status, None, wait=0.0)
+        except (OutputError, OSError):
+            pass
+        finally:
+            _LIVE.discard(self)
+            self.lock.release()
 
     def _start_append(self):
         if not os.path.exists(self.path):
@@ -239,6 +283,7 @@ class H5MDWriter(Tracker):
                 self.n = min(self.n, int(self.truncate_to))
             for ds in [g["time"], g["step"]] + [f[_path(k) + "/value"] for k in self.fields]:
                 ds.resize((self.n,) + ds.shape[1:])   # drop frames to be recomputed
+            self._layout(f)
             if "solver" in cb:
                 cb.move("solver", f"solver_before_restart_{int(cb.attrs['restarts'])}")
 
@@ -278,7 +323,7 @@ class H5MDWriter(Tracker):
                 hbox.attrs["dimension"] = np.int32(2)
                 hbox.attrs["boundary"] = np.array([b"none", b"none"])
             g = f.create_group(_time_axis("positions" in self.fields))
-            chunk = 64
+            chunk = CHUNK_FRAMES
             step = g.create_dataset("step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(chunk,))
             tds = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
             tds.attrs["unit"] = time_unit(run.scene)
@@ -324,9 +369,22 @@ class H5MDWriter(Tracker):
             cb.attrs["version"] = run.version
             cb.attrs["time_unit"] = time_unit(run.scene)
             cb.attrs["restarts"] = 0
+            self._layout(f)
+
+    def _layout(self, f):
+        """The direct-chunk layout of each value dataset and the frames of its last
+        partial chunk (see __init__)."""
+        for name in self.fields:
+            ds = f[_path(name) + "/value"]
+            self.direct[name] = direct_chunk_layout(ds)
+            if self.direct[name] is not None:
+                first = self.n - self.n % self.direct[name][0]
+                self.tail[name] = ds[first:self.n]
 
     def frames(self, block):
         self.pending.append(block)
+        if time.monotonic() - self.appended < APPEND_INTERVAL:
+            return                     # kept for the next append (or finish)
         try:
             self._write_pending(wait=0.0)
         except BlockingIOError:        # a reader holds the file: keep the frames, try later
@@ -340,10 +398,31 @@ class H5MDWriter(Tracker):
         F = t.size
         frame_bytes = getattr(self, "frame_bytes", None) or (
             8 * sum(int(np.prod(data[k].shape[1:])) for k in self.fields) + 16)
-        with deferred_interrupt():     # Ctrl-C waits for the append to complete
+        # Ctrl-C waits for the append to complete (and then finds the writer idle)
+        with deferred_interrupt(), self._writing():
             self._append(t, data, F, frame_bytes, wait)
 
+    def _chunks(self, data):
+        """{name: [(chunk offset, bytes), ...]}: the compressed chunks that receive the
+        frames of ``data`` after the first ``self.n`` (a partial last chunk is rebuilt with
+        the frames it already holds); None for a dataset written through HDF5's filters."""
+        out = {}
+        for name in self.fields:
+            if self.direct.get(name) is None:
+                out[name] = None
+                continue
+            per, level = self.direct[name]
+            frames = np.concatenate([self.tail[name], data[name]])
+            first = self.n - self.tail[name].shape[0]
+            zeros = (0,) * (frames.ndim - 1)
+            out[name] = [((first + k,) + zeros, compress_chunk(frames[k:k + per], per, level))
+                         for k in range(0, frames.shape[0], per)]
+        return out
+
     def _append(self, t, data, F, frame_bytes, wait):
+        # compressed now, while the file is closed: it is then open (and marked open in its
+        # superblock, which plain HDF5 readers refuse after a kill) only to store the bytes
+        chunks = self._chunks(data)
         try:
             reserve_space(self.path, 2 * F * frame_bytes + HEADER_RESERVE // 4)
             f = self._open(swmr=True, wait=wait)
@@ -357,7 +436,11 @@ class H5MDWriter(Tracker):
                 for name in self.fields:
                     ds = f[_path(name) + "/value"]
                     ds.resize((self.n + F,) + ds.shape[1:])
-                    ds[self.n:self.n + F] = data[name]
+                    if chunks[name] is None:
+                        ds[self.n:self.n + F] = data[name]
+                    else:
+                        for offset, raw in chunks[name]:
+                            ds.id.write_direct_chunk(offset, raw)
                 f.flush()
                 g = self._time_group(f)
                 for name, values in (("step", np.arange(self.n, self.n + F)), ("time", t)):
@@ -369,6 +452,11 @@ class H5MDWriter(Tracker):
             raise self._failed(exc, f"appending frames {self.n}-{self.n + F - 1}") from None
         self.n += F
         self.pending = []
+        self.appended = time.monotonic()
+        for name in self.fields:
+            if self.direct.get(name) is not None:
+                frames = np.concatenate([self.tail[name], data[name]])
+                self.tail[name] = frames[frames.shape[0] - self.n % self.direct[name][0]:]
 
     def finish(self, status, result):
         """Write the frames still pending, the status and the scene's results; the writer
@@ -376,6 +464,7 @@ class H5MDWriter(Tracker):
         try:
             self._finish(status, result)
         finally:
+            _LIVE.discard(self)
             self.lock.release()
 
     def _finish(self, status, result):
@@ -394,10 +483,14 @@ class H5MDWriter(Tracker):
             raise
         self._write_status(status, result)
 
-    def _write_status(self, status, result):
+    def _write_status(self, status, result, wait=LOCK_WAIT):
+        with deferred_interrupt(), self._writing():     # never torn by Ctrl-C
+            self._write_status_now(status, result, wait)
+
+    def _write_status_now(self, status, result, wait):
         try:
             reserve_space(self.path, HEADER_RESERVE // 4)
-            f = self._open(wait=LOCK_WAIT)
+            f = self._open(wait=wait)
         except BlockingIOError:
             raise OutputError(f"could not finish {self.path}: another process kept it open "
                               f"for {LOCK_WAIT:g} s") from None
@@ -413,6 +506,8 @@ class H5MDWriter(Tracker):
                     for k, v in dataclasses.asdict(result.stats).items():
                         st.attrs[k] = v
                     res = cb.require_group("results")
+                    undefined = getattr(result.scene, "undefined_results", lambda out: {})(
+                        result.scene_output)
                     for k, v in result.scene_output.items():
                         if k in res:
                             del res[k]
@@ -422,9 +517,23 @@ class H5MDWriter(Tracker):
                             res.create_dataset(k, data=np.asarray(v, dtype=float))
                             if k in ATTRIBUTE_RESULTS:
                                 res.attrs[k] = float(v)
+                            if k in undefined:          # NaN on purpose: say why
+                                res[k].attrs["undefined"] = undefined[k]
                     _write_error_estimate(cb, res, result)
         except (OSError, RuntimeError) as exc:
             raise self._failed(exc, "writing its status") from None
+
+
+#: the writers of this process between their start and finish
+_LIVE: set = set()
+
+
+def abandon_files(status):
+    """Mark every trajectory this process is writing with ``status`` and release its lock,
+    unless a write to it is in flight: the last act of a process that must end at once (a
+    second Ctrl-C), so the file's status attribute does not go on saying ``running``."""
+    for writer in list(_LIVE):
+        writer.abandon(status)
 
 
 def _write_error_estimate(cb, res, result):
@@ -513,8 +622,9 @@ def load(path):
     SimulationResult
         The frames, the parameters, the scene, the solver statistics and the scene's
         results (with their error estimates, if the run made them). Complete, failed,
-        killed and still-running files all read; ``result.status`` says which (a file
-        still marked ``running`` whose writer has died reads as failed).
+        killed and still-running files all read; ``result.status`` says which
+        (``running: being written by process N`` while its writer holds the file's lock;
+        a file still marked ``running`` whose writer is gone reads as failed).
 
     Raises
     ------
@@ -546,14 +656,35 @@ def load(path):
     except (KeyError, ValueError, TypeError, OSError, RuntimeError, IndexError) as exc:
         raise NotATrajectory(f"{path}: damaged or incomplete counterbend trajectory "
                              f"({type(exc).__name__}: {exc})") from None
-    res.file_info["killed_writer"] = killed
-    if killed:
-        import warnings
-        warnings.warn(f"{path}: {KILLED_WRITER_HINT.format(path=path)}", TrajectoryWarning,
-                      stacklevel=2)
-    if res.status == "running" and writer_alive(path) is False:
-        res.status = DEAD_WRITER_STATUS
+    _true_state(res, path, killed)
     return res
+
+
+def _true_state(res, path, marked_open):
+    """What the file's state really is, whatever its status attribute says: a file whose
+    writer holds its lock is being written (``running: being written by process N``); one
+    marked running (or left marked open in its superblock) whose writer is gone was
+    interrupted, killed or crashed.  Warns (TrajectoryWarning) about a file read while
+    another process writes it, and about one left marked open by a killed writer."""
+    import warnings
+
+    pid = writer_pid(path)
+    alive = writer_alive(path) is True
+    res.file_info["killed_writer"] = marked_open and not alive
+    res.file_info["writer_pid"] = pid if alive else None
+    if alive:
+        if res.status == "running":
+            res.status = f"running: {live_writer_phrase(path)}"
+        if pid != os.getpid():                 # not our own run reading its file back
+            warnings.warn(f"{path}: {live_writer_phrase(path)}; read as far as its last "
+                          f"complete append ({res.t.size} frames)", TrajectoryWarning,
+                          stacklevel=3)
+        return
+    if marked_open:
+        warnings.warn(f"{path}: {KILLED_WRITER_HINT.format(path=path)}", TrajectoryWarning,
+                      stacklevel=3)
+    if res.status == "running":
+        res.status = DEAD_WRITER_STATUS
 
 
 def _read(f, path, BundleParameters, SimulationResult, SolverStats):
