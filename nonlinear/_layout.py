@@ -15,6 +15,8 @@ per active term: (code, m, flags, rank, q_1 .. q_m) (:data:`T_STIFFNESS`...).
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .terms import HessianStructure, Term
@@ -96,7 +98,8 @@ def _harmonics(f, vector=False):
     return a0, a1, b1
 
 
-def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, codes: dict,
+def pack(N: int, terms, drag, angle: AngleCondition, translation: Optional[Translation],
+         codes: dict,
          exact: bool = False):
     """(p, layout, active terms) of a model (module docstring); ``codes`` maps each
     active term's TermKernels to its code in the term table (the model's program).
@@ -116,7 +119,7 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
         const = const + term.constant_hessian()
     n_state = N
     head[P_I_PHI] = head[P_I_R0] = -1.0
-    if free:
+    if isinstance(angle, FreeBase):
         bad = [type(t).__name__ for t in active if not t.internal]
         if bad:
             raise ValueError(f"a free base takes internal terms only (no net force or torque "
@@ -154,7 +157,7 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
         if translation is not None and not isinstance(translation, Pinned):
             raise ValueError("a free base has no prescribed base motion (its base joint is "
                              "state)")
-    elif translation.moving:
+    elif translation is not None and translation.moving:
         harm = _harmonics(translation, vector=True)
         if harm is None:
             lay.motion = translation
@@ -167,12 +170,14 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
             for t in _CHECK_T:
                 pos = r0 + a0 * t + a1 * np.sin(t) + b1 * (1.0 - np.cos(t))
                 if not np.allclose(pos, translation.position(t), rtol=1e-12, atol=1e-14):
-                    raise ValueError(f"the base motion {type(translation.motion).__name__}: "
+                    raise ValueError(f"the base motion "
+                                     f"{type(getattr(translation, 'motion', translation)).__name__}: "
                                      f"its position is not the integral of its velocity")
             head[P_U0:P_U0 + 6] = np.concatenate([a0, a1, b1])
             head[P_R0:P_R0 + 2] = r0
         head[P_MOVING] = 1.0
-    elif any(np.any(np.asarray(translation.velocity(t), float)) for t in _CHECK_T):
+    elif translation is not None and any(np.any(np.asarray(translation.velocity(t), float))
+                                         for t in _CHECK_T):
         raise ValueError(f"the base of {type(translation).__name__} moves but does not say so "
                          f"(moving = False)")
     head[[P_N, P_NSTATE, P_ZP, P_ZPAR, P_EXACT]] = (N, n_state, drag.zeta_perp, drag.zeta_par,

@@ -52,6 +52,7 @@ import json
 import math
 import os
 import time
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -61,10 +62,10 @@ from ._hdf5 import (KILLED_WRITER_HINT, LIBVER, HDF5FileError, WriterLock, check
                     writer_alive, writer_pid)
 from .errorbars import ErrorEstimate
 from .fields import frame_field, frame_fields, recorded_fields
-from .observers import OutputError, Tracker
+from .observers import FrameBlock, OutputError, RunInfo, Tracker
 from .parameters import BundleParameters
 from .result import SimulationResult
-from .scenes import scene_class
+from .scenes import Scene, scene_class
 from .solvers import SolverStats
 from .units import driven, write_unit_attributes
 
@@ -128,12 +129,12 @@ def _jsonable(x):
     return x
 
 
-def scene_to_json(scene):
+def scene_to_json(scene: Scene) -> str:
     d = {f.name: _jsonable(getattr(scene, f.name)) for f in dataclasses.fields(scene)}
     return json.dumps({"kind": scene.kind, "fields": d})
 
 
-def scene_from_json(text):
+def scene_from_json(text: str) -> Scene:
     data = json.loads(text)
     cls = scene_class(data["kind"])
     fields = dict(data["fields"])
@@ -146,7 +147,7 @@ def scene_from_json(text):
     return cls(**fields)
 
 
-def time_unit(scene):
+def time_unit(scene: Scene) -> str:
     return "1/omega" if "Sp" in scene.needs else "zeta_perp L^4/E"
 
 
@@ -159,8 +160,9 @@ class H5MDWriter(Tracker):
     run is writing).  Write failures raise :class:`.observers.OutputError` naming the file.
     """
 
-    def __init__(self, path, append=False, scene_file=None, compression=4, overwrite=False,
-                 truncate_to=None):
+    def __init__(self, path: Union[str, os.PathLike[str]], append: bool = False,
+                 scene_file: Optional[str] = None, compression: Optional[int] = 4,
+                 overwrite: bool = False, truncate_to: Optional[int] = None):
         self.path = os.fspath(path)
         if not self.path:
             raise ValueError("output file: the name is empty")
@@ -180,14 +182,14 @@ class H5MDWriter(Tracker):
         self.scene_file = scene_file
         self.compression = compression
         self.overwrite = overwrite
-        self.pending = []              # blocks not yet written (file locked by a reader)
+        self.pending: list[FrameBlock] = []   # blocks not yet written (file locked by a reader)
         self.lock = WriterLock(self.path)
         self.n = 0
         # per value dataset: (frames per chunk, deflate level) when its chunks are built
         # before the file is opened (None: written through HDF5's filters), and the frames
         # already in its last, partial chunk (rewritten whole by the next append)
-        self.direct = {}
-        self.tail = {}
+        self.direct: dict[str, Optional[tuple[int, int]]] = {}
+        self.tail: dict[str, Any] = {}
         self.appended = -math.inf      # time.monotonic() of the last append
         self.busy = False              # inside a write (abandon_files leaves the file alone)
 
@@ -217,7 +219,7 @@ class H5MDWriter(Tracker):
     def _time_group(self, f):
         return f[_time_axis("positions" in self.fields)]
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
         self.fields = list(recorded_fields(run.observables))
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
         try:
@@ -242,7 +244,7 @@ class H5MDWriter(Tracker):
         finally:
             self.busy = False
 
-    def abandon(self, status):
+    def abandon(self, status: str) -> None:
         """Mark the file with ``status`` at once, without its pending frames, and release
         the lock (a process that must end now: see :func:`abandon_files`); nothing is done
         while a write is in flight (``busy``): the file is then left as it is."""
@@ -381,7 +383,7 @@ class H5MDWriter(Tracker):
                 first = self.n - self.n % self.direct[name][0]
                 self.tail[name] = ds[first:self.n]
 
-    def frames(self, block):
+    def frames(self, block: FrameBlock) -> None:
         self.pending.append(block)
         if time.monotonic() - self.appended < APPEND_INTERVAL:
             return                     # kept for the next append (or finish)
@@ -458,7 +460,7 @@ class H5MDWriter(Tracker):
                 frames = np.concatenate([self.tail[name], data[name]])
                 self.tail[name] = frames[frames.shape[0] - self.n % self.direct[name][0]:]
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
         """Write the frames still pending, the status and the scene's results; the writer
         lock is released whatever happens."""
         try:
@@ -528,7 +530,7 @@ class H5MDWriter(Tracker):
 _LIVE: set = set()
 
 
-def abandon_files(status):
+def abandon_files(status: str) -> None:
     """Mark every trajectory this process is writing with ``status`` and release its lock,
     unless a write to it is in flight: the last act of a process that must end at once (a
     second Ctrl-C), so the file's status attribute does not go on saying ``running``."""
@@ -569,14 +571,14 @@ def _open_read(path):
         raise NotATrajectory(str(exc)) from None
 
 
-def killed_writer(path) -> bool:
+def killed_writer(path: Union[str, os.PathLike[str]]) -> bool:
     """True if ``path`` was left marked open by a writer killed inside an append."""
     f, killed = _open_read(path)
     f.close()
     return killed
 
 
-def repair(path, locked=False) -> bool:
+def repair(path: Union[str, os.PathLike[str]], locked: bool = False) -> bool:
     """Make a file whose writer was killed while writing it readable by every HDF5 tool.
 
     HDF5 marks a file open for writing in its superblock; after a kill only counterbend's
@@ -609,7 +611,7 @@ def repair(path, locked=False) -> bool:
 DEAD_WRITER_STATUS = "failed: interrupted (the writing process ended without finishing the file)"
 
 
-def load(path):
+def load(path: Union[str, os.PathLike[str]]) -> SimulationResult:
     """Read a trajectory file back into the SimulationResult its run returned.
 
     Parameters

@@ -98,7 +98,7 @@ class Model:
         self.program = _assembly.program([t.kernels for t in active])
         self._p, self.layout, self._active = pack(self.N, self.terms, drag, self.angle,
                                                   self.translation, self.program.codes)
-        self._p_exact = None
+        self._p_exact: Optional[np.ndarray] = None
         self._glue = self.program.interpreted(self.layout.angle_fn, self.layout.motion)
 
     # -- what the executors see ------------------------------------------------------
@@ -166,16 +166,23 @@ class Model:
         """phi = theta(0) of a free base: integrated, or slaved by dU/dphi = 0."""
         return self.base_tangent(t, y)
 
+    def _held(self) -> Translation:
+        """The prescribed base motion (a held base's; a free base has none)."""
+        if self.translation is None:
+            raise ValueError("a free base has no prescribed base motion (its base joint is "
+                             "state)")
+        return self.translation
+
     def base_velocity(self, t: float) -> np.ndarray:
         """u_0(t) of a held base."""
-        return np.array(self.translation.velocity(t), dtype=float)
+        return np.array(self._held().velocity(t), dtype=float)
 
     def base_position(self, t: float, y: Optional[ArrayLike] = None) -> np.ndarray:
         """r_0: prescribed (held), or from the state y (free)."""
         if self.free:
             i = int(self._p[P_I_R0])
             return np.array(np.asarray(y, float)[i:i + 2])
-        return np.array(self.translation.position(t), dtype=float)
+        return np.array(self._held().position(t), dtype=float)
 
     def _rates_u0(self, t, rates):
         """u_0 of the state rates: the prescribed one, or a free base's own rate."""
@@ -264,13 +271,14 @@ class Model:
         r[1:, 1] = np.cumsum(self.h * np.sin(theta))
         if self.free:
             return r + self.base_position(t, y)
-        if self.translation.moving:
-            r += self.translation.position(t)
+        held = self._held()
+        if held.moving:
+            r += held.position(t)
         return r
 
     def positions(self, theta: ArrayLike, t: Optional[float] = None) -> np.ndarray:
         """Joint positions of a pinned base (a moving base needs t)."""
-        if (self.free or self.translation.moving) and t is None:
+        if (self.translation is None or self.translation.moving) and t is None:
             raise ValueError("positions of a moving-base model need t: use "
                              "joint_positions(t, y)")
         return self.joint_positions(0.0 if t is None else t, theta)

@@ -35,6 +35,8 @@ def restart(path: Union[str, os.PathLike[str]], progress: bool = False,
     if prev.status == "complete" or prev.status.startswith("stopped"):
         raise ValueError(f"cannot restart {path}: the run is already {prev.status}")
     info = prev.file_info
+    if info is None:
+        raise ValueError(f"cannot restart {path}: it holds no run record")
     t0, t1 = prev.scene.t_span
     # the same grid: a stored ratio r is graded:r (files before graded grids: uniform)
     grid = dict(grid="uniform") if info["grading"] == 1.0 else \

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from xml.sax.saxutils import quoteattr
+from typing import Union
 
 import numpy as np
 
@@ -48,7 +49,8 @@ def _vtp(positions, cell_data, point_data):
             '</Piece>\n</PolyData>\n</VTKFile>\n')
 
 
-def export_vtk(trajectory, folder):
+def export_vtk(trajectory: Union[str, os.PathLike[str]],
+               folder: Union[str, os.PathLike[str]]) -> str:
     """Write ``folder/<stem>.pvd`` and ``folder/<stem>_<frame>.vtp``; returns the .pvd path."""
     res = load(trajectory)
     if res.positions is None:

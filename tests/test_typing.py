@@ -1,7 +1,6 @@
 """The package is typed (issue 20): its public functions and methods carry annotations,
-and mypy, configured in pyproject.toml, runs on counterbend.linear and
-counterbend.nonlinear as installed (the folders linked under the import names) with no
-more errors than are left (MAX_MYPY_ERRORS, going down to 0)."""
+and mypy, configured in pyproject.toml, passes on counterbend.linear and
+counterbend.nonlinear as installed (the folders linked under the import names)."""
 import importlib.util
 import os
 import subprocess
@@ -14,8 +13,6 @@ from counterbend.validation.typing_coverage import callables, coverage
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: share of public functions and methods fully annotated, at least
 TARGET = 0.95
-#: mypy errors left (57 when mypy was configured; lower this as they are fixed, never raise it)
-MAX_MYPY_ERRORS = 22
 
 
 def test_the_counter_sees_what_lacks_annotations(tmp_path):
@@ -60,4 +57,4 @@ def test_mypy_passes_on_the_package(tmp_path):
     errors = [line for line in out.stdout.splitlines() if ": error:" in line]
     ran = out.returncode == 0 or (out.returncode == 1 and "Found" in out.stdout)
     assert ran, out.stdout[-2000:] + out.stderr[-2000:]         # mypy itself ran
-    assert len(errors) <= MAX_MYPY_ERRORS, "\n".join(errors)
+    assert out.returncode == 0 and not errors, "\n".join(errors)

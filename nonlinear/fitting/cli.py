@@ -68,7 +68,7 @@ def _common(p):
     p.add_argument("--verbose", action="store_true", help="print the fit's progress")
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
     fit = sub.add_parser("fit", help="fit mu, gamma and time scale / Sp to experimental data",
                          description="Least-squares fit of the bundle model to relaxation, "
                                      "probe or beat data, with 95% intervals that include "

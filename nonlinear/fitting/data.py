@@ -19,8 +19,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import os
+from typing import Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..userfiles import NotUTF8, decode_text
 
@@ -54,11 +56,11 @@ class Table:
     columns: dict
     lines: np.ndarray
 
-    def has(self, *names):
+    def has(self, *names: str) -> bool:
         return all(n in self.columns for n in names)
 
 
-def read_table(path):
+def read_table(path: Union[str, os.PathLike[str]]) -> Table:
     """Parse a CSV file with a header into float columns (no semantic checks)."""
     label = str(path)
     if os.path.isdir(path):
@@ -107,14 +109,14 @@ def read_table(path):
     if not rows:
         raise DataError(f"{label}: no data rows after the header")
     arr = np.array(rows, dtype=float)
-    lines = np.array(lines)
+    line_numbers = np.array(lines)
     for j, name in enumerate(header):
         bad = ~np.isfinite(arr[:, j])
         if bad.any():
             i = int(np.argmax(bad))
-            raise DataError(f"{label}: line {lines[i]}: column {name} must be finite, "
+            raise DataError(f"{label}: line {line_numbers[i]}: column {name} must be finite, "
                             f"got {float(arr[i, j])}")
-    return Table(label, {name: arr[:, j] for j, name in enumerate(header)}, lines)
+    return Table(label, {name: arr[:, j] for j, name in enumerate(header)}, line_numbers)
 
 
 def _is_float(text):
@@ -128,7 +130,8 @@ def _is_float(text):
 # ---------------------------------------------------------------------------
 # shapes: angles from positions, checks of one frame
 # ---------------------------------------------------------------------------
-def angles_from_positions(x, y, length=1.0):
+def angles_from_positions(x: ArrayLike, y: ArrayLike,
+                          length: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Tangent angles and arclengths of a polyline ordered base to tip.
 
     The chord angle atan2(dy, dx) equals the tangent angle at the chord's mid-arclength
@@ -178,10 +181,10 @@ class ShapeData:
     source: str = "theta"
 
     @property
-    def n(self):
+    def n(self) -> int:
         return self.theta.size
 
-    def frame(self, k):
+    def frame(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         idx = self.frames[k]
         return self.s[idx], self.theta[idx]
 
@@ -283,17 +286,17 @@ def _build(table, length, need_time, min_times):
                      np.array([t_all[i[0]] for i in fr]), label, source)
 
 
-def read_relaxation(path, length=1.0):
+def read_relaxation(path: Union[str, os.PathLike[str]], length: float = 1.0) -> ShapeData:
     """Relaxation data (columns t,s,theta or t,x,y), at least two times."""
     return _build(read_table(path), float(length), True, 2)
 
 
-def read_beat(path, length=1.0):
+def read_beat(path: Union[str, os.PathLike[str]], length: float = 1.0) -> ShapeData:
     """Beat data (columns t,s,theta or t,x,y), at least 4 times."""
     return _build(read_table(path), float(length), True, 4)
 
 
-def read_probe(path, length=1.0):
+def read_probe(path: Union[str, os.PathLike[str]], length: float = 1.0) -> ShapeData:
     """Probe data: one static shape (columns s,theta or x,y)."""
     table = read_table(path)
     if "t" in table.columns and np.unique(table.columns["t"]).size > 1:
@@ -302,7 +305,8 @@ def read_probe(path, length=1.0):
     return _build(table, float(length), False, 1)
 
 
-def shape_data(s, theta, t=None, path="<arrays>"):
+def shape_data(s: ArrayLike, theta: ArrayLike, t: Optional[ArrayLike] = None,
+               path: str = "<arrays>") -> ShapeData:
     """ShapeData from arrays (Python API), checked as a file would be: rows sorted by t
     then s; ``t=None`` for a probe's single shape."""
     s = np.asarray(s, float).ravel()

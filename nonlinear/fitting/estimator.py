@@ -31,13 +31,14 @@ from dataclasses import dataclass, field
 import math
 import time
 from collections.abc import Sequence
-from typing import Callable, Optional
+from typing import Callable, Optional, Protocol
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from numpy.typing import ArrayLike
 
+from .data import ShapeData
 from .models import FitProblem, transform
 
 __all__ = [
@@ -57,6 +58,27 @@ ABS_TOLERANCE = 1e-3
 #: auto: the linear model is kept when the nonlinear prediction differs by less than this
 #: fraction of the residual rms
 AUTO_FRACTION = 0.2
+
+
+class LeastSquares(Protocol):
+    """What :func:`fit_stage` fits: a :class:`.models.FitProblem`, or one with coordinates
+    held (:class:`.profile.FixedCoordinates`)."""
+
+    @property
+    def data(self) -> ShapeData: ...
+
+    @property
+    def free(self) -> tuple[str, ...]: ...
+
+    @property
+    def linear_uses_N(self) -> bool: ...
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray: ...
+
+    def residuals_many(self, xs: Sequence[np.ndarray], N: int,
+                       model: str) -> list[np.ndarray]: ...
 
 
 @dataclass
@@ -147,7 +169,7 @@ class _Objective:
         return J
 
 
-def fit_stage(problem: FitProblem, model: str, N: int, x0: ArrayLike,
+def fit_stage(problem: LeastSquares, model: str, N: int, x0: ArrayLike,
               max_nfev: Optional[int] = None) -> Stage:
     """least_squares on the problem's residuals from x0 (fit coordinates)."""
     lo, hi = problem.bounds()

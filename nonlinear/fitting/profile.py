@@ -24,10 +24,13 @@ each gamma refitted), so it no longer depends on where the fit happened to leave
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .estimator import Z95, fit_stage
+from .estimator import Z95, Estimate, LeastSquares, Stage, fit_stage
+from .models import FitProblem
 from .report import identifiable
 
 __all__ = ['prof_s2', 'FixedCoordinates', 'Profile', 'profile_intervals', 'range_union', 'GAMMA_GRID',
@@ -49,7 +52,7 @@ ENDPOINT_MAX_STEPS = 16
 MODEL_FAILURES = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
-def prof_s2(stage):
+def prof_s2(stage: Stage) -> float:
     """The noise variance of a stage's Laplace covariance (with its inflation); a fit
     that reproduces the data exactly has none to scale a deviance by (ValueError)."""
     s2 = stage.rss / stage.dof * (1.0 + stage.rho) / (1.0 - stage.rho)
@@ -65,7 +68,7 @@ class FixedCoordinates:
     ``residuals_many``, ``bounds()`` and ``data`` as the problem, so
     :func:`.estimator.fit_stage` fits it)."""
 
-    def __init__(self, problem, fixed):
+    def __init__(self, problem: LeastSquares, fixed: dict[int, float]):
         self.problem = problem
         self.fixed = {int(k): float(v) for k, v in fixed.items()}
         n = len(problem.free)
@@ -74,21 +77,21 @@ class FixedCoordinates:
         self.data = problem.data
         self.linear_uses_N = problem.linear_uses_N
 
-    def full(self, y):
+    def full(self, y: np.ndarray) -> np.ndarray:
         x = np.empty(len(self.problem.free))
         for j, v in self.fixed.items():
             x[j] = v
         x[self.others] = y
         return x
 
-    def residuals(self, y, N, model):
+    def residuals(self, y: np.ndarray, N: int, model: str) -> np.ndarray:
         return self.problem.residuals(self.full(y), N, model)
 
-    def residuals_many(self, ys, N, model):
+    def residuals_many(self, ys: Sequence[np.ndarray], N: int, model: str) -> list[np.ndarray]:
         """residuals at many points in one batch (the problem's residuals_many)."""
         return self.problem.residuals_many([self.full(y) for y in ys], N, model)
 
-    def bounds(self):
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = self.problem.bounds()
         return lo[self.others], hi[self.others]
 
@@ -101,7 +104,8 @@ class Profile:
     variance times its correlation inflation) define the deviance, so profiles of a
     conditional fit (gamma held) can be measured against the global optimum."""
 
-    def __init__(self, problem, stage, rss_ref=None, s2=None):
+    def __init__(self, problem: LeastSquares, stage: Stage, rss_ref: Optional[float] = None,
+                 s2: Optional[float] = None):
         self.problem, self.stage = problem, stage
         self.N, self.model = stage.N, stage.model
         self.x = np.asarray(stage.x, float)
@@ -113,7 +117,7 @@ class Profile:
             raise ValueError("the stage carries no Jacobian (fit it with fit_stage)")
         self.J = np.asarray(J, float)
         self.evaluations = 0
-        self.points = []            # (held dict, deviance) of every evaluated profile point
+        self.points: list[tuple[dict[int, float], float]] = []  # (held dict, deviance) of every evaluated profile point
 
     def _rss(self, x):
         self.evaluations += 1
@@ -139,7 +143,7 @@ class Profile:
         x[idx] = v
         return np.clip(x, self.lo, self.hi)
 
-    def minimise(self, held):
+    def minimise(self, held: dict[int, float]) -> tuple[float, np.ndarray, bool]:
         """min RSS over the free coordinates with ``held`` ({index: value}) fixed, by
         frozen-Jacobian Gauss-Newton; returns (rss, x, converged)."""
         free = np.array([j for j in range(self.x.size) if j not in held], int)
@@ -170,7 +174,7 @@ class Profile:
                 return rss, x, True
         return rss, x, False
 
-    def deviance(self, held, z=Z95):
+    def deviance(self, held: dict[int, float], z: float = Z95) -> float:
         """(min RSS with ``held`` fixed - rss_ref) / s2.  A frozen-Jacobian minimum that did
         not converge is an upper bound; when it lies above z^2 (it would exclude the value)
         the others are refitted by full least squares (fresh Jacobians) to make sure."""
@@ -187,7 +191,8 @@ class Profile:
         self.points.append((dict(held), d))
         return d
 
-    def endpoint(self, i, side, z=Z95, x_start=None, d_start=0.0, held=None):
+    def endpoint(self, i: int, side: int, z: float = Z95, x_start: Optional[np.ndarray] = None,
+                 d_start: float = 0.0, held: Optional[dict[int, float]] = None) -> float:
         """The fit coordinate ``v`` of parameter ``i`` on ``side`` (+1 or -1) of the
         optimum where the deviance reaches z^2 (with ``held`` coordinates also fixed);
         the range's bound when the deviance stays below z^2 up to it.
@@ -232,7 +237,8 @@ class Profile:
         return outside[0] if outside is not None else bound
 
 
-def profile_intervals(problem, stage, indices, z=Z95):
+def profile_intervals(problem: FitProblem, stage: Stage, indices: Sequence[int],
+                      z: float = Z95) -> tuple[dict[int, tuple[float, float]], Profile]:
     """{i: (lo, hi)} profile 95 % intervals in fit coordinates for the ``indices`` of
     ``stage`` (parameters with an infinite Laplace variance get their range), and the
     :class:`Profile` (its ``evaluations`` count the model evaluations)."""
@@ -243,8 +249,10 @@ def profile_intervals(problem, stage, indices, z=Z95):
     return out, prof
 
 
-def range_union(problem, stage, j, indices, grid=GAMMA_GRID, z=Z95, progress=None,
-                profile=True):
+def range_union(problem: FitProblem, stage: Stage, j: int, indices: Sequence[int],
+                grid: Sequence[float] = GAMMA_GRID, z: float = Z95,
+                progress: Optional[Callable[[str], None]] = None,
+                profile: bool = True) -> tuple[dict[int, tuple[float, float]], dict[str, Any]]:
     """Intervals of the ``indices`` over the range of the unidentifiable coordinate ``j``:
     each grid value of ``j`` is held and the others refitted (full least squares, from
     the optimum); where that conditional optimum is within the 95 % deviance of the global
@@ -255,7 +263,7 @@ def range_union(problem, stage, j, indices, grid=GAMMA_GRID, z=Z95, progress=Non
     base = Profile(problem, stage)
     lo = {i: float(stage.x[i]) for i in indices}
     hi = dict(lo)
-    devs = []
+    devs: list[Optional[float]] = []
     for g in grid:
         sub = FixedCoordinates(problem, {j: g})
         y0 = np.delete(np.asarray(stage.x, float), j)
@@ -291,7 +299,8 @@ class Intervals:
     ``method`` (profile, laplace or mcmc), a one-line ``description``, and ``info`` (model
     evaluations, the gamma grid's deviances, MCMC diagnostics) for the report."""
 
-    def __init__(self, method, bounds, description, info=None):
+    def __init__(self, method: str, bounds: dict[str, tuple[float, float]], description: str,
+                 info: Optional[dict[str, Any]] = None):
         self.method, self.bounds, self.description = method, bounds, description
         self.info = dict(info or {})
 
@@ -303,7 +312,8 @@ def _laplace_bounds(est, indices):
             for i in indices}
 
 
-def compute_intervals(est, method="profile", progress=None):
+def compute_intervals(est: Estimate, method: str = "profile",
+                      progress: Optional[Callable[[str], None]] = None) -> Intervals:
     """The 95 % intervals of the physical parameters of an :class:`.estimator.Estimate`.
 
     ``profile``: profile likelihood at the final stage (:class:`Profile`); ``laplace``:
@@ -317,7 +327,7 @@ def compute_intervals(est, method="profile", progress=None):
     free = list(pb.free)
     phys = [i for i, n in enumerate(free) if n in pb.physical]
     finite = [i for i in phys if math.isfinite(st.sigma[i])]
-    info = {}
+    info: dict[str, Any] = {}
     if method == "profile":
         bounds, prof = profile_intervals(pb, st, finite)
         info["evaluations"] = prof.evaluations

@@ -1,15 +1,20 @@
 """``counterbend sweep``: run a sweep file into a netCDF results file, or plot one."""
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:          # the sweep machinery loads when a sweep runs (start-up time)
+    from .store import ResultStore
 
 __all__ = ["add_parser", "handle", "summary"]
 
 TERMINATED = "terminated (SIGTERM)"
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser(
         "sweep", help="run thousands of cases of a scene over parameter axes (local pool or Dask)",
         description="Run the cartesian product of a sweep file's axes (periodic orbits from the "
@@ -46,7 +51,7 @@ def add_parser(sub):
     sw.set_defaults(handler=handle)
 
 
-def handle(args) -> int:
+def handle(args: argparse.Namespace) -> int:
     if args.plot:
         return _plot(args)
     from .stopping import stop_on_signals
@@ -112,14 +117,14 @@ def _sweep(args) -> int:
     return 0
 
 
-def summary(store, out):
+def summary(store: ResultStore, out: str) -> str:
     done, failed, missing = store.counts()
     ran = (f"{store.wall_s:.1f} s on {store.backend_name}" if store.backend_name != "nothing to run"
            else "nothing left to run")
     lines = [f"{done} of {store.spec.n_cases} cases complete, {failed} failed, {missing} missing; "
              f"{ran} -> {out}"]
     if failed:
-        reasons = {}
+        reasons: dict[str, int] = {}
         for s in store.status.reshape(-1):
             if s.startswith("failed"):
                 reasons[s] = reasons.get(s, 0) + 1

@@ -11,11 +11,14 @@ import sys
 import time
 import itertools
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from collections.abc import Iterable, Iterator
+from typing import Any, Optional, TextIO, Union
 
 from .._hdf5 import WriterLock
 from ..userfiles import check_outputs
 from .stopping import POLL, request_stop, stop_on_signals, stop_requested
 from .observables import batch_key
+from .spec import SweepSpec
 from .store import ResultStore
 from .worker import CaseRunner, run_batch_isolated
 
@@ -28,12 +31,12 @@ class SweepInterrupted(Exception):
     """Ctrl-C or SIGTERM during a sweep; the results so far are written (``written``:
     False when the stop came before the results file was first written)."""
 
-    def __init__(self, reason, written=True):
+    def __init__(self, reason: str, written: bool = True):
         super().__init__(reason)
         self.written = written
 
 
-def check_workers(workers):
+def check_workers(workers: Optional[int]) -> int:
     """The local pool's size: ``workers``, or one per usable core when None.
 
     Each worker is a process with its own numba runtime (~150 MB): more than a few per
@@ -51,18 +54,19 @@ def check_workers(workers):
 class LocalPool:
     """``workers`` worker processes on this machine (each driven by one thread)."""
 
-    def __init__(self, workers=None):
+    def __init__(self, workers: Optional[int] = None):
         self.workers = check_workers(workers)
         self.name = f"local pool of {self.workers} worker processes"
 
-    def map(self, units, timeout):
+    def map(self, units: Iterable[list[dict[str, Any]]],
+            timeout: float) -> Iterator[tuple[int, str, Optional[dict[str, Any]]]]:
         """(index, status, values) of every case of ``units`` (an iterable of lists of
         payloads run together) as they finish; units are taken from it as workers free
         up (two per worker in flight), so a sweep of millions starts at once."""
         CaseRunner.accept()
         self.ex = ThreadPoolExecutor(self.workers, thread_name_prefix="sweep")
         units = iter(units)
-        pending = set()
+        pending: set[Any] = set()
         try:
             while not stop_requested():
                 for u in itertools.islice(units, max(0, 2 * self.workers - len(pending))):
@@ -75,7 +79,7 @@ class LocalPool:
         finally:
             self.ex.shutdown(wait=False, cancel_futures=True)
 
-    def close(self, abort=False):
+    def close(self, abort: bool = False) -> None:
         CaseRunner.close_all(kill=abort)
 
 
@@ -83,7 +87,7 @@ class DaskBackend:
     """A Dask cluster: ``local:N`` (a LocalCluster of N single-threaded workers) or the
     address of a running scheduler (``tcp://HOST:PORT``)."""
 
-    def __init__(self, address):
+    def __init__(self, address: str):
         try:
             from distributed import Client, LocalCluster
         except ImportError:
@@ -106,7 +110,8 @@ class DaskBackend:
                                  f"({type(exc).__name__}: {exc})") from None
             self.name = f"Dask cluster at {address}"
 
-    def map(self, units, timeout):
+    def map(self, units: Iterable[list[dict[str, Any]]],
+            timeout: float) -> Iterator[tuple[int, str, Optional[dict[str, Any]]]]:
         """As :meth:`LocalPool.map`: units are submitted as the cluster's workers free up
         (four per worker in flight, at least 64)."""
         from distributed import as_completed as dask_completed
@@ -140,7 +145,7 @@ class DaskBackend:
             for fut in futs:
                 fut.cancel()
 
-    def close(self, abort=False):
+    def close(self, abort: bool = False) -> None:
         try:
             self.client.close()
         finally:
@@ -151,14 +156,15 @@ class DaskBackend:
 class SweepProgress:
     """One status line on a terminal: cases done of total, failures, elapsed, ETA."""
 
-    def __init__(self, total, already, stream=None, force=False, width=28, interval=0.25):
+    def __init__(self, total: int, already: int, stream: Optional[TextIO] = None,
+                 force: bool = False, width: int = 28, interval: float = 0.25):
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         self.total, self.already, self.width, self.interval = total, already, width, interval
         self.t0 = time.monotonic()
         self._last = -math.inf
 
-    def line(self, done, failed):
+    def line(self, done: int, failed: int) -> str:
         frac = done / self.total if self.total else 1.0
         new = done - self.already
         wall = time.monotonic() - self.t0
@@ -167,7 +173,7 @@ class SweepProgress:
         return (f"\r[{'#' * int(round(frac * self.width)):<{self.width}}] {done}/{self.total} "
                 f"cases ({failed} failed)  {_duration(wall)} elapsed, {eta_txt} remaining ")
 
-    def update(self, done, failed, final=False):
+    def update(self, done: int, failed: int, final: bool = False) -> None:
         if not self.enabled or (not final and time.monotonic() - self._last < self.interval):
             return
         self._last = time.monotonic()
@@ -183,7 +189,8 @@ def _duration(s):
     return f"{s / 3600:.1f} h"
 
 
-def backend_for(workers=None, scheduler=None):
+def backend_for(workers: Optional[int] = None,
+                scheduler: Optional[str] = None) -> Union[LocalPool, DaskBackend]:
     if scheduler:
         return DaskBackend(scheduler)
     return LocalPool(workers)
@@ -193,13 +200,15 @@ def backend_for(workers=None, scheduler=None):
 BATCH_SIZE = 16
 
 
-def batch_units(payloads, batch_size, workers=None):
+def batch_units(payloads: list[dict[str, Any]], batch_size: int,
+                workers: Optional[int] = None) -> list[list[dict[str, Any]]]:
     """The payloads (a list) in units run together (:func:`iter_units`), in case order."""
     return sorted(iter_units(payloads, batch_size, workers, len(payloads)),
                   key=lambda u: u[0]["index"])
 
 
-def iter_units(payloads, batch_size, workers=None, total=None):
+def iter_units(payloads: Iterable[dict[str, Any]], batch_size: int, workers: Optional[int] = None,
+               total: Optional[int] = None) -> Iterator[list[dict[str, Any]]]:
     """Units run together, from an iterable of payloads in case order: cases of one batch
     key (:func:`.observables.batch_key`) in batches of at most ``batch_size`` (and, of
     ``total`` cases, small enough to give every worker at least two), the others alone.
@@ -208,7 +217,7 @@ def iter_units(payloads, batch_size, workers=None, total=None):
     size = batch_size
     if workers and total:
         size = max(1, min(size, math.ceil(total / (2 * workers))))
-    open_batches = {}
+    open_batches: dict[Any, list[dict[str, Any]]] = {}
     for p in payloads:
         key = batch_key(p) if size > 1 else None
         if key is None:
@@ -221,9 +230,10 @@ def iter_units(payloads, batch_size, workers=None, total=None):
     yield from open_batches.values()
 
 
-def run_sweep(spec, output, workers=None, scheduler=None, resume=False, force=False,
-              retry_failed=False, progress=False, write_interval=1.0, backend=None,
-              batch_size=BATCH_SIZE):
+def run_sweep(spec: SweepSpec, output: Union[str, os.PathLike[str]], workers: Optional[int] = None,
+              scheduler: Optional[str] = None, resume: bool = False, force: bool = False,
+              retry_failed: bool = False, progress: bool = False, write_interval: float = 1.0,
+              backend: Any = None, batch_size: int = BATCH_SIZE) -> ResultStore:
     """Run every missing case of ``spec`` into the results file ``output``.
 
     batch_size : cases of the same structure run together as one batch of at most this
@@ -249,7 +259,7 @@ def run_sweep(spec, output, workers=None, scheduler=None, resume=False, force=Fa
             lock.release()
 
 
-def check_sweep_output(spec, output):
+def check_sweep_output(spec: SweepSpec, output: Union[str, os.PathLike[str]]) -> None:
     """Refuse a results file that is one of the files the sweep reads (its sweep file, its
     base scene), with or without --force (:func:`.userfiles.check_outputs`)."""
     output = os.fspath(output)

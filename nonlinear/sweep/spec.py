@@ -48,7 +48,7 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 
@@ -95,7 +95,7 @@ class Factor:
     spacing: dict = field(default_factory=dict)   # key -> "lin" | "log" | "list"
 
     @property
-    def size(self):
+    def size(self) -> int:
         return len(next(iter(self.values.values())))
 
 
@@ -121,7 +121,7 @@ class SweepSpec:
     error_estimate: bool = False
     base_path: str | None = None       # the base scene's file (None: a shipped scene)
 
-    def inputs(self):
+    def inputs(self) -> dict[str, str]:
         """{path: what it is} of the files the sweep reads (none for a sweep from text)."""
         out = {}
         if os.path.isfile(self.path):
@@ -131,18 +131,18 @@ class SweepSpec:
         return out
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, ...]:
         return tuple(f.size for f in self.factors)
 
     @property
-    def dims(self):
+    def dims(self) -> tuple[str, ...]:
         return tuple(f.dim for f in self.factors)
 
     @property
-    def n_cases(self):
+    def n_cases(self) -> int:
         return math.prod(self.shape)          # Python integers: no overflow
 
-    def case_values(self, flat):
+    def case_values(self, flat: int) -> dict[str, Any]:
         """{key: value} of case ``flat`` (C order over the factors)."""
         idx = np.unravel_index(flat, self.shape) if self.factors else ()
         out = {}
@@ -151,18 +151,18 @@ class SweepSpec:
                 out[key] = vals[int(i)]
         return out
 
-    def case_data(self, flat):
+    def case_data(self, flat: int) -> dict[str, Any]:
         """Scene-file data of case ``flat`` (base + overrides + the case's values)."""
         return _with_values(self.base_data, self.case_values(flat))
 
-    def payload(self, flat):
+    def payload(self, flat: int) -> dict[str, Any]:
         """Everything a worker needs to run case ``flat`` (plain data, picklable)."""
         return dict(index=int(flat), data=self.case_data(flat), name=f"{self.path} case {flat}",
                     kind=self.kind, route=self.route, tol=self.tol, maxiter=self.maxiter,
                     observables=list(self.observables), trajectory=None,
                     memory_mb=self.memory)
 
-    def fingerprint(self):
+    def fingerprint(self) -> str:
         """Hash of everything that determines the results (not the run settings)."""
         doc = dict(base=self.base_data, factors=[(f.dim, f.kind, f.values) for f in self.factors],
                    observables=list(self.observables), route=self.route, tol=self.tol,
@@ -195,14 +195,14 @@ def _flatten(table, prefix=""):
 
 
 # ---------------------------------------------------------------------------
-def load_sweep_file(path, error_estimate=False) -> SweepSpec:
+def load_sweep_file(path: Union[str, os.PathLike[str]], error_estimate: bool = False) -> SweepSpec:
     """Parse and validate a sweep file (nothing runs); ``error_estimate``: as ``[numerics]
     error_estimate = true`` in it."""
-    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), path,
+    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), os.fspath(path),
                            error_estimate)
 
 
-def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
+def load_sweep_text(text: str, name: str, error_estimate: bool = False) -> SweepSpec:
     """Parse and validate sweep-file text; ``name`` (a path: relative scene files are looked
     up beside it) prefixes every error; ``error_estimate``: every case with error bars (as
     ``[numerics] error_estimate = true``)."""

@@ -37,7 +37,7 @@ def _stop_handlers():
     return previous
 
 
-_DEPTH = []                            # open stop_on_signals blocks
+_DEPTH: list[object] = []                            # open stop_on_signals blocks
 
 
 @contextlib.contextmanager

@@ -20,11 +20,16 @@ import datetime
 import json
 import os
 import time
+from typing import Any, Optional, TYPE_CHECKING, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..observers import package_version
 from .observables import describe, is_text
+
+if TYPE_CHECKING:          # the store is below the sweep file's reader
+    from .spec import SweepSpec
 
 __all__ = ["ResultStore", "SweepResults", "read_results", "NotASweepFile", "FORMAT"]
 
@@ -46,7 +51,8 @@ def _version():
 class ResultStore:
     """Results of a sweep in memory, written atomically to ``path``."""
 
-    def __init__(self, spec, path, interval=1.0, trajectory_dir=None):
+    def __init__(self, spec: SweepSpec, path: Union[str, os.PathLike[str]], interval: float = 1.0,
+                 trajectory_dir: Optional[str] = None):
         self.spec, self.path, self.interval = spec, os.fspath(path), interval
         shape = spec.shape
         self.values = {k: np.full(shape, "", dtype=object) if is_text(k) else
@@ -59,20 +65,23 @@ class ResultStore:
         self.created = _now()
         self._last = -np.inf
         self.dirty = False
-        self._fingerprint = None
+        self._fingerprint: Optional[str] = None
+        #: set by the run: the backend that ran it and its wall time, s
+        self.backend_name = ""
+        self.wall_s = 0.0
 
     @property
-    def fingerprint(self):
+    def fingerprint(self) -> str:
         """The sweep's fingerprint, computed once (a million axis values take a second)."""
         if self._fingerprint is None:
             self._fingerprint = self.spec.fingerprint()
         return self._fingerprint
 
     # -- cases ---------------------------------------------------------------
-    def index(self, flat):
+    def index(self, flat: int) -> tuple[Any, ...]:
         return np.unravel_index(flat, self.spec.shape) if self.spec.factors else ()
 
-    def missing(self, retry_failed=False):
+    def missing(self, retry_failed: bool = False) -> np.ndarray:
         """Flat indices of the cases still to run (an int64 array, in order)."""
         st = self.status.reshape(-1)
         todo = st == ""
@@ -80,7 +89,7 @@ class ResultStore:
             todo |= _failed(st)
         return np.flatnonzero(todo)
 
-    def reset(self, flat):
+    def reset(self, flat: np.ndarray) -> None:
         """Mark the cases ``flat`` (indices) as not run yet: no status, no values."""
         for arr in (self.status, self.trajectory):
             if arr is not None:
@@ -90,7 +99,8 @@ class ResultStore:
         self._recount()
         self.dirty = True
 
-    def record(self, flat, status, values, trajectory=None):
+    def record(self, flat: int, status: str, values: Optional[dict[str, Any]],
+               trajectory: Optional[str] = None) -> None:
         idx = self.index(flat)
         if status != "complete":          # a failed case has no values
             values, trajectory = None, None
@@ -114,13 +124,13 @@ class ResultStore:
         self._count = {"complete": int(np.count_nonzero(st == "complete")),
                        "failed": int(np.count_nonzero(_failed(st)))}
 
-    def counts(self):
+    def counts(self) -> tuple[int, int, int]:
         """(complete, failed, missing) cases (kept up to date by record: O(1))."""
         done, failed = self._count["complete"], self._count["failed"]
         return done, failed, self.status.size - done - failed
 
     # -- file ----------------------------------------------------------------
-    def maybe_write(self):
+    def maybe_write(self) -> None:
         """Write if ``interval`` has passed, and at least 5 times as long as the last write
         took (a sweep of millions of cases is not spent rewriting its file); interval 0:
         after every case, as asked."""
@@ -128,7 +138,7 @@ class ResultStore:
         if self.dirty and time.monotonic() - self._last >= wait:
             self.write()
 
-    def write(self):
+    def write(self) -> None:
         import h5netcdf
         t0 = time.monotonic()
         tmp = f"{self.path}.tmp{os.getpid()}"
@@ -182,7 +192,7 @@ class ResultStore:
         self._cost = self._last - t0
         self.dirty = False
 
-    def load_previous(self):
+    def load_previous(self) -> None:
         """Take over the cases of an existing results file of the same sweep (``--resume``)."""
         old = read_results(self.path)
         was = bool(old.attrs.get("error_estimate", 0))
@@ -243,16 +253,17 @@ def _variable(f, name, dims, vals):
 class SweepResults:
     """What :func:`read_results` returns: plain numpy arrays, no xarray needed."""
 
-    def __init__(self, attrs, dims, coords, variables, status):
+    def __init__(self, attrs: dict[str, Any], dims: dict[str, int], coords: dict[str, tuple[tuple[str, ...], np.ndarray, dict[str, Any]]],
+                 variables: dict[str, np.ndarray], status: np.ndarray):
         self.attrs, self.dims, self.coords = attrs, dims, coords
         self.variables, self.status = variables, status
 
     @property
-    def observables(self):
+    def observables(self) -> list[str]:
         return [k for k in self.variables if k not in ("status", "trajectory")]
 
 
-def read_results(path):
+def read_results(path: Union[str, os.PathLike[str]]) -> SweepResults:
     """Read a sweep results file (h5netcdf): attrs, dims {name: size}, coords
     {name: (dims, values, attrs)}, variables {name: array}, status array."""
     import h5netcdf

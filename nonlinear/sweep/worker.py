@@ -25,6 +25,7 @@ import tempfile
 import threading
 import time
 import traceback
+from typing import Any, Optional
 
 from ..batch import simulate_batch
 from ..parameters import BundleParameters
@@ -87,7 +88,7 @@ def _warm():
                    N=8, n_frames=2)
 
 
-def worker_main():
+def worker_main() -> None:
     """The worker process: read (payload) from stdin, answer ("ok", values) or ("error", reason)."""
     import warnings
     out = os.dup(1)
@@ -190,7 +191,7 @@ class CaseRunner:
             pass
         return f"worker process {what} ({how}){tail}"
 
-    def run(self, payload, timeout):
+    def run(self, payload: dict[str, Any], timeout: float) -> tuple[str, Any]:
         """("complete", values) or ("failed: <reason>", None)."""
         if self.broken:
             return f"failed: {self.broken}", None
@@ -221,7 +222,7 @@ class CaseRunner:
             return "complete", value
         return f"failed: {value.splitlines()[0]}", None
 
-    def kill(self):
+    def kill(self) -> None:
         """Kill the worker (safe from any thread, and twice: a stopping sweep and the
         thread waiting for the worker may both call it)."""
         proc, self.proc = self.proc, None
@@ -237,11 +238,11 @@ class CaseRunner:
             pass
         for fh in (proc.stdin, proc.stdout, getattr(self, "log", None)):
             try:
-                fh.close()
+                fh.close()  # type: ignore[union-attr]  # None: AttributeError below
             except (OSError, AttributeError):
                 pass
 
-    def close(self):
+    def close(self) -> None:
         """End the worker: EOF on its input lets it exit; kill it if it does not."""
         proc = self.proc
         if proc is None:
@@ -254,12 +255,12 @@ class CaseRunner:
         self.kill()
 
     @classmethod
-    def accept(cls):
+    def accept(cls) -> None:
         """Let runners start workers again (a new sweep after a stopped one)."""
         cls._stopping = False
 
     @classmethod
-    def close_all(cls, kill=False):
+    def close_all(cls, kill: bool = False) -> None:
         """End every worker of this process (``kill``: at once, e.g. on Ctrl-C)."""
         with cls._lock:
             runners, cls._all = list(cls._all), []
@@ -271,7 +272,8 @@ class CaseRunner:
 _local = threading.local()
 
 
-def run_isolated(payload, timeout):
+def run_isolated(payload: dict[str, Any],
+                 timeout: float) -> tuple[int, str, Optional[dict[str, Any]]]:
     """Run one case in this thread's worker process: (index, status, values)."""
     runner = getattr(_local, "runner", None)
     if runner is None:
@@ -283,7 +285,8 @@ def run_isolated(payload, timeout):
     return payload["index"], status, values
 
 
-def run_batch_isolated(payloads, timeout):
+def run_batch_isolated(payloads: list[dict[str, Any]],
+                       timeout: float) -> list[tuple[int, str, Optional[dict[str, Any]]]]:
     """Run cases of one batch key (:func:`.observables.batch_key`) as one batch in this
     thread's worker process: [(index, status, values)], with a time limit of ``timeout``
     per case.  If the batch fails as a whole (time limit, crash, kill), every case of it
@@ -300,12 +303,13 @@ def run_batch_isolated(payloads, timeout):
         status, values = f"failed: {_reason(exc)}", None
     if status != "complete":
         return [run_isolated(p, timeout) for p in payloads]
+    answers: list[tuple[str, Any]] = values or []      # per case ("ok", values) or ("error", why)
     return [(p["index"], "complete", v) if kind == "ok" else
             (p["index"], f"failed: {v.splitlines()[0]}", None)
-            for p, (kind, v) in zip(payloads, values)]
+            for p, (kind, v) in zip(payloads, answers)]
 
 
-def forget_thread_runner():
+def forget_thread_runner() -> None:
     _local.runner = None
 
 

@@ -196,8 +196,6 @@ class Term:
     kernels: ClassVar[Optional[TermKernels]] = None
     #: exerts no net force or torque (allowed on a free base)
     internal: ClassVar[bool] = False
-    #: the term exerts no force (e.g. mu = 0): skipped by the dynamics, kept for diagnostics
-    is_zero: bool = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -216,6 +214,12 @@ class Term:
         self.h = segment_lengths(self.N, lengths)
 
     # -- the declarations -----------------------------------------------------------
+    @property
+    def is_zero(self) -> bool:
+        """The term exerts no force (e.g. mu = 0): skipped by the dynamics, kept for
+        diagnostics."""
+        return False
+
     def packed(self) -> tuple:
         """The parameters the kernels receive as ``q`` (floats)."""
         return ()
@@ -251,6 +255,8 @@ class Term:
         """dU/dtheta at fixed theta_b (or -Q), the state's length: the kernel's."""
         theta = np.ascontiguousarray(theta, dtype=float)
         out = np.zeros(theta.shape[0])
+        if self.kernels is None:
+            raise TypeError(f"the term {type(self).__name__} declares no kernels (TermKernels)")
         self.kernels.gradient(float(base.t), theta, base_array(base), self.h, self._q(), out)
         return out
 
@@ -269,7 +275,7 @@ class Term:
         b, q = base_array(base), self._q()
         d = np.zeros(self.N)
         k.stiffness(float(base.t), theta, b, self.h, q, d)
-        low = ()
+        low: tuple[tuple[np.ndarray, float], ...] = ()
         if k.low_rank is not None:
             u = np.zeros((k.rank, self.N))
             s = np.zeros(k.rank)

@@ -54,7 +54,7 @@ def load_point(theta: np.ndarray, h: np.ndarray, s_p: float) -> tuple[float, flo
 
 
 @kernel
-def point_load(theta: np.ndarray, h: np.ndarray, s_p: float, force) -> np.ndarray:
+def point_load(theta: np.ndarray, h: np.ndarray, s_p: float, force: np.ndarray) -> np.ndarray:
     """Q_i = c_i F . n_i (module docstring)."""
     n = theta.shape[0]
     k, lever = load_segment(h, s_p)
@@ -66,7 +66,8 @@ def point_load(theta: np.ndarray, h: np.ndarray, s_p: float, force) -> np.ndarra
 
 
 @kernel
-def point_load_stiffness(theta: np.ndarray, h: np.ndarray, s_p: float, force) -> np.ndarray:
+def point_load_stiffness(theta: np.ndarray, h: np.ndarray, s_p: float,
+                         force: np.ndarray) -> np.ndarray:
     """d^2(-F.r_p)/dtheta_i^2 = c_i F . t_i (diagonal)."""
     n = theta.shape[0]
     k, lever = load_segment(h, s_p)

@@ -104,7 +104,7 @@ class Sliding(Term):
     def __init__(self, N: int, mu: float, gamma: float, lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         self.mu, self.gamma = float(mu), float(gamma)
-        low = ()
+        low: tuple[tuple[np.ndarray, float], ...] = ()
         if self.mu != 0.0 and self.gamma != 0.0:
             low = ((self.h.copy(), -self.mu * self.gamma),)
         self._hessian = HessianStructure(self.mu * self.h, np.zeros(self.N - 1), low)
