@@ -676,6 +676,32 @@ def hopf(mu: float, gamma: float, duty_ratio: float=0.1, force_ratio: float=2.0,
     Raises :class:`NoOnsetError` (a ``ValueError``) when there is none: ``sliding_time = 0``
     (the motors do not feel sliding), ``(1 - eta) e^{f*} (f* - 1) <= eta`` (no negative
     friction at any frequency), or none below ``ACTIVITY_SCAN`` times the lower bound.
+
+    Parameters
+    ----------
+    mu : float
+        Sliding resistance of the passive cross-links, >= 0.
+    gamma : float
+        Basal compliance, in [0, 1].
+    duty_ratio, force_ratio : float, default 0.1 and 2.0
+        The motors' duty ratio eta and stall-force ratio (as :func:`motor_spectrum`'s).
+    binding_time, sliding_time : float, default 1e-3
+        The motors' binding and sliding times, in units of T = zeta_perp L^4/E.
+    bending_only : bool, default False
+        The first onset of a mode that bends (skip the uniform sliding mode).
+
+    Returns
+    -------
+    HopfOnset
+        ``activity`` (the critical motor activity mu_a*), ``frequency`` (omega*, 1/T), the
+        critical ``mode``, ``direction`` of its travelling wave, ``stable_below``.
+
+    Examples
+    --------
+    >>> from counterbend.linear import hopf
+    >>> onset = hopf(mu=100, gamma=0.5)
+    >>> round(onset.activity), round(onset.frequency), onset.bending
+    (1066, 4988, True)
     """
     mu, gamma = _mu_gamma(mu, gamma)
     motors = _motors(duty_ratio, force_ratio, binding_time, sliding_time)

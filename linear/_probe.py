@@ -30,7 +30,31 @@ MU_SERIES = 1e-4
 def probe_shape(mu: float, gamma: float, position: float, force_y: float) -> Callable[[ArrayLike], np.ndarray]:
     """Linear static theta(s) (theta_b = 0) under a small transverse force Fy at
     s_p (module docstring). Returns a callable theta(s). Exponentials in
-    sqrt(mu) s are formed directly (fine for mu up to ~1e5)."""
+    sqrt(mu) s are formed directly (fine for mu up to ~1e5).
+
+    Parameters
+    ----------
+    mu : float
+        Sliding resistance, >= 0.
+    gamma : float
+        Basal compliance, in [0, 1].
+    position : float
+        Arclength s_p of the point force, in (0, 1] (units of L).
+    force_y : float
+        The transverse force F_y, units E/L^2 (small: the theory is linear in it).
+
+    Returns
+    -------
+    callable
+        theta(s), rad, for s in [0, 1] (array_like in, array out).
+
+    Examples
+    --------
+    >>> from counterbend.linear import probe_shape
+    >>> theta = probe_shape(mu=100, gamma=0, position=0.5, force_y=1e-3)
+    >>> float(theta(0.5)) > 0 and abs(float(theta(1.0))) < 1e-6     # counterbend beyond s_p
+    True
+    """
     sp = float(position)
     Fy = float(force_y)
     if 0.0 < mu < MU_SERIES:

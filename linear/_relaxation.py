@@ -190,6 +190,32 @@ def relaxation_rates(mu: float, gamma: float, sliding_friction: float=0.0, n_mod
     discrete and ``sigma_n ~ -(n pi)^2/xi`` beyond it.  Without a basal spring (``gamma = 1``,
     or ``mu = 0 < gamma``) the list includes the uniform sliding mode ``theta = 0``,
     ``sigma = -mu/xi``, unless ``bending_only``; ``relaxation_mode(...).bending`` tells which.
+
+    Parameters
+    ----------
+    mu : float
+        Sliding resistance, >= 0.
+    gamma : float
+        Basal compliance, in [0, 1].
+    sliding_friction : float, default 0.0
+        xi of Kelvin-Voigt cross-links, >= 0 (time unit zeta_perp L^4/E).
+    n_modes : int, default 3
+        How many rates, from the slowest.
+    bending_only : bool, default False
+        Leave out the uniform sliding mode (no basal spring).
+
+    Returns
+    -------
+    ndarray
+        ``(n_modes,)`` rates sigma_n <= 0, units E/(zeta_perp L^4), slowest first.
+
+    Examples
+    --------
+    >>> from counterbend.linear import relaxation_rates
+    >>> relaxation_rates(100, 0, n_modes=2).round(2)                   # -lambda_n^4
+    array([ -310.13, -3192.17])
+    >>> relaxation_rates(100, 0, sliding_friction=0.1, n_modes=2).round(2)   # slower: mu_eff < mu
+    array([-243.54, -875.34])
     """
     mu = float(check_mu(mu)); gamma = float(check_gamma(gamma))
     xi = _check_friction(sliding_friction)

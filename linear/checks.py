@@ -66,14 +66,17 @@ def check_range(value: Any, name: str, low: float | None=None, high: float | Non
 
 
 def check_mu(mu: ArrayLike) -> np.ndarray:
+    """mu (sliding resistance) as an array, each in [0, MU_MAX] (ValueError naming it)."""
     return check_range(mu, "mu (sliding resistance)", low=0.0, high=MU_MAX)
 
 
 def check_gamma(gamma: ArrayLike) -> np.ndarray:
+    """gamma (basal compliance) as an array, each in [0, 1] (ValueError naming it)."""
     return check_range(gamma, "gamma (basal compliance)", low=0.0, high=1.0)
 
 
 def check_sp(sp: ArrayLike) -> np.ndarray:
+    """Sp (sperm number) as an array, each in (0, SP_MAX] (ValueError naming it)."""
     return check_range(sp, "Sp (sperm number)", low=0.0, low_open=True, high=SP_MAX)
 
 
@@ -82,11 +85,13 @@ AMPLITUDE_MAX = 1e100
 
 
 def check_amplitude(amplitude: ArrayLike) -> np.ndarray:
+    """The base-angle amplitude (rad) as an array, each in [-AMPLITUDE_MAX, AMPLITUDE_MAX]."""
     return check_range(amplitude, "amplitude (base angle, rad)", low=-AMPLITUDE_MAX,
                        high=AMPLITUDE_MAX)
 
 
 def check_positive_int(n: int, name: str) -> int:
+    """``n`` as an int >= 1 (never a bool; ValueError naming ``name``)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
     if not 1 <= n <= 10 ** 9:                  # (a count beyond a billion is garbage)
@@ -95,6 +100,7 @@ def check_positive_int(n: int, name: str) -> int:
 
 
 def check_arclength(s: ArrayLike) -> np.ndarray:
+    """Arclengths s (units of L) as an array, each in [0, 1] (ValueError naming s)."""
     return check_range(s, "s (arclength, units of L)", low=0.0, high=1.0)
 
 

@@ -39,6 +39,7 @@ def _floats(text):
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """The ``counterbend linear`` subcommand and its own subcommands, on ``sub``."""
     p = sub.add_parser("linear", help="linear theory (Coy & Gadelha 2017): tables or JSON",
                        description="Linear theory of the cross-linked bundle. Without a "
                                    "subcommand prints a summary of the paper's default case.")
@@ -139,6 +140,8 @@ def _g(x):
 
 
 def actuation_report(Sp: float, mu: float, gamma: float, amplitude: float, points: int) -> dict:
+    """The periodic solution at (Sp, mu, gamma, amplitude rad) on ``points`` arclengths, as
+    JSON-ready data."""
     sol = actuation(Sp, mu, gamma, amplitude)
     s = np.linspace(0, 1, points)
     return {
@@ -153,6 +156,8 @@ def actuation_report(Sp: float, mu: float, gamma: float, amplitude: float, point
 
 
 def force_report(Sp: ArrayLike, mu: float, gamma: float, amplitude: float) -> dict:
+    """Upsilon_x (dimensionless) at each Sp, its extrema over Sp in (0, 5] and its zeros over
+    (0, 20], as JSON-ready data."""
     sp = np.asarray(Sp, float)
     return {
         "parameters": dict(mu=mu, gamma=gamma, amplitude=amplitude),
@@ -164,6 +169,8 @@ def force_report(Sp: ArrayLike, mu: float, gamma: float, amplitude: float) -> di
 
 
 def relaxation_report(mu: float, gamma: float, n: int, L: list[float], sliding_friction: float = 0.0) -> dict:
+    """The first ``n`` relaxation modes (eigenvalues, rates in E/(zeta_perp L^4), shapes) and
+    the relaxation times of bundles of lengths ``L`` (units L0), as JSON-ready data."""
     lam = relaxation_eigenvalues(mu, gamma, n, sliding_friction=sliding_friction)
     s = np.linspace(0, 1, 11)
     modes = [relaxation_mode(mu, gamma, k + 1, sliding_friction=sliding_friction) for k in range(n)]
@@ -189,6 +196,8 @@ def _c(z):
 
 
 def hopf_report(args: argparse.Namespace) -> dict:
+    """The Hopf onsets of the dynein-motor model (``counterbend linear hopf``), as JSON-ready
+    data."""
     if not 1 <= args.modes <= 50:
         raise ValueError(f"--modes must be an integer in [1, 50], got {args.modes}")
     motor = dict(duty_ratio=args.duty_ratio, force_ratio=args.force_ratio, binding_time=args.binding_time,
@@ -237,6 +246,8 @@ def _print_hopf(rep):
 
 
 def swimmer_report(args: argparse.Namespace) -> dict:
+    """The small-amplitude swimmer (``counterbend linear swimmer``): speed (L omega), power,
+    efficiency, as JSON-ready data."""
     sw = swimming(args.Sp, args.mu, args.gamma, args.amplitude, args.wavenumber, head_radius=args.head_radius,
                   drag_ratio=args.drag_ratio, head_aspect=args.head_aspect, viscosity=args.viscosity)
     s = np.linspace(0, 1, args.points)
@@ -270,6 +281,8 @@ def _print_swimmer(rep):
 
 
 def summary_report() -> dict:
+    """The paper's case: its periodic solution, Upsilon_x at Sp = 1, 2, 4, 8 and the first three
+    relaxation modes and times, as JSON-ready data."""
     d = PAPER_DEFAULT
     force = force_report([1, 2, 4, 8], d["mu"], d["gamma"], d["amplitude"])
     rel = relaxation_report(d["mu"], d["gamma"], 3, [1, 10, 100])
@@ -330,6 +343,7 @@ def _check_points(points):
 
 
 def run(args: argparse.Namespace) -> int:
+    """``counterbend linear ...``: print the report (a table, or JSON); the exit status."""
     cmd = args.linear_command
     if cmd is None:
         rep = summary_report()

@@ -28,6 +28,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``counterbend`` argument parser with every subcommand (one-line errors)."""
     from counterbend.linear import cli as linear_cli
 
     parser = OneLineParser(

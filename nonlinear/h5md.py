@@ -130,11 +130,13 @@ def _jsonable(x):
 
 
 def scene_to_json(scene: Scene) -> str:
+    """The scene as JSON (kind and fields), as a trajectory file stores it."""
     d = {f.name: _jsonable(getattr(scene, f.name)) for f in dataclasses.fields(scene)}
     return json.dumps({"kind": scene.kind, "fields": d})
 
 
 def scene_from_json(text: str) -> Scene:
+    """The scene a trajectory file stored (:func:`scene_to_json`)."""
     data = json.loads(text)
     cls = scene_class(data["kind"])
     fields = dict(data["fields"])
@@ -148,6 +150,7 @@ def scene_from_json(text: str) -> Scene:
 
 
 def time_unit(scene: Scene) -> str:
+    """The name of the scene's time unit: "1/omega" (driven) or "zeta_perp L^4/E"."""
     return "1/omega" if "Sp" in scene.needs else "zeta_perp L^4/E"
 
 

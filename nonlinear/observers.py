@@ -70,6 +70,7 @@ class OutputError(OSError):
 @functools.lru_cache(maxsize=1)
 def package_version() -> str:
     # cached: reading the installed metadata costs ~8 ms, every run records it
+    """counterbend's installed version ("unknown" when not installed)."""
     try:
         from importlib.metadata import version
         return version("counterbend")

@@ -55,6 +55,7 @@ def colormap(quantity: str) -> Colormap:
 
 
 def new_figure(size: tuple[float, float]) -> Figure:
+    """A constrained-layout Agg figure of ``size`` (inches) at :data:`DPI` (no pyplot)."""
     from matplotlib.figure import Figure
     return Figure(figsize=size, dpi=DPI, layout="constrained")
 
@@ -72,6 +73,7 @@ def colored_line(ax: Axes, x: ArrayLike, y: ArrayLike, c: ArrayLike, cmap: Color
 
 
 def save(fig: Figure, out_dir: pathlib.Path, name: str, caption: str) -> list[pathlib.Path]:
+    """Write ``out_dir/name.png`` and its caption ``out_dir/name.txt``; returns both paths."""
     png = out_dir / f"{name}.png"
     txt = out_dir / f"{name}.txt"
     fig.savefig(png, dpi=DPI)
@@ -80,10 +82,12 @@ def save(fig: Figure, out_dir: pathlib.Path, name: str, caption: str) -> list[pa
 
 
 def gamma_colors(n: int) -> list[tuple[float, float, float, float]]:
+    """``n`` colours of the gamma colour map, one per gamma value."""
     return [colormap("gamma")(v) for v in np.linspace(0.0, 0.9, n)]
 
 
 def time_colors(n: int) -> list[tuple[float, float, float, float]]:
+    """``n`` colours of the time colour map, early to late."""
     return [colormap("time")(v) for v in np.linspace(0.0, 0.85, n)]
 
 

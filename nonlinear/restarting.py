@@ -24,7 +24,40 @@ def restart(path: Union[str, os.PathLike[str]], progress: bool = False,
     dense solution over a final window (the last beat of a driven scene), from the last
     frame before that window, so the scene's results are computed again; frames after
     the restart point are dropped and recomputed.  A file that holds no frame yet (the
-    run died before its first) starts again from t = 0.  Returns the continuation's result.
+    run died before its first) starts again from t = 0.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A trajectory file written by ``simulate(..., output=path)`` or ``counterbend run``
+        whose run was interrupted or failed; it is appended to.
+    progress : bool, default False
+        A progress bar on stderr.
+    trackers : sequence of Tracker, optional
+        Observers and stop rules of the continuation.
+
+    Returns
+    -------
+    SimulationResult
+        The continuation's result (frames from the restart point on; ``load(path)``
+        reads the whole run).
+
+    Raises
+    ------
+    ValueError
+        The run is already complete (or stopped), or its scene cannot be restored.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Relaxation, restart, simulate
+    >>> simulate(BundleParameters(mu=100, gamma=0), Relaxation(duration=0.01), N=20,
+    ...          output="relax.h5").status
+    'complete'
+    >>> try:
+    ...     restart("relax.h5")
+    ... except ValueError as exc:
+    ...     print(str(exc).split(":")[0])
+    cannot restart relax.h5
     """
     path = os.fspath(path)
     with warnings.catch_warnings():    # a file killed inside an append is repaired below

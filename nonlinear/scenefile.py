@@ -32,6 +32,8 @@ import difflib
 import math
 import os
 import tomllib
+from importlib.resources.abc import Traversable
+from typing import Union
 from dataclasses import dataclass
 
 import numpy as np
@@ -185,13 +187,73 @@ def read_input_text(path, what, error=None) -> str:
         raise error(str(exc)) from None
 
 
-def load_scene_file(path) -> SceneSpec:
-    """Parse and validate a scene file (nothing runs)."""
-    return load_scene_text(read_input_text(path, "scene file"), path)
+def load_scene_file(path: Union[str, os.PathLike[str]]) -> SceneSpec:
+    """Parse and validate a scene file (TOML; nothing runs).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The scene file: tables ``[bundle]`` (the dimensionless groups, or dimensional
+        inputs with ``units``), ``[scene]`` (``kind`` and the scene's fields),
+        ``[numerics]`` and ``[output]``; ``counterbend scenes`` lists the shipped ones.
+
+    Returns
+    -------
+    SceneSpec
+        The bundle, the scene and the options: ``simulate(spec.params, spec.scene,
+        **spec.simulate_kwargs())`` runs it (``counterbend run FILE`` does, and writes
+        its trajectory file).
+
+    Raises
+    ------
+    SceneFileError
+        A ValueError of one line naming the file, the table and key, and the allowed
+        values (an unknown key: the closest known one).
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import load_scene_file, simulate
+    >>> from counterbend.nonlinear.scenefile import example_dir
+    >>> spec = load_scene_file(example_dir() / "relaxation.toml")
+    >>> spec.scene.kind, spec.N, spec.params.mu
+    ('relaxation', 80, 100.0)
+    >>> kw = dict(spec.simulate_kwargs(), N=20, n_frames=3)          # a coarse look
+    >>> simulate(spec.params, spec.scene, **kw).status
+    'complete'
+    """
+    return load_scene_text(read_input_text(path, "scene file"), os.fspath(path))
 
 
-def load_scene_text(text, name) -> SceneSpec:
-    """Parse and validate scene-file text; ``name`` (a path) prefixes every error."""
+def load_scene_text(text: str, name: str) -> SceneSpec:
+    """Parse and validate scene-file text (as :func:`load_scene_file`, from a string).
+
+    Parameters
+    ----------
+    text : str
+        The TOML text of a scene file.
+    name : str
+        A path or label that prefixes every error message.
+
+    Returns
+    -------
+    SceneSpec
+        As :func:`load_scene_file`'s.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear.scenefile import load_scene_text
+    >>> spec = load_scene_text('''
+    ... [bundle]
+    ... mu = 100.0
+    ... gamma = 0.5
+    ... [scene]
+    ... kind = "relaxation"
+    ... initial = { mode = 1, amplitude = 0.5 }
+    ... duration = 0.01
+    ... ''', "relax.toml")
+    >>> spec.scene.duration, spec.params.gamma
+    (0.01, 0.5)
+    """
     reader = KeyReader(name)
     try:
         data = tomllib.loads(text)
@@ -201,6 +263,8 @@ def load_scene_text(text, name) -> SceneSpec:
 
 
 def parse_scene(data, reader, text=""):
+    """A :class:`SceneSpec` from parsed scene-file ``data`` (TOML tables), checked key by key
+    (errors through ``reader``)."""
     reader.check_keys("file", data, TABLES)
     for t in TABLES:
         if t in data and not isinstance(data[t], dict):
@@ -362,7 +426,8 @@ def _known_kinds():
 # ---------------------------------------------------------------------------
 # shipped example scenes
 # ---------------------------------------------------------------------------
-def example_dir():
+def example_dir() -> Traversable:
+    """The folder of the shipped scene files (``counterbend scenes NAME --copy .``)."""
     from importlib.resources import files
     return files("counterbend.nonlinear") / "examples"
 

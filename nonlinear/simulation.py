@@ -168,6 +168,8 @@ def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optio
                  rtol: Optional[float] = 1e-6, atol: Optional[float] = 1e-8,
                  method: str = "auto", frame_interval: Optional[float] = None, grid: str = "auto",
                  grading: Optional[float] = None) -> None:
+    """simulate's inputs checked before anything runs: the bundle, the scene and its
+    resolution, the numerics, the frame schedule (InputError naming the field)."""
     if not isinstance(params, BundleParameters):
         raise InputError("params", f"params must be a BundleParameters, got {type(params).__name__}")
     if not isinstance(scene, Scene):
@@ -363,12 +365,44 @@ def initial_state(initial: ArrayLike, size: int, N: int) -> np.ndarray:
 def run_scene(params: BundleParameters, scene: Scene, num: Numerics, rec: Recording,
               st: Start, trackers: Sequence[Tracker] = (),
               companions: Optional[Companions] = None) -> SimulationResult:
-    """simulate's run from its option groups (merged, :mod:`.options`), one level: check,
-    integrate, then (unless that failed) ``companions(run, status) -> status``
-    (error_estimate: sets ``run.estimate``, the coarse runs for
-    :func:`.errorbars.apply_estimate`), then the analysis and every observer finished
-    (:meth:`_Run.finish`).  ``counterbend.nonlinear.simulate`` is this with the error
-    estimate as companions."""
+    """One run of a scene from merged option groups: the driver under
+    :func:`counterbend.nonlinear.simulate`.
+
+    Checks the inputs (one-line errors naming the field), integrates, then (unless that
+    failed) calls ``companions(run, status) -> status`` (the error estimate's coarse
+    levels: it sets ``run.estimate`` for :func:`.errorbars.apply_estimate`), then
+    finishes the analysis and every observer (:meth:`_Run.finish`).  Units as
+    simulate's: lengths in L, time in the scene's unit, angles in rad.
+
+    Parameters
+    ----------
+    params : BundleParameters
+        The bundle.
+    scene : Scene
+        What to run.
+    num, rec, st : Numerics, Recording, Start
+        The options, merged (:func:`.options.option_groups`: ``rtol`` and ``atol`` set);
+        ``num.error_estimate`` must be False without ``companions`` (the error bars are
+        simulate's).
+    trackers : sequence of Tracker, optional
+        Observers and stop rules, called as the run goes.
+    companions : callable, optional
+        ``companions(run, status) -> status`` after a run that did not fail.
+
+    Returns
+    -------
+    SimulationResult
+        As simulate's.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Numerics, Recording, Relaxation, Start
+    >>> from counterbend.nonlinear.simulation import run_scene
+    >>> res = run_scene(BundleParameters(mu=100, gamma=0), Relaxation(duration=0.01),
+    ...                 Numerics(N=20, rtol=1e-6, atol=1e-8), Recording(n_frames=3), Start())
+    >>> res.status, res.theta.shape
+    ('complete', (3, 20))
+    """
     if companions is None and num.error_estimate in (True,):      # np.True_ too
         raise InputError("error_estimate", "error_estimate=True is counterbend.nonlinear."
                                            "simulate's (the coarse levels run as a batch); "

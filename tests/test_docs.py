@@ -615,11 +615,13 @@ def test_no_result_without_its_file():
 def _entry_points():
     import counterbend.linear as lin
     import counterbend.nonlinear as nl
+    from counterbend.nonlinear import scenefile, simulation
     return [nl.simulate, nl.find_periodic, nl.simulate_batch, nl.find_periodic_batch,
             nl.BundleParameters, nl.BundleParameters.from_dimensional, nl.Actuation,
             nl.Relaxation, nl.Probe, nl.TransverseDrive, nl.Swimmer, nl.load,
+            nl.load_scene_file, scenefile.load_scene_text, nl.restart, simulation.run_scene,
             lin.actuation, lin.propulsive_force, lin.relaxation_eigenvalues, lin.relaxation_mode,
-            lin.relaxation_time, lin.swimming]
+            lin.relaxation_rates, lin.relaxation_time, lin.swimming, lin.probe_shape, lin.hopf]
 
 
 def test_entry_point_docstrings_have_parameters_returns_and_examples():

@@ -69,6 +69,7 @@ def _common(p):
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``counterbend fit`` subcommand (and ``fit synthesize``) on ``sub``."""
     fit = sub.add_parser("fit", help="fit mu, gamma and time scale / Sp to experimental data",
                          description="Least-squares fit of the bundle model to relaxation, "
                                      "probe or beat data, with 95% intervals that include "

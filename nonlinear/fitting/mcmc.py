@@ -38,6 +38,7 @@ def require_emcee() -> ModuleType:
 
 
 def check_steps(steps: int) -> int:
+    """MCMC steps per walker as an int >= 20 (ValueError otherwise)."""
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 20:
         raise ValueError(f"mcmc steps must be an integer >= 20, got {steps!r}")
     return int(steps)

@@ -105,6 +105,8 @@ TRANSFORMS = {
 
 
 def transform(name: str) -> Transform:
+    """The fit coordinate of a parameter: log1p for mu, identity on [0, 1] for gamma, log for
+    time_scale and Sp (:data:`TRANSFORMS`; identity for any other)."""
     return TRANSFORMS.get(name, Transform("id"))
 
 

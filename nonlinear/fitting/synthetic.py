@@ -124,6 +124,8 @@ def beat_data(mu: float, gamma: float, Sp: float, amplitude: float = 0.4362,
 
 def write_csv(path: Union[str, os.PathLike[str]], header: str, rows: Iterable[Sequence[float]],
               columns: Sequence[str]) -> Union[str, os.PathLike[str]]:
+    """Write ``rows`` under a ``# header`` comment and a ``columns`` line as CSV; returns
+    ``path``."""
     with open(path, "w") as fh:
         fh.write(f"# {header}\n")
         fh.write(",".join(columns) + "\n")

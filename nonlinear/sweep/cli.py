@@ -15,6 +15,7 @@ TERMINATED = "terminated (SIGTERM)"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``counterbend sweep`` subcommand on ``sub``."""
     sw = sub.add_parser(
         "sweep", help="run thousands of cases of a scene over parameter axes (local pool or Dask)",
         description="Run the cartesian product of a sweep file's axes (periodic orbits from the "
@@ -52,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def handle(args: argparse.Namespace) -> int:
+    """``counterbend sweep ...``: run the sweep file (or plot a results file); the exit status."""
     if args.plot:
         return _plot(args)
     from .stopping import stop_on_signals
@@ -118,6 +120,8 @@ def _sweep(args) -> int:
 
 
 def summary(store: ResultStore, out: str) -> str:
+    """One line of counts (complete, failed, missing), the time and the backend, and the
+    failure reasons."""
     done, failed, missing = store.counts()
     ran = (f"{store.wall_s:.1f} s on {store.backend_name}" if store.backend_name != "nothing to run"
            else "nothing left to run")

@@ -235,11 +235,13 @@ def _axis(setter, attrs, values=None):
 
 
 def matplotlib_fixed(values: Sequence[float]) -> Any:
+    """A matplotlib FixedLocator: ticks at ``values`` (the swept values of an axis)."""
     from matplotlib.ticker import FixedLocator
     return FixedLocator([float(v) for v in values])
 
 
 def matplotlib_labels(values: Sequence[float]) -> Any:
+    """A matplotlib FixedFormatter: the ticks of :func:`matplotlib_fixed` labelled by ``values``."""
     from matplotlib.ticker import FixedFormatter
     return FixedFormatter([f"{float(v):.3g}" for v in values])
 

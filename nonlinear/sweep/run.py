@@ -191,6 +191,8 @@ def _duration(s):
 
 def backend_for(workers: Optional[int] = None,
                 scheduler: Optional[str] = None) -> Union[LocalPool, DaskBackend]:
+    """The backend of a sweep: a Dask cluster for ``scheduler``, else a local pool of
+    ``workers``."""
     if scheduler:
         return DaskBackend(scheduler)
     return LocalPool(workers)

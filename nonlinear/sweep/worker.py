@@ -310,6 +310,7 @@ def run_batch_isolated(payloads: list[dict[str, Any]],
 
 
 def forget_thread_runner() -> None:
+    """Drop this thread's worker runner (the next case starts a new worker)."""
     _local.runner = None
 
 
