@@ -229,6 +229,7 @@ class ErrorEstimate:
 
     @property
     def estimated_error(self) -> dict[str, float]:
+        """{result: estimated error} of every extrapolated scalar (same units as the result)."""
         return {k: e.error for k, e in self.estimates.items()}
 
     @classmethod

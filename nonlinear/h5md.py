@@ -223,6 +223,7 @@ class H5MDWriter(Tracker):
         return f[_time_axis("positions" in self.fields)]
 
     def start(self, run: RunInfo) -> None:
+        """Create (or reopen, to append) the file and write what the run is."""
         self.fields = list(recorded_fields(run.observables))
         self.lock.acquire()            # WriterBusy (a ValueError) if a live run has it
         try:
@@ -387,6 +388,7 @@ class H5MDWriter(Tracker):
                 self.tail[name] = ds[first:self.n]
 
     def frames(self, block: FrameBlock) -> None:
+        """Append a block of frames (kept pending while a reader holds the file)."""
         self.pending.append(block)
         if time.monotonic() - self.appended < APPEND_INTERVAL:
             return                     # kept for the next append (or finish)

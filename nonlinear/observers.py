@@ -119,12 +119,16 @@ class Tracker:
     """Base class: every hook is optional."""
 
     def start(self, run: RunInfo) -> None:
+        """Called once before the first step, with what the run is (scene, N, frame times)."""
         pass
 
     def progress(self, t: float, wall_s: float) -> None:
+        """Called now and then during the run: simulated time ``t`` (scene unit) and wall time,
+        s."""
         pass
 
     def frames(self, block: FrameBlock) -> None:
+        """Called with each block of recorded frames (times and per-frame fields), in order."""
         pass
 
     def check(self, step: Step) -> Optional[Stop]:
@@ -132,6 +136,8 @@ class Tracker:
         return None
 
     def finish(self, status: str, result: Optional[SimulationResult]) -> None:
+        """Called once at the end, also after a failure: the status (``"complete"`` or
+        ``"failed: <reason>"``) and the result (None when there is none)."""
         pass
 
 
@@ -145,6 +151,7 @@ class FrameRecorder(Tracker):
         self.blocks.append(block)
 
     def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(t (F,), {field: (F, ...) array}) of every frame recorded so far."""
         if not self.blocks:
             return np.empty(0), {}
         t = np.concatenate([b.t for b in self.blocks])

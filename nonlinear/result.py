@@ -188,6 +188,7 @@ class SimulationResult(_FrameAttributes):
 
     @property
     def tip_angle(self) -> np.ndarray:
+        """theta at the tip segment per frame, (F,), rad."""
         return self.theta[:, -1]
 
     # ------------------------------------------------------------------ presentation

@@ -84,6 +84,7 @@ class SceneSpec:
     error_estimate: bool = False
 
     def simulate_kwargs(self):
+        """The file's options as keyword arguments of :func:`counterbend.nonlinear.simulate`."""
         return dict(N=self.N, rtol=self.rtol, atol=self.atol, method=self.method,
                     grid=self.grid, grading=self.grading,
                     error_estimate=self.error_estimate,
@@ -99,10 +100,12 @@ class KeyReader:
         self.path = os.fspath(path)
 
     def fail(self, where, msg):
+        """Raise the one-line SceneFileError ``"<file>: <where>: <msg>"``."""
         msg = " ".join(str(msg).split())              # always one line
         raise SceneFileError(f"{self.path}: {where}: {msg}")
 
     def check_keys(self, table, data, allowed, why=None):
+        """Refuse keys of ``table`` outside ``allowed`` (naming the closest allowed one)."""
         for key in data:
             if key not in allowed:
                 close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
@@ -112,6 +115,8 @@ class KeyReader:
                 self.fail(f"[{table}] {key}", f"unknown key{extra}{hint} (allowed: {allowed_txt})")
 
     def number(self, where, value, integer=False):
+        """``value`` as a number (an integer with ``integer``), else a one-line error at
+        ``where``."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             kind = "an integer" if integer else "a number"
             self.fail(where, f"expected {kind}, got {type(value).__name__} {value!r}")
@@ -124,6 +129,8 @@ class KeyReader:
         return value
 
     def string(self, where, value, choices=None):
+        """``value`` as a string (one of ``choices`` if given), else a one-line error at
+        ``where``."""
         if not isinstance(value, str):
             self.fail(where, f"expected a string, got {type(value).__name__} {value!r}")
         if choices is not None and value not in choices:

@@ -271,6 +271,7 @@ class DenseSample:
         self.pieces: list[tuple[float, float, Callable[[ArrayLike], np.ndarray]]] = []
 
     def add(self, t_old: float, t_new: float, dense: Callable[[ArrayLike], np.ndarray]) -> None:
+        """Keep one step's dense output over [t_old, t_new] (scene time)."""
         self.pieces.append((t_old, t_new, dense))
 
     def __call__(self, times: ArrayLike) -> np.ndarray:

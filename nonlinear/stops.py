@@ -62,6 +62,7 @@ class Stop:
 
     @property
     def text(self) -> str:
+        """The status string this stop gives the run (``"<status>: <reason>"``)."""
         return self.status.text(self.reason)
 
 
@@ -134,6 +135,7 @@ class SignalStop(Tracker):
             self._installed = False
 
     def start(self, run: RunInfo) -> None:
+        """Install the signal handler for the run (unless installed already)."""
         if not self._installed:
             self.requested = False
             self.install()
@@ -143,6 +145,7 @@ class SignalStop(Tracker):
         return Stop(RunStatus.FAILED, self.reason) if self.requested else None
 
     def finish(self, status: str, result: Optional[SimulationResult]) -> None:
+        """Restore the previous handler, if :meth:`start` installed it."""
         if self._by_start:
             self.uninstall()
             self._by_start = False

@@ -147,6 +147,7 @@ class XDMFWriter(Tracker):
         self._xml_written = -math.inf
 
     def start(self, run):
+        """Start the sidecar (.xdmf and its .xdmf.h5) beside the trajectory file."""
         if "positions" not in run.observables:
             return
         fields = ["theta"] + (["sliding"] if "sliding" in run.observables else [])
@@ -168,6 +169,7 @@ class XDMFWriter(Tracker):
                            f"{getattr(exc, 'strerror', None) or exc}")
 
     def frames(self, block):
+        """Add the frames of a block to the sidecar."""
         if self.heavy is None:
             return
         try:
@@ -185,6 +187,7 @@ class XDMFWriter(Tracker):
                                              self.heavy.times, self.heavy.cell_fields))
 
     def finish(self, status, result):
+        """Write the sidecar complete (also after a failure: what was recorded)."""
         if self.heavy is None:
             return
         try:

@@ -1,4 +1,5 @@
-"""The package is typed (issue 20): its public functions and methods carry annotations,
+"""The package is typed and documented (issues 20, 23): its public functions and methods
+carry annotations and docstrings,
 and mypy, configured in pyproject.toml, passes on counterbend.linear and
 counterbend.nonlinear as installed (the folders linked under the import names)."""
 import importlib.util
@@ -8,7 +9,7 @@ import sys
 
 import pytest
 
-from counterbend.validation.typing_coverage import callables, coverage
+from counterbend.validation.typing_coverage import callables, coverage, undocumented
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: share of public functions and methods fully annotated, at least
@@ -35,6 +36,11 @@ def test_public_functions_and_methods_are_annotated():
     missing = [f"{c.path}:{c.line} {c.name}" for c in callables(ROOT) if not c.annotated]
     assert done / total >= TARGET, (f"{done} of {total} annotated ({100 * done / total:.1f} %); "
                                     f"e.g. {missing[:10]}")
+
+
+def test_every_public_function_method_and_class_has_a_docstring():
+    """help() teaches each one (a method overriding a documented one inherits its text)."""
+    assert undocumented(ROOT) == []
 
 
 def _mypy_tree(tmp_path):

@@ -1,6 +1,6 @@
 """How much of the public API is annotated: the share of public functions and methods of
 ``counterbend.linear`` and ``counterbend.nonlinear`` whose every parameter and return value
-carries a type annotation.
+carries a type annotation; and which of them (and of the public classes) have no docstring.
 
 Counted from the source (no import): the module-level functions and the methods of the
 module-level classes of every non-private module (no path component starting with "_";
@@ -11,12 +11,17 @@ count as methods.  Prints the percentage and, with ``--list``, what is missing.
     python validation/typing_coverage.py            # -> "annotated: 612 of 620 (98.7 %)"
     python validation/typing_coverage.py --list     # the functions still missing annotations
 
+Docstrings are looked up on the imported objects (``inspect.getdoc``: a method that
+overrides a documented one inherits its docstring, as ``help()`` shows it).
+
 ``tests/test_typing.py`` holds the package at >= 95 % (issue 20) and runs mypy.
 """
 from __future__ import annotations
 
 import argparse
 import ast
+import importlib
+import inspect
 import os
 import sys
 from collections.abc import Iterator
@@ -89,6 +94,32 @@ def callables(root: str = ROOT) -> list[Callable_]:
     return found
 
 
+def undocumented(root: str = ROOT) -> list[str]:
+    """``"path:line name"`` of every public function, method and class of the counted
+    modules (of the installed package) without a docstring."""
+    out = []
+    for rel in modules(root):
+        name = "counterbend." + rel[:-3].replace(os.sep, ".").removesuffix(".__init__")
+        module = importlib.import_module(name)
+        with open(os.path.join(root, rel), encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), rel)
+        for node in tree.body:
+            if not isinstance(node, (ast.FunctionDef, ast.ClassDef)) or not _public(node.name):
+                continue
+            obj = getattr(module, node.name, None)
+            if obj is not None and not inspect.getdoc(obj):
+                out.append(f"{rel}:{node.lineno} {node.name}")
+            if isinstance(node, ast.ClassDef) and obj is not None:
+                for item in node.body:
+                    if isinstance(item, ast.FunctionDef) and _public(item.name):
+                        static = inspect.getattr_static(obj, item.name, None)
+                        doc = (static.__doc__ if isinstance(static, property) else
+                               inspect.getdoc(getattr(obj, item.name, None)))
+                        if not doc:
+                            out.append(f"{rel}:{item.lineno} {node.name}.{item.name}")
+    return out
+
+
 def coverage(root: str = ROOT) -> tuple[int, int]:
     """(fully annotated, total) public functions and methods."""
     items = callables(root)
@@ -98,6 +129,9 @@ def coverage(root: str = ROOT) -> tuple[int, int]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--list", action="store_true", help="list what lacks annotations")
+    parser.add_argument("--docstrings", action="store_true",
+                        help="also list the public functions, methods and classes without "
+                             "a docstring (imports the package)")
     parser.add_argument("--root", default=ROOT, help="the repository (default: this one)")
     args = parser.parse_args(argv)
     items = callables(args.root)
@@ -107,6 +141,11 @@ def main(argv: list[str] | None = None) -> int:
             if not c.annotated:
                 print(f"{c.path}:{c.line}: {c.name}: {', '.join(c.missing)}")
     print(f"annotated: {done} of {len(items)} ({100.0 * done / max(len(items), 1):.1f} %)")
+    if args.docstrings:
+        missing = undocumented(args.root)
+        for line in missing:
+            print(f"{line}: no docstring")
+        print(f"without a docstring: {len(missing)}")
     return 0
 
 

@@ -57,6 +57,7 @@ class Table:
     lines: np.ndarray
 
     def has(self, *names: str) -> bool:
+        """Whether the table has every column of ``names``."""
         return all(n in self.columns for n in names)
 
 
@@ -182,9 +183,11 @@ class ShapeData:
 
     @property
     def n(self) -> int:
+        """Number of observations."""
         return self.theta.size
 
     def frame(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(s, theta) of frame ``k`` (units L, rad)."""
         idx = self.frames[k]
         return self.s[idx], self.theta[idx]
 

@@ -65,20 +65,26 @@ class LeastSquares(Protocol):
     held (:class:`.profile.FixedCoordinates`)."""
 
     @property
-    def data(self) -> ShapeData: ...
+    def data(self) -> ShapeData:
+        """The observations fitted."""
 
     @property
-    def free(self) -> tuple[str, ...]: ...
+    def free(self) -> tuple[str, ...]:
+        """Names of the fitted coordinates, in order."""
 
     @property
-    def linear_uses_N(self) -> bool: ...
+    def linear_uses_N(self) -> bool:
+        """Whether the linear model is discrete (then converged in N too)."""
 
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the fit coordinates."""
 
-    def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray: ...
+    def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray:
+        """Model minus data (rad) at fit coordinates ``x``, on N segments with ``model``."""
 
     def residuals_many(self, xs: Sequence[np.ndarray], N: int,
-                       model: str) -> list[np.ndarray]: ...
+                       model: str) -> list[np.ndarray]:
+        """:meth:`residuals` at many points (a Jacobian's columns) at once."""
 
 
 @dataclass
@@ -100,10 +106,12 @@ class Stage:
 
     @property
     def dof(self) -> int:
+        """Degrees of freedom of the residuals (observations minus coordinates, >= 1)."""
         return max(self.n - self.x.size, 1)
 
     @property
     def sigma(self) -> np.ndarray:
+        """Standard errors of the fit coordinates (square roots of the covariance diagonal)."""
         return np.sqrt(np.diag(self.cov))
 
 
@@ -219,6 +227,8 @@ class Estimate:
     linear: Optional[Stage] = None         # the linear-model fit (auto/nonlinear), for the bias
 
     def half_width(self) -> np.ndarray:
+        """95 % half-widths of the fit coordinates: the Laplace interval and the discretisation
+        error in quadrature."""
         return np.sqrt((Z95 * self.final.sigma) ** 2 + self.delta ** 2)
 
 

@@ -75,6 +75,7 @@ class Transform:
         self.kind, self.low, self.high = kind, low, high
 
     def to_x(self, p: float) -> float:
+        """A natural parameter value as its fit coordinate."""
         if self.kind == "log1p":
             return math.log1p(p)
         if self.kind == "log":
@@ -82,6 +83,7 @@ class Transform:
         return float(p)
 
     def to_p(self, x: float) -> float:
+        """A fit coordinate as the natural parameter value."""
         if self.kind == "log1p":
             return math.expm1(x) if x < 700 else INF
         if self.kind == "log":
@@ -90,6 +92,7 @@ class Transform:
 
     @property
     def x_bounds(self) -> tuple[float, float]:
+        """The bounds of the fit coordinate."""
         lo = self.to_x(self.low) if self.low > -INF and self.kind != "log" else -INF
         hi = self.to_x(self.high) if self.high < INF else INF
         return lo, hi
@@ -203,22 +206,28 @@ class FitProblem:
     # -- parameter vector -----------------------------------------------------------
     @property
     def free(self) -> tuple[str, ...]:
+        """Names of the fitted coordinates: the physical parameters not known, then the
+        nuisance ones."""
         return tuple(n for n in self.physical if n not in self.known) + tuple(self.nuisance)
 
     def to_x(self, p: dict[str, float]) -> np.ndarray:
+        """Natural parameters ``p`` as the vector of fit coordinates."""
         return np.array([transform(n).to_x(p[n]) for n in self.free])
 
     def to_p(self, x: Sequence[float] | np.ndarray) -> dict[str, float]:
+        """Fit coordinates ``x`` as natural parameters (the known ones included)."""
         p = dict(self.known)
         for n, v in zip(self.free, x):
             p[n] = transform(n).to_p(float(v))
         return p
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the fit coordinates."""
         b = [transform(n).x_bounds for n in self.free]
         return np.array([v[0] for v in b]), np.array([v[1] for v in b])
 
     def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray:
+        """Model minus data (rad) at fit coordinates ``x``, on N segments with ``model``."""
         return self.predict(self.to_p(x), N, model) - self.data.theta
 
     def residuals_many(self, xs: Sequence[np.ndarray], N: int,
@@ -235,6 +244,8 @@ class FitProblem:
         return [self.predict(p, N, model) for p in ps]
 
     def bundle(self, p: dict[str, float], **extra: Any) -> BundleParameters:
+        """The BundleParameters of natural parameters ``p`` (mu and gamma clipped to their
+        ranges)."""
         return BundleParameters(mu=min(p["mu"], 1e10), gamma=min(max(p["gamma"], 0.0), 1.0),
                                 drag_ratio=self.drag_ratio, **extra)
 
@@ -326,6 +337,7 @@ class RelaxationProblem(FitProblem):
         self._lin_cache: dict[Any, Any] = {}
 
     def initial_shape(self, p: dict[str, float], N: int) -> np.ndarray:
+        """The initial angles at N midpoints from the shape coefficients in ``p`` (rad)."""
         c = np.array([p[f"c{k + 1}"] for k in range(self.K)])
         return shape_basis(segment_midpoints(N), self.K) @ c
 
@@ -333,6 +345,7 @@ class RelaxationProblem(FitProblem):
         return frames_to_data(self.data, frames, np.full(frames.shape[0], alpha), N)
 
     def model_times(self, tau: float) -> np.ndarray:
+        """The data's times in the model's unit (time scale ``tau``, the data's unit)."""
         return (self.data.times - self.t0) / tau
 
     def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:
@@ -512,6 +525,7 @@ class BeatProblem(FitProblem):
         self._frames: dict[Any, np.ndarray] = {}
 
     def phase(self, p: dict[str, float]) -> np.ndarray:
+        """The drive phase omega t + phi at each observation (rad)."""
         return self.omega * self.data.t + p["phi"]
 
     def predict(self, p: dict[str, float], N: int, model: str) -> np.ndarray:

@@ -78,6 +78,7 @@ class FixedCoordinates:
         self.linear_uses_N = problem.linear_uses_N
 
     def full(self, y: np.ndarray) -> np.ndarray:
+        """The full coordinate vector: ``y`` with the held coordinates put back."""
         x = np.empty(len(self.problem.free))
         for j, v in self.fixed.items():
             x[j] = v
@@ -85,6 +86,7 @@ class FixedCoordinates:
         return x
 
     def residuals(self, y: np.ndarray, N: int, model: str) -> np.ndarray:
+        """The problem's residuals at the free coordinates ``y``."""
         return self.problem.residuals(self.full(y), N, model)
 
     def residuals_many(self, ys: Sequence[np.ndarray], N: int, model: str) -> list[np.ndarray]:
@@ -92,6 +94,7 @@ class FixedCoordinates:
         return self.problem.residuals_many([self.full(y) for y in ys], N, model)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the free coordinates."""
         lo, hi = self.problem.bounds()
         return lo[self.others], hi[self.others]
 

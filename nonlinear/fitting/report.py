@@ -49,12 +49,15 @@ class FitResult:
         return self.parameters[name]
 
     def value(self, name: str) -> float:
+        """The fitted value of parameter ``name``."""
         return self.parameters[name]["value"]
 
     def ci95(self, name: str) -> tuple[float, float]:
+        """The 95 % interval (low, high) of parameter ``name``."""
         return tuple(self.parameters[name]["ci95"])
 
     def as_dict(self) -> dict[str, Any]:
+        """The JSON report as a dict (parameters with intervals, residuals, model, N)."""
         out = {"experiment": self.experiment,
                "parameters": self.parameters,
                "residual_rms": self.residual_rms,
@@ -76,6 +79,7 @@ class FitResult:
         return path
 
     def summary(self) -> str:
+        """The report as printed by ``counterbend fit``: one line per parameter."""
         lines = [f"{self.experiment} fit, {self.model} model"
                  + (f", N = {self.N}" if self.N else "")
                  + f": residual rms {self.residual_rms:.3g} rad over {self.info['n_data']} points"]

@@ -84,6 +84,7 @@ class Actuation(PeriodicDrive):
         return params.Sp ** 4
 
     def base_angle(self) -> BaseAngle:
+        """theta_b(t) = A cos t."""
         return CosineBase(self.amplitude)
 
     def build_model(self, params: BundleParameters, N: int,
@@ -99,6 +100,7 @@ class Actuation(PeriodicDrive):
 
     @property
     def t_span(self) -> tuple[float, float]:
+        """(0, 2 pi periods), time in 1/omega."""
         return (0.0, 2.0 * math.pi * self.periods)
 
     def initial_state(self, params: BundleParameters, N: int,

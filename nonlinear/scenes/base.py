@@ -221,6 +221,7 @@ class Scene:
 
     @property
     def t_span(self) -> tuple:
+        """(t0, t1) of the run, in the scene's time unit."""
         raise NotImplementedError
 
     def initial_state(self, params: BundleParameters, N: int,

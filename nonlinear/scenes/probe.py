@@ -148,6 +148,7 @@ class Probe(Scene):
     # -- scene interface -------------------------------------------------------
     @property
     def force_magnitude(self) -> float:
+        """|F|, units E/L^2."""
         return math.hypot(*self.force)
 
     @property
@@ -165,6 +166,7 @@ class Probe(Scene):
 
     @property
     def t_span(self) -> tuple[float, float]:
+        """(0, duration), time in zeta_perp L^4/E (the run may stop earlier, once static)."""
         return (0.0, self.duration)
 
     def initial_state(self, params: BundleParameters, N: int,

@@ -119,6 +119,7 @@ class Relaxation(Scene):
         return 1.0
 
     def base_angle(self) -> BaseAngle:
+        """theta_b = clamp_angle (constant)."""
         return ConstantBase(self.clamp_angle)
 
     def build_model(self, params: BundleParameters, N: int,
@@ -127,6 +128,7 @@ class Relaxation(Scene):
 
     @property
     def t_span(self) -> tuple[float, float]:
+        """(0, duration), time in zeta_perp L^4/E."""
         return (0.0, self.duration)
 
     def initial_state(self, params: BundleParameters, N: int,

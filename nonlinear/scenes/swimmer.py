@@ -207,9 +207,11 @@ class Swimmer(Scene):
 
     @property
     def t_span(self) -> tuple[float, float]:
+        """(0, 2 pi periods), time in 1/omega."""
         return (0.0, 2.0 * math.pi * self.periods)
 
     def head(self, params: BundleParameters) -> Head:
+        """The head at these parameters (its radius, aspect and drag in the scene's units)."""
         return Head(self.head_radius, self.head_aspect, self.viscosity, self.zeta_perp(params))
 
     def build_model(self, params: BundleParameters, N: int,

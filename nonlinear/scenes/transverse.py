@@ -67,9 +67,11 @@ class TransverseBase:
         self.amplitude = float(amplitude)
 
     def position(self, t: float) -> tuple[float, float]:
+        """The base point (0, A sin t), units L."""
         return (0.0, self.amplitude * math.sin(t))
 
     def velocity(self, t: float) -> tuple[float, float]:
+        """Its velocity (0, A cos t) (time in 1/omega)."""
         return (0.0, self.amplitude * math.cos(t))
 
     def velocity_harmonics(self) -> tuple[tuple[float, float], ...]:
@@ -151,9 +153,12 @@ class TransverseDrive(PeriodicDrive):
 
     @property
     def t_span(self) -> tuple[float, float]:
+        """(0, 2 pi periods), time in 1/omega."""
         return (0.0, 2.0 * math.pi * self.periods)
 
     def linear(self, params: BundleParameters) -> TransverseSolution:
+        """The small-amplitude theory at these parameters
+        (:class:`counterbend.linear.TransverseSolution`)."""
         return LinearTransverse(params.Sp, params.mu, params.gamma, self.amplitude, self.base)
 
     def initial_state(self, params: BundleParameters, N: int,

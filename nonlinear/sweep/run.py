@@ -80,6 +80,7 @@ class LocalPool:
             self.ex.shutdown(wait=False, cancel_futures=True)
 
     def close(self, abort: bool = False) -> None:
+        """End the worker processes (``abort``: at once, the cases running are lost)."""
         CaseRunner.close_all(kill=abort)
 
 
@@ -146,6 +147,7 @@ class DaskBackend:
                 fut.cancel()
 
     def close(self, abort: bool = False) -> None:
+        """Release the cluster (``abort``: cancel what is still running)."""
         try:
             self.client.close()
         finally:
@@ -165,6 +167,7 @@ class SweepProgress:
         self._last = -math.inf
 
     def line(self, done: int, failed: int) -> str:
+        """The progress line: a bar, cases done and failed, the rate and what is left."""
         frac = done / self.total if self.total else 1.0
         new = done - self.already
         wall = time.monotonic() - self.t0
@@ -174,6 +177,7 @@ class SweepProgress:
                 f"cases ({failed} failed)  {_duration(wall)} elapsed, {eta_txt} remaining ")
 
     def update(self, done: int, failed: int, final: bool = False) -> None:
+        """Redraw the line if ``interval`` has passed (``final``: always, and end it)."""
         if not self.enabled or (not final and time.monotonic() - self._last < self.interval):
             return
         self._last = time.monotonic()

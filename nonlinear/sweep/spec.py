@@ -96,6 +96,7 @@ class Factor:
 
     @property
     def size(self) -> int:
+        """Number of values along this dimension."""
         return len(next(iter(self.values.values())))
 
 
@@ -132,14 +133,17 @@ class SweepSpec:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Size of each dimension (the results arrays' shape)."""
         return tuple(f.size for f in self.factors)
 
     @property
     def dims(self) -> tuple[str, ...]:
+        """Name of each dimension."""
         return tuple(f.dim for f in self.factors)
 
     @property
     def n_cases(self) -> int:
+        """Number of cases (the product of the shape)."""
         return math.prod(self.shape)          # Python integers: no overflow
 
     def case_values(self, flat: int) -> dict[str, Any]:

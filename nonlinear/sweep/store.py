@@ -79,6 +79,7 @@ class ResultStore:
 
     # -- cases ---------------------------------------------------------------
     def index(self, flat: int) -> tuple[Any, ...]:
+        """The array index of case ``flat`` (C order over the dimensions)."""
         return np.unravel_index(flat, self.spec.shape) if self.spec.factors else ()
 
     def missing(self, retry_failed: bool = False) -> np.ndarray:
@@ -101,6 +102,7 @@ class ResultStore:
 
     def record(self, flat: int, status: str, values: Optional[dict[str, Any]],
                trajectory: Optional[str] = None) -> None:
+        """Store case ``flat``'s status and values (a failed case keeps none)."""
         idx = self.index(flat)
         if status != "complete":          # a failed case has no values
             values, trajectory = None, None
@@ -139,6 +141,7 @@ class ResultStore:
             self.write()
 
     def write(self) -> None:
+        """Write the results file now."""
         import h5netcdf
         t0 = time.monotonic()
         tmp = f"{self.path}.tmp{os.getpid()}"
@@ -260,6 +263,7 @@ class SweepResults:
 
     @property
     def observables(self) -> list[str]:
+        """Names of the result variables (not status or trajectory)."""
         return [k for k in self.variables if k not in ("status", "trajectory")]
 
 

@@ -105,6 +105,7 @@ class ActiveSliding(Term):
 
     @property
     def is_zero(self) -> bool:
+        """No drive (amplitude 0)."""
         return self.amplitude == 0.0
 
     def forces(self, t: float) -> np.ndarray:

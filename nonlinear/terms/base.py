@@ -131,9 +131,11 @@ class Hinged(AngleCondition):
 class BaseMotion(Protocol):
     """A prescribed base joint motion."""
 
-    def position(self, t: float) -> ArrayLike: ...
+    def position(self, t: float) -> ArrayLike:
+        """r_0(t), (x, y) in units of L."""
 
-    def velocity(self, t: float) -> ArrayLike: ...
+    def velocity(self, t: float) -> ArrayLike:
+        """u_0(t) = r_0'(t), (x, y)."""
 
 
 class Translation:
@@ -147,9 +149,11 @@ class Translation:
         return ((0.0, 0.0),) * 3
 
     def position(self, t: float) -> np.ndarray:
+        """r_0(t), (2,), units L."""
         raise NotImplementedError
 
     def velocity(self, t: float) -> np.ndarray:
+        """u_0(t) = r_0'(t), (2,)."""
         raise NotImplementedError
 
 

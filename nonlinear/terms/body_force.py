@@ -88,6 +88,7 @@ class BodyForce(Term):
 
     @property
     def is_zero(self) -> bool:
+        """No force (density 0)."""
         return not np.any(self.density)
 
     def packed(self) -> tuple[float, ...]:

@@ -207,4 +207,5 @@ class FreeBase(AngleCondition):
 
     @property
     def slaved(self) -> bool:
+        """The head angle phi is slaved by dU/dphi = 0 (no rotational drag of a head: b = 0)."""
         return not self.head.free_angle

@@ -112,6 +112,7 @@ class PointLoad(Term):
 
     @property
     def is_zero(self) -> bool:
+        """No force (F = 0)."""
         return not np.any(self.force)
 
     def packed(self) -> tuple[float, ...]:

@@ -99,6 +99,7 @@ class Sliding(Term):
 
     @property
     def is_zero(self) -> bool:
+        """No cross-links (mu = 0)."""
         return self.mu == 0.0
 
     def __init__(self, N: int, mu: float, gamma: float, lengths: Optional[np.ndarray] = None):
