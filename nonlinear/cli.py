@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import warnings
+from typing import NoReturn, Optional, Sequence, Union
 
 from .userfiles import check_outputs
 from .units import ParameterWarning
@@ -23,7 +24,7 @@ class OneLineParser(argparse.ArgumentParser):
     argument --grading: invalid float value: 'x' (counterbend run --help)``; subcommand
     parsers are of the same class (``add_subparsers`` makes them so)."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} ({self.prog} --help)\n")
 
 
@@ -318,7 +319,7 @@ def _run_with(args, interrupt) -> int:
     return 0
 
 
-def trajectory_outputs(path):
+def trajectory_outputs(path: Union[str, os.PathLike[str]]) -> list[str]:
     """Every file a run writing the trajectory ``path`` may create or replace: the
     trajectory, its XDMF sidecars, its lock and its temporary files."""
     from .xdmf import sidecar_paths
@@ -359,7 +360,7 @@ def _out_dir(path, what="-o/--out"):
 class RunEnded(Exception):
     """A run that ended with an exit status other than 0 (message already printed)."""
 
-    def __init__(self, code):
+    def __init__(self, code: int):
         super().__init__(code)
         self.code = code
 
@@ -505,7 +506,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
     print(f"counterbend: warning: {message}", file=sys.stderr)
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[Sequence[str]] = None) -> int:
     """The command line (also callable in-process: returns the exit status)."""
     try:
         return _main(argv)

@@ -33,7 +33,7 @@ import math
 import os
 import tomllib
 from importlib.resources.abc import Traversable
-from typing import Union
+from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence, Union
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,7 +83,7 @@ class SceneSpec:
     grading: float | None = None
     error_estimate: bool = False
 
-    def simulate_kwargs(self):
+    def simulate_kwargs(self) -> dict[str, Any]:
         """The file's options as keyword arguments of :func:`counterbend.nonlinear.simulate`."""
         return dict(N=self.N, rtol=self.rtol, atol=self.atol, method=self.method,
                     grid=self.grid, grading=self.grading,
@@ -96,15 +96,16 @@ class KeyReader:
     """Reads the tables of a TOML input file, turning every problem into a one-line
     SceneFileError that names the file, the table and the key (shared by sweep files)."""
 
-    def __init__(self, path):
+    def __init__(self, path: str):
         self.path = os.fspath(path)
 
-    def fail(self, where, msg):
+    def fail(self, where: str, msg: str) -> NoReturn:
         """Raise the one-line SceneFileError ``"<file>: <where>: <msg>"``."""
         msg = " ".join(str(msg).split())              # always one line
         raise SceneFileError(f"{self.path}: {where}: {msg}")
 
-    def check_keys(self, table, data, allowed, why=None):
+    def check_keys(self, table: str, data: Mapping[str, Any], allowed: Iterable[str],
+                   why: Optional[Callable[[str], Optional[str]]] = None) -> None:
         """Refuse keys of ``table`` outside ``allowed`` (naming the closest allowed one)."""
         for key in data:
             if key not in allowed:
@@ -114,7 +115,7 @@ class KeyReader:
                 extra = f" ({why(key)})" if why and why(key) else ""
                 self.fail(f"[{table}] {key}", f"unknown key{extra}{hint} (allowed: {allowed_txt})")
 
-    def number(self, where, value, integer=False):
+    def number(self, where: str, value: object, integer: bool = False) -> float:
         """``value`` as a number (an integer with ``integer``), else a one-line error at
         ``where``."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -128,7 +129,7 @@ class KeyReader:
             self.fail(where, f"expected a finite number, got {value!r}")
         return value
 
-    def string(self, where, value, choices=None):
+    def string(self, where: str, value: object, choices: Optional[Sequence[str]] = None) -> str:
         """``value`` as a string (one of ``choices`` if given), else a one-line error at
         ``where``."""
         if not isinstance(value, str):
@@ -178,7 +179,8 @@ def _wrap(reader, where, exc):
     reader.fail(where, msg)
 
 
-def read_input_text(path, what, error=None) -> str:
+def read_input_text(path: Union[str, os.PathLike[str]], what: str,
+                    error: Optional[type[Exception]] = None) -> str:
     """The text of an input file, which must be UTF-8 (TOML requires it); an unreadable
     or undecodable file raises ``error`` (default SceneFileError) naming it, ``what`` it
     is and, if not UTF-8, the offset of the first bad byte (:func:`.userfiles.decode_text`)."""
@@ -269,7 +271,7 @@ def load_scene_text(text: str, name: str) -> SceneSpec:
     return parse_scene(data, reader, text)
 
 
-def parse_scene(data, reader, text=""):
+def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key by key
     """A :class:`SceneSpec` from parsed scene-file ``data`` (TOML tables), checked key by key
     (errors through ``reader``)."""
     reader.check_keys("file", data, TABLES)
@@ -439,7 +441,7 @@ def example_dir() -> Traversable:
     return files("counterbend.nonlinear") / "examples"
 
 
-def examples():
+def examples() -> dict[str, tuple[str, str]]:
     """``{name: (description, text)}`` of the shipped scenes (first comment line = description)."""
     out = {}
     for entry in sorted(example_dir().iterdir(), key=lambda e: e.name):

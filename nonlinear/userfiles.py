@@ -15,6 +15,7 @@ overrides it: --force replaces old results, never the command's own inputs.
 from __future__ import annotations
 
 import os
+from typing import Any, Iterable, Mapping, Optional, Union
 
 __all__ = ["NotUTF8", "OutputIsInput", "check_outputs", "decode_text", "same_file"]
 
@@ -23,7 +24,7 @@ class NotUTF8(ValueError):
     """An input file that is not UTF-8 text (a one-line message naming the byte)."""
 
 
-def decode_text(raw: bytes, label, what, strip_bom=False) -> str:
+def decode_text(raw: bytes, label: str, what: str, strip_bom: bool = False) -> str:
     """``raw`` decoded as UTF-8, else :class:`NotUTF8` naming ``label`` (the file), ``what``
     it is, and where the first undecodable byte is.  ``strip_bom``: a leading UTF-8 byte
     order mark is dropped (CSV files from spreadsheets carry one)."""
@@ -50,7 +51,7 @@ def _identity(path):
     return st.st_dev, st.st_ino
 
 
-def same_file(a, b) -> bool:
+def same_file(a: Union[str, os.PathLike[str]], b: Union[str, os.PathLike[str]]) -> bool:
     """True if paths ``a`` and ``b`` name one file: equal after resolving symbolic links,
     or (both existing) the same device and inode."""
     a, b = os.fspath(a), os.fspath(b)
@@ -60,7 +61,9 @@ def same_file(a, b) -> bool:
     return ia is not None and ia == _identity(b)
 
 
-def check_outputs(outputs, inputs, command):
+def check_outputs(outputs: Iterable[Optional[Union[str, os.PathLike[str]]]],
+                  inputs: Union[Mapping[Any, str], Iterable[Optional[Union[str, os.PathLike[str]]]]],
+                  command: str) -> None:
     """Raise :class:`OutputIsInput` if one of ``outputs`` (paths) is one of ``inputs``
     ({path: what it is}, or paths); ``command`` names the command in the message."""
     if not isinstance(inputs, dict):

@@ -15,12 +15,14 @@ from __future__ import annotations
 import math
 import os
 import time
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
 from ._hdf5 import LIBVER, deferred_interrupt, reserve_space
 from .h5md import load
-from .observers import OutputError, Tracker
+from .observers import FrameBlock, OutputError, RunInfo, Tracker
+from .result import SimulationResult
 
 __all__ = ["XDMFWriter", "write_xdmf", "sidecar_paths"]
 
@@ -28,7 +30,8 @@ __all__ = ["XDMFWriter", "write_xdmf", "sidecar_paths"]
 XML_INTERVAL = 10.0
 
 
-def sidecar_paths(trajectory, folder=None):
+def sidecar_paths(trajectory: Union[str, os.PathLike[str]],
+                  folder: Optional[Union[str, os.PathLike[str]]] = None) -> tuple[str, str]:
     """(``stem.xdmf``, ``stem.xdmf.h5``) beside ``trajectory`` (or in ``folder``)."""
     stem = os.path.splitext(os.fspath(trajectory))[0]
     if folder is not None:
@@ -41,7 +44,7 @@ def _item(dims, path, number="Float"):
             f'Format="HDF">{path}</DataItem>')
 
 
-def xdmf_text(heavy_name, N, times, cell_fields):
+def xdmf_text(heavy_name: str, N: int, times: np.ndarray, cell_fields: Sequence[str]) -> str:
     """The XML: a temporal collection of polylines of N two-node cells."""
     topo = (f'<Topology TopologyType="Polyline" NodesPerElement="2" NumberOfElements="{N}">'
             + _item(f"{N} 2", f"{heavy_name}:/topology", "Int") + "</Topology>")
@@ -134,7 +137,8 @@ class XDMFWriter(Tracker):
     on a restart or with ``overwrite``.
     """
 
-    def __init__(self, trajectory, rebuild_frames=None, overwrite=False):
+    def __init__(self, trajectory: Union[str, os.PathLike[str]],
+                 rebuild_frames: Optional[int] = None, overwrite: bool = False):
         self.trajectory = os.fspath(trajectory)
         self.xml_path, self.heavy_path = sidecar_paths(self.trajectory)
         if rebuild_frames is None and not overwrite:
@@ -143,10 +147,10 @@ class XDMFWriter(Tracker):
                     raise ValueError(f"output file {p} exists; choose another name or allow "
                                      "overwriting")
         self.rebuild_frames = rebuild_frames
-        self.heavy = None
+        self.heavy: Optional[_Heavy] = None
         self._xml_written = -math.inf
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
         """Start the sidecar (.xdmf and its .xdmf.h5) beside the trajectory file."""
         if "positions" not in run.observables:
             return
@@ -156,6 +160,7 @@ class XDMFWriter(Tracker):
             self.heavy.create()
             if self.rebuild_frames:
                 prev = load(self.trajectory)
+                assert prev.positions is not None       # the run records positions (above)
                 n = int(self.rebuild_frames)
                 self.heavy.append(prev.t[:n], prev.positions[:n],
                                   {"theta": prev.theta[:n], "sliding": prev.sliding[:n]
@@ -168,7 +173,7 @@ class XDMFWriter(Tracker):
         return OutputError(f"cannot write {self.heavy_path}: "
                            f"{getattr(exc, 'strerror', None) or exc}")
 
-    def frames(self, block):
+    def frames(self, block: FrameBlock) -> None:
         """Add the frames of a block to the sidecar."""
         if self.heavy is None:
             return
@@ -186,7 +191,7 @@ class XDMFWriter(Tracker):
         _write_text(self.xml_path, xdmf_text(os.path.basename(self.heavy_path), self.heavy.N,
                                              self.heavy.times, self.heavy.cell_fields))
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
         """Write the sidecar complete (also after a failure: what was recorded)."""
         if self.heavy is None:
             return
@@ -196,7 +201,8 @@ class XDMFWriter(Tracker):
             raise self._failed(exc) from None
 
 
-def write_xdmf(trajectory, folder=None):
+def write_xdmf(trajectory: Union[str, os.PathLike[str]],
+               folder: Optional[Union[str, os.PathLike[str]]] = None) -> str:
     """Write ``stem.xdmf`` + ``stem.xdmf.h5`` for a trajectory file (beside it, or in
     ``folder``).  Returns the path of the ``.xdmf`` file."""
     res = load(trajectory)

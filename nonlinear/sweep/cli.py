@@ -94,8 +94,9 @@ def _sweep(args) -> int:
               + f" -> {out}",
               file=sys.stderr, flush=True)
     try:                               # run_sweep turns SIGINT/SIGTERM into a clean stop
-        if stop_requested():
-            raise SweepInterrupted(stop_requested(), written=False)
+        reason = stop_requested()
+        if reason is not None:
+            raise SweepInterrupted(reason, written=False)
         store = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                           resume=args.resume, force=args.force, retry_failed=args.retry_failed,
                           progress=not args.quiet, write_interval=args.write_interval,

@@ -6,6 +6,7 @@ importing nothing heavy, so the command line can catch signals before its import
 from __future__ import annotations
 
 import contextlib
+from typing import Iterator, Optional
 
 __all__ = ["POLL", "request_stop", "stop_on_signals", "stop_requested"]
 
@@ -15,7 +16,7 @@ _STOP: list[str] = []
 POLL = 0.2
 
 
-def request_stop(reason):
+def request_stop(reason: str) -> None:
     """Ask the running sweep to stop: it writes what finished and raises SweepInterrupted.
     Safe in a signal handler (it only records the request)."""
     _STOP.append(str(reason))
@@ -41,7 +42,7 @@ _DEPTH: list[object] = []                            # open stop_on_signals bloc
 
 
 @contextlib.contextmanager
-def stop_on_signals():
+def stop_on_signals() -> Iterator[None]:
     """Ctrl-C and SIGTERM only request a stop (:func:`request_stop`) inside this block; the
     outermost block starts with no request and restores the handlers it found.  The
     command line opens it before its imports, so a signal at any moment of the start-up
@@ -63,6 +64,6 @@ def stop_on_signals():
             _STOP.clear()
 
 
-def stop_requested():
+def stop_requested() -> Optional[str]:
     """The reason of the first stop request since the outermost :func:`stop_on_signals`."""
     return _STOP[0] if _STOP else None
