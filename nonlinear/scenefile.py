@@ -32,6 +32,8 @@ import difflib
 import math
 import os
 import tomllib
+from importlib.resources.abc import Traversable
+from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence, Union
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +42,7 @@ from counterbend.linear.checks import number_text
 
 from .observers import OBSERVABLES
 from .parameters import BundleParameters
-from .scenes import scene_class, scene_classes
+from .scenes import Scene, scene_class, scene_classes
 from .grid import GRIDS
 from .simulation import (MAX_FRAMES, InputError, Numerics, check_error_estimate, check_inputs,
                          check_numerics)
@@ -68,7 +70,7 @@ class SceneSpec:
     """Everything a scene file says: inputs of :func:`counterbend.nonlinear.simulate`."""
 
     params: BundleParameters
-    scene: object
+    scene: Scene
     N: int
     rtol: float
     atol: float
@@ -83,7 +85,8 @@ class SceneSpec:
     grading: float | None = None
     error_estimate: bool = False
 
-    def simulate_kwargs(self):
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """The file's options as keyword arguments of :func:`counterbend.nonlinear.simulate`."""
         return dict(N=self.N, rtol=self.rtol, atol=self.atol, method=self.method,
                     grid=self.grid, grading=self.grading,
                     error_estimate=self.error_estimate,
@@ -95,14 +98,17 @@ class KeyReader:
     """Reads the tables of a TOML input file, turning every problem into a one-line
     SceneFileError that names the file, the table and the key (shared by sweep files)."""
 
-    def __init__(self, path):
+    def __init__(self, path: str):
         self.path = os.fspath(path)
 
-    def fail(self, where, msg):
+    def fail(self, where: str, msg: str) -> NoReturn:
+        """Raise the one-line SceneFileError ``"<file>: <where>: <msg>"``."""
         msg = " ".join(str(msg).split())              # always one line
         raise SceneFileError(f"{self.path}: {where}: {msg}")
 
-    def check_keys(self, table, data, allowed, why=None):
+    def check_keys(self, table: str, data: Mapping[str, Any], allowed: Iterable[str],
+                   why: Optional[Callable[[str], Optional[str]]] = None) -> None:
+        """Refuse keys of ``table`` outside ``allowed`` (naming the closest allowed one)."""
         for key in data:
             if key not in allowed:
                 close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
@@ -111,7 +117,9 @@ class KeyReader:
                 extra = f" ({why(key)})" if why and why(key) else ""
                 self.fail(f"[{table}] {key}", f"unknown key{extra}{hint} (allowed: {allowed_txt})")
 
-    def number(self, where, value, integer=False):
+    def number(self, where: str, value: object, integer: bool = False) -> float:
+        """``value`` as a number (an integer with ``integer``), else a one-line error at
+        ``where``."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             kind = "an integer" if integer else "a number"
             self.fail(where, f"expected {kind}, got {type(value).__name__} {value!r}")
@@ -123,7 +131,9 @@ class KeyReader:
             self.fail(where, f"expected a finite number, got {value!r}")
         return value
 
-    def string(self, where, value, choices=None):
+    def string(self, where: str, value: object, choices: Optional[Sequence[str]] = None) -> str:
+        """``value`` as a string (one of ``choices`` if given), else a one-line error at
+        ``where``."""
         if not isinstance(value, str):
             self.fail(where, f"expected a string, got {type(value).__name__} {value!r}")
         if choices is not None and value not in choices:
@@ -171,7 +181,8 @@ def _wrap(reader, where, exc):
     reader.fail(where, msg)
 
 
-def read_input_text(path, what, error=None) -> str:
+def read_input_text(path: Union[str, os.PathLike[str]], what: str,
+                    error: Optional[type[Exception]] = None) -> str:
     """The text of an input file, which must be UTF-8 (TOML requires it); an unreadable
     or undecodable file raises ``error`` (default SceneFileError) naming it, ``what`` it
     is and, if not UTF-8, the offset of the first bad byte (:func:`.userfiles.decode_text`)."""
@@ -187,13 +198,73 @@ def read_input_text(path, what, error=None) -> str:
         raise error(str(exc)) from None
 
 
-def load_scene_file(path) -> SceneSpec:
-    """Parse and validate a scene file (nothing runs)."""
-    return load_scene_text(read_input_text(path, "scene file"), path)
+def load_scene_file(path: Union[str, os.PathLike[str]]) -> SceneSpec:
+    """Parse and validate a scene file (TOML; nothing runs).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The scene file: tables ``[bundle]`` (the dimensionless groups, or dimensional
+        inputs with ``units``), ``[scene]`` (``kind`` and the scene's fields),
+        ``[numerics]`` and ``[output]``; ``counterbend scenes`` lists the shipped ones.
+
+    Returns
+    -------
+    SceneSpec
+        The bundle, the scene and the options: ``simulate(spec.params, spec.scene,
+        **spec.simulate_kwargs())`` runs it (``counterbend run FILE`` does, and writes
+        its trajectory file).
+
+    Raises
+    ------
+    SceneFileError
+        A ValueError of one line naming the file, the table and key, and the allowed
+        values (an unknown key: the closest known one).
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import load_scene_file, simulate
+    >>> from counterbend.nonlinear.scenefile import example_dir
+    >>> spec = load_scene_file(example_dir() / "relaxation.toml")
+    >>> spec.scene.kind, spec.N, spec.params.mu
+    ('relaxation', 80, 100.0)
+    >>> kw = dict(spec.simulate_kwargs(), N=20, n_frames=3)          # a coarse look
+    >>> simulate(spec.params, spec.scene, **kw).status
+    'complete'
+    """
+    return load_scene_text(read_input_text(path, "scene file"), os.fspath(path))
 
 
-def load_scene_text(text, name) -> SceneSpec:
-    """Parse and validate scene-file text; ``name`` (a path) prefixes every error."""
+def load_scene_text(text: str, name: str) -> SceneSpec:
+    """Parse and validate scene-file text (as :func:`load_scene_file`, from a string).
+
+    Parameters
+    ----------
+    text : str
+        The TOML text of a scene file.
+    name : str
+        A path or label that prefixes every error message.
+
+    Returns
+    -------
+    SceneSpec
+        As :func:`load_scene_file`'s.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear.scenefile import load_scene_text
+    >>> spec = load_scene_text('''
+    ... [bundle]
+    ... mu = 100.0
+    ... gamma = 0.5
+    ... [scene]
+    ... kind = "relaxation"
+    ... initial = { mode = 1, amplitude = 0.5 }
+    ... duration = 0.01
+    ... ''', "relax.toml")
+    >>> spec.scene.duration, spec.params.gamma
+    (0.01, 0.5)
+    """
     reader = KeyReader(name)
     try:
         data = tomllib.loads(text)
@@ -202,7 +273,9 @@ def load_scene_text(text, name) -> SceneSpec:
     return parse_scene(data, reader, text)
 
 
-def parse_scene(data, reader, text=""):
+def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key by key
+    """A :class:`SceneSpec` from parsed scene-file ``data`` (TOML tables), checked key by key
+    (errors through ``reader``)."""
     reader.check_keys("file", data, TABLES)
     for t in TABLES:
         if t in data and not isinstance(data[t], dict):
@@ -364,12 +437,13 @@ def _known_kinds():
 # ---------------------------------------------------------------------------
 # shipped example scenes
 # ---------------------------------------------------------------------------
-def example_dir():
+def example_dir() -> Traversable:
+    """The folder of the shipped scene files (``counterbend scenes NAME --copy .``)."""
     from importlib.resources import files
     return files("counterbend.nonlinear") / "examples"
 
 
-def examples():
+def examples() -> dict[str, tuple[str, str]]:
     """``{name: (description, text)}`` of the shipped scenes (first comment line = description)."""
     out = {}
     for entry in sorted(example_dir().iterdir(), key=lambda e: e.name):

@@ -17,11 +17,16 @@ import enum
 import signal
 import threading
 from dataclasses import dataclass
-from typing import Optional
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from .observers import Tracker
+from .model import Model
+from .observers import RunInfo, Tracker
+
+if TYPE_CHECKING:
+    from .result import SimulationResult
 
 __all__ = ["MaxSteps", "RunStatus", "SignalStop", "StaticStop", "Step", "Stop", "TERMINATED"]
 
@@ -57,6 +62,7 @@ class Stop:
 
     @property
     def text(self) -> str:
+        """The status string this stop gives the run (``"<status>: <reason>"``)."""
         return self.status.text(self.reason)
 
 
@@ -69,7 +75,7 @@ class Step:
     count: int           # integrator steps so far in this run
     running: bool        # the integrator has not reached its end time
     method: str
-    model: object
+    model: Model
 
 
 class StaticStop(Tracker):
@@ -108,7 +114,7 @@ class SignalStop(Tracker):
     def __init__(self, signum: int = signal.SIGTERM, reason: str = TERMINATED):
         self.signum, self.reason = signum, reason
         self.requested = False
-        self._previous = None
+        self._previous: Union[Callable[[int, Optional[FrameType]], Any], int, None] = None
         self._installed = False
         self._by_start = False
 
@@ -128,7 +134,8 @@ class SignalStop(Tracker):
             signal.signal(self.signum, self._previous)
             self._installed = False
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
+        """Install the signal handler for the run (unless installed already)."""
         if not self._installed:
             self.requested = False
             self.install()
@@ -137,7 +144,8 @@ class SignalStop(Tracker):
     def check(self, step: Step) -> Optional[Stop]:
         return Stop(RunStatus.FAILED, self.reason) if self.requested else None
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
+        """Restore the previous handler, if :meth:`start` installed it."""
         if self._by_start:
             self.uninstall()
             self._by_start = False

@@ -30,11 +30,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 import time
+from collections.abc import Sequence
+from typing import Callable, Optional, Protocol
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .models import transform
+from numpy.typing import ArrayLike
+
+from .data import ShapeData
+from .models import FitProblem, transform
 
 __all__ = [
     'Stage',
@@ -55,6 +60,33 @@ ABS_TOLERANCE = 1e-3
 AUTO_FRACTION = 0.2
 
 
+class LeastSquares(Protocol):
+    """What :func:`fit_stage` fits: a :class:`.models.FitProblem`, or one with coordinates
+    held (:class:`.profile.FixedCoordinates`)."""
+
+    @property
+    def data(self) -> ShapeData:
+        """The observations fitted."""
+
+    @property
+    def free(self) -> tuple[str, ...]:
+        """Names of the fitted coordinates, in order."""
+
+    @property
+    def linear_uses_N(self) -> bool:
+        """Whether the linear model is discrete (then converged in N too)."""
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the fit coordinates."""
+
+    def residuals(self, x: np.ndarray, N: int, model: str) -> np.ndarray:
+        """Model minus data (rad) at fit coordinates ``x``, on N segments with ``model``."""
+
+    def residuals_many(self, xs: Sequence[np.ndarray], N: int,
+                       model: str) -> list[np.ndarray]:
+        """:meth:`residuals` at many points (a Jacobian's columns) at once."""
+
+
 @dataclass
 class Stage:
     """One least-squares fit (model, N) and its Laplace covariance in fit coordinates."""
@@ -68,20 +100,22 @@ class Stage:
     nfev: int
     status: str
     wall_s: float
-    residuals: np.ndarray = field(repr=False, default=None)
+    residuals: Optional[np.ndarray] = field(repr=False, default=None)
     rho: float = 0.0             # residual lag-1 autocorrelation (covariance inflated by it)
-    jac: np.ndarray = field(repr=False, default=None)   # Jacobian at x (profile intervals)
+    jac: Optional[np.ndarray] = field(repr=False, default=None)   # Jacobian at x (profile intervals)
 
     @property
-    def dof(self):
+    def dof(self) -> int:
+        """Degrees of freedom of the residuals (observations minus coordinates, >= 1)."""
         return max(self.n - self.x.size, 1)
 
     @property
-    def sigma(self):
+    def sigma(self) -> np.ndarray:
+        """Standard errors of the fit coordinates (square roots of the covariance diagonal)."""
         return np.sqrt(np.diag(self.cov))
 
 
-def laplace_covariance(J, rss, n):
+def laplace_covariance(J: np.ndarray, rss: float, n: int) -> np.ndarray:
     """s^2 (J^T J)^-1 by a column-scaled pseudo-inverse; parameters on (near-)null
     directions get infinite variance."""
     p = J.shape[1]
@@ -143,7 +177,8 @@ class _Objective:
         return J
 
 
-def fit_stage(problem, model, N, x0, max_nfev=None):
+def fit_stage(problem: LeastSquares, model: str, N: int, x0: ArrayLike,
+              max_nfev: Optional[int] = None) -> Stage:
     """least_squares on the problem's residuals from x0 (fit coordinates)."""
     lo, hi = problem.bounds()
     x0 = np.clip(np.asarray(x0, float), lo, hi)
@@ -163,7 +198,7 @@ def fit_stage(problem, model, N, x0, max_nfev=None):
                  time.perf_counter() - t0, r, rho, res.jac)
 
 
-def residual_correlation(r, frames):
+def residual_correlation(r: np.ndarray, frames: Sequence[np.ndarray]) -> float:
     """Lag-1 autocorrelation of the residuals along s within frames, clipped to [0, 0.95].
 
     White noise gives ~0.  A systematic misfit (the data's own solver or unit conversion,
@@ -184,18 +219,21 @@ def residual_correlation(r, frames):
 class Estimate:
     """The result of :func:`estimate` (see :mod:`.report` for the JSON form)."""
 
-    problem: object
+    problem: FitProblem
     final: Stage
     stages: list
     delta: np.ndarray            # discretisation error per free parameter (fit coords)
     converged_N: bool
-    linear: Stage = None         # the linear-model fit (auto/nonlinear), for the bias
+    linear: Optional[Stage] = None         # the linear-model fit (auto/nonlinear), for the bias
 
-    def half_width(self):
+    def half_width(self) -> np.ndarray:
+        """95 % half-widths of the fit coordinates: the Laplace interval and the discretisation
+        error in quadrature."""
         return np.sqrt((Z95 * self.final.sigma) ** 2 + self.delta ** 2)
 
 
-def estimate(problem, model="auto", N=32, N_max=256, progress=None):
+def estimate(problem: FitProblem, model: str = "auto", N: int = 32, N_max: int = 256,
+             progress: Optional[Callable[[str], None]] = None) -> Estimate:
     """Fit ``problem`` (a :class:`.models.FitProblem`); returns an :class:`Estimate`."""
     if model not in ("auto", "linear", "nonlinear"):
         raise ValueError(f"model must be one of auto, linear, nonlinear, got {model!r}")
