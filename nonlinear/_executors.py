@@ -216,10 +216,17 @@ class LoopSolver:
         self.steps_taken = 0
         #: fail after this many steps (simulate sets its own max_steps here)
         self.max_steps = 2**62
+        #: refactorise every so many steps (None: every chunk_steps, as calls of chunk_steps
+        #: steps did; :meth:`stop_when_static` sets 1)
+        self.refactor_every = None
+        self._hist = None                   # the history buffers, reused by every call
+        self._m = 0                         # steps of the last call in the history
         self._dense = None
+        self._t_eval, self._y_eval = _NO_TIMES, _NO_STATES
         self._sync()
         if self._st.status not in (_ndf.RUNNING, _ndf.FINISHED):
             self.status = "failed"
+        self._t_start_of_call = t0
 
     @property
     def step_size(self):
@@ -238,9 +245,45 @@ class LoopSolver:
             self.status = "failed"
         else:
             self.t_old = t
-            if self.t >= self.t_bound:
+            if self.t >= self.t_bound or self.stopped:     # a static stop ends it too
                 self.status = "finished"
         return message
+
+    def record_at(self, times, out):
+        """From now on, write the states at ``times`` into the rows of ``out``
+        (C-contiguous, (len(times), n)) in the compiled loop, as its steps pass them: after
+        each ``step()``, ``recorded`` of them are written. The times are sorted, up to
+        t_bound, after the start of the last step (those it passed are written by the next
+        call, from its interpolant). A call ends once it has written them all (its steps do
+        not depend on it)."""
+        times = np.ascontiguousarray(times, dtype=float)
+        if out.shape != (times.size, self.n) or not out.flags.c_contiguous:
+            raise ValueError(f"record_at needs a C-contiguous ({times.size}, {self.n}) array")
+        t_from = self._st.st[_ndf.ST_TOLD] if self.t_old is not None else self.t
+        if times.size and (times[0] <= t_from or times[-1] > self.t_bound
+                           or np.any(times[1:] < times[:-1])):
+            raise ValueError("record_at needs sorted times after the start of the last step, "
+                             "up to t_bound")
+        self._t_eval, self._y_eval = times, out
+        self._st.cnt[_ndf.CNT_KEVAL] = 0
+
+    @property
+    def recorded(self) -> int:
+        """How many of the :meth:`record_at` times are written so far."""
+        return int(self._st.cnt[_ndf.CNT_KEVAL])
+
+    def stop_when_static(self, tolerance: float, refactor_every: int = 1):
+        """Stop (status "stopped") after the first step with max |y'| < ``tolerance``, checked
+        in the loop after every step. ``refactor_every``: refactorise every so many steps, as
+        calls of that many steps do (1: the steps of a stop rule checked by Python after
+        each one-step call; 0: only on each call's entry)."""
+        self._st.st[_ndf.ST_STATIC] = float(tolerance)
+        self.refactor_every = int(refactor_every)
+
+    @property
+    def stopped(self) -> bool:
+        """The loop found a static state (:meth:`stop_when_static`)."""
+        return self._st.status == _ndf.STOPPED
 
     def dense_output(self):
         """The interpolant over the steps of the last ``step()`` (OdeSolver.dense_output)."""
@@ -260,31 +303,45 @@ class LoopSolver:
     def n_steps(self):
         return int(self._st.cnt[_ndf.CNT_STEPS])
 
+    def _buffers(self):
+        k = self.chunk_steps
+        if self._hist is None or self._hist[0].shape[0] != k:
+            self._hist = (np.empty(k), np.empty(k), np.empty(k, dtype=np.int64),
+                          np.empty((k, _ndf.MAX_ORDER + 1, self.n)))
+        return self._hist
+
     def _step_impl(self):
         st = self._st
-        k = self.chunk_steps
-        hist_t = np.empty(k)
-        hist_h = np.empty(k)
-        hist_order = np.empty(k, dtype=np.int64)
-        hist_D = np.empty((k, _ndf.MAX_ORDER + 1, self.n))
+        hist = self._buffers()
         t_old = self.t
         before = self.n_steps
-        m = self._advance(st.p, st.st, st.cnt, st.D, st.yj, self.t_bound, int(self.max_steps),
-                          _NO_TIMES, _NO_STATES, hist_t, hist_h, hist_order, hist_D)
+        st.st[_ndf.ST_CHUNK] = (self.chunk_steps if self.refactor_every is None
+                                else self.refactor_every)
+        # a frame window not yet filled ends the call at its last frame (the steps do not
+        # depend on it: _ndf's ST_CHUNK); then, or without one, at the end
+        t_stop = (self._t_eval[-1] if self.recorded < self._t_eval.size else self.t_bound)
+        self._m = self._advance(st.p, st.st, st.cnt, st.D, st.yj, t_stop,
+                                int(self.max_steps), self._t_eval, self._y_eval, *hist)
         self.steps_taken = self.n_steps - before
         self._sync()
+        self._t_start_of_call = t_old
+        self._dense = None
         self.t = float(st.st[_ndf.ST_T])
         self.y = st.D[0].copy()
-        # copies: a kept dense output must not pin the whole buffer
-        self._dense = HistoryDense(t_old, hist_t[:m].copy(), hist_h[:m].copy(),
-                                   hist_order[:m].copy(), hist_D[:m].copy()) if m else None
         if st.status == _ndf.MAX_STEPS:
             return False, f"took more than {self.max_steps} steps (stalled at t = {self.t:.6g})"
-        if st.status not in (_ndf.RUNNING, _ndf.FINISHED):
+        if st.status not in (_ndf.RUNNING, _ndf.FINISHED, _ndf.STOPPED):
             return False, st.message
         return True, None
 
     def _dense_output_impl(self):
-        if self._dense is None:
+        m = self._m
+        if not m:
             raise RuntimeError("dense output is available after a successful step")
+        if self._dense is None:
+            # copies: a kept dense output must not pin the reused buffers
+            hist_t, hist_h, hist_order, hist_D = self._hist
+            self._dense = HistoryDense(self._t_start_of_call, hist_t[:m].copy(),
+                                       hist_h[:m].copy(), hist_order[:m].copy(),
+                                       hist_D[:m].copy())
         return self._dense

@@ -76,7 +76,7 @@ from ._jit import njit
 
 __all__ = ["CNT_KEVAL", "CNT_NFEV", "CNT_NJEV", "CNT_NLU", "CNT_REJECT", "CNT_SIZE", "CNT_STATUS",
            "CNT_STEPS", "FINISHED", "MAX_ORDER", "MAX_STEPS", "MESSAGES", "RUNNING", "ST_SIZE",
-           "ST_REFRESH", "ST_T", "band_factor", "band_solve", "compile_family", "copy_function",
+           "ST_CHUNK", "ST_REFRESH", "ST_STATIC", "ST_T", "STOPPED", "band_factor", "fill_frames", "band_solve", "compile_family", "copy_function",
            "dense_eval", "history_eval", "interpreted", "source_digest", "specialise",
            "specialise_kernels"]
 
@@ -91,17 +91,25 @@ GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, MAX_ORDER + 1))))
 ALPHA = (1.0 - _KAPPA) * GAMMA
 ERROR_CONST = _KAPPA * GAMMA + 1.0 / np.arange(1, MAX_ORDER + 2)
 
-# st (float64 state), indices
+# st (float64 state), indices. ST_STATIC > 0: stop (STOPPED) after the first step with
+# max |y'| below it (a static state), checked in the loop. ST_CHUNK: the steps are taken in
+# chunks of ST_CHUNK steps, each starting with a fresh factorisation (0: one chunk from the
+# start, e.g. a single call); a call that returns inside a chunk (at t_stop) leaves the factorisation's c
+# (ST_CLU) and the loop's flags (ST_LU_VALID, ST_EVERY_STEP) in st, and the next call
+# resumes with the same factorisation: the steps do not depend on where the calls end.
 ST_T, ST_H, ST_ORDER, ST_NEQ, ST_TJ, ST_RTOL, ST_ATOL, ST_MAXSTEP, ST_NEWTON_TOL, \
-    ST_TBOUND, ST_TOLD, ST_REFRESH = range(12)
-ST_SIZE = 12
-# cnt (int64 counters), indices
-CNT_NFEV, CNT_NJEV, CNT_NLU, CNT_STEPS, CNT_STATUS, CNT_KEVAL, CNT_REJECT = range(7)
-CNT_SIZE = 7
+    ST_TBOUND, ST_TOLD, ST_REFRESH, ST_STATIC, ST_CHUNK, ST_CLU, ST_LU_VALID, \
+    ST_EVERY_STEP = range(17)
+ST_SIZE = 17
+# cnt (int64 counters), indices; CNT_CHUNK_POS: steps taken in the current chunk
+CNT_NFEV, CNT_NJEV, CNT_NLU, CNT_STEPS, CNT_STATUS, CNT_KEVAL, CNT_REJECT, \
+    CNT_CHUNK_POS = range(8)
+CNT_SIZE = 8
 # status codes
-RUNNING, FINISHED, TOO_SMALL_STEP, MAX_STEPS, NOT_FINITE = 0, 1, -1, -2, -3
+RUNNING, FINISHED, STOPPED, TOO_SMALL_STEP, MAX_STEPS, NOT_FINITE = 0, 1, 2, -1, -2, -3
 MESSAGES = {RUNNING: "running", FINISHED: "The solver successfully reached the end of the "
             "integration interval.",
+            STOPPED: "a static state: max |y'| below the stop threshold",
             TOO_SMALL_STEP: "Required step size is less than spacing between numbers.",
             MAX_STEPS: "maximum number of steps reached",
             NOT_FINITE: "the right-hand side or the initial state is not finite"}
@@ -225,8 +233,9 @@ def change_d(D, order, factor, work):
 @njit(cache=True)
 def dense_eval(t_end, h, order, Dk, t, out):
     """y(t) from one step's interpolant: step ending at t_end, size h, order, Dk
-    (order + 1, n) (scipy's BdfDenseOutput); written into out (n,)."""
-    out[:] = Dk[0]
+    (at least order + 1 rows, n) (scipy's BdfDenseOutput); written into out (n,)."""
+    for i in range(out.shape[0]):       # loops, not slice copies: numba's shape-error
+        out[i] = Dk[0, i]               # formatting would cost seconds of compile
     prod = 1.0
     for j in range(order):
         prod *= (t - (t_end - h * j)) / (h * (1 + j))
@@ -242,12 +251,86 @@ def history_eval(t_first, hist_t, hist_h, hist_order, hist_D, times):
     nsteps = hist_t.shape[0]
     out = np.empty((m, hist_D.shape[2]))
     for q in range(m):
-        j = np.searchsorted(hist_t, times[q])
-        if j >= nsteps:
-            j = nsteps - 1
-        k = hist_order[j]
-        dense_eval(hist_t[j], hist_h[j], k, hist_D[j, :k + 1], times[q], out[q])
+        lo = 0                          # the first step with hist_t[j] >= t (searchsorted)
+        hi = nsteps
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if hist_t[mid] < times[q]:
+                lo = mid + 1
+            else:
+                hi = mid
+        j = min(lo, nsteps - 1)
+        dense_eval(hist_t[j], hist_h[j], hist_order[j], hist_D[j], times[q], out[q])
     return out
+
+
+@njit(cache=True)
+def fill_frames(t_new, h, order, D, t_eval, y_eval, k):
+    """The states at t_eval[k], t_eval[k + 1], ... <= t_new from the interpolant of the
+    step that ended at t_new (size h, order, differences D), into y_eval's rows; returns
+    the index of the first time not reached (the step's end itself: D[0] exactly)."""
+    while k < t_eval.shape[0] and t_eval[k] <= t_new:
+        if t_eval[k] == t_new:
+            _copy(D[0], y_eval[k])
+        else:
+            dense_eval(t_new, h, order, D, t_eval[k], y_eval[k])
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def _copy(src, dst):
+    """dst = src (a loop: no slice copy, see dense_eval)."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
+def _copy_rows(src, rows, dst):
+    """dst[:rows] = src[:rows] of two 2-D arrays."""
+    for r in range(rows):
+        for i in range(dst.shape[1]):
+            dst[r, i] = src[r, i]
+
+
+@njit(cache=True)
+def _step_from(y0, h, f0):
+    """y0 + h f0 (a new array)."""
+    out = np.empty(y0.shape[0])
+    for i in range(y0.shape[0]):
+        out[i] = y0[i] + h * f0[i]
+    return out
+
+
+@njit(cache=True)
+def _difference_norm(f1, f0, scale):
+    """The scaled rms norm of f1 - f0."""
+    s = 0.0
+    for i in range(f1.shape[0]):
+        v = (f1[i] - f0[i]) / scale[i]
+        s += v * v
+    return np.sqrt(s / f1.shape[0])
+
+
+@njit(cache=True)
+def _start_differences(D, y0, f0, h):
+    """D = 0, D_0 = y0, D_1 = h f0."""
+    for r in range(D.shape[0]):
+        for i in range(D.shape[1]):
+            D[r, i] = 0.0
+    for i in range(D.shape[1]):
+        D[0, i] = y0[i]
+        D[1, i] = f0[i] * h
+
+
+@njit(cache=True)
+def _static(f, tolerance):
+    """max |f| < tolerance (False for a value that is not finite)."""
+    for i in range(f.shape[0]):
+        a = abs(f[i])
+        if not a < tolerance:
+            return False
+    return True
 
 
 # the O(n) pieces of a step, as kernels: the loop below is then free of array
@@ -353,9 +436,9 @@ def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D,
         else:
             h0 = 0.01 * d0 / d1
         h0 = min(h0, interval)
-        f1 = RHS(t0 + h0, y0 + h0 * f0, p)
+        f1 = RHS(t0 + h0, _step_from(y0, h0, f0), p)
         cnt[CNT_NFEV] += 1
-        d2 = _scaled_norm(f1 - f0, scale) / h0
+        d2 = _difference_norm(f1, f0, scale) / h0
         if d1 <= 1e-15 and d2 <= 1e-15:
             h1 = max(1e-6, h0 * 1e-3)
         else:
@@ -365,10 +448,8 @@ def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D,
     st[ST_ORDER] = 1.0
     st[ST_NEQ] = 0.0
     st[ST_TJ] = t0
-    D[:] = 0.0
-    D[0] = y0
-    D[1] = f0 * h_abs
-    yj[:] = y0
+    _start_differences(D, y0, f0, h_abs)
+    _copy(y0, yj)
     cnt[CNT_NJEV] = 1
     cnt[CNT_STATUS] = FINISHED if interval == 0.0 else RUNNING
     return cnt[CNT_STATUS]
@@ -377,9 +458,12 @@ def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D,
 def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                  hist_t, hist_h, hist_order, hist_D):
     """Step until t >= t_stop, the history buffer (length of hist_t; 0: no history) is
-    full, cnt[CNT_STEPS] reaches max_steps, or a failure.  States at t_eval[k] for
-    k = cnt[CNT_KEVAL].. are written to y_eval[k] when passed.  Returns the number of
-    steps recorded in the history; cnt[CNT_STATUS] tells why it returned."""
+    full, cnt[CNT_STEPS] reaches max_steps, a static state (st[ST_STATIC] > 0: max |y'|
+    below it after a step, status STOPPED) or a failure.  States at t_eval[k] for
+    k = cnt[CNT_KEVAL].. are written to y_eval[k] as the steps pass them (on entry, those
+    the last step of the previous call passed: its interpolant is the state arrays').
+    Returns the number of steps recorded in the history; cnt[CNT_STATUS] tells why it
+    returned."""
     n = D.shape[1]
     rtol = st[ST_RTOL]
     atol = st[ST_ATOL]
@@ -389,13 +473,26 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
     n_hist = 0
     t_j = st[ST_TJ]
     refresh = st[ST_REFRESH] != 0.0
-    every_step = False
-    # the factorisation is not kept between calls: refactorise on entry
-    # (a typed factorisation is needed before the loop: take the first step's c)
-    c_lu = min(st[ST_H], st[ST_MAXSTEP], t_bound - st[ST_T]) / ALPHA[int(st[ST_ORDER])]
-    fac, info = FACTOR(t_j, yj, c_lu, p)
-    cnt[CNT_NLU] += 1
-    lu_valid = True
+    static = st[ST_STATIC]
+    chunk = int(st[ST_CHUNK])
+    pos = cnt[CNT_CHUNK_POS]
+    cnt[CNT_KEVAL] = fill_frames(st[ST_T], st[ST_H], int(st[ST_ORDER]), D, t_eval, y_eval,
+                                 cnt[CNT_KEVAL])
+    if pos == 0 or (chunk > 0 and pos >= chunk):
+        # a chunk begins with a fresh factorisation (of the first step's c)
+        c_lu = min(st[ST_H], st[ST_MAXSTEP], t_bound - st[ST_T]) / ALPHA[int(st[ST_ORDER])]
+        fac, info = FACTOR(t_j, yj, c_lu, p)
+        cnt[CNT_NLU] += 1
+        st[ST_CLU] = c_lu
+        lu_valid = True
+        every_step = False
+        pos = 0
+    else:
+        # resumed inside a chunk: the same factorisation again (not a new one: not
+        # counted) and the loop's flags, as if the last call had gone on
+        fac, info = FACTOR(t_j, yj, st[ST_CLU], p)
+        lu_valid = st[ST_LU_VALID] != 0.0
+        every_step = st[ST_EVERY_STEP] != 0.0
     # scratch, reused by every step
     scale = np.empty(n)
     y_new = np.empty(n)
@@ -407,6 +504,15 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
     while cnt[CNT_STATUS] == RUNNING:
         if st[ST_T] >= t_stop or (cap > 0 and n_hist >= cap):
             break
+        if chunk > 0 and pos >= chunk:
+            # the next chunk begins (ST_CHUNK): as on entry
+            c_lu = min(st[ST_H], st[ST_MAXSTEP], t_bound - st[ST_T]) / ALPHA[int(st[ST_ORDER])]
+            fac, info = FACTOR(t_j, yj, c_lu, p)
+            cnt[CNT_NLU] += 1
+            st[ST_CLU] = c_lu
+            lu_valid = True
+            every_step = False
+            pos = 0
         if cnt[CNT_STEPS] >= max_steps:
             cnt[CNT_STATUS] = MAX_STEPS
             break
@@ -454,11 +560,12 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                         # a factorisation costs about one right-hand side: take the
                         # Jacobian at the prediction too (st[ST_REFRESH], module docstring)
                         t_j = t_new
-                        yj[:] = y_predict
+                        _copy(y_predict, yj)
                         cnt[CNT_NJEV] += 1
                         current_jac = True
                     fac, info = FACTOR(t_j, yj, c, p)
                     cnt[CNT_NLU] += 1
+                    st[ST_CLU] = c
                     lu_valid = True
                 if info == 0:
                     # Newton iteration (scipy's solve_bdf_system)
@@ -492,7 +599,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                     # step (large N: the Newton matrix is that sensitive to the state)
                     every_step = refresh
                     t_j = t_new
-                    yj[:] = y_predict
+                    _copy(y_predict, yj)
                     cnt[CNT_NJEV] += 1
                     lu_valid = False
                     current_jac = True
@@ -517,6 +624,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
         if failed:
             break
         cnt[CNT_STEPS] += 1
+        pos += 1
         st[ST_NEQ] += 1.0
         st[ST_TOLD] = t
         st[ST_T] = t_new
@@ -549,22 +657,20 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
             lu_valid = False
         h_dense = st[ST_H]
         # dense output of this step: states at the requested times in (t, t_new]
-        k = cnt[CNT_KEVAL]
-        while k < t_eval.shape[0] and t_eval[k] <= t_new:
-            if t_eval[k] == t_new:
-                y_eval[k] = D[0]
-            else:
-                dense_eval(t_new, h_dense, order, D[:order + 1], t_eval[k], y_eval[k])
-            k += 1
-        cnt[CNT_KEVAL] = k
+        cnt[CNT_KEVAL] = fill_frames(t_new, h_dense, order, D, t_eval, y_eval, cnt[CNT_KEVAL])
         if cap > 0:
             hist_t[n_hist] = t_new
             hist_h[n_hist] = h_dense
             hist_order[n_hist] = order
-            hist_D[n_hist, :order + 1] = D[:order + 1]
+            _copy_rows(D, order + 1, hist_D[n_hist])
             n_hist += 1
         if t_new >= t_bound:
             cnt[CNT_STATUS] = FINISHED
+        elif static > 0.0 and _static(RHS(t_new, D[0], p), static):
+            cnt[CNT_STATUS] = STOPPED
+    cnt[CNT_CHUNK_POS] = pos
+    st[ST_LU_VALID] = 1.0 if lu_valid else 0.0
+    st[ST_EVERY_STEP] = 1.0 if every_step else 0.0
     return n_hist
 
 

@@ -17,8 +17,11 @@ round, the one-beat maps every problem asks for are integrated in one compiled c
 (:class:`_Lockstep`).  The integrator takes the same steps as the one-at-a-time run, so
 the results agree to round-off (tests/test_batch.py: 1e-12).
 
-Problems no compiled adapter covers, and scenes with a stop rule (Probe), run one at a
-time through simulate / find_periodic (``BatchResult.groups`` says which, and why).
+Every scene runs in the compiled groups (the free swimmer; Probe's static stop is checked
+by the compiled loop after every step, with simulate's steps); problems no compiled
+adapter covers (a base angle or motion without declared harmonics, another method) run
+one at a time through simulate / find_periodic (``BatchResult.groups`` says which, and
+why).
 Each problem has its own N, rtol and atol; problems are grouped by structure and
 tolerances.  Error bars (:mod:`.errorbars`): :func:`simulate_companions` and
 :func:`periodic_companions` run the coarse levels of many problems' error estimates (N/4,
@@ -54,7 +57,7 @@ from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_real, default_warmup, find_periodic, frame_schedule,
                          scene_grid, shoot, simulate, tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator, compiled_coverage
-from .stops import RunStatus, SignalStop
+from .stops import RunStatus, SignalStop, StaticStop
 from .units import ParameterWarning, warn_parameters
 
 __all__ = ["BatchResult", "MAX_LOCKSTEP", "METHOD", "batchable", "companion_runs",
@@ -73,23 +76,29 @@ _EVAL_FLOATS = 20_000_000
 # --------------------------------------------------------------------------
 # the compiled loop over a stack of problems
 # --------------------------------------------------------------------------
-def _group_run(P, T0, Y0, T1, K0, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D, YJ,
-               first, done):
+def _group_run(P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D,
+               YJ, first, done):
     """Integrate problems first.. of a stack: problem b has parameters P[b], starts at
     (T0[b], Y0[b]), ends at T1[b]; its states at TE[b, k] (sorted, +inf padded) are
-    written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0
-    advances in calls of at most chunk steps (as CompiledBDF.step does), 0 in one call.
+    written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0 takes
+    the steps in chunks of chunk steps (as CompiledBDF.step does: _ndf's ST_CHUNK), 0 in
+    one.  STATIC[b] > 0: stop at the first static state (max |y'| below it, after any
+    step), with the steps of simulate's static stop (a fresh factorisation every step).
     done[0] is the problem being integrated (after a raise: the one that raised)."""
     n = Y0.shape[1]
-    cap = max(chunk, 0)
-    hist_t = np.empty(cap)
-    hist_h = np.empty(cap)
-    hist_order = np.empty(cap, dtype=np.int64)
-    hist_D = np.empty((cap, _ndf.MAX_ORDER + 1, n))
+    # no history: one call per problem (its chunks are the loop's own, ST_CHUNK)
+    hist_t = np.empty(0)
+    hist_h = np.empty(0)
+    hist_order = np.empty(0, dtype=np.int64)
+    hist_D = np.empty((0, _ndf.MAX_ORDER + 1, n))
     for b in range(first, P.shape[0]):
         done[0] = b
         START(P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
         ST[b, _ndf.ST_REFRESH] = 1.0     # the default Jacobian refresh, as simulate's
+        ST[b, _ndf.ST_CHUNK] = chunk
+        if STATIC[b] > 0.0:
+            ST[b, _ndf.ST_STATIC] = STATIC[b]
+            ST[b, _ndf.ST_CHUNK] = 1.0
         CNT[b, _ndf.CNT_KEVAL] = K0[b]
         while CNT[b, _ndf.CNT_STATUS] == _ndf.RUNNING:
             ADVANCE(P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
@@ -126,9 +135,9 @@ _LOOPS: dict = {}
 def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
     """Whether simulate_batch / find_periodic_batch integrate this problem in a compiled
     group (rather than one at a time): ``method`` resolves to CompiledBDF, the scene
-    has a compiled form and no stop rule, and a compiled adapter covers its model (on
-    this segment grid)."""
-    if scene.stop_tolerance is not None or not getattr(scene, "compiled_bdf", True):
+    has a compiled form, and a compiled adapter covers its model (on this segment grid;
+    a stop rule, e.g. Probe's static state, is checked by the compiled loop)."""
+    if not getattr(scene, "compiled_bdf", True):
         return False
     model = scene_model(scene, params, int(N), scene_grid(scene, params, int(N), grid, grading))
     return _resolved(method, model) == METHOD and _adapter_for(model)[0] is not None
@@ -165,8 +174,11 @@ class _Job:
     times: np.ndarray
     rtol: float = 1e-6
     atol: float = 1e-8
+    static: float = 0.0              # > 0: stop at a static state (max |y'| below it)
     # filled by _run
     y: Optional[np.ndarray] = None
+    t_end: float = math.nan          # where the integration ended, and its state
+    y_end: Optional[np.ndarray] = None
     filled: int = 0                  # states of y that are valid (times[:filled])
     status: int = _ndf.RUNNING
     message: str = ""
@@ -179,7 +191,7 @@ class _Job:
 
     @property
     def success(self):
-        return self.status == _ndf.FINISHED
+        return self.status in (_ndf.FINISHED, _ndf.STOPPED)
 
 
 #: _run's chunk: the steps per compiled call of CompiledBDF.step (simulate's steps)
@@ -239,6 +251,7 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     TE = np.full((B, m), np.inf)
     YE = np.full((B, m, n), np.nan)
     K0 = np.zeros(B, dtype=np.int64)
+    STATIC = np.array([j.static for j in stack], dtype=float)
     for b, j in enumerate(stack):
         TE[b, :j.times.size] = j.times
         K0[b] = np.searchsorted(j.times, j.t0, side="right")
@@ -254,8 +267,8 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     wall0 = time.perf_counter()
     while first < B:
         try:
-            loop(P, T0, Y0, T1, K0, float(rtol), float(atol), int(max_steps), int(chunk),
-                 TE, YE, ST, CNT, D, YJ, first, done)
+            loop(P, T0, Y0, T1, K0, STATIC, float(rtol), float(atol), int(max_steps),
+                 int(chunk), TE, YE, ST, CNT, D, YJ, first, done)
             break
         except Exception as exc:     # a kernel raised inside one problem: the others go on
             bad = int(done[0])
@@ -265,6 +278,7 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     for b, j in enumerate(stack):
         c = CNT[b]
         j.y = YE[b, :j.times.size]
+        j.t_end, j.y_end = float(ST[b, _ndf.ST_T]), D[b, 0].copy()
         j.status = _ndf.NOT_FINITE if b in raised else int(c[_ndf.CNT_STATUS])
         j.filled = int(min(c[_ndf.CNT_KEVAL], j.times.size))
         if b in raised:
@@ -558,13 +572,16 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
         ad, p = None, f"the {scene.kind} scene has no compiled form"
     else:
         ad, p = _adapter_for(model) if method == METHOD else (None, f"method {method!r}")
-    if ad is None or scene.stop_tolerance is not None:
-        sim.fallback = p if ad is None else "the scene has a stop rule"
+    if ad is None:
+        sim.fallback = p
         sim.job = _Job(None, np.empty(0), y0, t0, t1, sim.frames, float(rtol), float(atol))
         return sim
     times = np.union1d(sim.frames, _analysis_times(scene, params, model, t0, t1))
     times = times[(times >= t0) & (times <= t1)]
-    sim.job = _Job(ad, p, y0, float(t0), float(t1), times, float(rtol), float(atol))
+    # a stop rule (Probe: a static state) is checked by the compiled loop itself
+    static = scene.stop_tolerance if scene.stop_tolerance is not None else 0.0
+    sim.job = _Job(ad, p, y0, float(t0), float(t1), times, float(rtol), float(atol),
+                   float(static))
     return sim
 
 
@@ -572,12 +589,21 @@ def _finish(sim, observables, method=METHOD):
     """SimulationResult of an integrated problem (frames, observables, scene analysis)."""
     j, model, scene = sim.job, sim.model, sim.scene
     at = np.searchsorted(j.times, sim.frames)
-    nf = int(np.searchsorted(at, j.filled)) if not j.success else sim.frames.size
+    nf = sim.frames.size if j.status == _ndf.FINISHED else int(np.searchsorted(at, j.filled))
     t = sim.frames[:nf]
     states = j.y[at[:nf]]
+    stopped = j.status == _ndf.STOPPED
+    if stopped and (nf == 0 or t[-1] != j.t_end):     # a stopped run's last frame: its end
+        t = np.append(t, j.t_end)
+        states = np.concatenate([states, j.y_end[None]])
     theta = np.ascontiguousarray(states[:, :sim.N])
-    status = RunStatus.COMPLETE.text() if j.success else RunStatus.FAILED.text(
-        j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
+    if stopped:
+        status = StaticStop(j.static).stop_at(j.t_end).text
+    elif j.success:
+        status = RunStatus.COMPLETE.text()
+    else:
+        status = RunStatus.FAILED.text(
+            j.message if j.status == HALTED else f"{method} integration failed: {j.message}")
     observables = check_observables(observables, scene)     # the scene's own fields too
     data = {}
     if observables and nf:
@@ -591,6 +617,8 @@ def _finish(sim, observables, method=METHOD):
     if j.success:
         try:
             sample = _Sample(j.t0, j.t1, j.times, j.y)
+            if stopped:
+                sample.t_end, sample.stopped, sample.y_end = j.t_end, True, j.y_end
             for key, value in scene.analyse(sim.params, model, sample).items():
                 res.set_scene_output(key, value)
         except Exception as exc:     # frames are fine; the scene's analysis failed

@@ -31,7 +31,8 @@ from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .solvers import DEFAULT_METHOD, METHODS, SolverStats, StiffIntegrator, blas_limit
+from .solvers import (DEFAULT_METHOD, METHODS, LoopSolver, SolverStats, StiffIntegrator,
+                      blas_limit)
 from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
 from .units import warn_parameters
 from .xdmf import XDMFWriter
@@ -49,6 +50,9 @@ __all__ = ["BLOCK_SIZE", "InputError", "MAX_BEATS", "MAX_FRAMES", "N_MAX", "Nume
 BLOCK_SIZE = 64
 #: ... or after this many seconds of wall time, whichever comes first (few, costly frames)
 FLUSH_SECONDS = 5.0
+#: the compiled loop writes the frames of up to this many floats per call (then returns to
+#: hand them over; the steps do not depend on it)
+FRAME_WINDOW_FLOATS = 1_000_000
 #: largest frame schedule accepted
 MAX_FRAMES = 10_000_000
 
@@ -272,31 +276,64 @@ def observe(model, t: float, y: np.ndarray, observables) -> dict[str, np.ndarray
 
 
 class _Frames:
-    """Collects frames and hands full blocks to the observers; the frame fields are
+    """The frames of a run: their states come in pieces (the compiled loop writes a window
+    of them per call, :meth:`window`; Python adds single ones, :meth:`add`) and go to the
+    observers in blocks of ``block_size`` (or after FLUSH_SECONDS), the frame fields
     computed per block (:func:`.fields.record_block`)."""
 
-    def __init__(self, trackers, model, observables, block_size):
+    def __init__(self, trackers, model, observables, block_size, n):
         self.trackers, self.model, self.observables = trackers, model, observables
-        self.block_size = block_size
-        self.t, self.states = [], []
+        self.block_size, self.n = block_size, n
+        self.pending_t, self.pending_y = [], []     # pieces not yet handed over
+        self.count = 0                               # frames pending
+        self.last_t = None                           # time of the last frame taken
         self.last_flush = time.monotonic()
+        self._buffer = None
 
     def add(self, t, y):
-        self.t.append(float(t))
-        self.states.append(np.array(y, dtype=float))     # a copy: the solver reuses its own
-        if len(self.t) >= self.block_size or time.monotonic() - self.last_flush > FLUSH_SECONDS:
-            self.flush()
+        """One frame (copied: the solver reuses its own arrays)."""
+        self.take(np.array([float(t)]), np.array(y, dtype=float).reshape(1, self.n))
 
-    def flush(self):
-        self.last_flush = time.monotonic()
-        if not self.t:
+    def take(self, t, states):
+        """Frames ``t`` (m,) with ``states`` (m, n), the caller's arrays or copies."""
+        if t.size:
+            self.pending_t.append(t)
+            self.pending_y.append(states)
+            self.count += t.size
+            self.last_t = float(t[-1])
+        if self.count >= self.block_size or time.monotonic() - self.last_flush > FLUSH_SECONDS:
+            self.flush(whole=False)
+
+    def window(self, size):
+        """A buffer (size, n) for the compiled loop to write frames into (reused: the
+        frames taken from it are copied)."""
+        if self._buffer is None or self._buffer.shape[0] < size:
+            self._buffer = np.empty((size, self.n))
+        return self._buffer[:size]
+
+    def flush(self, whole=True):
+        """Hand the pending frames over in blocks of block_size (``whole``: the rest too,
+        or after FLUSH_SECONDS)."""
+        now = time.monotonic()
+        whole = whole or now - self.last_flush > FLUSH_SECONDS
+        self.last_flush = now
+        if not self.count:
             return
-        t = np.array(self.t)
-        data = record_block(self.model, t, np.array(self.states), self.observables)
-        block = FrameBlock(t, data)
-        self.t, self.states = [], []
-        for tr in self.trackers:
-            tr.frames(block)
+        t = np.concatenate(self.pending_t) if len(self.pending_t) > 1 else self.pending_t[0]
+        y = np.concatenate(self.pending_y) if len(self.pending_y) > 1 else self.pending_y[0]
+        end = t.size if whole else t.size - t.size % self.block_size
+        self.pending_t, self.pending_y = ([t[end:]], [y[end:]]) if end < t.size else ([], [])
+        self.count = t.size - end
+        for a in range(0, end, self.block_size):
+            b = min(a + self.block_size, end)
+            data = record_block(self.model, t[a:b], y[a:b], self.observables)
+            block = FrameBlock(t[a:b].copy(), data)
+            for tr in self.trackers:
+                tr.frames(block)
+
+    def drop(self):
+        """Forget the pending frames (their fields could not be computed)."""
+        self.pending_t, self.pending_y, self.count = [], [], 0
 
 
 def _check_observables(observables, scene=None):
@@ -633,7 +670,8 @@ class _Run:
                         pass
                 raise
         self.output_error = None
-        self.frames = _Frames(self.trackers, self.model, self.observables, rec.block_size)
+        self.frames = _Frames(self.trackers, self.model, self.observables, rec.block_size,
+                              self.model.state_size)
         self.sample = DenseSample(self.t_start, self.t1, False)
         self.solver = None
         self.n_steps = 0
@@ -655,35 +693,10 @@ class _Run:
             with blas_limit(compiled):
                 solver = self.solver = self.integ.make_solver(self.model, self.t_start,
                                                               self.y0, t1)
-                if hasattr(solver, "max_steps"):   # many steps per call: checks the limit
-                    solver.max_steps = self.max_steps
-                    if any(_looks_at_every_step(tr) for tr in self.trackers):
-                        solver.chunk_steps = 1      # a stop rule (e.g. static) sees each step
-                while solver.status == "running":
-                    t_old = solver.t
-                    message = solver.step()
-                    self.n_steps += getattr(solver, "steps_taken", 1)
-                    if solver.status == "failed":
-                        status = RunStatus.FAILED.text(f"{self.method} integration failed: "
-                                                       f"{message}")
-                        break
-                    dense = solver.dense_output()
-                    if window and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
-                        self.sample.add(t_old, solver.t, dense)
-                    while k < times.size and times[k] <= solver.t * (1 + 1e-14) + 1e-14:
-                        self.frames.add(times[k], dense(times[k]) if times[k] < solver.t
-                                        else solver.y)
-                        k += 1
-                    for tr in self.trackers:
-                        tr.progress(solver.t, time.perf_counter() - wall0)
-                    stop = self._check(solver)
-                    if stop is not None:
-                        status = stop.text
-                        if stop.status is RunStatus.STOPPED:
-                            if not (self.frames.t and self.frames.t[-1] == solver.t):
-                                self.frames.add(solver.t, solver.y)
-                            self.sample.t_end, self.sample.stopped = solver.t, True
-                        break
+                if isinstance(solver, LoopSolver):
+                    status = self._loop(solver, times, k, window, wall0)
+                else:
+                    status = self._steps(solver, times, k, window, wall0)
                 self.sample.y_end = np.array(solver.y)
         except KeyboardInterrupt:
             status = RunStatus.FAILED.text("interrupted")
@@ -694,11 +707,86 @@ class _Run:
         self.wall = time.perf_counter() - wall0
         return status
 
-    def _check(self, solver):
-        step = Step(solver.t, solver.y, self.n_steps, solver.status == "running", self.method,
-                    self.model)
+    def _loop(self, solver, times, k, window, wall0):
+        """The compiled loop's run: the frames are written by the loop itself (a window of
+        up to FRAME_WINDOW_FLOATS per call), Python once per call of many steps."""
+        t1 = self.t1
+        solver.max_steps = self.max_steps
+        statics = [tr for tr in self.trackers if type(tr) is StaticStop]
+        if statics:                          # checked in the loop, after every step
+            solver.stop_when_static(max(tr.tolerance for tr in statics))
+        if any(_looks_at_every_step(tr) for tr in self.trackers):
+            solver.chunk_steps = 1           # a stop rule of Python's sees each step
+        size = max(self.frames.block_size, FRAME_WINDOW_FLOATS // max(1, solver.n))
+        done = k                             # frames of the schedule taken
+        win = self.frames.window(0)
+        while solver.status == "running":
+            if done < times.size and k + win.shape[0] == done:    # the window is full
+                k = done
+                win = self.frames.window(min(size, times.size - done))
+                solver.record_at(times[k:k + win.shape[0]], win)
+            t_old = solver.t
+            message = solver.step()
+            self.n_steps += solver.steps_taken
+            if solver.status == "failed":
+                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
+            new = k + solver.recorded
+            if new > done:
+                self.frames.take(times[done:new], win[done - k:new - k].copy())
+                done = new
+            if window and solver.steps_taken and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
+                self.sample.add(t_old, solver.t, solver.dense_output())
+            for tr in self.trackers:
+                tr.progress(solver.t, time.perf_counter() - wall0)
+            stop = self._check(solver, statics if solver.stopped else ())
+            if stop is not None:
+                return self._stopped(stop, solver)
+        return RunStatus.COMPLETE.text()
+
+    def _steps(self, solver, times, k, window, wall0):
+        """A scipy solver's run: Python after every step, frames from its dense output."""
+        t1 = self.t1
+        while solver.status == "running":
+            t_old = solver.t
+            message = solver.step()
+            self.n_steps += 1
+            if solver.status == "failed":
+                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
+            dense = solver.dense_output()
+            if window and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
+                self.sample.add(t_old, solver.t, dense)
+            while k < times.size and times[k] <= solver.t * (1 + 1e-14) + 1e-14:
+                self.frames.add(times[k], dense(times[k]) if times[k] < solver.t
+                                else solver.y)
+                k += 1
+            for tr in self.trackers:
+                tr.progress(solver.t, time.perf_counter() - wall0)
+            stop = self._check(solver)
+            if stop is not None:
+                return self._stopped(stop, solver)
+        return RunStatus.COMPLETE.text()
+
+    def _stopped(self, stop, solver):
+        """The status of a run a stop rule ended (a stopped run's last frame is its end)."""
+        if stop.status is RunStatus.STOPPED:
+            if self.frames.last_t != solver.t:
+                self.frames.add(solver.t, solver.y)
+            self.sample.t_end, self.sample.stopped = solver.t, True
+        return stop.text
+
+    def _check(self, solver, statics=()):
+        """The first stop rule's verdict on the solver's state (None: go on). ``statics``:
+        the StaticStop rules the loop checked, when it found a static state: the first of
+        them whose tolerance the state meets ends the run (the loosest if round-off
+        differs), after any rule before it."""
+        running = solver.status == "running" or bool(statics)
+        step = Step(solver.t, solver.y, self.n_steps, running, self.method, self.model)
+        if statics:
+            value = float(np.max(np.abs(self.model.rhs(solver.t, solver.y))))
+            met = [tr for tr in statics if value < tr.tolerance]
+            statics = met or [max(statics, key=lambda tr: tr.tolerance)]
         for tr in self.trackers:
-            stop = tr.check(step)
+            stop = tr.stop_at(solver.t) if tr in statics else tr.check(step)
             if stop is not None:
                 return stop
         return None
@@ -711,7 +799,7 @@ class _Run:
             except OutputError as exc:
                 status, self.output_error = RunStatus.FAILED.text(str(exc)), exc
             except Exception as exc:          # a frame field's computation failed
-                self.frames.t, self.frames.states = [], []
+                self.frames.drop()
                 if RunStatus.of(status) is not RunStatus.FAILED:
                     status = RunStatus.FAILED.text(f"{type(exc).__name__}: {exc}")
         stats = _stats(self.method, self.solver, self.n_steps, self.wall, status)
@@ -756,9 +844,10 @@ class _Run:
 
 
 def _looks_at_every_step(tracker):
-    """A tracker whose check() must see every integrator step (the max-steps limit is
-    checked inside the compiled loop, a signal is answered at the end of a call)."""
-    return (type(tracker).check is not Tracker.check
+    """A tracker whose check() must see every integrator step (the max-steps limit and a
+    static state are checked inside the compiled loop, a signal is answered at the end of a
+    call)."""
+    return (type(tracker).check is not Tracker.check and type(tracker) is not StaticStop
             and not isinstance(tracker, (MaxSteps, SignalStop)))
 
 

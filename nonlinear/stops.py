@@ -73,16 +73,23 @@ class Step:
 
 
 class StaticStop(Tracker):
-    """Stop (successfully) once max |dtheta/dt| < ``tolerance``: a static state."""
+    """Stop (successfully) once max |dtheta/dt| < ``tolerance``: a static state.
+
+    The compiled loop (CompiledBDF, ChainBDF; simulate and the batch) checks it itself
+    after every step, with the same steps as a check after each one-step call."""
 
     def __init__(self, tolerance: float):
         self.tolerance = float(tolerance)
 
     def check(self, step: Step) -> Optional[Stop]:
         if step.running and np.max(np.abs(step.model.rhs(step.t, step.y))) < self.tolerance:
-            return Stop(RunStatus.STOPPED, f"static, max |dtheta/dt| < {self.tolerance:g} "
-                                           f"at t = {step.t:.6g}")
+            return self.stop_at(step.t)
         return None
+
+    def stop_at(self, t: float) -> Stop:
+        """The verdict of a static state found at time t."""
+        return Stop(RunStatus.STOPPED, f"static, max |dtheta/dt| < {self.tolerance:g} "
+                                       f"at t = {t:.6g}")
 
 
 class MaxSteps(Tracker):

@@ -76,13 +76,14 @@ def test_mixed_structures_are_grouped():
     probe = Probe(force=(0.0, 0.5), position=0.7, duration=2.0)
     scenes = [DRIVE, rel, DRIVE, probe, rel]
     out = simulate_batch(BUNDLES + [BUNDLES[0]], scenes, N=[12, 12, 16, 12, 16], n_frames=3)
-    assert _by_N(out) == {12: [0, 1], 16: [2, 4]}
-    loose = [v for k, v in out.groups if k[0] == "one at a time"]
-    assert loose == [[3]]
+    # the probe (a point load: one more term in p) is a group of its own: its static stop
+    # is checked by the compiled loop, with simulate's steps
+    assert _by_N(out) == {12: [0, 1, 3], 16: [2, 4]}
+    assert not [v for k, v in out.groups if k[0] == "one at a time"]
     for i, (p, sc, n) in enumerate(zip(BUNDLES + [BUNDLES[0]], scenes, [12, 12, 16, 12, 16])):
-        method = "auto" if i == 3 else "CompiledBDF"
-        _same(out[i], simulate(p, sc, N=n, n_frames=3, method=method, observables=()))
+        _same(out[i], simulate(p, sc, N=n, n_frames=3, method="CompiledBDF", observables=()))
     assert out[3].scene_output["converged"]
+    assert out[3].status.startswith("stopped: static")
 
 
 def test_free_swimmers_run_in_the_compiled_groups_too():
@@ -368,7 +369,7 @@ def test_batchable():
     p = BUNDLES[1]
     assert batch.batchable(p, DRIVE, 12, "CompiledBDF")
     assert not batch.batchable(p, DRIVE, 12, "ChainBDF")
-    assert not batch.batchable(p, Probe(), 12, "CompiledBDF")        # a stop rule
+    assert batch.batchable(p, Probe(), 12, "CompiledBDF")    # its stop rule runs compiled
     model = DRIVE.build_model(p, 12)
     assert batch.batchable(p, DRIVE, 12, "auto") == (batch._resolved("auto", model)
                                                      == "CompiledBDF")
