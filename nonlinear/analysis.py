@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
+from ._layout import P_I_R0
 from .parameters import BundleParameters
 
 if TYPE_CHECKING:
@@ -70,7 +71,22 @@ def period_mean_force(model: Model, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     samples (spectrally accurate for periodic integrands), velocities from
     :func:`spectral_rates`; the model supplies the drag (a moving base included)."""
     w = spectral_rates(t, y)
-    return model.total_drag_forces(t[:-1], y[:-1], w).sum(axis=0) / (t.size - 1)
+    n = model.N
+    theta = np.ascontiguousarray(y[:-1, :n])
+    return model.drag.total_forces(theta, np.ascontiguousarray(w[:, :n]),
+                                   _base_velocities(model, t[:-1], w)).sum(axis=0) / (t.size - 1)
+
+
+def _base_velocities(model: Model, t: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """u_0 (M, 2) at the times t: a free base's own rate, a held one's prescribed
+    velocity (:meth:`Model.total_drag_forces`'s, without a Python call per time for a
+    pinned or free base)."""
+    if model.free:
+        i = int(model.packed()[P_I_R0])
+        return np.ascontiguousarray(rates[:, i:i + 2])
+    if not model.translation.moving:
+        return np.zeros((t.size, 2))
+    return np.array([model.base_velocity(tk) for tk in t], dtype=float).reshape(-1, 2)
 
 
 def periodic_analysis(params: BundleParameters, model: Model, sample: Any) -> dict[str, Any]:

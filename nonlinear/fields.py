@@ -52,7 +52,7 @@ if TYPE_CHECKING:                      # the model is a layer above (it may decl
 __all__ = ["ALWAYS", "DIMENSIONS", "OBSERVABLES", "PLOTS", "BlockFunction", "FrameField",
            "FrameFunction", "FrameGroup", "add_frame_field", "frame_field", "frame_fields",
            "frame_group", "frame_groups", "record_block", "recorded_fields",
-           "selectable_observables"]
+           "selectable_observables", "set_block"]
 
 #: the per-frame dimensions (also the xarray dimension names): their size for N segments
 DIMENSIONS: dict[str, Callable[[int], int]] = {
@@ -203,6 +203,14 @@ def add_frame_field(group: str, new: FrameField) -> FrameField:
     at = [f.name for f in old.fields].index(new.name) if len(kept) < len(old.fields) else len(kept)
     _GROUPS[group] = replace(old, fields=kept[:at] + (new,) + kept[at:])
     return new
+
+
+def set_block(group: str, block: Optional[BlockFunction]) -> FrameGroup:
+    """Give the observable ``group`` its block form (the compiled whole-block computation
+    of a layer above this one, e.g. the generic observables': ``_observables``); returns
+    the group."""
+    _GROUPS[group] = replace(_GROUPS[group], block=block)
+    return _GROUPS[group]
 
 
 def _owner(name: str) -> Optional[str]:

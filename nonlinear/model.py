@@ -301,7 +301,8 @@ class Model:
         if self._basal_shift(t) != 0.0:
             mu, gamma = self.mu, self.gamma
             d, d0 = self.sliding(t, y)
-            out["sliding"] = 0.5 * mu * float((self.h * d) @ d)
+            # a pairwise sum, not BLAS: the same bits on every CPU (and in _observables)
+            out["sliding"] = 0.5 * mu * float(np.sum((self.h * d) * d))
             out["basal"] = (0.5 * mu * (1 - gamma) / gamma * d0 * d0
                             if gamma > 0 and mu > 0 else 0.0)
         return out

@@ -20,6 +20,7 @@ import numpy as np
 # the analysis helpers had their home here (old imports keep working)
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
+from . import _observables  # noqa: F401  (the frame fields' compiled block forms)
 from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_kinds,
                         supports_estimate)
 from .fields import record_block, selectable_observables

@@ -33,6 +33,7 @@ import numpy as np
 
 from counterbend.linear import swimming
 
+from .._observables import head_block
 from ..analysis import last_period, spectral_rates
 from ..fields import FrameField, frame_group
 from ..model import Model
@@ -99,7 +100,8 @@ HEAD = frame_group("head", _head_frame, (
     FrameField("net_force", ("xy",), "force", "fluid force on the whole swimmer"),
     FrameField("net_torque", (), "torque", "fluid torque on the whole swimmer")),
     "the head's centre and angle phi = theta(0), and the net fluid force and torque "
-    "(about the base joint) on the whole swimmer (zero: round-off)", selectable=False)
+    "(about the base joint) on the whole swimmer (zero: round-off)", selectable=False,
+    block=head_block)
 
 
 @dataclass(frozen=True)

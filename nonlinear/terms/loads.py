@@ -123,4 +123,5 @@ class PointLoad(Term):
     def energies(self, theta, base: BaseState) -> dict:
         if self.is_zero:
             return {"load": 0.0}
-        return {"load": -float(self.force @ self.point(theta, base))}
+        r = self.point(theta, base)                # F . r_p written out: no BLAS
+        return {"load": -float(self.force[0] * r[0] + self.force[1] * r[1])}
