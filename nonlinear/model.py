@@ -330,8 +330,14 @@ class Model:
         if not (len(t) == y.shape[0] == rates.shape[0]):
             raise ValueError(f"total_drag_forces needs as many times, states and rates, got "
                              f"{len(t)}, {y.shape[0]}, {rates.shape[0]}")
-        u0 = np.array([self._rates_u0(ti, r) for ti, r in zip(t, rates)],
-                      dtype=float).reshape(-1, 2)
+        if self.free:                     # u_0 is the base's own rate
+            i = int(self._p[P_I_R0])
+            u0 = np.ascontiguousarray(rates[:, i:i + 2])
+        elif not self.translation.moving:
+            u0 = np.zeros((len(t), 2))
+        else:
+            u0 = np.array([self.translation.velocity(ti) for ti in t],
+                          dtype=float).reshape(-1, 2)
         return self.drag.total_forces(y, np.ascontiguousarray(rates[:, :self.N]), u0)
 
     def _bundle_load(self, t, y, rates):

@@ -49,7 +49,7 @@ BAD = {
     "comments_only": ("# nothing\n\n# here\n", r"empty data file"),
     "header_only": ("t,s,theta\n", r"no data rows"),
     "binary": (b"\x00\x01\x02garbage\xff", r"not a text CSV file"),
-    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not a text CSV file"),
+    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not UTF-8 text: byte 0xe9 at offset 14"),
 }
 
 
@@ -161,6 +161,7 @@ def relax_clean():
                            relaxation_times=1.5, N=160)[1]
 
 
+@pytest.mark.slow                       # a coverage study: 20 fits (~80 s of CPU)
 def test_relaxation_coverage_discrete_linear_model(relax_clean):
     """Simulator data (N = 160) + noise, fitted from N = 12 upwards: the intervals (noise +
     discretisation) cover mu, gamma and time_scale in >= 90 % of 20 draws."""
@@ -345,6 +346,7 @@ def test_cli_synthesize_fit_json_and_plots(tmp_path, capsys):
     assert "mu" in text and "95%" in text
 
 
+@pytest.mark.slow     # a nonlinear relaxation fit N = 12..48 through the CLI (~13 s of CPU)
 def test_cli_relaxation_positions(tmp_path):
     data = tmp_path / "relax.csv"
     assert main(["fit", "synthesize", "relaxation", "-o", str(data), "--mu", "5",
