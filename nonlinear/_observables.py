@@ -154,19 +154,34 @@ def _angles(states, n):
 
 
 @kernel(cache=True)
-def joint_rows(theta, h, base, shifted):
-    """Joint positions (M, N + 1, 2) of M frames: r_j = sum_{i<=j} h_i t_i (numpy's
-    cumsum), plus r_0 (base[:, 1:3]) when ``shifted`` (a free or moving base)."""
+def tangent_rows(theta):
+    """(cos theta, sin theta), each (M, N): the tangents t_i of M frames, computed once for
+    the positions and the fluid's load (the same libm values the per-frame kernels take)."""
     m, n = theta.shape
+    c = np.empty((m, n))
+    s = np.empty((m, n))
+    for k in range(m):
+        for i in range(n):
+            c[k, i] = np.cos(theta[k, i])
+            s[k, i] = np.sin(theta[k, i])
+    return c, s
+
+
+@kernel(cache=True)
+def joint_rows(c, s, h, base, shifted):
+    """Joint positions (M, N + 1, 2) of M frames from their tangents (c, s): r_j = sum_{i<=j}
+    h_i t_i (numpy's cumsum), plus r_0 (base[:, 1:3]) when ``shifted`` (a free or moving
+    base)."""
+    m, n = c.shape
     r = np.zeros((m, n + 1, 2))
     for k in range(m):
-        x = h[0] * np.cos(theta[k, 0])
-        y = h[0] * np.sin(theta[k, 0])
+        x = h[0] * c[k, 0]
+        y = h[0] * s[k, 0]
         r[k, 1, 0] = x
         r[k, 1, 1] = y
         for i in range(1, n):
-            x += h[i] * np.cos(theta[k, i])
-            y += h[i] * np.sin(theta[k, i])
+            x += h[i] * c[k, i]
+            y += h[i] * s[k, i]
             r[k, i + 1, 0] = x
             r[k, i + 1, 1] = y
         if shifted:
@@ -266,35 +281,45 @@ def active_shift_rows(t, h, amplitude, wavenumber, gamma, mu):
 
 
 @kernel(cache=True)
-def bundle_load_rows(theta, omega, u0, r, h, zeta_perp, zeta_par):
+def bundle_load_rows(c, s, rates, u0, r, h, zeta_perp, zeta_par):
     """(force (M, 2), torque (M,)): the fluid's total force on the bundle and its torque
     about the base joint r_0 at each frame (:meth:`Model.fluid_load`: the segments' drag
-    forces and torques about their midpoints, the midpoints' arms from r_0)."""
-    m, n = theta.shape
+    forces F_i and torques T_i about their midpoints, :func:`.terms.drag.drag_forces`
+    written out over the frames' tangents (c, s) and angular rates rates[:, :N], the
+    midpoints' arms from r_0)."""
+    m, n = c.shape
     force = np.empty((m, 2))
     torque = np.empty(m)
-    row = np.empty(n)
-    w = np.empty(n)
     arm = np.empty(n)
+    tq = np.empty(n)
     for k in range(m):
-        for i in range(n):
-            row[i] = theta[k, i]
-            w[i] = omega[k, i]
-        u = np.empty(2)
-        u[0] = u0[k, 0]
-        u[1] = u0[k, 1]
-        f, tq = drag_forces(row, w, h, zeta_perp, zeta_par, u)
+        ux = u0[k, 0]                  # midpoint_velocities: v_i = u_{i-1} + (h_i/2) w_i n_i
+        uy = u0[k, 1]
         fx = 0.0
         fy = 0.0
         x0 = r[k, 0, 0]
         y0 = r[k, 0, 1]
         for i in range(n):
-            fx += f[i, 0]
-            fy += f[i, 1]
+            hi = h[i]
+            ci = c[k, i]
+            si = s[k, i]
+            wi = rates[k, i]
+            nx = -si
+            vx = ux + 0.5 * hi * wi * nx
+            vy = uy + 0.5 * hi * wi * ci
+            ux += hi * wi * nx
+            uy += hi * wi * ci
+            vn = -si * vx + ci * vy
+            vt = ci * vx + si * vy
+            f0 = -hi * (zeta_perp * vn * (-si) + zeta_par * vt * ci)
+            f1 = -hi * (zeta_perp * vn * ci + zeta_par * vt * si)
+            tq[i] = -zeta_perp * hi * hi * hi / 12.0 * wi
+            fx += f0                   # numpy's f.sum(axis=0): from 0, in order
+            fy += f1
             mx = 0.5 * ((r[k, i, 0] - x0) + (r[k, i + 1, 0] - x0))
             my = 0.5 * ((r[k, i, 1] - y0) + (r[k, i + 1, 1] - y0))
-            arm[i] = mx * f[i, 1] - my * f[i, 0]
-        force[k, 0] = fx               # numpy's f.sum(axis=0): from 0, in order
+            arm[i] = mx * f1 - my * f0
+        force[k, 0] = fx
         force[k, 1] = fy
         torque[k] = pairwise_sum(arm) + pairwise_sum(tq)
     return force, torque
@@ -383,8 +408,9 @@ def _rows_family(model):
 # ---------------------------------------------------------------------------
 class Rows:
     """A block's frames and what its observables share, computed once, when first asked:
-    ``theta`` (M, N), ``base`` (M, 5: theta_b, r_0, u_0), ``rates`` (M, n), ``positions``
-    (M, N + 1, 2), ``u0`` (M, 2: the base velocity), ``bundle_load`` (force, torque)."""
+    ``theta`` (M, N), ``tangents`` (cos theta, sin theta), ``base`` (M, 5: theta_b, r_0,
+    u_0), ``rates`` (M, n), ``positions`` (M, N + 1, 2), ``u0`` (M, 2: the base velocity),
+    ``bundle_load`` (force, torque)."""
 
     def __init__(self, model: Model, t: np.ndarray, states: np.ndarray):
         self.model, self.t = model, np.ascontiguousarray(t, dtype=float)
@@ -404,29 +430,35 @@ class Rows:
 
     @property
     def base(self) -> np.ndarray:
-        def make():
-            if self._family is not None:
-                return self._family[0](self.t, self.states, self.model.packed())
-            out = np.empty((self.t.size, 5))
-            for k, (tk, y) in enumerate(zip(self.t, self.states)):
-                b = self.model.base(float(tk), y)
-                out[k] = (b.theta_b, *b.position, *b.velocity)
-            return out
-        return self._get("base", make)
+        return self._get("base", self._base)
 
     @property
     def rates(self) -> np.ndarray:
-        def make():
-            if self._family is not None:
-                return self._family[1](self.t, self.states, self.model.packed())
-            return np.array([self.model.rhs(float(tk), y) for tk, y in zip(self.t, self.states)],
-                            dtype=float).reshape(self.states.shape)
-        return self._get("rates", make)
+        return self._get("rates", self._rates)
+
+    def _base(self) -> np.ndarray:
+        if self._family is not None:
+            return self._family[0](self.t, self.states, self.model.packed())
+        out = np.empty((self.t.size, 5))
+        for k, (tk, y) in enumerate(zip(self.t, self.states)):
+            b = self.model.base(float(tk), y)
+            out[k] = (b.theta_b, *b.position, *b.velocity)
+        return out
+
+    def _rates(self) -> np.ndarray:
+        if self._family is not None:
+            return self._family[1](self.t, self.states, self.model.packed())
+        return np.array([self.model.rhs(float(tk), y) for tk, y in zip(self.t, self.states)],
+                        dtype=float).reshape(self.states.shape)
+
+    @property
+    def tangents(self):
+        return self._get("tangents", lambda: tangent_rows(self.theta))
 
     @property
     def positions(self) -> np.ndarray:
-        return self._get("positions", lambda: joint_rows(self.theta, self.model.h, self.base,
-                                                         self.plan.shifted))
+        return self._get("positions", lambda: joint_rows(*self.tangents, self.model.h,
+                                                         self.base, self.plan.shifted))
 
     @property
     def u0(self) -> np.ndarray:
@@ -442,8 +474,8 @@ class Rows:
     def bundle_load(self):
         m = self.model
         return self._get("bundle_load", lambda: bundle_load_rows(
-            self.theta, np.ascontiguousarray(self.rates[:, :m.N]), self.u0, self.positions,
-            m.h, m.drag.zeta_perp, m.drag.zeta_par))
+            *self.tangents, self.rates, self.u0, self.positions, m.h, m.drag.zeta_perp,
+            m.drag.zeta_par))
 
 
 _LAST = threading.local()
