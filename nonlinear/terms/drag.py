@@ -238,13 +238,25 @@ def drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
 def total_drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
     """sum_i F_i (:func:`drag_forces`) for each of M states: theta, omega (M, N), base
     velocities u0 (M, 2); returns (M, 2) (period averages without a Python loop)."""
-    m = theta.shape[0]
+    m, n = theta.shape
     out = np.zeros((m, 2))
-    for k in range(m):
-        f, _ = drag_forces(theta[k], omega[k], h, zeta_perp, zeta_par, u0[k])
-        for i in range(f.shape[0]):
-            out[k, 0] += f[i, 0]
-            out[k, 1] += f[i, 1]
+    for k in range(m):                 # drag_forces written out: one cos, sin per segment
+        ux = u0[k, 0]
+        uy = u0[k, 1]
+        for i in range(n):
+            hi = h[i]
+            c = np.cos(theta[k, i])
+            s = np.sin(theta[k, i])
+            wi = omega[k, i]
+            nx = -s
+            vx = ux + 0.5 * hi * wi * nx
+            vy = uy + 0.5 * hi * wi * c
+            ux += hi * wi * nx
+            uy += hi * wi * c
+            vn = -s * vx + c * vy
+            vt = c * vx + s * vy
+            out[k, 0] += -hi * (zeta_perp * vn * (-s) + zeta_par * vt * c)
+            out[k, 1] += -hi * (zeta_perp * vn * c + zeta_par * vt * s)
     return out
 
 
