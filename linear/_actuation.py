@@ -195,14 +195,14 @@ class ActuationSolution:
     _kind: int = field(repr=False)
 
     # -- complex amplitudes ------------------------------------------------------
-    def _basis_at(self, s):
+    def _basis_at(self, s, fields=None):
         s = check_arclength(s)
         flat = s.ravel()
-        B = _basis.evaluate([self.mu], [1j * self.Sp ** 4], flat, [self._kind])
+        B = _basis.evaluate([self.mu], [1j * self.Sp ** 4], flat, [self._kind], fields)
         return s.shape, B
 
     def _field(self, s, name):
-        shape, B = self._basis_at(s)
+        shape, B = self._basis_at(s, (name,))
         return _system.combine(self._w[None], getattr(B, name))[0].reshape(shape)
 
     def theta_tilde(self, s: ArrayLike) -> np.ndarray:

@@ -30,7 +30,7 @@ Index 0 of every basis is ``phi_0``; the functions are returned as arrays with s
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -110,21 +110,39 @@ class Basis:
     """
 
     fields = ("hat", "d1", "d2", "d3", "Fhat", "G")
+    # (None for a field not asked for: see ``fields`` below)
+    hat: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    d3: np.ndarray
+    Fhat: np.ndarray
+    G: np.ndarray
 
-    def __init__(self, P: int, ns: int):
-        self.hat = np.zeros((P, 4, ns), complex)
-        self.d1 = np.zeros((P, 4, ns), complex)
-        self.d2 = np.zeros((P, 4, ns), complex)
-        self.d3 = np.zeros((P, 4, ns), complex)
-        self.Fhat = np.zeros((P, 4, ns), complex)
-        self.G = np.zeros((P, 4, ns), complex)
+    def __init__(self, P: int, ns: int, fields: Sequence[str] | None = None):
+        # ``fields``: only those are evaluated (the others stay None): a caller that needs
+        # theta~ alone skips the derivatives and integrals (the same numbers otherwise)
+        wanted = self.fields if fields is None else tuple(fields)
+        unknown = [f for f in wanted if f not in self.fields]
+        if unknown:
+            raise ValueError(f"fields must be names from {self.fields}, got {unknown}")
+        self.wanted = wanted
+        for name in self.fields:
+            setattr(self, name, np.zeros((P, 4, ns), complex) if name in wanted else None)
         self.f0 = np.zeros((P, 4), complex)
         self.base_row = np.zeros((P, 4), complex)
         self.rho_other = np.full((P, 4), np.nan, complex)   # mu - rho of the slot's pair
 
     def assign(self, mask: np.ndarray, other: "Basis") -> None:
-        for name in self.fields + ("f0", "base_row", "rho_other"):
+        for name in self.wanted + ("f0", "base_row", "rho_other"):
             getattr(self, name)[mask] = getattr(other, name)
+
+
+def _put(out: "Basis", j, **fields: Callable[[], np.ndarray]) -> None:
+    """out.<name>[:, j] = make() for each wanted field (those of ``out.wanted``)."""
+    for name, make in fields.items():
+        a = getattr(out, name)
+        if a is not None:
+            a[:, j] = make()
 
 
 def _pair_cs(rho, rho_other, s, out, j):
@@ -139,20 +157,12 @@ def _pair_cs(rho, rho_other, s, out, j):
     r = np.sqrt(rho_)
     z = rho_ * s * s
     C0, C1, C2, S0, S1 = _entire(r * s, z)
-    out.hat[:, j] = z * C1
-    out.d1[:, j] = rho_ * s * S0
-    out.d2[:, j] = rho_ * C0
-    out.d3[:, j] = rho_ * rho_ * s * S0
-    out.Fhat[:, j] = s * z * S1
-    out.G[:, j] = s * s * z * C2
+    _put(out, j, hat=lambda: z * C1, d1=lambda: rho_ * s * S0, d2=lambda: rho_ * C0,
+         d3=lambda: rho_ * rho_ * s * S0, Fhat=lambda: s * z * S1, G=lambda: s * s * z * C2)
     out.f0[:, j] = 1.0
     out.base_row[:, j] = 0.0                        # c'(0) = 0
-    out.hat[:, j + 1] = s * S0
-    out.d1[:, j + 1] = C0
-    out.d2[:, j + 1] = rho_ * s * S0
-    out.d3[:, j + 1] = rho_ * C0
-    out.Fhat[:, j + 1] = s * s * C1
-    out.G[:, j + 1] = s * s * s * S1
+    _put(out, j + 1, hat=lambda: s * S0, d1=lambda: C0, d2=lambda: rho_ * s * S0,
+         d3=lambda: rho_ * C0, Fhat=lambda: s * s * C1, G=lambda: s * s * s * S1)
     out.f0[:, j + 1] = 0.0
     out.base_row[:, j + 1] = rho_other              # sigma'(0) = 1
     out.rho_other[:, j] = out.rho_other[:, j + 1] = rho_other
@@ -163,23 +173,17 @@ def _pair_e(rho, rho_other, s, out, j):
     r = np.sqrt(rho)[:, None]
     em = np.expm1(-r * s)
     e1 = em + 1.0
-    out.hat[:, j] = em
-    out.d1[:, j] = -r * e1
-    out.d2[:, j] = r * r * e1
-    out.d3[:, j] = -r * r * r * e1
-    out.Fhat[:, j] = -em / r - s
-    out.G[:, j] = s / r + em / (r * r) - 0.5 * s * s
+    _put(out, j, hat=lambda: em, d1=lambda: -r * e1, d2=lambda: r * r * e1,
+         d3=lambda: -r * r * r * e1, Fhat=lambda: -em / r - s,
+         G=lambda: s / r + em / (r * r) - 0.5 * s * s)
     out.f0[:, j] = 1.0
     out.base_row[:, j] = -(rho_other * np.sqrt(rho))
     e2 = np.exp(r * (s - 1.0))
     e20 = np.exp(-r)
     h = e2 - e20
-    out.hat[:, j + 1] = h
-    out.d1[:, j + 1] = r * e2
-    out.d2[:, j + 1] = r * r * e2
-    out.d3[:, j + 1] = r * r * r * e2
-    out.Fhat[:, j + 1] = h / r - s * e20
-    out.G[:, j + 1] = h / (r * r) - s * e20 / r - 0.5 * s * s * e20
+    _put(out, j + 1, hat=lambda: h, d1=lambda: r * e2, d2=lambda: r * r * e2,
+         d3=lambda: r * r * r * e2, Fhat=lambda: h / r - s * e20,
+         G=lambda: h / (r * r) - s * e20 / r - 0.5 * s * s * e20)
     out.f0[:, j + 1] = e20[:, 0]
     out.base_row[:, j + 1] = (rho_other * np.sqrt(rho)) * e20[:, 0]
     out.rho_other[:, j] = out.rho_other[:, j + 1] = rho_other
@@ -210,15 +214,12 @@ def _taylor(mu, q, s, out):
             res = res * s ** shift
         return res
 
-    out.hat[:] = poly(ah, 0)
     d1 = np.zeros_like(a); d1[:, :, :-1] = a[:, :, 1:] * nn[1:]
     d2 = np.zeros_like(a); d2[:, :, :-1] = d1[:, :, 1:] * nn[1:]
     d3 = np.zeros_like(a); d3[:, :, :-1] = d2[:, :, 1:] * nn[1:]
-    out.d1[:] = poly(d1, 0)
-    out.d2[:] = poly(d2, 0)
-    out.d3[:] = poly(d3, 0)
-    out.Fhat[:] = poly(ah / (nn + 1), 1)
-    out.G[:] = poly(ah / ((nn + 1) * (nn + 2)), 2)
+    _put(out, slice(None), hat=lambda: poly(ah, 0), d1=lambda: poly(d1, 0),
+         d2=lambda: poly(d2, 0), d3=lambda: poly(d3, 0), Fhat=lambda: poly(ah / (nn + 1), 1),
+         G=lambda: poly(ah / ((nn + 1) * (nn + 2)), 2))
     out.f0[:] = a[:, :, 0]
     out.base_row[:] = -6.0 * a[:, :, 3] + mu[:, None] * a[:, :, 1]
 
@@ -238,21 +239,24 @@ def _mu_array(mu: ArrayLike) -> np.ndarray:
     return mu.astype(complex if np.iscomplexobj(mu) else float).ravel()
 
 
-def evaluate(mu: ArrayLike, q: ArrayLike, s: ArrayLike, kind: ArrayLike | None = None) -> Basis:
+def evaluate(mu: ArrayLike, q: ArrayLike, s: ArrayLike, kind: ArrayLike | None = None,
+             fields: Sequence[str] | None = None) -> Basis:
     """Evaluate the basis for parameter points ``mu, q`` (1-D) at arclengths ``s`` (1-D).
 
     ``kind`` (array of KIND_*) forces the basis kind; by default it is chosen per point.
     ``mu`` may be complex (the effective stiffness of visco-elastic or active cross-links).
+    ``fields``: the names of :attr:`Basis.fields` to evaluate (None: all).
     """
     mu = _mu_array(mu)
     q = np.asarray(q, complex).ravel()
     if kind is None:
         kind = kinds(mu, q)
     rho_big, rho_small = roots(mu, q)
-    return evaluate_pairs(mu, q, rho_small, rho_big, s, kind)
+    return evaluate_pairs(mu, q, rho_small, rho_big, s, kind, fields)
 
 
-def evaluate_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, s: ArrayLike, kind: ArrayLike) -> Basis:
+def evaluate_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLike, s: ArrayLike, kind: ArrayLike,
+                   fields: Sequence[str] | None = None) -> Basis:
     """The basis with the root ``rho_a`` in slots 0-1 and ``rho_b`` in slots 2-3.
 
     ``rho_a + rho_b = mu`` and ``rho_a rho_b = -q`` (the two roots, in the caller's order);
@@ -269,13 +273,13 @@ def evaluate_pairs(mu: ArrayLike, q: ArrayLike, rho_a: ArrayLike, rho_b: ArrayLi
     kind = np.broadcast_to(np.asarray(kind), (P,))
     present = [k for k in (KIND_TAYLOR, KIND_CS_E, KIND_E_E, KIND_CS_CS) if np.any(kind == k)]
     if len(present) == 1:                       # common case: no gather/scatter copies
-        out = Basis(P, s.size)
+        out = Basis(P, s.size, fields)
         _fill(present[0], mu, q, rho_a, rho_b, s, out)
         return out
-    out = Basis(P, s.size)
+    out = Basis(P, s.size, fields)
     for k in present:
         m = np.flatnonzero(kind == k)           # integer scatter is much faster than a mask
-        part = Basis(m.size, s.size)
+        part = Basis(m.size, s.size, fields)
         _fill(k, mu[m], q[m], rho_a[m], rho_b[m], s, part)
         out.assign(m, part)
     return out
