@@ -97,20 +97,17 @@ def _half(n):
 
 
 @kernel(cache=True)
-def _pairwise(a, lo, n):
-    """numpy's pairwise sum of a[lo:lo + n] (its add.reduce of contiguous float64: blocks
-    of up to 128 values, halves beyond), by an explicit stack (numba's cache does not load
-    recursive kernels reliably)."""
-    if n <= 128:
-        return _pairwise_block(a, lo, n)
+def pairwise_sum(a):
+    """``np.sum(a)`` of a 1-D float64 array in numpy's order: its add.reduce of contiguous
+    float64 (blocks of up to 128 values, halves beyond), from 0; by an explicit stack
+    (numba's cache does not load recursive kernels reliably)."""
     los = np.empty(64, dtype=np.int64)
     ns = np.empty(64, dtype=np.int64)
     left_done = np.zeros(64, dtype=np.bool_)
     acc = np.empty(64)
     top = 0
-    los[0] = lo
-    ns[0] = n
-    left_done[0] = False
+    los[0] = 0
+    ns[0] = a.shape[0]
     while True:
         if ns[top] > 128:                  # descend into the left half
             n2 = _half(ns[top])
@@ -123,7 +120,7 @@ def _pairwise(a, lo, n):
         while True:                        # hand v to the parents
             top -= 1
             if top < 0:
-                return v
+                return 0.0 + v
             if not left_done[top]:         # v is the left half: now the right one
                 acc[top] = v
                 left_done[top] = True
@@ -134,23 +131,6 @@ def _pairwise(a, lo, n):
                 top += 1
                 break
             v = acc[top] + v
-
-
-@kernel(cache=True)
-def pairwise_sum(a):
-    """``np.sum(a)`` of a 1-D float64 array, in numpy's order (its reduction starts from 0)."""
-    return 0.0 + _pairwise(a, 0, a.shape[0])
-
-
-@kernel(cache=True)
-def _angles(states, n):
-    """theta (M, N): the angles of each state, a C-contiguous copy."""
-    m = states.shape[0]
-    out = np.empty((m, n))
-    for k in range(m):
-        for i in range(n):
-            out[k, i] = states[k, i]
-    return out
 
 
 @kernel(cache=True)
@@ -426,7 +406,7 @@ class Rows:
 
     @property
     def theta(self) -> np.ndarray:
-        return self._get("theta", lambda: _angles(self.states, self.model.N))
+        return self._get("theta", lambda: self.states[:, :self.model.N].copy())
 
     @property
     def base(self) -> np.ndarray:

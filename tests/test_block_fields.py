@@ -54,3 +54,11 @@ def test_swimmer_head_fields_and_shift_are_covered():
     for name in ("head_position", "head_orientation", "net_force", "net_torque"):
         assert getattr(res, name) is not None
     assert np.all(np.abs(res.net_force) < 1e-9)      # force-free: round-off only
+
+
+def test_pairwise_sum_is_numpys_sum():
+    from counterbend.nonlinear._observables import pairwise_sum
+    rng = np.random.default_rng(0)
+    for n in (0, 1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 1025, 20001):
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, size=n)
+        assert pairwise_sum(a) == np.sum(a), n
