@@ -43,7 +43,7 @@ from ._layout import P_I_PHI, P_I_R0
 from .terms import ActiveMoment, ActiveSliding, Bending, PointLoad, Sliding, Term
 from .terms.active import active_force
 from .terms.bending import bending_energy
-from .terms.drag import drag_forces
+from .terms.drag import segment_drag
 from .terms.head import head_load
 from .terms.loads import load_point
 from .terms.sliding import sliding_displacement, sliding_energy
@@ -264,8 +264,8 @@ def active_shift_rows(t, h, amplitude, wavenumber, gamma, mu):
 def bundle_load_rows(c, s, rates, u0, r, h, zeta_perp, zeta_par):
     """(force (M, 2), torque (M,)): the fluid's total force on the bundle and its torque
     about the base joint r_0 at each frame (:meth:`Model.fluid_load`: the segments' drag
-    forces F_i and torques T_i about their midpoints, :func:`.terms.drag.drag_forces`
-    written out over the frames' tangents (c, s) and angular rates rates[:, :N], the
+    forces F_i and torques T_i about their midpoints, :func:`.terms.drag.segment_drag`
+    along the chain from the frames' tangents (c, s) and angular rates rates[:, :N], the
     midpoints' arms from r_0)."""
     m, n = c.shape
     force = np.empty((m, 2))
@@ -273,27 +273,15 @@ def bundle_load_rows(c, s, rates, u0, r, h, zeta_perp, zeta_par):
     arm = np.empty(n)
     tq = np.empty(n)
     for k in range(m):
-        ux = u0[k, 0]                  # midpoint_velocities: v_i = u_{i-1} + (h_i/2) w_i n_i
+        ux = u0[k, 0]
         uy = u0[k, 1]
         fx = 0.0
         fy = 0.0
         x0 = r[k, 0, 0]
         y0 = r[k, 0, 1]
         for i in range(n):
-            hi = h[i]
-            ci = c[k, i]
-            si = s[k, i]
-            wi = rates[k, i]
-            nx = -si
-            vx = ux + 0.5 * hi * wi * nx
-            vy = uy + 0.5 * hi * wi * ci
-            ux += hi * wi * nx
-            uy += hi * wi * ci
-            vn = -si * vx + ci * vy
-            vt = ci * vx + si * vy
-            f0 = -hi * (zeta_perp * vn * (-si) + zeta_par * vt * ci)
-            f1 = -hi * (zeta_perp * vn * ci + zeta_par * vt * si)
-            tq[i] = -zeta_perp * hi * hi * hi / 12.0 * wi
+            f0, f1, tq[i], ux, uy = segment_drag(c[k, i], s[k, i], h[i], rates[k, i], ux, uy,
+                                                 zeta_perp, zeta_par)
             fx += f0                   # numpy's f.sum(axis=0): from 0, in order
             fy += f1
             mx = 0.5 * ((r[k, i, 0] - x0) + (r[k, i + 1, 0] - x0))

@@ -36,7 +36,7 @@ __all__ = ["KKT_BAND", "RFTDrag", "base_velocity_loads", "chain_eliminate", "cha
            "chain_newton_factor", "chain_newton_solve", "chain_rate", "chain_solve",
            "chain_sweep", "chain_sweeps", "drag_angle_derivative", "drag_forces",
            "generalised_force", "kkt_band_matrix", "kkt_geometry_columns",
-           "midpoint_velocities", "total_drag_forces"]
+           "midpoint_velocities", "segment_drag", "total_drag_forces"]
 
 #: lower = upper bandwidth of the KKT matrix (unknowns u_i (2), y_i, lambda_i (2) per segment)
 KKT_BAND = 9
@@ -213,24 +213,38 @@ def midpoint_velocities(theta, omega, h, u0):
 
 
 @kernel
+def segment_drag(c, s, hi, wi, ux, uy, zeta_perp, zeta_par):
+    """One segment's drag, (F_x, F_y, T, u'_x, u'_y): the fluid force on segment i of
+    tangent t_i = (c, s), length h_i and angular rate w_i whose first joint moves at
+    u_{i-1} = (ux, uy), F_i = -h_i [zeta_perp (n_i.v_i) n_i + zeta_par (t_i.v_i) t_i] at
+    its midpoint velocity v_i = u_{i-1} + (h_i/2) w_i n_i, the torque about its midpoint
+    T_i = -zeta_perp h_i^3/12 w_i, and the velocity u_i = u_{i-1} + h_i w_i n_i of its
+    second joint (the chain's recursion; the one place of the drag law per segment)."""
+    nx = -s
+    vx = ux + 0.5 * hi * wi * nx
+    vy = uy + 0.5 * hi * wi * c
+    vn = -s * vx + c * vy
+    vt = c * vx + s * vy
+    fx = -hi * (zeta_perp * vn * (-s) + zeta_par * vt * c)
+    fy = -hi * (zeta_perp * vn * c + zeta_par * vt * s)
+    return (fx, fy, -zeta_perp * hi * hi * hi / 12.0 * wi, ux + hi * wi * nx,
+            uy + hi * wi * c)
+
+
+@kernel
 def drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
     """Fluid force on each segment, F_i = -h_i [zeta_perp (n_i.v_i) n_i
     + zeta_par (t_i.v_i) t_i], and torque about its midpoint,
-    T_i = -zeta_perp h_i^3/12 omega_i, the base joint moving at u_0 (2,).
-    Returns (F (N,2), T (N,))."""
+    T_i = -zeta_perp h_i^3/12 omega_i, the base joint moving at u_0 (2,)
+    (:func:`segment_drag` along the chain). Returns (F (N,2), T (N,))."""
     n = theta.shape[0]
-    v = midpoint_velocities(theta, omega, h, u0)
     f = np.empty((n, 2))
     tq = np.empty(n)
+    ux = u0[0]
+    uy = u0[1]
     for i in range(n):
-        hi = h[i]
-        c = np.cos(theta[i])
-        s = np.sin(theta[i])
-        vn = -s * v[i, 0] + c * v[i, 1]
-        vt = c * v[i, 0] + s * v[i, 1]
-        f[i, 0] = -hi * (zeta_perp * vn * (-s) + zeta_par * vt * c)
-        f[i, 1] = -hi * (zeta_perp * vn * c + zeta_par * vt * s)
-        tq[i] = -zeta_perp * hi * hi * hi / 12.0 * omega[i]
+        f[i, 0], f[i, 1], tq[i], ux, uy = segment_drag(
+            np.cos(theta[i]), np.sin(theta[i]), h[i], omega[i], ux, uy, zeta_perp, zeta_par)
     return f, tq
 
 
@@ -240,23 +254,14 @@ def total_drag_forces(theta, omega, h, zeta_perp, zeta_par, u0):
     velocities u0 (M, 2); returns (M, 2) (period averages without a Python loop)."""
     m, n = theta.shape
     out = np.zeros((m, 2))
-    for k in range(m):                 # drag_forces written out: one cos, sin per segment
+    for k in range(m):
         ux = u0[k, 0]
         uy = u0[k, 1]
         for i in range(n):
-            hi = h[i]
-            c = np.cos(theta[k, i])
-            s = np.sin(theta[k, i])
-            wi = omega[k, i]
-            nx = -s
-            vx = ux + 0.5 * hi * wi * nx
-            vy = uy + 0.5 * hi * wi * c
-            ux += hi * wi * nx
-            uy += hi * wi * c
-            vn = -s * vx + c * vy
-            vt = c * vx + s * vy
-            out[k, 0] += -hi * (zeta_perp * vn * (-s) + zeta_par * vt * c)
-            out[k, 1] += -hi * (zeta_perp * vn * c + zeta_par * vt * s)
+            fx, fy, _, ux, uy = segment_drag(np.cos(theta[k, i]), np.sin(theta[k, i]), h[i],
+                                             omega[k, i], ux, uy, zeta_perp, zeta_par)
+            out[k, 0] += fx
+            out[k, 1] += fy
     return out
 
 
