@@ -541,12 +541,17 @@ class _Plan:
         self.i_r0, self.i_phi = int(p[P_I_R0]), int(p[P_I_PHI])
         self.sliding = model.term(Sliding)
         self.mu, self.gamma = model.mu, model.gamma
+        # the block forms of the sliding assume Delta0/a slaved to the angles; a model whose
+        # state carries it (viscoelastic cross-links) is evaluated frame by frame there
+        self.slaved = not getattr(model, "sliding_coordinate", False)
         self.energies = []
         for term in model.terms:
             method = type(term).energies
             if method is not Term.energies:           # the base class: no energy
-                self.energies.append((term, _ENERGY_BLOCKS.get(method,
-                                                               _frame_by_frame_energies)))
+                block = _ENERGY_BLOCKS.get(method, _frame_by_frame_energies)
+                if not self.slaved and isinstance(term, Sliding):
+                    block = _frame_by_frame_energies
+                self.energies.append((term, block))
         self.shifts = []
         if self.mu > 0.0:                             # (no shift at mu = 0: Model.sliding)
             for term in model.terms:
@@ -580,8 +585,17 @@ def _sliding(r):
     term = r.plan.sliding
     if term is None:
         return np.zeros((r.t.size, r.model.N)), np.zeros(r.t.size)
+    if not r.plan.slaved:
+        return r._get("sliding", lambda: _frame_by_frame_sliding(r))
     return r._get("sliding", lambda: _shifted(r, *sliding_rows(r.theta, r.base, term.h,
                                                                 term.gamma)))
+
+
+def _frame_by_frame_sliding(r):
+    """(Delta/a, Delta0/a) by the model's own :meth:`Model.sliding`, frame by frame."""
+    pairs = [r.model.sliding(float(tk), y) for tk, y in zip(r.t, r.states)]
+    return (np.array([p[0] for p in pairs], dtype=float).reshape(r.t.size, r.model.N),
+            np.array([p[1] for p in pairs], dtype=float))
 
 
 def _shifted(r, d, d0):

@@ -33,13 +33,11 @@ def _per_frame(monkeypatch):
                                             for name, g in fields._GROUPS.items()})
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_block_fields_are_the_per_frame_fields(case, monkeypatch):
-    scene, kw = CASES[case]
+def _compare(params, scene, kw, monkeypatch):
     assert all(g.block is not None for g in fields.frame_groups().values())
-    blocks = simulate(P, scene, n_frames=7, observables=EVERY, **kw)
+    blocks = simulate(params, scene, n_frames=7, observables=EVERY, **kw)
     _per_frame(monkeypatch)
-    frames = simulate(P, scene, n_frames=7, observables=EVERY, **kw)
+    frames = simulate(params, scene, n_frames=7, observables=EVERY, **kw)
     recorded = [f.name for f in fields.frame_fields()
                 if getattr(frames, f.name, None) is not None]
     assert {"theta", "positions", "energy_load", "fluid_torque"} <= set(recorded)
@@ -47,6 +45,20 @@ def test_block_fields_are_the_per_frame_fields(case, monkeypatch):
         a, b = getattr(blocks, name), getattr(frames, name)
         assert a.shape == b.shape and a.dtype == b.dtype == np.float64, name
         assert np.array_equal(a, b), (name, float(np.max(np.abs(a - b))))
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_block_fields_are_the_per_frame_fields(case, monkeypatch):
+    scene, kw = CASES[case]
+    _compare(P, scene, kw, monkeypatch)
+
+
+def test_block_fields_of_viscoelastic_cross_links(monkeypatch):
+    """Delta0/a a coordinate of the state: the sliding's block forms step aside."""
+    if "sliding_friction" not in {f.name for f in dataclasses.fields(BundleParameters)}:
+        pytest.skip("this revision has no viscoelastic cross-links")
+    params = dataclasses.replace(P, sliding_friction=0.5)
+    _compare(params, Relaxation(duration=0.02), dict(N=10), monkeypatch)
 
 
 def test_swimmer_head_fields_and_shift_are_covered():
