@@ -23,7 +23,7 @@ A new observable with a compiled block is one declaration, e.g. the motors'::
                 selectable=False, block=motor_block)    # motor_block(model, t, states)
 
 where ``motor_block`` calls a kernel over the (M, n) states (:func:`rows` gives the
-shared base and rates) and returns one (M, ...) array per field.
+block's shared base and rates) and returns one (M, ...) array per field.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ import numpy as np
 
 from . import _ndf
 from ._jit import njit as kernel
-from .fields import ENERGY_PREFIX, frame_groups, set_block
+from .fields import ENERGY_PREFIX, frame_groups, set_block, shared_block_data
 from .model import Model
 from .solvers import compiled_coverage
 from ._layout import P_I_PHI, P_I_R0
@@ -446,17 +446,13 @@ class Rows:
             m.drag.zeta_par))
 
 
-_LAST = threading.local()
-
-
 def rows(model: Model, t: np.ndarray, states: np.ndarray) -> Rows:
-    """The block's :class:`Rows`: one per block (the observables of one record_block call
-    share it; a new block, a new one)."""
-    last = getattr(_LAST, "rows", None)
-    if last is not None and last[0] is model and last[1] is t and last[2] is states:
-        return last[3]
-    r = Rows(model, t, states)
-    _LAST.rows = (model, t, states, r)
+    """The block's :class:`Rows`, made once per block: kept in the dict the groups of one
+    :func:`.fields.record_block` call share (:func:`.fields.shared_block_data`)."""
+    shared = shared_block_data()
+    r = shared.get(Rows)
+    if r is None or r.model is not model or r.t.shape != t.shape:
+        r = shared[Rows] = Rows(model, t, states)
     return r
 
 

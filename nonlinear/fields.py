@@ -39,6 +39,7 @@ the whole block) replaces it when given, and must return the same arrays.
 """
 from __future__ import annotations
 
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable, Iterable, Mapping, Optional, Sequence, Union
 
@@ -52,7 +53,7 @@ if TYPE_CHECKING:                      # the model is a layer above (it may decl
 __all__ = ["ALWAYS", "DIMENSIONS", "OBSERVABLES", "PLOTS", "BlockFunction", "FrameField",
            "FrameFunction", "FrameGroup", "add_frame_field", "frame_field", "frame_fields",
            "frame_group", "frame_groups", "record_block", "recorded_fields",
-           "selectable_observables", "set_block"]
+           "selectable_observables", "set_block", "shared_block_data"]
 
 #: the per-frame dimensions (also the xarray dimension names): their size for N segments
 DIMENSIONS: dict[str, Callable[[int], int]] = {
@@ -264,9 +265,24 @@ def record_block(model: "Model", t: np.ndarray, states: np.ndarray,
     t = np.asarray(t, float)
     states = np.asarray(states, float)
     out: dict[str, np.ndarray] = {}
-    for name in ALWAYS + tuple(o for o in observables if o not in ALWAYS):
-        out.update(_GROUPS[name].compute_block(model, t, states))
+    token = _SHARED.set({})             # one block's, for its groups' block= forms
+    try:
+        for name in ALWAYS + tuple(o for o in observables if o not in ALWAYS):
+            out.update(_GROUPS[name].compute_block(model, t, states))
+    finally:
+        _SHARED.reset(token)
     return out
+
+
+_SHARED: ContextVar[Optional[dict]] = ContextVar("counterbend_block_shared", default=None)
+
+
+def shared_block_data() -> dict:
+    """A dict the groups of the block being computed share (a fresh one per
+    :func:`record_block` call, e.g. what several ``block=`` forms need, computed once);
+    outside a record_block call, a new empty dict each time."""
+    shared = _SHARED.get()
+    return {} if shared is None else shared
 
 
 # ---------------------------------------------------------------------------

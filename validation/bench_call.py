@@ -106,7 +106,7 @@ def call(N, beats, observables=None, **kw):
 # ---------------------------------------------------------------------------
 def part_a(repeats):
     rows = []
-    for N, beats, reps in ((40, 10, repeats), (1000, 2, max(3, repeats // 2))):
+    for N, beats, reps in ((40, 10, repeats), (1000, 2, repeats)):
         t = alternate({"default": call(N, beats), "none": call(N, beats, ())}, reps)
         d, n = med(t["default"]["cpu"]), med(t["none"]["cpu"])
         rows.append(dict(N=N, beats=beats, repeats=reps, default_cpu_s=d, none_cpu_s=n,
