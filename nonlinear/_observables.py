@@ -134,40 +134,68 @@ def pairwise_sum(a):
 
 
 @kernel(cache=True)
-def tangent_rows(theta):
-    """(cos theta, sin theta), each (M, N): the tangents t_i of M frames, computed once for
-    the positions and the fluid's load (the same libm values the per-frame kernels take)."""
-    m, n = theta.shape
-    c = np.empty((m, n))
-    s = np.empty((m, n))
-    for k in range(m):
-        for i in range(n):
-            c[k, i] = np.cos(theta[k, i])
-            s[k, i] = np.sin(theta[k, i])
-    return c, s
+def frame_tangents(theta, k, c, s):
+    """c, s (N,) = cos, sin of the angles theta[k] of frame k (the libm values the
+    per-frame kernels take)."""
+    for i in range(c.shape[0]):
+        c[i] = np.cos(theta[k, i])
+        s[i] = np.sin(theta[k, i])
 
 
 @kernel(cache=True)
-def joint_rows(c, s, h, base, shifted):
-    """Joint positions (M, N + 1, 2) of M frames from their tangents (c, s): r_j = sum_{i<=j}
-    h_i t_i (numpy's cumsum), plus r_0 (base[:, 1:3]) when ``shifted`` (a free or moving
-    base)."""
-    m, n = c.shape
+def frame_joints(c, s, h, base, shifted, r, k):
+    """r[k] (N + 1, 2) = the joint positions of frame k from its tangents (c, s): r_j =
+    sum_{i<=j} h_i t_i (numpy's cumsum), plus r_0 (base[k, 1:3]) when ``shifted`` (a free
+    or moving base)."""
+    n = c.shape[0]
+    x = h[0] * c[0]
+    y = h[0] * s[0]
+    r[k, 1, 0] = x
+    r[k, 1, 1] = y
+    for i in range(1, n):
+        x += h[i] * c[i]
+        y += h[i] * s[i]
+        r[k, i + 1, 0] = x
+        r[k, i + 1, 1] = y
+    if shifted:
+        for j in range(n + 1):
+            r[k, j, 0] += base[k, 1]
+            r[k, j, 1] += base[k, 2]
+
+
+@kernel(cache=True)
+def frame_load(c, s, w, ux, uy, r, k, h, zeta_perp, zeta_par, arm, tq):
+    """(F_x, F_y, T) of frame k: the fluid's total force on the bundle and its torque about
+    the base joint r_0 (:meth:`Model.fluid_load`: :func:`.terms.drag.segment_drag` along
+    the chain from the tangents (c, s), the angular rates w[:N] and the base velocity
+    (ux, uy), the torques about the midpoints and the midpoints' arms from r_0 = r[k, 0];
+    arm, tq: scratch (N,))."""
+    n = c.shape[0]
+    fx = 0.0
+    fy = 0.0
+    x0 = r[k, 0, 0]
+    y0 = r[k, 0, 1]
+    for i in range(n):
+        f0, f1, tq[i], ux, uy = segment_drag(c[i], s[i], h[i], w[i], ux, uy, zeta_perp,
+                                             zeta_par)
+        fx += f0                       # numpy's f.sum(axis=0): from 0, in order
+        fy += f1
+        mx = 0.5 * ((r[k, i, 0] - x0) + (r[k, i + 1, 0] - x0))
+        my = 0.5 * ((r[k, i, 1] - y0) + (r[k, i + 1, 1] - y0))
+        arm[i] = mx * f1 - my * f0
+    return fx, fy, pairwise_sum(arm) + pairwise_sum(tq)
+
+
+@kernel(cache=True)
+def joint_rows(theta, h, base, shifted):
+    """Joint positions (M, N + 1, 2) of M frames (:func:`frame_joints`)."""
+    m, n = theta.shape
     r = np.zeros((m, n + 1, 2))
+    c = np.empty(n)
+    s = np.empty(n)
     for k in range(m):
-        x = h[0] * c[k, 0]
-        y = h[0] * s[k, 0]
-        r[k, 1, 0] = x
-        r[k, 1, 1] = y
-        for i in range(1, n):
-            x += h[i] * c[k, i]
-            y += h[i] * s[k, i]
-            r[k, i + 1, 0] = x
-            r[k, i + 1, 1] = y
-        if shifted:
-            for j in range(n + 1):
-                r[k, j, 0] += base[k, 1]
-                r[k, j, 1] += base[k, 2]
+        frame_tangents(theta, k, c, s)
+        frame_joints(c, s, h, base, shifted, r, k)
     return r
 
 
@@ -261,35 +289,20 @@ def active_shift_rows(t, h, amplitude, wavenumber, gamma, mu):
 
 
 @kernel(cache=True)
-def bundle_load_rows(c, s, rates, u0, r, h, zeta_perp, zeta_par):
-    """(force (M, 2), torque (M,)): the fluid's total force on the bundle and its torque
-    about the base joint r_0 at each frame (:meth:`Model.fluid_load`: the segments' drag
-    forces F_i and torques T_i about their midpoints, :func:`.terms.drag.segment_drag`
-    along the chain from the frames' tangents (c, s) and angular rates rates[:, :N], the
-    midpoints' arms from r_0)."""
-    m, n = c.shape
+def bundle_load_rows(theta, rates, u0, r, h, zeta_perp, zeta_par):
+    """(force (M, 2), torque (M,)): the fluid's load on the bundle at each frame
+    (:func:`frame_load`) from the rates (M, n) and base velocities u0 (M, 2)."""
+    m, n = theta.shape
     force = np.empty((m, 2))
     torque = np.empty(m)
+    c = np.empty(n)
+    s = np.empty(n)
     arm = np.empty(n)
     tq = np.empty(n)
     for k in range(m):
-        ux = u0[k, 0]
-        uy = u0[k, 1]
-        fx = 0.0
-        fy = 0.0
-        x0 = r[k, 0, 0]
-        y0 = r[k, 0, 1]
-        for i in range(n):
-            f0, f1, tq[i], ux, uy = segment_drag(c[k, i], s[k, i], h[i], rates[k, i], ux, uy,
-                                                 zeta_perp, zeta_par)
-            fx += f0                   # numpy's f.sum(axis=0): from 0, in order
-            fy += f1
-            mx = 0.5 * ((r[k, i, 0] - x0) + (r[k, i + 1, 0] - x0))
-            my = 0.5 * ((r[k, i, 1] - y0) + (r[k, i + 1, 1] - y0))
-            arm[i] = mx * f1 - my * f0
-        force[k, 0] = fx
-        force[k, 1] = fy
-        torque[k] = pairwise_sum(arm) + pairwise_sum(tq)
+        frame_tangents(theta, k, c, s)
+        force[k, 0], force[k, 1], torque[k] = frame_load(
+            c, s, rates[k], u0[k, 0], u0[k, 1], r, k, h, zeta_perp, zeta_par, arm, tq)
     return force, torque
 
 
@@ -345,13 +358,36 @@ def _rate_rows(t, states, p):
     return out
 
 
+def _kinematic_rows(t, states, p, base, h, shifted, zeta_perp, zeta_par):
+    """(positions (M, N + 1, 2), force (M, 2), torque (M,)) of M frames of a held base in
+    one pass: per frame the tangents once, the joints, the rates y' by the model's
+    assembly and the fluid's load (:func:`joint_rows` and :func:`bundle_load_rows` without
+    their (M, N) intermediates)."""
+    m = states.shape[0]
+    n = h.shape[0]
+    r = np.zeros((m, n + 1, 2))
+    force = np.empty((m, 2))
+    torque = np.empty(m)
+    c = np.empty(n)
+    s = np.empty(n)
+    arm = np.empty(n)
+    tq = np.empty(n)
+    for k in range(m):
+        frame_tangents(states, k, c, s)
+        frame_joints(c, s, h, base, shifted, r, k)
+        w = RATES(t[k], states[k], p)
+        force[k, 0], force[k, 1], torque[k] = frame_load(
+            c, s, w, base[k, 3], base[k, 4], r, k, h, zeta_perp, zeta_par, arm, tq)
+    return r, force, torque
+
+
 RATES = base_of = None          # bound to a program's compiled glue in each family
 _FAMILIES: dict = {}
 _LOCK = threading.Lock()
 
 
 def _rows_family(model):
-    """(base_rows, rate_rows) compiled for the model's program (its glue as the model's
+    """(base_rows, rate_rows, kinematic_rows) compiled for the model's program (its glue as the model's
     own compiled assembly), None when the compiled assembly does not cover the model."""
     try:
         if compiled_coverage(model) is not None:
@@ -364,10 +400,13 @@ def _rows_family(model):
             glue = model.glue
             # the interpreted glue's scope: the assembly's kernels and the term table, BASE
             # the compiled base state (a covered model declares its base's harmonics)
-            scope = dict(glue["base_of"].__globals__, RATES=prog.compiled()[0])
+            scope = dict(glue["base_of"].__globals__, RATES=prog.compiled()[0],
+                         frame_tangents=frame_tangents, frame_joints=frame_joints,
+                         frame_load=frame_load)
             fam = _ndf.compile_family(f"{prog.name}rows", (glue["base_of"], _base_rows,
-                                                           _rate_rows), scope)
-            _FAMILIES[prog.name] = (fam["_base_rows"], fam["_rate_rows"])
+                                                           _rate_rows, _kinematic_rows), scope)
+            _FAMILIES[prog.name] = (fam["_base_rows"], fam["_rate_rows"],
+                                    fam["_kinematic_rows"])
         return _FAMILIES[prog.name]
 
 
@@ -376,12 +415,13 @@ def _rows_family(model):
 # ---------------------------------------------------------------------------
 class Rows:
     """A block's frames and what its observables share, computed once, when first asked:
-    ``theta`` (M, N), ``tangents`` (cos theta, sin theta), ``base`` (M, 5: theta_b, r_0,
-    u_0), ``rates`` (M, n), ``positions`` (M, N + 1, 2), ``u0`` (M, 2: the base velocity),
-    ``bundle_load`` (force, torque)."""
+    ``theta`` (M, N), ``base`` (M, 5: theta_b, r_0, u_0), ``rates`` (M, n), ``positions``
+    (M, N + 1, 2), ``u0`` (M, 2: the base velocity), ``bundle_load`` (force, torque)."""
 
-    def __init__(self, model: Model, t: np.ndarray, states: np.ndarray):
+    def __init__(self, model: Model, t: np.ndarray, states: np.ndarray,
+                 observables: tuple = ("fluid",)):
         self.model, self.t = model, np.ascontiguousarray(t, dtype=float)
+        self.observables = observables          # what the block records
         self.states = np.ascontiguousarray(states, dtype=float)
         self.plan = _plan(model)
         self._family = self.plan.family
@@ -420,13 +460,27 @@ class Rows:
                         dtype=float).reshape(self.states.shape)
 
     @property
-    def tangents(self):
-        return self._get("tangents", lambda: tangent_rows(self.theta))
+    def positions(self) -> np.ndarray:
+        if self._fused:
+            return self._kinematics[0]
+        return self._get("positions", lambda: joint_rows(self.theta, self.model.h, self.base,
+                                                         self.plan.shifted))
 
     @property
-    def positions(self) -> np.ndarray:
-        return self._get("positions", lambda: joint_rows(*self.tangents, self.model.h,
-                                                         self.base, self.plan.shifted))
+    def _fused(self) -> bool:
+        """Positions and the fluid's load in one pass (:func:`_kinematic_rows`): a held
+        base under the compiled assembly, the fluid's load recorded."""
+        return (self._family is not None and not self.model.free
+                and "fluid" in self.observables)
+
+    @property
+    def _kinematics(self):
+        return self._get("kinematics", self._kinematic)
+
+    def _kinematic(self):
+        m = self.model
+        return self._family[2](self.t, self.states, m.packed(), self.base, m.h,
+                               self.plan.shifted, m.drag.zeta_perp, m.drag.zeta_par)
 
     @property
     def u0(self) -> np.ndarray:
@@ -440,9 +494,11 @@ class Rows:
 
     @property
     def bundle_load(self):
+        if self._fused:
+            return self._kinematics[1:]
         m = self.model
         return self._get("bundle_load", lambda: bundle_load_rows(
-            *self.tangents, self.rates, self.u0, self.positions, m.h, m.drag.zeta_perp,
+            self.theta, self.rates, self.u0, self.positions, m.h, m.drag.zeta_perp,
             m.drag.zeta_par))
 
 
@@ -452,7 +508,7 @@ def rows(model: Model, t: np.ndarray, states: np.ndarray) -> Rows:
     shared = shared_block_data()
     r = shared.get(Rows)
     if r is None or r.model is not model or r.t.shape != t.shape:
-        r = shared[Rows] = Rows(model, t, states)
+        r = shared[Rows] = Rows(model, t, states, shared.get("observables", ("fluid",)))
     return r
 
 

@@ -265,9 +265,10 @@ def record_block(model: "Model", t: np.ndarray, states: np.ndarray,
     t = np.asarray(t, float)
     states = np.asarray(states, float)
     out: dict[str, np.ndarray] = {}
-    token = _SHARED.set({})             # one block's, for its groups' block= forms
+    names = ALWAYS + tuple(o for o in observables if o not in ALWAYS)
+    token = _SHARED.set({"observables": names})     # one block's, for its block= forms
     try:
-        for name in ALWAYS + tuple(o for o in observables if o not in ALWAYS):
+        for name in names:
             out.update(_GROUPS[name].compute_block(model, t, states))
     finally:
         _SHARED.reset(token)
@@ -279,8 +280,9 @@ _SHARED: ContextVar[Optional[dict]] = ContextVar("counterbend_block_shared", def
 
 def shared_block_data() -> dict:
     """A dict the groups of the block being computed share (a fresh one per
-    :func:`record_block` call, e.g. what several ``block=`` forms need, computed once);
-    outside a record_block call, a new empty dict each time."""
+    :func:`record_block` call, e.g. what several ``block=`` forms need, computed once;
+    ``"observables"``: the names of the groups the block records); outside a record_block
+    call, a new empty dict each time."""
     shared = _SHARED.get()
     return {} if shared is None else shared
 

@@ -135,20 +135,50 @@ class Tracker:
 
 
 class FrameRecorder(Tracker):
-    """Keeps every frame in memory; :meth:`arrays` concatenates them."""
+    """Keeps every frame in memory: each block is copied into arrays sized for the run's
+    frame schedule (grown when more come, e.g. a stopped run's last frame), so the blocks'
+    own arrays are freed as they come and nothing is copied again at the end (at large N
+    fresh memory costs its page faults as much as the arithmetic that fills it)."""
 
     def __init__(self) -> None:
-        self.blocks: list[FrameBlock] = []
+        self.count = 0
+        self._capacity = 0
+        self._t = np.empty(0)
+        self._data: dict[str, np.ndarray] = {}
+
+    def start(self, run: RunInfo) -> None:
+        self._capacity = max(1, int(np.size(run.frame_times)))
 
     def frames(self, block: FrameBlock) -> None:
-        self.blocks.append(block)
+        m = block.t.size
+        if not self._data and not self.count:
+            cap = max(self._capacity, m)
+            self._t = np.empty(cap)
+            self._data = {k: np.empty((cap,) + v.shape[1:], dtype=v.dtype)
+                          for k, v in block.data.items()}
+        elif self.count + m > self._t.size:
+            cap = max(2 * self._t.size, self.count + m)
+            self._t = self._grown(self._t, cap)
+            self._data = {k: self._grown(v, cap) for k, v in self._data.items()}
+        a, b = self.count, self.count + m
+        self._t[a:b] = block.t
+        for k, v in block.data.items():
+            self._data[k][a:b] = v
+        self.count = b
+
+    def _grown(self, a: np.ndarray, cap: int) -> np.ndarray:
+        out = np.empty((cap,) + a.shape[1:], dtype=a.dtype)
+        out[:self.count] = a[:self.count]
+        return out
 
     def arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        if not self.blocks:
+        """(t, {field: array}) of every frame so far (views of the recorder's arrays, or
+        copies when the run recorded under half of them)."""
+        n = self.count
+        if n == 0:
             return np.empty(0), {}
-        t = np.concatenate([b.t for b in self.blocks])
-        names = self.blocks[0].data.keys()
-        return t, {k: np.concatenate([b.data[k] for b in self.blocks]) for k in names}
+        keep = (lambda a: a[:n]) if 2 * n >= self._t.size else (lambda a: a[:n].copy())
+        return keep(self._t), {k: keep(v) for k, v in self._data.items()}
 
 
 class ProgressBar(Tracker):

@@ -33,14 +33,14 @@ def _per_frame(monkeypatch):
                                             for name, g in fields._GROUPS.items()})
 
 
-def _compare(params, scene, kw, monkeypatch):
+def _compare(params, scene, kw, monkeypatch, observables=EVERY):
     assert all(g.block is not None for g in fields.frame_groups().values())
-    blocks = simulate(params, scene, n_frames=7, observables=EVERY, **kw)
+    blocks = simulate(params, scene, n_frames=7, observables=observables, **kw)
     _per_frame(monkeypatch)
-    frames = simulate(params, scene, n_frames=7, observables=EVERY, **kw)
+    frames = simulate(params, scene, n_frames=7, observables=observables, **kw)
     recorded = [f.name for f in fields.frame_fields()
                 if getattr(frames, f.name, None) is not None]
-    assert {"theta", "positions", "energy_load", "fluid_torque"} <= set(recorded)
+    assert {"theta", *(f.name for f in fields.frame_fields(observables))} <= set(recorded)
     for name in recorded:
         a, b = getattr(blocks, name), getattr(frames, name)
         assert a.shape == b.shape and a.dtype == b.dtype == np.float64, name
@@ -51,6 +51,13 @@ def _compare(params, scene, kw, monkeypatch):
 def test_block_fields_are_the_per_frame_fields(case, monkeypatch):
     scene, kw = CASES[case]
     _compare(P, scene, kw, monkeypatch)
+
+
+@pytest.mark.parametrize("observables", [("positions", "sliding"), ("fluid",)])
+def test_block_fields_of_a_subset(observables, monkeypatch):
+    """Positions without the fluid's load, and the load alone (its one-pass kernel)."""
+    _compare(P, TransverseDrive(base="hinged", periods=0.5), dict(N=12), monkeypatch,
+             observables)
 
 
 def test_block_fields_of_viscoelastic_cross_links(monkeypatch):
