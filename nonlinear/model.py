@@ -317,7 +317,8 @@ class Model:
         if self._basal_shift(t) != 0.0:
             mu, gamma = self.mu, self.gamma
             d, d0 = self.sliding(t, y)
-            out["sliding"] = 0.5 * mu * float((self.h * d) @ d)
+            # a pairwise sum, not BLAS: the same bits on every CPU (and in _observables)
+            out["sliding"] = 0.5 * mu * float(np.sum((self.h * d) * d))
             out["basal"] = (0.5 * mu * (1 - gamma) / gamma * d0 * d0
                             if gamma > 0 and mu > 0 else 0.0)
         return out
@@ -346,8 +347,14 @@ class Model:
         if not (len(t) == y.shape[0] == rates.shape[0]):
             raise ValueError(f"total_drag_forces needs as many times, states and rates, got "
                              f"{len(t)}, {y.shape[0]}, {rates.shape[0]}")
-        u0 = np.array([self._rates_u0(ti, r) for ti, r in zip(t, rates)],
-                      dtype=float).reshape(-1, 2)
+        if self.free:                     # u_0 is the base's own rate
+            i = int(self._p[P_I_R0])
+            u0 = np.ascontiguousarray(rates[:, i:i + 2])
+        elif not self.translation.moving:
+            u0 = np.zeros((len(t), 2))
+        else:
+            u0 = np.array([self.translation.velocity(ti) for ti in t],
+                          dtype=float).reshape(-1, 2)
         return self.drag.total_forces(y, np.ascontiguousarray(rates[:, :self.N]), u0)
 
     def _bundle_load(self, t, y, rates):

@@ -106,7 +106,7 @@ def call(N, beats, observables=None, **kw):
 # ---------------------------------------------------------------------------
 def part_a(repeats):
     rows = []
-    for N, beats, reps in ((40, 10, repeats), (1000, 2, max(3, repeats // 2))):
+    for N, beats, reps in ((40, 10, repeats), (1000, 2, repeats)):
         t = alternate({"default": call(N, beats), "none": call(N, beats, ())}, reps)
         d, n = med(t["default"]["cpu"]), med(t["none"]["cpu"])
         rows.append(dict(N=N, beats=beats, repeats=reps, default_cpu_s=d, none_cpu_s=n,
@@ -164,13 +164,17 @@ PHASES = [
     ("result: analysis samples (DenseSample rest)", "counterbend.nonlinear.simulation",
      "DenseSample.__call__"),
     ("recording: _Frames.add rest", "counterbend.nonlinear.simulation", "_Frames.add"),
-    ("recording: observe rest (dicts, copies)", "counterbend.nonlinear.simulation", "observe"),
-    ("recording: model.angles", "counterbend.nonlinear.model", "Model.angles"),
-    ("recording: model.joint_positions", "counterbend.nonlinear.model", "Model.joint_positions"),
-    ("recording: model.sliding", "counterbend.nonlinear.model", "Model.sliding"),
-    ("recording: model.energies", "counterbend.nonlinear.model", "Model.energies"),
-    ("recording: model.load_potential", "counterbend.nonlinear.model", "Model.load_potential"),
-    ("recording: model.fluid_load", "counterbend.nonlinear.model", "Model.fluid_load"),
+    ("recording: record_block rest (groups, dicts, sliding, energies)",
+     "counterbend.nonlinear.simulation", "record_block"),
+    ("recording: block plan (once per model)", "counterbend.nonlinear._observables", "_Plan.__init__"),
+    ("recording: rates y' of the frames (compiled rhs)", "counterbend.nonlinear._observables",
+     "Rows._rates"),
+    ("recording: base of the frames (compiled)", "counterbend.nonlinear._observables", "Rows._base"),
+    ("recording: positions, rates and fluid load in one pass (compiled)",
+     "counterbend.nonlinear._observables", "Rows._kinematic"),
+    ("recording: positions (compiled)", "counterbend.nonlinear._observables", "joint_rows"),
+    ("recording: fluid force and torque (compiled)", "counterbend.nonlinear._observables",
+     "bundle_load_rows"),
     ("recording: blocks to trackers (flush)", "counterbend.nonlinear.simulation", "_Frames.flush"),
     ("result: _Run.finish rest (stats, trackers' finish)", "counterbend.nonlinear.simulation",
      "_Run.finish"),
