@@ -588,7 +588,8 @@ class _Plan:
 
     def __init__(self, model: Model):
         self.family = _rows_family(model)
-        self.shifted = bool(model.free or model.translation.moving)
+        held = model.translation                      # None for a free base
+        self.shifted = bool(model.free or (held is not None and held.moving))
         p = model.packed()
         self.i_r0, self.i_phi = int(p[P_I_R0]), int(p[P_I_PHI])
         self.sliding = model.term(Sliding)
@@ -607,9 +608,9 @@ class _Plan:
         self.shifts = []
         if self.mu > 0.0:                             # (no shift at mu = 0: Model.sliding)
             for term in model.terms:
-                method = type(term).basal_shift
-                if not term.is_zero and method is not Term.basal_shift:
-                    self.shifts.append((term, _SHIFT_BLOCKS.get(method,
+                shift = type(term).basal_shift
+                if not term.is_zero and shift is not Term.basal_shift:
+                    self.shifts.append((term, _SHIFT_BLOCKS.get(shift,
                                                                 _frame_by_frame_shift)))
 
 
