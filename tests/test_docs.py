@@ -546,7 +546,8 @@ RESULTS = os.path.join(ROOT, "validation", "results")
 
 def _results(name):
     with open(os.path.join(RESULTS, f"{name}.json"), encoding="utf-8") as fh:
-        return json.load(fh)["data"]
+        twin = json.load(fh)
+    return twin["data"] if "data" in twin else twin      # bench_call.json keeps its parts at the top
 
 
 def _bench_ms(d, N):
@@ -568,6 +569,7 @@ HEADLINES = {
     "bench_nonlinear": (lambda d: [_bench_ms(d, 40), _bench_ms(d, 1000)], 2.0),
     "bench_compiled": (lambda d: [d["cold_start"]["CompiledBDF"][0]], 2.0),
     "bench_linear": (lambda d: [d["grid"]["median_s"]], 2.0),
+    "bench_call": (lambda d: [1e3 * d["a"][0]["default_cpu_s"], d["a"][0]["ratio"]], 2.0),
 }
 
 
