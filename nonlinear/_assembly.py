@@ -13,15 +13,19 @@ This module states it once, as plain functions over the packed model ``p``
 * **kernels** (``cache=True`` numba, arrays in, arrays out): every O(N) loop --
   the base state, the rates (the drag's chain elimination with the base's 0, 2 or 3
   bordered unknowns), the Newton factorisation and solve, the dense Jacobian's columns;
-* **term-table kernels** (:data:`TERM_TABLE`): the sums over the model's terms
-  (gradient, state-dependent diagonal and low-rank Hessian, the base force), through a
-  chain of small dispatch functions, one per registered term class, built from the
-  term classes' declarations (:func:`program`);
-* **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, calls of the above.
+* **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_factor`,
+  :func:`model_base`), compiled per program: the sums over the model's terms
+  (:data:`TERM_TABLE`: gradient, state-dependent diagonal and low-rank Hessian, base
+  force) through a chain of small dispatch functions, one per registered term class,
+  built from the term classes' declarations (:func:`program`), and the kernels above;
+* **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, a call each.
 
 CompiledBDF compiles the glue and the BDF loop for it (:func:`._ndf.specialise_kernels`);
 ChainBDF runs the very same glue functions, uncompiled, through the interpreted loop
 (:func:`._ndf.interpreted`), calling the same compiled kernels: both take the same steps.
+(The granularity is measured: a call passing arrays costs a reference count per array,
+and numba compiles each callee again into every caller, so small helpers are inlined and
+the few functions Python calls are kernels of their own.)
 
 **The Newton operator.** With J ~ -R^{-1} H (modified Newton; H the Hessian the terms
 declare), x = (I - c J)^{-1} b = b + c z, (R + c H) z = -H b:
@@ -62,8 +66,9 @@ from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
                          chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
 from .terms.head import free_base_rate, head_block, head_geometry
 
-__all__ = ["KERNELS", "Program", "TERM_TABLE", "dense_jacobian", "factor", "jacobian",
-           "program", "rhs", "solve"]
+__all__ = ["KERNELS", "MODEL", "Program", "TERM_TABLE", "base_of", "dense_jacobian", "factor",
+           "jacobian", "model_base", "model_factor", "model_rhs", "newton_factor",
+           "newton_response", "newton_solve", "program", "rates", "rhs", "solve"]
 
 KL = KKT_BAND
 
@@ -233,45 +238,54 @@ def _theta_index(band, i):
     return 5 * i + 2 if band else i
 
 
-def _woodbury_factors(ric, ab, piv, c, ulow, slow, p, info):
-    """W = A^{-1} U (rows, in A's space) and the capacitance inverse
-    (1/(c sigma) + U^T W)^{-1} of the whole low-rank part (none at c = 0: H is then on
-    the right-hand side only)."""
+# the factors are (work, ric, ab, piv): ric the chain elimination's, ab and piv the band
+# LU's, and one float array ``work`` for the rest, laid out by this header (a tuple of
+# a dozen arrays costs a reference count per array at every call that passes it on)
+W_C, W_M, W_R, W_K, W_RDYN, W_HGEOM = 0, 1, 2, 3, 4, 5          # W_HGEOM: 3 entries
+W_OFF_GEOM, W_OFF_W, W_OFF_CAP, W_OFF_HD, W_OFF_ULOW, W_OFF_SLOW, W_OFF_E, W_OFF_Z, \
+    W_OFF_SINV = range(8, 17)
+W_HEADER = 17
+
+
+def _view(work, slot, rows, cols):
+    """The (rows, cols) block of ``work`` whose offset is work[slot]."""
+    o = int(work[slot])
+    return work[o:o + rows * cols].reshape((rows, cols))
+
+
+def _woodbury_factors(ric, ab, piv, c, ulow, slow, p, w, cap):
+    """W = A^{-1} U (rows, in A's space, into ``w``) and the capacitance inverse
+    (1/(c sigma) + U^T W)^{-1} (into ``cap``) of the whole low-rank part."""
     n = int(p[P_N])
     band = ab.shape[0] != 0
-    m = 5 * n if band else n
-    r = int(p[P_NLOW]) + ulow.shape[0]
-    if c == 0.0 or info != 0:
-        r = 0
-    w = np.zeros((r, m))
-    cap = np.zeros((r, r))
-    if r > 0:
-        for k in range(r):
-            uk = _low_vector(p, ulow, k)
-            v = np.zeros(m)
+    r, m = w.shape[0], w.shape[1]
+    for k in range(r):
+        uk = _low_vector(p, ulow, k)
+        v = np.zeros(m)
+        for i in range(n):
+            v[_theta_index(band, i)] = uk[i]
+        w[k] = _inner_solve(ric, ab, piv, v)
+    mat = np.zeros((r, r))
+    for k in range(r):
+        mat[k, k] = 1.0 / (c * _low_sigma(p, slow, k))
+        uk = _low_vector(p, ulow, k)
+        for j in range(r):
+            s = 0.0
             for i in range(n):
-                v[_theta_index(band, i)] = uk[i]
-            w[k] = _inner_solve(ric, ab, piv, v)
-        mat = np.zeros((r, r))
-        for k in range(r):
-            mat[k, k] = 1.0 / (c * _low_sigma(p, slow, k))
-            uk = _low_vector(p, ulow, k)
-            for j in range(r):
-                s = 0.0
-                for i in range(n):
-                    s += uk[i] * w[j, _theta_index(band, i)]
-                mat[k, j] += s
-        cap = _inverse(mat)
-    return w, cap
+                s += uk[i] * w[j, _theta_index(band, i)]
+            mat[k, j] += s
+    cap[:, :] = _inverse(mat)
 
 
-def _wood_solve(ric, ab, piv, w, cap, ulow, p, v):
+def _wood_solve(ric, ab, piv, work, ulow, p, v):
     """(A + c U Sigma U^T)^{-1} v (v in A's space, overwritten)."""
     z = _inner_solve(ric, ab, piv, v)
-    r = w.shape[0]
+    r = int(work[W_R])
     if r > 0:
         n = int(p[P_N])
         band = ab.shape[0] != 0
+        w = _view(work, W_OFF_W, r, int(work[W_M]))
+        cap = _view(work, W_OFF_CAP, r, r)
         uz = np.empty(r)
         for k in range(r):
             uk = _low_vector(p, ulow, k)
@@ -344,11 +358,12 @@ def newton_factor(t, y, c, b, hd, ulow, slow, ydot, p):
     info = 1
     if not exact:
         info = chain_newton_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, ric)
-    geom = np.zeros((n, 5))
     hgeom = np.zeros(3)
     ab = np.empty((0, 3 * KL + 1))
     piv = np.empty(0, dtype=np.int64)
+    geom = np.zeros((0, 5))
     if info != 0:
+        geom = np.zeros((n, 5))
         if exact:
             if p[P_I_R0] >= 0.0:
                 i = int(p[P_I_R0])
@@ -362,39 +377,56 @@ def newton_factor(t, y, c, b, hd, ulow, slow, ydot, p):
         ab, piv, info = _band_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, geom)
     band = ab.shape[0] != 0
     m = 5 * n if band else n
-    w, cap = _woodbury_factors(ric, ab, piv, c, ulow, slow, p, info)
+    r = int(p[P_NLOW]) + ulow.shape[0]
+    if c == 0.0 or info != 0:       # c = 0: H enters the right-hand side only
+        r = 0
     k = _border_size(p)
-    e = np.zeros((k, m))
-    z = np.zeros((k, m))
-    s_inv = np.zeros((k, k))
+    rdyn = ulow.shape[0]
+    sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k)
+    work = np.zeros(W_HEADER + sum(sizes))
+    work[W_C], work[W_M], work[W_R], work[W_K], work[W_RDYN] = c, m, r, k, rdyn
+    work[W_HGEOM:W_HGEOM + 3] = hgeom
+    pos = W_HEADER
+    for slot in range(9):
+        work[W_OFF_GEOM + slot] = pos
+        pos += sizes[slot]
+    _view(work, W_OFF_GEOM, geom.shape[0], 5)[:, :] = geom
+    work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n] = hd
+    _view(work, W_OFF_ULOW, rdyn, n)[:, :] = ulow
+    work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn] = slow
+    if r > 0:
+        _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
+                          _view(work, W_OFF_CAP, r, r))
     if k > 0 and info == 0:
+        e = _view(work, W_OFF_E, k, m)
+        z = _view(work, W_OFF_Z, k, m)
         mb = _border(theta, c, b, hgeom, band, e, p)
         for j in range(k):
-            z[j] = _wood_solve(ric, ab, piv, w, cap, ulow, p, e[j].copy())
+            z[j] = _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy())
         s = np.empty((k, k))
         for i in range(k):
             for j in range(k):
                 s[i, j] = mb[i, j] - _dot(e[i], z[j])
-        s_inv = _inverse(s)
-    return (ric, ab, piv, geom, w, cap, hd, ulow, slow, e, z, s_inv, hgeom,
-            np.array([c])), info
+        _view(work, W_OFF_SINV, k, k)[:, :] = _inverse(s)
+    return (work, ric, ab, piv), info
 
 
-def _minus_hessian(bt, hd, ulow, slow, p):
-    """-H b (theta block): the tridiagonal part (diagonal ``hd``) and the low-rank part."""
-    n = bt.shape[0]
+def _minus_hessian(bv, hd, ulow, slow, p):
+    """-H b (theta block; b's first N entries): the tridiagonal part (diagonal ``hd``) and
+    the low-rank part."""
+    n = hd.shape[0]
     hoff = _hoff(p)
     r = np.empty(n)
     for i in range(n):
-        r[i] = -hd[i] * bt[i]
+        r[i] = -hd[i] * bv[i]
     for i in range(n - 1):
-        r[i] -= hoff[i] * bt[i + 1]
-        r[i + 1] -= hoff[i] * bt[i]
+        r[i] -= hoff[i] * bv[i + 1]
+        r[i + 1] -= hoff[i] * bv[i]
     for k in range(int(p[P_NLOW]) + ulow.shape[0]):
         uk = _low_vector(p, ulow, k)
         s = 0.0
         for i in range(n):
-            s += uk[i] * bt[i]
+            s += uk[i] * bv[i]
         s *= _low_sigma(p, slow, k)
         for i in range(n):
             r[i] -= s * uk[i]
@@ -404,12 +436,15 @@ def _minus_hessian(bt, hd, ulow, slow, p):
 def newton_response(fac, bv, p):
     """(z in A's space, d (k,)) of (R + c H) (z, d) = -H b (+ the geometry part of the
     exact operator): z's theta components and d the bordered unknowns' (u_0, phidot)."""
-    ric, ab, piv, geom, w, cap, hd, ulow, slow, e, zb, s_inv, hgeom, sc = fac
+    work, ric, ab, piv = fac
     n = int(p[P_N])
     band = ab.shape[0] != 0
-    k = s_inv.shape[0]
-    bt = bv[:n]
-    r = _minus_hessian(bt, hd, ulow, slow, p)
+    k = int(work[W_K])
+    rdyn = int(work[W_RDYN])
+    o = int(work[W_OFF_HD])
+    ulow = _view(work, W_OFF_ULOW, rdyn, n)
+    o2 = int(work[W_OFF_SLOW])
+    r = _minus_hessian(bv, work[o:o + n], ulow, work[o2:o2 + rdyn], p)
     bphi = 0.0
     if k == 3:
         cpl = _coupling(p)
@@ -417,21 +452,27 @@ def newton_response(fac, bv, p):
         for i in range(n):
             r[i] -= cpl[i] * bphi
     if band:
+        geom = _view(work, W_OFF_GEOM, n, 5)
         rc = np.empty(5 * n)
         for i in range(n):
             for q in range(5):
-                rc[5 * i + q] = -geom[i, q] * bt[i]
+                rc[5 * i + q] = -geom[i, q] * bv[i]
             rc[5 * i + 2] += r[i]
     else:
         rc = r
-    z = _wood_solve(ric, ab, piv, w, cap, ulow, p, rc)
-    d = np.zeros(k)
+    z = _wood_solve(ric, ab, piv, work, ulow, p, rc)
+    d = z[:0]                          # no bordered unknowns: no allocation
     if k > 0:
+        m = int(work[W_M])
+        e = _view(work, W_OFF_E, k, m)
+        zb = _view(work, W_OFF_Z, k, m)
+        s_inv = _view(work, W_OFF_SINV, k, k)
+        d = np.zeros(k)
         rb = np.zeros(k)
         if k == 3:
             for i in range(3):
-                rb[i] = -hgeom[i] * bphi
-            rb[2] -= _dot(_coupling(p), bt) + p[P_HBB] * bphi
+                rb[i] = -work[W_HGEOM + i] * bphi
+            rb[2] -= _dot(_coupling(p), bv[:n]) + p[P_HBB] * bphi
         for j in range(k):
             rb[j] -= _dot(e[j], z)
         for i in range(k):
@@ -448,12 +489,15 @@ def newton_response(fac, bv, p):
 def newton_solve(fac, bv, p):
     """x = (I - c J)^{-1} b = b + c (z_theta, [dphidot], du_0) (r_0' = u_0)."""
     z, d = newton_response(fac, bv, p)
-    c = fac[13][0]
+    c = fac[0][W_C]
     n = int(p[P_N])
-    band = fac[1].shape[0] != 0
     x = bv.copy()
-    for i in range(n):
-        x[i] += c * z[_theta_index(band, i)]
+    if fac[2].shape[0] != 0:
+        for i in range(n):
+            x[i] += c * z[5 * i + 2]
+    else:
+        for i in range(n):
+            x[i] += c * z[i]
     if d.shape[0] > 0:
         if d.shape[0] == 3:
             x[int(p[P_I_PHI])] += c * d[2]
@@ -468,7 +512,7 @@ def dense_jacobian(fac, p):
     the unit perturbation e_j, O(N) each (r_0 enters no equation: its columns are 0)."""
     ns = int(p[P_NSTATE])
     n = int(p[P_N])
-    band = fac[1].shape[0] != 0
+    band = fac[2].shape[0] != 0
     jac = np.zeros((ns, ns))
     e = np.zeros(ns)
     for j in range(ns):
@@ -487,13 +531,13 @@ def dense_jacobian(fac, p):
 
 
 #: the kernels, compiled on their own
-_KERNEL_FUNCTIONS = (base_state, rates, newton_factor, newton_solve, dense_jacobian,
-                     _inverse, _band_factor, _inner_solve, _woodbury_factors, _wood_solve,
-                     _border, _minus_hessian, newton_response)
+_KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _band_factor,
+                     _woodbury_factors, _border)
 #: the small helpers: inlined into the kernels (numba links every callee into each caller
 #: and compiles it again there: a deep tree of small functions compiles slowly)
 _HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _low_vector, _low_sigma, _dot,
-            _theta_index, _border_size)
+            _theta_index, _border_size, _inner_solve, _wood_solve, _minus_hessian,
+            newton_response, _view, base_state, rates)
 
 
 @functools.cache
@@ -626,10 +670,38 @@ def terms_base_force(t, p):
     return fb
 
 
-#: the term-table functions (compiled per program)
+#: the term-table functions (compiled per program, inlined into the model kernels below)
 TERM_TABLE = ("terms_gradient", "terms_stiffness", "terms_low_rank", "terms_base_force")
 CODE = NEXT = KERNEL = None          # template globals of the links
 GRADIENT_CHAIN = STIFFNESS_CHAIN = LOW_RANK_CHAIN = BASE_FORCE_CHAIN = None
+
+
+def model_rhs(t, y, p):
+    """y' at (t, y): the base, the terms' gradient, the rates."""
+    b = BASE(t, y, terms_base_force(t, p), p)
+    return rates(t, y, b, terms_gradient(t, y, b, p), p)
+
+
+def model_factor(t, y, c, p):
+    """(factors of I - c J at (t, y), info): the Hessian the terms declare at (t, y), the
+    rates for the exact Jacobian's geometry, :func:`newton_factor`."""
+    b = BASE(t, y, terms_base_force(t, p), p)
+    hd = terms_stiffness(t, y, b, p)
+    u, s = terms_low_rank(t, y, b, p)
+    if p[P_EXACT] != 0.0:
+        ydot = model_rhs(t, y, p)
+    else:
+        ydot = y[:0]
+    return newton_factor(t, y, c, b, hd, u, s, ydot, p)
+
+
+def model_base(t, y, p):
+    """The base state b (theta_b, x_0, y_0, u_0) at (t, y) (diagnostics)."""
+    return BASE(t, y, terms_base_force(t, p), p)
+
+
+#: the model kernels (compiled per program: one call each from the glue)
+MODEL = ("model_rhs", "model_factor", "model_base")
 
 
 # =========================================================================================
@@ -637,20 +709,12 @@ GRADIENT_CHAIN = STIFFNESS_CHAIN = LOW_RANK_CHAIN = BASE_FORCE_CHAIN = None
 # =========================================================================================
 def rhs(t, y, p):
     """y' at (t, y)."""
-    b = BASE(t, y, terms_base_force(t, p), p)
-    return rates(t, y, b, terms_gradient(t, y, b, p), p)
+    return model_rhs(t, y, p)
 
 
 def factor(t, y, c, p):
     """(factors of I - c J at (t, y), info)."""
-    b = BASE(t, y, terms_base_force(t, p), p)
-    hd = terms_stiffness(t, y, b, p)
-    u, s = terms_low_rank(t, y, b, p)
-    if p[P_EXACT] != 0.0:
-        ydot = rates(t, y, b, terms_gradient(t, y, b, p), p)
-    else:
-        ydot = y[:0]
-    return newton_factor(t, y, c, b, hd, u, s, ydot, p)
+    return model_factor(t, y, c, p)
 
 
 def solve(fac, b, p):
@@ -660,7 +724,7 @@ def solve(fac, b, p):
 
 def base_of(t, y, p):
     """The base state b (theta_b, x_0, y_0, u_0) at (t, y) (diagnostics)."""
-    return BASE(t, y, terms_base_force(t, p), p)
+    return model_base(t, y, p)
 
 
 def jacobian(t, y, p):
@@ -672,7 +736,6 @@ def jacobian(t, y, p):
 
 
 BASE = None      # base_state, or a Python function for a base Python must evaluate
-_GLUE = (rhs, factor, solve)
 
 
 # =========================================================================================
@@ -741,28 +804,34 @@ class Program:
                                           dict(scope, CODE=code, NEXT=nxt, KERNEL=kernel),
                                           compiled, inline=True)[link.__name__]
             chains[chain] = nxt
-        fam = _ndf.compile_family(self.name, tuple(globals()[f] for f in TERM_TABLE),
-                                  dict(scope, **chains), compiled)
+        # the sums inlined into the model kernels (a call per sum costs at small N)
+        fam = _ndf.compile_family(f"{self.name}terms", tuple(globals()[f] for f in TERM_TABLE),
+                                  dict(scope, **chains), compiled, inline=True)
+        scope.update(fam)
+        scope["BASE"] = scope["base_state"]
+        fam.update(_ndf.compile_family(self.name, tuple(globals()[f] for f in MODEL), scope,
+                                       compiled))
         if compiled:
             self._table = fam
         return fam
 
     def interpreted(self, angle_fn=None, motion=None):
-        """{rhs, factor, solve, base_of, jacobian, start, advance}: the glue run by Python
-        (term tables compiled when the kernels allow), for a base whose angle/motion Python
-        evaluates (``angle_fn``, ``motion``) or not."""
+        """{rhs, factor, solve, base_of, jacobian, start, advance, terms_*}: the glue run by
+        Python (the model kernels compiled when the term kernels allow), for a base whose
+        angle/motion Python evaluates (``angle_fn``, ``motion``) or not."""
         key = (id(angle_fn), id(motion))
         if key not in self._interp:
             scope = self._scope()
-            scope.update(self.table(self.not_compiled is None))
+            table = self.table(self.not_compiled is None)
+            scope.update(table)
             if angle_fn is not None or motion is not None:
+                # the model kernels as Python, their base Python's (the sums compiled)
                 scope["BASE"] = _python_base(angle_fn, motion)
-            else:
-                scope["BASE"] = scope["base_state"]
+                scope.update({f: _ndf.copy_function(globals()[f], scope) for f in MODEL})
             glue = {f.__name__: _ndf.copy_function(f, scope)
                     for f in (rhs, factor, solve, base_of, jacobian)}
             scope.update(glue)
-            glue.update({name: scope[name] for name in TERM_TABLE})
+            glue.update({name: table[name] for name in TERM_TABLE})
             glue["start"], glue["advance"] = _ndf.interpreted(glue["rhs"], glue["factor"],
                                                               glue["solve"])
             glue["_keep"] = (angle_fn, motion)
@@ -777,7 +846,6 @@ class Program:
         if self._compiled is None:
             scope = self._scope()
             scope.update(self.table(True))
-            scope["BASE"] = scope["base_state"]
             self._compiled = _ndf.specialise_kernels(self.name, rhs, factor, solve, scope)
         return self._compiled
 

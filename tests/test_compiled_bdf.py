@@ -306,7 +306,7 @@ def test_compressed_probe_falls_back_to_the_band_lu():
     pp = m.packed()
     theta = np.full(10, 0.01)
     fac, info = factor(0.0, theta, 0.5, pp)
-    assert info == 0 and fac[1].shape[0] == 50          # the band factors are in use
+    assert info == 0 and fac[2].shape[0] == 50          # the band factors are in use
     b = np.arange(10.0)
     np.testing.assert_allclose(solve(fac, b, pp), banded_newton(m, 0.0, theta, 0.5).solve(b),
                                rtol=1e-9)

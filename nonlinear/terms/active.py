@@ -75,13 +75,13 @@ def active_gradient(t, h, amplitude, wavenumber, gamma):
     return f
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def active_term_gradient(t, y, b, h, q, out):
     """The term kernel, q = (A, k, gamma): out += -(F_i - gamma h_i J)."""
     out[:h.shape[0]] += active_gradient(t, h, q[0], q[1], q[2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def active_base_force(t, h, q):
     """dU/dtheta_b = (1 - gamma) J: the motors' moment on the base (module docstring)."""
     return (1.0 - q[2]) * np.sum(active_force(t, h, q[0], q[1]))

@@ -65,7 +65,7 @@ def bending_gradient(theta, theta_b, h):
     return g
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def bending_term_gradient(t, y, b, h, q, out):
     """The term kernel (:class:`~._core.TermKernels`): out += dU_b/dtheta."""
     out[:h.shape[0]] += bending_gradient(y[:h.shape[0]], b[0], h)

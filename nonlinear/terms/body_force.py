@@ -57,13 +57,13 @@ def body_force_stiffness(theta, h, f):
     return d
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def body_force_term_gradient(t, y, b, h, q, out):
     """The term kernel, q = (fx, fy): out += dV/dtheta."""
     out[:h.shape[0]] += body_force_gradient(y[:h.shape[0]], h, q[:2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def body_force_term_stiffness(t, y, b, h, q, out):
     """The term's diagonal stiffness kernel: out += c_i f . t_i."""
     out += body_force_stiffness(y[:h.shape[0]], h, q[:2])

@@ -75,13 +75,13 @@ def point_load_stiffness(theta, h, s_p, force):
     return d
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def point_load_term_gradient(t, y, b, h, q, out):
     """The term kernel, q = (Fx, Fy, s_p): out -= Q."""
     out[:h.shape[0]] -= point_load(y[:h.shape[0]], h, q[2], q[:2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def point_load_term_stiffness(t, y, b, h, q, out):
     """The term's diagonal stiffness kernel: out += c_i F . t_i."""
     out += point_load_stiffness(y[:h.shape[0]], h, q[2], q[:2])

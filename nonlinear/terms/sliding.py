@@ -77,7 +77,7 @@ def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
         out[i] += mu * h[i] * d[i]
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def sliding_term_gradient(t, y, b, h, q, out):
     """The term kernel (:class:`~._core.TermKernels`), q = (mu, gamma): out += mu h_i
     Delta_i/a."""
