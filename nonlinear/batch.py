@@ -6,15 +6,13 @@ of scenes (either may be a single one, used for every problem) and return one
 (Upsilon_x, the first harmonic, the periodicity...) as :func:`.simulation.simulate` and
 :func:`.simulation.find_periodic` give one at a time.
 
-How: the compiled BDF (:mod:`._ndf`) takes a problem's parameters as an array p
-(:meth:`.model.Model.packed`), so problems of the same *structure* (the same
-compiled program and state and parameter sizes; every scene shares one) are stacked and
-integrated by one compiled loop over the stack (:func:`_group_run`, specialised to the
-adapter's start/advance kernels and cached like them): Python runs once per group, not
-once per step, frame or problem.  :func:`find_periodic_batch` runs the shooting of every
-problem (scipy's Anderson or Newton-Krylov, exactly as find_periodic) in lock step: each
-round, the one-beat maps every problem asks for are integrated in one compiled call
-(:class:`_Lockstep`).  The integrator takes the same steps as the one-at-a-time run, so
+How: problems of the same *structure* (the same compiled program and state and parameter
+sizes; every scene built from the package's terms, the free swimmer included, shares the
+program) are integrated by one compiled loop over the stack (:mod:`._grouploop`): Python
+runs once per group, not once per step, frame or problem.  :func:`find_periodic_batch`
+runs the shooting of every problem (scipy's Anderson or Newton-Krylov, exactly as
+find_periodic) in lock step: each round, the one-beat maps every problem asks for are
+integrated in one compiled call (:mod:`._lockstep`).  The integrator takes the same steps as the one-at-a-time run, so
 the results agree to round-off (tests/test_batch.py: 1e-12).
 
 Problems no compiled adapter covers, and scenes with a stop rule (Probe), run one at a
@@ -32,16 +30,18 @@ anything runs, with a one-line error naming the problem and the field.
 from __future__ import annotations
 
 import math
-import threading
 import time
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
 
-from . import _executors, _ndf
-from ._jit import njit
+from . import _executors
+from ._grouploop import (AS_SIMULATE, HALTED, Job, adapter_for, chunk_for, integrate_batch,
+                         structures)
+from ._grouploop import run as run_jobs
+from ._lockstep import Lockstep
 from .observers import FRAME_FIELDS
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
@@ -53,7 +53,7 @@ from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_warmup,
                          check_real, default_warmup, find_periodic, frame_schedule, observe,
                          scene_grid, shoot, simulate, tighter_tolerances)
-from .solvers import SolverStats, StiffIntegrator, compiled_coverage
+from .solvers import SolverStats, StiffIntegrator
 from .stops import RunStatus, SignalStop
 from .units import ParameterWarning, warn_parameters
 
@@ -65,62 +65,6 @@ METHOD = _executors.METHOD
 #: problems shot in lock step at a time by find_periodic_batch (one thread each: a few
 #: MB of address space apiece, which a sweep's memory limit counts)
 MAX_LOCKSTEP = 64
-#: most floats of problem arrays (dense states, p, integrator state) stacked for one
-#: compiled call (160 MB); a larger group is integrated in slices
-_EVAL_FLOATS = 20_000_000
-
-
-# --------------------------------------------------------------------------
-# the compiled loop over a stack of problems
-# --------------------------------------------------------------------------
-def _group_run(P, T0, Y0, T1, K0, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D, YJ,
-               first, done):
-    """Integrate problems first.. of a stack: problem b has parameters P[b], starts at
-    (T0[b], Y0[b]), ends at T1[b]; its states at TE[b, k] (sorted, +inf padded) are
-    written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0
-    advances in calls of at most chunk steps (as CompiledBDF.step does), 0 in one call.
-    done[0] is the problem being integrated (after a raise: the one that raised)."""
-    n = Y0.shape[1]
-    cap = max(chunk, 0)
-    hist_t = np.empty(cap)
-    hist_h = np.empty(cap)
-    hist_order = np.empty(cap, dtype=np.int64)
-    hist_D = np.empty((cap, _ndf.MAX_ORDER + 1, n))
-    for b in range(first, P.shape[0]):
-        done[0] = b
-        START(P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
-        ST[b, _ndf.ST_REFRESH] = 1.0     # the default Jacobian refresh, as simulate's
-        CNT[b, _ndf.CNT_KEVAL] = K0[b]
-        while CNT[b, _ndf.CNT_STATUS] == _ndf.RUNNING:
-            ADVANCE(P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
-                    hist_t, hist_h, hist_order, hist_D)
-    done[0] = P.shape[0]
-
-
-START = ADVANCE = None          # bound to an adapter's kernels in each specialisation
-
-
-@dataclass(frozen=True)
-class _Adapter:
-    """A compiled problem family: the compiled start/advance of one assembly program
-    (:meth:`._assembly.Program.compiled`), every model of it (held or free base)."""
-
-    name: str
-    start: object
-    advance: object
-
-    def loop(self):
-        """:func:`_group_run` compiled for this adapter's kernels (cached on disk, named by
-        the digest of the loop and everything it calls)."""
-        if self.name not in _LOOPS:
-            tag = _ndf.source_digest((_group_run, self.start, self.advance))
-            scope = dict(globals(), START=self.start, ADVANCE=self.advance)
-            _LOOPS[self.name] = njit(cache=True)(_ndf.copy_function(
-                _group_run, scope, f"_group_run_{self.name}_{tag}"))
-        return _LOOPS[self.name]
-
-
-_LOOPS: dict = {}
 
 
 def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
@@ -131,189 +75,12 @@ def batchable(params, scene, N, method=METHOD, grid="auto", grading=None):
     if scene.stop_tolerance is not None or not getattr(scene, "compiled_bdf", True):
         return False
     model = scene_model(scene, params, int(N), scene_grid(scene, params, int(N), grid, grading))
-    return _resolved(method, model) == METHOD and _adapter_for(model)[0] is not None
+    return _resolved(method, model) == METHOD and adapter_for(model)[0] is not None
 
 
 def _resolved(method, model):
     """The method StiffIntegrator runs the model with."""
     return StiffIntegrator(method).resolved_method(model)
-
-
-def _adapter_for(model):
-    """(adapter, p): the compiled program of the model, or (None, reason)."""
-    try:
-        why = compiled_coverage(model)
-    except ValueError as exc:
-        return None, str(exc)
-    if why is not None:
-        return None, why
-    prog = model.program
-    start, advance = prog.compiled()[3:]
-    return _Adapter(prog.name, start, advance), np.ascontiguousarray(model.packed(),
-                                                                      dtype=float)
-
-
-@dataclass
-class _Job:
-    """One integration: model parameters p, y0 at t0 to t1, states wanted at ``times``."""
-
-    adapter: object
-    p: np.ndarray
-    y0: np.ndarray
-    t0: float
-    t1: float
-    times: np.ndarray
-    rtol: float = 1e-6
-    atol: float = 1e-8
-    # filled by _run
-    y: Optional[np.ndarray] = None
-    filled: int = 0                  # states of y that are valid (times[:filled])
-    status: int = _ndf.RUNNING
-    message: str = ""
-    counters: dict = field(default_factory=dict)
-    wall: float = 0.0
-
-    @property
-    def key(self):
-        return (self.adapter.name, self.y0.size, self.p.size)
-
-    @property
-    def success(self):
-        return self.status == _ndf.FINISHED
-
-
-#: _run's chunk: the steps per compiled call of CompiledBDF.step (simulate's steps)
-AS_SIMULATE = -1
-#: the status of a job not run because a stop was requested (not one of _ndf's)
-HALTED = -1000
-
-
-def _chunk_for(n):
-    """CompiledBDF's steps per call for n unknowns: simulate takes its steps in calls of
-    this many (each call refactorises on entry), so the batch does too, to take the very
-    same steps."""
-    return _executors.chunk_steps_for(n)
-
-
-def _structures(jobs, tolerances=False):
-    """{structure: [job indices]}: the jobs of one structure (``tolerances``: keyed by
-    (structure, rtol, atol), the jobs one compiled call integrates together)."""
-    groups = {}
-    for i, j in enumerate(jobs):
-        groups.setdefault((j.key, j.rtol, j.atol) if tolerances else j.key, []).append(i)
-    return groups
-
-
-def _run(jobs, max_steps, chunk=0, halt=None):
-    """Integrate jobs (each at its own rtol, atol), grouped by structure and tolerances,
-    one compiled call per group (per slice of a large group); failures are recorded in
-    each job. chunk: steps per compiled call of the integrator (0: all in one, as
-    period_map; AS_SIMULATE: as simulate). ``halt()``: checked before each compiled
-    call, a reason (str) marks the jobs not yet run as failed with it.
-    Returns {structure: [job indices]}."""
-    for (_, rtol, atol), idx in _structures(jobs, tolerances=True).items():
-        n, size = jobs[idx[0]].y0.size, jobs[idx[0]].p.size
-        m = max(1, max(jobs[i].times.size for i in idx))
-        # floats per problem: states wanted, p, the difference array, y0, yj, times
-        per = max(1, _EVAL_FLOATS // (m * n + size + (_ndf.MAX_ORDER + 5) * n + m))
-        for s in range(0, len(idx), per):
-            stack = [jobs[i] for i in idx[s:s + per]]
-            why = halt() if halt is not None else None
-            if why:                      # a stop was requested: these are not run
-                for j in stack:
-                    j.status, j.message = HALTED, why
-                    j.y = np.full((j.times.size, n), np.nan)
-                continue
-            _run_stack(stack, rtol, atol, max_steps,
-                       _chunk_for(n) if chunk == AS_SIMULATE else chunk)
-    return _structures(jobs)
-
-
-def _run_stack(stack, rtol, atol, max_steps, chunk):
-    B, n = len(stack), stack[0].y0.size
-    m = max(1, max(j.times.size for j in stack))
-    P = np.stack([j.p for j in stack])
-    Y0 = np.stack([j.y0 for j in stack])
-    T0 = np.array([j.t0 for j in stack])
-    T1 = np.array([j.t1 for j in stack])
-    TE = np.full((B, m), np.inf)
-    YE = np.full((B, m, n), np.nan)
-    K0 = np.zeros(B, dtype=np.int64)
-    for b, j in enumerate(stack):
-        TE[b, :j.times.size] = j.times
-        K0[b] = np.searchsorted(j.times, j.t0, side="right")
-        YE[b, :K0[b]] = j.y0
-    ST = np.zeros((B, _ndf.ST_SIZE))
-    CNT = np.zeros((B, _ndf.CNT_SIZE), dtype=np.int64)
-    D = np.zeros((B, _ndf.MAX_ORDER + 3, n))
-    YJ = np.zeros((B, n))
-    done = np.zeros(1, dtype=np.int64)
-    loop = stack[0].adapter.loop()
-    raised = {}
-    first = 0
-    wall0 = time.perf_counter()
-    while first < B:
-        try:
-            loop(P, T0, Y0, T1, K0, float(rtol), float(atol), int(max_steps), int(chunk),
-                 TE, YE, ST, CNT, D, YJ, first, done)
-            break
-        except Exception as exc:     # a kernel raised inside one problem: the others go on
-            bad = int(done[0])
-            raised[bad] = f"{type(exc).__name__}: {exc}"
-            first = bad + 1
-    wall = (time.perf_counter() - wall0) / B
-    for b, j in enumerate(stack):
-        c = CNT[b]
-        j.y = YE[b, :j.times.size]
-        j.status = _ndf.NOT_FINITE if b in raised else int(c[_ndf.CNT_STATUS])
-        j.filled = int(min(c[_ndf.CNT_KEVAL], j.times.size))
-        if b in raised:
-            j.message = raised[b]
-        elif j.status == _ndf.MAX_STEPS:
-            j.message = (f"took more than {max_steps} steps (stalled at "
-                         f"t = {ST[b, _ndf.ST_T]:.6g})")
-        else:
-            j.message = _ndf.MESSAGES[j.status]
-        j.counters = dict(nfev=int(c[_ndf.CNT_NFEV]), njev=int(c[_ndf.CNT_NJEV]),
-                          nlu=int(c[_ndf.CNT_NLU]), steps=int(c[_ndf.CNT_STEPS]),
-                          rejected=int(c[_ndf.CNT_REJECT]))
-        j.wall = wall
-
-
-def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
-                    max_steps=10_000_000):
-    """States of many models at their t_eval in one compiled call per structure.
-
-    models : models (:meth:`.scenes.Scene.build_model`) a compiled adapter covers
-    (ValueError otherwise); y0s, t_spans, t_evals : one per model (t_eval None: the end).
-    Returns a list of dicts as :func:`._executors.integrate` (t, y (n, m), success,
-    status, message, nfev, njev, nlu, steps, rejected); a failed integration has
-    success False and NaN for the states it did not reach."""
-    models = list(models)
-    y0s, t_spans = list(y0s), list(t_spans)
-    t_evals = [None] * len(models) if t_evals is None else list(t_evals)
-    if not (len(y0s) == len(t_spans) == len(t_evals) == len(models)):
-        raise ValueError(f"integrate_batch needs one y0, t_span and t_eval per model "
-                         f"({len(models)} models)")
-    jobs = []
-    for i, (mdl, y0, span, te) in enumerate(zip(models, y0s, t_spans, t_evals)):
-        ad, p = _adapter_for(mdl)
-        if ad is None:
-            raise ValueError(f"models[{i}]: {p}")
-        t0, t1 = (float(v) for v in span)
-        if not t1 > t0:
-            raise ValueError(f"t_spans[{i}] must have t1 > t0, got {brief(span)}")
-        times = np.array([t1] if te is None else te, dtype=float).ravel()
-        if times.size and (times.min() < t0 or times.max() > t1 or np.any(np.diff(times) < 0)):
-            raise ValueError(f"t_evals[{i}] must be sorted and within t_spans[{i}]")
-        y0 = np.ascontiguousarray(y0, dtype=float)
-        if y0.shape != (mdl.state_size,):
-            raise ValueError(f"y0s[{i}] must have {mdl.state_size} values, got shape "
-                             f"{y0.shape}")
-        jobs.append(_Job(ad, p, y0, t0, t1, times, float(rtol), float(atol)))
-    _run(jobs, max_steps)
-    return [dict(t=j.times, y=j.y.T, success=j.success, status=j.status, message=j.message,
-                 **j.counters) for j in jobs]
 
 
 # --------------------------------------------------------------------------
@@ -531,7 +298,7 @@ class _Sim:
     model: object = None
     lengths: Optional[np.ndarray] = None     # segment lengths (None: uniform)
     frames: np.ndarray = None
-    job: _Job = None
+    job: Job = None
     result: SimulationResult = None
     fallback: str = ""
 
@@ -557,14 +324,14 @@ def _prepare(i, params, scene, N, initial, n_frames, frame_interval, rtol, atol,
     if own:
         ad, p = None, f"the {scene.kind} scene has no compiled form"
     else:
-        ad, p = _adapter_for(model) if method == METHOD else (None, f"method {method!r}")
+        ad, p = adapter_for(model) if method == METHOD else (None, f"method {method!r}")
     if ad is None or scene.stop_tolerance is not None:
         sim.fallback = p if ad is None else "the scene has a stop rule"
-        sim.job = _Job(None, np.empty(0), y0, t0, t1, sim.frames, float(rtol), float(atol))
+        sim.job = Job(None, np.empty(0), y0, t0, t1, sim.frames, float(rtol), float(atol))
         return sim
     times = np.union1d(sim.frames, _analysis_times(scene, params, model, t0, t1))
     times = times[(times >= t0) & (times <= t1)]
-    sim.job = _Job(ad, p, y0, float(t0), float(t1), times, float(rtol), float(atol))
+    sim.job = Job(ad, p, y0, float(t0), float(t1), times, float(rtol), float(atol))
     return sim
 
 
@@ -661,7 +428,7 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
                    grid, grading)
             for i, (b, s, n, ini, r, a) in enumerate(zip(bl, sl, nl, il, rl, al))]
     batched = [s for s in sims if not s.fallback]
-    groups = _run([s.job for s in batched], max_steps, AS_SIMULATE, halt)
+    groups = run_jobs([s.job for s in batched], max_steps, AS_SIMULATE, halt)
     for s in batched:
         s.result = _finish(s, observables)
     for s in sims:
@@ -820,94 +587,6 @@ def periodic_companions(problems, maxiter=50, solver="anderson", method=METHOD, 
 # --------------------------------------------------------------------------
 # find_periodic_batch
 # --------------------------------------------------------------------------
-class _Lockstep:
-    """Runs one thread per problem, each calling ``beat(i, x)`` for the one-beat map;
-    the calling (main) thread waits until every live thread waits for a beat, evaluates
-    all of them with ``evaluate({i: x}) -> {i: state or exception}`` in one go, and
-    hands the results back. One thread runs at a time (``turn``: no two shootings in
-    numpy/LAPACK at once), and only while the main thread waits: each shooting runs
-    exactly as it would alone."""
-
-    def __init__(self, evaluate):
-        self.evaluate = evaluate
-        self.turn = threading.Lock()
-        self.cv = threading.Condition()
-        self.requests, self.results = {}, {}
-        self.live = 0
-        self.abort = None
-
-    def beat(self, i, x):
-        x = np.array(x, dtype=float)
-        self.turn.release()           # the next problem's shooting runs while this one waits
-        try:
-            with self.cv:
-                if self.abort:
-                    raise RuntimeError(self.abort)
-                self.requests[i] = x
-                self.cv.notify_all()
-                while i not in self.results:
-                    if self.abort:
-                        raise RuntimeError(self.abort)
-                    self.cv.wait()
-                r = self.results.pop(i)
-        finally:
-            self.turn.acquire()
-        if isinstance(r, BaseException):
-            raise r
-        return r
-
-    def run(self, tasks):
-        """tasks: {i: callable(beat)}; returns {i: value or exception}."""
-        out = {}
-
-        def work(i, task):
-            self.turn.acquire()
-            try:
-                out[i] = task(lambda x: self.beat(i, x))
-            except BaseException as exc:
-                out[i] = exc
-            finally:
-                self.turn.release()
-                with self.cv:
-                    self.live -= 1
-                    self.cv.notify_all()
-
-        threads = [threading.Thread(target=work, args=(i, t), daemon=True,
-                                    name=f"counterbend-shoot-{i}") for i, t in tasks.items()]
-        self.live = len(threads)
-        try:
-            for i, th in zip(tasks, threads):
-                try:
-                    th.start()
-                except RuntimeError as exc:        # no more threads: this task fails
-                    out[i] = exc
-                    with self.cv:
-                        self.live -= 1
-            while True:
-                with self.cv:
-                    while self.live > 0 and len(self.requests) < self.live:
-                        self.cv.wait()
-                    if self.live == 0:
-                        break
-                    reqs, self.requests = self.requests, {}
-                res = self.evaluate(reqs)
-                with self.cv:
-                    self.results.update(res)
-                    self.cv.notify_all()
-        except BaseException:
-            with self.cv:
-                self.abort = "interrupted"
-                self.cv.notify_all()
-            for th in threads:
-                if th.ident is not None:
-                    th.join()
-            raise
-        for th in threads:
-            if th.ident is not None:
-                th.join()
-        return out
-
-
 def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, maxiter=50,
                         initial=None, n_frames=101, warmup=None, solver="anderson",
                         observables=(), method=METHOD, grid="auto", grading=None,
@@ -959,7 +638,7 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         part = batched[k:k + MAX_LOCKSTEP]
         t_shoot = time.perf_counter()
         last = {}
-        out = _Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, last)).run(
+        out = Lockstep(lambda reqs, part=part, last=last: _beats(part, reqs, last)).run(
             {n: (lambda beat, s=s: shoot(beat, s.job.y0, tols[s.index], maxiter,
                                          warm[s.index], solver, s.job.rtol))
              for n, s in enumerate(part)})
@@ -982,13 +661,13 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
         # the shooting's last beat started from x: it is the final beat when it took the
         # steps simulate takes (one call, <= a chunk of steps), else integrate again
         if beat is not None and beat[0] == x.tobytes() and beat[1].success and \
-                beat[1].counters["steps"] <= _chunk_for(s.N):
+                beat[1].counters["steps"] <= chunk_for(s.N):
             s.job = beat[1]
         else:
             s.job = replace(s.job, y0=x)
             again.append(s.job)
-    _run(again, 2_000_000, AS_SIMULATE)
-    groups = _structures([s.job for s in final])
+    run_jobs(again, 2_000_000, AS_SIMULATE)
+    groups = structures([s.job for s in final])
     for s in final:
         s.result = _finish(s, observables)
         info[s.index]["residual"] = s.result.periodicity
@@ -1029,7 +708,7 @@ def _beats(part, reqs, last):
         x = np.ascontiguousarray(x)
         jobs[n] = replace(part[n].job, y0=x, t0=0.0, t1=2.0 * math.pi, y=None)
         last[n] = (x.tobytes(), jobs[n])
-    _run(list(jobs.values()), 10_000_000)
+    run_jobs(list(jobs.values()), 10_000_000)
     return {n: (j.y[-1].copy() if j.success else
                 RuntimeError(f"{METHOD} integration failed: {j.message}"))
             for n, j in jobs.items()}

@@ -7,7 +7,7 @@ import pytest
 
 from counterbend.nonlinear import (Actuation, BatchResult, BundleParameters, Probe, Relaxation,
                                    find_periodic, find_periodic_batch, simulate, simulate_batch)
-from counterbend.nonlinear import _executors, batch
+from counterbend.nonlinear import _executors, _grouploop, _lockstep, batch
 from counterbend.nonlinear.simulation import InputError
 
 pytestmark = pytest.mark.filterwarnings("ignore::counterbend.nonlinear.units.ParameterWarning")
@@ -343,21 +343,21 @@ def test_lockstep_rounds_and_interrupt():
         return run
 
     before = threading.active_count()
-    ok = batch._Lockstep(lambda reqs: {i: x + 1.0 for i, x in reqs.items()})
+    ok = _lockstep.Lockstep(lambda reqs: {i: x + 1.0 for i, x in reqs.items()})
     out = ok.run({0: task(1), 1: task(3), 2: task(2)})
     assert [out[i][0] for i in range(3)] == [1.0, 3.0, 2.0]
     with pytest.raises(KeyboardInterrupt):
-        batch._Lockstep(evaluate).run({0: task(5), 1: task(5)})
+        _lockstep.Lockstep(evaluate).run({0: task(5), 1: task(5)})
     assert rounds == [[0, 1], [0, 1], [0, 1]]
     assert threading.active_count() == before
 
 
 def test_a_large_group_is_integrated_in_slices(monkeypatch):
-    monkeypatch.setattr(batch, "_EVAL_FLOATS", 1)        # one problem per compiled call
+    monkeypatch.setattr(_grouploop, "_EVAL_FLOATS", 1)    # one problem per compiled call
     calls = []
-    real = batch._run_stack
-    monkeypatch.setattr(batch, "_run_stack", lambda stack, *a: (calls.append(len(stack)),
-                                                                  real(stack, *a)))
+    real = _grouploop._run_stack
+    monkeypatch.setattr(_grouploop, "_run_stack", lambda stack, *a: (calls.append(len(stack)),
+                                                                      real(stack, *a)))
     out = simulate_batch(BUNDLES[1:], DRIVE, N=12, n_frames=3)
     assert calls == [1, 1, 1]
     for p, r in zip(BUNDLES[1:], out):

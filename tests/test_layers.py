@@ -128,3 +128,51 @@ def test_no_exported_name_is_also_a_submodule(pkg):
         p.parent.name for p in folder.glob("*/__init__.py")}
     clashes = sorted(set(face.__all__) & submodules)
     assert not clashes, f"{pkg} exports names that are also its submodules: {clashes}"
+
+
+#: the simulator's core, bottom up: a module imports only from its own layer or below
+#: (the model assembly once, its two executors above it, the scenes above them)
+CORE_LAYERS = (
+    ("counterbend.nonlinear._jit", "counterbend.nonlinear._ndf",
+     "counterbend.nonlinear.parameters", "counterbend.nonlinear.units"),
+    ("counterbend.nonlinear.terms",),
+    ("counterbend.nonlinear._layout",),
+    ("counterbend.nonlinear._assembly",),
+    ("counterbend.nonlinear.model",),
+    ("counterbend.nonlinear._executors",),
+    ("counterbend.nonlinear.solvers", "counterbend.nonlinear.odesolvers"),
+    ("counterbend.nonlinear.scenes", "counterbend.nonlinear.analysis"),
+    ("counterbend.nonlinear.simulation",),
+    ("counterbend.nonlinear._grouploop", "counterbend.nonlinear._lockstep"),
+    ("counterbend.nonlinear.batch",),
+)
+
+
+def _layer(module):
+    for i, names in enumerate(CORE_LAYERS):
+        if any(module == n or module.startswith(n + ".") for n in names):
+            return i
+    return None
+
+
+def test_core_layers_import_only_downwards():
+    for module in MODULES:
+        mine = _layer(module)
+        if mine is None:
+            continue
+        for dep in _imports(module)[0]:
+            theirs = _layer(dep)
+            assert theirs is None or theirs <= mine, (
+                f"{module} (layer {mine}) imports {dep} (layer {theirs})")
+    # and the dead weight is gone: one model class, the assembly stated once
+    gone = ("_chain_ndf", "newton", "kernels", "probe", "transverse")
+    assert not [g for g in gone if (ROOT / "nonlinear" / f"{g}.py").exists()]
+
+
+def test_one_model_class():
+    """The free base is a base condition of the one Model: no parallel swimmer model,
+    Newton operator or compiled twin anywhere in the package."""
+    for path in (ROOT / "nonlinear").rglob("*.py"):
+        text = path.read_text()
+        for name in ("SwimmerModel", "FreeBaseNewton", "BandedNewton", "_swim_"):
+            assert name not in text, f"{path.relative_to(ROOT)} names {name}"
