@@ -57,10 +57,11 @@ from numba.extending import is_jitted
 
 from . import _ndf
 from ._layout import (ANGLE_FREE, ANGLE_PRESCRIBED, P_A0, P_A1, P_ANGLE, P_B1, P_EXACT,
-                      P_HBB, P_HEAD, P_I_PHI, P_I_R0, P_MOVING, P_N, P_NLOW, P_NSTATE,
-                      P_NTERMS, P_OFF_CPL, P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_LOW,
-                      P_OFF_RDIAG, P_OFF_TABLE, P_R0, P_RDYN, P_U0, P_ZP, P_ZPAR,
-                      T_BASE_FORCE, T_LOW_RANK, T_STIFFNESS)
+                      P_FRICTION, P_HBB, P_HDB, P_HDD, P_HEAD, P_I_D0, P_I_PHI, P_I_R0,
+                      P_I_S0, P_MOVING, P_N, P_NLOW, P_NSTATE, P_NTERMS, P_OFF_CPL,
+                      P_OFF_DCPL, P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_LOW, P_OFF_RDIAG,
+                      P_OFF_TABLE, P_R0, P_RDYN, P_U0, P_ZP, P_ZPAR, T_BASE_FORCE,
+                      T_FRICTION, T_LOW_RANK, T_STATES, T_STIFFNESS)
 from .terms import registered_kernels
 from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
                          chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
@@ -157,15 +158,25 @@ def _dot(a, b):
     return s
 
 
+def _dcoupling(p):
+    """d2U/dtheta_i dDelta0 (N,): the basal sliding coordinate's coupling."""
+    o = int(p[P_OFF_DCPL])
+    return p[o:o + int(p[P_N])]
+
+
 def base_state(t, y, fb, p):
-    """b = (theta_b, x_0, y_0, u_0x, u_0y) at (t, y): theta_b prescribed a0 + a1 cos t +
-    b1 sin t, slaved -(c . theta + fb)/H_bb (``fb`` the terms' base force; hinged, or a
-    free base without head), or a free head's phi (state); r_0 and u_0 prescribed
-    (harmonics) or, free, r_0 from the state (u_0 is then an unknown: 0 here)."""
-    b = np.zeros(5)
+    """b (:data:`.terms.BASE_SIZE`: theta_b, x_0, y_0, u_0, Delta0/a, its index, theta_b')
+    at (t, y): theta_b prescribed a0 + a1 cos t + b1 sin t (and its rate), slaved
+    -(c . theta + fb)/H_bb (``fb`` the terms' base force; hinged, or a free base without
+    head), or a free head's phi (state); r_0 and u_0 prescribed (harmonics) or, free,
+    r_0 from the state (u_0 is then an unknown: 0 here); Delta0/a from the state when it
+    is a coordinate (sliding friction)."""
+    b = np.zeros(8)
     mode = p[P_ANGLE]
     if mode == ANGLE_PRESCRIBED:
         b[0] = p[P_A0] + p[P_A1] * np.cos(t) + p[P_B1] * np.sin(t)
+        if p[P_FRICTION] != 0.0:
+            b[7] = -p[P_A1] * np.sin(t) + p[P_B1] * np.cos(t)
     elif mode == ANGLE_FREE:
         b[0] = y[int(p[P_I_PHI])]
     else:
@@ -185,25 +196,157 @@ def base_state(t, y, fb, p):
             b[1 + j] = (p[P_R0 + j] + p[P_U0 + j] * t + p[P_U0 + 2 + j] * s
                         + p[P_U0 + 4 + j] * (1.0 - c))
             b[3 + j] = p[P_U0 + j] + p[P_U0 + 2 + j] * c + p[P_U0 + 4 + j] * s
+    b[6] = p[P_I_D0]
+    if b[6] >= 0.0:
+        b[5] = y[int(b[6])]
     return b
 
 
-def rates(t, y, b, g, p):
+def _border_layout(p):
+    """(k, iu, iphi, idd): the bordered unknowns of the Newton operator and of the rates
+    with friction: a free base's u_0 (2, from iu) and, with a head, phidot (iphi), the
+    basal sliding's rate when it is a coordinate (idd); -1 where absent."""
+    k, iu, iphi, idd = 0, -1, -1, -1
+    if p[P_I_R0] >= 0.0:
+        iu = 0
+        k = 2
+        if p[P_I_PHI] >= 0.0:
+            iphi = 2
+            k = 3
+    if p[P_I_D0] >= 0.0:
+        idd = k
+        k += 1
+    return k, iu, iphi, idd
+
+
+def _border(theta, c, b, hgeom, band, e, f, p):
+    """E (rows, in A's space, into ``e``) and M (returned) of the bordered unknowns
+    (module docstring): u_0 through the chain's generalised force at a unit base velocity
+    (the KKT form: -I in the first constraint), phidot through c H_theta,phi (and the
+    friction's -f), the basal sliding's rate through f + c H_theta,Delta0; ``f`` the
+    friction's resistance diagonal xi_i h_i."""
+    k, iu, iphi, idd = _border_layout(p)
+    n = theta.shape[0]
+    zp = p[P_ZP]
+    m = np.zeros((k, k))
+    sf = 0.0
+    for i in range(n):
+        sf += f[i]
+    if iu >= 0:
+        mh = head_block(b[0], zp, p[P_HEAD:P_HEAD + 4])
+        if band:
+            e[iu, 3] = -1.0
+            e[iu + 1, 4] = -1.0
+            for i in range(2):
+                for j in range(2):
+                    m[iu + i, iu + j] = mh[i, j]
+        else:
+            q, force = base_velocity_loads(theta, _lengths(p), zp, p[P_ZPAR])
+            for j in range(2):
+                for i in range(n):
+                    e[iu + j, i] = -q[j, i]
+            for i in range(2):
+                for j in range(2):
+                    m[iu + i, iu + j] = mh[i, j] - force[i, j]
+        if iphi >= 0:
+            cpl = _coupling(p)
+            for i in range(n):
+                e[iphi, _theta_index(band, i)] = c * cpl[i] - f[i]
+            for i in range(2):
+                m[iu + i, iphi] = mh[i, 2]
+                m[iphi, iu + i] = mh[2, i]
+            m[iphi, iphi] = mh[2, 2] + c * p[P_HBB]
+            for i in range(2):
+                m[iu + i, iphi] += c * hgeom[i]
+            m[iphi, iphi] += c * hgeom[2] + sf
+    if idd >= 0:
+        dcpl = _dcoupling(p)
+        for i in range(n):
+            e[idd, _theta_index(band, i)] = f[i] + c * dcpl[i]
+        m[idd, idd] = sf + c * p[P_HDD]
+        if iphi >= 0:
+            m[idd, iphi] = m[iphi, idd] = -sf + c * p[P_HDB]
+    return m
+
+
+def _friction_rates(t, y, b, g, f, p):
+    """y' of a model with sliding friction: the resistance R + friction over theta and the
+    bordered unknowns (a free base's u_0, phidot; the basal sliding's rate) solved as the
+    Newton operator at c = 0 (module docstring), the friction's known part (a prescribed
+    theta_b' in dDelta_i/dt = dDelta0/dt + dtheta_i/dt - theta_b') on the right."""
+    n = int(p[P_N])
+    theta = y[:n]
+    h = _lengths(p)
+    ric = np.empty((n, 6))
+    chain_newton_factor(theta, 0.0, h, p[P_ZP], p[P_ZPAR], _hdiag0(p), _hoff(p), f, ric)
+    k, iu, iphi, idd = _border_layout(p)
+    e = np.zeros((k, n))
+    mb = _border(theta, 0.0, b, np.zeros(3), False, e, f, p)
+    r = np.empty(n)
+    for i in range(n):
+        r[i] = -g[i] + f[i] * b[7]
+    if iu < 0 and p[P_MOVING] != 0.0:       # -B u_0 of a prescribed base motion
+        q, _ = base_velocity_loads(theta, h, p[P_ZP], p[P_ZPAR])
+        for i in range(n):
+            r[i] += q[0, i] * b[3] + q[1, i] * b[4]
+    rb = np.zeros(k)
+    if iphi >= 0:
+        for i in range(n):
+            rb[iphi] += g[i]                # -dU/dphi = sum_i g_i (internal terms)
+    if idd >= 0:
+        sf = 0.0
+        for i in range(n):
+            sf += f[i]
+        rb[idd] = -g[int(p[P_I_D0])] + sf * b[7]
+    z = chain_newton_solve(ric, r, np.empty(n))
+    zb = np.zeros((k, n))
+    for j in range(k):
+        zb[j] = chain_newton_solve(ric, e[j].copy(), np.empty(n))
+    s = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            s[i, j] = mb[i, j] - _dot(e[i], zb[j])
+        rb[i] -= _dot(e[i], z)
+    d = _inverse(s) @ rb if k > 0 else rb
+    for j in range(k):
+        for i in range(n):
+            z[i] -= zb[j, i] * d[j]
+    out = np.zeros(y.shape[0])
+    out[:n] = z
+    if iu >= 0:
+        i = int(p[P_I_R0])
+        out[i] = d[iu]
+        out[i + 1] = d[iu + 1]
+    if iphi >= 0:
+        out[int(p[P_I_PHI])] = d[iphi]
+    if idd >= 0:
+        out[int(p[P_I_D0])] = d[idd]
+    return out
+
+
+def rates(t, y, b, g, f, p):
     """y' from the terms' gradient g at the base b: R q' = -g (-B u_0): the chain
     elimination and sweep (held: from the prescribed u_0); a free base solves its 2 or 3
     bordered unknowns between them (:func:`.terms.head.free_base_rate`), its torque
     balance with dU/dphi = -sum_i g_i (every term of a free base is internal: it depends
-    on theta_i - phi only)."""
+    on theta_i - phi only); with sliding friction (``f`` its resistance diagonal)
+    :func:`_friction_rates`. (The internal states' rates follow: terms_state_rates.)"""
+    if p[P_FRICTION] != 0.0:
+        return _friction_rates(t, y, b, g, f, p)
     n = int(p[P_N])
     h = _lengths(p)
     if p[P_I_R0] < 0.0:
-        return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
+        if y.shape[0] == n:
+            return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
+        out = np.zeros(y.shape[0])
+        out[:n] = chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5])
+        return out
     free = p[P_ANGLE] == ANGLE_FREE
     gt = g[:n].copy()
     g_phi = -np.sum(gt) if free else 0.0
     w, phidot, u0 = free_base_rate(y[:n], gt, b[0], g_phi, h, p[P_ZP], p[P_ZPAR],
                                    p[P_HEAD:P_HEAD + 4], free)
-    out = np.empty(y.shape[0])
+    out = np.zeros(y.shape[0])
     out[:n] = w
     if free:
         out[int(p[P_I_PHI])] = phidot
@@ -211,6 +354,19 @@ def rates(t, y, b, g, p):
     out[i] = u0[0]
     out[i + 1] = u0[1]
     return out
+
+
+def sliding_rates(b, ydot, p):
+    """dDelta_i/dt (N,) of the rates ydot: dDelta0/dt + dtheta_i/dt - dtheta_b/dt (the
+    basal sliding's rate 0 unless it is a coordinate; theta_b' prescribed or a free
+    head's)."""
+    n = int(p[P_N])
+    d0 = ydot[int(p[P_I_D0])] if p[P_I_D0] >= 0.0 else 0.0
+    rb = ydot[int(p[P_I_PHI])] if p[P_I_PHI] >= 0.0 else b[7]
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = d0 + ydot[i] - rb
+    return w
 
 
 def _band_factor(theta, c, h, zp, zpar, hdiag, hoff, rdiag, geom):
@@ -243,8 +399,8 @@ def _theta_index(band, i):
 # a dozen arrays costs a reference count per array at every call that passes it on)
 W_C, W_M, W_R, W_K, W_RDYN, W_HGEOM = 0, 1, 2, 3, 4, 5          # W_HGEOM: 3 entries
 W_OFF_GEOM, W_OFF_W, W_OFF_CAP, W_OFF_HD, W_OFF_ULOW, W_OFF_SLOW, W_OFF_E, W_OFF_Z, \
-    W_OFF_SINV = range(8, 17)
-W_HEADER = 17
+    W_OFF_SINV, W_OFF_JNN = range(8, 18)
+W_HEADER = 18
 
 
 def _view(work, slot, rows, cols):
@@ -302,62 +458,21 @@ def _wood_solve(ric, ab, piv, work, ulow, p, v):
     return z
 
 
-def _border_size(p):
-    """The base's bordered unknowns: u_0 (2) and phidot (1) of a free base."""
-    if p[P_I_R0] < 0.0:
-        return 0
-    return 3 if p[P_I_PHI] >= 0.0 else 2
-
-
-def _border(theta, c, b, hgeom, band, e, p):
-    """E (rows, in A's space, into ``e``) and M (returned) of the bordered unknowns
-    (module docstring): u_0 through the chain's generalised force at a unit base velocity
-    (the KKT form: -I in the first constraint), phidot through c H_theta,phi."""
-    k = e.shape[0]
-    n = theta.shape[0]
-    zp = p[P_ZP]
-    mh = head_block(b[0], zp, p[P_HEAD:P_HEAD + 4])
-    m = np.zeros((k, k))
-    if band:
-        e[0, 3] = -1.0
-        e[1, 4] = -1.0
-        for i in range(2):
-            for j in range(2):
-                m[i, j] = mh[i, j]
-    else:
-        q, force = base_velocity_loads(theta, _lengths(p), zp, p[P_ZPAR])
-        for j in range(2):
-            for i in range(n):
-                e[j, i] = -q[j, i]
-        for i in range(2):
-            for j in range(2):
-                m[i, j] = mh[i, j] - force[i, j]
-    if k == 3:
-        cpl = _coupling(p)
-        for i in range(n):
-            e[2, _theta_index(band, i)] = c * cpl[i]
-        for i in range(2):
-            m[i, 2] = mh[i, 2]
-            m[2, i] = mh[2, i]
-        m[2, 2] = mh[2, 2] + c * p[P_HBB]
-        for i in range(3):
-            m[i, 2] += c * hgeom[i]
-    return m
-
-
-def newton_factor(t, y, c, b, hd, ulow, slow, ydot, p):
+def newton_factor(t, y, c, b, hd, ulow, slow, f, jnn, ydot, p):
     """(factors of I - c J at (t, y), info): the inner operator, Woodbury, the border
     (module docstring). ``hd`` the Hessian's diagonal, (``ulow``, ``slow``) its
-    state-dependent low-rank part, ``ydot`` the rates (exact Jacobian only)."""
+    state-dependent low-rank part, ``f`` the friction's resistance diagonal, ``jnn`` the
+    internal states' diagonal Jacobian (their part of the state), ``ydot`` the rates
+    (exact Jacobian only)."""
     n = int(p[P_N])
     theta = y[:n]
     h, zp, zpar = _lengths(p), p[P_ZP], p[P_ZPAR]
-    hoff, rdiag = _hoff(p), _rdiag(p)
+    hoff = _hoff(p)
     exact = p[P_EXACT] != 0.0
     ric = np.empty((n, 6))
     info = 1
     if not exact:
-        info = chain_newton_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, ric)
+        info = chain_newton_factor(theta, c, h, zp, zpar, hd, hoff, f, ric)
     hgeom = np.zeros(3)
     ab = np.empty((0, 3 * KL + 1))
     piv = np.empty(0, dtype=np.int64)
@@ -374,33 +489,35 @@ def newton_factor(t, y, c, b, hd, ulow, slow, ydot, p):
             else:
                 u0 = b[3:5].copy()
             geom = kkt_geometry_columns(theta, ydot[:n].copy(), h, zp, zpar, u0)
-        ab, piv, info = _band_factor(theta, c, h, zp, zpar, hd, hoff, rdiag, geom)
+        ab, piv, info = _band_factor(theta, c, h, zp, zpar, hd, hoff, f, geom)
     band = ab.shape[0] != 0
     m = 5 * n if band else n
     r = int(p[P_NLOW]) + ulow.shape[0]
     if c == 0.0 or info != 0:       # c = 0: H enters the right-hand side only
         r = 0
-    k = _border_size(p)
+    k = _border_layout(p)[0]
     rdyn = ulow.shape[0]
-    sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k)
+    sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k,
+             jnn.shape[0])
     work = np.zeros(W_HEADER + sum(sizes))
     work[W_C], work[W_M], work[W_R], work[W_K], work[W_RDYN] = c, m, r, k, rdyn
     work[W_HGEOM:W_HGEOM + 3] = hgeom
     pos = W_HEADER
-    for slot in range(9):
+    for slot in range(10):
         work[W_OFF_GEOM + slot] = pos
         pos += sizes[slot]
     _view(work, W_OFF_GEOM, geom.shape[0], 5)[:, :] = geom
     work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n] = hd
     _view(work, W_OFF_ULOW, rdyn, n)[:, :] = ulow
     work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn] = slow
+    work[int(work[W_OFF_JNN]):int(work[W_OFF_JNN]) + jnn.shape[0]] = jnn
     if r > 0:
         _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
                           _view(work, W_OFF_CAP, r, r))
     if k > 0 and info == 0:
         e = _view(work, W_OFF_E, k, m)
         z = _view(work, W_OFF_Z, k, m)
-        mb = _border(theta, c, b, hgeom, band, e, p)
+        mb = _border(theta, c, b, hgeom, band, e, f, p)
         for j in range(k):
             z[j] = _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy())
         s = np.empty((k, k))
@@ -435,7 +552,8 @@ def _minus_hessian(bv, hd, ulow, slow, p):
 
 def newton_response(fac, bv, p):
     """(z in A's space, d (k,)) of (R + c H) (z, d) = -H b (+ the geometry part of the
-    exact operator): z's theta components and d the bordered unknowns' (u_0, phidot)."""
+    exact operator): z's theta components and d the bordered unknowns' (u_0, phidot,
+    the basal sliding's rate)."""
     work, ric, ab, piv = fac
     n = int(p[P_N])
     band = ab.shape[0] != 0
@@ -446,11 +564,19 @@ def newton_response(fac, bv, p):
     o2 = int(work[W_OFF_SLOW])
     r = _minus_hessian(bv, work[o:o + n], ulow, work[o2:o2 + rdyn], p)
     bphi = 0.0
-    if k == 3:
-        cpl = _coupling(p)
-        bphi = bv[int(p[P_I_PHI])]
-        for i in range(n):
-            r[i] -= cpl[i] * bphi
+    bd0 = 0.0
+    if k > 0:
+        _, iu, iphi, idd = _border_layout(p)
+        if iphi >= 0:
+            cpl = _coupling(p)
+            bphi = bv[int(p[P_I_PHI])]
+            for i in range(n):
+                r[i] -= cpl[i] * bphi
+        if idd >= 0:
+            dcpl = _dcoupling(p)
+            bd0 = bv[int(p[P_I_D0])]
+            for i in range(n):
+                r[i] -= dcpl[i] * bd0
     if band:
         geom = _view(work, W_OFF_GEOM, n, 5)
         rc = np.empty(5 * n)
@@ -463,16 +589,24 @@ def newton_response(fac, bv, p):
     z = _wood_solve(ric, ab, piv, work, ulow, p, rc)
     d = z[:0]                          # no bordered unknowns: no allocation
     if k > 0:
+        _, iu, iphi, idd = _border_layout(p)
         m = int(work[W_M])
         e = _view(work, W_OFF_E, k, m)
         zb = _view(work, W_OFF_Z, k, m)
         s_inv = _view(work, W_OFF_SINV, k, k)
         d = np.zeros(k)
         rb = np.zeros(k)
-        if k == 3:
-            for i in range(3):
-                rb[i] = -work[W_HGEOM + i] * bphi
-            rb[2] -= _dot(_coupling(p), bv[:n]) + p[P_HBB] * bphi
+        if iphi >= 0:
+            for i in range(2):
+                rb[iu + i] = -work[W_HGEOM + i] * bphi
+            rb[iphi] = (-work[W_HGEOM + 2] * bphi
+                        - (_dot(_coupling(p), bv[:n]) + p[P_HBB] * bphi))
+            if idd >= 0:
+                rb[iphi] -= p[P_HDB] * bd0
+        if idd >= 0:
+            rb[idd] = -(_dot(_dcoupling(p), bv[:n]) + p[P_HDD] * bd0)
+            if iphi >= 0:
+                rb[idd] -= p[P_HDB] * bphi
         for j in range(k):
             rb[j] -= _dot(e[j], z)
         for i in range(k):
@@ -486,58 +620,76 @@ def newton_response(fac, bv, p):
     return z, d
 
 
-def newton_solve(fac, bv, p):
-    """x = (I - c J)^{-1} b = b + c (z_theta, [dphidot], du_0) (r_0' = u_0)."""
-    z, d = newton_response(fac, bv, p)
-    c = fac[0][W_C]
+def _scatter(x, z, d, c, band, work, p):
+    """x += c (z_theta, the bordered unknowns d at their places in the state)."""
     n = int(p[P_N])
-    x = bv.copy()
-    if fac[2].shape[0] != 0:
+    if band:
         for i in range(n):
             x[i] += c * z[5 * i + 2]
     else:
         for i in range(n):
             x[i] += c * z[i]
     if d.shape[0] > 0:
-        if d.shape[0] == 3:
-            x[int(p[P_I_PHI])] += c * d[2]
-        i = int(p[P_I_R0])
-        x[i] += c * d[0]
-        x[i + 1] += c * d[1]
+        _, iu, iphi, idd = _border_layout(p)
+        if iu >= 0:
+            i = int(p[P_I_R0])
+            x[i] += c * d[iu]
+            x[i + 1] += c * d[iu + 1]
+        if iphi >= 0:
+            x[int(p[P_I_PHI])] += c * d[iphi]
+        if idd >= 0:
+            x[int(p[P_I_D0])] += c * d[idd]
+
+
+def newton_solve(fac, bv, p):
+    """x = (I - c J)^{-1} b = b + c (z_theta, [du_0, dphidot], [dDelta0']) (r_0' = u_0);
+    the internal states x_n = b_n / (1 - c J_nn)."""
+    z, d = newton_response(fac, bv, p)
+    work = fac[0]
+    c = work[W_C]
+    x = bv.copy()
+    _scatter(x, z, d, c, fac[2].shape[0] != 0, work, p)
+    if p[P_I_S0] >= 0.0:
+        i0 = int(p[P_I_S0])
+        o = int(work[W_OFF_JNN])
+        for i in range(i0, x.shape[0]):
+            x[i] = bv[i] / (1.0 - c * work[o + i - i0])
     return x
 
 
 def dense_jacobian(fac, p):
     """The dense J (factors of the exact operator at c = 0): column j is the response to
-    the unit perturbation e_j, O(N) each (r_0 enters no equation: its columns are 0)."""
+    the unit perturbation e_j, O(N) each (r_0 enters no equation: its columns are 0);
+    the internal states' block is the diagonal their terms declare."""
     ns = int(p[P_NSTATE])
-    n = int(p[P_N])
     band = fac[2].shape[0] != 0
+    work = fac[0]
     jac = np.zeros((ns, ns))
     e = np.zeros(ns)
+    col = np.zeros(ns)
     for j in range(ns):
         e[:] = 0.0
         e[j] = 1.0
         z, d = newton_response(fac, e, p)
-        for i in range(n):
-            jac[i, j] = z[_theta_index(band, i)]
-        if d.shape[0] > 0:
-            if d.shape[0] == 3:
-                jac[int(p[P_I_PHI]), j] = d[2]
-            i = int(p[P_I_R0])
-            jac[i, j] = d[0]
-            jac[i + 1, j] = d[1]
+        col[:] = 0.0
+        _scatter(col, z, d, 1.0, band, work, p)
+        jac[:, j] = col
+    if p[P_I_S0] >= 0.0:
+        i0 = int(p[P_I_S0])
+        o = int(work[W_OFF_JNN])
+        for i in range(i0, ns):
+            jac[i, :] = 0.0
+            jac[i, i] = work[o + i - i0]
     return jac
 
 
-#: the kernels, compiled on their own
 _KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _band_factor,
-                     _woodbury_factors, _border)
+                     _woodbury_factors, _border, _friction_rates)
 #: the small helpers: inlined into the kernels (numba links every callee into each caller
 #: and compiles it again there: a deep tree of small functions compiles slowly)
-_HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _low_vector, _low_sigma, _dot,
-            _theta_index, _border_size, _inner_solve, _wood_solve, _minus_hessian,
-            newton_response, _view, base_state, rates)
+_HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _dcoupling, _low_vector, _low_sigma,
+            _dot, _theta_index, _border_layout, _inner_solve, _wood_solve, _minus_hessian,
+            newton_response, _view, base_state, rates, sliding_rates, _scatter)
 
 
 @functools.cache
@@ -588,6 +740,27 @@ def _base_force_link(code, t, h, q):
     return NEXT(code, t, h, q)
 
 
+def _friction_link(code, t, y, b, h, q, out):
+    """One link of the friction chain (xi_i per length)."""
+    if code == CODE:
+        KERNEL(t, y, b, h, q, out)
+    else:
+        NEXT(code, t, y, b, h, q, out)
+
+
+def _state_link(code, t, y, b, h, q, w, out):
+    """One link of an internal-state chain (rates, or their diagonal Jacobian)."""
+    if code == CODE:
+        KERNEL(t, y, b, h, q, w, out)
+    else:
+        NEXT(code, t, y, b, h, q, w, out)
+
+
+def _end_state(code, t, y, b, h, q, w, out):
+    if code >= 0:
+        raise ValueError("a term code no term class of this program has")
+
+
 def _end_vector(code, t, y, b, h, q, out):
     """The end of a chain: a code no registered class (with this kernel) has."""
     if code >= 0:
@@ -609,7 +782,10 @@ def _end_force(code, t, h, q):
 _CHAINS = {"GRADIENT_CHAIN": (_gradient_link, _end_vector, "gradient"),
            "STIFFNESS_CHAIN": (_stiffness_link, _end_vector, "stiffness"),
            "LOW_RANK_CHAIN": (_low_rank_link, _end_low_rank, "low_rank"),
-           "BASE_FORCE_CHAIN": (_base_force_link, _end_force, "base_force")}
+           "BASE_FORCE_CHAIN": (_base_force_link, _end_force, "base_force"),
+           "FRICTION_CHAIN": (_friction_link, _end_vector, "friction"),
+           "STATE_RATES_CHAIN": (_state_link, _end_state, "state_rates"),
+           "STATE_JACOBIAN_CHAIN": (_state_link, _end_state, "state_jacobian")}
 
 
 def terms_gradient(t, y, b, p):
@@ -670,29 +846,87 @@ def terms_base_force(t, p):
     return fb
 
 
+def terms_friction(t, y, b, p):
+    """The friction's resistance diagonal f_i = h_i sum_terms xi_i (the zero diagonal
+    without sliding friction)."""
+    if p[P_FRICTION] == 0.0:
+        return _rdiag(p)
+    n = int(p[P_N])
+    xi = np.zeros(n)
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_FRICTION:
+            FRICTION_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], xi)
+        pos += 4 + m
+    for i in range(n):
+        xi[i] *= h[i]
+    return xi
+
+
+def terms_state_rates(t, y, b, ydot, p):
+    """ydot with the internal states' rates written in (their terms' kernels, from the
+    sliding rates of the mechanical solve)."""
+    if p[P_I_S0] < 0.0:
+        return ydot
+    w = sliding_rates(b, ydot, p)
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_STATES:
+            STATE_RATES_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], w, ydot)
+        pos += 4 + m
+    return ydot
+
+
+def terms_state_jacobian(t, y, b, ydot, p):
+    """The internal states' diagonal Jacobian (their part of the state; empty without)."""
+    if p[P_I_S0] < 0.0:
+        return y[:0]
+    i0 = int(p[P_I_S0])
+    full = np.zeros(y.shape[0])
+    w = sliding_rates(b, ydot, p)
+    h = _lengths(p)
+    pos = int(p[P_OFF_TABLE])
+    for _ in range(int(p[P_NTERMS])):
+        m = int(p[pos + 1])
+        if int(p[pos + 2]) & T_STATES:
+            STATE_JACOBIAN_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], w, full)
+        pos += 4 + m
+    return full[i0:].copy()
+
+
 #: the term-table functions (compiled per program, inlined into the model kernels below)
-TERM_TABLE = ("terms_gradient", "terms_stiffness", "terms_low_rank", "terms_base_force")
+TERM_TABLE = ("terms_gradient", "terms_stiffness", "terms_low_rank", "terms_base_force",
+              "terms_friction", "terms_state_rates", "terms_state_jacobian")
 CODE = NEXT = KERNEL = None          # template globals of the links
 GRADIENT_CHAIN = STIFFNESS_CHAIN = LOW_RANK_CHAIN = BASE_FORCE_CHAIN = None
+FRICTION_CHAIN = STATE_RATES_CHAIN = STATE_JACOBIAN_CHAIN = None
 
 
 def model_rhs(t, y, p):
-    """y' at (t, y): the base, the terms' gradient, the rates."""
+    """y' at (t, y): the base, the terms' gradient (and friction), the rates, the internal
+    states' rates."""
     b = BASE(t, y, terms_base_force(t, p), p)
-    return rates(t, y, b, terms_gradient(t, y, b, p), p)
+    ydot = rates(t, y, b, terms_gradient(t, y, b, p), terms_friction(t, y, b, p), p)
+    return terms_state_rates(t, y, b, ydot, p)
 
 
 def model_factor(t, y, c, p):
     """(factors of I - c J at (t, y), info): the Hessian the terms declare at (t, y), the
-    rates for the exact Jacobian's geometry, :func:`newton_factor`."""
+    friction, the internal states' diagonal, the rates for the exact Jacobian's geometry
+    (and the states'), :func:`newton_factor`."""
     b = BASE(t, y, terms_base_force(t, p), p)
     hd = terms_stiffness(t, y, b, p)
     u, s = terms_low_rank(t, y, b, p)
-    if p[P_EXACT] != 0.0:
+    if p[P_EXACT] != 0.0 or p[P_I_S0] >= 0.0:
         ydot = model_rhs(t, y, p)
     else:
         ydot = y[:0]
-    return newton_factor(t, y, c, b, hd, u, s, ydot, p)
+    return newton_factor(t, y, c, b, hd, u, s, terms_friction(t, y, b, p),
+                         terms_state_jacobian(t, y, b, ydot, p), ydot, p)
 
 
 def model_base(t, y, p):

@@ -9,9 +9,12 @@ structure stack into a batch (:mod:`._grouploop`).
 
 Layout: a header of :data:`HEADER` scalars (``P_*``), then the arrays the header's
 offsets point to: h (N), the constant Hessian's diagonal (N) and off-diagonal (N-1),
-the summed base coupling c (N), a resistance diagonal (N; zeros: no sliding friction),
-the constant low-rank part (sigma_k (nlow), u_k (nlow x N)), and the term table, one row
-per active term: (code, m, flags, rank, q_1 .. q_m) (:data:`T_STIFFNESS`...).
+the summed base coupling c (N), a zero diagonal (N), the coupling of the basal sliding
+coordinate (N), the constant low-rank part (sigma_k (nlow), u_k (nlow x N)), and the term
+table, one row per active term: (code, m, flags, rank, q_1 .. q_m) (:data:`T_STIFFNESS`...).
+
+The state: theta (N), then a free base's [phi] and r_0 (2), then the basal sliding
+Delta0/a when it is a coordinate (sliding friction), then the terms' internal states.
 """
 from __future__ import annotations
 
@@ -24,11 +27,12 @@ from .terms.drag import RFTDrag
 from .terms.head import FreeBase
 
 __all__ = ["ANGLE_FREE", "ANGLE_FREE_SLAVED", "ANGLE_PRESCRIBED", "ANGLE_SLAVED", "HEADER",
-           "Layout", "P_A0", "P_A1", "P_ANGLE", "P_B1", "P_EXACT", "P_HBB", "P_HEAD",
-           "P_I_PHI", "P_I_R0", "P_MOVING", "P_N", "P_NLOW", "P_NSTATE", "P_NTERMS",
-           "P_OFF_CPL", "P_OFF_H", "P_OFF_HDIAG", "P_OFF_HOFF", "P_OFF_LOW", "P_OFF_RDIAG",
-           "P_OFF_TABLE", "P_R0", "P_RDYN", "P_U0", "P_ZP", "P_ZPAR", "T_BASE_FORCE",
-           "T_LOW_RANK", "T_STIFFNESS", "check_drag", "check_lengths", "pack"]
+           "Layout", "P_A0", "P_A1", "P_ANGLE", "P_B1", "P_EXACT", "P_FRICTION", "P_HBB",
+           "P_HDB", "P_HDD", "P_HEAD", "P_I_D0", "P_I_PHI", "P_I_R0", "P_I_S0", "P_MOVING",
+           "P_N", "P_NLOW", "P_NSTATE", "P_NTERMS", "P_OFF_CPL", "P_OFF_DCPL", "P_OFF_H",
+           "P_OFF_HDIAG", "P_OFF_HOFF", "P_OFF_LOW", "P_OFF_RDIAG", "P_OFF_TABLE", "P_R0",
+           "P_RDYN", "P_U0", "P_ZP", "P_ZPAR", "T_BASE_FORCE", "T_FRICTION", "T_LOW_RANK",
+           "T_STATES", "T_STIFFNESS", "check_drag", "check_lengths", "pack"]
 
 # -- the header ---------------------------------------------------------------------------
 P_N, P_NSTATE, P_ZP, P_ZPAR, P_EXACT, P_ANGLE, P_A0, P_A1, P_B1 = range(9)
@@ -41,13 +45,19 @@ P_NLOW, P_NTERMS, P_RDYN = 23, 24, 25     # constant low rank, active terms, dyn
 P_I_PHI, P_I_R0 = 26, 27                  # where phi and r_0 sit in the state (-1: not)
 P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_CPL, P_OFF_RDIAG, P_OFF_LOW, P_OFF_TABLE = \
     range(28, 35)
-HEADER = 35
+P_I_D0 = 35         # where the basal sliding Delta0/a sits in the state (-1: slaved)
+P_FRICTION = 36     # 1: some term dissipates in the sliding
+P_HDD, P_HDB = 37, 38                     # d2U/dDelta0^2, d2U/dDelta0 dtheta_b
+P_OFF_DCPL = 39     # d2U/dtheta_i dDelta0 (N)
+P_I_S0 = 40         # the first internal state in y (-1: none)
+HEADER = 41
 
 #: p[P_ANGLE]: theta_b prescribed (harmonics), slaved (hinged), a free head's integrated
 #: phi, or a free base's slaved phi (no head)
 ANGLE_PRESCRIBED, ANGLE_SLAVED, ANGLE_FREE, ANGLE_FREE_SLAVED = 0.0, 1.0, 2.0, 3.0
 #: term-table flags: the kernels a row has besides its gradient
-T_STIFFNESS, T_LOW_RANK, T_BASE_FORCE = 1, 2, 4
+T_STIFFNESS, T_LOW_RANK, T_BASE_FORCE, T_FRICTION, T_STATES = 1, 2, 4, 8, 16
+
 
 #: times at which declared harmonics are checked against the callable they stand for
 _CHECK_T = (0.37, 2.9)
@@ -110,12 +120,19 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
                                                                    "free"):
         raise ValueError(f"angle must be a base condition of terms.base (Clamped, DrivenAngle, "
                          f"Hinged, FreeBase), got {type(angle).__name__}")
-    coupling, hbb, coupled = base_couplings(active, N)
+    friction = any(t.frictional for t in active)
+    # with sliding friction the basal sliding is a coordinate (unless a term pins it)
+    coordinate = friction and not any(t.pins_basal_sliding for t in active)
+    coupling, hbb, coupled = base_couplings(active, N, coordinate)
     const = HessianStructure.zeros(N)
     for term in active:
-        const = const + term.constant_hessian()
+        const = const + term.constant_hessian(coordinate)
     n_state = N
-    head[P_I_PHI] = head[P_I_R0] = -1.0
+    head[P_I_PHI] = head[P_I_R0] = head[P_I_D0] = head[P_I_S0] = -1.0
+    if friction and (not free and angle.kind == "slaved" or free and not angle.head.free_angle):
+        raise ValueError("sliding friction needs a base angle that is prescribed or has a "
+                         "drag of its own (a head): the hinged base and a free base without "
+                         "head are not covered (their angle would carry the friction)")
     if free:
         bad = [type(t).__name__ for t in active if not t.internal]
         if bad:
@@ -136,6 +153,9 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
         head[P_ANGLE] = ANGLE_PRESCRIBED
         fn = angle.prescribed()
         harm = _harmonics(fn)
+        if harm is None and friction:
+            raise ValueError(f"sliding friction needs a base angle with declared harmonics() "
+                             f"(its rate enters the friction), got {type(fn).__name__}")
         if harm is None:
             lay.angle_fn = fn
             lay.not_compiled = (f"the base angle {type(fn).__name__} declares no harmonics() "
@@ -175,6 +195,28 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
     elif any(np.any(np.asarray(translation.velocity(t), float)) for t in _CHECK_T):
         raise ValueError(f"the base of {type(translation).__name__} moves but does not say so "
                          f"(moving = False)")
+    dcpl = np.zeros(N)
+    if coordinate:
+        head[P_I_D0] = n_state
+        n_state += 1
+        for term in active:
+            cpl = term.sliding_coupling()
+            if cpl is not None:
+                dcpl = dcpl + cpl[0]
+                head[P_HDD] += cpl[1]
+                head[P_HDB] += cpl[2]
+    head[P_FRICTION] = 1.0 if friction else 0.0
+    stateful = [t for t in active if t.state_count() > 0]
+    if stateful:
+        head[P_I_S0] = n_state
+    offsets_of = {}
+    for term in stateful:
+        k = term.kernels
+        if k.state_rates is None:
+            raise ValueError(f"the term {type(term).__name__} has internal states but no "
+                             f"state_rates kernel")
+        offsets_of[id(term)] = n_state
+        n_state += term.state_count()
     head[[P_N, P_NSTATE, P_ZP, P_ZPAR, P_EXACT]] = (N, n_state, drag.zeta_perp, drag.zeta_par,
                                                     1.0 if exact else 0.0)
     low = [(np.asarray(u, float), float(s)) for u, s in const.low if s != 0.0]
@@ -182,15 +224,19 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
     for term in active:
         k = term.kernels
         q = tuple(float(v) for v in term.packed())
+        if id(term) in offsets_of:           # a term with states: their offset, last
+            q = q + (float(offsets_of[id(term)]),)
         flags = ((T_STIFFNESS if k.stiffness is not None else 0)
                  | (T_LOW_RANK if k.low_rank is not None else 0)
-                 | (T_BASE_FORCE if k.base_force is not None else 0))
+                 | (T_BASE_FORCE if k.base_force is not None else 0)
+                 | (T_FRICTION if term.frictional else 0)
+                 | (T_STATES if id(term) in offsets_of else 0))
         table.append((codes[id(k)], len(q), flags, k.rank) + q)
         rdyn += k.rank
     head[P_NLOW], head[P_NTERMS], head[P_RDYN] = len(low), len(table), rdyn
-    parts = [np.asarray(drag.h, float), const.diag, const.off, coupling, np.zeros(N),
+    parts = [np.asarray(drag.h, float), const.diag, const.off, coupling, np.zeros(N), dcpl,
              np.array([s for _, s in low], dtype=float)] + [u for u, _ in low]
-    offsets = (P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_CPL, P_OFF_RDIAG, P_OFF_LOW)
+    offsets = (P_OFF_H, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_CPL, P_OFF_RDIAG, P_OFF_DCPL, P_OFF_LOW)
     pos = HEADER
     for off, part in zip(offsets, parts):      # the u_k follow the sigma_k
         head[off] = pos

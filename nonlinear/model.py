@@ -24,8 +24,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from . import _assembly
-from ._layout import (P_I_PHI, P_I_R0, P_NLOW, P_NSTATE, P_OFF_HDIAG, P_OFF_HOFF, P_OFF_LOW,
-                      check_lengths, pack)
+from ._layout import (P_I_D0, P_I_PHI, P_I_R0, P_I_S0, P_NLOW, P_NSTATE, P_OFF_HDIAG,
+                      P_OFF_HOFF, P_OFF_LOW, check_lengths, pack)
 from .terms import (AngleCondition, BaseState, Bending, Clamped, DrivenAngle, FreeBase,
                     HessianStructure, Hinged, Moving, Pinned, PointLoad, RFTDrag, Sliding, Term,
                     Translation, segment_lengths)
@@ -147,9 +147,41 @@ class Model:
         return self._glue["base_of"](float(t), self._state(y), self._p)
 
     def base(self, t: float, y) -> BaseState:
-        """theta_b, u_0, r_0 at (t, y) (a free base's u_0 is a rate: 0 here)."""
+        """theta_b, u_0, r_0 (and Delta0/a when it is a coordinate) at (t, y) (a free base's
+        u_0 is a rate: 0 here)."""
         b = self._base_vector(t, y)
-        return BaseState(t, float(b[0]), b[3:5].copy(), b[1:3].copy())
+        return BaseState(t, float(b[0]), b[3:5].copy(), b[1:3].copy(),
+                         float(b[5]) if self.sliding_coordinate else None)
+
+    @property
+    def sliding_coordinate(self) -> bool:
+        """The basal sliding Delta0/a is a coordinate of the state (sliding friction)."""
+        return self._p[P_I_D0] >= 0.0
+
+    def complete_state(self, y) -> np.ndarray:
+        """The state from its mechanical part (theta [, phi, r_0]): the basal sliding at the
+        elastic value for these angles (-gamma I, its slaved value) and the terms' internal
+        states at their initial values appended; a whole state is returned as it is."""
+        y = np.asarray(y, dtype=float).reshape(-1)
+        n = self.state_size
+        if y.size == n:
+            return y
+        mech = int(self._p[P_I_D0]) if self.sliding_coordinate else (
+            int(self._p[P_I_S0]) if self._p[P_I_S0] >= 0.0 else n)
+        if y.size != mech:
+            raise ValueError(f"the state must have {n} values (or its {mech} mechanical "
+                             f"ones), got {y.size}")
+        parts = [y]
+        if self.sliding_coordinate:
+            term = self.term(Sliding)
+            base = self.base(0.0, np.concatenate([y, np.zeros(n - mech)]))
+            d0 = 0.0 if term is None else float(term.displacement(y[:self.N],
+                                                                  base.theta_b)[1])
+            parts.append([d0])
+        for term in self._active:
+            if term.state_count():
+                parts.append(np.asarray(term.initial_states(y[:self.N]), float))
+        return np.concatenate(parts)
 
     def base_tangent(self, t, y) -> float:
         """theta(0): prescribed, slaved to the segments (hinged), or the head angle phi."""
@@ -277,11 +309,12 @@ class Model:
 
     def sliding(self, t, y):
         """(Delta_i/a per segment, Delta0/a) (zeros without cross-links), the motors'
-        basal shift (gamma/mu) J included."""
+        basal shift (gamma/mu) J included; Delta0/a from the state when it is a coordinate."""
         term = self.term(Sliding)
         if term is None:
             return np.zeros(self.N), 0.0
-        d, d0 = term.displacement(self.angles(y), self.base_tangent(t, y))
+        base = self.base(t, y)
+        d, d0 = term.displacement(self.angles(y), base.theta_b, base.sliding)
         shift = self._basal_shift(t)
         if shift == 0.0:
             return d, d0
@@ -315,6 +348,20 @@ class Model:
         """Potential of the external loads, e.g. -F . r_p (0 without load);
         U + load_potential never increases for a fixed base."""
         return self.energy_terms(t, y).get("load", 0.0)
+
+    def internal_dissipation(self, t, y, rates) -> float:
+        """Power dissipated in the sliding, sum_i xi_i h_i (dDelta_i/dt)^2 (E omega/L; 0
+        without sliding friction), at the state rates."""
+        y = self._state(y)
+        rates = np.ascontiguousarray(rates, dtype=float)
+        b = self._base_vector(t, y)
+        f = self._glue["terms_friction"](float(t), y, b, self._p)
+        if not np.any(f):
+            return 0.0
+        d0 = rates[int(self._p[P_I_D0])] if self.sliding_coordinate else 0.0
+        rb = rates[int(self._p[P_I_PHI])] if self.free_angle else float(b[7])
+        w = d0 + rates[:self.N] - rb
+        return float(np.sum(f * w * w))
 
     def drag_forces(self, t, y, rates):
         """Fluid force on each segment (N, 2) and torque about its midpoint (N,) at the
@@ -409,10 +456,13 @@ class BundleModel(Model):
         (:class:`~.terms.PointLoad`)
     lengths : segment lengths h_i (N,) summing to 1 (None: uniform 1/N;
         graded grids: :func:`counterbend.nonlinear.grid.segment_grid`)
+    sliding_friction : xi of viscoelastic (Kelvin-Voigt) cross-links (:class:`~.terms.Sliding`;
+        0: elastic)
     """
 
     def __init__(self, N, mu, gamma, zeta_perp, drag_ratio, base_angle, *, hinged=False,
-                 base_motion=None, point_force=None, force_position=1.0, lengths=None):
+                 base_motion=None, point_force=None, force_position=1.0, lengths=None,
+                 sliding_friction=0.0):
         N = int(N)
         lengths = segment_lengths(N, lengths)
         self.base_angle = base_angle
@@ -420,7 +470,8 @@ class BundleModel(Model):
         self.base_motion = base_motion
         self.load = PointLoad(N, (0.0, 0.0) if point_force is None else point_force,
                               force_position, lengths=lengths)
-        self.sliding_term = Sliding(N, float(mu), float(gamma), lengths=lengths)
+        self.sliding_term = Sliding(N, float(mu), float(gamma), lengths=lengths,
+                                    friction=sliding_friction)
         drag = RFTDrag(N, zeta_perp, float(drag_ratio) * float(zeta_perp), lengths=lengths)
         super().__init__(N, (Bending(N, lengths), self.sliding_term, self.load), drag,
                          Hinged() if self.hinged else DrivenAngle(base_angle),

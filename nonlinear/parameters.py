@@ -9,7 +9,7 @@ from counterbend.linear.checks import check_scalar
 
 from .units import check_units
 
-__all__ = ["BundleParameters", "brief", "scalar"]
+__all__ = ["BundleParameters", "MU_MAX", "XI_MAX", "brief", "scalar"]
 
 
 def brief(value, width=60):
@@ -37,6 +37,13 @@ def _check_range(name, value, lo, hi, lo_open=False, hi_open=False):
                   hi_open or hi == math.inf)
 
 
+#: largest sliding friction xi (Kelvin-Voigt cross-links, in the scene's time unit): the
+#: friction adds xi h to the resistance of each segment's sliding, whose fluid part is
+#: ~ zeta_perp h^3/12; their ratio, the condition of the friction's Newton systems, reaches
+#: 12 xi N^2 / zeta_perp ~ 1e11 at xi = 1e4 and N = 1000 (zeta_perp = 1, the relaxation
+#: unit), where double precision keeps five digits of the bending part. Physically the
+#: cross-links' own relaxation time is xi/mu: 1e4 is already far beyond any bending time.
+XI_MAX = 1e4
 #: largest sliding resistance accepted. Measured (actuation A = 0.05 from the linear
 #: state, gamma = 0, Sp = 4, rtol 1e-8; validation/bench_input_ranges.py):
 #: Upsilon_x agrees with the linear theory to the discretisation error up to mu = 1e12
@@ -69,6 +76,10 @@ class BundleParameters:
     drag_ratio : zeta_par / zeta_perp, in (0, 10]
     dimensional : the dimensional inputs when built by from_dimensional
         (informational, not compared)
+    sliding_friction : xi of viscoelastic (Kelvin-Voigt) cross-links, F = mu Delta^ + xi
+        dDelta^/dt (the basal spring stays elastic), dimensionless in the scene's time unit
+        (zeta_perp L^4/E for relaxation, 1/omega for the driven scenes), in [0, 1e4]
+        (XI_MAX: beyond, round-off); 0 (default) is the elastic bundle exactly
     """
 
     mu: float = 0.0
@@ -76,6 +87,7 @@ class BundleParameters:
     Sp: float = math.nan
     drag_ratio: float = 0.5
     dimensional: Optional[dict] = field(default=None, compare=False, repr=False)
+    sliding_friction: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "mu", _check_range("mu", self.mu, 0.0, MU_MAX))
@@ -83,6 +95,9 @@ class BundleParameters:
         object.__setattr__(self, "Sp", _check_sp(self.Sp))
         object.__setattr__(self, "drag_ratio",
                            _check_range("drag_ratio", self.drag_ratio, 0.0, 10.0, lo_open=True))
+        object.__setattr__(self, "sliding_friction",
+                           _check_range("sliding_friction", self.sliding_friction, 0.0,
+                                        XI_MAX))
 
     @classmethod
     def from_dimensional(cls, E, a, k, kappa_e, zeta_perp, zeta_par, L, omega=None, units="SI"):
@@ -119,7 +134,8 @@ class BundleParameters:
 
     # NaN (Sp not given) compares equal to NaN: equal parameter sets, equal hashes
     def _key(self):
-        return (self.mu, self.gamma, self.Sp if self.has_Sp else None, self.drag_ratio)
+        return (self.mu, self.gamma, self.Sp if self.has_Sp else None, self.drag_ratio,
+                self.sliding_friction)
 
     def __eq__(self, other):
         if not isinstance(other, BundleParameters):
@@ -143,6 +159,7 @@ class BundleParameters:
             "gamma": self.gamma,
             "Sp": self.Sp,
             "drag_ratio": self.drag_ratio,
+            "sliding_friction": self.sliding_friction,
             "crosslink_length": (1.0 / math.sqrt(self.mu)) if self.mu > 0 else math.inf,
             "penetration_length": 1.0 / self.Sp if self.has_Sp else math.nan,
         }

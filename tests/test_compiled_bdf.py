@@ -647,10 +647,10 @@ def test_parameters_come_from_the_declarations():
         BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1), base_motion=Liar())
     pp = BundleModel(10, 1.0, 0.0, 1.0, 0.5, CosineBase(0.1)).packed()
     assert pp[L.P_A1] == 0.1 and pp[L.P_NTERMS] == 2
-    # header, h, diagonal, off-diagonal, coupling, resistance diagonal (N each, N-1), no
-    # low rank (gamma = 0), then the terms' rows (code, m, flags, rank, q): bending (),
-    # sliding (mu, gamma)
-    assert pp.size == L.HEADER + 5 * 10 - 1 + 4 + 6
+    # header, h, diagonal, off-diagonal, coupling, resistance diagonal, basal sliding
+    # coupling (N each, N-1), no low rank (gamma = 0), then the terms' rows (code, m,
+    # flags, rank, q): bending (), sliding (mu, gamma, xi)
+    assert pp.size == L.HEADER + 6 * 10 - 1 + 4 + 7
 
 
 def test_simulate_imports_no_scipy_optimize_or_integrate():

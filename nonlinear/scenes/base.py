@@ -29,8 +29,8 @@ from ..model import BundleModel, Model
 from ..parameters import brief, scalar
 from ..terms import Term
 
-__all__ = ["ConstantBase", "CosineBase", "Scene", "TermSpecs", "scene_class", "scene_classes",
-           "scene_initial_state", "scene_model", "segment_midpoints"]
+__all__ = ["ConstantBase", "CosineBase", "Scene", "TermSpecs", "frame_sliding", "scene_class",
+           "scene_classes", "scene_initial_state", "scene_model", "segment_midpoints"]
 
 _REGISTRY: dict = {}
 
@@ -159,8 +159,9 @@ class Scene:
         """ValueError (naming N) when N segments cannot resolve the scene (default: any N)."""
 
     def state_from_frame(self, result, j):
-        """The integrated state at frame j of a stored run (restart): its angles."""
-        return result.theta[j]
+        """The integrated state at frame j of a stored run (restart): its angles (and the
+        basal sliding, a coordinate with sliding friction: :func:`frame_sliding`)."""
+        return frame_sliding(result, j, np.asarray(result.theta[j], float))
 
     def layer_points(self) -> tuple:
         """Interior arclengths where the solution has a layer of width mu^(-1/2) (a
@@ -174,7 +175,8 @@ class Scene:
     def pinned_model(self, params, N, base_angle, lengths=None):
         """The bundle with its base point pinned at the origin, driven by ``base_angle``."""
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params),
-                           params.drag_ratio, base_angle, lengths=lengths)
+                           params.drag_ratio, base_angle, lengths=lengths,
+                           sliding_friction=params.sliding_friction)
 
     def using(self, term_class: type, **parameters: Any) -> "Scene":
         """This scene with one more physical ingredient in its model:
@@ -283,8 +285,28 @@ def scene_model(scene, params, N, lengths=None) -> Model:
 
 
 def scene_initial_state(scene, params, N, lengths=None) -> np.ndarray:
-    """The scene's initial state at the midpoints of segments of ``lengths``."""
-    return scene.initial_state(params, int(N), lengths=lengths)
+    """The scene's initial state at the midpoints of segments of ``lengths``: its
+    mechanical part (angles [, head]), completed by the model's own coordinates and
+    states (the basal sliding with sliding friction, a term's internal states:
+    :meth:`~..model.Model.complete_state`)."""
+    y = scene.initial_state(params, int(N), lengths=lengths)
+    if getattr(params, "sliding_friction", 0.0) > 0.0 or getattr(scene, "extra_terms", None):
+        y = scene_model(scene, params, N, lengths).complete_state(y)
+    return y
+
+
+def frame_sliding(result, j, state) -> np.ndarray:
+    """``state`` (the mechanical state of frame j of a stored run) with its basal sliding
+    appended when the run's model has it as a coordinate (sliding friction, gamma > 0):
+    from the frames' ``basal_sliding`` (the "sliding" observable), or a one-line error."""
+    params = result.params
+    if not (getattr(params, "sliding_friction", 0.0) > 0.0 and params.gamma > 0.0):
+        return state
+    d0 = getattr(result, "basal_sliding", None)
+    if d0 is None:
+        raise ValueError("restart of a run with sliding friction needs the basal sliding of "
+                         "its frames: record the 'sliding' observable")
+    return np.concatenate([state, [float(np.asarray(d0)[j])]])
 
 
 def scene_classes() -> dict:

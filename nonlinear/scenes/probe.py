@@ -129,7 +129,8 @@ class Probe(Scene):
     def build_model(self, params, N, lengths=None):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), point_force=self.force,
-                           force_position=self.position, lengths=lengths)
+                           force_position=self.position, lengths=lengths,
+                           sliding_friction=params.sliding_friction)
 
     def layer_points(self):
         """The point load: theta'' jumps there, a layer of width mu^(-1/2) at large mu."""

@@ -36,7 +36,8 @@ from ..analysis import last_period, spectral_rates
 from ..model import Model
 from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDrag, Sliding,
                      segment_lengths)
-from .base import PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
+from .base import (PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
+                   segment_midpoints)
 from ..parameters import scalar
 
 __all__ = ["AMPLITUDE_MAX", "HEAD_RADIUS_MAX", "Swimmer", "WAVENUMBER_MAX", "swimmer_analysis"]
@@ -142,7 +143,8 @@ class Swimmer(Scene):
         N = int(N)
         h = segment_lengths(N, lengths)
         zp = self.zeta_perp(params)
-        terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h),
+        terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h,
+                                        friction=params.sliding_friction),
                  ActiveSliding(N, self.amplitude, self.wavenumber, params.gamma, h),
                  ActiveMoment(N, self.active_moment, self.wavenumber, h))
         return Model(N, terms, RFTDrag(N, zp, params.drag_ratio * zp, h),
@@ -170,7 +172,8 @@ class Swimmer(Scene):
         rc = np.asarray(result.head_position[j, 0], float)
         r0 = rc + self.head_radius * np.array([math.cos(phi), math.sin(phi)])
         free = self.head(result.params).free_angle
-        return np.concatenate([result.theta[j], [phi] if free else [], r0])
+        return frame_sliding(result, j, np.concatenate([result.theta[j], [phi] if free else [],
+                                                        r0]))
 
     def analyse(self, params, model, sample):
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):

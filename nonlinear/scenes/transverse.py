@@ -133,7 +133,8 @@ class TransverseDrive(Scene):
     def build_model(self, params, N, lengths=None):
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), hinged=self.base == "hinged",
-                           base_motion=TransverseBase(self.amplitude), lengths=lengths)
+                           base_motion=TransverseBase(self.amplitude), lengths=lengths,
+                           sliding_friction=params.sliding_friction)
 
     def analyse(self, params, model, sample):
         return transverse_analysis(params, model, sample)

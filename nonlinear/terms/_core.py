@@ -9,9 +9,12 @@ signatures (arrays in, arrays out; ``cache=True``; no closures over run paramete
 
 * ``gradient(t, y, b, h, q, out)``: ``out[:N] += dU/dtheta`` at fixed base (and, for a
   term that sees the basal sliding coordinate, ``out[i_Delta0] += dU/dDelta0``). ``y`` is
-  the whole integrated state (theta = y[:N]), ``b = (theta_b, x_0, y_0)`` the base
-  (tangent angle and base joint), ``h`` the segment lengths (N,), ``q`` the term's packed
-  parameters (:meth:`Term.packed`). A generalised force Q enters as gradient = -Q.
+  the whole integrated state (theta = y[:N]), ``b`` the base (:data:`B_THETA` ...:
+  tangent angle theta_b, base joint r_0, its velocity u_0, the basal sliding Delta0/a and
+  its index in y (-1: slaved), the rate of a prescribed theta_b), ``h`` the segment
+  lengths (N,), ``q`` the term's packed parameters (:meth:`Term.packed`; a term with
+  internal states gets their offset in y appended). A generalised force Q enters as
+  gradient = -Q.
 * its Hessian d gradient / d theta, one of three classes:
 
   - constant: tridiagonal + low rank (:meth:`Term.constant_hessian`), packed once;
@@ -26,6 +29,21 @@ signatures (arrays in, arrays out; ``cache=True``; no closures over run paramete
   with constant coefficients: the hinged base and a free base without head slave
   theta_b by dU/dtheta_b = 0).
 
+**Internal dissipation and internal state** (the seam of the motors, issue 21):
+
+* ``friction(t, y, b, h, q, out)``: ``out[i] += xi_i``, a sliding friction per length of
+  segment i (state-dependent allowed): the dissipation (1/2) sum_i xi_i h_i
+  (dDelta_i/dt)^2 adds xi_i h_i to the resistance of every sliding rate, Delta_i =
+  Delta0 + theta_i - theta_b. With friction the basal sliding Delta0/a is a coordinate of
+  the state, not slaved (unless a term pins it: :attr:`Term.pins_basal_sliding`);
+* ``state_rates(t, y, b, h, q, w, out)``: the rates of the term's own internal states
+  (``Term.state_count()`` of them, at y[int(q[-1]):], e.g. the motors' bound fractions
+  n+, n- per segment) into ``out`` at the same places, given the sliding rates
+  ``w`` = dDelta_i/dt (N,) of the mechanical solve; ``state_jacobian(t, y, b, h, q, w,
+  out)``: the diagonal d(rate)/d(state) at those places (the Newton operator's block of
+  the states: (1 - c J_nn)^{-1}, the coupling to the mechanics left to the iteration).
+  The states' initial values: :meth:`Term.initial_states`.
+
 Every term class with kernels is registered when it is defined (:func:`registered_kernels`);
 the compiled term table is built from that registry: a term defined outside the package
 (e.g. in a user's script, ``nonlinear/examples/user_term.py``) runs compiled as soon as its
@@ -39,8 +57,15 @@ from typing import Any, Callable, ClassVar, Optional
 
 import numpy as np
 
-__all__ = ["BaseState", "HessianStructure", "Term", "TermKernels", "base_array",
-           "registered_kernels", "segment_lengths"]
+__all__ = ["BASE_SIZE", "B_DELTA0", "B_I_DELTA0", "B_RATE", "B_THETA", "B_U0X", "B_U0Y",
+           "B_X0", "B_Y0", "BaseState",
+           "HessianStructure", "Term", "TermKernels", "base_array", "registered_kernels",
+           "segment_lengths"]
+
+#: the kernels' base vector b: theta_b, x_0, y_0, u_0x, u_0y, Delta0/a, the index of
+#: Delta0 in y (-1: slaved), dtheta_b/dt of a prescribed angle
+B_THETA, B_X0, B_Y0, B_U0X, B_U0Y, B_DELTA0, B_I_DELTA0, B_RATE = range(8)
+BASE_SIZE = 8
 
 
 def segment_lengths(N, lengths=None) -> np.ndarray:
@@ -63,17 +88,25 @@ class BaseState:
     velocity u_0 of the base joint and its position r_0 (diagnostics).
     (A slotted class: one is made per diagnostic evaluation.)"""
 
-    __slots__ = ("t", "theta_b", "velocity", "position")
+    __slots__ = ("t", "theta_b", "velocity", "position", "sliding")
 
-    def __init__(self, t: float, theta_b: float, velocity: np.ndarray, position: np.ndarray):
+    def __init__(self, t: float, theta_b: float, velocity: np.ndarray, position: np.ndarray,
+                 sliding: Optional[float] = None):
         self.t, self.theta_b, self.velocity, self.position = t, theta_b, velocity, position
+        #: the basal sliding Delta0/a when it is a coordinate (None: slaved)
+        self.sliding = sliding
 
 
-def base_array(base: BaseState) -> np.ndarray:
-    """The kernels' base argument b = (theta_b, x_0, y_0) of a :class:`BaseState`."""
-    b = np.empty(3)
-    b[0] = base.theta_b
-    b[1:] = base.position
+def base_array(base: BaseState, index: int = -1) -> np.ndarray:
+    """The kernels' base vector b of a :class:`BaseState` (``index``: where Delta0 sits in
+    the state, -1: slaved)."""
+    b = np.zeros(BASE_SIZE)
+    b[B_THETA] = base.theta_b
+    b[B_X0:B_Y0 + 1] = base.position
+    b[B_U0X:B_U0Y + 1] = base.velocity
+    if base.sliding is not None:
+        b[B_DELTA0] = base.sliding
+    b[B_I_DELTA0] = index
     return b
 
 
@@ -156,6 +189,9 @@ class TermKernels:
     low_rank: Optional[Callable] = None
     rank: int = 0
     base_force: Optional[Callable] = None
+    friction: Optional[Callable] = None
+    state_rates: Optional[Callable] = None
+    state_jacobian: Optional[Callable] = None
 
     def __post_init__(self):
         if self.low_rank is not None and self.stiffness is None:
@@ -164,11 +200,14 @@ class TermKernels:
         if (self.low_rank is None) != (self.rank == 0) or self.rank < 0:
             raise ValueError(f"low_rank and rank go together (rank >= 1), got rank "
                              f"{self.rank!r}")
+        if (self.state_rates is None) != (self.state_jacobian is None):
+            raise ValueError("state_rates and state_jacobian go together")
 
     def functions(self) -> tuple:
         """The kernels given (for the cache digest)."""
         return tuple(f for f in (self.gradient, self.stiffness, self.low_rank,
-                                 self.base_force) if f is not None)
+                                 self.base_force, self.friction, self.state_rates,
+                                 self.state_jacobian) if f is not None)
 
 
 _REGISTRY: list = []          # TermKernels in the order their classes were defined
@@ -198,6 +237,9 @@ class Term:
     internal: ClassVar[bool] = False
     #: the term exerts no force (e.g. mu = 0): skipped by the dynamics, kept for diagnostics
     is_zero: bool = False
+    #: the term holds the basal sliding at 0 (a rigid basal spring, gamma = 0): with
+    #: friction Delta0 is then no coordinate
+    pins_basal_sliding: bool = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -225,13 +267,33 @@ class Term:
         """The Hessian depends on (t, theta): the class declares a stiffness kernel."""
         return self.kernels is not None and self.kernels.stiffness is not None
 
-    def constant_hessian(self) -> HessianStructure:
-        """The constant part of the Hessian (tridiagonal + low rank; zeros by default)."""
+    @property
+    def frictional(self) -> bool:
+        """The term dissipates in the sliding (its class has a friction kernel)."""
+        return self.kernels is not None and self.kernels.friction is not None
+
+    def state_count(self) -> int:
+        """How many internal states the term integrates (0: none)."""
+        return 0
+
+    def initial_states(self, theta: np.ndarray) -> np.ndarray:
+        """Their values at the start, for the initial angles theta."""
+        return np.zeros(self.state_count())
+
+    def constant_hessian(self, coordinate: bool = False) -> HessianStructure:
+        """The constant part of the Hessian (tridiagonal + low rank; zeros by default);
+        ``coordinate``: with the basal sliding a coordinate (sliding friction)."""
         return HessianStructure.zeros(self.N)
 
-    def base_coupling(self) -> Optional[tuple]:
+    def base_coupling(self, coordinate: bool = False) -> Optional[tuple]:
         """(c, H_bb): c_i = d^2 U / dtheta_i dtheta_b (N,), H_bb = d^2 U / dtheta_b^2,
         or None when the term does not depend on theta_b."""
+        return None
+
+    def sliding_coupling(self) -> Optional[tuple]:
+        """(c (N,), H_DD, H_Db) of the basal sliding coordinate Delta0/a: c_i = d^2 U /
+        dtheta_i dDelta0, H_DD = d^2 U / dDelta0^2, H_Db = d^2 U / dDelta0 dtheta_b (None:
+        the term does not see it)."""
         return None
 
     def energies(self, theta: np.ndarray, base: BaseState) -> dict:
@@ -261,7 +323,7 @@ class Term:
     def hessian(self, theta: Any, base: Any) -> HessianStructure:
         """d gradient / d theta as a :class:`HessianStructure`: the constant part, plus
         the stiffness and low-rank kernels' at (theta, base) for a state-dependent one."""
-        H = self.constant_hessian()
+        H = self.constant_hessian(getattr(base, "sliding", None) is not None)
         k = self.kernels
         if k is None or k.stiffness is None:
             return H
@@ -287,7 +349,7 @@ class Term:
     def base_gradient_at(self, t: float, theta: np.ndarray, theta_b: float) -> float:
         """dU/dtheta_b = c . theta + H_bb theta_b + base_force(t) (module docstring)."""
         g = self.base_force(t)
-        cpl = self.base_coupling()
+        cpl = self.base_coupling()      # (the slaved basal sliding: theta only)
         if cpl is not None:
             g += float(cpl[0] @ np.asarray(theta, float)[:self.N]) + cpl[1] * theta_b
         return g

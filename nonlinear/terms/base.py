@@ -97,12 +97,12 @@ class _Constant:
         return self.alpha, 0.0, 0.0
 
 
-def base_couplings(terms: Sequence[Term], N: int) -> tuple:
+def base_couplings(terms: Sequence[Term], N: int, coordinate: bool = False) -> tuple:
     """(c (N,), H_bb, coupled): the terms' base couplings summed (``coupled``: some term
-    sees theta_b)."""
+    sees theta_b; ``coordinate``: the basal sliding is a coordinate)."""
     c, hbb, coupled = np.zeros(N), 0.0, False
     for term in terms:
-        cpl = term.base_coupling()
+        cpl = term.base_coupling(coordinate)
         if cpl is not None:
             c = c + cpl[0]
             hbb += cpl[1]

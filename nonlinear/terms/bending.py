@@ -87,10 +87,10 @@ class Bending(Term):
     def energies(self, theta, base: BaseState) -> dict:
         return {"bending": float(bending_energy(theta[:self.N], base.theta_b, self.h))}
 
-    def constant_hessian(self) -> HessianStructure:
+    def constant_hessian(self, coordinate=False) -> HessianStructure:
         return self._hessian
 
-    def base_coupling(self):
+    def base_coupling(self, coordinate=False):
         c = np.zeros(self.N)
         c[0] = -1.0 / (0.5 * self.h[0])
         return c, 1.0 / (0.5 * self.h[0])

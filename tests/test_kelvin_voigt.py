@@ -1,0 +1,131 @@
+"""Viscoelastic (Kelvin-Voigt) cross-links, F = mu Delta^ + xi dDelta^/dt (physics.md,
+round 3; nonlinear/terms/sliding.py): the internal-dissipation seam of the assembly.
+
+Held to references written apart from the package: a dense (theta, Delta0) formulation
+of the friction's equations of motion (below), the Chebyshev tau pencil of the continuum
+(tests/kelvin_voigt_reference.py) and counterbend.linear.relaxation_rates(...,
+sliding_friction=); the compiled and the interpreted executor run the same assembly.
+"""
+import numpy as np
+import pytest
+
+from counterbend.nonlinear.model import BundleModel
+from counterbend.nonlinear.scenes.base import ConstantBase, CosineBase
+from counterbend.nonlinear.terms import BaseState, Bending
+from dense_reference import resistance
+from kelvin_voigt_reference import kelvin_voigt_rates
+
+
+def dense_gradient(t, y, mu, gamma, amplitude):
+    """grad U over q = (theta, Delta0): the bending energy plus (mu/2) sum h_i Delta_i^2 +
+    mu (1 - gamma)/(2 gamma) Delta0^2, Delta_i = Delta0 + theta_i - theta_b, theta_b =
+    A cos t."""
+    n = y.size - 1
+    h = np.full(n, 1.0 / n)
+    theta, d0 = y[:n], y[n]
+    tb = amplitude * np.cos(t)
+    delta = d0 + theta - tb
+    g = np.zeros(n + 1)
+    g[:n] = Bending(n).gradient(theta, BaseState(t, tb, np.zeros(2), np.zeros(2)))
+    g[:n] += mu * h * delta
+    g[n] = mu * np.sum(h * delta) + mu * (1.0 - gamma) / gamma * d0
+    return g
+
+
+def dense_resistance(theta, xi, zeta_perp, zeta_par):
+    """R(theta) + xi P^T diag(h) P over (theta, Delta0), P q' = dDelta_i/dt (rows (e_i, 1))."""
+    n = theta.size
+    h = np.full(n, 1.0 / n)
+    P = np.hstack([np.eye(n), np.ones((n, 1))])
+    R = np.zeros((n + 1, n + 1))
+    R[:n, :n] = resistance(theta, zeta_perp, zeta_par)
+    return R + xi * P.T @ (h[:, None] * P), P.T @ h
+
+
+def dense_kelvin_voigt_rhs(t, y, mu, gamma, xi, zeta_perp, zeta_par, amplitude):
+    """y' = (theta', Delta0') of the bundle with Kelvin-Voigt cross-links, base pinned and
+    theta_b = A cos t, dense: (R(theta) + xi P^T diag(h) P) q' = -grad U + xi P^T h
+    theta_b' (the dissipation (xi/2) sum h_i (dDelta_i/dt)^2)."""
+    R, ph = dense_resistance(y[:-1], xi, zeta_perp, zeta_par)
+    tb_rate = -amplitude * np.sin(t)
+    return np.linalg.solve(R, -dense_gradient(t, y, mu, gamma, amplitude) + xi * ph * tb_rate)
+
+
+def test_rates_and_jacobian_match_the_dense_equations_of_motion():
+    """A driven base (theta_b' enters the friction), a large state: the assembly's rates
+    equal the dense formulation's, its exact Jacobian the rates' finite differences."""
+    n, mu, gamma, xi = 12, 30.0, 0.4, 0.2
+    model = BundleModel(n, mu, gamma, 1.0, 0.5, CosineBase(0.3), sliding_friction=xi)
+    assert model.sliding_coordinate and model.state_size == n + 1
+    y = np.random.default_rng(3).uniform(-0.6, 0.6, n + 1)
+    t = 0.7
+    ref = dense_kelvin_voigt_rhs(t, y, mu, gamma, xi, 1.0, 0.5, 0.3)
+    np.testing.assert_allclose(model.rhs(t, y), ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+    jfd = np.empty((n + 1, n + 1))
+    for j in range(n + 1):
+        e = np.zeros(n + 1)
+        e[j] = 1e-6
+        jfd[:, j] = (model.rhs(t, y + e) - model.rhs(t, y - e)) / 2e-6
+    np.testing.assert_allclose(model.jac(t, y), jfd, atol=1e-6 * np.abs(jfd).max())
+
+
+def test_the_modified_newton_operator_inverts_the_dense_one():
+    """(I - c J)^{-1} with J = -R_xi^{-1} H over (theta, Delta0), R_xi the resistance with
+    the friction, H the energy's Hessian (dense, by differences of the gradient)."""
+    n, mu, gamma, xi, c = 10, 50.0, 0.6, 0.5, 0.03
+    model = BundleModel(n, mu, gamma, 1.0, 0.5, ConstantBase(0.0), sliding_friction=xi)
+    y = np.random.default_rng(5).uniform(-0.4, 0.4, n + 1)
+    R, _ = dense_resistance(y[:n], xi, 1.0, 0.5)
+    H = np.empty((n + 1, n + 1))
+    for j in range(n + 1):
+        e = np.zeros(n + 1)
+        e[j] = 1e-6
+        H[:, j] = (dense_gradient(0.0, y + e, mu, gamma, 0.0)
+                   - dense_gradient(0.0, y - e, mu, gamma, 0.0)) / 2e-6
+    b = np.random.default_rng(6).standard_normal(n + 1)
+    want = np.linalg.solve(np.eye(n + 1) + c * np.linalg.solve(R, H), b)
+    np.testing.assert_allclose(model.newton_operator(0.0, y, c).solve(b), want, rtol=1e-6,
+                               atol=1e-6 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("mu, gamma, xi", [(100.0, 0.5, 0.05), (1000.0, 0.7, 1.0),
+                                           (100.0, 0.0, 0.05), (100.0, 1.0, 0.05)])
+def test_small_amplitude_relaxation_converges_to_the_linear_theory(mu, gamma, xi):
+    """The simulator's slowest decay rates (its Jacobian at rest) converge at second order
+    in N to counterbend.linear.relaxation_rates(..., sliding_friction=xi), which agrees
+    with the Chebyshev pencil of the continuum (also near the accumulation at mu/xi)."""
+    from counterbend.linear import relaxation_rates
+    lin = -np.asarray(relaxation_rates(mu, gamma, sliding_friction=xi, n_modes=3))
+    cheb, _ = kelvin_voigt_rates(mu, gamma, xi, 3)
+    np.testing.assert_allclose(lin, cheb, rtol=1e-7)
+    errors = []
+    for n in (20, 40):
+        model = BundleModel(n, mu, gamma, 1.0, 0.5, ConstantBase(0.0), sliding_friction=xi)
+        y = model.complete_state(np.zeros(n))
+        sim = np.sort(-np.linalg.eigvals(model.jac(0.0, y)).real)[:3]
+        errors.append(np.abs(sim / lin - 1.0).max())
+    assert errors[1] < 2e-3
+    assert 3.0 < errors[0] / errors[1] < 5.5, errors
+
+
+def test_compiled_and_interpreted_executors_run_the_same_friction():
+    """A driven relaxation-size run with friction: CompiledBDF (the compiled assembly)
+    and ChainBDF (the same assembly interpreted) take the same steps."""
+    from counterbend.nonlinear import Actuation, BundleParameters, simulate
+    P = BundleParameters(mu=50.0, gamma=0.5, Sp=4.0, sliding_friction=0.3)
+    runs = {m: simulate(P, Actuation(periods=0.3), N=16, method=m, n_frames=4)
+            for m in ("CompiledBDF", "ChainBDF")}
+    a, b = runs["CompiledBDF"], runs["ChainBDF"]
+    assert a.status == b.status == "complete"
+    assert a.stats.nfev == b.stats.nfev
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-12)
+
+
+def test_zero_friction_is_the_elastic_bundle():
+    """xi = 0 packs no coordinate and gives the elastic model's rates bit for bit."""
+    n = 9
+    y = np.random.default_rng(1).uniform(-0.5, 0.5, n)
+    a = BundleModel(n, 20.0, 0.3, 1.0, 0.5, CosineBase(0.2))
+    b = BundleModel(n, 20.0, 0.3, 1.0, 0.5, CosineBase(0.2), sliding_friction=0.0)
+    assert not b.sliding_coordinate
+    assert np.array_equal(a.rhs(0.4, y), b.rhs(0.4, y))
