@@ -42,16 +42,16 @@ from ._grouploop import (AS_SIMULATE, HALTED, Job, adapter_for, chunk_for, integ
                          structures)
 from ._grouploop import run as run_jobs
 from ._lockstep import Lockstep
-from .observers import FRAME_FIELDS
+from .fields import record_block
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .errorbars import apply_estimate, scene_family
+from .errorbars import apply_estimate
 from .simulation import (MAX_BEATS, InputError, Numerics, Start, check_count,
                          check_error_estimate, check_inputs, check_max_steps, check_observables,
                          check_warmup,
-                         check_real, default_warmup, find_periodic, frame_schedule, observe,
+                         check_real, default_warmup, find_periodic, frame_schedule,
                          scene_grid, shoot, simulate, tighter_tolerances)
 from .solvers import SolverStats, StiffIntegrator
 from .stops import RunStatus, SignalStop
@@ -348,15 +348,13 @@ def _finish(sim, observables, method=METHOD):
     observables = check_observables(observables, scene)     # the scene's own fields too
     data = {}
     if observables and nf:
-        rows = [observe(model, tk, y, observables) for tk, y in zip(t, states)]
-        data = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        data = record_block(model, t, states, observables)
+        data.pop("theta")                    # the states' own angles are the result's theta
     stats = SolverStats(method, j.counters.get("nfev", 0), j.counters.get("njev", 0),
                         j.counters.get("nlu", 0), j.counters.get("steps", 0), j.wall,
                         j.success, status)
     res = SimulationResult(t=t, theta=theta, stats=stats, params=sim.params, scene=scene,
-                           N=sim.N, status=status, segment_lengths=sim.lengths,
-                           **{k: data.get(k) for name in observables
-                              for k in FRAME_FIELDS[name]})
+                           N=sim.N, status=status, segment_lengths=sim.lengths, frames=data)
     if j.success:
         try:
             sample = _Sample(j.t0, j.t1, j.times, j.y)
@@ -394,28 +392,56 @@ def simulate_batch(bundles, scenes, N=80, rtol=1e-6, atol=1e-8, n_frames=101,
                    frame_interval=None, observables=(), initial=None, max_steps=2_000_000,
                    method=METHOD, grid="auto", grading=None, error_estimate=False,
                    stops=()) -> BatchResult:
-    """:func:`.simulation.simulate` for many problems in one call.
+    """:func:`~counterbend.nonlinear.simulate` for many problems in one call.
 
-    bundles, scenes : a BundleParameters / Scene or sequences of them (problem i is
-        bundles[i] with scenes[i]; a single one is used for every problem)
-    N, rtol, atol : one value or one per problem
-    initial : None (each scene's initial state) or one state (or None) per problem
-    observables : per-frame observables as simulate's (default: none, theta only; each
-        costs Python per frame), n_frames / frame_interval, max_steps: as simulate's,
-        for every problem
-    method : "CompiledBDF" (default): problems are grouped by structure and tolerances
-        and integrated by one compiled call per group; other methods (and problems no
-        compiled adapter covers) run one at a time through simulate.
-    grid, grading : the segment grid of every problem, as simulate's (:mod:`.grid`)
-    error_estimate : every problem with error bars, as simulate's (:mod:`.errorbars`):
-        the coarse levels of all problems run afterwards as one more batch
-    stops : SignalStop rules (:mod:`.stops`): once one is requested, the problems not
-        integrated yet get status "failed: <its reason>" (those run one at a time get
-        them as trackers)
+    Problems of the same structure (the same N and terms) are stacked and integrated by
+    one compiled loop, with the same steps, hence the same numbers, as one at a time.
 
-    Returns a :class:`BatchResult`. Integrator and analysis failures are per problem
-    (status "failed: ..."); bad input raises InputError/ValueError naming the problem
-    and the field, before anything runs.
+    Parameters
+    ----------
+    bundles, scenes : BundleParameters, Scene, or sequences of them
+        Problem i is ``bundles[i]`` with ``scenes[i]``; a single one is used for every
+        problem.
+    N, rtol, atol : int, float, or one per problem
+        As :func:`~counterbend.nonlinear.simulate`'s (defaults 80, 1e-6, 1e-8).
+    n_frames, frame_interval, max_steps :
+        As simulate's, for every problem.
+    observables : tuple, default ()
+        Per-frame observables as simulate's (default none: theta only).
+    initial : None or one state (or None) per problem
+        Start states (rad); None: each scene's own.
+    method : str, default "CompiledBDF"
+        Problems are grouped by structure and tolerances, one compiled call per group;
+        other methods, and problems the compiled loop does not cover, run one at a time.
+    grid, grading :
+        The segment grid of every problem, as simulate's.
+    error_estimate : bool, default False
+        Every problem with error bars; the coarse levels of all problems run afterwards
+        as one more batch.
+    stops : sequence of SignalStop, optional
+        Once one is requested, the problems not integrated yet get status
+        "failed: <its reason>".
+
+    Returns
+    -------
+    BatchResult
+        One SimulationResult per problem (``out[i]``), ``out.values(name)`` (NaN where a
+        problem failed), ``out.status``, ``out.failed``, ``out.groups`` (which problems
+        ran together, and why others ran alone).
+
+    Raises
+    ------
+    ValueError
+        Bad input, before anything runs, naming the problem and the field. Integrator
+        and analysis failures are per problem (status "failed: ...").
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate_batch
+    >>> bundles = [BundleParameters(mu=mu, gamma=0.5, Sp=4) for mu in (0, 10, 100)]
+    >>> out = simulate_batch(bundles, Actuation(periods=2, start="linear"), N=40)
+    >>> len(out.values("upsilon_x")), out.failed
+    (3, [])
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)
@@ -543,11 +569,13 @@ def simulate_companions(problems, n_frames, frame_interval, max_steps=2_000_000,
     method = METHOD if method in ("auto", METHOD) else method
     by_recording = {}
     for j, (k, *_) in enumerate(plan):
-        relax = scene_family(problems[k][1]) == "relaxation"
-        by_recording.setdefault(relax, []).append(j)
-    for relax, js in by_recording.items():
+        # what the scene's error observables are computed from (a relaxation's decay
+        # rate: the energies of its frames); nothing: two frames
+        frames = tuple(problems[k][1].error_frame_observables)
+        by_recording.setdefault(frames, []).append(j)
+    for frames, js in by_recording.items():
         rec = dict(n_frames=n_frames, frame_interval=frame_interval,
-                   observables=("energies",)) if relax else dict(n_frames=2)
+                   observables=frames) if frames else dict(n_frames=2)
         out = _quietly(simulate_batch, [problems[plan[j][0]][0] for j in js],
                        [problems[plan[j][0]][1] for j in js], N=[plan[j][1] for j in js],
                        rtol=[plan[j][2] for j in js], atol=[plan[j][3] for j in js],
@@ -591,19 +619,41 @@ def find_periodic_batch(bundles, scenes, N=80, rtol=1e-9, atol=1e-11, tol=1e-7, 
                         initial=None, n_frames=101, warmup=None, solver="anderson",
                         observables=(), method=METHOD, grid="auto", grading=None,
                         error_estimate=False) -> BatchResult:
-    """:func:`.simulation.find_periodic` for many problems in one call.
+    """:func:`~counterbend.nonlinear.find_periodic` for many problems in one call.
 
-    Arguments as find_periodic's (``rtol``, ``atol``, ``tol``, ``warmup`` one value or
-    one per problem; ``maxiter``, ``solver`` for every problem) and as
-    :func:`simulate_batch`'s (bundles, scenes, N, initial, observables, method).  Every
-    problem is shot exactly as find_periodic would; each round the one-beat maps all
-    problems ask for are integrated together (one compiled call per structure and
-    tolerances).  ``error_estimate``: every problem with error bars, as find_periodic's
-    (the coarse levels of all problems shot afterwards as one more batch; info gets
-    ``error_estimate``).  Returns a :class:`BatchResult` of the one-beat results from
-    each periodic state, with ``info`` (find_periodic's info dict per problem).  A
-    problem whose integration fails gets status "failed: ..." and info None; one that
-    does not converge keeps converged False, as find_periodic.
+    Every problem is shot exactly as find_periodic would; each round, the one-beat maps
+    all problems ask for are integrated together (one compiled call per structure and
+    tolerances).
+
+    Parameters
+    ----------
+    bundles, scenes : BundleParameters, Scene, or sequences of them
+        As :func:`simulate_batch`'s; the scenes are driven.
+    N, rtol, atol, tol, warmup : one value or one per problem
+        As find_periodic's (defaults 80, 1e-9, 1e-11, 1e-7, None).
+    maxiter, solver, n_frames :
+        As find_periodic's, for every problem.
+    initial, observables, method, grid, grading :
+        As :func:`simulate_batch`'s.
+    error_estimate : bool, default False
+        Every problem with error bars; the coarse levels of all problems are shot
+        afterwards as one more batch (``info[i]["error_estimate"]``).
+
+    Returns
+    -------
+    BatchResult
+        The one-beat result from each periodic state, with ``info`` (find_periodic's
+        info dict per problem). A problem whose integration fails gets status
+        "failed: ..." and info None; one that does not converge keeps ``converged``
+        False.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic_batch
+    >>> bundles = [BundleParameters(mu=100, gamma=0, Sp=sp) for sp in (2, 4, 8)]
+    >>> out = find_periodic_batch(bundles, Actuation(amplitude=0.4362, start="linear"), N=40)
+    >>> [info["converged"] for info in out.info]
+    [True, True, True]
     """
     wall0 = time.perf_counter()
     observables = check_observables(observables)

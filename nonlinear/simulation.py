@@ -20,11 +20,13 @@ import numpy as np
 # the analysis helpers had their home here (old imports keep working)
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
-from .errorbars import KINDS, MIN_LEVEL_N, apply_estimate, coarse_levels, scene_family
+from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_kinds,
+                        supports_estimate)
+from .fields import record_block, selectable_observables
 from .grid import check_grid, grid_ratio, segment_grid
 from .h5md import H5MDWriter
-from .observers import (FRAME_FIELDS, OBSERVABLES, FrameBlock, FrameRecorder, OutputError,
-                        ProgressBar, RunInfo, Tracker)
+from .observers import (OBSERVABLES, FrameBlock, FrameRecorder, OutputError, ProgressBar,
+                        RunInfo, Tracker)
 from .parameters import BundleParameters, brief
 from .result import SimulationResult
 from .scenes import Scene
@@ -262,35 +264,26 @@ class DenseSample:
 # ---------------------------------------------------------------------------
 # frames
 # ---------------------------------------------------------------------------
-def observe(model, t, theta, observables):
-    """Per-frame quantities of one state (only the requested observables)."""
-    out = {"theta": np.array(model.angles(theta), dtype=float)}
-    if "positions" in observables:
-        out["positions"] = model.joint_positions(t, theta)
-    if "sliding" in observables:
-        out["sliding"], out["basal_sliding"] = model.sliding(t, theta)
-    if "energies" in observables:
-        out["energy_bending"], out["energy_sliding"], out["energy_basal"] = model.energies(t, theta)
-        out["energy_load"] = model.load_potential(t, theta)
-    if "fluid" in observables:
-        out["fluid_force"], out["fluid_torque"] = model.fluid_load(t, theta)
-    if "head" in observables:
-        out.update(model.head_frame(t, theta))
-    return out
+def observe(model, t: float, y: np.ndarray, observables) -> dict[str, np.ndarray]:
+    """Per-frame quantities of one state (theta and the requested observables): a block
+    of one frame (:func:`.fields.record_block`)."""
+    return {k: v[0] for k, v in record_block(model, np.array([t], float),
+                                             np.array([y], float), observables).items()}
 
 
 class _Frames:
-    """Collects frames and hands full blocks to the observers."""
+    """Collects frames and hands full blocks to the observers; the frame fields are
+    computed per block (:func:`.fields.record_block`)."""
 
     def __init__(self, trackers, model, observables, block_size):
         self.trackers, self.model, self.observables = trackers, model, observables
         self.block_size = block_size
-        self.t, self.rows = [], []
+        self.t, self.states = [], []
         self.last_flush = time.monotonic()
 
-    def add(self, t, theta):
+    def add(self, t, y):
         self.t.append(float(t))
-        self.rows.append(observe(self.model, t, theta, self.observables))
+        self.states.append(np.array(y, dtype=float))     # a copy: the solver reuses its own
         if len(self.t) >= self.block_size or time.monotonic() - self.last_flush > FLUSH_SECONDS:
             self.flush()
 
@@ -298,22 +291,24 @@ class _Frames:
         self.last_flush = time.monotonic()
         if not self.t:
             return
-        data = {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
-        block = FrameBlock(np.array(self.t), data)
-        self.t, self.rows = [], []
+        t = np.array(self.t)
+        data = record_block(self.model, t, np.array(self.states), self.observables)
+        block = FrameBlock(t, data)
+        self.t, self.states = [], []
         for tr in self.trackers:
             tr.frames(block)
 
 
 def _check_observables(observables, scene=None):
+    allowed = selectable_observables()           # the field registry's (.fields)
     if isinstance(observables, str) or not hasattr(observables, "__iter__"):
-        raise ValueError(f"observables must be a sequence of names from {OBSERVABLES}, "
+        raise ValueError(f"observables must be a sequence of names from {allowed}, "
                          f"got {brief(observables)}")
     own = tuple(getattr(scene, "frame_observables", ()))
     observables = tuple(o for o in observables if o not in own)
     for name in observables:
-        if name not in OBSERVABLES:
-            raise ValueError(f"observables must be a subset of {OBSERVABLES}, got {brief(name)}")
+        if name not in allowed:
+            raise ValueError(f"observables must be a subset of {allowed}, got {brief(name)}")
     if len(set(observables)) != len(observables):
         raise ValueError(f"observables must not repeat a name, got {observables}")
     return observables + own
@@ -411,25 +406,79 @@ def simulate(params: BundleParameters, scene: Scene, N=_UNSET, rtol=_UNSET, atol
              method=_UNSET, n_frames=_UNSET, initial=_UNSET, *, numerics: Optional[Numerics] = None,
              recording: Optional[Recording] = None, start: Optional[Start] = None,
              trackers=(), **options) -> SimulationResult:
-    """Simulate ``scene`` for the bundle ``params``.
+    """Simulate ``scene`` for the bundle ``params``: its frames and its results.
 
-    Options come in three groups, :class:`Numerics` (N = 80, rtol, atol, method
-    "auto" = CompiledBDF (ChainBDF for models it does not cover), max_steps, grid = "auto" |
-    "uniform" | "graded", grading, error_estimate), :class:`Recording` (n_frames or frame_interval,
-    observables, file, overwrite, progress, block_size) and :class:`Start` (initial,
-    t_start, restart_of, first_frame); each of their fields may also be passed as a
-    keyword argument (``output=PATH`` is ``Recording.file``), which overrides the group.
-    rtol, atol are the accuracy knob (there is no time step); the run fails
-    (SimulationFailed, frames kept) after ``max_steps`` integrator steps rather than
-    crawl forever. ``trackers``: observers and stop rules (:mod:`.observers`,
-    :mod:`.stops`). ``error_estimate=True`` also runs the scene at N/2 and N/4 (no
-    output, one batch call: :mod:`.batch`) and returns Richardson-extrapolated scalar
-    results with ``result.estimated_error`` (:mod:`.errorbars`): that is
-    ``counterbend.nonlinear.simulate`` (:mod:`.estimate`, above the batch; the driver
-    alone, ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses it).
-    Returns a SimulationResult; raises
-    SimulationFailed (with ``.result``, the frames so far) if the integrator fails or the
-    run is interrupted.
+    Dimensionless throughout: lengths in units of L, forces in E/L^2, energies in E/L,
+    angles in rad; time in the scene's unit (1/omega for driven scenes, zeta_perp L^4/E
+    otherwise).
+
+    Parameters
+    ----------
+    params : BundleParameters
+        The bundle: ``mu`` (sliding resistance), ``gamma`` (basal compliance), ``Sp``
+        (sperm number; driven scenes only), ``drag_ratio``.
+    scene : Scene
+        What to run and for how long: ``Actuation``, ``Relaxation``, ``Probe``,
+        ``TransverseDrive``, ``Swimmer`` (or a scene of your own).
+    N : int, default 80
+        Number of segments, in [2, 20000] ([2, 2000] for the dense scipy methods).
+    rtol, atol : float, default 1e-6 and 1e-8
+        Tolerances of the stiff integrator: the accuracy knob (there is no time step).
+    method : str, default "auto"
+        "auto" (CompiledBDF for every model it covers, else ChainBDF), "CompiledBDF",
+        "ChainBDF" (the same steps, interpreted), or scipy's "LSODA", "BDF", "Radau".
+    n_frames : int, default 101
+        Frames recorded, uniformly over the run (or ``frame_interval=`` in time units).
+    initial : array of N angles, optional
+        The start (rad, at the segment midpoints); default: the scene's own.
+    numerics, recording, start : Numerics, Recording, Start, optional
+        The options above and below, grouped; a keyword argument overrides its group's
+        field.
+    trackers : sequence, optional
+        Observers and stop rules (``counterbend.nonlinear.stops``: ``StaticStop``,
+        ``MaxSteps``, ``SignalStop``).
+    **options
+        Any field of the groups: ``max_steps`` (default 2e6: a crawl fails rather than
+        runs forever), ``grid`` ("auto", "uniform", "graded") and ``grading``,
+        ``error_estimate`` (bool), ``frame_interval``, ``observables`` (a subset of
+        "positions", "sliding", "energies", "fluid"; theta is always recorded),
+        ``output`` (path of an H5MD trajectory file streamed during the run, with its
+        XDMF sidecar for ParaView), ``overwrite``, ``progress``, ``t_start``.
+
+    Returns
+    -------
+    SimulationResult
+        ``t`` (F,), ``theta`` (F, N), ``positions`` (F, N+1, 2), ``sliding`` (F, N) as
+        Delta/a, ``energy_*`` (F,), ``fluid_force`` (F, 2), ``status``, ``stats``; a
+        driven scene adds ``upsilon_x`` and the first harmonic of theta over the last
+        beat, every scene its ``scene_output``. With ``error_estimate=True`` the scene
+        also runs at N/2 and N/4 (one batch call, nothing written), the scalar results
+        are Richardson-extrapolated and ``estimated_error`` maps each to its error.
+
+    Raises
+    ------
+    ValueError
+        Bad input, before anything runs: one line naming the field and its range.
+    SimulationFailed
+        The integrator failed or the run was interrupted; ``.result`` holds the frames
+        so far, and a trajectory file written so far is kept and marked failed.
+
+    Notes
+    -----
+    This is ``counterbend.nonlinear.simulate``; the driver underneath,
+    ``counterbend.nonlinear.simulation.simulate``, runs one level and refuses
+    ``error_estimate=True``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, simulate
+    >>> p = BundleParameters(mu=100, gamma=0, Sp=4)
+    >>> res = simulate(p, Actuation(amplitude=0.4362, periods=5, start="linear"), N=80)
+    >>> res.status, round(res.upsilon_x, 4)
+    ('complete', -0.5098)
+    >>> res = simulate(p, Actuation(periods=5, start="linear"), N=80, error_estimate=True)
+    >>> res.error_estimate.status, res.estimated_error["upsilon_x"] < 1e-4
+    ('asymptotic', True)
     """
     num, rec, st = simulate_options(N, rtol, atol, method, n_frames, initial, numerics=numerics,
                                     recording=recording, start=start, **options)
@@ -473,9 +522,9 @@ def check_error_estimate(params, scene, num, st=None):
         return []
     check_inputs(params, scene, num.N, None, num.rtol, num.atol, num.method, grid=num.grid,
                  grading=num.grading)
-    if scene_family(scene) is None:
+    if not supports_estimate(scene):
         raise InputError("error_estimate", f"error_estimate extrapolates the results of "
-                         f"{', '.join(KINDS)} scenes (and their subclasses), not of a "
+                         f"{', '.join(estimating_kinds())} scenes (and their subclasses), not of a "
                          f"{getattr(scene, 'kind', '') or type(scene).__name__} scene")
     if (st.initial is not None or st.t_start is not None) and st.restart_of is None:
         raise InputError("error_estimate", "error_estimate needs the scene's own start "
@@ -661,13 +710,16 @@ class _Run:
                 self.frames.flush()
             except OutputError as exc:
                 status, self.output_error = RunStatus.FAILED.text(str(exc)), exc
+            except Exception as exc:          # a frame field's computation failed
+                self.frames.t, self.frames.states = [], []
+                if RunStatus.of(status) is not RunStatus.FAILED:
+                    status = RunStatus.FAILED.text(f"{type(exc).__name__}: {exc}")
         stats = _stats(self.method, self.solver, self.n_steps, self.wall, status)
         t_arr, data = self.recorder.arrays()
-        res = SimulationResult(t=t_arr, theta=data.get("theta"), stats=stats,
-                               params=self.params, scene=self.scene, N=self.N, status=status,
-                               segment_lengths=self.lengths,
-                               **{k: data.get(k) for name in self.observables
-                                  for k in FRAME_FIELDS[name]})
+        theta = data.pop("theta", None)
+        res = SimulationResult(t=t_arr, theta=theta, stats=stats, params=self.params,
+                               scene=self.scene, N=self.N, status=status,
+                               segment_lengths=self.lengths, frames=data)
         failed = RunStatus.of(status) is RunStatus.FAILED
         if not failed:
             sample = self.sample
@@ -734,34 +786,71 @@ def find_periodic(params: BundleParameters, scene: Scene, N: int = 80, rtol: flo
                   warmup: Optional[int] = None, solver: str = "anderson",
                   grid: str = "auto", grading=None,
                   error_estimate: bool = False) -> tuple[SimulationResult, dict]:
-    """Periodic orbit of a periodic drive by shooting on the one-beat map P.
+    """The periodic orbit of a driven scene, by shooting on the one-beat map P.
 
-    Solves F(theta0) = P(theta0) - theta0 = 0 (max-norm residual <= ``tol``)
-    from the scene's initial state (start="linear" is a good guess) after
-    ``warmup`` plain beats (default 0 from an explicit ``initial`` or
-    start="linear", 2 from rest).
+    Solves P(theta0) - theta0 = 0 (max-norm residual <= ``tol``, rad) from the scene's
+    initial state (``start="linear"``, the linear periodic solution, is a good guess)
+    after ``warmup`` plain beats, and returns one recorded beat from the periodic state.
 
-    solver : "anderson" (default; scipy.optimize.anderson, Anderson-accelerated
-        fixed-point iteration: P is strongly contracting except for the
-        slowest relaxation modes, so this needs ~2-5 evaluations of P and no
-        finite differences) or "newton_krylov" (scipy.optimize.newton_krylov,
-        finite-difference Jacobian-vector products of P; measured 1.5-6x more
-        evaluations and sensitive to integrator noise at large N).
+    Parameters
+    ----------
+    params : BundleParameters
+        The bundle (``Sp`` required: the scene is driven).
+    scene : Actuation or TransverseDrive
+        The drive; its ``periods`` is ignored (one beat is 2 pi in units of 1/omega).
+    N : int, default 80
+        Number of segments.
+    rtol, atol : float, default 1e-9 and 1e-11
+        Integrator tolerances; they must sit below ``tol`` (at N ~ 1000, rtol below
+        ~1e-8 fails: the stiffness ~ (N/Sp)^4 amplifies round-off).
+    method : str, default "auto"
+        As :func:`simulate`'s.
+    tol : float, default 1e-7
+        Residual of the periodic orbit, rad.
+    maxiter : int, default 50
+        Evaluations of P allowed to the nonlinear solver.
+    initial : array of N angles, optional
+        Start of the shooting; default: the scene's initial state.
+    n_frames : int, default 101
+        Frames of the returned beat.
+    warmup : int, optional
+        Plain beats before shooting (default 0 from ``initial`` or ``start="linear"``,
+        2 from rest).
+    solver : {"anderson", "newton_krylov"}, default "anderson"
+        Anderson-accelerated fixed-point iteration (P is strongly contracting except
+        for the slowest modes: a few evaluations, no finite differences), or
+        Newton-Krylov with finite-difference products (more evaluations, sensitive to
+        integrator noise at large N).
+    grid, grading :
+        The segment grid, as :func:`simulate`'s.
+    error_estimate : bool, default False
+        Also find the periodic state at N/2 and N/4 and at N/4 with tenfold tighter
+        tolerances (one batch call); the scalar results are Richardson-extrapolated,
+        with ``result.estimated_error``.
 
-    ``grid``, ``grading``: the segment grid (:class:`Numerics`, :mod:`.grid`).
-    The integrator tolerance must sit below ``tol``; at large N (~1000) rtol
-    below ~1e-8 fails (the stiffness ~ N^4/Sp^4 amplifies round-off).
-    error_estimate : also find the periodic state at N/2 and N/4 (each from the
-        scene's own initial state) and at N/4 with rtol, atol and tol ten times
-        smaller, in one batch call (:mod:`.batch`); the scalar results are then
-        Richardson-extrapolated and ``result.estimated_error`` holds their estimated
-        errors (:mod:`.errorbars`): that is ``counterbend.nonlinear.find_periodic``
-        (:mod:`.estimate`; the driver alone, ``counterbend.nonlinear.simulation.
-        find_periodic``, finds one level and refuses it).
-    Returns (SimulationResult of one beat from the periodic state, info dict
-    with residual (= that beat's periodicity), converged, map_evaluations,
-    wall_s; with error_estimate also ``error_estimate``, the
-    :class:`~.errorbars.ErrorEstimate`, and the coarse levels' ``converged``).
+    Returns
+    -------
+    result : SimulationResult
+        One beat from the periodic state (``upsilon_x``, the first harmonic of theta,
+        ``periodicity``, the frames).
+    info : dict
+        ``residual`` (that beat's periodicity, rad), ``converged``,
+        ``map_evaluations``, ``wall_s``; with ``error_estimate`` also the
+        ``error_estimate`` and the coarse levels' ``converged``.
+
+    Notes
+    -----
+    This is ``counterbend.nonlinear.find_periodic``; the driver underneath,
+    ``counterbend.nonlinear.simulation.find_periodic``, finds one level and refuses
+    ``error_estimate=True``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Actuation, find_periodic
+    >>> beat, info = find_periodic(BundleParameters(mu=100, gamma=0, Sp=4),
+    ...                            Actuation(amplitude=0.4362, start="linear"), N=80)
+    >>> info["converged"], info["residual"] < 1e-7, round(beat.upsilon_x, 4)
+    (True, True, -0.5098)
     """
     if check_periodic_inputs(params, scene, N, rtol, atol, method, tol, maxiter, n_frames,
                              warmup, solver, grid, grading, error_estimate):

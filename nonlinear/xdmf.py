@@ -78,15 +78,40 @@ class _Heavy:
     def append(self, t, positions, cells):
         import h5py
         F = t.size
-        reserve_space(self.path, 2 * F * 8 * (2 * (self.N + 1) + len(cells) * self.N) + 65536)
-        with deferred_interrupt(), h5py.File(self.path, "r+", libver=LIBVER) as f:
-            frames = f["frames"]
+        # the block's groups are made in memory first; the sidecar is then open (and marked
+        # open in its superblock, which HDF5 readers refuse after a kill) only while HDF5
+        # copies them in, a tenth of the time making them there took
+        block = h5py.File(f"{self.path}.block{id(self)}", "w", driver="core",
+                          backing_store=False, libver=LIBVER)
+        try:
+            names = []
             for j in range(F):
-                g = frames.create_group(f"{len(self.times) + j:07d}")
-                g.create_dataset("position", data=positions[j])
+                names.append(f"{len(self.times) + j:07d}")
+                g = block.create_group(names[-1])
+                _small_dataset(g, "position", positions[j])
                 for name in self.cell_fields:
-                    g.create_dataset(name, data=cells[name][j])
+                    _small_dataset(g, name, cells[name][j])
+            reserve_space(self.path, 2 * F * 8 * (2 * (self.N + 1) + len(cells) * self.N) + 65536)
+            with deferred_interrupt(), h5py.File(self.path, "r+", libver=LIBVER) as f:
+                frames = f["frames"]
+                for name in names:
+                    block.copy(block[name], frames, name=name)
+        finally:
+            block.close()
         self.times.extend(float(x) for x in t)
+
+
+def _small_dataset(group, name, data):
+    """``group.create_dataset(name, data=data)`` by h5py's low-level calls: the same bytes
+    in the file (contiguous layout, no timestamps) at a third of the time, which matters
+    at three datasets per frame."""
+    import h5py
+    data = np.ascontiguousarray(data)
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_obj_track_times(False)             # as h5py's create_dataset
+    ds = h5py.h5d.create(group.id, name.encode(), h5py.h5t.py_create(data.dtype, logical=True),
+                         h5py.h5s.create_simple(data.shape), dcpl=dcpl)
+    ds.write(h5py.h5s.ALL, h5py.h5s.ALL, data)
 
 
 def _cell_fields(fields):

@@ -49,7 +49,7 @@ BAD = {
     "comments_only": ("# nothing\n\n# here\n", r"empty data file"),
     "header_only": ("t,s,theta\n", r"no data rows"),
     "binary": (b"\x00\x01\x02garbage\xff", r"not a text CSV file"),
-    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not a text CSV file"),
+    "latin1": ("t,s,theta\n0,0,\xe9\n".encode("latin-1"), r"not UTF-8 text: byte 0xe9 at offset 14"),
 }
 
 
@@ -161,6 +161,7 @@ def relax_clean():
                            relaxation_times=1.5, N=160)[1]
 
 
+@pytest.mark.slow                       # a coverage study: 20 fits (~80 s of CPU)
 def test_relaxation_coverage_discrete_linear_model(relax_clean):
     """Simulator data (N = 160) + noise, fitted from N = 12 upwards: the intervals (noise +
     discretisation) cover mu, gamma and time_scale in >= 90 % of 20 draws."""
@@ -345,6 +346,7 @@ def test_cli_synthesize_fit_json_and_plots(tmp_path, capsys):
     assert "mu" in text and "95%" in text
 
 
+@pytest.mark.slow     # a nonlinear relaxation fit N = 12..48 through the CLI (~13 s of CPU)
 def test_cli_relaxation_positions(tmp_path):
     data = tmp_path / "relax.csv"
     assert main(["fit", "synthesize", "relaxation", "-o", str(data), "--mu", "5",
@@ -364,14 +366,18 @@ def test_cli_relaxation_positions(tmp_path):
 def test_nonlinear_coverage_validation(experiment):
     """validation/fit_coverage.py: simulator data (large amplitude; the beat small), 20
     noise draws, profile-likelihood intervals."""
+    from counterbend.validation._coverage import coverage_consistent
     from counterbend.validation.fit_coverage import run
     out = run(experiment, 20)
-    assert min(out["coverage"].values()) >= 0.9, out
+    # 17 of 20 happens in 7.5 % of honest runs: judge the count by the binomial law
+    for name, fraction in out["coverage"].items():
+        assert coverage_consistent(round(fraction * 20), 20), (name, out)
 
 
 @pytest.mark.slow
 def test_independent_solver_validation():
     """validation/fit_independent.py --quick: data from the linear continuum theory and
-    the simulator at N = 400 (Radau), x,y and theta, fitted with the defaults."""
+    the simulator at N = 400 (Radau), x,y and theta, fitted with the defaults; four noise
+    realisations per case (one cannot fail an honest 95 % interval)."""
     from counterbend.validation.fit_independent import main as independent
-    assert independent(["--quick"]) == 0
+    assert independent(["--quick", "--seeds", "4"]) == 0

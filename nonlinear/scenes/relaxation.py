@@ -3,15 +3,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
-from counterbend.linear import relaxation_mode
+from counterbend.linear import relaxation_eigenvalues, relaxation_mode
 
+from ..analysis import decay_rate
 from ..parameters import brief
+from ..report import late_decay_rate, n_text, percent, plus_minus, relative_difference
 
 from .base import (ANGLE_MAX, DURATION_MAX, MODE_MAX, SHAPE_ANGLE_MAX, ConstantBase, Scene,
                    _finite, _positive, segment_midpoints)
+
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
 
 __all__ = ["Relaxation", "linear_relaxation_shape"]
 
@@ -23,20 +29,30 @@ def linear_relaxation_shape(mu, gamma, n):
 
 @dataclass(frozen=True)
 class Relaxation(Scene):
-    """Clamped base (theta_b = clamp_angle), free tip, relaxing from a shape.
+    """A clamped bundle (theta(0) = clamp_angle, free tip) relaxing from a shape.
 
-    Time unit zeta_perp L^4 / E, so zeta_perp = 1 (Sp is not used).
+    Time unit zeta_perp L^4 / E (``Sp`` is not used).
 
-    initial : the initial shape, measured from the clamp direction
-        (theta - clamp_angle), one of
-        ("mode", n, amplitude): linear relaxation mode n (counterbend.linear),
-            normalised to max |S| = 1, times amplitude;
-        ("arc", curvature): constant curvature, theta = curvature * s;
-        an array of N segment angles (at the midpoints s_i = (i - 1/2)/N);
-        a callable theta(s) evaluated at the midpoints.
-        (|curvature|, |amplitude| and |angles| <= 4 pi; mode n in [1, 50])
-    duration : simulated time, in (0, 1e4]
-    clamp_angle : alpha, rad, |alpha| <= 2 pi
+    Parameters
+    ----------
+    initial : tuple, array or callable, default ("arc", 1.0)
+        The initial shape theta - clamp_angle (rad), one of: ``("mode", n, amplitude)``,
+        the linear relaxation mode n (``counterbend.linear.relaxation_mode``) normalised
+        to max |S| = 1, times amplitude; ``("arc", curvature)``, theta = curvature s; an
+        array of N segment angles (at the midpoints); a callable theta(s). Curvatures,
+        amplitudes and angles at most 4 pi; n in [1, 50].
+    duration : float, default 0.1
+        Simulated time, in (0, 1e4].
+    clamp_angle : float, default 0
+        alpha, rad, |alpha| <= 2 pi.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Relaxation, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0),
+    ...                Relaxation(initial=("mode", 1, 0.01), duration=0.01), N=40)
+    >>> bool(res.energy[-1] < res.energy[0])
+    True
     """
 
     initial: object = ("arc", 1.0)
@@ -46,6 +62,15 @@ class Relaxation(Scene):
     needs = ("mu", "gamma", "drag_ratio")
     stop_tolerance = None
     analysis_window = 0.0
+    #: the late decay rate of the shape (-d ln E / dt / 2 over the second half of the
+    #: run) and theta at the tip at the end
+    error_estimated = ("decay_rate", "tip_angle")
+    #: the decay rate is measured on the frames' energies
+    error_frame_observables = ("energies",)
+    sweep_estimated = ("tip_angle",)
+    decays = True
+    base_marker = "s"
+    snapshot_caption = "log-spaced in time"
 
     def __post_init__(self):
         object.__setattr__(self, "duration", _positive("duration", self.duration, DURATION_MAX))
@@ -119,3 +144,44 @@ class Relaxation(Scene):
                 raise ValueError(f"initial array length must equal N = {N}, got {ini.size}")
             shape = ini
         return self.clamp_angle + shape
+
+    # -- outside the run -------------------------------------------------------------
+    def plot_title(self) -> str:
+        ini = self.initial
+        if isinstance(ini, tuple) and ini and ini[0] == "mode":
+            return f"from mode {int(ini[1])} × {float(ini[2]):g}"
+        if isinstance(ini, tuple) and ini and ini[0] == "arc":
+            return f"from arc κ = {float(ini[1]):g}"
+        return "from a given shape"
+
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
+        est = result.error_estimate
+        found = late_decay_rate(result) if est is None else result.scene_output.get("decay_rate")
+        rate = None if found is None else float(np.asarray(found))
+        if rate is not None and math.isfinite(rate):
+            lam4 = float(relaxation_eigenvalues(result.params.mu, result.params.gamma, 1)[0]) ** 4
+            phys = (f" = {rate / scales['time']:.4g} s-1" if scales else "")
+            return [f"late decay rate of the shape (nonlinear, {n_text(result)}, from the elastic "
+                    f"energy E(t) over the second half of the run): -d ln E/dt / 2 = {rate:.6g}"
+                    f"{plus_minus(result, 'decay_rate')} (units of E/(zeta_perp L^4)){phys}",
+                    f"  linear theory, first clamped mode: lambda_1^4 = {lam4:.6g}; relative "
+                    f"difference = {percent(relative_difference(rate, lam4))}"]
+        if rate is None and result.energy_bending is not None:
+            return ["late decay rate of the shape: not measured (fewer than 5 frames in the "
+                    "second half of the run with an elastic energy above 1e-12 of its "
+                    "largest: the shape had relaxed to the integrator's noise; shorten "
+                    "[scene] duration)"]
+        return []
+
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
+        if result.theta is None or not len(result.theta):
+            return {}
+        if result.energy_bending is not None:
+            energy = result.energy
+        else:                                  # not recorded: the energies of the frames
+            model = self.build_model(result.params, result.N)
+            energy = np.array([sum(model.energies(t, th)) for t, th in zip(result.t, result.theta)])
+        rate = decay_rate(result.t, energy)
+        return {"decay_rate": math.nan if rate is None else rate,
+                "tip_angle": float(result.theta[-1, -1])}

@@ -17,7 +17,9 @@ beat: ``swimming_speed`` U (the mean velocity of the head centre along the mean 
 the head's forward axis -t(phi): U > 0 head first, as the linear theory's),
 ``mean_velocity`` (2,), ``heading`` (2,), ``lateral_speed`` (across the heading),
 ``rotation_rate`` (mean dphi/dt), ``power`` (mean power dissipated, E omega/L),
-``efficiency`` (Lighthill: (zeta_par L + zeta_h,par) U^2 / power, as the linear theory's),
+``efficiency`` (Lighthill: (zeta_par L + zeta_h,par) U^2 / power, as the linear theory's;
+undefined at zero drive, amplitude = 0 with no active moment: stored as NaN, its dataset's
+``undefined`` attribute saying why),
 ``periodicity`` (max change of the shape theta - phi over the beat) and
 ``linear_swimming_speed`` / ``linear_efficiency`` (the small-amplitude theory at these
 parameters).  Frames: the head centre and angle (``/particles/head``) and the net force
@@ -27,20 +29,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
 from counterbend.linear import swimming
 
 from ..analysis import last_period, spectral_rates
+from ..fields import FrameField, frame_group
 from ..model import Model
+from ..report import percent, relative_difference
 from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDrag, Sliding,
                      segment_lengths)
+from ..units import unit_string
+from ._drive import deviation
 from .base import (PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
                    segment_midpoints)
-from ..parameters import scalar
+from ..parameters import BundleParameters, scalar
 
-__all__ = ["AMPLITUDE_MAX", "HEAD_RADIUS_MAX", "Swimmer", "WAVENUMBER_MAX", "swimmer_analysis"]
+if TYPE_CHECKING:                      # results are built above the scenes
+    from ..result import SimulationResult
+
+__all__ = ["AMPLITUDE_MAX", "HEAD", "HEAD_RADIUS_MAX", "SWIMMER_SWEEP", "Swimmer", "WAVENUMBER_MAX",
+           "swimmer_analysis"]
 
 #: largest |amplitude| (E/(a L^2)): cross-links of mu = 1e4 need A ~ mu k theta ~ 6e4
 #: for a 1-rad beat at k = 2 pi; at small mu such forces coil the bundle (measured, N = 40,
@@ -63,24 +74,79 @@ HEAD_ASPECT_MAX = 100.0
 #: for L/r_f = 10-1e4; (0, 10] leaves room for other drag laws
 VISCOSITY_MAX = 10.0
 STARTS = ("rest", "linear")
+#: the last-beat scalars (error bars extrapolate them; validation/error_estimate.py)
+SCALARS = ("swimming_speed", "efficiency", "rotation_rate", "power")
+#: what a sweep of swimmers records over the last beat (name: description)
+SWIMMER_SWEEP = {
+    "swimming_speed": "speed along the mean heading over the last beat, L omega (> 0: head first)",
+    "swimming_speed_linear": "the small-amplitude theory's swimming speed (counterbend.linear.swimming)",
+    "swimming_speed_deviation": "relative deviation of the swimming speed from the linear theory",
+    "efficiency": "Lighthill efficiency over the last beat",
+    "efficiency_linear": "the linear theory's Lighthill efficiency",
+    "rotation_rate": "mean rotation rate of the head over the last beat, rad omega",
+    "power": "mean power dissipated over the last beat, E omega / L",
+}
+
+
+def _head_frame(model, t, y):
+    """The head's pose and the net fluid load on the swimmer at one state."""
+    return model.head_frame(t, y)
+
+
+#: the free swimmer's own frame fields (recorded in every swimmer run)
+HEAD = frame_group("head", _head_frame, (
+    FrameField("head_position", ("head", "xy"), "length", "swimmer's head centre",
+               path="particles/head/position"),
+    FrameField("head_orientation", ("head",), "angle", "swimmer's head angle",
+               path="particles/head/orientation"),
+    FrameField("net_force", ("xy",), "force", "fluid force on the whole swimmer"),
+    FrameField("net_torque", (), "torque", "fluid torque on the whole swimmer")),
+    "the head's centre and angle phi = theta(0), and the net fluid force and torque "
+    "(about the base joint) on the whole swimmer (zero: round-off)", selectable=False)
 
 
 @dataclass(frozen=True)
 class Swimmer(Scene):
-    """A free swimmer driven by active sliding (module docstring).
+    """A free swimmer: a rigid head at s = 0, motors driving the sliding, nothing held.
 
-    amplitude : A of f_a = A sin(k s - t), units E/(a L^2), |A| <= 1e5
-    wavenumber : k per L, |k| <= 32 pi (> 0: wave from base to tip)
-    periods : beats to simulate, in (0, 1e4]
-    head_radius : semi-major axis of the head, units of L: 0 (no head) or in [1e-4, 10]
-    head_aspect : semi-major / semi-minor axis, in [1, 100] (1: a sphere)
-    viscosity : eta / zeta_perp, in (0, 10] (default 0.5: zeta_perp = 2 eta)
-    start : "rest" (straight along +x, head at the origin side) or "linear" (the linear
-        periodic waveform, head heave and pitch at t = 0; needs active_moment = 0)
-    active_moment : B of the optional active moment density m_a = B sin(k s - t), units
-        E/L^2 (moment per length), |B| <= 1e5 (:class:`~counterbend.nonlinear.terms.
-        ActiveMoment`: the drive a f_a with its reaction at the base, not on the basal
-        spring; the linear theory's results cover amplitude only)
+    The motors add the sliding force f_a(s, t) = A sin(k s - t) between the filaments;
+    head and bundle are force- and torque-free (module docstring). Time unit 1/omega
+    (needs ``Sp``).
+
+    Parameters
+    ----------
+    amplitude : float, default 100
+        A, units E/(a L^2) (the shear force's), |A| <= 1e5.
+    wavenumber : float, default 2 pi
+        k per L, |k| <= 32 pi (> 0: a wave from base to tip).
+    periods : float, default 4
+        Beats to simulate, in (0, 1e4].
+    head_radius : float, default 0.1
+        Semi-major axis of the prolate head, units of L: 0 (no head) or in [1e-4, 10].
+    head_aspect : float, default 2
+        Semi-major over semi-minor axis, in [1, 100] (1: a sphere).
+    viscosity : float, default 0.5
+        eta / zeta_perp of the head's Stokes drags, in (0, 10].
+    start : {"linear", "rest"}, default "linear"
+        The linear periodic waveform (with the head's heave and pitch) at t = 0, or
+        straight along +x (needed with an active moment).
+    active_moment : float, default 0
+        B of an optional active moment density m_a = B sin(k s - t), units E/L^2,
+        |B| <= 1e5 (its reaction at the base, not on the basal spring; no linear
+        counterpart).
+
+    Reports over the last beat (``result.scene_output``): ``swimming_speed`` (L omega,
+    > 0 head first), ``heading``, ``lateral_speed``, ``rotation_rate``, ``power``
+    (E omega / L), ``efficiency`` (Lighthill), ``periodicity``, and the linear theory's
+    ``linear_swimming_speed``, ``linear_efficiency``; frames add the head's ``path``,
+    ``head_orientation`` and the ``net_force`` / ``net_torque`` on the swimmer.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import BundleParameters, Swimmer, simulate
+    >>> res = simulate(BundleParameters(mu=100, gamma=0, Sp=4), Swimmer(periods=2), N=40)
+    >>> res.scene_output["swimming_speed"] > 0       # head first
+    True
     """
 
     amplitude: float = 100.0
@@ -99,6 +165,16 @@ class Swimmer(Scene):
     periodic = False
     #: frame fields of its own (head pose, net force and torque), always recorded
     frame_observables = ("head",)
+    output_quantities = {"swimming_speed": "velocity", "linear_swimming_speed": "velocity",
+                         "lateral_speed": "velocity", "mean_velocity": "velocity",
+                         "rotation_rate": "frequency", "power": "power"}
+    #: second order in h as well (validation/error_estimate.py --swimmer)
+    error_estimated = SCALARS
+    #: its position drifts: no periodic orbit, the simulate route
+    sweep_table = SWIMMER_SWEEP
+    sweep_estimated = SCALARS
+    beats = True
+    snapshot_caption = "over the last beat, head grey, its path red"
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, AMPLITUDE_MAX))
@@ -175,6 +251,15 @@ class Swimmer(Scene):
         return frame_sliding(result, j, np.concatenate([result.theta[j], [phi] if free else [],
                                                         r0]))
 
+    def undefined_results(self, output):
+        """{result: why} for results that are NaN because they have no meaning here."""
+        if output.get("power") == 0.0:
+            why = ("undefined at zero drive: the swimmer neither swims nor spends power "
+                   "(U = P = 0)")
+            return {k: why for k in ("efficiency", "linear_efficiency")
+                    if k in output and math.isnan(output[k])}
+        return {}
+
     def analyse(self, params, model, sample):
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
             return {}
@@ -184,6 +269,60 @@ class Swimmer(Scene):
         lin = self.linear(params)
         out["linear_swimming_speed"] = float(lin.swimming_speed)
         out["linear_efficiency"] = float(lin.efficiency)
+        return out
+
+
+    # -- outside the run -------------------------------------------------------------
+    def head_axes(self) -> tuple[float, float]:
+        return float(self.head_radius), float(self.head_radius) / float(self.head_aspect)
+
+    def summary_lines(self, result: SimulationResult, units: Optional[str],
+                      scales: Optional[dict[str, float]]) -> list[str]:
+        out = result.scene_output
+        if "swimming_speed" not in out:
+            return []
+        U = float(out["swimming_speed"])
+        ul = float(out.get("linear_swimming_speed", math.nan))
+        phys = ""
+        if scales and units is not None:
+            phys = f" = {U * scales['length'] / scales['time']:.4g} {unit_string('length', units)}/s"
+        head = np.asarray(out["heading"], float)
+        moment = f", m_a = {self.active_moment:g} E/L^2" if self.active_moment else ""
+        lines = [f"swimming over the last beat (nonlinear, A = {self.amplitude:g} E/(a L^2){moment}, "
+                 f"k = {self.wavenumber:.4g}/L, head_radius = {self.head_radius:g} L, N = "
+                 f"{result.N}): speed along the mean heading U = {U:.6g} L omega{phys} (> 0: head "
+                 f"first), heading ({head[0]:.4g}, {head[1]:.4g})"]
+        if math.isfinite(ul):
+            lines.append(f"  linear theory (U ~ A^2), same parameters: U = {ul:.6g} L omega; "
+                         f"relative difference = {percent(relative_difference(U, ul))}")
+        net = result.net_force
+        lines += [f"rotation rate {float(out['rotation_rate']):.3g} rad omega, lateral speed "
+                  f"{float(out['lateral_speed']):.3g} L omega; Lighthill efficiency "
+                  f"{float(out['efficiency']):.4g} (linear "
+                  f"{float(out.get('linear_efficiency', math.nan)):.4g}); "
+                  f"mean power {float(out['power']):.4g} E omega/L",
+                  f"periodicity of the shape max|(theta - phi)(T) - (theta - phi)(T - 2 pi)| = "
+                  f"{float(out['periodicity']):.2e} rad; max |net force| on the swimmer "
+                  f"{float(np.max(np.abs(net))) if net is not None else math.nan:.1e} E/L^2"]
+        return lines
+
+    def error_observables(self, result: SimulationResult) -> dict[str, float]:
+        out = result.scene_output
+        if "swimming_speed" not in out:
+            return {}
+        return {k: float(out[k]) for k in SCALARS}
+
+    def sweep_values(self, params: BundleParameters, result: SimulationResult,
+                     want: tuple[str, ...]) -> dict[str, float]:
+        so = result.scene_output
+        if "swimming_speed" not in so:
+            raise RuntimeError("less than one beat simulated: no last-beat values "
+                               "(set [scene] periods >= 1)")
+        out = {k: float(so[k]) for k in SCALARS}
+        out["swimming_speed_linear"] = float(so.get("linear_swimming_speed", math.nan))
+        out["efficiency_linear"] = float(so.get("linear_efficiency", math.nan))
+        out["swimming_speed_deviation"] = deviation(out["swimming_speed"],
+                                                    out["swimming_speed_linear"])
         return out
 
 
