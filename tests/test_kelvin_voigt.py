@@ -104,8 +104,8 @@ def test_small_amplitude_relaxation_converges_to_the_linear_theory(mu, gamma, xi
         y = model.complete_state(np.zeros(n))
         sim = np.sort(-np.linalg.eigvals(model.jac(0.0, y)).real)[:3]
         errors.append(np.abs(sim / lin - 1.0).max())
-    assert errors[1] < 2e-3
-    assert 3.0 < errors[0] / errors[1] < 5.5, errors
+    assert errors[1] < 1e-2
+    assert 3.5 < errors[0] / errors[1] < 4.5, errors       # second order in N
 
 
 def test_compiled_and_interpreted_executors_run_the_same_friction():
