@@ -47,6 +47,21 @@ declare), x = (I - c J)^{-1} b = b + c z, (R + c H) z = -H b:
 
 With c = 0 and the exact Jacobian the same operator gives J's columns
 (:func:`dense_jacobian`: the dense Jacobian of the scipy methods, O(N^2)).
+
+**Internal dissipation and internal states** (:mod:`.terms._core`). A sliding friction
+xi_i (the dissipation (1/2) sum_i xi_i h_i (dDelta_i/dt)^2, Delta_i = Delta0 + theta_i -
+theta_b) adds f_i = xi_i h_i to the diagonal of R and, Delta0/a being then a coordinate
+(:mod:`._layout`), borders one more unknown, its rate: row f + c H_theta,Delta0, corner
+sum f + c H_DD (with a head, -sum f + c H_Db against phidot). A term's internal states
+n_k (state k of segment i = k mod N) with rates n_k' = r_k(theta, n, w_i), w_i =
+dDelta_i/dt, and a sliding force F_i(n) (in the gradient, h_i F_i on theta_i and summed
+on Delta0, friction included) linearise to n_k' = D_k n_k + Phi_k w_i and the force
+h_i K_k n_k, the three blocks the term declares. In (I - c J) x = b the states are
+eliminated segment by segment: x_k = (b_k + c Phi_k w_i) / (1 - c D_k), with w the
+mechanics' response, which sees the friction f_i + c h_i sum_k K_k Phi_k / (1 - c D_k)
+and the force h_i sum_k K_k b_k / (1 - c D_k) on its right-hand side: the same banded
+operator, no new fill (the states' coupling to the mechanics is exact in it, but for
+the geometry of R, as for the angles).
 """
 from __future__ import annotations
 
@@ -458,15 +473,64 @@ def _wood_solve(ric, ab, piv, work, ulow, p, v):
     return z
 
 
-def newton_factor(t, y, c, b, hd, ulow, slow, f, jnn, ydot, p):
+def _state_friction(f, c, js, p):
+    """The friction diagonal with the internal states eliminated segment by segment
+    (module docstring): f_i + c h_i sum_{k of segment i} K_k Phi_k / (1 - c D_k)."""
+    ns = js.shape[1]
+    if ns == 0:
+        return f
+    n = int(p[P_N])
+    h = _lengths(p)
+    out = f.copy()
+    for k in range(ns):
+        i = k % n
+        out[i] += c * h[i] * js[2, k] * js[1, k] / (1.0 - c * js[0, k])
+    return out
+
+
+def _state_force(bv, work, p):
+    """u_i = h_i sum_{k of segment i} K_k b_k / (1 - c D_k): the sliding force of the
+    states' part b_k of the right-hand side, carried into the mechanics."""
+    n = int(p[P_N])
+    u = np.zeros(n)
+    if p[P_I_S0] < 0.0:
+        return u
+    i0 = int(p[P_I_S0])
+    ns = int(p[P_NSTATE]) - i0
+    o = int(work[W_OFF_JNN])
+    c = work[W_C]
+    h = _lengths(p)
+    for k in range(ns):
+        i = k % n
+        u[i] += h[i] * work[o + 2 * ns + k] * bv[i0 + k] / (1.0 - c * work[o + k])
+    return u
+
+
+def _response_sliding(z, d, band, p):
+    """dDelta_i/dt (N,) of a response (z, d): z_theta_i + dDelta0 - dphi."""
+    n = int(p[P_N])
+    _, iu, iphi, idd = _border_layout(p)
+    s = 0.0
+    if idd >= 0:
+        s += d[idd]
+    if iphi >= 0:
+        s -= d[iphi]
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = z[_theta_index(band, i)] + s
+    return w
+
+
+def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     """(factors of I - c J at (t, y), info): the inner operator, Woodbury, the border
     (module docstring). ``hd`` the Hessian's diagonal, (``ulow``, ``slow``) its
-    state-dependent low-rank part, ``f`` the friction's resistance diagonal, ``jnn`` the
-    internal states' diagonal Jacobian (their part of the state), ``ydot`` the rates
-    (exact Jacobian only)."""
+    state-dependent low-rank part, ``f`` the friction's resistance diagonal, ``js`` the
+    internal states' blocks (3, n_states: D, Phi, K; module docstring), ``ydot`` the
+    rates (exact Jacobian only)."""
     n = int(p[P_N])
     theta = y[:n]
     h, zp, zpar = _lengths(p), p[P_ZP], p[P_ZPAR]
+    f = _state_friction(f, c, js, p)
     hoff = _hoff(p)
     exact = p[P_EXACT] != 0.0
     ric = np.empty((n, 6))
@@ -497,8 +561,8 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, jnn, ydot, p):
         r = 0
     k = _border_layout(p)[0]
     rdyn = ulow.shape[0]
-    sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k,
-             jnn.shape[0])
+    ns = js.shape[1]
+    sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k, 3 * ns)
     work = np.zeros(W_HEADER + sum(sizes))
     work[W_C], work[W_M], work[W_R], work[W_K], work[W_RDYN] = c, m, r, k, rdyn
     work[W_HGEOM:W_HGEOM + 3] = hgeom
@@ -510,7 +574,10 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, jnn, ydot, p):
     work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n] = hd
     _view(work, W_OFF_ULOW, rdyn, n)[:, :] = ulow
     work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn] = slow
-    work[int(work[W_OFF_JNN]):int(work[W_OFF_JNN]) + jnn.shape[0]] = jnn
+    o = int(work[W_OFF_JNN])
+    for j in range(3):
+        for i in range(ns):
+            work[o + j * ns + i] = js[j, i]
     if r > 0:
         _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
                           _view(work, W_OFF_CAP, r, r))
@@ -577,6 +644,12 @@ def newton_response(fac, bv, p):
             bd0 = bv[int(p[P_I_D0])]
             for i in range(n):
                 r[i] -= dcpl[i] * bd0
+    sus = 0.0
+    if p[P_I_S0] >= 0.0:
+        us = _state_force(bv, work, p)
+        for i in range(n):
+            r[i] -= us[i]
+            sus += us[i]
     if band:
         geom = _view(work, W_OFF_GEOM, n, 5)
         rc = np.empty(5 * n)
@@ -604,9 +677,11 @@ def newton_response(fac, bv, p):
             if idd >= 0:
                 rb[iphi] -= p[P_HDB] * bd0
         if idd >= 0:
-            rb[idd] = -(_dot(_dcoupling(p), bv[:n]) + p[P_HDD] * bd0)
+            rb[idd] = -(_dot(_dcoupling(p), bv[:n]) + p[P_HDD] * bd0) - sus
             if iphi >= 0:
                 rb[idd] -= p[P_HDB] * bphi
+        if iphi >= 0:
+            rb[iphi] += sus             # phi enters every Delta_i with -1
         for j in range(k):
             rb[j] -= _dot(e[j], z)
         for i in range(k):
@@ -641,26 +716,37 @@ def _scatter(x, z, d, c, band, work, p):
             x[int(p[P_I_D0])] += c * d[idd]
 
 
+def _state_rows(x, bv, z, d, c, band, work, p):
+    """The internal states' part of x: (b_k + c Phi_k w_i) / (1 - c D_k), w the response's
+    sliding rates (module docstring)."""
+    if p[P_I_S0] < 0.0:
+        return
+    n = int(p[P_N])
+    i0 = int(p[P_I_S0])
+    ns = int(p[P_NSTATE]) - i0
+    o = int(work[W_OFF_JNN])
+    w = _response_sliding(z, d, band, p)
+    for k in range(ns):
+        x[i0 + k] = (bv[i0 + k] + c * work[o + ns + k] * w[k % n]) / (1.0 - c * work[o + k])
+
+
 def newton_solve(fac, bv, p):
-    """x = (I - c J)^{-1} b = b + c (z_theta, [du_0, dphidot], [dDelta0']) (r_0' = u_0);
-    the internal states x_n = b_n / (1 - c J_nn)."""
+    """x = (I - c J)^{-1} b = b + c (z_theta, [du_0, dphidot], [dDelta0']) (r_0' = u_0),
+    the internal states from the mechanics' response (module docstring)."""
     z, d = newton_response(fac, bv, p)
     work = fac[0]
     c = work[W_C]
+    band = fac[2].shape[0] != 0
     x = bv.copy()
-    _scatter(x, z, d, c, fac[2].shape[0] != 0, work, p)
-    if p[P_I_S0] >= 0.0:
-        i0 = int(p[P_I_S0])
-        o = int(work[W_OFF_JNN])
-        for i in range(i0, x.shape[0]):
-            x[i] = bv[i] / (1.0 - c * work[o + i - i0])
+    _scatter(x, z, d, c, band, work, p)
+    _state_rows(x, bv, z, d, c, band, work, p)
     return x
 
 
 def dense_jacobian(fac, p):
     """The dense J (factors of the exact operator at c = 0): column j is the response to
     the unit perturbation e_j, O(N) each (r_0 enters no equation: its columns are 0);
-    the internal states' block is the diagonal their terms declare."""
+    the internal states' rows D_k e_k + Phi_k w_i (c = 0 in :func:`_state_rows`)."""
     ns = int(p[P_NSTATE])
     band = fac[2].shape[0] != 0
     work = fac[0]
@@ -673,13 +759,14 @@ def dense_jacobian(fac, p):
         z, d = newton_response(fac, e, p)
         col[:] = 0.0
         _scatter(col, z, d, 1.0, band, work, p)
+        if p[P_I_S0] >= 0.0:        # J_nn e + Phi w: the limit c -> 0 of (x - b)/c
+            i0 = int(p[P_I_S0])
+            o = int(work[W_OFF_JNN])
+            nn = ns - i0
+            w = _response_sliding(z, d, band, p)
+            for k in range(nn):
+                col[i0 + k] = work[o + k] * e[i0 + k] + work[o + nn + k] * w[k % int(p[P_N])]
         jac[:, j] = col
-    if p[P_I_S0] >= 0.0:
-        i0 = int(p[P_I_S0])
-        o = int(work[W_OFF_JNN])
-        for i in range(i0, ns):
-            jac[i, :] = 0.0
-            jac[i, i] = work[o + i - i0]
     return jac
 
 
@@ -689,7 +776,8 @@ _KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _ban
 #: and compiles it again there: a deep tree of small functions compiles slowly)
 _HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _dcoupling, _low_vector, _low_sigma,
             _dot, _theta_index, _border_layout, _inner_solve, _wood_solve, _minus_hessian,
-            newton_response, _view, base_state, rates, sliding_rates, _scatter)
+            newton_response, _view, base_state, rates, sliding_rates, _scatter,
+            _state_friction, _state_force, _response_sliding, _state_rows)
 
 
 @functools.cache
@@ -882,11 +970,12 @@ def terms_state_rates(t, y, b, ydot, p):
 
 
 def terms_state_jacobian(t, y, b, ydot, p):
-    """The internal states' diagonal Jacobian (their part of the state; empty without)."""
+    """The internal states' blocks (3, n_states): D (d rate / d state), Phi (d rate / d
+    w of the state's segment), K (the sliding force's d F / d state) (empty without)."""
     if p[P_I_S0] < 0.0:
-        return y[:0]
+        return np.zeros((3, 0))
     i0 = int(p[P_I_S0])
-    full = np.zeros(y.shape[0])
+    full = np.zeros((3, y.shape[0]))
     w = sliding_rates(b, ydot, p)
     h = _lengths(p)
     pos = int(p[P_OFF_TABLE])
@@ -895,7 +984,7 @@ def terms_state_jacobian(t, y, b, ydot, p):
         if int(p[pos + 2]) & T_STATES:
             STATE_JACOBIAN_CHAIN(int(p[pos]), t, y, b, h, p[pos + 4:pos + 4 + m], w, full)
         pos += 4 + m
-    return full[i0:].copy()
+    return full[:, i0:].copy()
 
 
 #: the term-table functions (compiled per program, inlined into the model kernels below)

@@ -207,6 +207,13 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Translation, c
                 head[P_HDB] += cpl[2]
     head[P_FRICTION] = 1.0 if friction else 0.0
     stateful = [t for t in active if t.state_count() > 0]
+    if stateful and not (coordinate or any(t.pins_basal_sliding for t in active)):
+        raise ValueError(f"the internal states of {type(stateful[0]).__name__} need the basal "
+                         f"sliding a coordinate (some sliding friction) or pinned (gamma = 0)")
+    for term in stateful:
+        if term.state_count() % N:
+            raise ValueError(f"{type(term).__name__}.state_count() must be a multiple of N "
+                             f"(blocks of one state per segment), got {term.state_count()}")
     if stateful:
         head[P_I_S0] = n_state
     offsets_of = {}

@@ -341,6 +341,8 @@ class H5MDWriter(Tracker):
             p = run.params
             for k in ("mu", "gamma", "Sp", "drag_ratio"):     # Sp NaN: not given
                 par.attrs[k] = float(getattr(p, k))
+            if p.sliding_friction:        # (elastic runs: the files as before)
+                par.attrs["sliding_friction"] = float(p.sliding_friction)
             par.attrs["needs"] = json.dumps(list(run.scene.needs))
             par.attrs["dimensional"] = json.dumps(_jsonable(p.dimensional) if p.dimensional else None)
             par.attrs["scene"] = scene_to_json(run.scene)
@@ -691,7 +693,8 @@ def _read(f, path, BundleParameters, SimulationResult, SolverStats):
     par = f["parameters"].attrs
     dim = json.loads(par["dimensional"])
     params = BundleParameters(mu=par["mu"], gamma=par["gamma"], Sp=float(par["Sp"]),
-                              drag_ratio=par["drag_ratio"], dimensional=dim)
+                              drag_ratio=par["drag_ratio"], dimensional=dim,
+                              sliding_friction=float(par.get("sliding_friction", 0.0)))
     try:
         scene = scene_from_json(par["scene"])
     except NotATrajectory:

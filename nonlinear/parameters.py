@@ -186,6 +186,12 @@ class BundleParameters:
         return (self.mu, self.gamma, self.Sp if self.has_Sp else None, self.drag_ratio,
                 self.sliding_friction)
 
+    def __repr__(self):
+        # the elastic bundle's repr as before sliding friction existed
+        xi = f", sliding_friction={self.sliding_friction!r}" if self.sliding_friction else ""
+        return (f"BundleParameters(mu={self.mu!r}, gamma={self.gamma!r}, Sp={self.Sp!r}, "
+                f"drag_ratio={self.drag_ratio!r}{xi})")
+
     def __eq__(self, other):
         if not isinstance(other, BundleParameters):
             return NotImplemented

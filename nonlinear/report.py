@@ -106,6 +106,8 @@ def summary_lines(res: SimulationResult, path: str, units: Optional[str] = None)
     if is_driven:
         groups += f", Sp = {p.Sp:.6g}"
     groups += f", drag_ratio = {p.drag_ratio:.4g}"
+    if p.sliding_friction:
+        groups += f", sliding_friction = {p.sliding_friction:.6g}"
     if p.dimensional:
         groups += f" (from the dimensional inputs, {input_units(p.dimensional)})"
     lines.append(f"bundle: {groups}")

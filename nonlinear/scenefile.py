@@ -7,6 +7,7 @@ Tables (``[scene] kind`` is the only key every file must have)::
     gamma = 0.0              #   basal compliance kL/(kL + kappa_e) (required)
     Sp = 4.0                 #   sperm number (required by actuated scenes only)
     drag_ratio = 0.5         #   zeta_par / zeta_perp (optional, default 0.5)
+    sliding_friction = 0.0   #   xi of Kelvin-Voigt cross-links (optional, default 0: elastic)
     # ... or, instead of the above, the dimensional quantities (any consistent units):
     # [bundle.dimensional]   E, a, k, kappa_e ("inf" = no basal sliding), zeta_perp, zeta_par, L, omega,
     #                        units = "SI" (default) or "um-s-pN" (the system the values are in)
@@ -46,10 +47,20 @@ from .solvers import METHODS
 from .units import UNIT_SYSTEMS
 from .userfiles import NotUTF8, decode_text
 
-__all__ = ["DEFAULT_SCENE", "KeyReader", "SceneFileError", "SceneSpec", "example_dir", "examples",
-           "load_scene_file", "load_scene_text", "parse_scene", "read_input_text"]
+__all__ = ["DEFAULT_SCENE", "KeyReader", "SceneFileError", "SceneSpec", "bundle_keys",
+           "example_dir", "examples", "load_scene_file", "load_scene_text", "parse_scene",
+           "read_input_text"]
 
-BUNDLE_KEYS = ("mu", "gamma", "Sp", "drag_ratio")
+BUNDLE_KEYS = ("mu", "gamma", "Sp", "drag_ratio", "sliding_friction")
+#: the groups with a default (the others a scene needs are required)
+OPTIONAL_BUNDLE_KEYS = ("drag_ratio", "sliding_friction")
+#: the groups every scene takes (a scene whose model ignores it refuses it: scene_model)
+EVERY_SCENE_KEYS = ("sliding_friction",)
+
+
+def bundle_keys(needs) -> tuple:
+    """The [bundle] keys of a scene that needs ``needs``."""
+    return tuple(k for k in BUNDLE_KEYS if k in needs or k in EVERY_SCENE_KEYS)
 DIMENSIONAL_KEYS = ("E", "a", "k", "kappa_e", "zeta_perp", "zeta_par", "L", "omega")
 NUMERICS = {"N": 80, "rtol": 1e-6, "atol": 1e-8, "method": "auto", "grid": "auto",
             "grading": None, "error_estimate": False}
@@ -231,7 +242,7 @@ def parse_scene(data, reader, text=""):
     needs = tuple(scene.needs)
     b = dict(data.get("bundle", {}))
     dim = b.pop("dimensional", None)
-    allowed_b = tuple(k for k in BUNDLE_KEYS if k in needs)
+    allowed_b = bundle_keys(needs)
 
     def why_not(key):
         if key in BUNDLE_KEYS:
@@ -267,7 +278,7 @@ def parse_scene(data, reader, text=""):
     else:
         reader.check_keys("bundle", b, allowed_b, why_not)
         for k in allowed_b:
-            if k != "drag_ratio" and k not in b:
+            if k not in OPTIONAL_BUNDLE_KEYS and k not in b:
                 reader.fail(f"[bundle] {k}", f"missing key (required by a {scene.kind} scene)")
         vals = {k: reader.number(f"[bundle] {k}", v) for k, v in b.items()}
         try:

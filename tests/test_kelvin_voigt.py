@@ -129,3 +129,55 @@ def test_zero_friction_is_the_elastic_bundle():
     b = BundleModel(n, 20.0, 0.3, 1.0, 0.5, CosineBase(0.2), sliding_friction=0.0)
     assert not b.sliding_coordinate
     assert np.array_equal(a.rhs(0.4, y), b.rhs(0.4, y))
+
+
+RELAX_XI = """[bundle]
+mu = 40.0
+gamma = 0.5
+sliding_friction = 0.2
+
+[scene]
+kind = "relaxation"
+duration = 0.01
+
+[numerics]
+N = 12
+
+[output]
+frames = 3
+observables = ["sliding"]
+"""
+
+
+def test_a_scene_file_sets_the_friction_and_the_trajectory_file_keeps_it(tmp_path,
+                                                                         monkeypatch):
+    """[bundle] sliding_friction reaches the model; the run's file stores it (an elastic
+    run's file has no such attribute) and is read back to the same parameters, and a
+    restart from its last frame takes the basal sliding coordinate from the frames."""
+    import h5py
+    from counterbend.nonlinear.cli import main
+    from counterbend.nonlinear.h5md import load
+    from counterbend.nonlinear.scenefile import SceneFileError, load_scene_text
+    spec = load_scene_text(RELAX_XI, "kv.toml")
+    assert spec.params.sliding_friction == 0.2
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "kv.toml").write_text(RELAX_XI)
+    assert main(["run", "kv.toml", "--quiet"]) == 0
+    res = load(tmp_path / "kv.h5")
+    assert res.status == "complete" and res.params == spec.params
+    with h5py.File(tmp_path / "kv.h5", "r") as f:
+        assert f["parameters"].attrs["sliding_friction"] == 0.2
+    y = res.scene.state_from_frame(res, -1)
+    assert y.size == 13 and y[-1] == pytest.approx(float(res.basal_sliding[-1]))
+    with pytest.raises(SceneFileError, match=r"\[bundle\] sliding_friction.*\[0, 10000\]"):
+        load_scene_text(RELAX_XI.replace("0.2", "-1.0"), "kv.toml")
+
+
+def test_a_base_angle_the_friction_cannot_carry_is_refused_in_one_line():
+    """The hinged base (theta_b slaved by a torque balance with no drag) cannot take the
+    friction of the basal sliding rate: refused, naming the field."""
+    from counterbend.nonlinear.model import BundleModel
+    with pytest.raises(ValueError, match="sliding friction needs a base angle") as exc:
+        BundleModel(8, 10.0, 0.5, 1.0, 0.5, ConstantBase(0.0), hinged=True,
+                    sliding_friction=0.1)
+    assert "\n" not in str(exc.value)

@@ -29,7 +29,7 @@ from counterbend.nonlinear.terms import Term, TermKernels
 __all__ = ["Tether", "energy", "main"]
 
 
-# -- the kernels: fixed signatures (t, y, b, h, q, out); b = (theta_b, x_0, y_0), q = packed()
+# -- the kernels: fixed signatures (t, y, b, h, q, out); b = (theta_b, x_0, y_0, ...), q = packed()
 @numba.njit(cache=True)
 def _tip_offset(y, b, h, q):
     """r_N - a."""

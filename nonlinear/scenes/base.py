@@ -398,8 +398,14 @@ def _with_terms(root):
 
 
 def scene_model(scene, params, N, lengths=None) -> Model:
-    """The scene's model on segments of ``lengths`` (None: uniform)."""
-    return scene.build_model(params, int(N), lengths=lengths)
+    """The scene's model on segments of ``lengths`` (None: uniform); a scene whose model
+    drops the bundle's sliding friction is refused (never other physics than asked for)."""
+    model = scene.build_model(params, int(N), lengths=lengths)
+    if getattr(params, "sliding_friction", 0.0) > 0.0 and not any(
+            t.frictional for t in model.terms):
+        raise ValueError(f"sliding_friction: the {scene.kind} scene's model has no "
+                         f"cross-link friction (its build_model ignores it); use 0")
+    return model
 
 
 def scene_initial_state(scene, params, N, lengths=None) -> np.ndarray:

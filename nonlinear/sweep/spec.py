@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..scenefile import (BUNDLE_KEYS, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
+from ..scenefile import (bundle_keys, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
                          examples, parse_scene, read_input_text)
 from ..scenes import scene_class, scene_classes
 from .observables import observables_for
@@ -393,7 +393,7 @@ def _axis_keys(base_data, kind):
     if "dimensional" in base_data.get("bundle", {}):
         bundle = [f"bundle.dimensional.{k}" for k in DIMENSIONAL_KEYS if k != "omega" or "Sp" in needs]
     else:
-        bundle = [f"bundle.{k}" for k in BUNDLE_KEYS if k in needs]
+        bundle = [f"bundle.{k}" for k in bundle_keys(needs)]
     # error_estimate is the sweep's, not a case's: it decides what is recorded
     return tuple(bundle + [f"scene.{k}" for k in fields]
                  + [f"numerics.{k}" for k in NUMERICS if k != "error_estimate"])

@@ -27,6 +27,7 @@ from .sliding import Sliding
 from .loads import PointLoad
 from .body_force import BodyForce
 from .active import ActiveMoment, ActiveSliding
+from .motors import MotorParameters, Motors
 from .base import (AngleCondition, Clamped, DrivenAngle, Hinged, Moving, Pinned,
                    Translation)
 from .drag import RFTDrag
@@ -34,5 +35,6 @@ from .head import FreeBase, Head
 
 __all__ = ["ActiveMoment", "ActiveSliding", "AngleCondition", "BaseState", "Bending",
            "BodyForce", "Clamped", "DrivenAngle", "FreeBase", "Head", "HessianStructure",
-           "Hinged", "Moving", "Pinned", "PointLoad", "RFTDrag", "Sliding", "Term",
+           "Hinged", "MotorParameters", "Motors", "Moving", "Pinned", "PointLoad", "RFTDrag",
+           "Sliding", "Term",
            "TermKernels", "Translation", "registered_kernels", "segment_lengths"]

@@ -37,12 +37,17 @@ signatures (arrays in, arrays out; ``cache=True``; no closures over run paramete
   Delta0 + theta_i - theta_b. With friction the basal sliding Delta0/a is a coordinate of
   the state, not slaved (unless a term pins it: :attr:`Term.pins_basal_sliding`);
 * ``state_rates(t, y, b, h, q, w, out)``: the rates of the term's own internal states
-  (``Term.state_count()`` of them, at y[int(q[-1]):], e.g. the motors' bound fractions
-  n+, n- per segment) into ``out`` at the same places, given the sliding rates
-  ``w`` = dDelta_i/dt (N,) of the mechanical solve; ``state_jacobian(t, y, b, h, q, w,
-  out)``: the diagonal d(rate)/d(state) at those places (the Newton operator's block of
-  the states: (1 - c J_nn)^{-1}, the coupling to the mechanics left to the iteration).
-  The states' initial values: :meth:`Term.initial_states`.
+  (``Term.state_count()`` of them, a multiple of N: blocks of one value per segment, at
+  y[int(q[-1]):], e.g. the motors' bound fractions n+ (N), then n- (N)) into ``out`` at
+  the same places, given the sliding rates ``w`` = dDelta_i/dt (N,) of the mechanical
+  solve; ``state_jacobian(t, y, b, h, q, w, out)``: ``out`` (3, len(y)), at the states'
+  places, D = d(rate)/d(state) (its own state), Phi = d(rate)/dw_i (its segment's sliding
+  rate), K = dF_i/d(state), the state's part of the sliding force per length the term
+  puts into its gradient (h_i F_i on theta_i, summed on Delta0/a) and friction (xi_i w_i).
+  The Newton operator eliminates the states with these blocks (:mod:`.._assembly`), so
+  the coupling to the mechanics is exact in it. A term with states needs the basal
+  sliding a coordinate (some friction) or pinned (gamma = 0). The states' initial
+  values: :meth:`Term.initial_states`.
 
 Every term class with kernels is registered when it is defined (:func:`registered_kernels`);
 the compiled term table is built from that registry: a term defined outside the package

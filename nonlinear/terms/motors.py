@@ -1,0 +1,166 @@
+"""Dynein motors: two antagonistic populations between the filaments (physics.md, round
+3, "Dynein motors"; Camalet & Julicher 2000, Oriola, Gadelha & Casademunt 2017), bound
+fractions n+, n- per segment as internal states (issue 21), time in T = zeta_perp L^4/E:
+
+    F = mu Delta^ - f_a,     f_a = mu_a [(n+ - n-) - c (n+ + n-) dDelta^/dt],
+    tau dn+-/dt = eta (1 - n+-) - (1 - eta) n+- exp(f* (1 -+ c dDelta^/dt)).
+
+The term is the motors' part of F (the cross-links' mu Delta^ is :class:`~.sliding.Sliding`'s):
+a force -mu_a (n+ - n-) on every sliding Delta_i (dU/dtheta_i += -mu_a h_i (n+ - n-), the
+same summed on the basal sliding coordinate Delta0/a) and the friction mu_a c (n+ + n-)
+(the motors' load dependence: it makes Delta0/a a coordinate, physics.md). The states'
+kernels give their rates and, for the Newton operator, the blocks d(rate)/dn (diagonal),
+d(rate)/dw (w = dDelta_i/dt of its segment) and the sliding force's dF/dn (friction part at
+the current w included) (:mod:`._core`, "internal states").
+
+Quiescent state theta = 0, n+- = n0 = eta / (eta + (1 - eta) e^{f*}); its Hopf onset:
+:func:`counterbend.linear.hopf`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from counterbend.linear.checks import check_scalar
+
+from .._jit import njit as kernel
+from ._core import Term, TermKernels
+
+__all__ = ["MotorParameters", "Motors", "motor_friction", "motor_gradient",
+           "motor_state_jacobian", "motor_state_rates"]
+
+#: largest force_ratio f* (e^{f*(1 + c w)} must stay finite at the sliding rates of a beat)
+FORCE_RATIO_MAX = 100.0
+#: largest binding_time and sliding_time (units T)
+TIME_MAX = 1e6
+
+
+@dataclass(frozen=True)
+class MotorParameters:
+    """The motors' dimensionless groups (physics.md, "Dynein motors"; time unit T =
+    zeta_perp L^4/E).
+
+    Parameters
+    ----------
+    activity : float
+        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), >= 0.
+    duty_ratio : float, default 0.1
+        eta = pi0 / (pi0 + eps0), in (0, 1).
+    force_ratio : float, default 2.0
+        Load sensitivity f* = f0 / fc, in [0, 100].
+    binding_time : float, default 1e-3
+        tau = 1 / ((pi0 + eps0) T), in (0, 1e6].
+    sliding_time : float, default 1e-3
+        c = a / (v0 T) (v0 the zero-load speed), in [0, 1e6].
+    """
+
+    activity: float
+    duty_ratio: float = 0.1
+    force_ratio: float = 2.0
+    binding_time: float = 1e-3
+    sliding_time: float = 1e-3
+
+    def __post_init__(self):
+        for name, lo, hi, lo_open, hi_open in (
+                ("activity", 0.0, math.inf, False, True),
+                ("duty_ratio", 0.0, 1.0, True, True),
+                ("force_ratio", 0.0, FORCE_RATIO_MAX, False, False),
+                ("binding_time", 0.0, TIME_MAX, True, False),
+                ("sliding_time", 0.0, TIME_MAX, False, False)):
+            object.__setattr__(self, name, check_scalar(getattr(self, name), name, low=lo,
+                                                        high=hi, low_open=lo_open,
+                                                        high_open=hi_open))
+
+    @property
+    def quiescent_fraction(self) -> float:
+        """n0 = eta / (eta + (1 - eta) e^{f*}): both populations at rest."""
+        eta = self.duty_ratio
+        return eta / (eta + (1.0 - eta) * math.exp(self.force_ratio))
+
+
+@kernel(inline="always")
+def motor_gradient(t, y, b, h, q, out):
+    """out += -mu_a h_i (n+ - n-) on theta_i, summed on Delta0/a when it is a coordinate;
+    q = (mu_a, eta, f*, tau, c, offset)."""
+    n = h.shape[0]
+    o = int(q[5])
+    s = 0.0
+    for i in range(n):
+        f = -q[0] * h[i] * (y[o + i] - y[o + n + i])
+        out[i] += f
+        s += f
+    if b[6] >= 0.0:
+        out[int(b[6])] += s
+
+
+@kernel(inline="always")
+def motor_friction(t, y, b, h, q, out):
+    """out[i] += mu_a c (n+ + n-): the bound motors' load dependence."""
+    n = h.shape[0]
+    o = int(q[5])
+    for i in range(n):
+        out[i] += q[0] * q[4] * (y[o + i] + y[o + n + i])
+
+
+@kernel(inline="always")
+def motor_state_rates(t, y, b, h, q, w, out):
+    """tau dn+-/dt = eta (1 - n+-) - (1 - eta) n+- exp(f* (1 -+ c w_i))."""
+    n = h.shape[0]
+    o = int(q[5])
+    eta, fs, tau, c = q[1], q[2], q[3], q[4]
+    for i in range(n):
+        npl, nmi = y[o + i], y[o + n + i]
+        out[o + i] = (eta * (1.0 - npl) - (1.0 - eta) * npl * np.exp(fs * (1.0 - c * w[i]))) / tau
+        out[o + n + i] = (eta * (1.0 - nmi)
+                          - (1.0 - eta) * nmi * np.exp(fs * (1.0 + c * w[i]))) / tau
+
+
+@kernel(inline="always")
+def motor_state_jacobian(t, y, b, h, q, w, out):
+    """D, Phi, K of n+- (:mod:`._core`): D = -(eta + (1 - eta) e+-)/tau, Phi = +-(1 - eta)
+    n+- f* c e+- / tau, K = -+mu_a + mu_a c w_i (e+- = exp(f* (1 -+ c w_i)))."""
+    n = h.shape[0]
+    o = int(q[5])
+    mua, eta, fs, tau, c = q[0], q[1], q[2], q[3], q[4]
+    for i in range(n):
+        for j in range(2):
+            k = o + j * n + i
+            sg = 1.0 - 2.0 * j                 # +1: n+, -1: n-
+            e = np.exp(fs * (1.0 - sg * c * w[i]))
+            out[0, k] = -(eta + (1.0 - eta) * e) / tau
+            out[1, k] = sg * (1.0 - eta) * y[k] * fs * c * e / tau
+            out[2, k] = -sg * mua + mua * c * w[i]
+
+
+class Motors(Term):
+    """Two antagonistic dynein populations (module docstring); states n+ (N), n- (N)."""
+
+    kernels = TermKernels(gradient=motor_gradient, friction=motor_friction,
+                          state_rates=motor_state_rates, state_jacobian=motor_state_jacobian)
+    internal = True
+
+    def __init__(self, N: int, motors: MotorParameters, lengths=None):
+        super().__init__(N, lengths)
+        if not isinstance(motors, MotorParameters):
+            raise TypeError(f"motors must be MotorParameters, got {type(motors).__name__}")
+        self.motors = motors
+
+    @property
+    def is_zero(self) -> bool:
+        return False                          # the states evolve even without activity
+
+    @property
+    def frictional(self) -> bool:
+        return self.motors.activity * self.motors.sliding_time > 0.0
+
+    def packed(self):
+        m = self.motors
+        return (m.activity, m.duty_ratio, m.force_ratio, m.binding_time, m.sliding_time)
+
+    def state_count(self) -> int:
+        return 2 * self.N
+
+    def initial_states(self, theta):
+        return np.full(2 * self.N, self.motors.quiescent_fraction)

@@ -1,0 +1,75 @@
+"""Dynein motors on the internal-state seam (nonlinear/terms/motors.py, issue 21): the
+bound fractions n+, n- per segment as states, the motor force with its friction part,
+load-dependent detachment. Held to counterbend.linear.hopf (the onset of the full
+linearised system) and to the rates' finite differences."""
+import numpy as np
+import pytest
+
+from counterbend.linear import hopf
+from counterbend.nonlinear.model import BundleModel
+from counterbend.nonlinear.scenes.base import ConstantBase
+from counterbend.nonlinear.terms import MotorParameters, Motors
+
+
+def held(N, mu, gamma, activity):
+    """The held bundle (clamped, base pinned) with motors, at its quiescent state."""
+    model = BundleModel(N, mu, gamma, 1.0, 0.5, ConstantBase(0.0)).with_terms(
+        [Motors(N, MotorParameters(activity))])
+    return model, model.complete_state(np.zeros(N))
+
+
+@pytest.mark.parametrize("mu, gamma", [(100.0, 0.0), (100.0, 0.5)])
+def test_the_quiescent_state_decays_below_the_hopf_onset_and_grows_above(mu, gamma):
+    """The simulator's linearisation at rest (its exact Jacobian, N = 20) brackets
+    counterbend.linear.hopf's onset: every mode decays at 0.98 mu_a*, one pair grows at
+    1.02 mu_a*, oscillating at omega* (within the discretisation error, 2 %)."""
+    onset = hopf(mu, gamma)
+    growth = {}
+    for f in (0.98, 1.02):
+        model, y = held(20, mu, gamma, f * onset.activity)
+        ev = np.linalg.eigvals(model.jac(0.0, y))
+        growth[f] = ev[np.argmax(ev.real)]
+    assert growth[0.98].real < 0.0 < growth[1.02].real
+    assert abs(abs(growth[1.02].imag) / onset.frequency - 1.0) < 0.02
+
+
+def test_the_jacobian_and_newton_operator_carry_the_states_coupling():
+    """Away from rest the exact Jacobian equals the rates' finite differences (the states'
+    rows and the mechanics' columns of the states included); at rest (no geometry) the
+    O(N) Newton operator inverts I - c J exactly: the states are eliminated in it, not
+    left to the iteration."""
+    model, y = held(10, 100.0, 0.5, 900.0)
+    assert model.sliding_coordinate and model.state_size == 10 + 1 + 20
+    rng = np.random.default_rng(4)
+    yy = y + 1e-3 * rng.standard_normal(y.size)
+    jfd = np.empty((y.size, y.size))
+    for j in range(y.size):
+        e = np.zeros(y.size)
+        e[j] = 1e-7
+        jfd[:, j] = (model.rhs(0.0, yy + e) - model.rhs(0.0, yy - e)) / 2e-7
+    np.testing.assert_allclose(model.jac(0.0, yy), jfd, atol=1e-7 * np.abs(jfd).max())
+    c = 1e-3
+    b = rng.standard_normal(y.size)
+    want = np.linalg.solve(np.eye(y.size) - c * model.jac(0.0, y), b)
+    np.testing.assert_allclose(model.newton_operator(0.0, y, c).solve(b), want, rtol=1e-9,
+                               atol=1e-9 * np.abs(want).max())
+
+
+def test_compiled_and_interpreted_executors_run_the_same_motors():
+    """A short run of a relaxing bundle with motors (Scene.using): CompiledBDF and
+    ChainBDF take the same steps."""
+    from counterbend.nonlinear import BundleParameters, Relaxation, simulate
+    scene = Relaxation(duration=2e-3).using(Motors, motors=MotorParameters(500.0))
+    P = BundleParameters(mu=100.0, gamma=0.5)
+    runs = [simulate(P, scene, N=10, method=m, n_frames=3) for m in ("CompiledBDF", "ChainBDF")]
+    assert runs[0].stats.method == "CompiledBDF"
+    assert runs[0].stats.nfev == runs[1].stats.nfev
+    np.testing.assert_allclose(runs[0].theta, runs[1].theta, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("field, value", [("duty_ratio", 1.0), ("binding_time", -1e-3),
+                                          ("force_ratio", 800.0), ("activity", np.nan)])
+def test_bad_motor_parameters_are_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field) as exc:
+        MotorParameters(**{"activity": 100.0, field: value})
+    assert "\n" not in str(exc.value)
