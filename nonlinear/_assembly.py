@@ -797,16 +797,9 @@ KERNELS = tuple(f.__name__ for f in _KERNEL_FUNCTIONS + _HELPERS)
 # =========================================================================================
 # the term table: a dispatch chain over the registered term classes
 # =========================================================================================
-def _gradient_link(code, t, y, b, h, q, out):
-    """One link of the gradient chain: the gradient kernel of term class CODE, else NEXT."""
-    if code == CODE:
-        KERNEL(t, y, b, h, q, out)
-    else:
-        NEXT(code, t, y, b, h, q, out)
-
-
-def _stiffness_link(code, t, y, b, h, q, out):
-    """One link of the stiffness chain (the state-dependent diagonal)."""
+def _vector_link(code, t, y, b, h, q, out):
+    """One link of a chain adding into a vector (the gradient, the state-dependent
+    diagonal, the friction): the kernel of term class CODE, else NEXT."""
     if code == CODE:
         KERNEL(t, y, b, h, q, out)
     else:
@@ -828,16 +821,8 @@ def _base_force_link(code, t, h, q):
     return NEXT(code, t, h, q)
 
 
-def _friction_link(code, t, y, b, h, q, out):
-    """One link of the friction chain (xi_i per length)."""
-    if code == CODE:
-        KERNEL(t, y, b, h, q, out)
-    else:
-        NEXT(code, t, y, b, h, q, out)
-
-
 def _state_link(code, t, y, b, h, q, w, out):
-    """One link of an internal-state chain (rates, or their diagonal Jacobian)."""
+    """One link of an internal-state chain (their rates, or their Jacobian blocks)."""
     if code == CODE:
         KERNEL(t, y, b, h, q, w, out)
     else:
@@ -867,11 +852,11 @@ def _end_force(code, t, h, q):
 
 
 #: per operation: (link template, chain end, the TermKernels attribute)
-_CHAINS = {"GRADIENT_CHAIN": (_gradient_link, _end_vector, "gradient"),
-           "STIFFNESS_CHAIN": (_stiffness_link, _end_vector, "stiffness"),
+_CHAINS = {"GRADIENT_CHAIN": (_vector_link, _end_vector, "gradient"),
+           "STIFFNESS_CHAIN": (_vector_link, _end_vector, "stiffness"),
            "LOW_RANK_CHAIN": (_low_rank_link, _end_low_rank, "low_rank"),
            "BASE_FORCE_CHAIN": (_base_force_link, _end_force, "base_force"),
-           "FRICTION_CHAIN": (_friction_link, _end_vector, "friction"),
+           "FRICTION_CHAIN": (_vector_link, _end_vector, "friction"),
            "STATE_RATES_CHAIN": (_state_link, _end_state, "state_rates"),
            "STATE_JACOBIAN_CHAIN": (_state_link, _end_state, "state_jacobian")}
 

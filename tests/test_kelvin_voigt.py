@@ -181,3 +181,31 @@ def test_a_base_angle_the_friction_cannot_carry_is_refused_in_one_line():
         BundleModel(8, 10.0, 0.5, 1.0, 0.5, ConstantBase(0.0), hinged=True,
                     sliding_friction=0.1)
     assert "\n" not in str(exc.value)
+
+
+def test_a_free_swimmer_with_friction_borders_the_head_and_the_basal_sliding():
+    """The free head's phidot and u_0 and the basal sliding's rate bordered together: the
+    exact Jacobian equals the rates' differences and the exact Newton operator inverts
+    I - c J; compiled and interpreted take the same steps."""
+    from counterbend.nonlinear import BundleParameters, simulate
+    from counterbend.nonlinear.scenes.base import scene_initial_state, scene_model
+    from counterbend.nonlinear.scenes.swimmer import Swimmer
+    P = BundleParameters(mu=50.0, gamma=0.5, Sp=4.0, sliding_friction=0.3)
+    scene = Swimmer(periods=0.2)
+    model = scene_model(scene, P, 16)
+    y = scene_initial_state(scene, P, 16)
+    assert model.sliding_coordinate and y.size == model.state_size == 16 + 3 + 1
+    y = y + 1e-2 * np.random.default_rng(0).standard_normal(y.size)
+    jfd = np.empty((y.size, y.size))
+    for j in range(y.size):
+        e = np.zeros(y.size)
+        e[j] = 1e-6
+        jfd[:, j] = (model.rhs(0.3, y + e) - model.rhs(0.3, y - e)) / 2e-6
+    J = model.jac(0.3, y)
+    np.testing.assert_allclose(J, jfd, atol=1e-7 * np.abs(jfd).max())
+    b = np.random.default_rng(1).standard_normal(y.size)
+    np.testing.assert_allclose(model.newton_operator(0.3, y, 1e-2, exact=True).solve(b),
+                               np.linalg.solve(np.eye(y.size) - 1e-2 * J, b), atol=1e-10)
+    a, c = (simulate(P, scene, N=16, method=m, n_frames=3) for m in ("CompiledBDF", "ChainBDF"))
+    assert a.status == c.status == "complete" and a.stats.nfev == c.stats.nfev
+    np.testing.assert_allclose(a.theta, c.theta, rtol=0, atol=1e-12)
