@@ -10,14 +10,18 @@ integrator takes the same steps as one run at a time (:mod:`.batch` builds on it
 """
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _executors, _ndf
 from ._jit import njit
+from .model import Model
 from .parameters import brief
 from .solvers import compiled_coverage
 
@@ -30,23 +34,29 @@ _EVAL_FLOATS = 20_000_000
 
 
 # --------------------------------------------------------------------------
-def _group_run(P, T0, Y0, T1, K0, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D, YJ,
-               first, done):
+def _group_run(P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D,
+               YJ, first, done):
     """Integrate problems first.. of a stack: problem b has parameters P[b], starts at
     (T0[b], Y0[b]), ends at T1[b]; its states at TE[b, k] (sorted, +inf padded) are
-    written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0
-    advances in calls of at most chunk steps (as CompiledBDF.step does), 0 in one call.
+    written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0 takes
+    the steps in chunks of chunk steps (as CompiledBDF.step does: _ndf's ST_CHUNK), 0 in
+    one.  STATIC[b] > 0: stop at the first static state (max |y'| below it, after any
+    step), with the steps of simulate's static stop (a fresh factorisation every step).
     done[0] is the problem being integrated (after a raise: the one that raised)."""
     n = Y0.shape[1]
-    cap = max(chunk, 0)
-    hist_t = np.empty(cap)
-    hist_h = np.empty(cap)
-    hist_order = np.empty(cap, dtype=np.int64)
-    hist_D = np.empty((cap, _ndf.MAX_ORDER + 1, n))
+    # no history: one call per problem (its chunks are the loop's own, ST_CHUNK)
+    hist_t = np.empty(0)
+    hist_h = np.empty(0)
+    hist_order = np.empty(0, dtype=np.int64)
+    hist_D = np.empty((0, _ndf.MAX_ORDER + 1, n))
     for b in range(first, P.shape[0]):
         done[0] = b
         START(P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
         ST[b, _ndf.ST_REFRESH] = 1.0     # the default Jacobian refresh, as simulate's
+        ST[b, _ndf.ST_CHUNK] = chunk
+        if STATIC[b] > 0.0:
+            ST[b, _ndf.ST_STATIC] = STATIC[b]
+            ST[b, _ndf.ST_CHUNK] = 1.0
         CNT[b, _ndf.CNT_KEVAL] = K0[b]
         while CNT[b, _ndf.CNT_STATUS] == _ndf.RUNNING:
             ADVANCE(P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
@@ -106,8 +116,11 @@ class Job:
     times: np.ndarray
     rtol: float = 1e-6
     atol: float = 1e-8
+    static: float = 0.0              # > 0: stop at a static state (max |y'| below it)
     # filled by _run
     y: Optional[np.ndarray] = None
+    t_end: float = math.nan          # where the integration ended, and its state
+    y_end: Optional[np.ndarray] = None
     filled: int = 0                  # states of y that are valid (times[:filled])
     status: int = _ndf.RUNNING
     message: str = ""
@@ -120,7 +133,7 @@ class Job:
 
     @property
     def success(self):
-        return self.status == _ndf.FINISHED
+        return self.status in (_ndf.FINISHED, _ndf.STOPPED)
 
 
 #: _run's chunk: the steps per compiled call of CompiledBDF.step (simulate's steps)
@@ -180,6 +193,7 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     TE = np.full((B, m), np.inf)
     YE = np.full((B, m, n), np.nan)
     K0 = np.zeros(B, dtype=np.int64)
+    STATIC = np.array([j.static for j in stack], dtype=float)
     for b, j in enumerate(stack):
         TE[b, :j.times.size] = j.times
         K0[b] = np.searchsorted(j.times, j.t0, side="right")
@@ -195,8 +209,8 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     wall0 = time.perf_counter()
     while first < B:
         try:
-            loop(P, T0, Y0, T1, K0, float(rtol), float(atol), int(max_steps), int(chunk),
-                 TE, YE, ST, CNT, D, YJ, first, done)
+            loop(P, T0, Y0, T1, K0, STATIC, float(rtol), float(atol), int(max_steps),
+                 int(chunk), TE, YE, ST, CNT, D, YJ, first, done)
             break
         except Exception as exc:     # a kernel raised inside one problem: the others go on
             bad = int(done[0])
@@ -206,6 +220,7 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     for b, j in enumerate(stack):
         c = CNT[b]
         j.y = YE[b, :j.times.size]
+        j.t_end, j.y_end = float(ST[b, _ndf.ST_T]), D[b, 0].copy()
         j.status = _ndf.NOT_FINITE if b in raised else int(c[_ndf.CNT_STATUS])
         j.filled = int(min(c[_ndf.CNT_KEVAL], j.times.size))
         if b in raised:
@@ -221,8 +236,11 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
         j.wall = wall
 
 
-def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
-                    max_steps=10_000_000):
+def integrate_batch(models: Sequence[Model], y0s: Sequence[ArrayLike],
+                    t_spans: Sequence[tuple[float, float]],
+                    t_evals: Optional[Sequence[Optional[ArrayLike]]] = None,
+                    rtol: float = 1e-6, atol: float = 1e-8,
+                    max_steps: int = 10_000_000) -> list[dict[str, Any]]:
     """States of many models at their t_eval in one compiled call per structure.
 
     models : models (:meth:`.scenes.Scene.build_model`) a compiled adapter covers
@@ -253,7 +271,6 @@ def integrate_batch(models, y0s, t_spans, t_evals=None, rtol=1e-6, atol=1e-8,
                              f"{y0.shape}")
         jobs.append(Job(ad, p, y0, t0, t1, times, float(rtol), float(atol)))
     run(jobs, max_steps)
-    return [dict(t=j.times, y=j.y.T, success=j.success, status=j.status, message=j.message,
+    return [dict(t=j.times, y=cast(np.ndarray, j.y).T, success=j.success, status=j.status,
+                 message=j.message,
                  **j.counters) for j in jobs]
-
-

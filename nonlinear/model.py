@@ -19,17 +19,22 @@ diagnostics of one state (positions, sliding, energies, fluid loads).
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _assembly
 from ._layout import (P_I_D0, P_I_PHI, P_I_R0, P_I_S0, P_NLOW, P_NSTATE, P_OFF_HDIAG,
                       P_OFF_HOFF, P_OFF_LOW, check_lengths, pack)
 from .terms import (AngleCondition, BaseState, Bending, Clamped, DrivenAngle, FreeBase,
-                    HessianStructure, Hinged, Moving, Pinned, PointLoad, RFTDrag, Sliding, Term,
+                    Head, HessianStructure, Hinged, Moving, Pinned, PointLoad, RFTDrag, Sliding, Term,
                     Translation, segment_lengths)
+from .terms.base import BaseMotion
 from .terms.drag import midpoint_velocities
+
+#: a term class (Model.term's argument and result)
+TermT = TypeVar("TermT", bound=Term)
 
 __all__ = ["BundleModel", "Model", "NewtonOperator"]
 
@@ -39,10 +44,11 @@ class NewtonOperator:
 
     __slots__ = ("fac", "_solve", "_p")
 
-    def __init__(self, fac, solve, p):
+    def __init__(self, fac: np.ndarray,
+                 solve: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], p: np.ndarray):
         self.fac, self._solve, self._p = fac, solve, p
 
-    def solve(self, b) -> np.ndarray:
+    def solve(self, b: ArrayLike) -> np.ndarray:
         """x = (I - c J)^{-1} b."""
         return self._solve(self.fac, np.ascontiguousarray(b, dtype=float), self._p)
 
@@ -74,8 +80,8 @@ class Model:
         self.angle = angle if angle is not None else Clamped(0.0)
         #: the free base (a swimmer): its head (None: a held base)
         self.free = isinstance(self.angle, FreeBase)
-        self.head = self.angle.head if self.free else None
-        self.free_angle = bool(self.free and self.head.free_angle)
+        self.head: Optional[Head] = self.angle.head if isinstance(self.angle, FreeBase) else None
+        self.free_angle = bool(self.head is not None and self.head.free_angle)
         if self.free:
             if translation is not None and not isinstance(translation, Pinned):
                 raise ValueError("a free base has no prescribed base motion (its base joint "
@@ -92,7 +98,7 @@ class Model:
         self.program = _assembly.program([t.kernels for t in active])
         self._p, self.layout, self._active = pack(self.N, self.terms, drag, self.angle,
                                                   self.translation, self.program.codes)
-        self._p_exact = None
+        self._p_exact: Optional[np.ndarray] = None
         self._glue = self.program.interpreted(self.layout.angle_fn, self.layout.motion)
 
     # -- what the executors see ------------------------------------------------------
@@ -122,15 +128,16 @@ class Model:
                              f"{y.shape}")
         return y
 
-    def angles(self, y) -> np.ndarray:
+    def angles(self, y: ArrayLike) -> np.ndarray:
         """The segment angles theta of a state y."""
         return np.asarray(y, float)[:self.N]
 
-    def rhs(self, t, y) -> np.ndarray:
+    def rhs(self, t: float, y: ArrayLike) -> np.ndarray:
         """y' at (t, y), O(N)."""
         return self._glue["rhs"](float(t), self._state(y), self._p)
 
-    def newton_operator(self, t, y, c, exact=False) -> NewtonOperator:
+    def newton_operator(self, t: float, y: ArrayLike, c: float,
+                        exact: bool = False) -> NewtonOperator:
         """(I - c J)^{-1} in O(N), J exact (``exact``) or -R^{-1} H (modified Newton)."""
         p = self.packed(exact)
         fac, info = self._glue["factor"](float(t), self._state(y), float(c), p)
@@ -138,7 +145,7 @@ class Model:
             raise np.linalg.LinAlgError(f"singular chain Newton matrix (info={info})")
         return NewtonOperator(fac, self._glue["solve"], p)
 
-    def jac(self, t, y) -> np.ndarray:
+    def jac(self, t: float, y: ArrayLike) -> np.ndarray:
         """The exact dy'/dy, dense (state_size^2), O(N) per column."""
         return self._glue["jacobian"](float(t), self._state(y), self.packed(True))
 
@@ -146,7 +153,7 @@ class Model:
     def _base_vector(self, t, y):
         return self._glue["base_of"](float(t), self._state(y), self._p)
 
-    def base(self, t: float, y) -> BaseState:
+    def base(self, t: float, y: ArrayLike) -> BaseState:
         """theta_b, u_0, r_0 (and Delta0/a when it is a coordinate) at (t, y) (a free base's
         u_0 is a rate: 0 here)."""
         b = self._base_vector(t, y)
@@ -158,7 +165,7 @@ class Model:
         """The basal sliding Delta0/a is a coordinate of the state (sliding friction)."""
         return self._p[P_I_D0] >= 0.0
 
-    def complete_state(self, y) -> np.ndarray:
+    def complete_state(self, y: ArrayLike) -> np.ndarray:
         """The state from its mechanical part (theta [, phi, r_0]): the basal sliding at the
         elastic value for these angles (-gamma I, its slaved value) and the terms' internal
         states at their initial values appended; a whole state is returned as it is."""
@@ -177,30 +184,37 @@ class Model:
             base = self.base(0.0, np.concatenate([y, np.zeros(n - mech)]))
             d0 = 0.0 if term is None else float(term.displacement(y[:self.N],
                                                                   base.theta_b)[1])
-            parts.append([d0])
+            parts.append(np.array([d0]))
         for term in self._active:
             if term.state_count():
                 parts.append(np.asarray(term.initial_states(y[:self.N]), float))
         return np.concatenate(parts)
 
-    def base_tangent(self, t, y) -> float:
+    def base_tangent(self, t: float, y: ArrayLike) -> float:
         """theta(0): prescribed, slaved to the segments (hinged), or the head angle phi."""
         return float(self._base_vector(t, y)[0])
 
-    def head_angle(self, t, y) -> float:
+    def head_angle(self, t: float, y: ArrayLike) -> float:
         """phi = theta(0) of a free base: integrated, or slaved by dU/dphi = 0."""
         return self.base_tangent(t, y)
 
-    def base_velocity(self, t) -> np.ndarray:
-        """u_0(t) of a held base."""
-        return np.array(self.translation.velocity(t), dtype=float)
+    def _held(self) -> Translation:
+        """The prescribed base motion (a held base's; a free base has none)."""
+        if self.translation is None:
+            raise ValueError("a free base has no prescribed base motion (its base joint is "
+                             "state)")
+        return self.translation
 
-    def base_position(self, t, y=None) -> np.ndarray:
+    def base_velocity(self, t: float) -> np.ndarray:
+        """u_0(t) of a held base."""
+        return np.array(self._held().velocity(t), dtype=float)
+
+    def base_position(self, t: float, y: Optional[ArrayLike] = None) -> np.ndarray:
         """r_0: prescribed (held), or from the state y (free)."""
         if self.free:
             i = int(self._p[P_I_R0])
             return np.array(np.asarray(y, float)[i:i + 2])
-        return np.array(self.translation.position(t), dtype=float)
+        return np.array(self._held().position(t), dtype=float)
 
     def _rates_u0(self, t, rates):
         """u_0 of the state rates: the prescribed one, or a free base's own rate."""
@@ -210,7 +224,7 @@ class Model:
         return np.asarray(self.translation.velocity(t), float).reshape(2)
 
     # -- the energy and its derivatives ---------------------------------------------
-    def gradient(self, t, y) -> np.ndarray:
+    def gradient(self, t: float, y: ArrayLike) -> np.ndarray:
         """sum of the terms' gradients over the state (zero at a static equilibrium;
         0 at a free base's phi and r_0)."""
         y = self._state(y)
@@ -231,7 +245,8 @@ class Model:
         low += tuple((u[k].copy(), float(s[k])) for k in range(len(s)))
         return HessianStructure(diag, off, low)
 
-    def hessian_structure(self, t, y, base=None) -> HessianStructure:
+    def hessian_structure(self, t: float, y: ArrayLike,
+                          base: Optional[BaseState] = None) -> HessianStructure:
         """d gradient / d theta as tridiagonal + low-rank parts (O(N)): what the Newton
         operator factorises (a hinged base: the reduced Hessian)."""
         y = self._state(y)
@@ -267,7 +282,7 @@ class Model:
         return term.gamma if term is not None else 0.0
 
     # -- diagnostics (one state) ----------------------------------------------------
-    def term(self, kind: type) -> Optional[Term]:
+    def term(self, kind: type[TermT]) -> Optional[TermT]:
         """The first term of this class, or None."""
         for term in self.terms:
             if isinstance(term, kind):
@@ -279,7 +294,7 @@ class Model:
         return Model(self.N, self.terms + tuple(extra), self.drag, self.angle,
                      self.translation)
 
-    def joint_positions(self, t, y) -> np.ndarray:
+    def joint_positions(self, t: float, y: ArrayLike) -> np.ndarray:
         """Joint positions r_0(t)..r_N at time t, shape (N+1, 2)."""
         y = np.asarray(y, float)
         theta = y[:self.N]
@@ -288,13 +303,14 @@ class Model:
         r[1:, 1] = np.cumsum(self.h * np.sin(theta))
         if self.free:
             return r + self.base_position(t, y)
-        if self.translation.moving:
-            r += self.translation.position(t)
+        held = self._held()
+        if held.moving:
+            r += held.position(t)
         return r
 
-    def positions(self, theta, t=None) -> np.ndarray:
+    def positions(self, theta: ArrayLike, t: Optional[float] = None) -> np.ndarray:
         """Joint positions of a pinned base (a moving base needs t)."""
-        if (self.free or self.translation.moving) and t is None:
+        if (self.translation is None or self.translation.moving) and t is None:
             raise ValueError("positions of a moving-base model need t: use "
                              "joint_positions(t, y)")
         return self.joint_positions(0.0 if t is None else t, theta)
@@ -307,7 +323,7 @@ class Model:
             return 0.0
         return sum(term.basal_shift(t, mu) for term in self._active)
 
-    def sliding(self, t, y):
+    def sliding(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """(Delta_i/a per segment, Delta0/a) (zeros without cross-links), the motors'
         basal shift (gamma/mu) J included; Delta0/a from the state when it is a coordinate."""
         term = self.term(Sliding)
@@ -320,7 +336,7 @@ class Model:
             return d, d0
         return d + shift, d0 + shift
 
-    def energy_terms(self, t, y) -> dict:
+    def energy_terms(self, t: float, y: ArrayLike) -> dict:
         """Every term's energies by name (bending, sliding, basal, load, ...); terms that
         share a name add up (e.g. every external load's potential is "load"). With the
         motors' basal shift, the cross-link and basal-spring energies of the actual
@@ -334,22 +350,23 @@ class Model:
         if self._basal_shift(t) != 0.0:
             mu, gamma = self.mu, self.gamma
             d, d0 = self.sliding(t, y)
-            out["sliding"] = 0.5 * mu * float((self.h * d) @ d)
+            # a pairwise sum, not BLAS: the same bits on every CPU (and in _observables)
+            out["sliding"] = 0.5 * mu * float(np.sum((self.h * d) * d))
             out["basal"] = (0.5 * mu * (1 - gamma) / gamma * d0 * d0
                             if gamma > 0 and mu > 0 else 0.0)
         return out
 
-    def energies(self, t, y):
+    def energies(self, t: float, y: ArrayLike) -> tuple[float, float, float]:
         """(bending, sliding, basal) energies (0 for a term the model lacks)."""
         e = self.energy_terms(t, y)
         return e.get("bending", 0.0), e.get("sliding", 0.0), e.get("basal", 0.0)
 
-    def load_potential(self, t, y):
+    def load_potential(self, t: float, y: ArrayLike) -> float:
         """Potential of the external loads, e.g. -F . r_p (0 without load);
         U + load_potential never increases for a fixed base."""
         return self.energy_terms(t, y).get("load", 0.0)
 
-    def internal_dissipation(self, t, y, rates) -> float:
+    def internal_dissipation(self, t: float, y: ArrayLike, rates: np.ndarray) -> float:
         """Power dissipated in the sliding, sum_i xi_i h_i (dDelta_i/dt)^2 (E omega/L; 0
         without sliding friction), at the state rates."""
         y = self._state(y)
@@ -363,21 +380,27 @@ class Model:
         w = d0 + rates[:self.N] - rb
         return float(np.sum(f * w * w))
 
-    def drag_forces(self, t, y, rates):
+    def drag_forces(self, t: float, y: ArrayLike,
+                    rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fluid force on each segment (N, 2) and torque about its midpoint (N,) at the
         state rates (a held base: the angular rates, the base velocity at t included)."""
         rates = np.asarray(rates, float)
         return self.drag.forces(self.angles(y), rates[:self.N], self._rates_u0(t, rates))
 
-    def total_drag_forces(self, t, y, rates):
+    def total_drag_forces(self, t: np.ndarray, y: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """Total fluid force (M, 2) at M times t with states y, rates (M, n)."""
         y = np.ascontiguousarray(np.asarray(y, float)[:, :self.N])
         rates = np.asarray(rates, float)
         if not (len(t) == y.shape[0] == rates.shape[0]):
             raise ValueError(f"total_drag_forces needs as many times, states and rates, got "
                              f"{len(t)}, {y.shape[0]}, {rates.shape[0]}")
-        u0 = np.array([self._rates_u0(ti, r) for ti, r in zip(t, rates)],
-                      dtype=float).reshape(-1, 2)
+        if self.free:                     # u_0 is the base's own rate
+            i = int(self._p[P_I_R0])
+            u0 = np.ascontiguousarray(rates[:, i:i + 2])
+        elif not self._held().moving:
+            u0 = np.zeros((len(t), 2))
+        else:
+            u0 = np.array([self._held().velocity(ti) for ti in t], dtype=float).reshape(-1, 2)
         return self.drag.total_forces(y, np.ascontiguousarray(rates[:, :self.N]), u0)
 
     def _bundle_load(self, t, y, rates):
@@ -388,19 +411,22 @@ class Model:
         torque = float(np.sum(mid[:, 0] * f[:, 1] - mid[:, 1] * f[:, 0]) + np.sum(tq))
         return f.sum(axis=0), torque
 
-    def fluid_load(self, t, y):
+    def fluid_load(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """Total fluid force on the bundle (2,) and torque about the base joint r_0(t)."""
         return self._bundle_load(t, y, self.rhs(t, y))
 
     # -- a free base ----------------------------------------------------------------
-    def head_pose(self, t, y):
+    def head_pose(self, t: float, y: ArrayLike) -> tuple[np.ndarray, float]:
         """(centre r_c (2,), angle phi) of the head."""
         phi = self.head_angle(t, y)
+        assert self.head is not None, "head_pose is a free base's"
         return self.head.centre(self.base_position(t, y), phi), phi
 
-    def loads(self, t, y, rates=None):
+    def loads(self, t: float, y: ArrayLike,
+              rates: Optional[np.ndarray] = None) -> tuple[tuple[np.ndarray, float], tuple[np.ndarray, float]]:
         """Fluid force and torque (about the base joint r_0) on the bundle and on the head:
         ((F_bundle, T_bundle), (F_head, T_head)); rates default to rhs(t, y)."""
+        assert self.head is not None, "loads is a free base's (fluid_load: a held base's)"
         rates = self.rhs(t, y) if rates is None else np.asarray(rates, float)
         bundle = self._bundle_load(t, y, rates)
         phi = self.head_angle(t, y)
@@ -409,13 +435,14 @@ class Model:
         arm = -self.head.radius * np.array([np.cos(phi), np.sin(phi)])
         return bundle, (fh, float(arm[0] * fh[1] - arm[1] * fh[0] + th))
 
-    def net_load(self, t, y, rates=None):
+    def net_load(self, t: float, y: ArrayLike,
+                 rates: Optional[np.ndarray] = None) -> tuple[np.ndarray, float]:
         """Total fluid force (2,) and torque about r_0 on the swimmer (bundle + head):
         zero at every instant (force- and torque-free)."""
         (fb, tb), (fh, th) = self.loads(t, y, rates)
         return fb + fh, tb + th
 
-    def head_frame(self, t, y):
+    def head_frame(self, t: float, y: ArrayLike) -> dict[str, Any]:
         """Per-frame fields of the head: centre (1, 2), angle (1,), and the net fluid force
         (2,) and torque about r_0 on the swimmer (round-off)."""
         rc, phi = self.head_pose(t, y)
@@ -423,7 +450,7 @@ class Model:
         return {"head_position": rc.reshape(1, 2), "head_orientation": np.array([phi]),
                 "net_force": force, "net_torque": torque}
 
-    def power(self, t, y, rates):
+    def power(self, t: float, y: ArrayLike, rates: np.ndarray) -> float:
         """Power dissipated in the fluid at the state rates (bundle + head), E omega/L."""
         rates = np.asarray(rates, float)
         theta = self.angles(y)
@@ -460,9 +487,12 @@ class BundleModel(Model):
         0: elastic)
     """
 
-    def __init__(self, N, mu, gamma, zeta_perp, drag_ratio, base_angle, *, hinged=False,
-                 base_motion=None, point_force=None, force_position=1.0, lengths=None,
-                 sliding_friction=0.0):
+    def __init__(self, N: int, mu: float, gamma: float, zeta_perp: float, drag_ratio: float,
+                 base_angle: Optional[Callable[[float], float]], *, hinged: bool = False,
+                 base_motion: Optional[BaseMotion] = None,
+                 point_force: Optional[tuple[float, float]] = None, force_position: float = 1.0,
+                 lengths: Optional[np.ndarray] = None,
+                 sliding_friction: float = 0.0):
         N = int(N)
         lengths = segment_lengths(N, lengths)
         self.base_angle = base_angle
@@ -481,11 +511,11 @@ class BundleModel(Model):
     force_position = property(lambda self: self.load.position)
     loaded = property(lambda self: not self.load.is_zero)
 
-    def potential_gradient(self, t, theta):
+    def potential_gradient(self, t: float, theta: ArrayLike) -> np.ndarray:
         """grad (U - F . r_p): zero at a static equilibrium."""
         return self.gradient(t, theta)
 
-    def load_point(self, t, theta):
+    def load_point(self, t: float, theta: ArrayLike) -> np.ndarray:
         """Position r_p of the loaded material point, (2,)."""
         theta = np.asarray(theta, float)
         return self.load.point(theta, self.base(t, theta))

@@ -17,11 +17,16 @@ import enum
 import signal
 import threading
 from dataclasses import dataclass
-from typing import Optional
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from .observers import Tracker
+from .model import Model
+from .observers import RunInfo, Tracker
+
+if TYPE_CHECKING:
+    from .result import SimulationResult
 
 __all__ = ["MaxSteps", "RunStatus", "SignalStop", "StaticStop", "Step", "Stop", "TERMINATED"]
 
@@ -57,6 +62,7 @@ class Stop:
 
     @property
     def text(self) -> str:
+        """The status string this stop gives the run (``"<status>: <reason>"``)."""
         return self.status.text(self.reason)
 
 
@@ -69,20 +75,27 @@ class Step:
     count: int           # integrator steps so far in this run
     running: bool        # the integrator has not reached its end time
     method: str
-    model: object
+    model: Model
 
 
 class StaticStop(Tracker):
-    """Stop (successfully) once max |dtheta/dt| < ``tolerance``: a static state."""
+    """Stop (successfully) once max |dtheta/dt| < ``tolerance``: a static state.
+
+    The compiled loop (CompiledBDF, ChainBDF; simulate and the batch) checks it itself
+    after every step, with the same steps as a check after each one-step call."""
 
     def __init__(self, tolerance: float):
         self.tolerance = float(tolerance)
 
     def check(self, step: Step) -> Optional[Stop]:
         if step.running and np.max(np.abs(step.model.rhs(step.t, step.y))) < self.tolerance:
-            return Stop(RunStatus.STOPPED, f"static, max |dtheta/dt| < {self.tolerance:g} "
-                                           f"at t = {step.t:.6g}")
+            return self.stop_at(step.t)
         return None
+
+    def stop_at(self, t: float) -> Stop:
+        """The verdict of a static state found at time t."""
+        return Stop(RunStatus.STOPPED, f"static, max |dtheta/dt| < {self.tolerance:g} "
+                                       f"at t = {t:.6g}")
 
 
 class MaxSteps(Tracker):
@@ -108,7 +121,7 @@ class SignalStop(Tracker):
     def __init__(self, signum: int = signal.SIGTERM, reason: str = TERMINATED):
         self.signum, self.reason = signum, reason
         self.requested = False
-        self._previous = None
+        self._previous: Union[Callable[[int, Optional[FrameType]], Any], int, None] = None
         self._installed = False
         self._by_start = False
 
@@ -128,7 +141,8 @@ class SignalStop(Tracker):
             signal.signal(self.signum, self._previous)
             self._installed = False
 
-    def start(self, run):
+    def start(self, run: RunInfo) -> None:
+        """Install the signal handler for the run (unless installed already)."""
         if not self._installed:
             self.requested = False
             self.install()
@@ -137,7 +151,8 @@ class SignalStop(Tracker):
     def check(self, step: Step) -> Optional[Stop]:
         return Stop(RunStatus.FAILED, self.reason) if self.requested else None
 
-    def finish(self, status, result):
+    def finish(self, status: str, result: Optional[SimulationResult]) -> None:
+        """Restore the previous handler, if :meth:`start` installed it."""
         if self._by_start:
             self.uninstall()
             self._by_start = False

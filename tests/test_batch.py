@@ -47,8 +47,11 @@ def test_simulate_batch_equals_simulate_one_at_a_time():
     assert isinstance(out, BatchResult) and len(out) == len(BUNDLES)
     assert out.failed == [] and _by_N(out) == {16: [0, 1, 2, 3]}
     for p, r in zip(BUNDLES, out):
-        one = simulate(p, DRIVE, N=16, n_frames=9, method="CompiledBDF", observables=())
+        one = simulate(p, DRIVE, N=16, n_frames=9)        # the same defaults
         _same(r, one)
+        assert r.frames.keys() == one.frames.keys() and r.stats.method == one.stats.method
+        for k in one.frames:
+            np.testing.assert_allclose(r.frames[k], one.frames[k], rtol=0, atol=1e-12)
         assert r.upsilon_x is not None and math.isfinite(r.upsilon_x)
     ups = out.values("upsilon_x")
     assert ups.shape == (4,) and np.all(np.isfinite(ups))
@@ -76,13 +79,14 @@ def test_mixed_structures_are_grouped():
     probe = Probe(force=(0.0, 0.5), position=0.7, duration=2.0)
     scenes = [DRIVE, rel, DRIVE, probe, rel]
     out = simulate_batch(BUNDLES + [BUNDLES[0]], scenes, N=[12, 12, 16, 12, 16], n_frames=3)
-    assert _by_N(out) == {12: [0, 1], 16: [2, 4]}
-    loose = [v for k, v in out.groups if k[0] == "one at a time"]
-    assert loose == [[3]]
+    # the probe (a point load: one more term in p) is a group of its own: its static stop
+    # is checked by the compiled loop, with simulate's steps
+    assert _by_N(out) == {12: [0, 1, 3], 16: [2, 4]}
+    assert not [v for k, v in out.groups if k[0] == "one at a time"]
     for i, (p, sc, n) in enumerate(zip(BUNDLES + [BUNDLES[0]], scenes, [12, 12, 16, 12, 16])):
-        method = "auto" if i == 3 else "CompiledBDF"
-        _same(out[i], simulate(p, sc, N=n, n_frames=3, method=method, observables=()))
+        _same(out[i], simulate(p, sc, N=n, n_frames=3, method="CompiledBDF", observables=()))
     assert out[3].scene_output["converged"]
+    assert out[3].status.startswith("stopped: static")
 
 
 def test_free_swimmers_run_in_the_compiled_groups_too():
@@ -119,10 +123,10 @@ def test_find_periodic_batch_equals_find_periodic(monkeypatch):
     assert out.failed == [] and len(out.info) == 4
     for p, r, info in zip(BUNDLES, out, out.info):
         one, ione = find_periodic(p, DRIVE, N=12, n_frames=9, tol=1e-7, method="CompiledBDF")
-        assert info["map_evaluations"] == ione["map_evaluations"]
-        assert info["converged"] == ione["converged"] is True
+        assert info.map_evaluations == ione.map_evaluations
+        assert info.converged == ione.converged is True
         np.testing.assert_allclose(one.theta, r.theta, atol=1e-12, rtol=0)
-        assert abs(info["residual"] - ione["residual"]) < 1e-12
+        assert abs(info.residual - ione.residual) < 1e-12
         _same(r, one)
 
 
@@ -133,10 +137,10 @@ def test_find_periodic_batch_from_rest_with_newton_krylov_and_unconverged():
     for p, r, info in zip(BUNDLES[:2], out, out.info):
         one, ione = find_periodic(p, rest, N=10, n_frames=3, solver="newton_krylov", tol=1e-6,
                                   method="CompiledBDF")
-        assert info["map_evaluations"] == ione["map_evaluations"]
+        assert info.map_evaluations == ione.map_evaluations
         np.testing.assert_allclose(one.theta, r.theta, atol=1e-12, rtol=0)
     few = find_periodic_batch(BUNDLES[:2], rest, N=10, n_frames=3, maxiter=1, tol=1e-12)
-    assert [i["converged"] for i in few.info] == [False, False]
+    assert [i.converged for i in few.info] == [False, False]
     assert few.failed == []                     # not converged is not failed (as find_periodic)
 
 
@@ -264,7 +268,8 @@ def _sweep_numbers(path):
             {k: v for k, v in res.variables.items() if k != "wall_s"})
 
 
-@pytest.mark.parametrize("text, units", [(SWEEP, [3, 3]), (FAILING, [2, 1])])
+@pytest.mark.parametrize("text, units", [pytest.param(SWEEP, [3, 3], marks=pytest.mark.slow),
+                                         (FAILING, [2, 1])])
 def test_sweep_batches_give_the_numbers_of_cases_run_alone(tmp_path, text, units):
     from counterbend.nonlinear.cli import main
     from counterbend.nonlinear.sweep import load_sweep_text
@@ -368,7 +373,7 @@ def test_batchable():
     p = BUNDLES[1]
     assert batch.batchable(p, DRIVE, 12, "CompiledBDF")
     assert not batch.batchable(p, DRIVE, 12, "ChainBDF")
-    assert not batch.batchable(p, Probe(), 12, "CompiledBDF")        # a stop rule
+    assert batch.batchable(p, Probe(), 12, "CompiledBDF")    # its stop rule runs compiled
     model = DRIVE.build_model(p, 12)
     assert batch.batchable(p, DRIVE, 12, "auto") == (batch._resolved("auto", model)
                                                      == "CompiledBDF")

@@ -63,6 +63,7 @@ def test_sheets_from_path(runs, tmp_path):
     assert "μ = 100" in caption and "Sp = 4" in caption
 
 
+@pytest.mark.slow     # the sheets of test_sheets_from_path again, from results (~4 s of CPU)
 def test_sheets_from_result(runs, tmp_path):
     # an in-memory result (no file): stem "trajectory"
     paths = plot_trajectory(runs["act"], tmp_path)
@@ -101,6 +102,7 @@ def test_energies_only_trajectory(runs, tmp_path):
     assert Image.open(path).n_frames == 4
 
 
+@pytest.mark.slow     # a third scene's sheets (~2 s of CPU)
 def test_probe_sheets(tmp_path):
     from counterbend.nonlinear.scenes.probe import Probe
     res = simulate(BundleParameters(mu=100, gamma=0.5), Probe(force=(0.0, 20.0), position=0.5), N=N,
@@ -115,6 +117,7 @@ def test_probe_sheets(tmp_path):
     assert "force F" in caption and "s_p = 0.5" in caption
 
 
+@pytest.mark.slow     # the movie's frames in detail; `counterbend animate` runs by default
 def test_gif_movie(runs, tmp_path):
     from PIL import Image
     path, fmt = animate(runs["act_path"], tmp_path / "movie.gif", scale=0.03, fps=10, max_frames=6)

@@ -64,6 +64,8 @@ def test_simulator_matches_reference_at_large_amplitude():
     assert "| test |" in sr.table([row], (40, 80))
 
 
+@pytest.mark.slow     # a transient from rest against the reference (~2 s of CPU); the
+# periodic swim at large amplitude is compared by default
 def test_transient_path_and_heading_from_rest():
     # the start-up transient fixes the heading and the path, which the periodic state does
     # not: the simulator's head (its own state) against the time-integrated continuum
@@ -88,6 +90,7 @@ def test_transient_bare_keeps_its_end_torque_free():
         sr.Transient(4.0, 10.0, 0.5, 20.0, 3 * math.pi, M=16).run(np.linspace(0, 1, 3))
 
 
+@pytest.mark.slow     # a second reference comparison (~1.5 s of CPU)
 def test_active_moment_option():
     kw = dict(head_radius=0.1, head_aspect=2.0, M=24, K=24)
     # at gamma = 0 the active moment is the sliding drive; at gamma = 0.5 with J != 0

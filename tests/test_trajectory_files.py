@@ -121,11 +121,13 @@ def _start_and_kill(path, min_frames):
 
 def test_killed_run_leaves_readable_file_and_restart_completes_it(tmp_path):
     path = tmp_path / "killed.h5"
-    _start_and_kill(path, 24)
+    # killed soon after its first append (one block of 8 frames; the next comes a second
+    # later, and the whole run may take little more than that)
+    _start_and_kill(path, 8)
     back = load(path)
     assert back.status.startswith("failed: interrupted")   # marked running, writer dead
     n = back.t.size
-    assert n >= 24 and n < 4001
+    assert n >= 8 and n < 4001
     assert np.all(np.diff(back.t) > 0) and np.all(np.isfinite(back.theta))
     assert back.theta.shape == (n, 30) and back.positions.shape == (n, 31, 2)
     # restart continues from the last frame to the end, appending
@@ -273,7 +275,7 @@ def test_sidecar_and_output_directory_are_checked(tmp_path):
 def test_sigterm_marks_the_file_and_exits_143(tmp_path):
     scene = tmp_path / "long.toml"
     scene.write_text('[bundle]\nmu = 100.0\ngamma = 0.0\nSp = 4.0\n[scene]\nkind = "actuation"\n'
-                     'periods = 600\n[numerics]\nN = 30\n[output]\nframes = 6001\n')
+                     'periods = 60\n[numerics]\nN = 30\n[output]\nframes = 601\n')
     out = tmp_path / "long.h5"
     proc = subprocess.Popen([sys.executable, "-m", "counterbend.nonlinear.cli", "run", str(scene),
                              "-o", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)

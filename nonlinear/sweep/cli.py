@@ -1,15 +1,21 @@
 """``counterbend sweep``: run a sweep file into a netCDF results file, or plot one."""
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:          # the sweep machinery loads when a sweep runs (start-up time)
+    from .store import ResultStore
 
 __all__ = ["add_parser", "handle", "summary"]
 
 TERMINATED = "terminated (SIGTERM)"
 
 
-def add_parser(sub):
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``counterbend sweep`` subcommand on ``sub``."""
     sw = sub.add_parser(
         "sweep", help="run thousands of cases of a scene over parameter axes (local pool or Dask)",
         description="Run the cartesian product of a sweep file's axes (periodic orbits from the "
@@ -46,7 +52,8 @@ def add_parser(sub):
     sw.set_defaults(handler=handle)
 
 
-def handle(args) -> int:
+def handle(args: argparse.Namespace) -> int:
+    """``counterbend sweep ...``: run the sweep file (or plot a results file); the exit status."""
     if args.plot:
         return _plot(args)
     from .stopping import stop_on_signals
@@ -65,7 +72,7 @@ def _sweep(args) -> int:
     if args.workers is not None and args.scheduler:
         raise ValueError("give either --workers (local pool) or --scheduler (Dask), not both")
     if not (args.write_interval >= 0 and args.write_interval < float("inf")):
-        raise ValueError(f"--write-interval must be in [0, inf) seconds, got {args.write_interval}")
+        raise ValueError(f"--write-interval must be in [0, inf) seconds, got {args.write_interval:g}")
     if args.only:
         raise ValueError("--only needs --plot")
     if args.batch_size is not None and args.batch_size < 1:
@@ -87,8 +94,9 @@ def _sweep(args) -> int:
               + f" -> {out}",
               file=sys.stderr, flush=True)
     try:                               # run_sweep turns SIGINT/SIGTERM into a clean stop
-        if stop_requested():
-            raise SweepInterrupted(stop_requested(), written=False)
+        reason = stop_requested()
+        if reason is not None:
+            raise SweepInterrupted(reason, written=False)
         store = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                           resume=args.resume, force=args.force, retry_failed=args.retry_failed,
                           progress=not args.quiet, write_interval=args.write_interval,
@@ -112,14 +120,16 @@ def _sweep(args) -> int:
     return 0
 
 
-def summary(store, out):
+def summary(store: ResultStore, out: str) -> str:
+    """One line of counts (complete, failed, missing), the time and the backend, and the
+    failure reasons."""
     done, failed, missing = store.counts()
     ran = (f"{store.wall_s:.1f} s on {store.backend_name}" if store.backend_name != "nothing to run"
            else "nothing left to run")
     lines = [f"{done} of {store.spec.n_cases} cases complete, {failed} failed, {missing} missing; "
              f"{ran} -> {out}"]
     if failed:
-        reasons = {}
+        reasons: dict[str, int] = {}
         for s in store.status.reshape(-1):
             if s.startswith("failed"):
                 reasons[s] = reasons.get(s, 0) + 1

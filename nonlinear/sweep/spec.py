@@ -48,8 +48,11 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass, field
+from typing import Any, Union
 
 import numpy as np
+
+from counterbend.linear.checks import number_text
 
 from ..scenefile import (bundle_keys, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
                          examples, parse_scene, read_input_text)
@@ -94,7 +97,8 @@ class Factor:
     spacing: dict = field(default_factory=dict)   # key -> "lin" | "log" | "list"
 
     @property
-    def size(self):
+    def size(self) -> int:
+        """Number of values along this dimension."""
         return len(next(iter(self.values.values())))
 
 
@@ -120,7 +124,7 @@ class SweepSpec:
     error_estimate: bool = False
     base_path: str | None = None       # the base scene's file (None: a shipped scene)
 
-    def inputs(self):
+    def inputs(self) -> dict[str, str]:
         """{path: what it is} of the files the sweep reads (none for a sweep from text)."""
         out = {}
         if os.path.isfile(self.path):
@@ -130,18 +134,21 @@ class SweepSpec:
         return out
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, ...]:
+        """Size of each dimension (the results arrays' shape)."""
         return tuple(f.size for f in self.factors)
 
     @property
-    def dims(self):
+    def dims(self) -> tuple[str, ...]:
+        """Name of each dimension."""
         return tuple(f.dim for f in self.factors)
 
     @property
-    def n_cases(self):
+    def n_cases(self) -> int:
+        """Number of cases (the product of the shape)."""
         return math.prod(self.shape)          # Python integers: no overflow
 
-    def case_values(self, flat):
+    def case_values(self, flat: int) -> dict[str, Any]:
         """{key: value} of case ``flat`` (C order over the factors)."""
         idx = np.unravel_index(flat, self.shape) if self.factors else ()
         out = {}
@@ -150,18 +157,18 @@ class SweepSpec:
                 out[key] = vals[int(i)]
         return out
 
-    def case_data(self, flat):
+    def case_data(self, flat: int) -> dict[str, Any]:
         """Scene-file data of case ``flat`` (base + overrides + the case's values)."""
         return _with_values(self.base_data, self.case_values(flat))
 
-    def payload(self, flat):
+    def payload(self, flat: int) -> dict[str, Any]:
         """Everything a worker needs to run case ``flat`` (plain data, picklable)."""
         return dict(index=int(flat), data=self.case_data(flat), name=f"{self.path} case {flat}",
                     kind=self.kind, route=self.route, tol=self.tol, maxiter=self.maxiter,
                     observables=list(self.observables), trajectory=None,
                     memory_mb=self.memory)
 
-    def fingerprint(self):
+    def fingerprint(self) -> str:
         """Hash of everything that determines the results (not the run settings)."""
         doc = dict(base=self.base_data, factors=[(f.dim, f.kind, f.values) for f in self.factors],
                    observables=list(self.observables), route=self.route, tol=self.tol,
@@ -194,14 +201,14 @@ def _flatten(table, prefix=""):
 
 
 # ---------------------------------------------------------------------------
-def load_sweep_file(path, error_estimate=False) -> SweepSpec:
+def load_sweep_file(path: Union[str, os.PathLike[str]], error_estimate: bool = False) -> SweepSpec:
     """Parse and validate a sweep file (nothing runs); ``error_estimate``: as ``[numerics]
     error_estimate = true`` in it."""
-    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), path,
+    return load_sweep_text(read_input_text(path, "sweep file", SweepFileError), os.fspath(path),
                            error_estimate)
 
 
-def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
+def load_sweep_text(text: str, name: str, error_estimate: bool = False) -> SweepSpec:
     """Parse and validate sweep-file text; ``name`` (a path: relative scene files are looked
     up beside it) prefixes every error; ``error_estimate``: every case with error bars (as
     ``[numerics] error_estimate = true``)."""
@@ -230,7 +237,7 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         r.fail("base", f"{base_path}: not valid TOML: {exc}")
     base_data.pop("output", None)        # the sweep decides what is written
-    scene_over = data.get("scene") if isinstance(data.get("scene"), dict) else {}
+    scene_over: dict[str, Any] = data["scene"] if isinstance(data.get("scene"), dict) else {}
     for t, over in (("scene", scene_over), ("bundle", data.get("bundle", {})),
                     ("numerics", data.get("numerics", {}))):
         if t == "scene" and "kind" in over:
@@ -322,17 +329,17 @@ def load_sweep_text(text, name, error_estimate=False) -> SweepSpec:
         r.fail("[record] trajectories", f"expected true or false, got {traj!r}")
     timeout = r.number("[run] timeout", run.get("timeout", 600.0))
     if not (math.isfinite(timeout) and timeout > 0):
-        r.fail("[run] timeout", f"must be in (0, inf) seconds, got {timeout!r}")
+        r.fail("[run] timeout", f"must be in (0, inf) seconds, got {number_text(timeout, 0)}")
     memory = run.get("memory")
     if memory is not None:
         memory = r.number("[run] memory", memory)
         if not (math.isfinite(memory) and memory >= 256):
-            r.fail("[run] memory", f"must be at least 256 (MB of address space per worker), got {memory!r}")
+            r.fail("[run] memory", f"must be at least 256 (MB of address space per worker), got {number_text(memory, 256)}")
     tol = run.get("tol")
     if tol is not None:
         tol = r.number("[run] tol", tol)
         if not (math.isfinite(tol) and tol > 0):
-            r.fail("[run] tol", f"must be in (0, inf), got {tol!r}")
+            r.fail("[run] tol", f"must be in (0, inf), got {number_text(tol, 0)}")
     maxiter = r.number("[run] maxiter", run.get("maxiter", 50), integer=True)
     if maxiter < 1:
         r.fail("[run] maxiter", f"must be an integer >= 1, got {maxiter}")
@@ -531,9 +538,9 @@ def _sample_factor(r, table, allowed):
             r.fail(where, f"expected a range [lo, hi] or {{log = [lo, hi]}}, got {v!r}")
         lo, hi = (r.number(f"{where}[{i}]", _value(r, f"{where}[{i}]", x)) for i, x in enumerate(v))
         if not lo < hi:
-            r.fail(where, f"expected lo < hi, got [{lo!r}, {hi!r}]")
+            r.fail(where, f"expected lo < hi, got [{number_text(lo, hi)}, {number_text(hi, lo)}]")
         if how == "log" and lo <= 0:
-            r.fail(where, f"a log range needs lo > 0, got {lo!r}")
+            r.fail(where, f"a log range needs lo > 0, got {number_text(lo, 0)}")
         bounds.append((float(lo), float(hi), how))
         spacing[key] = how
     rng = np.random.default_rng(seed)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class MotorParameters:
     binding_time: float = 1e-3
     sliding_time: float = 1e-3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, lo, hi, lo_open, hi_open in (
                 ("activity", 0.0, math.inf, False, True),
                 ("duty_ratio", 0.0, 1.0, True, True),
@@ -81,7 +82,8 @@ class MotorParameters:
 
 
 @kernel(inline="always")
-def motor_gradient(t, y, b, h, q, out):
+def motor_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                   out: np.ndarray) -> None:
     """out += -mu_a h_i (n+ - n-) on theta_i, summed on Delta0/a when it is a coordinate;
     q = (mu_a, eta, f*, tau, c, offset)."""
     n = h.shape[0]
@@ -96,7 +98,8 @@ def motor_gradient(t, y, b, h, q, out):
 
 
 @kernel(inline="always")
-def motor_friction(t, y, b, h, q, out):
+def motor_friction(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                   out: np.ndarray) -> None:
     """out[i] += mu_a c (n+ + n-): the bound motors' load dependence."""
     n = h.shape[0]
     o = int(q[5])
@@ -105,7 +108,8 @@ def motor_friction(t, y, b, h, q, out):
 
 
 @kernel(inline="always")
-def motor_state_rates(t, y, b, h, q, w, out):
+def motor_state_rates(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                      w: np.ndarray, out: np.ndarray) -> None:
     """tau dn+-/dt = eta (1 - n+-) - (1 - eta) n+- exp(f* (1 -+ c w_i))."""
     n = h.shape[0]
     o = int(q[5])
@@ -118,7 +122,8 @@ def motor_state_rates(t, y, b, h, q, w, out):
 
 
 @kernel(inline="always")
-def motor_state_jacobian(t, y, b, h, q, w, out):
+def motor_state_jacobian(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                         w: np.ndarray, out: np.ndarray) -> None:
     """D, Phi, K of n+- (:mod:`._core`): D = -(eta + (1 - eta) e+-)/tau, Phi = +-(1 - eta)
     n+- f* c e+- / tau, K = -+mu_a + mu_a c w_i (e+- = exp(f* (1 -+ c w_i)))."""
     n = h.shape[0]
@@ -141,7 +146,8 @@ class Motors(Term):
                           state_rates=motor_state_rates, state_jacobian=motor_state_jacobian)
     internal = True
 
-    def __init__(self, N: int, motors: MotorParameters, lengths=None):
+    def __init__(self, N: int, motors: MotorParameters,
+                 lengths: Optional[np.ndarray] = None):
         super().__init__(N, lengths)
         if not isinstance(motors, MotorParameters):
             raise TypeError(f"motors must be MotorParameters, got {type(motors).__name__}")
@@ -149,18 +155,20 @@ class Motors(Term):
 
     @property
     def is_zero(self) -> bool:
-        return False                          # the states evolve even without activity
+        """Never: the states evolve even without activity."""
+        return False
 
     @property
     def frictional(self) -> bool:
+        """The bound motors' load dependence is on (mu_a c > 0)."""
         return self.motors.activity * self.motors.sliding_time > 0.0
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         m = self.motors
         return (m.activity, m.duty_ratio, m.force_ratio, m.binding_time, m.sliding_time)
 
     def state_count(self) -> int:
         return 2 * self.N
 
-    def initial_states(self, theta):
+    def initial_states(self, theta: np.ndarray) -> np.ndarray:
         return np.full(2 * self.N, self.motors.quiescent_fraction)

@@ -43,6 +43,8 @@ xi = 0 is exactly the elastic term above (same kernels, same packing).
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .._jit import njit as kernel
@@ -54,7 +56,7 @@ __all__ = ["Sliding", "add_sliding_coordinate_gradient", "add_sliding_gradient",
 
 
 @kernel
-def sliding_integral(theta, theta_b, h):
+def sliding_integral(theta: np.ndarray, theta_b: float, h: np.ndarray) -> float:
     """I = sum_i h_i (theta_i - theta_b)."""
     s = 0.0
     for i in range(theta.shape[0]):
@@ -63,7 +65,8 @@ def sliding_integral(theta, theta_b, h):
 
 
 @kernel
-def sliding_displacement(theta, theta_b, h, gamma):
+def sliding_displacement(theta: np.ndarray, theta_b: float, h: np.ndarray,
+                         gamma: float) -> tuple[np.ndarray, float]:
     """(Delta_i/a (N,), Delta0/a)."""
     n = theta.shape[0]
     d0 = -gamma * sliding_integral(theta, theta_b, h)
@@ -74,7 +77,8 @@ def sliding_displacement(theta, theta_b, h, gamma):
 
 
 @kernel
-def sliding_energy(theta, theta_b, h, mu, gamma):
+def sliding_energy(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float,
+                   gamma: float) -> tuple[float, float]:
     """(U_s, U_0)."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     us = 0.0
@@ -86,14 +90,16 @@ def sliding_energy(theta, theta_b, h, mu, gamma):
 
 
 @kernel
-def sliding_gradient(theta, theta_b, h, mu, gamma):
+def sliding_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float,
+                     gamma: float) -> np.ndarray:
     """mu h_i Delta_i/a."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     return mu * h * d
 
 
 @kernel
-def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
+def add_sliding_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray, mu: float, gamma: float,
+                         out: np.ndarray) -> None:
     """out += mu h_i Delta_i/a (in place)."""
     d, _ = sliding_displacement(theta, theta_b, h, gamma)
     for i in range(d.shape[0]):
@@ -101,7 +107,9 @@ def add_sliding_gradient(theta, theta_b, h, mu, gamma, out):
 
 
 @kernel
-def add_sliding_coordinate_gradient(theta, theta_b, delta0, h, mu, gamma, out, i0):
+def add_sliding_coordinate_gradient(theta: np.ndarray, theta_b: float, delta0: float,
+                                    h: np.ndarray, mu: float, gamma: float, out: np.ndarray,
+                                    i0: int) -> None:
     """out += dU/dtheta_i = mu h_i Delta_i, out[i0] += dU/dDelta0 (Delta0 a coordinate)."""
     s = 0.0
     for i in range(theta.shape[0]):
@@ -112,7 +120,8 @@ def add_sliding_coordinate_gradient(theta, theta_b, delta0, h, mu, gamma, out, i
 
 
 @kernel(inline="always")   # a thin adapter: inlined into the term table
-def sliding_term_gradient(t, y, b, h, q, out):
+def sliding_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                          out: np.ndarray) -> None:
     """The term kernel (:class:`~._core.TermKernels`), q = (mu, gamma, xi): out += mu h_i
     Delta_i/a (and dU/dDelta0 when Delta0 is a coordinate, b[6] its index)."""
     if b[6] < 0.0:
@@ -123,7 +132,8 @@ def sliding_term_gradient(t, y, b, h, q, out):
 
 
 @kernel(inline="always")
-def sliding_term_friction(t, y, b, h, q, out):
+def sliding_term_friction(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
+                          out: np.ndarray) -> None:
     """The friction kernel: out[i] += xi (the cross-links' viscosity, uniform)."""
     for i in range(out.shape[0]):
         out[i] += q[2]
@@ -138,38 +148,43 @@ class Sliding(Term):
 
     @property
     def is_zero(self) -> bool:
+        """No cross-links and no cross-link friction (mu = 0, xi = 0)."""
         return self.mu == 0.0 and self.friction == 0.0
 
     @property
     def frictional(self) -> bool:
+        """The cross-links are viscoelastic (xi > 0)."""
         return self.friction > 0.0
 
     @property
     def pins_basal_sliding(self) -> bool:
+        """A rigid basal spring (gamma = 0) holds Delta0 at 0."""
         return self.gamma == 0.0
 
-    def __init__(self, N: int, mu: float, gamma: float, lengths=None, friction: float = 0.0):
+    def __init__(self, N: int, mu: float, gamma: float, lengths: Optional[np.ndarray] = None,
+                 friction: float = 0.0):
         super().__init__(N, lengths)
         self.mu, self.gamma = float(mu), float(gamma)
         #: xi: the cross-links' viscosity (Kelvin-Voigt), in the scene's time unit
         self.friction = float(friction)
         if not (self.friction >= 0.0 and np.isfinite(self.friction)):
             raise ValueError(f"sliding_friction must be in [0, inf), got {friction!r}")
-        low = ()
+        low: tuple[tuple[np.ndarray, float], ...] = ()
         if self.mu != 0.0 and self.gamma != 0.0:
             low = ((self.h.copy(), -self.mu * self.gamma),)
         self._hessian = HessianStructure(self.mu * self.h, np.zeros(self.N - 1), low)
 
-    def displacement(self, theta, theta_b, delta0=None):
+    def displacement(self, theta: np.ndarray, theta_b: float,
+                     delta0: Optional[float] = None) -> tuple[np.ndarray, float]:
         """(Delta_i/a, Delta0/a): slaved, or of the coordinate ``delta0``."""
         if delta0 is None:
             return sliding_displacement(theta, theta_b, self.h, self.gamma)
         return float(delta0) + np.asarray(theta, float)[:self.N] - theta_b, float(delta0)
 
-    def packed(self):
+    def packed(self) -> tuple[float, ...]:
         return (self.mu, self.gamma, self.friction)
 
-    def energies(self, theta, base: BaseState) -> dict:
+    def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         if self.mu == 0.0:
             return {"sliding": 0.0, "basal": 0.0}
         if base.sliding is None:
@@ -179,19 +194,19 @@ class Sliding(Term):
         return {"sliding": 0.5 * self.mu * float((self.h * d) @ d),
                 "basal": 0.5 * self.mu * (1.0 - self.gamma) / self.gamma * d0 * d0}
 
-    def constant_hessian(self, coordinate=False) -> HessianStructure:
+    def constant_hessian(self, coordinate: bool = False) -> HessianStructure:
         if coordinate:
             return HessianStructure(self.mu * self.h, np.zeros(self.N - 1), ())
         return self._hessian
 
-    def base_coupling(self, coordinate=False):
+    def base_coupling(self, coordinate: bool = False) -> Optional[tuple]:
         if coordinate:
             return -self.mu * self.h, self.mu * float(self.h.sum())
         if self.mu * (1.0 - self.gamma) == 0.0:
             return None
         return -self.mu * (1.0 - self.gamma) * self.h, self.mu * (1.0 - self.gamma)
 
-    def sliding_coupling(self):
+    def sliding_coupling(self) -> Optional[tuple]:
         if self.gamma == 0.0:
             return None
         hs = float(self.h.sum())
