@@ -338,7 +338,8 @@ def head_rows(base, r0, phidot, u0, zeta_perp, drag, bundle_force, bundle_torque
 
 # the model's own assembly over a block: a template compiled per program
 def _base_rows(t, states, p):
-    """The base (theta_b, x_0, y_0, u_0x, u_0y) at each frame."""
+    """The base (theta_b, x_0, y_0, u_0x, u_0y) at each frame: the base vector's first five
+    entries (terms._core.B_THETA .. B_U0Y; Delta0/a and the base rate follow them)."""
     m = states.shape[0]
     out = np.empty((m, 5))
     for k in range(m):

@@ -11,7 +11,7 @@ from counterbend.linear.checks import check_scalar
 
 from .units import check_units
 
-__all__ = ["BundleParameters", "brief", "scalar"]
+__all__ = ["BundleParameters", "MU_MAX", "XI_MAX", "brief", "scalar"]
 
 
 def brief(value: object, width: int = 60) -> str:
@@ -47,6 +47,13 @@ def _check_range(name, value, lo, hi, lo_open=False, hi_open=False):
                   hi_open or hi == math.inf)
 
 
+#: largest sliding friction xi (Kelvin-Voigt cross-links, in the scene's time unit): the
+#: friction adds xi h to the resistance of each segment's sliding, whose fluid part is
+#: ~ zeta_perp h^3/12; their ratio, the condition of the friction's Newton systems, reaches
+#: 12 xi N^2 / zeta_perp ~ 1e11 at xi = 1e4 and N = 1000 (zeta_perp = 1, the relaxation
+#: unit), where double precision keeps five digits of the bending part. Physically the
+#: cross-links' own relaxation time is xi/mu: 1e4 is already far beyond any bending time.
+XI_MAX = 1e4
 #: largest sliding resistance accepted. Measured (actuation A = 0.05 from the linear
 #: state, gamma = 0, Sp = 4, rtol 1e-8; validation/bench_input_ranges.py):
 #: Upsilon_x agrees with the linear theory to the discretisation error up to mu = 1e12
@@ -87,6 +94,11 @@ class BundleParameters:
         ``zeta_par / zeta_perp`` of resistive-force theory, in (0, 10].
     dimensional : dict, optional
         The dimensional inputs, set by :meth:`from_dimensional` (not compared).
+    sliding_friction : float, default 0
+        ``xi`` of viscoelastic (Kelvin-Voigt) cross-links, ``F = mu Delta^ + xi
+        dDelta^/dt`` (the basal spring stays elastic), dimensionless in the scene's time
+        unit (``zeta_perp L^4/E`` for relaxation, ``1/omega`` for the driven scenes), in
+        [0, 1e4] (XI_MAX: beyond, round-off); 0 is the elastic bundle exactly.
 
     Raises
     ------
@@ -109,6 +121,7 @@ class BundleParameters:
     Sp: float = math.nan
     drag_ratio: float = 0.5
     dimensional: Optional[dict] = field(default=None, compare=False, repr=False)
+    sliding_friction: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "mu", _check_range("mu", self.mu, 0.0, MU_MAX))
@@ -116,6 +129,9 @@ class BundleParameters:
         object.__setattr__(self, "Sp", _check_sp(self.Sp))
         object.__setattr__(self, "drag_ratio",
                            _check_range("drag_ratio", self.drag_ratio, 0.0, 10.0, lo_open=True))
+        object.__setattr__(self, "sliding_friction",
+                           _check_range("sliding_friction", self.sliding_friction, 0.0,
+                                        XI_MAX))
 
     @classmethod
     def from_dimensional(cls, E: float, a: float, k: float, kappa_e: float, zeta_perp: float,
@@ -173,7 +189,14 @@ class BundleParameters:
 
     # NaN (Sp not given) compares equal to NaN: equal parameter sets, equal hashes
     def _key(self):
-        return (self.mu, self.gamma, self.Sp if self.has_Sp else None, self.drag_ratio)
+        return (self.mu, self.gamma, self.Sp if self.has_Sp else None, self.drag_ratio,
+                self.sliding_friction)
+
+    def __repr__(self):
+        # the elastic bundle's repr as before sliding friction existed
+        xi = f", sliding_friction={self.sliding_friction!r}" if self.sliding_friction else ""
+        return (f"BundleParameters(mu={self.mu!r}, gamma={self.gamma!r}, Sp={self.Sp!r}, "
+                f"drag_ratio={self.drag_ratio!r}{xi})")
 
     def __eq__(self, other):
         if not isinstance(other, BundleParameters):
@@ -197,6 +220,7 @@ class BundleParameters:
             "gamma": self.gamma,
             "Sp": self.Sp,
             "drag_ratio": self.drag_ratio,
+            "sliding_friction": self.sliding_friction,
             "crosslink_length": (1.0 / math.sqrt(self.mu)) if self.mu > 0 else math.inf,
             "penetration_length": 1.0 / self.Sp if self.has_Sp else math.nan,
         }

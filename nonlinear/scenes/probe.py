@@ -177,7 +177,8 @@ class Probe(Scene):
                     lengths: Optional[np.ndarray] = None) -> Model:
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), point_force=self.force,
-                           force_position=self.position, lengths=lengths)
+                           force_position=self.position, lengths=lengths,
+                           sliding_friction=params.sliding_friction)
 
     def dimensional_inputs(self) -> dict[str, tuple[Any, str]]:
         return {"force": (np.asarray(self.force, float), "force")}

@@ -45,7 +45,8 @@ from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDr
                      segment_lengths)
 from ..units import unit_string
 from ._drive import deviation
-from .base import DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, segment_midpoints
+from .base import (DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
+                   segment_midpoints)
 from ..parameters import BundleParameters, scalar
 
 if TYPE_CHECKING:                      # results are built above the scenes
@@ -224,7 +225,8 @@ class Swimmer(Scene):
         N = int(N)
         h = segment_lengths(N, lengths)
         zp = self.zeta_perp(params)
-        terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h),
+        terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h,
+                                        friction=params.sliding_friction),
                  ActiveSliding(N, self.amplitude, self.wavenumber, params.gamma, h),
                  ActiveMoment(N, self.active_moment, self.wavenumber, h))
         return Model(N, terms, RFTDrag(N, zp, params.drag_ratio * zp, h),
@@ -254,7 +256,8 @@ class Swimmer(Scene):
         rc = np.asarray(result.head_position[j, 0], float)
         r0 = rc + self.head_radius * np.array([math.cos(phi), math.sin(phi)])
         free = self.head(result.params).free_angle
-        return np.concatenate([result.theta[j], [phi] if free else [], r0])
+        return frame_sliding(result, j, np.concatenate([result.theta[j], [phi] if free else [],
+                                                        r0]))
 
     def undefined_results(self, output: Mapping[str, Any]) -> dict[str, str]:
         """{result: why} for results that are NaN because they have no meaning here."""

@@ -173,7 +173,8 @@ class TransverseDrive(PeriodicDrive):
                     lengths: Optional[np.ndarray] = None) -> Model:
         return BundleModel(N, params.mu, params.gamma, self.zeta_perp(params), params.drag_ratio,
                            ConstantBase(self.clamp_angle), hinged=self.base == "hinged",
-                           base_motion=TransverseBase(self.amplitude), lengths=lengths)
+                           base_motion=TransverseBase(self.amplitude), lengths=lengths,
+                           sliding_friction=params.sliding_friction)
 
     def analyse(self, params: BundleParameters, model: Model,
                 sample: DenseSolution) -> dict[str, Any]:

@@ -78,14 +78,14 @@ def active_gradient(t: float, h: np.ndarray, amplitude: float, wavenumber: float
     return f
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def active_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                          out: np.ndarray) -> None:
     """The term kernel, q = (A, k, gamma): out += -(F_i - gamma h_i J)."""
     out[:h.shape[0]] += active_gradient(t, h, q[0], q[1], q[2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def active_base_force(t: float, h: np.ndarray, q: np.ndarray) -> float:
     """dU/dtheta_b = (1 - gamma) J: the motors' moment on the base (module docstring)."""
     return (1.0 - q[2]) * np.sum(active_force(t, h, q[0], q[1]))

@@ -67,7 +67,7 @@ def bending_gradient(theta: np.ndarray, theta_b: float, h: np.ndarray) -> np.nda
     return g
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def bending_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                           out: np.ndarray) -> None:
     """The term kernel (:class:`~._core.TermKernels`): out += dU_b/dtheta."""
@@ -90,10 +90,10 @@ class Bending(Term):
     def energies(self, theta: np.ndarray, base: BaseState) -> dict:
         return {"bending": float(bending_energy(theta[:self.N], base.theta_b, self.h))}
 
-    def constant_hessian(self) -> HessianStructure:
+    def constant_hessian(self, coordinate: bool = False) -> HessianStructure:
         return self._hessian
 
-    def base_coupling(self) -> Optional[tuple]:
+    def base_coupling(self, coordinate: bool = False) -> Optional[tuple]:
         c = np.zeros(self.N)
         c[0] = -1.0 / (0.5 * self.h[0])
         return c, 1.0 / (0.5 * self.h[0])

@@ -59,14 +59,14 @@ def body_force_stiffness(theta: np.ndarray, h: np.ndarray, f: np.ndarray) -> np.
     return d
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def body_force_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                              out: np.ndarray) -> None:
     """The term kernel, q = (fx, fy): out += dV/dtheta."""
     out[:h.shape[0]] += body_force_gradient(y[:h.shape[0]], h, q[:2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def body_force_term_stiffness(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                               out: np.ndarray) -> None:
     """The term's diagonal stiffness kernel: out += c_i f . t_i."""

@@ -78,14 +78,14 @@ def point_load_stiffness(theta: np.ndarray, h: np.ndarray, s_p: float,
     return d
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def point_load_term_gradient(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                              out: np.ndarray) -> None:
     """The term kernel, q = (Fx, Fy, s_p): out -= Q."""
     out[:h.shape[0]] -= point_load(y[:h.shape[0]], h, q[2], q[:2])
 
 
-@kernel
+@kernel(inline="always")   # a thin adapter: inlined into the term table
 def point_load_term_stiffness(t: float, y: np.ndarray, b: np.ndarray, h: np.ndarray, q: np.ndarray,
                               out: np.ndarray) -> None:
     """The term's diagonal stiffness kernel: out += c_i F . t_i."""
