@@ -542,7 +542,13 @@ def console_main() -> int:
     run leaves at once, marking its file), and end with 130 too.
     """
     signal.signal(signal.SIGINT, _exit_interrupted)
-    return main()
+    code = main()
+    # the command is over and its files are final: a late Ctrl-C must not turn the exit
+    # status into a death by SIGINT while the interpreter shuts down (Python restores the
+    # default action of a signal whose handler is Python code then; numba and h5py take a
+    # while to unload).  An ignored signal stays ignored through the shutdown.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return code
 
 
 def _main(argv) -> int:

@@ -503,6 +503,7 @@ def test_api_corpus_one_line_value_error(make, needle):
 # ---------------------------------------------------------------------------
 # process and file faults on round-2 outputs
 # ---------------------------------------------------------------------------
+@pytest.mark.slow     # a second writer: test_second_writer_is_refused_... is the default run's case
 def test_two_sweeps_on_one_results_file_second_refused(w, tmp_path):
     """Two writers of one results file: the second (even with --force) exits 2 in one
     line naming the file and the process; the first, stopped by Ctrl-C once the second

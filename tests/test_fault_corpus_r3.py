@@ -811,3 +811,18 @@ def test_ctrl_c_inside_the_trajectory_writer_import_ends_in_one_line():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 130, p.stderr
     assert p.stderr.strip() == "counterbend: interrupted", p.stderr
+
+
+def test_ctrl_c_after_the_command_finished_leaves_its_exit_status():
+    """A second Ctrl-C that lands after the command returned (during the interpreter's
+    shutdown, seen in the slow step as a death by SIGINT, exit -2, instead of 130) is
+    ignored: the command's own status stands."""
+    code = ("import os, signal, sys\n"
+            "from counterbend.nonlinear.cli import console_main\n"
+            "sys.argv = ['counterbend', 'scenes']\n"
+            "status = console_main()\n"
+            "os.kill(os.getpid(), signal.SIGINT)\n"
+            "sys.stderr.write('alive\\n')\n"
+            "sys.exit(status)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stderr.strip().endswith("alive"), (p.returncode, p.stderr)

@@ -128,6 +128,7 @@ def _small_tmpfs(tmp_path, size):
     return mnt
 
 
+@pytest.mark.slow     # ENOSPC: test_disk_too_full_to_create_the_file is the default run's case
 def test_full_disk_exits_3_keeps_frames_and_restarts_once_there_is_room(tmp_path):
     mnt = _small_tmpfs(tmp_path, "600k")
     try:
@@ -258,6 +259,7 @@ def test_killed_while_writing_is_read_repaired_and_restarted(tmp_path, small, ca
     assert "nothing to repair" in capsys.readouterr().out
 
 
+@pytest.mark.slow     # a killed run: test_killed_while_writing_is_read_repaired_and_restarted stays
 def test_killed_before_its_first_frame_restarts_from_zero(tmp_path):
     path = tmp_path / "zero.h5"
     code = textwrap.dedent(f"""

@@ -80,6 +80,7 @@ def test_sheets_from_result(runs, tmp_path):
     assert "ζ⊥L⁴/E" in (tmp_path / "rel_timeseries.txt").read_text(encoding="utf-8")
 
 
+@pytest.mark.slow     # a partial trajectory's sheets; test_sheets_from_path stays
 def test_energies_only_trajectory(runs, tmp_path):
     res = load(runs["en_path"])
     assert res.positions is None and res.sliding is None and res.fluid_force is None
