@@ -397,10 +397,10 @@ class Model:
         if self.free:                     # u_0 is the base's own rate
             i = int(self._p[P_I_R0])
             u0 = np.ascontiguousarray(rates[:, i:i + 2])
-        elif not self._held().moving:
-            u0 = np.zeros((len(t), 2))
         else:
-            u0 = np.array([self._held().velocity(ti) for ti in t], dtype=float).reshape(-1, 2)
+            held = self._held()
+            u0 = (np.array([held.velocity(ti) for ti in t], dtype=float).reshape(-1, 2)
+                  if held.moving else np.zeros((len(t), 2)))
         return self.drag.total_forces(y, np.ascontiguousarray(rates[:, :self.N]), u0)
 
     def _bundle_load(self, t, y, rates):
