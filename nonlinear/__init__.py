@@ -10,7 +10,8 @@ importing only from the ones before it:
     (the driver: run_scene, one run; run_periodic, one periodic orbit)  ->  batch
     (simulate_batch, find_periodic_batch: many problems per call)  ->  estimate
     (simulate, find_periodic: the user API of one problem, with error bars whose coarse
-    levels are a batch), restarting, scenefile, plotting, cli
+    levels are a batch), limit_cycle (find_limit_cycle: an autonomous scene's cycle,
+    period unknown), restarting, scenefile, plotting, cli
 
 A new scene is one file in ``scenes/`` (registered by its ``kind``, exported here by
 class name); a new physical ingredient one file in ``terms/`` (README: "Adding a
@@ -33,6 +34,8 @@ _EXPORTS = {
     "find_periodic": "estimate",
     "simulate_batch": "batch",
     "find_periodic_batch": "batch",
+    "find_limit_cycle": "limit_cycle",
+    "LimitCycle": "limit_cycle",
     "BatchResult": "batch",
     "Numerics": "options",
     "Recording": "options",

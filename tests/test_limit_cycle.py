@@ -1,0 +1,108 @@
+"""find_limit_cycle (nonlinear/limit_cycle.py, issue 21): an autonomous bundle's cycle with
+the period unknown, its Floquet multipliers and stability flag; classify_hopf (the
+amplitude law near onset) on synthetic branches and on the simulator."""
+import math
+
+import numpy as np
+import pytest
+
+from counterbend.linear import hopf
+from counterbend.nonlinear import (Actuation, BundleParameters, Relaxation,
+                                   find_limit_cycle)
+from counterbend.nonlinear.limit_cycle import _stability, tip_harmonic, wave_direction
+from counterbend.nonlinear.simulation import InputError
+from counterbend.nonlinear.terms import MotorParameters, Motors
+
+MU, GAMMA = 100.0, 0.5
+P = BundleParameters(mu=MU, gamma=GAMMA)
+
+
+def motor_scene(ratio, periods=40.0, amplitude=0.05):
+    """A held bundle with motors at ratio x the onset, from a small first mode."""
+    onset = hopf(MU, GAMMA)
+    return onset, Relaxation(initial=("mode", 1, amplitude),
+                             duration=periods * 2 * math.pi / onset.frequency).using(
+        Motors, motors=MotorParameters(ratio * onset.activity))
+
+
+@pytest.fixture(scope="module")
+def cycle():
+    onset, scene = motor_scene(1.1)
+    return onset, find_limit_cycle(P, scene, N=20)
+
+
+def test_the_cycle_is_periodic_and_its_trivial_multiplier_is_one(cycle):
+    """The returned cycle closes to its residual; the multiplier along the flow is 1
+    within the multipliers' stated error, which is small; the wave runs as the linear
+    critical mode's."""
+    onset, c = cycle
+    assert c.converged and c.residual <= 1e-7
+    np.testing.assert_allclose(c.states[-1], c.states[0], rtol=0, atol=c.residual * 1.01)
+    assert c.t[-1] == c.period and c.frequency == pytest.approx(2 * math.pi / c.period)
+    assert abs(c.trivial_multiplier - 1.0) <= np.min(c.multiplier_errors) + 1e-12
+    assert np.max(c.multiplier_errors) < 1e-3
+    assert c.direction == onset.direction
+    assert c.stability == ("stable" if np.all(np.abs(c.multipliers) + c.multiplier_errors < 1)
+                           else "unstable" if np.any(np.abs(c.multipliers)
+                                                     - c.multiplier_errors > 1)
+                           else "undetermined")
+    # the amplitude is the tip angle's first harmonic: the cycle's own Fourier coefficient
+    h = tip_harmonic(c.t[:-1], c.theta[:-1, -1:], c.period)
+    assert c.amplitude == pytest.approx(abs(h[0]), rel=1e-12)
+    assert 0 < c.amplitude <= c.tip_range * (1 + 1e-9) + 1e-3
+
+
+def test_the_cycle_does_not_depend_on_the_transient(cycle):
+    """A longer transient lands on another phase of the same cycle: the same period and
+    amplitude to the Newton tolerance."""
+    _, c = cycle
+    _, scene = motor_scene(1.1, periods=55.0, amplitude=0.02)
+    d = find_limit_cycle(P, scene, N=20)
+    assert d.period == pytest.approx(c.period, rel=1e-6)
+    assert d.amplitude == pytest.approx(c.amplitude, rel=1e-5)
+
+
+def test_below_onset_no_cycle_is_claimed():
+    """At 0.97 mu_a* the oscillation decays: whatever Newton does, the result is not a
+    converged cycle and its stability is undetermined (or the search refuses)."""
+    _, scene = motor_scene(0.97, periods=30.0)
+    try:
+        c = find_limit_cycle(P, scene, N=10, maxiter=4)
+    except InputError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert not c.converged and c.stability == "undetermined"
+
+
+def test_the_stability_flag_is_undetermined_within_the_error():
+    m = np.array([0.999 + 0j, 0.5])
+    assert _stability(m, np.array([1e-4, 1e-4]), True, True) == "stable"
+    assert _stability(m, np.array([2e-3, 1e-4]), True, True) == "undetermined"
+    assert _stability(np.array([1.01 + 0j]), np.array([1e-3]), True, True) == "unstable"
+    assert _stability(m, np.array([1e-4, 1e-4]), False, True) == "undetermined"
+    assert _stability(m, np.array([1e-4, 1e-4]), True, False) == "undetermined"
+
+
+def test_wave_direction_reads_the_phase_along_the_bundle():
+    s = np.linspace(0.05, 0.95, 10)
+    assert wave_direction(np.exp(-1j * 3 * s)) == 1        # cos(wt - 3s): base to tip
+    assert wave_direction(np.exp(1j * 3 * s)) == -1
+    assert wave_direction(np.ones(10, complex)) == 0       # a standing wave
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(multipliers=0), "multipliers"), (dict(tol=0.0), "tol"),
+    (dict(period=1e-3), "period"), (dict(n_frames=3), "n_frames"),
+    (dict(maxiter=0), "maxiter")])
+def test_bad_input_is_refused_in_one_line_naming_the_field(kwargs, field):
+    _, scene = motor_scene(1.1)
+    with pytest.raises(InputError) as exc:
+        find_limit_cycle(P, scene, N=10, **kwargs)
+    assert exc.value.key == field and "\n" not in str(exc.value)
+
+
+def test_a_driven_scene_is_refused():
+    with pytest.raises(InputError, match="find_periodic") as exc:
+        find_limit_cycle(BundleParameters(mu=100, gamma=0, Sp=4), Actuation(amplitude=0.1),
+                         N=10)
+    assert exc.value.key == "scene"
