@@ -106,3 +106,52 @@ def test_a_driven_scene_is_refused():
         find_limit_cycle(BundleParameters(mu=100, gamma=0, Sp=4), Actuation(amplitude=0.1),
                          N=10)
     assert exc.value.key == "scene"
+
+
+# -- classify_hopf --------------------------------------------------------------------
+
+from counterbend.nonlinear.sweep.bifurcation import classify_hopf  # noqa: E402
+
+
+def test_classify_hopf_on_synthetic_branches():
+    """A^2 = 3 eps above onset (with noise): supercritical; a cycle below onset, an
+    amplitude that jumps to a finite value at onset, or a branch whose A^2 falls:
+    subcritical; too few points: undetermined."""
+    rng = np.random.default_rng(1)
+    onset = 1000.0
+    eps = np.linspace(-0.05, 0.08, 14)
+    A = np.sqrt(np.clip(3.0 * eps, 0, None)) * (1 + 1e-3 * rng.standard_normal(eps.size))
+    sup = classify_hopf(onset * (1 + eps), A, onset)
+    assert sup.kind == "supercritical" and sup.slope == pytest.approx(3.0, rel=0.02)
+    assert abs(sup.fitted_onset - onset) < 0.01 * onset
+    jump = np.where(eps > 0, np.sqrt(0.3 + 3.0 * eps), 0.0)
+    assert classify_hopf(onset * (1 + eps), jump, onset).kind == "subcritical"
+    hyst = A.copy()
+    hyst[eps < 0] = 0.5                              # still beating below onset
+    assert classify_hopf(onset * (1 + eps), hyst, onset).kind == "subcritical"
+    back = np.where(eps > 0, np.sqrt(np.clip(0.5 - 3.0 * eps, 0, None)), np.nan)
+    assert classify_hopf(onset * (1 + eps), back, onset).kind == "subcritical"
+    assert classify_hopf(onset * (1 + eps[:8]), A[:8], onset).kind == "undetermined"
+    with pytest.raises(ValueError, match="same length"):
+        classify_hopf([1.0, 2.0], [1.0], onset)
+
+
+def test_classify_hopf_on_the_simulator():
+    """The simulator's cycles just above onset (N = 10, the discrete onset bracketed by
+    the linear one within the discretisation error) follow A^2 ~ eps: the classification
+    is decided (not undetermined) and agrees with the cycles' stability (a supercritical
+    Hopf's small cycles are stable, a subcritical one's unstable)."""
+    onset = hopf(MU, GAMMA)
+    ratios = np.array([1.03, 1.05, 1.07, 1.09])
+    cycles = []
+    for r in ratios:
+        _, scene = motor_scene(r, periods=40.0)
+        cycles.append(find_limit_cycle(P, scene, N=10))
+    assert all(c.converged for c in cycles)
+    amps = np.array([c.amplitude for c in cycles])
+    # the discrete onset at N = 10 is ~2 % off the continuum's: that is the tolerance
+    kind = classify_hopf(ratios * onset.activity, amps, onset.activity,
+                         onset_tolerance=0.03).kind
+    assert kind in ("supercritical", "subcritical")
+    stable = {c.stability for c in cycles}
+    assert stable == ({"stable"} if kind == "supercritical" else {"unstable"})

@@ -18,6 +18,7 @@ from typing import Any, Optional, Union, cast
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
+from ..limit_cycle import find_limit_cycle
 from ..result import PeriodicInfo, SimulationResult
 from ..scenefile import KeyReader, SceneSpec, parse_scene
 from ..scenes import Scene, scene_class, scene_classes
@@ -42,6 +43,20 @@ PERIODIC = {
 SIMULATED = {
     "tip_angle": "tip segment's angle at the end of the run, rad",
 }
+#: the limit-cycle route's own (an autonomous scene: find_limit_cycle)
+LIMIT_CYCLE = {
+    "period": "period of the limit cycle, in the scene's time unit",
+    "frequency": "angular frequency 2 pi / period of the limit cycle",
+    "amplitude": "first-harmonic amplitude of the tip angle on the cycle, rad",
+    "tip_range": "half the peak-to-peak range of the tip angle on the cycle, rad",
+    "direction": "wave direction on the cycle: +1 base to tip, -1 tip to base, 0 none",
+    "stable": "Floquet stability: 1 stable, 0 unstable, nan undetermined (within the error)",
+    "stability_margin": "1 - max |non-trivial Floquet multiplier| (> 0: inside the unit circle)",
+    "multiplier_error": "largest numerical error of the reported Floquet multipliers",
+    "converged": "Newton on (state, period) converged to a cycle (1) or not (0)",
+    "newton_iterations": "Newton steps of the cycle search",
+    "integrations": "flows integrated by the cycle search (transient, Newton, multipliers)",
+}
 ERROR = "estimated absolute error of the extrapolated {} (error_estimate)"
 REGIME = ("how the error of {} was obtained: 'asymptotic' (second order observed), "
           "'pre-asymptotic (observed order p)', ... (counterbend.nonlinear.errorbars)")
@@ -57,6 +72,8 @@ def observables_for(kind: str, route: str, error_estimate: bool = False) -> dict
     ``error_estimate``: also ``<name>_error`` and ``<name>_regime`` of each extrapolated
     value)."""
     cls = scene_class(kind)
+    if route == "limit_cycle":                         # find_limit_cycle's values only
+        return {**LIMIT_CYCLE, "wall_s": STATS["wall_s"]}
     common = (SIMULATED if route == "simulate" else
               PERIODIC if cls.periodic else {})       # only a periodic drive has an orbit
     out = cls.sweep_observables(common)
@@ -71,7 +88,7 @@ def observables_for(kind: str, route: str, error_estimate: bool = False) -> dict
 
 def describe(name: str) -> str:
     """The description of a recorded value (netCDF long_name), any scene's."""
-    tables = [PERIODIC, SIMULATED, STATS] + [cls.sweep_table for cls in scene_classes().values()]
+    tables = [PERIODIC, SIMULATED, LIMIT_CYCLE, STATS] + [cls.sweep_table for cls in scene_classes().values()]
     for table in tables:
         if name in table:
             return table[name]
@@ -110,6 +127,8 @@ def run_case(payload: dict[str, Any]) -> dict[str, Union[float, str]]:
     frames = dict(n_frames=spec.n_frames or 101, frame_interval=spec.frame_interval) if traj \
         else dict(n_frames=2)
     obs = spec.observables if traj else ()
+    if payload["route"] == "limit_cycle":
+        return _limit_cycle_case(payload, spec, t0)
     if payload["route"] == "periodic":
         scene = _periodic_scene(spec)
         res, info = find_periodic(spec.params, scene, N=N, rtol=spec.rtol, atol=spec.atol,
@@ -134,10 +153,28 @@ def run_case(payload: dict[str, Any]) -> dict[str, Union[float, str]]:
     return _values(payload, spec, res, out, time.perf_counter() - t0)
 
 
+def _limit_cycle_case(payload: dict[str, Any], spec: SceneSpec,
+                      t0: float) -> dict[str, Union[float, str]]:
+    """One case of the limit-cycle route: find_limit_cycle on the scene as given."""
+    kw: dict[str, Any] = {"maxiter": payload["maxiter"]}
+    if payload["tol"] is not None:
+        kw["tol"] = payload["tol"]
+    c = find_limit_cycle(spec.params, spec.scene, N=spec.N, rtol=spec.rtol, atol=spec.atol,
+                         method=spec.method, grid=spec.grid, grading=spec.grading, **kw)
+    stable = {"stable": 1.0, "unstable": 0.0}.get(c.stability, math.nan)
+    out: dict[str, Union[float, str]] = dict(
+        period=c.period, frequency=c.frequency, amplitude=c.amplitude, tip_range=c.tip_range,
+        direction=float(c.direction), stable=stable, stability_margin=c.stability_margin,
+        multiplier_error=float(max(c.multiplier_errors, default=math.nan)),
+        converged=float(c.converged), newton_iterations=float(c.newton_iterations),
+        integrations=float(c.integrations), wall_s=time.perf_counter() - t0)
+    return {k: out.get(k, math.nan) for k in payload["observables"]}
+
+
 def batch_key(payload: dict[str, Any]) -> Optional[tuple[Any, ...]]:
     """Cases with the same key can run as one batch (:func:`run_cases`); None: alone
     (a trajectory file to write, or a problem no compiled batch covers)."""
-    if payload.get("trajectory"):
+    if payload.get("trajectory") or payload["route"] == "limit_cycle":
         return None
     try:
         spec = _spec(payload)

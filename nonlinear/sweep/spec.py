@@ -11,6 +11,7 @@
     name = "pair"                      #   dimension name (default "zip1", "zip2", ...)
     "bundle.gamma" = [0.0, 1.0]
     "scene.amplitude" = [0.1, 0.2]
+    # a scene's own table is an axis too: "motors.activity" = { lin = [1000, 1400, 9] }
     [sample]                           # random or Latin-hypercube samples: one dimension
     method = "lhs"                     #   "lhs" or "random"
     n = 50
@@ -27,7 +28,10 @@
     timeout = 600                      # seconds per case
     memory = 4000                      # optional: MB of address space per worker process
     route = "periodic"                 # driven scenes: periodic orbit by shooting from the
-                                       # linear solution (default) or "simulate" the scene as given
+                                       # linear solution (default) or "simulate" the scene as given;
+                                       # autonomous scenes (beating): "simulate" (default) or
+                                       # "limit_cycle" (find_limit_cycle: period, amplitude,
+                                       # Floquet stability, unstable cycles too)
     tol = 1e-7                         # periodic-orbit residual max|theta(T) - theta(0)| (rad)
     maxiter = 50
 
@@ -63,7 +67,7 @@ TOP_KEYS = ("base", "scene", "axes", "zip", "sample", "bundle", "numerics", "rec
 RECORD_KEYS = ("observables", "trajectories")
 RUN_KEYS = ("timeout", "memory", "route", "tol", "maxiter")
 SAMPLE_KEYS = ("method", "n", "seed", "name")
-ROUTES = ("periodic", "simulate")
+ROUTES = ("periodic", "simulate", "limit_cycle")
 #: integer-valued keys (never sampled from a range)
 INTEGER_KEYS = ("numerics.N",)
 MAX_CASES = 10_000_000
@@ -314,6 +318,10 @@ def load_sweep_text(text: str, name: str, error_estimate: bool = False) -> Sweep
         periodic = ", ".join(k for k, c in scene_classes().items() if c.periodic)
         r.fail("[run] route", f"'periodic' needs a periodically driven scene ({periodic}), "
                               f"the base scene is a {kind} scene; use route = \"simulate\"")
+    if route == "limit_cycle" and driven:
+        r.fail("[run] route", f"'limit_cycle' needs an autonomous scene (beating, or one "
+                              f"with motors); the base scene is a driven {kind} scene: use "
+                              f"route = \"periodic\"")
     catalogue = observables_for(kind, route, base_spec.error_estimate)
     obs = rec.get("observables", list(catalogue))
     if not isinstance(obs, list) or not obs:
@@ -401,8 +409,12 @@ def _axis_keys(base_data, kind):
         bundle = [f"bundle.dimensional.{k}" for k in DIMENSIONAL_KEYS if k != "omega" or "Sp" in needs]
     else:
         bundle = [f"bundle.{k}" for k in bundle_keys(needs)]
+    # a scene's own tables (the beating scene's [motors]) by their dataclass's fields
+    tables = [f"{t}.{f.name}" for t, tc in getattr(cls, "tables", {}).items()
+              for f in dataclasses.fields(tc) if f.init]
     # error_estimate is the sweep's, not a case's: it decides what is recorded
-    return tuple(bundle + [f"scene.{k}" for k in fields]
+    return tuple(bundle + [f"scene.{k}" for k in fields if k not in getattr(cls, "tables", {})]
+                 + tables
                  + [f"numerics.{k}" for k in NUMERICS if k != "error_estimate"])
 
 
