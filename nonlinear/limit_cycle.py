@@ -4,10 +4,12 @@
 the upward crossings of the tip angle through its mean, and then solves, by Newton on
 (state, period),
 
-    phi(x, T) - x = 0,        x_k = section value        (k: the tip angle),
+    phi(x, T) - x = 0,        x_k = section value,
 
-a Poincare section as the phase condition (the tip angle's component of x is fixed; the
-period T takes its place among the unknowns, so the system is square).  The flow phi is
+a Poincare section as the phase condition: k is the state component that swings most over
+the transient's last quarter (an angle for a bending beat; the basal sliding for the
+non-bending sliding mode of gamma = 1, where theta = 0), the value its late mean; the
+component is fixed and the period T takes its place among the unknowns (a square system).  The flow phi is
 the compiled integrator (:class:`~.solvers.StiffIntegrator`), the monodromy M = dphi/dx
 acts by finite differences of two integrations (Newton-GMRES; the exact dphi/dT =
 f(phi(x, T)) is the model's right-hand side).  The bundle is strongly dissipative: every
@@ -99,6 +101,9 @@ class LimitCycle:
         CPU and wall time of the whole search.
     N, params, scene, section :
         The problem; ``section`` is (state index, value) of the phase condition.
+    section_amplitude : float
+        The section coordinate's first-harmonic amplitude (the basal sliding's for the
+        non-bending mode, whose tip amplitude is 0).
     """
 
     period: float
@@ -123,6 +128,7 @@ class LimitCycle:
     params: BundleParameters
     scene: Scene
     section: tuple[int, float]
+    section_amplitude: float
     model: Optional[Model] = field(default=None, repr=False)
 
     @property
@@ -187,11 +193,14 @@ def _crossings(t: np.ndarray, y: np.ndarray, level: float) -> np.ndarray:
     return t[i] - d[i] * (t[i + 1] - t[i]) / (d[i + 1] - d[i])
 
 
-def _transient(flow: _Flow, x0: np.ndarray, t1: float, k: int) -> tuple[np.ndarray, float, float]:
-    """The start of Newton: the state on the last upward crossing of the tip angle through
-    its late mean, the period from the last crossings, the section value."""
+def _transient(flow: _Flow, x0: np.ndarray, t1: float
+               ) -> tuple[np.ndarray, float, float, int]:
+    """The start of Newton: the state on the last upward crossing of the section
+    coordinate (the one swinging most late in the transient) through its late mean, the
+    period from the last crossings, the section value and index."""
     t = np.linspace(0.0, t1, TRANSIENT_SAMPLES)
     ys = flow.frames(x0, t)
+    k = int(np.argmax(np.ptp(ys[-TRANSIENT_SAMPLES // 4:], axis=0)))
     tip = ys[:, k]
     late = tip[-TRANSIENT_SAMPLES // 4:]
     level = float(np.mean(late))
@@ -222,7 +231,7 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float, k: int) -> tuple[np.ndarr
     w = (tc - t[j]) / (t[j + 1] - t[j])
     x = (1.0 - w) * ys[j] + w * ys[j + 1]
     x[k] = level
-    return x, T0, level
+    return x, T0, level, k
 
 
 def _newton(flow: _Flow, x: np.ndarray, T: float, k: int, tol: float, maxiter: int
@@ -356,8 +365,8 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
 
     The scene is simulated from its initial state (or ``initial``) over its own duration
     (or ``warmup`` periods of ``period``); the last upward crossings of the tip angle
-    through its late mean give the period guess and the start on the section; Newton on
-    (state, period) with the section theta_N = that mean as the phase condition converges
+    (or of the component swinging most) through its late mean give the period guess and the start on the section; Newton on
+    (state, period) with that section as the phase condition converges
     to max |phi(x, T) - x| <= ``tol``; the Floquet multipliers follow (module docstring).
 
     Parameters
@@ -407,19 +416,21 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     wall0, cpu0 = time.perf_counter(), time.process_time()
     num, _, st, sh = option_groups(given_options(locals()), numerics, None, start, shooting,
                                    tolerances=PERIODIC_TOLERANCES)
-    model, x0, t1, k = _checked(params, scene, num, st, sh, period, multipliers, n_frames)
+    model, x0, t1 = _checked(params, scene, num, st, sh, period, multipliers, n_frames)
     flow = _Flow(model, StiffIntegrator(num.method, *num.tolerances))
-    x, T, level = _transient(flow, x0, t1, k)
+    x, T, level, k = _transient(flow, x0, t1)
     x, T, res, iters, converged = _newton(flow, x, T, k, sh.tol, int(sh.maxiter))
     status = "converged" if converged else f"Newton stopped at residual {res:.3g} > tol {sh.tol:g}"
     t = np.linspace(0.0, T, int(n_frames))
     states = flow.frames(x, t)
-    c = tip_harmonic(t[:-1], states[:-1, :model.N], T)
+    h = tip_harmonic(t[:-1], states[:-1], T)
+    c = h[:model.N]
     amplitude = float(abs(c[-1]))
-    if converged and amplitude <= 1e3 * max(sh.tol, num.tolerances[1]):
+    swing = float(abs(h[k]))
+    if converged and swing <= 1e3 * max(sh.tol, num.tolerances[1]):
         converged = False
-        status = (f"Newton converged to the steady state (tip amplitude {amplitude:.3g} "
-                  f"rad): no cycle")
+        status = (f"Newton converged to the steady state (section coordinate's amplitude "
+                  f"{swing:.3g}): no cycle")
     trivial, mult, errs, align = _floquet(flow, x, T, int(multipliers))
     stability = _stability(mult, errs, converged, align > 0.9)
     return LimitCycle(period=T, frequency=2.0 * math.pi / T, amplitude=amplitude,
@@ -430,14 +441,15 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
                       newton_iterations=iters, integrations=flow.count,
                       cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0,
                       N=int(num.N), params=params, scene=scene, section=(k, level),
+                      section_amplitude=swing,
                       model=model)
 
 
 def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, sh: Shooting,
              period: Optional[float], multipliers: int, n_frames: int
-             ) -> tuple[Model, np.ndarray, float, int]:
+             ) -> tuple[Model, np.ndarray, float]:
     """find_limit_cycle's inputs checked before anything runs (InputError naming the
-    field); the model, the transient's start and length, the section's index."""
+    field); the model, the transient's start and length."""
     if not isinstance(scene, Scene):
         raise InputError("scene", f"scene must be a counterbend.nonlinear Scene, got "
                                   f"{brief(scene)}")
@@ -483,5 +495,5 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
           else float(sh.warmup) * float(period))
     if not t1 > 0.0:
         raise InputError("warmup", f"warmup must be an integer >= 1 period, got {sh.warmup}")
-    return model, np.asarray(x0, float), t1, N - 1
+    return model, np.asarray(x0, float), t1
 
