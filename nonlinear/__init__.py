@@ -26,6 +26,8 @@ _EXPORTS = {
     "Scene": "scenes",
     "Actuation": "scenes",
     "Relaxation": "scenes",
+    "Beating": "scenes",
+    "MotorParameters": "terms",
     "Probe": "scenes",
     "TransverseDrive": "scenes",
     "segment_midpoints": "scenes",

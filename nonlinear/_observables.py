@@ -46,6 +46,7 @@ from .terms.bending import bending_energy
 from .terms.drag import segment_drag
 from .terms.head import head_load
 from .terms.loads import load_point
+from .terms.motors import motor_rows
 from .terms.sliding import sliding_displacement, sliding_energy
 
 __all__ = ["Rows", "energy_block", "pairwise_sum", "rows", "shift_block"]
@@ -718,7 +719,14 @@ def head_block(model, t, states):
             "net_torque": net_torque}
 
 
+def _motors_block(model, t, states):
+    """The motors' fields over a block: the block's shared rates (the model's compiled
+    assembly), :func:`.terms.motors.motor_rows` as the per-frame form."""
+    r = rows(model, t, states)
+    return motor_rows(model, r.t, r.states, r.rates)
+
+
 for _name, _block in (("theta", _theta_block), ("positions", _positions_block),
                       ("sliding", _sliding_block), ("energies", _energies_block),
-                      ("fluid", _fluid_block)):
+                      ("fluid", _fluid_block), ("motors", _motors_block)):
     set_block(_name, _block)

@@ -122,6 +122,8 @@ def _jsonable(x):
         return [_jsonable(v) for v in x]
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items()}
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):    # e.g. MotorParameters
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if callable(x):
         return {"callable": repr(x)}
     if isinstance(x, float) and not math.isfinite(x):

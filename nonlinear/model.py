@@ -366,19 +366,44 @@ class Model:
         U + load_potential never increases for a fixed base."""
         return self.energy_terms(t, y).get("load", 0.0)
 
-    def internal_dissipation(self, t: float, y: ArrayLike, rates: np.ndarray) -> float:
-        """Power dissipated in the sliding, sum_i xi_i h_i (dDelta_i/dt)^2 (E omega/L; 0
-        without sliding friction), at the state rates."""
+    def sliding_rates(self, t: float, y: ArrayLike, rates: ArrayLike) -> np.ndarray:
+        """dDelta_i/dt (N,) at the state rates: dDelta0/dt + dtheta_i/dt - dtheta_b/dt (the
+        basal sliding's rate 0 unless it is a coordinate; theta_b' prescribed or a free
+        head's), as the assembly's internal states see them."""
         y = self._state(y)
-        rates = np.ascontiguousarray(rates, dtype=float)
+        rates = np.asarray(rates, dtype=float)
         b = self._base_vector(t, y)
-        f = self._glue["terms_friction"](float(t), y, b, self._p)
-        if not np.any(f):
-            return 0.0
         d0 = rates[int(self._p[P_I_D0])] if self.sliding_coordinate else 0.0
         rb = rates[int(self._p[P_I_PHI])] if self.free_angle else float(b[7])
-        w = d0 + rates[:self.N] - rb
+        return d0 + rates[:self.N] - rb
+
+    def friction_diagonal(self, t: float, y: ArrayLike) -> np.ndarray:
+        """h_i sum_terms xi_i (N,): the sliding friction of every frictional term (the
+        cross-links' viscosity, the bound motors' load dependence) per segment."""
+        y = self._state(y)
+        b = self._base_vector(t, y)
+        return np.asarray(self._glue["terms_friction"](float(t), y, b, self._p), float)
+
+    def internal_dissipation(self, t: float, y: ArrayLike, rates: np.ndarray) -> float:
+        """Power dissipated in the sliding, sum_i xi_i h_i (dDelta_i/dt)^2 (E omega/L; 0
+        without sliding friction), at the state rates (the cross-links' and the motors'
+        friction)."""
+        f = self.friction_diagonal(t, y)
+        if not np.any(f):
+            return 0.0
+        w = self.sliding_rates(t, y, rates)
         return float(np.sum(f * w * w))
+
+    def state_slice(self, term: Term) -> slice:
+        """Where ``term``'s internal states sit in the integrated state (an empty slice for
+        a term without states)."""
+        o = int(self._p[P_I_S0])
+        for t in self._active:
+            n = t.state_count()
+            if t is term:
+                return slice(o, o + n) if n else slice(0, 0)
+            o += n
+        raise ValueError(f"the term {type(term).__name__} is not one of this model's")
 
     def drag_forces(self, t: float, y: ArrayLike,
                     rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,10 @@ Tables (``[scene] kind`` is the only key every file must have)::
     kind = "actuation"       # actuation | relaxation | probe | transverse
     ...                      # the fields of that scene (see ``counterbend scenes``)
 
+    [motors]                 # scenes with dynein motors (beating; swimmer with drive = "motors"):
+    activity = 1500.0        #   mu_a (required); duty_ratio, force_ratio, binding_time,
+                             #   sliding_time (optional: MotorParameters' defaults)
+
     [numerics]               # optional: N = 80, rtol = 1e-6, atol = 1e-8, method = "auto",
                              # error_estimate = false (true: Richardson error bars)
                              # grid = "auto" | "uniform" | "graded", grading = 12 (graded only)
@@ -187,6 +191,22 @@ def _scene_value(reader, where, field, value):
     return value
 
 
+def _table_value(reader, table, data, table_class):
+    """A scene's own table (``Scene.tables``) as its dataclass: numbers key by key, its
+    own checks' errors naming the key."""
+    known = [f.name for f in dataclasses.fields(table_class) if f.init]
+    reader.check_keys(table, data, known)
+    for f in dataclasses.fields(table_class):
+        if f.init and f.default is dataclasses.MISSING and f.name not in data:
+            reader.fail(f"[{table}] {f.name}", "missing key")
+    vals = {k: reader.number(f"[{table}] {k}", v) for k, v in data.items()}
+    try:
+        return table_class(**vals)
+    except (ValueError, TypeError) as exc:
+        key = next((k for k in vals if str(exc).split()[0] == k), None)
+        _wrap(reader, f"[{table}] {key}" if key else f"[{table}]", exc)
+
+
 def _wrap(reader, where, exc):
     msg = str(exc)
     key = where.rsplit(" ", 1)[-1]
@@ -290,8 +310,9 @@ def load_scene_text(text: str, name: str) -> SceneSpec:
 def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key by key
     """A :class:`SceneSpec` from parsed scene-file ``data`` (TOML tables), checked key by key
     (errors through ``reader``)."""
-    reader.check_keys("file", data, TABLES)
-    for t in TABLES:
+    scene_tables = {t for c in scene_classes().values() for t in c.tables}
+    reader.check_keys("file", data, TABLES + tuple(sorted(scene_tables - set(TABLES))))
+    for t in (*TABLES, *sorted(scene_tables)):
         if t in data and not isinstance(data[t], dict):
             reader.fail(f"[{t}]", f"expected a table, got {type(data[t]).__name__}")
     # -- scene -------------------------------------------------------------
@@ -306,11 +327,25 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
             raise
         reader.fail("[scene] kind", str(exc))
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    reader.check_keys("scene", sc, tuple(fields))
+    for t in sorted(scene_tables):
+        if t in data and t not in cls.tables:
+            reader.fail(f"[{t}]", f"a {cls.kind} scene takes no [{t}] table")
+    reader.check_keys("scene", {k: v for k, v in sc.items() if k not in cls.tables},
+                      tuple(f for f in fields if f not in cls.tables))
+    for t in cls.tables:
+        if t in sc:
+            reader.fail(f"[scene] {t}", f"give the {t} as the table [{t}]")
     for name, f in fields.items():
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and name not in sc:
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING \
+                and name not in sc and name not in cls.tables:
             reader.fail(f"[scene] {name}", f"missing key (required by a {cls.kind} scene)")
     kwargs = {k: _scene_value(reader, f"[scene] {k}", fields[k], v) for k, v in sc.items()}
+    for t, table_class in cls.tables.items():
+        if t in data:
+            kwargs[t] = _table_value(reader, t, data[t], table_class)
+        elif fields[t].default is dataclasses.MISSING and \
+                fields[t].default_factory is dataclasses.MISSING:
+            reader.fail(f"[{t}]", f"missing table (required by a {cls.kind} scene)")
     try:
         scene = cls(**kwargs)
     except (ValueError, TypeError) as exc:

@@ -8,8 +8,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from counterbend.nonlinear import (Actuation, BundleParameters, Probe, Relaxation, Swimmer,
-                                   TransverseDrive, fields, simulate)
+from counterbend.nonlinear import (Actuation, Beating, BundleParameters, MotorParameters,
+                                   Probe, Relaxation, Swimmer, TransverseDrive, fields,
+                                   simulate)
 from counterbend.nonlinear.terms.body_force import BodyForce
 
 P = BundleParameters(mu=30.0, gamma=0.4, Sp=3.0)
@@ -22,6 +23,8 @@ CASES = {
     "hinged": (TransverseDrive(base="hinged", periods=0.5), dict(N=12)),
     "swimmer": (Swimmer(periods=0.5, amplitude=50.0), dict(N=16)),          # basal shift
     "chain": (Actuation(periods=0.4), dict(N=12, method="ChainBDF")),      # no compiled rows
+    "beating": (Beating(MotorParameters(1000.0), duration=0.002, perturbation=0.05),
+                dict(N=10)),                                            # the motors' fields
     "body_force": (Relaxation(duration=0.02).using(BodyForce, density=(0.3, -1.0)),
                    dict(N=10)),                                             # no block form
 }

@@ -42,7 +42,8 @@ def test_every_shipped_scene_parses():
     for name, (desc, text) in ex.items():
         assert desc
         spec = load_scene_file(str(write_tmp(name, text)))
-        assert spec.scene.kind in ("actuation", "relaxation", "probe", "transverse", "swimmer")
+        assert spec.scene.kind in ("actuation", "relaxation", "probe", "transverse", "swimmer",
+                                       "beating")
 
 
 def write_tmp(name, text, _dir=[]):

@@ -7,6 +7,7 @@ import importlib
 import pkgutil
 
 from .actuation import Actuation, linear_actuation
+from .beating import Beating
 from .base import (ConstantBase, CosineBase, Scene, scene_class, scene_classes,
                    segment_midpoints)
 from .probe import Probe
@@ -18,6 +19,6 @@ for _info in pkgutil.iter_modules(__path__):
     if not _info.name.startswith("_"):
         importlib.import_module(f"{__name__}.{_info.name}")
 
-__all__ = ["Actuation", "ConstantBase", "CosineBase", "Probe", "Relaxation", "Scene",
+__all__ = ["Actuation", "Beating", "ConstantBase", "CosineBase", "Probe", "Relaxation", "Scene",
            "Swimmer", "TransverseDrive", "linear_actuation", "linear_relaxation_shape", "scene_class",
            "scene_classes", "segment_midpoints"]

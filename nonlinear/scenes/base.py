@@ -174,6 +174,9 @@ class Scene:
     periodic: ClassVar[bool] = False
     #: method "CompiledBDF" covers its model
     compiled_bdf: ClassVar[bool] = True
+    #: scene-file tables of its own, {table: dataclass}: the table ``[name]`` of a scene
+    #: file is read into the field ``name`` (the motors' ``[motors]``: MotorParameters)
+    tables: ClassVar[Mapping[str, type]] = {}
 
     # -- records --------------------------------------------------------------------
     #: frame field groups of the scene's own (:func:`..fields.frame_group` names), always

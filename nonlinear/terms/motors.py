@@ -27,10 +27,11 @@ import numpy as np
 from counterbend.linear.checks import check_scalar
 
 from .._jit import njit as kernel
+from ..fields import FrameField, frame_group
 from ._core import Term, TermKernels
 
-__all__ = ["MotorParameters", "Motors", "motor_friction", "motor_gradient",
-           "motor_state_jacobian", "motor_state_rates"]
+__all__ = ["MOTOR_FIELDS", "MotorParameters", "Motors", "motor_friction", "motor_gradient",
+           "motor_power_rows", "motor_rows", "motor_state_jacobian", "motor_state_rates"]
 
 #: largest force_ratio f* (e^{f*(1 + c w)} must stay finite at the sliding rates of a beat)
 FORCE_RATIO_MAX = 100.0
@@ -172,3 +173,75 @@ class Motors(Term):
 
     def initial_states(self, theta: np.ndarray) -> np.ndarray:
         return np.full(2 * self.N, self.motors.quiescent_fraction)
+
+
+# ---------------------------------------------------------------------------
+# the motors' frame fields (the "motors" observable: recorded by the motor scenes)
+# ---------------------------------------------------------------------------
+@kernel(cache=True)
+def motor_power_rows(n_plus: np.ndarray, n_minus: np.ndarray, w: np.ndarray,
+                     friction: np.ndarray, h: np.ndarray, activity: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(motor power, internal dissipation) (M,) of M frames: P_m = mu_a sum_i h_i (n+ -
+    n-)_i w_i, the motors' power input (their force's active part on the sliding rates w =
+    dDelta_i/dt), and D = sum_i f_i w_i^2 (f = h_i sum xi_i, the friction diagonal: the
+    cross-links' viscosity and the bound motors' load dependence mu_a c (n+ + n-))."""
+    m, n = w.shape
+    power = np.zeros(m)
+    dissipation = np.zeros(m)
+    for k in range(m):
+        p = 0.0
+        d = 0.0
+        for i in range(n):
+            p += h[i] * (n_plus[k, i] - n_minus[k, i]) * w[k, i]
+            d += friction[k, i] * w[k, i] * w[k, i]
+        power[k] = activity * p
+        dissipation[k] = d
+    return power, dissipation
+
+
+def motor_rows(model, t: np.ndarray, states: np.ndarray,
+               rates: np.ndarray) -> dict[str, np.ndarray]:
+    """The motors' frame fields of M frames (times t (M,), states and their rates (M, n)):
+    n_plus, n_minus (M, N), motor_power and internal_dissipation (M,) (zeros for a model
+    without motors)."""
+    term = model.term(Motors)
+    m, N = states.shape[0], model.N
+    if term is None:
+        zero = np.zeros((m, N))
+        return {"n_plus": zero, "n_minus": zero.copy(), "motor_power": np.zeros(m),
+                "internal_dissipation": np.zeros(m)}
+    sl = model.state_slice(term)
+    n_plus = np.ascontiguousarray(states[:, sl.start:sl.start + N])
+    n_minus = np.ascontiguousarray(states[:, sl.start + N:sl.stop])
+    w = np.empty((m, N))
+    f = np.empty((m, N))
+    for k in range(m):
+        w[k] = model.sliding_rates(float(t[k]), states[k], rates[k])
+        f[k] = model.friction_diagonal(float(t[k]), states[k])
+    power, dissipation = motor_power_rows(n_plus, n_minus, w, f, model.h,
+                                          float(term.motors.activity))
+    return {"n_plus": n_plus, "n_minus": n_minus, "motor_power": power,
+            "internal_dissipation": dissipation}
+
+
+def _motor_frame(model, t, y):
+    y = np.asarray(y, float)
+    one = motor_rows(model, np.array([t], float), y[None, :], model.rhs(t, y)[None, :])
+    return {k: v[0] for k, v in one.items()}
+
+
+#: the motors' frame fields: recorded by every scene with motors (its frame_observables)
+MOTOR_FIELDS = frame_group("motors", _motor_frame, (
+    FrameField("n_plus", ("s",), "dimensionless", "bound fraction of the plus motors",
+               plot="kymograph"),
+    FrameField("n_minus", ("s",), "dimensionless", "bound fraction of the minus motors",
+               plot="kymograph"),
+    FrameField("motor_power", (), "power", "power input of the motors",
+               plot="timeseries"),
+    FrameField("internal_dissipation", (), "power",
+               "power dissipated in the sliding (cross-link and motor friction)",
+               plot="timeseries")),
+    "the dynein motors: bound fractions n+, n- per segment, their power input "
+    "mu_a int (n+ - n-) dDelta/dt ds and the internal dissipation it feeds (motor power = "
+    "fluid + internal dissipation + dU/dt)", selectable=False)

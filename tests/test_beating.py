@@ -1,0 +1,90 @@
+"""The beating scene (nonlinear/scenes/beating.py, issue 21): a held bundle driven by its
+own dynein motors, started from the quiescent state with a seeded perturbation or from
+the linear critical mode; its scene file ([motors] table), trajectory file and fields."""
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+from counterbend.linear import hopf
+from counterbend.nonlinear import (Beating, BundleParameters, MotorParameters, load,
+                                   simulate)
+from counterbend.nonlinear.scenefile import SceneFileError, example_dir, load_scene_text
+
+P = BundleParameters(mu=100.0, gamma=0.5)
+ONSET = hopf(100.0, 0.5)
+
+
+def test_below_the_onset_the_perturbation_decays_above_it_beats_in_the_linear_direction():
+    """At 0.8 mu_a* the tip amplitude decays; at 1.22 mu_a* the perturbation grows into a
+    beat travelling as the critical mode does (tip to base here), at a frequency within
+    15 % of omega* (the limit cycle's nonlinear shift at 1.22 mu_a*, N = 12)."""
+    below = simulate(P, Beating(MotorParameters(0.8 * ONSET.activity), duration=0.01,
+                                perturbation=1e-2), N=12, n_frames=3)
+    assert below.status == "complete" and below.scene_output["growth_rate"] < 0.0
+    above = simulate(P, Beating(MotorParameters(1.22 * ONSET.activity), duration=0.03,
+                                perturbation=1e-2), N=12, n_frames=3)
+    out = above.scene_output
+    assert out["tip_amplitude"] > 0.03           # grown from 1e-2 to a beat of ~0.1 rad
+    assert out["direction"] == ONSET.direction == -1
+    assert abs(out["beat_frequency"] / ONSET.frequency - 1.0) < 0.15
+    assert out["linear_activity"] == pytest.approx(ONSET.activity, rel=1e-12)
+
+
+def test_the_critical_mode_start_is_the_linear_mode_and_the_motors_quiescent_fractions():
+    """start = "critical_mode": theta = Re(A theta~(s)) with max |theta| = perturbation,
+    n+- = n0 +- Re(A dn~)/2; start = "perturbation": theta smooth and seeded, n+- = n0."""
+    s = (np.arange(20) + 0.5) / 20
+    m = MotorParameters(ONSET.activity)
+    scene = Beating(m, start="critical_mode", perturbation=1e-3)
+    y = scene.initial_state(P, 20)
+    theta = np.real(ONSET.mode(s))
+    a = 1e-3 / np.max(np.abs(ONSET.mode(s)))
+    np.testing.assert_allclose(y[:20], a * theta, rtol=1e-12, atol=1e-18)
+    dn = np.real(a * ONSET.mode.motor_tilde(s))
+    np.testing.assert_allclose(y[-40:-20] - y[-20:], dn, rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(y[-40:-20] + y[-20:], 2 * m.quiescent_fraction, rtol=1e-12)
+    a, b = (Beating(m, seed=k).initial_state(P, 20) for k in (0, 1))
+    assert np.max(np.abs(a[:20])) <= 1e-3 and not np.allclose(a[:20], b[:20])
+    np.testing.assert_array_equal(a[-40:], m.quiescent_fraction)
+
+
+def test_a_beating_scene_file_runs_and_its_file_restores_the_scene(tmp_path):
+    """The shipped beating.toml parses ([motors] table into MotorParameters);
+    `counterbend run` writes a trajectory whose n+- h5dump reads and load() restores."""
+    spec = load_scene_text((example_dir() / "beating.toml").read_text(), "beating.toml")
+    assert spec.scene.kind == "beating" and spec.scene.motors.activity == 1300.0
+    text = (example_dir() / "beating.toml").read_text().replace("duration = 0.05",
+                                                               "duration = 0.002")
+    text = text.replace("N = 40", "N = 8").replace("frames = 501", "frames = 5")
+    path = tmp_path / "beat.toml"
+    path.write_text(text)
+    out = tmp_path / "beat.h5"
+    run = subprocess.run(["counterbend", "run", str(path), "-o", str(out)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "linear Hopf onset" in run.stdout
+    res = load(out)
+    assert res.scene == spec.scene.__class__(**{**spec.scene.__dict__, "duration": 0.002})
+    assert res.n_plus.shape == (5, 8)
+    dump = subprocess.run(["h5dump", "-d", "/observables/n_plus/value", "-m", "%.17g",
+                           str(out)], capture_output=True, text=True)
+    assert dump.returncode == 0, dump.stderr
+    body = re.sub(r"\(\s*\d+(\s*,\s*\d+)*\s*\):", " ", dump.stdout.split("DATA {")[1].split("}")[0])
+    assert np.array_equal([float(x) for x in body.replace(",", " ").split()],
+                          res.n_plus.ravel())
+
+
+@pytest.mark.parametrize("table, key, value", [
+    ("motors", "duty_ratio", "1.0"), ("motors", "activty", "1.0"),
+    ("scene", "start", '"quiet"')])
+def test_bad_beating_scene_files_name_the_field(table, key, value):
+    text = (example_dir() / "beating.toml").read_text()
+    lines = text.splitlines()
+    at = lines.index(f"[{table}]")
+    lines.insert(at + 1, f"{key} = {value}")
+    lines = [ln for i, ln in enumerate(lines) if i == at + 1 or not ln.startswith(key + " ")]
+    with pytest.raises(SceneFileError, match=rf"\[{table}\] {key}") as exc:
+        load_scene_text("\n".join(lines), "b.toml")
+    assert "\n" not in str(exc.value)
