@@ -78,7 +78,8 @@ class LimitCycle:
         Half the peak-to-peak range of the tip angle over the sampled cycle, rad.
     direction : int
         +1 a wave from base to tip, -1 tip to base, 0 none (the first harmonic's phase
-        along s, as :attr:`counterbend.linear.hopf` 's ``direction``).
+        along s, as :attr:`counterbend.linear.hopf` 's ``direction``; 0 also for a cycle
+        that does not bend, angles below 1e3 x max(tol, atol): the sliding mode).
     trivial_multiplier : complex
         The Floquet multiplier along the flow (1 up to the numerical error).
     multipliers, multiplier_errors : arrays
@@ -427,7 +428,8 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     c = h[:model.N]
     amplitude = float(abs(c[-1]))
     swing = float(abs(h[k]))
-    if converged and swing <= 1e3 * max(sh.tol, num.tolerances[1]):
+    floor = 1e3 * max(sh.tol, num.tolerances[1])     # below: no oscillation (round-off)
+    if converged and swing <= floor:
         converged = False
         status = (f"Newton converged to the steady state (section coordinate's amplitude "
                   f"{swing:.3g}): no cycle")
@@ -435,7 +437,8 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     stability = _stability(mult, errs, converged, align > 0.9)
     return LimitCycle(period=T, frequency=2.0 * math.pi / T, amplitude=amplitude,
                       tip_range=0.5 * float(np.ptp(states[:, k])),
-                      direction=wave_direction(c), trivial_multiplier=trivial,
+                      direction=(wave_direction(c) if float(np.max(np.abs(c))) > floor
+                                 else 0), trivial_multiplier=trivial,
                       multipliers=mult, multiplier_errors=errs, stability=stability,
                       converged=converged, residual=res, status=status, t=t, states=states,
                       newton_iterations=iters, integrations=flow.count,

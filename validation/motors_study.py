@@ -1,0 +1,283 @@
+"""Self-organised beating (issue 21): the simulator's Hopf onset, small and large limit
+cycles of the held bundle with dynein motors, against counterbend.linear.hopf.
+
+    python validation/motors_study.py [--quick] [--write [FILE]] [-o FIGURE]
+
+Per case (mu, gamma) (default motor groups: eta = 0.1, f* = 2, tau = c = 1e-3):
+
+* onset bracket: the simulator's linearisation at rest (its exact Jacobian, N = 40) has
+  every eigenvalue decaying at 0.98 mu_a* and one pair growing at 1.02 mu_a*;
+* the small limit cycle (find_limit_cycle on the beating scene at 1.02, 1.04, 1.06 mu_a*,
+  continued downwards from the largest): its frequency extrapolated linearly to the onset
+  within 0.5 % of omega*; its wave direction as hopf(...).direction;
+* motor power = fluid + internal dissipation over the 1.04 mu_a* cycle (the elastic energy
+  returns), relative to the motor work, <= 1e-6 (spectral quadrature of the periodic
+  integrands, motor_power and internal_dissipation from the motors' frame fields);
+* second order in N of the 1.06 cycle's period and amplitude (N = 20, 40, 80);
+* the Hopf's type from the amplitude law (classify_hopf on A^2 against mu_a).
+
+The study: at 1.5 and 2 mu_a* over gamma in [0, 1] and mu in [10, 1000], the wave
+direction, the frequency relative to omega*, the tip amplitude and the Floquet stability of
+the large beat, and its shape (figure).  Held bundle only (the motor-driven swimmer is not
+in this study yet).
+"""
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+
+from counterbend.linear import hopf
+from counterbend.nonlinear import Beating, BundleParameters, MotorParameters, find_limit_cycle
+from counterbend.nonlinear.simulation import build_model
+from counterbend.nonlinear.sweep.bifurcation import classify_hopf
+from counterbend.nonlinear.terms.motors import motor_rows
+from counterbend.validation._record import add_write_option, write_results
+
+CASES = ((10.0, 0.5), (100.0, 0.0), (100.0, 0.5), (1000.0, 0.5), (1000.0, 0.0))
+QUICK_CASES = ((100.0, 0.0), (100.0, 0.5))
+#: gamma = 1 (no basal spring): the first onset is the non-bending sliding mode
+SLIDING_CASES = ((100.0, 1.0),)
+STUDY_MU = (10.0, 100.0, 1000.0)
+STUDY_GAMMA = (0.0, 0.5, 1.0)
+SMALL = (1.06, 1.04, 1.02)
+NS = (20, 40, 80)
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def scene(mu, gamma, ratio, onset, periods=60.0, start="perturbation"):
+    return Beating(MotorParameters(ratio * onset.activity),
+                   duration=periods * 2 * math.pi / onset.frequency, perturbation=0.05,
+                   start=start)
+
+
+def bracket(mu, gamma, onset, N=40):
+    """max Re lambda of the simulator's linearisation at rest, at 0.98 and 1.02 mu_a*."""
+    P = BundleParameters(mu=mu, gamma=gamma)
+    out = []
+    for f in (0.98, 1.02):
+        sc = scene(mu, gamma, f, onset)
+        model = build_model(P, sc, N)
+        y = model.complete_state(np.zeros(N))
+        ev = np.linalg.eigvals(model.jac(0.0, y))
+        out.append(ev[np.argmax(ev.real)])
+    return out
+
+
+def cycles(mu, gamma, onset, N, ratios, start="perturbation"):
+    """Limit cycles at ``ratios`` x mu_a*, each started from the previous one's state."""
+    P = BundleParameters(mu=mu, gamma=gamma)
+    out, x = [], None
+    for r in ratios:
+        kw = {} if x is None else dict(initial=x)
+        c = find_limit_cycle(P, scene(mu, gamma, r, onset, start=start), N=N, **kw)
+        out.append(c)
+        if c.converged:
+            x = c.states[0]
+    return out
+
+
+def balance(c):
+    """(motor work, residual) over one cycle: the integral of P_m - D - P_fluid."""
+    model, t, y = c.model, c.t[:-1], c.states[:-1]
+    rates = np.array([model.rhs(ti, yi) for ti, yi in zip(t, y)])
+    rows = motor_rows(model, t, y, rates)
+    fluid = np.array([model.power(ti, yi, ri) for ti, yi, ri in zip(t, y, rates)])
+    dt = c.period / t.size                  # trapezoid = spectral for a periodic integrand
+    work = float(np.sum(rows["motor_power"]) * dt)
+    resid = float(np.sum(rows["motor_power"] - rows["internal_dissipation"] - fluid) * dt)
+    return work, resid
+
+
+def order(q):
+    d1, d2 = abs(q[0] - q[1]), abs(q[1] - q[2])
+    return math.log2(d1 / d2) if d2 > 0 and d1 > 0 else math.nan
+
+
+def validate_case(mu, gamma, quick):
+    onset = hopf(mu, gamma)
+    lo, hi = bracket(mu, gamma, onset)
+    row = dict(mu=mu, gamma=gamma, onset=onset.activity, omega=onset.frequency,
+               direction_linear=onset.direction, decay_098=lo.real, growth_102=hi.real,
+               bracket_ok=bool(lo.real < 0 < hi.real))
+    N = 40
+    small = cycles(mu, gamma, onset, N, SMALL)
+    ok = [c for c in small if c.converged]
+    row["cycles_converged"] = len(ok)
+    if len(ok) >= 2:
+        eps = np.array([c.params and c.scene.motors.activity / onset.activity - 1 for c in ok])
+        w = np.array([c.frequency for c in ok])
+        fit = np.polyfit(eps, w, 1)
+        row["omega_at_onset"] = float(fit[1])
+        row["omega_error"] = float(fit[1] / onset.frequency - 1)
+        row["direction"] = int(ok[-1].direction)
+        row["stability_small"] = ok[-1].stability
+        h = classify_hopf([c.scene.motors.activity for c in ok], [c.amplitude for c in ok],
+                          onset.activity, onset_tolerance=0.01)
+        row["hopf"], row["hopf_reason"] = h.kind, h.reason
+        mid = next((c for c in ok if abs(c.scene.motors.activity / onset.activity - 1.04)
+                    < 1e-9), ok[0])
+        work, resid = balance(mid)
+        row["power_work"], row["power_residual"] = work, resid / abs(work)
+    if not quick:
+        conv = [cycles(mu, gamma, onset, n, (1.06,))[0] for n in NS]
+        if all(c.converged for c in conv):
+            row["period_order"] = order([c.period for c in conv])
+            row["amplitude_order"] = order([c.amplitude for c in conv])
+            row["period_N"] = [c.period for c in conv]
+            row["amplitude_N"] = [c.amplitude for c in conv]
+    return row
+
+
+def sliding_case(mu, gamma):
+    """gamma = 1: the first onset is the non-bending mode (theta = 0, basal sliding)."""
+    onset = hopf(mu, gamma)
+    lo, hi = bracket(mu, gamma, onset)
+    row = dict(mu=mu, gamma=gamma, onset=onset.activity, omega=onset.frequency,
+               bending=onset.bending, direction_linear=onset.direction,
+               decay_098=lo.real, growth_102=hi.real, bracket_ok=bool(lo.real < 0 < hi.real))
+    c = cycles(mu, gamma, onset, 40, (1.04,), start="critical_mode")[0]
+    row.update(cycle_converged=c.converged, direction=c.direction, tip_amplitude=c.amplitude,
+               sliding_amplitude=c.section_amplitude, frequency_ratio=c.frequency / onset.frequency,
+               stability=c.stability)
+    return row
+
+
+def study(quick):
+    rows, shapes = [], {}
+    mus = (10.0, 1000.0) if quick else STUDY_MU
+    gammas = (0.0, 1.0) if quick else STUDY_GAMMA
+    for mu in mus:
+        for gamma in gammas:
+            onset = hopf(mu, gamma, bending_only=True)
+            for ratio in (1.5, 2.0):
+                t0 = time.process_time()
+                P = BundleParameters(mu=mu, gamma=gamma)
+                sc = Beating(MotorParameters(ratio * onset.activity),
+                             duration=80 * 2 * math.pi / onset.frequency, perturbation=0.05)
+                try:
+                    c = find_limit_cycle(P, sc, N=40)
+                except Exception as exc:
+                    rows.append(dict(mu=mu, gamma=gamma, ratio=ratio, status=str(exc)))
+                    continue
+                rows.append(dict(mu=mu, gamma=gamma, ratio=ratio, status=c.status,
+                                 direction=c.direction, direction_linear=onset.direction,
+                                 frequency_ratio=c.frequency / onset.frequency,
+                                 amplitude=c.amplitude, stability=c.stability,
+                                 margin=c.stability_margin, cpu_s=time.process_time() - t0))
+                if c.converged and ratio == 2.0:
+                    shapes[(mu, gamma)] = c
+                log(f"study mu={mu:g} gamma={gamma:g} x{ratio}: {c.status}, dir {c.direction}, "
+                    f"A = {c.amplitude:.3g}, {c.stability}")
+    return rows, shapes
+
+
+def figure(path, shapes, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    keys = sorted(shapes)
+    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(3.2 * max(len(keys), 1), 3.2),
+                             squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        c = shapes[key]
+        th = c.theta
+        h = 1.0 / c.N
+        for j in range(0, th.shape[0] - 1, max(1, (th.shape[0] - 1) // 12)):
+            x = np.concatenate([[0], np.cumsum(h * np.cos(th[j]))])
+            y = np.concatenate([[0], np.cumsum(h * np.sin(th[j]))])
+            ax.plot(x, y, color=plt.cm.viridis(j / th.shape[0]), lw=1)
+        r = next(r for r in rows if (r["mu"], r["gamma"]) == key and r["ratio"] == 2.0)
+        arrow = {1: "base to tip", -1: "tip to base", 0: "none"}[c.direction]
+        ax.set_title(f"mu={key[0]:g}, gamma={key[1]:g}\n{arrow}, {r['stability']}", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.05, 1.05)
+        ax.set_ylim(-0.6, 0.6)
+    fig.suptitle("Beat shapes over one limit cycle at 2 mu_a* (held bundle, dynein motors)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"written {path}")
+
+
+def md(x, spec=".3g"):
+    if isinstance(x, (float, np.floating)):
+        return format(x, spec) if math.isfinite(x) else "-"
+    return str(x)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="two cases, no N study, a small study")
+    ap.add_argument("-o", "--output", default=None, help="the beat-shape figure (PNG)")
+    add_write_option(ap, "motors_study")
+    args = ap.parse_args(argv)
+    t0 = time.process_time()
+    cases = QUICK_CASES if args.quick else CASES
+    rows = []
+    for mu, gamma in cases:
+        log(f"case mu={mu:g} gamma={gamma:g}")
+        rows.append(validate_case(mu, gamma, args.quick))
+    sliding = [sliding_case(mu, g) for mu, g in SLIDING_CASES]
+    srows, shapes = study(args.quick)
+    head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega at onset vs omega* "
+            "| direction (sim / linear) | P_m - D - P_f over a cycle (rel.) | order in N "
+            "(period, amplitude) | Hopf |\n|" + "---|" * 10)
+    lines = [head]
+    for r in rows:
+        lines.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['onset']:.6g} | {r['omega']:.6g} "
+                     f"| {r['decay_098']:.3g} / {r['growth_102']:.3g} "
+                     f"| {md(100 * r.get('omega_error', math.nan), '+.3f')} % "
+                     f"| {r.get('direction', '-')} / {r['direction_linear']} "
+                     f"| {md(r.get('power_residual', math.nan), '.2e')} "
+                     f"| {md(r.get('period_order', math.nan), '.2f')}, "
+                     f"{md(r.get('amplitude_order', math.nan), '.2f')} | {r.get('hopf', '-')} |")
+    slines = ["| mu | gamma | mu_a* (full) | bending | max Re at 0.98 / 1.02 | cycle | tip "
+              "amplitude | basal sliding amplitude | omega/omega* | stability |",
+              "|" + "---|" * 10]
+    for r in sliding:
+        slines.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['onset']:.6g} | {r['bending']} "
+                      f"| {r['decay_098']:.3g} / {r['growth_102']:.3g} | "
+                      f"{r['cycle_converged']} | {r['tip_amplitude']:.2e} | "
+                      f"{r['sliding_amplitude']:.3g} | {r['frequency_ratio']:.4f} | "
+                      f"{r['stability']} |")
+    tl = ["| mu | gamma | mu_a / mu_a* (bending) | direction (sim / linear) | omega / omega* "
+          "| tip amplitude (rad) | Floquet | status |", "|" + "---|" * 8]
+    for r in srows:
+        tl.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['ratio']:g} | "
+                  f"{r.get('direction', '-')} / {r.get('direction_linear', '-')} | "
+                  f"{md(r.get('frequency_ratio', math.nan), '.4f')} | "
+                  f"{md(r.get('amplitude', math.nan))} | {r.get('stability', '-')} | "
+                  f"{r['status']} |")
+    reasons = "\n".join(f"* mu = {r['mu']:g}, gamma = {r['gamma']:g}: {r.get('hopf', '-')}: "
+                        f"{r.get('hopf_reason', '-')}" for r in rows)
+    body = ("## Onset, small cycle, energy, convergence (N = 40; N study 20/40/80)\n\n"
+            + "\n".join(lines) + "\n\n### The Hopf's type (classify_hopf)\n\n" + reasons
+            + "\n\n## gamma = 1: the non-bending onset\n\n" + "\n".join(slines)
+            + "\n\n## Large-amplitude beats (N = 40)\n\n" + "\n".join(tl)
+            + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")
+    print(body)
+    if args.output:
+        figure(args.output, shapes, srows)
+    if args.write:
+        write_results(args.write, "Self-organised beating: onset, limit cycles, large beats",
+                      body, script="validation/motors_study.py", argv=argv,
+                      settings=("Beating scene, default motor groups (eta 0.1, f* 2, tau = c = "
+                                "1e-3), find_limit_cycle at its default tolerances "
+                                "(rtol 1e-9, atol 1e-11, tol 1e-7)."
+                                + (" --quick." if args.quick else "")),
+                      data=dict(cases=rows, sliding=sliding, study=srows))
+    bad = [r for r in rows if not r["bracket_ok"]
+           or abs(r.get("omega_error", 1.0)) > 5e-3
+           or r.get("direction") != r["direction_linear"]
+           or not abs(r.get("power_residual", 1.0)) <= 1e-6]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
