@@ -155,3 +155,20 @@ def test_classify_hopf_on_the_simulator():
     assert kind in ("supercritical", "subcritical")
     stable = {c.stability for c in cycles}
     assert stable == ({"stable"} if kind == "supercritical" else {"unstable"})
+
+
+def test_a_sweep_over_motors_activity_on_the_limit_cycle_route():
+    """"motors.activity" is an axis of the beating scene; the limit_cycle route records
+    find_limit_cycle's values; the route is refused for a driven scene in one line."""
+    from counterbend.nonlinear.sweep.observables import run_case
+    from counterbend.nonlinear.sweep.spec import SweepFileError, load_sweep_text
+    spec = load_sweep_text('base = "beating"\n[axes]\n"motors.activity" = [1150.0]\n'
+                           '[numerics]\nN = 10\n[scene]\nduration = 0.06\nperturbation = 0.05\n'
+                           '[run]\nroute = "limit_cycle"\n', "s.toml")
+    out = run_case(spec.payload(0))
+    assert out["converged"] == 1.0 and out["amplitude"] > 0 and out["direction"] == -1
+    assert out["frequency"] == pytest.approx(2 * math.pi / out["period"])
+    with pytest.raises(SweepFileError, match="route") as exc:
+        load_sweep_text('base = "actuation"\n[axes]\n"bundle.mu" = [1.0]\n'
+                        '[run]\nroute = "limit_cycle"\n', "s.toml")
+    assert "\n" not in str(exc.value)
