@@ -180,10 +180,16 @@ def figure(path, shapes, rows):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    keys = sorted(shapes)
-    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(3.2 * max(len(keys), 1), 3.2),
-                             squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    mus = sorted({r["mu"] for r in rows})
+    gammas = sorted({r["gamma"] for r in rows})
+    fig, axes = plt.subplots(len(mus), len(gammas), figsize=(3.0 * len(gammas),
+                                                             1.9 * len(mus)), squeeze=False)
+    for i, mu in enumerate(mus):
+        for j, gamma in enumerate(gammas):
+            axes[i][j].set_axis_off()
+    for key in sorted(shapes):
+        ax = axes[mus.index(key[0])][gammas.index(key[1])]
+        ax.set_axis_on()
         c = shapes[key]
         th = c.theta
         h = 1.0 / c.N
@@ -196,7 +202,8 @@ def figure(path, shapes, rows):
         ax.set_title(f"mu={key[0]:g}, gamma={key[1]:g}\n{arrow}, {r['stability']}", fontsize=8)
         ax.set_aspect("equal")
         ax.set_xlim(-0.05, 1.05)
-        ax.set_ylim(-0.6, 0.6)
+        ax.set_ylim(-0.25, 0.25)
+        ax.tick_params(labelsize=6)
     fig.suptitle("Beat shapes over one limit cycle at 2 mu_a* (held bundle, dynein motors)",
                  fontsize=9)
     fig.tight_layout()
