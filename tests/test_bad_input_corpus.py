@@ -80,6 +80,13 @@ VALID = {
                   "head_radius": 0.1, "head_aspect": 2.0, "viscosity": 0.5, "start": "rest",
                   "active_moment": 1.0},
     },
+    "beating": {
+        "bundle": {"mu": 100.0, "gamma": 0.5, "drag_ratio": 0.5},
+        "motors": {"activity": 1300.0, "duty_ratio": 0.1, "force_ratio": 2.0,
+                   "binding_time": 1e-3, "sliding_time": 1e-3},
+        "scene": {"kind": "beating", "duration": 0.001, "perturbation": 0.01, "seed": 0,
+                  "start": "perturbation", "window": 0.5},
+    },
 }
 COMMON = {"numerics": {"N": 8, "rtol": 1e-6, "atol": 1e-8, "method": "auto", "grid": "graded",
                        "grading": 4.0},
@@ -119,6 +126,15 @@ OUT_OF_RANGE = {
     ("swimmer", "head_aspect"): [0.5, 0.0, -2.0, 101.0],
     ("swimmer", "viscosity"): [0.0, -0.5, 11.0],
     ("swimmer", "active_moment"): [1e6, -1e9],
+    ("beating", "duration"): [0.0, -1.0, 1e5],
+    ("beating", "perturbation"): [0.0, -0.1, 2.0],
+    ("beating", "seed"): [-1, 2.5],
+    ("beating", "window"): [0.0, -0.5, 1.5],
+    ("motors", "activity"): [-1.0],
+    ("motors", "duty_ratio"): [0.0, 1.0, -0.5],
+    ("motors", "force_ratio"): [-1.0, 101.0, 800.0],
+    ("motors", "binding_time"): [0.0, -1e-3, 1e7],
+    ("motors", "sliding_time"): [-1e-3, 1e7],
 }
 STRING_BAD = {
     ("numerics", "method"): ["RK45", "", 3, True, ["auto"]],
@@ -127,6 +143,7 @@ STRING_BAD = {
     ("transverse", "start"): ["x", 2],
     ("transverse", "base"): ["free", "", 3, False, {"b": 1}],
     ("swimmer", "start"): ["periodic", "", 1.0, ["rest"]],
+    ("beating", "start"): ["rest", "", 1.0, ["perturbation"]],
     ("output", "file"): ["", "   ", 5, True, ["a.h5"], {"f": 1}],
 }
 ARRAY_BAD = {
@@ -155,8 +172,8 @@ def _cases():
     out = []
     for kind in VALID:
         d = _doc(kind)
-        for table in ("bundle", "scene", "numerics", "output"):
-            for key, good in d[table].items():
+        for table in ("bundle", "scene", "numerics", "output", "motors"):
+            for key, good in d.get(table, {}).items():
                 if key == "kind":
                     continue
                 k2 = kind if table == "scene" else table

@@ -88,3 +88,25 @@ def test_bad_beating_scene_files_name_the_field(table, key, value):
     with pytest.raises(SceneFileError, match=rf"\[{table}\] {key}") as exc:
         load_scene_text("\n".join(lines), "b.toml")
     assert "\n" not in str(exc.value)
+
+
+def test_the_batch_runs_beating_scenes_in_one_compiled_group_as_simulate_does():
+    """simulate_batch covers the beating scene (issue 22): its cases in one compiled
+    group, each the very run simulate makes (frames, the motors' fields, the beat)."""
+    from counterbend.nonlinear import simulate_batch
+    scenes = [Beating(MotorParameters(a), duration=0.004, perturbation=1e-2)
+              for a in (900.0, 1300.0)]
+    batch = simulate_batch([P, P], scenes, N=10, n_frames=5)
+    assert [members for _, members in batch.groups] == [[0, 1]]
+    for res, scene in zip(batch, scenes):
+        one = simulate(P, scene, N=10, n_frames=5)
+        assert res.stats.method == one.stats.method == "CompiledBDF"
+        np.testing.assert_array_equal(res.theta, one.theta)
+        np.testing.assert_array_equal(res.motor_power, one.motor_power)
+        assert res.scene_output["tip_amplitude"] == one.scene_output["tip_amplitude"]
+
+
+def test_motors_without_friction_on_a_compliant_base_are_refused_naming_the_field():
+    with pytest.raises(ValueError, match="motors.activity") as exc:
+        simulate(P, Beating(MotorParameters(0.0), duration=1e-3), N=8)
+    assert "\n" not in str(exc.value)

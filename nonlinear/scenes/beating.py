@@ -36,7 +36,8 @@ from .base import (DURATION_MAX, ConstantBase, DenseSolution, Scene, _choice, _p
 if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
 
-__all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "motor_parameters"]
+__all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction",
+           "linear_onset", "motor_parameters"]
 
 STARTS = ("perturbation", "critical_mode")
 #: largest initial perturbation (rad): a perturbation, not a shape
@@ -76,6 +77,17 @@ def motor_parameters(value: object, name: str = "motors") -> MotorParameters:
         return MotorParameters(**dict(value))
     raise ValueError(f"{name} must be MotorParameters or a table of its fields, got "
                      f"{brief(value)}")
+
+
+def check_motor_friction(params: BundleParameters, motors: MotorParameters) -> None:
+    """The motors' states need the basal sliding a coordinate (some friction) or pinned
+    (gamma = 0): a one-line error naming the field otherwise."""
+    if params.gamma > 0.0 and motors.activity * motors.sliding_time == 0.0 and \
+            params.sliding_friction == 0.0:
+        raise ValueError(f"motors.activity: with a compliant base (gamma = {params.gamma:g} > 0) "
+                         f"the motors need activity * sliding_time > 0 (their friction makes "
+                         f"the basal sliding a coordinate) or sliding_friction > 0, got "
+                         f"activity {motors.activity:g}, sliding_time {motors.sliding_time:g}")
 
 
 @functools.lru_cache(maxsize=64)
@@ -173,6 +185,7 @@ class Beating(Scene):
     def build_model(self, params: BundleParameters, N: int,
                     lengths: Optional[np.ndarray] = None) -> Model:
         """The clamped, pinned bundle with the motors between its filaments."""
+        check_motor_friction(params, self.motors)
         model = self.pinned_model(params, N, ConstantBase(0.0), lengths)
         return model.with_terms([Motors(int(N), self.motors, lengths=model.h)])
 

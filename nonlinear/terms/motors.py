@@ -27,6 +27,7 @@ import numpy as np
 from counterbend.linear.checks import check_scalar
 
 from .._jit import njit as kernel
+from ..parameters import MU_MAX, XI_MAX
 from ..fields import FrameField, frame_group
 from ._core import Term, TermKernels
 
@@ -37,6 +38,13 @@ __all__ = ["MOTOR_FIELDS", "MotorParameters", "Motors", "motor_friction", "motor
 FORCE_RATIO_MAX = 100.0
 #: largest binding_time and sliding_time (units T)
 TIME_MAX = 1e6
+#: largest activity: the motors' force mu_a (n+ - n-) enters the sliding force where the
+#: cross-links' mu Delta does, so mu's bound holds (round-off of the sliding part drowns
+#: the bending part beyond it: parameters.MU_MAX)
+ACTIVITY_MAX = MU_MAX
+#: largest motor friction mu_a c: the bound motors' load dependence is a sliding friction
+#: of up to 2 mu_a c, held to the cross-links' viscosity bound (parameters.XI_MAX)
+MOTOR_FRICTION_MAX = XI_MAX
 
 
 @dataclass(frozen=True)
@@ -47,7 +55,8 @@ class MotorParameters:
     Parameters
     ----------
     activity : float
-        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), >= 0.
+        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), in
+        [0, 1e11], with mu_a c <= 1e4 (the motors' friction, as the cross-links').
     duty_ratio : float, default 0.1
         eta = pi0 / (pi0 + eps0), in (0, 1).
     force_ratio : float, default 2.0
@@ -66,7 +75,7 @@ class MotorParameters:
 
     def __post_init__(self) -> None:
         for name, lo, hi, lo_open, hi_open in (
-                ("activity", 0.0, math.inf, False, True),
+                ("activity", 0.0, ACTIVITY_MAX, False, False),
                 ("duty_ratio", 0.0, 1.0, True, True),
                 ("force_ratio", 0.0, FORCE_RATIO_MAX, False, False),
                 ("binding_time", 0.0, TIME_MAX, True, False),
@@ -74,6 +83,10 @@ class MotorParameters:
             object.__setattr__(self, name, check_scalar(getattr(self, name), name, low=lo,
                                                         high=hi, low_open=lo_open,
                                                         high_open=hi_open))
+        if self.activity * self.sliding_time > MOTOR_FRICTION_MAX:
+            raise ValueError(f"activity: the motors' friction activity * sliding_time must be "
+                             f"at most {MOTOR_FRICTION_MAX:g}, got {self.activity:g} * "
+                             f"{self.sliding_time:g}")
 
     @property
     def quiescent_fraction(self) -> float:
