@@ -73,3 +73,39 @@ def test_bad_motor_parameters_are_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field) as exc:
         MotorParameters(**{"activity": 100.0, field: value})
     assert "\n" not in str(exc.value)
+
+
+def test_motor_parameters_from_dimensional_values_and_their_power_in_watts():
+    """The groups from rho, f0, fc, v0, pi0, eps0 and the bundle's E, a, L, zeta_perp
+    (physics.md: T = zeta_perp L^4/E), and a beating run's motor power in physical units
+    (W = the energy scale E/L over T); n+- stay dimensionless."""
+    from counterbend.nonlinear import Beating, BundleParameters, simulate
+    E, a, L, zp = 4e-22, 2e-7, 5e-5, 3e-3
+    bundle = BundleParameters.from_dimensional(E=E, a=a, k=1e3, kappa_e=0.05, zeta_perp=zp,
+                                               zeta_par=zp / 2, L=L)
+    T = zp * L ** 4 / E
+    m = MotorParameters.from_dimensional(density=1e9, stall_force=1e-12,
+                                         detachment_force=4e-13, speed=5e-6,
+                                         binding_rate=10.0, unbinding_rate=40.0, bundle=bundle)
+    want = MotorParameters(a * L * L * 1e9 * 1e-12 / E, 0.2, 2.5, 1.0 / (50.0 * T),
+                           a / (5e-6 * T))
+    for name in want.__dataclass_fields__:
+        assert getattr(m, name) == pytest.approx(getattr(want, name), rel=1e-14), name
+    res = simulate(bundle, Beating(m, duration=1e-3), N=8, n_frames=3)
+    phys = res.to_dimensional("SI")
+    np.testing.assert_allclose(phys.motor_power, res.motor_power * E / (L * T), rtol=1e-12)
+    np.testing.assert_array_equal(phys.n_plus, res.n_plus)
+    assert res.to_xarray(units="SI")["motor_power"].attrs["units"] == "N m s-1"
+
+
+@pytest.mark.parametrize("field, value", [("speed", 0.0), ("density", -1.0),
+                                          ("unbinding_rate", np.inf)])
+def test_bad_dimensional_motor_values_are_refused_naming_the_field(field, value):
+    from counterbend.nonlinear import BundleParameters
+    bundle = BundleParameters.from_dimensional(E=4e-22, a=2e-7, k=1e3, kappa_e=0.05,
+                                               zeta_perp=3e-3, zeta_par=1.5e-3, L=5e-5)
+    kw = dict(density=1e9, stall_force=1e-12, detachment_force=4e-13, speed=5e-6,
+              binding_rate=10.0, unbinding_rate=40.0, bundle=bundle)
+    with pytest.raises(ValueError, match=field) as exc:
+        MotorParameters.from_dimensional(**{**kw, field: value})
+    assert "\n" not in str(exc.value)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -87,6 +87,67 @@ class MotorParameters:
             raise ValueError(f"activity: the motors' friction activity * sliding_time must be "
                              f"at most {MOTOR_FRICTION_MAX:g}, got {self.activity:g} * "
                              f"{self.sliding_time:g}")
+
+    @classmethod
+    def from_dimensional(cls, density: float, stall_force: float, detachment_force: float,
+                         speed: float, binding_rate: float, unbinding_rate: float,
+                         bundle: Any) -> "MotorParameters":
+        """The groups from the motors' dimensional values and the bundle's (physics.md,
+        "Dynein motors"), in the unit system of the bundle's dimensional inputs
+        (``BundleParameters.from_dimensional``: "SI" or "um-s-pN").
+
+        Parameters
+        ----------
+        density : float
+            rho, motors per length of the bundle (m^-1; um^-1), >= 0.
+        stall_force : float
+            f0, a motor's stall force (N; pN), > 0.
+        detachment_force : float
+            fc, the force scale of load-dependent detachment (N; pN), > 0.
+        speed : float
+            v0, a motor's zero-load speed (m/s; um/s), > 0.
+        binding_rate, unbinding_rate : float
+            pi0 and eps0 (s^-1), > 0.
+        bundle : BundleParameters
+            Made by ``BundleParameters.from_dimensional`` (E, a, L and zeta_perp are used:
+            time unit T = zeta_perp L^4 / E).
+
+        Returns
+        -------
+        MotorParameters
+            ``activity = a L^2 rho f0 / E``, ``duty_ratio = pi0 / (pi0 + eps0)``,
+            ``force_ratio = f0 / fc``, ``binding_time = 1 / ((pi0 + eps0) T)``,
+            ``sliding_time = a / (v0 T)``.
+
+        Examples
+        --------
+        >>> from counterbend.nonlinear import BundleParameters, MotorParameters
+        >>> bundle = BundleParameters.from_dimensional(E=4e-22, a=2e-7, k=1e3, kappa_e=1e-4,
+        ...                                            zeta_perp=3e-3, zeta_par=1.5e-3, L=5e-5)
+        >>> m = MotorParameters.from_dimensional(density=1e8, stall_force=1e-12,
+        ...     detachment_force=5e-13, speed=5e-6, binding_rate=10.0, unbinding_rate=90.0,
+        ...     bundle=bundle)
+        >>> round(m.activity), m.duty_ratio, m.force_ratio
+        (125, 0.1, 2.0)
+        """
+        dim = getattr(bundle, "dimensional", None)
+        if not dim:
+            raise ValueError("bundle must carry dimensional inputs (BundleParameters."
+                             f"from_dimensional), got {type(bundle).__name__}")
+        rho = check_scalar(density, "density", low=0.0, high=math.inf, high_open=True)
+        vals = {name: check_scalar(v, name, low=0.0, high=math.inf, low_open=True,
+                                   high_open=True)
+                for name, v in (("stall_force", stall_force),
+                                ("detachment_force", detachment_force), ("speed", speed),
+                                ("binding_rate", binding_rate),
+                                ("unbinding_rate", unbinding_rate))}
+        E, a, L, zp = (float(dim[k]) for k in ("E", "a", "L", "zeta_perp"))
+        T = zp * L ** 4 / E
+        rate = vals["binding_rate"] + vals["unbinding_rate"]
+        return cls(activity=a * L * L * rho * vals["stall_force"] / E,
+                   duty_ratio=vals["binding_rate"] / rate,
+                   force_ratio=vals["stall_force"] / vals["detachment_force"],
+                   binding_time=1.0 / (rate * T), sliding_time=a / (vals["speed"] * T))
 
     @property
     def quiescent_fraction(self) -> float:
