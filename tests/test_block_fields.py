@@ -25,6 +25,8 @@ CASES = {
     "chain": (Actuation(periods=0.4), dict(N=12, method="ChainBDF")),      # no compiled rows
     "beating": (Beating(MotorParameters(1000.0), duration=0.002, perturbation=0.05),
                 dict(N=10)),                                            # the motors' fields
+    "motor_swimmer": (Swimmer(drive="motors", motors=MotorParameters(1000.0),
+                              start="perturbation", periods=0.3), dict(N=12)),
     "body_force": (Relaxation(duration=0.02).using(BodyForce, density=(0.3, -1.0)),
                    dict(N=10)),                                             # no block form
 }

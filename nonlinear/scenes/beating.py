@@ -37,7 +37,7 @@ if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
 
 __all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction",
-           "linear_onset", "motor_parameters"]
+           "linear_onset", "motor_parameters", "seeded_shape", "upward_crossings"]
 
 STARTS = ("perturbation", "critical_mode")
 #: largest initial perturbation (rad): a perturbation, not a shape
@@ -199,13 +199,7 @@ class Beating(Scene):
         s = segment_midpoints(N, lengths)
         model = self.build_model(params, N, lengths)
         if self.start == "perturbation":
-            c = np.random.default_rng(self.seed).standard_normal(PERTURBATION_MODES)
-            k = np.arange(1, PERTURBATION_MODES + 1) - 0.5
-
-            def shape(x):
-                return np.sin(np.pi * np.outer(x, k)) @ c
-            big = float(np.max(np.abs(shape(np.linspace(0.0, 1.0, 1001)))))
-            return model.complete_state(self.perturbation * shape(s) / big)
+            return model.complete_state(self.perturbation * seeded_shape(self.seed, s))
         onset = self.onset(params)
         if onset is None:
             raise ValueError("start 'critical_mode' needs a Hopf onset, and these motors have "
@@ -302,7 +296,19 @@ class Beating(Scene):
         return out
 
 
-def _upward_crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+def seeded_shape(seed: int, s: np.ndarray) -> np.ndarray:
+    """The seeded perturbation's shape at arclengths s: sum_k c_k sin((k - 1/2) pi s), k =
+    1..4, c_k standard normal from ``seed``, scaled to max |.| = 1 on [0, 1] (the same shape
+    on every grid)."""
+    c = np.random.default_rng(int(seed)).standard_normal(PERTURBATION_MODES)
+    k = np.arange(1, PERTURBATION_MODES + 1) - 0.5
+
+    def shape(x):
+        return np.sin(np.pi * np.outer(np.asarray(x, float), k)) @ c
+    return shape(s) / float(np.max(np.abs(shape(np.linspace(0.0, 1.0, 1001)))))
+
+
+def upward_crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Times where x crosses 0 upwards (linear interpolation)."""
     k = np.nonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))[0]
     return t[k] - x[k] * (t[k + 1] - t[k]) / (x[k + 1] - x[k])
@@ -319,7 +325,7 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
     theta = np.asarray(sample(t), float)[:, :model.N]
     tip = theta[:, -1]
     nan = math.nan
-    ups = _upward_crossings(t, tip - float(np.mean(tip)))
+    ups = upward_crossings(t, tip - float(np.mean(tip)))
     if ups.size < 3:                      # fewer than two whole periods: no beat measured
         return dict(tip_amplitude=0.5 * float(np.ptp(tip)), beat_frequency=nan,
                     beat_period=nan, growth_rate=nan, direction=0)

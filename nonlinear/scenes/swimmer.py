@@ -27,6 +27,7 @@ and torque on the swimmer (``/observables/net_force``, ``net_torque``: round-off
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Optional
@@ -41,13 +42,15 @@ from ..analysis import last_period, spectral_rates
 from ..fields import FrameField, frame_group
 from ..model import Model
 from ..report import percent, relative_difference
-from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, RFTDrag, Sliding,
-                     segment_lengths)
+from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, MotorParameters,
+                     Motors, RFTDrag, Sliding, segment_lengths)
 from ..units import unit_string
 from ._drive import deviation
+from .beating import (PERTURBATION_MAX, check_motor_friction, motor_parameters, seeded_shape,
+                      upward_crossings)
 from .base import (DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
                    segment_midpoints)
-from ..parameters import BundleParameters, scalar
+from ..parameters import BundleParameters, brief, scalar
 
 if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
@@ -75,7 +78,12 @@ HEAD_ASPECT_MAX = 100.0
 #: viscosity eta/zeta_perp: slender-body theory gives (ln(L/r_f) + 1/2)/(4 pi), 0.22-0.77
 #: for L/r_f = 10-1e4; (0, 10] leaves room for other drag laws
 VISCOSITY_MAX = 10.0
-STARTS = ("rest", "linear")
+STARTS = ("rest", "linear", "perturbation")
+#: what drives the sliding: the prescribed active sliding A sin(k s - t), or dynein motors
+DRIVES = ("sliding", "motors")
+#: samples of the analysed window of a motor-driven swimmer (its beat is its own: whole
+#: beats are found in it, ~100 samples per beat over ~half the run)
+MOTOR_WINDOW_SAMPLES = 2048
 #: the last-beat scalars (error bars extrapolate them; validation/error_estimate.py)
 SCALARS = ("swimming_speed", "efficiency", "rotation_rate", "power")
 #: what a sweep of swimmers records over the last beat (name: description)
@@ -137,12 +145,30 @@ class Swimmer(Scene):
         B of an optional active moment density m_a = B sin(k s - t), units E/L^2,
         |B| <= 1e5 (its reaction at the base, not on the basal spring; no linear
         counterpart).
+    drive : {"sliding", "motors"}, default "sliding"
+        The prescribed active sliding (amplitude, wavenumber), or dynein motors
+        (``motors``; :class:`~counterbend.nonlinear.terms.Motors`): a sperm that beats and
+        swims by itself, started with ``start = "perturbation"``. The motors' times are in
+        T = zeta_perp L^4/E as always; the run's unit 1/omega is set by ``Sp`` (T = Sp^4
+        in it: pick Sp ~ (omega* T)^(1/4), omega* of ``counterbend.linear.hopf``, so that
+        a beat lasts ~2 pi). Amplitude and wavenumber are then unused.
+    motors : MotorParameters or a mapping of its fields, optional
+        The motors (a scene file's ``[motors]`` table), with drive "motors" only.
+    perturbation : float, default 0.01
+        start "perturbation": largest initial |theta| (rad) of a smooth seeded shape (as
+        the beating scene's), in (0, 1]; the motors at their quiescent fractions.
+    seed : int, default 0
+        The perturbation's seed, >= 0.
 
     Reports over the last beat (``result.scene_output``): ``swimming_speed`` (L omega,
     > 0 head first), ``heading``, ``lateral_speed``, ``rotation_rate``, ``power``
     (E omega / L), ``efficiency`` (Lighthill), ``periodicity``, and the linear theory's
     ``linear_swimming_speed``, ``linear_efficiency``; frames add the head's ``path``,
-    ``head_orientation`` and the ``net_force`` / ``net_torque`` on the swimmer.
+    ``head_orientation`` and the ``net_force`` / ``net_torque`` on the swimmer. Driven by
+    motors, over the whole beats of the last half of the run (its own frequency): the same
+    and ``beat_frequency`` (omega), ``beats`` (how many), ``direction`` (of the wave along
+    the flagellum: +1 base to tip), ``displacement`` (of the head along the heading over
+    those beats); frames add the motors' n+-, power and internal dissipation.
 
     Examples
     --------
@@ -160,14 +186,17 @@ class Swimmer(Scene):
     viscosity: float = 0.5
     start: str = "linear"
     active_moment: float = 0.0
+    drive: str = "sliding"
+    motors: Optional[MotorParameters] = None
+    perturbation: float = 1e-2
+    seed: int = 0
     kind = "swimmer"
     needs = ("mu", "gamma", "Sp", "drag_ratio")
     stop_tolerance = None
-    analysis_window = 2.0 * math.pi
+    #: the [motors] table of a scene file is the ``motors`` field (drive = "motors")
+    tables = {"motors": MotorParameters}
     #: shape-periodic only (it swims and turns): find_periodic does not apply
     periodic = False
-    #: frame fields of its own (head pose, net force and torque), always recorded
-    frame_observables = ("head",)
     output_quantities = {"swimming_speed": "velocity", "linear_swimming_speed": "velocity",
                          "lateral_speed": "velocity", "mean_velocity": "velocity",
                          "rotation_rate": "frequency", "power": "power"}
@@ -196,11 +225,41 @@ class Swimmer(Scene):
         _choice("start", self.start, STARTS)
         object.__setattr__(self, "active_moment", _finite("active_moment", self.active_moment,
                                                           AMPLITUDE_MAX))
+        _choice("drive", self.drive, DRIVES)
+        object.__setattr__(self, "perturbation", _positive("perturbation", self.perturbation,
+                                                           PERTURBATION_MAX))
+        object.__setattr__(self, "seed", _seed(self.seed))
+        if self.drive == "motors":
+            if self.motors is None:
+                raise ValueError("motors: drive 'motors' needs the motors "
+                                 "(motors=MotorParameters(...), a scene file's [motors])")
+            object.__setattr__(self, "motors", motor_parameters(self.motors))
+            if self.start == "linear":
+                raise ValueError("start 'linear' is the active-sliding drive's linear "
+                                 "waveform; with drive 'motors' use start 'perturbation'")
+        elif self.motors is not None:
+            raise ValueError(f"motors: given with drive {self.drive!r}; set drive = 'motors'")
+        elif self.start == "perturbation":
+            raise ValueError("start 'perturbation' is the motors' (drive 'motors'); the "
+                             "active sliding starts from 'rest' or 'linear'")
         if self.start == "linear" and self.active_moment != 0.0:
             raise ValueError("start 'linear' needs active_moment = 0 (the linear theory has "
                              f"no active moment), got active_moment {self.active_moment!r}")
 
+    @property
+    def analysis_window(self) -> float:              # type: ignore[override]
+        """The last beat (2 pi) of the sliding drive; the last half of the run with
+        motors (whole beats of their own frequency are found in it)."""
+        return math.pi * self.periods if self.drive == "motors" else 2.0 * math.pi
+
+    @property
+    def frame_observables(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The head's fields, and the motors' with drive "motors"."""
+        return ("head", "motors") if self.drive == "motors" else ("head",)
+
     def check_resolution(self, params: BundleParameters, N: int) -> None:
+        if self.drive == "motors":
+            return
         need = math.ceil(SEGMENTS_PER_WAVELENGTH * abs(self.wavenumber) / (2.0 * math.pi))
         if N < need:
             raise ValueError(f"N must be at least {need} for wavenumber {self.wavenumber:g} "
@@ -225,12 +284,25 @@ class Swimmer(Scene):
         N = int(N)
         h = segment_lengths(N, lengths)
         zp = self.zeta_perp(params)
+        drive = (ActiveSliding(N, self.amplitude, self.wavenumber, params.gamma, h)
+                 if self.motors is None else Motors(N, self.motors_in_run_units(params), h))
         terms = (Bending(N, h), Sliding(N, params.mu, params.gamma, h,
                                         friction=params.sliding_friction),
-                 ActiveSliding(N, self.amplitude, self.wavenumber, params.gamma, h),
-                 ActiveMoment(N, self.active_moment, self.wavenumber, h))
+                 drive, ActiveMoment(N, self.active_moment, self.wavenumber, h))
         return Model(N, terms, RFTDrag(N, zp, params.drag_ratio * zp, h),
                      FreeBase(self.head(params)))
+
+    def motors_in_run_units(self, params: BundleParameters) -> MotorParameters:
+        """The motors with their times in the run's unit 1/omega (T = Sp^4 in it)."""
+        assert self.motors is not None
+        check_motor_friction(params, self.motors)
+        t = params.Sp ** 4
+        try:
+            return dataclasses.replace(self.motors, binding_time=self.motors.binding_time * t,
+                                       sliding_time=self.motors.sliding_time * t)
+        except ValueError as exc:
+            raise ValueError(f"motors: in the swimmer's time unit 1/omega (T = Sp^4 = {t:.4g})"
+                             f" {exc}") from None
 
     def linear(self, params: BundleParameters) -> SwimmerSolution:
         """The small-amplitude theory at these parameters (:func:`counterbend.linear.swimming`)."""
@@ -244,6 +316,10 @@ class Swimmer(Scene):
         free = self.head(params).free_angle
         if self.start == "rest":
             return np.zeros(N + (3 if free else 2))
+        if self.start == "perturbation":        # the motors' quiescent state, perturbed
+            theta = self.perturbation * seeded_shape(self.seed, segment_midpoints(N, lengths))
+            y = np.concatenate([theta, [0.0] if free else [], [0.0, 0.0]])
+            return self.build_model(params, N, lengths).complete_state(y)
         lin = self.linear(params)
         theta = np.asarray(lin.theta(segment_midpoints(N, lengths), 0.0), float).reshape(N)
         phi = [float(lin.theta(0.0, 0.0))] if free else []
@@ -256,8 +332,21 @@ class Swimmer(Scene):
         rc = np.asarray(result.head_position[j, 0], float)
         r0 = rc + self.head_radius * np.array([math.cos(phi), math.sin(phi)])
         free = self.head(result.params).free_angle
-        return frame_sliding(result, j, np.concatenate([result.theta[j], [phi] if free else [],
-                                                        r0]))
+        y = np.concatenate([result.theta[j], [phi] if free else [], r0])
+        if self.drive != "motors":
+            return frame_sliding(result, j, y)
+        model = self.build_model(result.params, result.N, result.segment_lengths)
+        parts = [y]
+        if model.sliding_coordinate:
+            if result.basal_sliding is None:
+                raise ValueError("restart of a motor-driven swimmer with basal sliding needs "
+                                 "its frames' basal_sliding: record the 'sliding' observable")
+            parts.append([float(np.asarray(result.basal_sliding)[j])])
+        if result.n_plus is None or result.n_minus is None:
+            raise ValueError("restart of a motor-driven swimmer needs its frames' n_plus "
+                             "and n_minus")
+        return np.concatenate(parts + [np.asarray(result.n_plus[j], float),
+                                       np.asarray(result.n_minus[j], float)])
 
     def undefined_results(self, output: Mapping[str, Any]) -> dict[str, str]:
         """{result: why} for results that are NaN because they have no meaning here."""
@@ -270,6 +359,9 @@ class Swimmer(Scene):
 
     def analyse(self, params: BundleParameters, model: Model,
                 sample: DenseSolution) -> dict[str, Any]:
+        if self.drive == "motors":
+            return motor_swimmer_analysis(params, model, sample, self.analysis_window,
+                                          MOTOR_WINDOW_SAMPLES)
         if sample.t_end - sample.t_start < 2.0 * math.pi * (1 - 1e-12):
             return {}
         out = swimmer_analysis(params, model, sample)
@@ -297,10 +389,18 @@ class Swimmer(Scene):
             phys = f" = {U * scales['length'] / scales['time']:.4g} {unit_string('length', units)}/s"
         head = np.asarray(out["heading"], float)
         moment = f", m_a = {self.active_moment:g} E/L^2" if self.active_moment else ""
-        lines = [f"swimming over the last beat (nonlinear, A = {self.amplitude:g} E/(a L^2){moment}, "
-                 f"k = {self.wavenumber:.4g}/L, head_radius = {self.head_radius:g} L, N = "
+        drive = (f"A = {self.amplitude:g} E/(a L^2){moment}, k = {self.wavenumber:.4g}/L"
+                 if self.motors is None else f"motors mu_a = {self.motors.activity:g}{moment}")
+        over = "the last beat" if self.motors is None else \
+            f"{int(out.get('beats', 0))} whole beats of the last half"
+        lines = [f"swimming over {over} (nonlinear, {drive}, head_radius = {self.head_radius:g} L, N = "
                  f"{result.N}): speed along the mean heading U = {U:.6g} L omega{phys} (> 0: head "
                  f"first), heading ({head[0]:.4g}, {head[1]:.4g})"]
+        if "beat_frequency" in out:
+            lines.append(f"  the motors' beat: omega = {float(out['beat_frequency']):.6g} "
+                         f"(units of the run's 1/omega), wave direction "
+                         f"{int(out['direction']):+d} (+1: base to tip), head displacement "
+                         f"{float(out['displacement']):.4g} L along the heading")
         if math.isfinite(ul):
             lines.append(f"  linear theory (U ~ A^2), same parameters: U = {ul:.6g} L omega; "
                          f"relative difference = {percent(relative_difference(U, ul))}")
@@ -333,6 +433,58 @@ class Swimmer(Scene):
         out["swimming_speed_deviation"] = deviation(out["swimming_speed"],
                                                     out["swimming_speed_linear"])
         return out
+
+
+def _seed(value: object) -> int:
+    """A seed: an integer in [0, 2^63) (a float with an integer value accepted)."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0 \
+            or value >= 2 ** 63:
+        raise ValueError(f"seed must be an integer in [0, 2^63), got {brief(value)}")
+    return int(value)
+
+
+def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution,
+                           window: float, samples: int) -> dict[str, Any]:
+    """Swimming of a motor-driven free swimmer over the whole beats in the last ``window``:
+    its beat from the upward mean crossings of the tip's angle to the head, theta_N - phi;
+    the head centre's displacement, heading, power (the fluid's dissipation at the rates
+    of the model) and rotation over those beats (module docstring for the keys)."""
+    t = np.linspace(max(sample.t_start, sample.t_end - window), sample.t_end, int(samples))
+    y = np.asarray(sample(t), float)
+    poses = [model.head_pose(tk, yk) for tk, yk in zip(t, y)]
+    phi = np.array([p[1] for p in poses])
+    shape = y[:, :model.N] - phi[:, None]
+    tip = shape[:, -1]
+    ups = upward_crossings(t, tip - float(np.mean(tip)))
+    if ups.size < 2:          # no whole beat (below the onset, or too short a run)
+        return {}
+    t0, t1 = float(ups[0]), float(ups[-1])
+    tb = np.linspace(t0, t1, max(64 * (ups.size - 1), 128) + 1)
+    yb = np.asarray(sample(tb), float)
+    poses = [model.head_pose(tk, yk) for tk, yk in zip(tb, yb)]
+    rc = np.array([p[0] for p in poses])
+    ph = np.array([p[1] for p in poses])
+    forward = -np.stack([np.cos(ph), np.sin(ph)], axis=1).mean(axis=0)
+    heading = forward / np.linalg.norm(forward)
+    velocity = (rc[-1] - rc[0]) / (t1 - t0)
+    speed = float(velocity @ heading)
+    power = np.array([model.power(tk, yk, model.rhs(tk, yk)) for tk, yk in zip(tb, yb)])
+    mean_power = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(tb)) / (t1 - t0))
+    assert model.head is not None                      # a free-base model
+    towing = (params.drag_ratio + model.head.coefficients[0]) * model.zeta_perp
+    omega = 2.0 * math.pi * (ups.size - 1) / (t1 - t0)
+    sb = yb[:, :model.N] - ph[:, None]
+    hat = np.exp(-1j * omega * tb[:-1]) @ sb[:-1] / (tb.size - 1)
+    flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
+    return dict(swimming_speed=speed, mean_velocity=velocity, heading=heading,
+                lateral_speed=float(heading[0] * velocity[1] - heading[1] * velocity[0]),
+                rotation_rate=float((ph[-1] - ph[0]) / (t1 - t0)), power=mean_power,
+                efficiency=towing * speed * speed / mean_power if mean_power > 0 else math.nan,
+                periodicity=float(np.max(np.abs(sb[-1] - sb[0]))), beat_frequency=omega,
+                beats=int(ups.size - 1), displacement=float((rc[-1] - rc[0]) @ heading),
+                direction=0 if flux == 0.0 else (1 if flux < 0 else -1))
 
 
 def swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution) -> dict[str, Any]:

@@ -1,0 +1,76 @@
+"""The swimmer driven by dynein motors (swimmer, drive = "motors", issue 21): a free
+bundle with a head whose own motors beat it, and it swims."""
+import subprocess
+
+import numpy as np
+import pytest
+
+from counterbend.linear import hopf
+from counterbend.nonlinear import BundleParameters, MotorParameters, Swimmer, simulate
+from counterbend.nonlinear.scenefile import example_dir, load_scene_text
+
+ONSET = hopf(100.0, 0.0)
+#: the run's unit 1/omega at the held onset frequency: Sp^4 = omega* T
+P = BundleParameters(mu=100.0, gamma=0.0, Sp=ONSET.frequency ** 0.25)
+
+
+def _swim(N=36, periods=16.0, **kw):
+    scene = Swimmer(drive="motors", motors=MotorParameters(1.3 * ONSET.activity),
+                    start="perturbation", perturbation=0.05, periods=periods, **kw)
+    return simulate(P, scene, N=N, n_frames=5)
+
+
+def test_a_sperm_driven_by_its_motors_swims_head_first_with_a_base_to_tip_wave():
+    """Above the onset the perturbation grows into a beat (several whole beats in the last
+    half, shape periodic to 1e-3 rad) and the swimmer moves along its heading: head first
+    (U > 0) with the wave running base to tip (direction +1), the sign the wave's
+    direction gives; its displacement over the analysed beats is far above the noise
+    (the integrator's rtol 1e-6 L, and the lateral drift of the symmetric beat)."""
+    res = _swim()
+    out = res.scene_output
+    assert res.status == "complete" and out["beats"] >= 3
+    assert out["periodicity"] < 1e-3
+    assert out["direction"] == 1 and out["swimming_speed"] > 0
+    assert np.sign(out["swimming_speed"]) == out["direction"]
+    per_beat = out["displacement"] / out["beats"]
+    assert per_beat > 1e-4
+    assert abs(out["lateral_speed"]) < 1e-2 * out["swimming_speed"]
+    assert res.n_plus.shape == (5, 36) and np.all(np.isfinite(res.motor_power))
+
+
+def test_a_motor_swimmer_scene_file_runs(tmp_path):
+    text = (example_dir() / "motor_swimmer.toml").read_text()
+    spec = load_scene_text(text, "motor_swimmer.toml")
+    assert spec.scene.drive == "motors" and spec.scene.motors.activity == 1420.0
+    small = text.replace("periods = 20", "periods = 0.5").replace("N = 40", "N = 12")
+    path = tmp_path / "ms.toml"
+    path.write_text(small.replace("frames = 401", "frames = 3"))
+    run = subprocess.run(["counterbend", "run", str(path), "-o", str(tmp_path / "ms.h5")],
+                         capture_output=True, text=True)
+    # half a beat: the run completes and its file is written, without swimming results
+    assert run.returncode == 0 and (tmp_path / "ms.h5").exists(), run.stderr
+
+
+@pytest.mark.parametrize("kw, field", [
+    (dict(drive="motors"), "motors"),
+    (dict(drive="motors", motors=MotorParameters(1000.0)), "start"),
+    (dict(motors=MotorParameters(1000.0)), "motors"),
+    (dict(start="perturbation"), "start"),
+    (dict(drive="dynein"), "drive")])
+def test_inconsistent_motor_drives_are_refused_naming_the_field(kw, field):
+    with pytest.raises(ValueError, match=field) as exc:
+        Swimmer(**kw)
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.filterwarnings("ignore::counterbend.nonlinear.units.ParameterWarning")
+def test_the_batch_runs_motor_swimmers_as_simulate_does():
+    from counterbend.nonlinear import simulate_batch
+    scenes = [Swimmer(drive="motors", motors=MotorParameters(a), start="perturbation",
+                      periods=0.3) for a in (1000.0, 1400.0)]
+    batch = simulate_batch([P, P], scenes, N=12, n_frames=3)
+    for res, scene in zip(batch, scenes):
+        one = simulate(P, scene, N=12, n_frames=3)
+        assert res.stats.method == one.stats.method == "CompiledBDF"
+        np.testing.assert_array_equal(res.theta, one.theta)
+        np.testing.assert_array_equal(res.n_plus, one.n_plus)
