@@ -88,3 +88,49 @@ def test_bad_beating_scene_files_name_the_field(table, key, value):
     with pytest.raises(SceneFileError, match=rf"\[{table}\] {key}") as exc:
         load_scene_text("\n".join(lines), "b.toml")
     assert "\n" not in str(exc.value)
+
+
+def test_the_batch_runs_beating_scenes_in_one_compiled_group_as_simulate_does():
+    """simulate_batch covers the beating scene (issue 22): its cases in one compiled
+    group, each the very run simulate makes (frames, the motors' fields, the beat)."""
+    from counterbend.nonlinear import simulate_batch
+    scenes = [Beating(MotorParameters(a), duration=0.004, perturbation=1e-2)
+              for a in (900.0, 1300.0)]
+    batch = simulate_batch([P, P], scenes, N=10, n_frames=5)
+    assert [members for _, members in batch.groups] == [[0, 1]]
+    for res, scene in zip(batch, scenes):
+        one = simulate(P, scene, N=10, n_frames=5)
+        assert res.stats.method == one.stats.method == "CompiledBDF"
+        np.testing.assert_array_equal(res.theta, one.theta)
+        np.testing.assert_array_equal(res.motor_power, one.motor_power)
+        assert res.scene_output["tip_amplitude"] == one.scene_output["tip_amplitude"]
+
+
+def test_motors_without_friction_on_a_compliant_base_are_refused_naming_the_field():
+    with pytest.raises(ValueError, match="motors.activity") as exc:
+        simulate(P, Beating(MotorParameters(0.0), duration=1e-3), N=8)
+    assert "\n" not in str(exc.value)
+
+
+def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_gained():
+    """Energy balance over a window of a growing beat (physics.md): int P_m dt = int (P_fluid
+    + D_internal) dt + U(t1) - U(t0), P_m = mu_a int (n+ - n-) dDelta/dt ds the motors'
+    power input (frame field motor_power), D the cross-links' and motors' friction
+    (internal_dissipation), P_fluid the model's fluid dissipation at the frames' rates, U
+    the elastic energies. Simpson's rule on 801 frames (~8 per 1e-4 T, quadrature error
+    ~1e-10); at rtol 1e-9 the balance closes to 1e-7 of the motor work (measured 4e-9;
+    1e-6 at rtol 1e-6: the integrator's tolerance sets it)."""
+    from scipy.integrate import simpson
+    scene = Beating(MotorParameters(1300.0), duration=0.004, perturbation=0.05)
+    res = simulate(P, scene, N=10, n_frames=801, rtol=1e-9, atol=1e-11,
+                   observables=("sliding", "energies"))
+    model = scene.build_model(P, 10)
+    fluid = []
+    for j, t in enumerate(res.t):
+        y = scene.state_from_frame(res, j)
+        fluid.append(model.power(t, y, model.rhs(t, y)))
+    U = res.energy_bending + res.energy_sliding + res.energy_basal
+    work = simpson(res.motor_power, x=res.t)
+    spent = simpson(res.internal_dissipation + np.array(fluid), x=res.t)
+    assert work > 1.0 and U[-1] - U[0] > 0.01 * work       # the beat grows: work is stored
+    assert abs(work - spent - (U[-1] - U[0])) < 1e-7 * work

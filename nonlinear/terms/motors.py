@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
 from counterbend.linear.checks import check_scalar
 
 from .._jit import njit as kernel
+from ..parameters import MU_MAX, XI_MAX
 from ..fields import FrameField, frame_group
 from ._core import Term, TermKernels
 
@@ -37,6 +38,13 @@ __all__ = ["MOTOR_FIELDS", "MotorParameters", "Motors", "motor_friction", "motor
 FORCE_RATIO_MAX = 100.0
 #: largest binding_time and sliding_time (units T)
 TIME_MAX = 1e6
+#: largest activity: the motors' force mu_a (n+ - n-) enters the sliding force where the
+#: cross-links' mu Delta does, so mu's bound holds (round-off of the sliding part drowns
+#: the bending part beyond it: parameters.MU_MAX)
+ACTIVITY_MAX = MU_MAX
+#: largest motor friction mu_a c: the bound motors' load dependence is a sliding friction
+#: of up to 2 mu_a c, held to the cross-links' viscosity bound (parameters.XI_MAX)
+MOTOR_FRICTION_MAX = XI_MAX
 
 
 @dataclass(frozen=True)
@@ -47,7 +55,8 @@ class MotorParameters:
     Parameters
     ----------
     activity : float
-        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), >= 0.
+        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), in
+        [0, 1e11], with mu_a c <= 1e4 (the motors' friction, as the cross-links').
     duty_ratio : float, default 0.1
         eta = pi0 / (pi0 + eps0), in (0, 1).
     force_ratio : float, default 2.0
@@ -66,7 +75,7 @@ class MotorParameters:
 
     def __post_init__(self) -> None:
         for name, lo, hi, lo_open, hi_open in (
-                ("activity", 0.0, math.inf, False, True),
+                ("activity", 0.0, ACTIVITY_MAX, False, False),
                 ("duty_ratio", 0.0, 1.0, True, True),
                 ("force_ratio", 0.0, FORCE_RATIO_MAX, False, False),
                 ("binding_time", 0.0, TIME_MAX, True, False),
@@ -74,6 +83,71 @@ class MotorParameters:
             object.__setattr__(self, name, check_scalar(getattr(self, name), name, low=lo,
                                                         high=hi, low_open=lo_open,
                                                         high_open=hi_open))
+        if self.activity * self.sliding_time > MOTOR_FRICTION_MAX:
+            raise ValueError(f"activity: the motors' friction activity * sliding_time must be "
+                             f"at most {MOTOR_FRICTION_MAX:g}, got {self.activity:g} * "
+                             f"{self.sliding_time:g}")
+
+    @classmethod
+    def from_dimensional(cls, density: float, stall_force: float, detachment_force: float,
+                         speed: float, binding_rate: float, unbinding_rate: float,
+                         bundle: Any) -> "MotorParameters":
+        """The groups from the motors' dimensional values and the bundle's (physics.md,
+        "Dynein motors"), in the unit system of the bundle's dimensional inputs
+        (``BundleParameters.from_dimensional``: "SI" or "um-s-pN").
+
+        Parameters
+        ----------
+        density : float
+            rho, motors per length of the bundle (m^-1; um^-1), >= 0.
+        stall_force : float
+            f0, a motor's stall force (N; pN), > 0.
+        detachment_force : float
+            fc, the force scale of load-dependent detachment (N; pN), > 0.
+        speed : float
+            v0, a motor's zero-load speed (m/s; um/s), > 0.
+        binding_rate, unbinding_rate : float
+            pi0 and eps0 (s^-1), > 0.
+        bundle : BundleParameters
+            Made by ``BundleParameters.from_dimensional`` (E, a, L and zeta_perp are used:
+            time unit T = zeta_perp L^4 / E).
+
+        Returns
+        -------
+        MotorParameters
+            ``activity = a L^2 rho f0 / E``, ``duty_ratio = pi0 / (pi0 + eps0)``,
+            ``force_ratio = f0 / fc``, ``binding_time = 1 / ((pi0 + eps0) T)``,
+            ``sliding_time = a / (v0 T)``.
+
+        Examples
+        --------
+        >>> from counterbend.nonlinear import BundleParameters, MotorParameters
+        >>> bundle = BundleParameters.from_dimensional(E=4e-22, a=2e-7, k=1e3, kappa_e=1e-4,
+        ...                                            zeta_perp=3e-3, zeta_par=1.5e-3, L=5e-5)
+        >>> m = MotorParameters.from_dimensional(density=1e8, stall_force=1e-12,
+        ...     detachment_force=5e-13, speed=5e-6, binding_rate=10.0, unbinding_rate=90.0,
+        ...     bundle=bundle)
+        >>> round(m.activity), m.duty_ratio, m.force_ratio
+        (125, 0.1, 2.0)
+        """
+        dim = getattr(bundle, "dimensional", None)
+        if not dim:
+            raise ValueError("bundle must carry dimensional inputs (BundleParameters."
+                             f"from_dimensional), got {type(bundle).__name__}")
+        rho = check_scalar(density, "density", low=0.0, high=math.inf, high_open=True)
+        vals = {name: check_scalar(v, name, low=0.0, high=math.inf, low_open=True,
+                                   high_open=True)
+                for name, v in (("stall_force", stall_force),
+                                ("detachment_force", detachment_force), ("speed", speed),
+                                ("binding_rate", binding_rate),
+                                ("unbinding_rate", unbinding_rate))}
+        E, a, L, zp = (float(dim[k]) for k in ("E", "a", "L", "zeta_perp"))
+        T = zp * L ** 4 / E
+        rate = vals["binding_rate"] + vals["unbinding_rate"]
+        return cls(activity=a * L * L * rho * vals["stall_force"] / E,
+                   duty_ratio=vals["binding_rate"] / rate,
+                   force_ratio=vals["stall_force"] / vals["detachment_force"],
+                   binding_time=1.0 / (rate * T), sliding_time=a / (vals["speed"] * T))
 
     @property
     def quiescent_fraction(self) -> float:
