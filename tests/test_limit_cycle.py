@@ -172,3 +172,15 @@ def test_a_sweep_over_motors_activity_on_the_limit_cycle_route():
         load_sweep_text('base = "actuation"\n[axes]\n"bundle.mu" = [1.0]\n'
                         '[run]\nroute = "limit_cycle"\n', "s.toml")
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.slow
+def test_the_cycle_converges_at_second_order_in_N():
+    """Period and amplitude of the 1.1 mu_a* cycle at N = 20, 40, 80: the differences
+    shrink fourfold (observed order in [1.7, 2.5]), the bundle's h^2 discretisation."""
+    _, scene = motor_scene(1.1)
+    cs = [find_limit_cycle(P, scene, N=n) for n in (20, 40, 80)]
+    assert all(c.converged for c in cs)
+    for q in ([c.period for c in cs], [c.amplitude for c in cs]):
+        p = math.log2(abs(q[0] - q[1]) / abs(q[1] - q[2]))
+        assert 1.7 <= p <= 2.5, p

@@ -14,7 +14,7 @@ def test_smoke_suite_writes_a_complete_report(tmp_path):
     summary = suite.run_suite(str(out), smoke=True)
     for name in ("report.md", "summary.json", "raw.json", "small_amplitude_actuation.csv",
                  "small_amplitude_relaxation.csv", "amplitude_sweep.csv", "work_precision.csv",
-                 "extreme_cases.json", "cost_scaling.csv", "error_bars.csv",
+                 "extreme_cases.json", "cost_scaling.csv", "error_bars.csv", "motors.csv",
                  "s1_profiles.png", "s1_errors.png",
                  "s1_relaxation.png", "s2_amplitude.png", "s3_work_precision.png", "s5_cost.png"):
         assert (out / name).is_file(), name
@@ -23,7 +23,7 @@ def test_smoke_suite_writes_a_complete_report(tmp_path):
     assert on_disk["sections"].keys() == summary["sections"].keys()
     S = summary["sections"]
     assert set(S) == {"small_amplitude", "amplitude", "work_precision", "extreme", "cost",
-                      "error_bars"}
+                      "error_bars", "motors"}
     for key, sec in S.items():
         assert sec["failed"] is False, (key, sec.get("reason"))
     # headline figures the issue asks for
@@ -43,6 +43,9 @@ def test_smoke_suite_writes_a_complete_report(tmp_path):
     assert 0 < eb["worst_ratio"] <= 3.0 and eb["worst_upsilon_relative_error"] < 1e-2
     assert any(h.startswith("Error bars (3 observables") and "check passed" in h
                for h in summary["headlines"])
+    mo = S["motors"]
+    assert mo["passed"] is True and mo["failures"] == [] and mo["cases"] == 1
+    assert mo["worst_power_residual"] < 1e-6 and mo["hopf"] != ["-"]
     report = (out / "report.md").read_text()
     for word in ("date", "numpy", "scipy", "Small-amplitude", "Work–precision", "Cost scaling",
                  "## 6. Error bars", "**Check passed:**"):

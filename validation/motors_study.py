@@ -98,13 +98,18 @@ def order(q):
     return math.log2(d1 / d2) if d2 > 0 and d1 > 0 else math.nan
 
 
-def validate_case(mu, gamma, quick):
+#: the checks' limits (issue 21)
+OMEGA_TOLERANCE = 5e-3
+POWER_TOLERANCE = 1e-6
+
+
+def validate_case(mu, gamma, quick, N=40, Ns=NS):
+    """One case's checks (module docstring); ``quick``: without the N study."""
     onset = hopf(mu, gamma)
     lo, hi = bracket(mu, gamma, onset)
-    row = dict(mu=mu, gamma=gamma, onset=onset.activity, omega=onset.frequency,
+    row = dict(mu=mu, gamma=gamma, N=N, onset=onset.activity, omega=onset.frequency,
                direction_linear=onset.direction, decay_098=lo.real, growth_102=hi.real,
                bracket_ok=bool(lo.real < 0 < hi.real))
-    N = 40
     small = cycles(mu, gamma, onset, N, SMALL)
     ok = [c for c in small if c.converged]
     row["cycles_converged"] = len(ok)
@@ -124,13 +129,35 @@ def validate_case(mu, gamma, quick):
         work, resid = balance(mid)
         row["power_work"], row["power_residual"] = work, resid / abs(work)
     if not quick:
-        conv = [cycles(mu, gamma, onset, n, (1.06,))[0] for n in NS]
+        conv = [cycles(mu, gamma, onset, n, (1.06,))[0] for n in Ns]
         if all(c.converged for c in conv):
             row["period_order"] = order([c.period for c in conv])
             row["amplitude_order"] = order([c.amplitude for c in conv])
             row["period_N"] = [c.period for c in conv]
             row["amplitude_N"] = [c.amplitude for c in conv]
+    row["failures"] = failures(row)
     return row
+
+
+def failures(row):
+    """The checks a case fails (one line each)."""
+    out = []
+    where = f"mu={row['mu']:g} gamma={row['gamma']:g}"
+    if not row["bracket_ok"]:
+        out.append(f"{where}: onset bracket max Re {row['decay_098']:.3g} at 0.98, "
+                   f"{row['growth_102']:.3g} at 1.02")
+    if not abs(row.get("omega_error", math.inf)) <= OMEGA_TOLERANCE:
+        out.append(f"{where}: frequency at onset off omega* by "
+                   f"{100 * row.get('omega_error', math.nan):.3g} %")
+    if row.get("direction") != row["direction_linear"]:
+        out.append(f"{where}: direction {row.get('direction')} against "
+                   f"{row['direction_linear']}")
+    if not abs(row.get("power_residual", math.inf)) <= POWER_TOLERANCE:
+        out.append(f"{where}: power balance {row.get('power_residual', math.nan):.3g}")
+    for key in ("period_order", "amplitude_order"):
+        if key in row and not 1.7 <= row[key] <= 2.5:
+            out.append(f"{where}: {key} {row[key]:.2f}")
+    return out
 
 
 def sliding_case(mu, gamma):
@@ -279,10 +306,9 @@ def main(argv=None):
                                 "(rtol 1e-9, atol 1e-11, tol 1e-7)."
                                 + (" --quick." if args.quick else "")),
                       data=dict(cases=rows, sliding=sliding, study=srows))
-    bad = [r for r in rows if not r["bracket_ok"]
-           or abs(r.get("omega_error", 1.0)) > 5e-3
-           or r.get("direction") != r["direction_linear"]
-           or not abs(r.get("power_residual", 1.0)) <= 1e-6]
+    bad = [f for r in rows for f in r["failures"]]
+    for f in bad:
+        print("FAILED:", f)
     return 1 if bad else 0
 
 

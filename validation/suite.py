@@ -21,7 +21,10 @@ Sections
   5. cost scaling: wall per simulated beat against N with the fitted exponent;
   6. error bars: ``error_estimate=True`` against converged references (cases of
      validation/error_estimate.py; the check: the estimate does not underestimate the
-     true error of the extrapolated value by more than 3x).
+     true error of the extrapolated value by more than 3x);
+  7. self-organised beating: the dynein motors' onset bracket, small limit cycles
+     against counterbend.linear.hopf, the motor power balance, the Hopf's type
+     (validation/motors_study.py's checks).
 
 API: ``run_suite(out_dir, quick=False, smoke=False) -> dict`` (the summary) and
 ``main(argv)``. ``smoke=True`` is a tiny version (a handful of short runs) for the
@@ -67,6 +70,8 @@ FULL = dict(
     s6_cases=((2.0, 0.0, 0.0), (4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=80, s6_ref_N=640,
     s6_continuum=True,
     s6_swimmer=((100.0, 1.0),), s6_swimmer_N=64, s6_swimmer_ref_N=512,
+    s7_cases=((10.0, 0.5), (100.0, 0.0), (100.0, 0.5), (1000.0, 0.5)), s7_N=40,
+    s7_Ns=(20, 40, 80),
     case_timeout=120.0,
 )
 QUICK = dict(
@@ -81,6 +86,7 @@ QUICK = dict(
     s5_Ns=(50, 100, 200, 400, 1000), s5_repeats=3, s5_methods=("auto",),
     s6_cases=((4.0, 100.0, 0.0), (8.0, 100.0, 1.0)), s6_N=40, s6_ref_N=320, s6_continuum=False,
     s6_swimmer=((100.0, 1.0),), s6_swimmer_N=32, s6_swimmer_ref_N=256,
+    s7_cases=((100.0, 0.0), (100.0, 0.5)), s7_Ns=(),
     case_timeout=60.0,
 )
 SMOKE = dict(
@@ -96,6 +102,7 @@ SMOKE = dict(
     s6_cases=((4.0, 100.0, 0.0),), s6_N=32, s6_ref_N=128, s6_continuum=False,
     s6_swimmer=(), s6_swimmer_N=32,
     s6_swimmer_ref_N=128,
+    s7_cases=((100.0, 0.5),), s7_N=20, s7_Ns=(),
     case_timeout=20.0,
 )
 
@@ -1241,6 +1248,56 @@ def section_error_bars(cfg, out_dir):
     return summary, rows, "\n".join(md)
 
 
+def section_motors(cfg, out_dir):
+    """Self-organised beating (validation/motors_study.py's checks): per case the onset
+    bracket, the small limit cycle's frequency at onset against omega* (0.5 %), the wave
+    direction, the motor power balance over a cycle (1e-6), with s7_Ns the order in N of
+    the period and amplitude; the Hopf's type from the amplitude law."""
+    from counterbend.validation import motors_study as ms
+    rows = []
+    for mu, g in cfg["s7_cases"]:
+        try:
+            rows.append(ms.validate_case(mu, g, not cfg["s7_Ns"], N=cfg["s7_N"],
+                                         Ns=cfg["s7_Ns"]))
+        except Exception as exc:
+            rows.append(dict(mu=mu, gamma=g, failures=[f"mu={mu:g} gamma={g:g}: "
+                                                       f"{_reason(exc)}"]))
+        log(f"  s7 mu={mu:g} gamma={g:g} done")
+    failures = [f for r in rows for f in r["failures"]]
+    summary = dict(cases=len(rows), N=cfg["s7_N"], passed=not failures, failures=failures,
+                   hopf=sorted({r.get("hopf", "-") for r in rows}),
+                   worst_omega_error=max((abs(r["omega_error"]) for r in rows
+                                          if "omega_error" in r), default=None),
+                   worst_power_residual=max((abs(r["power_residual"]) for r in rows
+                                             if "power_residual" in r), default=None))
+    write_csv(os.path.join(out_dir, "motors.csv"),
+              [{k: v for k, v in r.items() if not isinstance(v, list)} for r in rows])
+    md = ["## 7. Self-organised beating (dynein motors)\n",
+          f"The held bundle with motors (`beating` scene, default motor groups) against "
+          f"`counterbend.linear.hopf`: the linearisation at rest decays at 0.98 μ_a* and grows "
+          f"at 1.02 μ_a*; `find_limit_cycle` at 1.02–1.06 μ_a* (N = {cfg['s7_N']}), the "
+          f"frequency extrapolated to the onset against ω* (limit {100 * ms.OMEGA_TOLERANCE:g} "
+          f"%), the direction, the motor power balance over a cycle (limit "
+          f"{ms.POWER_TOLERANCE:g})"
+          + (f", the order in N ({', '.join(map(str, cfg['s7_Ns']))})" if cfg["s7_Ns"] else "")
+          + "; the Hopf's type (`classify_hopf`). Full study: `validation/motors_study.py`.\n",
+          f"**Check {'passed' if summary['passed'] else 'FAILED'}.**\n"]
+    md.append(md_table(["μ", "γ", "μ_a*", "max Re 0.98 / 1.02", "ω at onset vs ω*",
+                        "direction", "power balance", "order (T, A)", "Hopf"],
+                       [[fmt(r["mu"], "g"), fmt(r["gamma"], "g"), fmt(r.get("onset"), ".6g"),
+                         f"{fmt(r.get('decay_098'), '.3g')} / {fmt(r.get('growth_102'), '.3g')}",
+                         fmt(100 * r["omega_error"] if "omega_error" in r else None, "+.3f")
+                         + " %", f"{r.get('direction', '-')} / {r.get('direction_linear', '-')}",
+                         fmt(r.get("power_residual")),
+                         f"{fmt(r.get('period_order'), '.2f')}, "
+                         f"{fmt(r.get('amplitude_order'), '.2f')}", r.get("hopf", "-")]
+                        for r in rows]))
+    if failures:
+        md.append("\nFailed: " + "; ".join(failures))
+    md.append("")
+    return summary, rows, "\n".join(md)
+
+
 # ---------------------------------------------------------------------------
 # driver
 # ---------------------------------------------------------------------------
@@ -1254,7 +1311,8 @@ SECTIONS = (("small_amplitude", "1. small-amplitude limit", section_small_amplit
             ("work_precision", "3. work-precision", section_work_precision),
             ("extreme", "4. stiff and extreme cases", section_extreme),
             ("cost", "5. cost scaling", section_cost),
-            ("error_bars", "6. error bars", section_error_bars))
+            ("error_bars", "6. error bars", section_error_bars),
+            ("motors", "7. self-organised beating", section_motors))
 
 
 def run_suite(out_dir, quick=False, smoke=False, sections=None):
@@ -1262,7 +1320,7 @@ def run_suite(out_dir, quick=False, smoke=False, sections=None):
 
     quick : reduced sweeps (a few minutes on 2 cores); smoke : tiny (< 30 s, tests).
     sections : optional subset of names (small_amplitude, amplitude, work_precision,
-    extreme, cost, error_bars).
+    extreme, cost, error_bars, motors).
     """
     cfg = SMOKE if smoke else (QUICK if quick else FULL)
     os.makedirs(out_dir, exist_ok=True)
@@ -1355,6 +1413,14 @@ def _headlines(summary):
                  f"{fmt(s6['worst_ratio'], '.2f')} (limit {s6['ratio_max']:g}); extrapolated Υx "
                  f"worst relative error {fmt(s6['worst_upsilon_relative_error'])}"
                  + ("" if s6["passed"] else "; " + "; ".join(s6["failures"][:3])) + ".")
+    s7 = S.get("motors", {})
+    if s7 and not s7.get("failed"):
+        h.append(f"Self-organised beating ({s7['cases']} cases, N = {s7['N']}): check "
+                 f"{'passed' if s7['passed'] else 'FAILED'}; frequency at onset within "
+                 f"{fmt(100 * s7['worst_omega_error'] if s7['worst_omega_error'] is not None else None, '.3f')} "
+                 f"% of ω*, power balance {fmt(s7['worst_power_residual'])}; Hopf "
+                 f"{', '.join(s7['hopf'])}"
+                 + ("" if s7["passed"] else "; " + "; ".join(s7["failures"][:3])) + ".")
     for k, v in S.items():
         if v.get("failed"):
             h.append(f"SECTION {k} FAILED: {v['reason']}")
