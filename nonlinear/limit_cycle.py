@@ -52,6 +52,10 @@ __all__ = ["LimitCycle", "find_limit_cycle", "tip_harmonic", "wave_direction",
 STABILITY = ("stable", "unstable", "undetermined")
 #: frames of the transient searched for the tip angle's crossings
 TRANSIENT_SAMPLES = 20_001
+#: transients (each the scene's duration, continued from the last) before Newton gives up:
+#: near onset the cycle attracts slowly (the multiplier near 1) and Newton from a state far
+#: from it can fail
+TRANSIENT_ROUNDS = 3
 #: upward crossings the transient must show (the last intervals give the period guess)
 MIN_CROSSINGS = 4
 #: relative finite-difference steps of the monodromy's products (the second one only
@@ -201,7 +205,14 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
     period from the last crossings, the section value and index."""
     t = np.linspace(0.0, t1, TRANSIENT_SAMPLES)
     ys = flow.frames(x0, t)
-    k = int(np.argmax(np.ptp(ys[-TRANSIENT_SAMPLES // 4:], axis=0)))
+    last = ys[-TRANSIENT_SAMPLES // 4:]
+    swings = np.ptp(last, axis=0)
+    k = int(np.argmax(swings))
+    for j in np.argsort(-swings)[:20]:       # the largest that oscillates (not a drift)
+        if swings[j] > 0 and _crossings(t[-last.shape[0]:], last[:, j],
+                                        float(np.mean(last[:, j]))).size >= MIN_CROSSINGS:
+            k = int(j)
+            break
     tip = ys[:, k]
     late = tip[-TRANSIENT_SAMPLES // 4:]
     level = float(np.mean(late))
@@ -218,7 +229,7 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
                                   f"{early:.3g} in its first): no cycle to find")
     if cross.size < MIN_CROSSINGS:
         raise InputError("warmup", f"the transient (t = 0 to {t1:.6g}) shows {cross.size} "
-                                   f"oscillations of the tip angle, fewer than "
+                                   f"oscillations (state {k}), fewer than "
                                    f"{MIN_CROSSINGS}: no cycle to start from (a longer "
                                    f"transient: warmup= with period=, or the scene's "
                                    f"duration)")
@@ -365,7 +376,7 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     scene, or any undriven scene ``.using(Motors, ...)``), period unknown.
 
     The scene is simulated from its initial state (or ``initial``) over its own duration
-    (or ``warmup`` periods of ``period``); the last upward crossings of the tip angle
+    (or ``warmup`` periods of ``period``), continued up to twice more if Newton fails; the last upward crossings of the tip angle
     (or of the component swinging most) through its late mean give the period guess and the start on the section; Newton on
     (state, period) with that section as the phase condition converges
     to max |phi(x, T) - x| <= ``tol``; the Floquet multipliers follow (module docstring).
@@ -421,6 +432,16 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     flow = _Flow(model, StiffIntegrator(num.method, *num.tolerances))
     x, T, level, k = _transient(flow, x0, t1)
     x, T, res, iters, converged = _newton(flow, x, T, k, sh.tol, int(sh.maxiter))
+    for _ in range(TRANSIENT_ROUNDS - 1):     # near onset the approach is slow: go on
+        if converged or iters >= int(sh.maxiter):
+            break
+        try:
+            more = _transient(flow, x, t1)
+        except InputError:                    # it decays after all: keep the failed search
+            break
+        x, T, level, k = more
+        x, T, res, it, converged = _newton(flow, x, T, k, sh.tol, int(sh.maxiter) - iters)
+        iters += it
     status = "converged" if converged else f"Newton stopped at residual {res:.3g} > tol {sh.tol:g}"
     t = np.linspace(0.0, T, int(n_frames))
     states = flow.frames(x, t)
@@ -495,7 +516,7 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
     x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
           else initial_state(st.initial, model.state_size, N))
     t1 = (float(scene.t_span[1]) - float(scene.t_span[0]) if period is None
-          else float(sh.warmup) * float(period))
+          else float(sh.warmup or 0) * float(period))
     if not t1 > 0.0:
         raise InputError("warmup", f"warmup must be an integer >= 1 period, got {sh.warmup}")
     return model, np.asarray(x0, float), t1

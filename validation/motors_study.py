@@ -18,8 +18,9 @@ Per case (mu, gamma) (default motor groups: eta = 0.1, f* = 2, tau = c = 1e-3):
 
 The study: at 1.5 and 2 mu_a* over gamma in [0, 1] and mu in [10, 1000], the wave
 direction, the frequency relative to omega*, the tip amplitude and the Floquet stability of
-the large beat, and its shape (figure).  Held bundle only (the motor-driven swimmer is not
-in this study yet).
+the large beat, and its shape (figure); the same for the motor-driven swimmer (drive =
+"motors": direction, frequency, swimming speed from a simulation, its cycle being
+shape-periodic only).
 """
 import argparse
 import math
@@ -203,6 +204,41 @@ def study(quick):
     return rows, shapes
 
 
+def swim_study(quick):
+    """The motor-driven swimmer (drive = "motors", head 0.1 L of aspect 2) at 1.5 x the
+    held bundle's bending onset, 30 beats of the held omega* from a seeded perturbation
+    (time unit 1/omega with Sp^4 = omega* T): the wave direction along the flagellum, its
+    frequency, the swimming speed (the scene's analysis over the last half)."""
+    from counterbend.nonlinear import Swimmer, simulate
+    rows = []
+    mus = (10.0, 1000.0) if quick else STUDY_MU
+    gammas = (0.0, 1.0) if quick else STUDY_GAMMA
+    for mu in mus:
+        for gamma in gammas:
+            onset = hopf(mu, gamma, bending_only=True)
+            Sp = onset.frequency ** 0.25
+            try:
+                r = simulate(BundleParameters(mu=mu, gamma=gamma, Sp=Sp),
+                             Swimmer(drive="motors", motors=MotorParameters(
+                                 1.5 * onset.activity), start="perturbation",
+                                 perturbation=0.05, periods=30), N=40, n_frames=301)
+            except Exception as exc:
+                rows.append(dict(mu=mu, gamma=gamma, status=str(exc)))
+                continue
+            so = r.scene_output
+            late = float(np.max(np.abs(r.theta[r.t >= r.t[-1] / 2]
+                                       - r.theta[r.t >= r.t[-1] / 2][:, :1])))
+            rows.append(dict(mu=mu, gamma=gamma, status="complete",
+                             direction=int(so.get("direction", 0)),
+                             direction_held=onset.direction,
+                             frequency_ratio=float(so.get("beat_frequency", math.nan)),
+                             speed=float(so.get("swimming_speed", math.nan)),
+                             beats=int(so.get("beats", 0)), bend=late))
+            log(f"swimmer mu={mu:g} gamma={gamma:g}: dir {rows[-1]['direction']}, "
+                f"U {rows[-1]['speed']:.3g}, bend {late:.3g}")
+    return rows
+
+
 def figure(path, shapes, rows):
     import matplotlib
     matplotlib.use("Agg")
@@ -259,6 +295,7 @@ def main(argv=None):
         rows.append(validate_case(mu, gamma, args.quick))
     sliding = [sliding_case(mu, g) for mu, g in SLIDING_CASES]
     srows, shapes = study(args.quick)
+    swim = swim_study(args.quick)
     head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega at onset vs omega* "
             "| direction (sim / linear) | P_m - D - P_f over a cycle (rel.) | order in N "
             "(period, amplitude) | Hopf |\n|" + "---|" * 10)
@@ -288,12 +325,22 @@ def main(argv=None):
                   f"{md(r.get('frequency_ratio', math.nan), '.4f')} | "
                   f"{md(r.get('amplitude', math.nan))} | {r.get('stability', '-')} | "
                   f"{r['status']} |")
+    wl = ["| mu | gamma | direction (swimmer / held linear) | omega / omega*_held | swimming "
+          "speed (L omega*) | beats analysed | max bend late (rad) | status |",
+          "|" + "---|" * 8]
+    for r in swim:
+        wl.append(f"| {r['mu']:g} | {r['gamma']:g} | {r.get('direction', '-')} / "
+                  f"{r.get('direction_held', '-')} | {md(r.get('frequency_ratio', math.nan), '.4f')}"
+                  f" | {md(r.get('speed', math.nan), '.3g')} | {r.get('beats', '-')} | "
+                  f"{md(r.get('bend', math.nan))} | {r['status'][:80]} |")
     reasons = "\n".join(f"* mu = {r['mu']:g}, gamma = {r['gamma']:g}: {r.get('hopf', '-')}: "
                         f"{r.get('hopf_reason', '-')}" for r in rows)
     body = ("## Onset, small cycle, energy, convergence (N = 40; N study 20/40/80)\n\n"
             + "\n".join(lines) + "\n\n### The Hopf's type (classify_hopf)\n\n" + reasons
             + "\n\n## gamma = 1: the non-bending onset\n\n" + "\n".join(slines)
             + "\n\n## Large-amplitude beats (N = 40)\n\n" + "\n".join(tl)
+            + "\n\n## The motor-driven swimmer (1.5 x the held bending onset, N = 40)\n\n"
+            + "\n".join(wl)
             + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")
     print(body)
     if args.output:
@@ -305,7 +352,7 @@ def main(argv=None):
                                 "1e-3), find_limit_cycle at its default tolerances "
                                 "(rtol 1e-9, atol 1e-11, tol 1e-7)."
                                 + (" --quick." if args.quick else "")),
-                      data=dict(cases=rows, sliding=sliding, study=srows))
+                      data=dict(cases=rows, sliding=sliding, study=srows, swimmer=swim))
     bad = [f for r in rows for f in r["failures"]]
     for f in bad:
         print("FAILED:", f)
