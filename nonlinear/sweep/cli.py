@@ -128,6 +128,9 @@ def summary(store: ResultStore, out: str) -> str:
            else "nothing left to run")
     lines = [f"{done} of {store.spec.n_cases} cases complete, {failed} failed, {missing} missing; "
              f"{ran} -> {out}"]
+    hopf_line = hopf_summary(store)
+    if hopf_line:
+        lines.append(hopf_line)
     if failed:
         reasons: dict[str, int] = {}
         for s in store.status.reshape(-1):
@@ -136,6 +139,34 @@ def summary(store: ResultStore, out: str) -> str:
         for s, n in sorted(reasons.items(), key=lambda kv: -kv[1])[:5]:
             lines.append(f"  {n} x {s}")
     return "\n".join(lines)
+
+
+def hopf_summary(store: ResultStore) -> str:
+    """A sweep over the motors' activity alone (``"motors.activity"``) on the limit-cycle
+    route: the Hopf's type from its cycles' amplitudes (:func:`.bifurcation.classify_hopf`,
+    the scene's linear onset); "" for any other sweep or without an onset (the simulate
+    route's late-run amplitude of a decaying run is no cycle's)."""
+    import numpy as np
+    from ..scenefile import KeyReader, parse_scene
+    from .bifurcation import classify_hopf
+    spec = store.spec
+    keys = [k for f in spec.factors for k in f.values]
+    if keys != ["motors.activity"] or spec.route != "limit_cycle" \
+            or "amplitude" not in store.values:
+        return ""
+    case = parse_scene(spec.case_data(0), KeyReader(spec.path))
+    onset_of = getattr(case.scene, "onset", None)
+    onset = onset_of(case.params) if onset_of is not None else None
+    if onset is None:
+        return ""
+    done = np.array([s == "complete" for s in store.status.reshape(-1)])
+    acts = np.asarray(spec.factors[0].values["motors.activity"], float)[done]
+    amps = np.asarray(store.values["amplitude"], float).reshape(-1)[done]
+    if "converged" in store.values:          # only cycles count
+        conv = np.asarray(store.values["converged"], float).reshape(-1)[done]
+        amps = np.where(conv == 1.0, amps, np.nan)
+    h = classify_hopf(acts, amps, float(onset.activity))
+    return f"Hopf at mu_a* = {onset.activity:.6g}: {h.kind} ({h.reason})"
 
 
 def _plot(args) -> int:
