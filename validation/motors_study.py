@@ -20,10 +20,12 @@ The study: at 1.5 and 2 mu_a* over gamma in [0, 1] and mu in [10, 1000], the wav
 direction, the frequency relative to omega*, the tip amplitude and the Floquet stability of
 the large beat, and its shape (figure); the same for the motor-driven swimmer (drive =
 "motors": direction, frequency, swimming speed from a simulation, its cycle being
-shape-periodic only).
+shape-periodic only); and the bifurcation diagram (amplitude and frequency against
+mu_a / mu_a* with the Floquet stability, figure ``<output>_bifurcation.png``).
 """
 import argparse
 import math
+import os
 import sys
 import time
 
@@ -239,6 +241,60 @@ def swim_study(quick):
     return rows
 
 
+#: the bifurcation diagram's cases and activities (x mu_a*)
+DIAGRAM_CASES = ((100.0, 0.0), (100.0, 0.5), (1000.0, 0.5))
+DIAGRAM_RATIOS = tuple(np.round(np.concatenate([np.linspace(1.01, 1.1, 6),
+                                                np.linspace(1.2, 2.0, 9)]), 4))
+
+
+def diagram(quick):
+    """Amplitude and frequency of the cycle against mu_a / mu_a*, continued upwards
+    (each search starts on the previous cycle), with the Floquet stability."""
+    out = {}
+    ratios = DIAGRAM_RATIOS[::3] if quick else DIAGRAM_RATIOS
+    for mu, gamma in (DIAGRAM_CASES[:1] if quick else DIAGRAM_CASES):
+        onset = hopf(mu, gamma)
+        pts = []
+        for c in cycles(mu, gamma, onset, 40, ratios):
+            pts.append(dict(ratio=c.scene.motors.activity / onset.activity,
+                            amplitude=c.amplitude if c.converged else math.nan,
+                            frequency=c.frequency / onset.frequency if c.converged
+                            else math.nan, stability=c.stability))
+        out[(mu, gamma)] = pts
+        log(f"diagram mu={mu:g} gamma={gamma:g}: " + ", ".join(
+            f"{p['ratio']:.2f} {p['stability'][0]}" for p in pts))
+    return out
+
+
+def diagram_figure(path, diag):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.2))
+    marks = {"stable": "o", "unstable": "x", "undetermined": "^"}
+    for i, ((mu, gamma), pts) in enumerate(sorted(diag.items())):
+        col = f"C{i}"
+        r = np.array([p["ratio"] for p in pts])
+        A = np.array([p["amplitude"] for p in pts])
+        w = np.array([p["frequency"] for p in pts])
+        a1.plot(r, A ** 2, "-", color=col, lw=0.8, label=f"mu={mu:g}, gamma={gamma:g}")
+        a2.plot(r, w, "-", color=col, lw=0.8)
+        for st, m in marks.items():
+            sel = np.array([p["stability"] == st for p in pts])
+            a1.plot(r[sel], A[sel] ** 2, m, color=col, ms=4, mfc="none" if st != "stable"
+                    else col)
+            a2.plot(r[sel], w[sel], m, color=col, ms=4, mfc="none" if st != "stable" else col)
+    a1.set_xlabel("mu_a / mu_a*")
+    a1.set_ylabel("A^2 (tip angle first harmonic, rad^2)")
+    a2.set_xlabel("mu_a / mu_a*")
+    a2.set_ylabel("omega / omega*")
+    a1.legend(fontsize=7)
+    a1.set_title("o stable, x unstable (Floquet)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"written {path}")
+
+
 def figure(path, shapes, rows):
     import matplotlib
     matplotlib.use("Agg")
@@ -296,6 +352,7 @@ def main(argv=None):
     sliding = [sliding_case(mu, g) for mu, g in SLIDING_CASES]
     srows, shapes = study(args.quick)
     swim = swim_study(args.quick)
+    diag = diagram(args.quick)
     head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega at onset vs omega* "
             "| direction (sim / linear) | P_m - D - P_f over a cycle (rel.) | order in N "
             "(period, amplitude) | Hopf |\n|" + "---|" * 10)
@@ -333,18 +390,28 @@ def main(argv=None):
                   f"{r.get('direction_held', '-')} | {md(r.get('frequency_ratio', math.nan), '.4f')}"
                   f" | {md(r.get('speed', math.nan), '.3g')} | {r.get('beats', '-')} | "
                   f"{md(r.get('bend', math.nan))} | {r['status'][:80]} |")
+    dl = ["| mu | gamma | mu_a / mu_a* | amplitude (rad) | omega / omega* | Floquet |",
+          "|" + "---|" * 6]
+    for (mu, gamma), pts in sorted(diag.items()):
+        for p in pts:
+            dl.append(f"| {mu:g} | {gamma:g} | {p['ratio']:.3f} | {md(p['amplitude'])} | "
+                      f"{md(p['frequency'], '.4f')} | {p['stability']} |")
     reasons = "\n".join(f"* mu = {r['mu']:g}, gamma = {r['gamma']:g}: {r.get('hopf', '-')}: "
                         f"{r.get('hopf_reason', '-')}" for r in rows)
     body = ("## Onset, small cycle, energy, convergence (N = 40; N study 20/40/80)\n\n"
             + "\n".join(lines) + "\n\n### The Hopf's type (classify_hopf)\n\n" + reasons
             + "\n\n## gamma = 1: the non-bending onset\n\n" + "\n".join(slines)
             + "\n\n## Large-amplitude beats (N = 40)\n\n" + "\n".join(tl)
+            + "\n\n## Bifurcation diagram (find_limit_cycle continued upwards, N = 40)\n\n"
+            + "\n".join(dl)
             + "\n\n## The motor-driven swimmer (1.5 x the held bending onset, N = 40)\n\n"
             + "\n".join(wl)
             + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")
     print(body)
     if args.output:
         figure(args.output, shapes, srows)
+        root, ext = os.path.splitext(args.output)
+        diagram_figure(f"{root}_bifurcation{ext or '.png'}", diag)
     if args.write:
         write_results(args.write, "Self-organised beating: onset, limit cycles, large beats",
                       body, script="validation/motors_study.py", argv=argv,
@@ -352,7 +419,8 @@ def main(argv=None):
                                 "1e-3), find_limit_cycle at its default tolerances "
                                 "(rtol 1e-9, atol 1e-11, tol 1e-7)."
                                 + (" --quick." if args.quick else "")),
-                      data=dict(cases=rows, sliding=sliding, study=srows, swimmer=swim))
+                      data=dict(cases=rows, sliding=sliding, study=srows, swimmer=swim,
+                                diagram={f"{k[0]:g},{k[1]:g}": v for k, v in diag.items()}))
     bad = [f for r in rows for f in r["failures"]]
     for f in bad:
         print("FAILED:", f)
