@@ -179,7 +179,10 @@ class _Flow:
 
     def __call__(self, x: np.ndarray, T: float) -> np.ndarray:
         self.count += 1
-        sol, _ = self.integ.integrate(self.model, (0.0, T), x, t_eval=[T])
+        try:
+            sol, _ = self.integ.integrate(self.model, (0.0, T), x, t_eval=[T])
+        except ArithmeticError as exc:       # a trial state far outside the model's range
+            raise RuntimeError(f"integration failed: {type(exc).__name__}: {exc}") from None
         return np.asarray(sol.y[:, -1], float)
 
     def frames(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -272,7 +275,10 @@ def _newton(flow: _Flow, x: np.ndarray, T: float, k: int, tol: float, maxiter: i
             return out
 
         J = LinearOperator((n, n), matvec=matvec, dtype=float)
-        u, _ = gmres(J, -g, rtol=GMRES_RTOL, atol=0.0, restart=min(n, 60), maxiter=3)
+        try:
+            u, _ = gmres(J, -g, rtol=GMRES_RTOL, atol=0.0, restart=min(n, 60), maxiter=3)
+        except RuntimeError:                 # a product's integration failed: stop here
+            return x, T, res, it, False
         dx = u.copy()
         dx[k] = 0.0
         dT = T * u[k]
@@ -454,7 +460,11 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
         converged = False
         status = (f"Newton converged to the steady state (section coordinate's amplitude "
                   f"{swing:.3g}): no cycle")
-    trivial, mult, errs, align = _floquet(flow, x, T, int(multipliers))
+    try:
+        trivial, mult, errs, align = _floquet(flow, x, T, int(multipliers))
+    except RuntimeError as exc:               # a product's integration failed
+        trivial, mult, errs, align = complex(math.nan), np.empty(0, complex), np.empty(0), 0.0
+        status += f"; Floquet multipliers not computed ({exc})"
     stability = _stability(mult, errs, converged, align > 0.9)
     return LimitCycle(period=T, frequency=2.0 * math.pi / T, amplitude=amplitude,
                       tip_range=0.5 * float(np.ptp(states[:, k])),
