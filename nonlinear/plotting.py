@@ -623,8 +623,13 @@ def _kymo(fig, ax, t, s, values, label, title, tlabel, logt=False):
 
 def _extra_fields(run, plot):
     """The recorded frame fields that ask for a panel of kind ``plot`` (their declaration's
-    ``plot``, :mod:`.fields`), in declaration order."""
-    return [f for f in frame_fields() if f.plot == plot and f.name in run.res.frames]
+    ``plot``, :mod:`.fields`, in declaration order; for kymographs also those the scene
+    names, ``Scene.kymographs``, first)."""
+    own = tuple(run.look.kymographs) if plot == "kymograph" else ()
+    named = [f for f in frame_fields() if f.name in own and f.name in run.res.frames]
+    return sorted(named, key=lambda f: own.index(f.name)) + [
+        f for f in frame_fields() if f.plot == plot and f.name in run.res.frames
+        and f.name not in own]
 
 
 def _field_label(run, f):

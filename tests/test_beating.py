@@ -134,3 +134,21 @@ def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_g
     spent = simpson(res.internal_dissipation + np.array(fluid), x=res.t)
     assert work > 1.0 and U[-1] - U[0] > 0.01 * work       # the beat grows: work is stored
     assert abs(work - spent - (U[-1] - U[0])) < 1e-7 * work
+
+
+def test_the_beating_pictures_show_theta_sliding_and_the_motors_and_animate(tmp_path):
+    """counterbend plot of a beating run: the kymograph sheet draws theta, the curvature,
+    the sliding (the scene's own) and n+ - n- (the motors' declared kymograph); the
+    time-series sheet the motor power and internal dissipation; animate writes a movie."""
+    from counterbend.nonlinear.plotting import animate, plot_trajectory
+    res = simulate(P, Beating(MotorParameters(1300.0), duration=0.003, perturbation=0.05),
+                   N=8, n_frames=21)
+    paths = plot_trajectory(res, tmp_path)
+    kymo = (tmp_path / "trajectory_kymographs.txt").read_text()
+    assert "(c) sliding" in kymo and "(d) n_difference" in kymo
+    series = (tmp_path / "trajectory_timeseries.txt").read_text()
+    assert "motor_power" in series and "internal_dissipation" in series
+    assert all(p.exists() for p in paths)
+    np.testing.assert_array_equal(res.n_difference, res.n_plus - res.n_minus)
+    movie, _ = animate(res, tmp_path / "beat.gif", max_frames=5)
+    assert movie.exists() and movie.stat().st_size > 0

@@ -109,3 +109,22 @@ def test_bad_dimensional_motor_values_are_refused_naming_the_field(field, value)
     with pytest.raises(ValueError, match=field) as exc:
         MotorParameters.from_dimensional(**{**kw, field: value})
     assert "\n" not in str(exc.value)
+
+
+def test_the_term_api_gradient_finds_the_states_as_packing_does():
+    """Motors.gradient called directly (the Term API) reads n+- last in the state it is
+    given, as the model's packing places them: the same forces as the model's assembly
+    (-mu_a h_i (n+ - n-) on theta_i; Delta0/a has no index in a bare BaseState)."""
+    from counterbend.nonlinear.terms import BaseState
+    model, y = held(8, 100.0, 0.5, 900.0)
+    rng = np.random.default_rng(1)
+    y = y + 1e-2 * rng.standard_normal(y.size)
+    term = model.term(Motors)
+    base = BaseState(0.0, 0.0, np.zeros(2), np.zeros(2), float(y[8]))
+    g = term.gradient(y, base)
+    npl, nmi = y[9:17], y[17:25]
+    want = -900.0 * term.h * (npl - nmi)
+    np.testing.assert_allclose(g[:8], want, rtol=1e-14)
+    assert g[8] == 0.0                     # the slaved index: b[6] is -1 without a model
+    with pytest.raises(ValueError, match="internal states"):
+        term.gradient(y[:8], base)

@@ -160,7 +160,8 @@ class Scene:
     * pictures: ``beats`` (time in beats of 2 pi: snapshots over the last period, the
       last period marked), ``waveform`` ("snapshots", or "equilibrium": the static state
       from the scene's results), ``decays`` (log time axes), ``base_marker``,
-      ``moving_base`` and :meth:`base_path`, ``snapshot_caption``, :meth:`plot_title`,
+      ``moving_base`` and :meth:`base_path`, ``snapshot_caption``, ``kymographs`` (more
+      fields drawn as kymographs), :meth:`plot_title`,
       :meth:`point_load`, :meth:`head_axes`.
     """
 
@@ -213,6 +214,9 @@ class Scene:
     moving_base: ClassVar[bool] = False
     #: how the waveform's snapshots are chosen, for its title
     snapshot_caption: ClassVar[str] = ""
+    #: recorded frame fields per segment drawn as kymographs too (beyond the fields
+    #: declared with plot="kymograph"), e.g. the beating bundle's sliding
+    kymographs: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

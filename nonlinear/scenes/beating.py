@@ -149,6 +149,8 @@ class Beating(Scene):
     #: the [motors] table of a scene file is this scene's ``motors`` field
     tables: ClassVar[Mapping[str, type]] = {"motors": MotorParameters}
     frame_observables = ("motors",)
+    #: the sliding drawn as a kymograph beside theta and n+ - n- (counterbend plot)
+    kymographs = ("sliding",)
     base_marker = "s"
     sweep_table = BEATING_SWEEP
     snapshot_caption = "over the last period"

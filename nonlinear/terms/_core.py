@@ -321,13 +321,28 @@ class Term:
     def _q(self) -> np.ndarray:
         return np.array(self.packed(), dtype=float)
 
+    def _kernel_q(self, size: int) -> np.ndarray:
+        """The kernels' q for a state of ``size`` values: packed(), and for a term with
+        internal states their offset, as packing appends it -- the states last in the
+        state given (the term's own view: theta [, Delta0 ...], then its states)."""
+        q = self._q()
+        n = self.state_count()
+        if not n:
+            return q
+        if size < self.N + n:
+            raise ValueError(f"the state of {type(self).__name__} must hold its {n} internal "
+                             f"states after the {self.N} angles, got {size} values")
+        return np.append(q, float(size - n))
+
     def gradient(self, theta: np.ndarray, base: BaseState) -> np.ndarray:
-        """dU/dtheta at fixed theta_b (or -Q), the state's length: the kernel's."""
+        """dU/dtheta at fixed theta_b (or -Q), the state's length: the kernel's (a term with
+        internal states finds them last in it)."""
         theta = np.ascontiguousarray(theta, dtype=float)
         out = np.zeros(theta.shape[0])
         if self.kernels is None:
             raise TypeError(f"the term {type(self).__name__} declares no kernels (TermKernels)")
-        self.kernels.gradient(float(base.t), theta, base_array(base), self.h, self._q(), out)
+        self.kernels.gradient(float(base.t), theta, base_array(base), self.h,
+                              self._kernel_q(theta.shape[0]), out)
         return out
 
     def add_gradient(self, theta: np.ndarray, base: BaseState, out: np.ndarray) -> None:
@@ -342,7 +357,7 @@ class Term:
         if k is None or k.stiffness is None:
             return H
         theta = np.ascontiguousarray(theta, dtype=float)
-        b, q = base_array(base), self._q()
+        b, q = base_array(base), self._kernel_q(theta.shape[0])
         d = np.zeros(self.N)
         k.stiffness(float(base.t), theta, b, self.h, q, d)
         low: tuple[tuple[np.ndarray, float], ...] = ()

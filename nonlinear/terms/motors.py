@@ -277,13 +277,14 @@ def motor_power_rows(n_plus: np.ndarray, n_minus: np.ndarray, w: np.ndarray,
 def motor_rows(model, t: np.ndarray, states: np.ndarray,
                rates: np.ndarray) -> dict[str, np.ndarray]:
     """The motors' frame fields of M frames (times t (M,), states and their rates (M, n)):
-    n_plus, n_minus (M, N), motor_power and internal_dissipation (M,) (zeros for a model
-    without motors)."""
+    n_plus, n_minus, n_difference = n_plus - n_minus (M, N), motor_power and
+    internal_dissipation (M,) (zeros for a model without motors)."""
     term = model.term(Motors)
     m, N = states.shape[0], model.N
     if term is None:
         zero = np.zeros((m, N))
-        return {"n_plus": zero, "n_minus": zero.copy(), "motor_power": np.zeros(m),
+        return {"n_plus": zero, "n_minus": zero.copy(), "n_difference": zero.copy(),
+                "motor_power": np.zeros(m),
                 "internal_dissipation": np.zeros(m)}
     sl = model.state_slice(term)
     n_plus = np.ascontiguousarray(states[:, sl.start:sl.start + N])
@@ -295,7 +296,8 @@ def motor_rows(model, t: np.ndarray, states: np.ndarray,
         f[k] = model.friction_diagonal(float(t[k]), states[k])
     power, dissipation = motor_power_rows(n_plus, n_minus, w, f, model.h,
                                           float(term.motors.activity))
-    return {"n_plus": n_plus, "n_minus": n_minus, "motor_power": power,
+    return {"n_plus": n_plus, "n_minus": n_minus, "n_difference": n_plus - n_minus,
+            "motor_power": power,
             "internal_dissipation": dissipation}
 
 
@@ -307,15 +309,16 @@ def _motor_frame(model, t, y):
 
 #: the motors' frame fields: recorded by every scene with motors (its frame_observables)
 MOTOR_FIELDS = frame_group("motors", _motor_frame, (
-    FrameField("n_plus", ("s",), "dimensionless", "bound fraction of the plus motors",
-               plot="kymograph"),
-    FrameField("n_minus", ("s",), "dimensionless", "bound fraction of the minus motors",
+    FrameField("n_plus", ("s",), "dimensionless", "bound fraction of the plus motors"),
+    FrameField("n_minus", ("s",), "dimensionless", "bound fraction of the minus motors"),
+    FrameField("n_difference", ("s",), "dimensionless",
+               "n+ − n−, the motors' net bound fraction",
                plot="kymograph"),
     FrameField("motor_power", (), "power", "power input of the motors",
                plot="timeseries"),
     FrameField("internal_dissipation", (), "power",
                "power dissipated in the sliding (cross-link and motor friction)",
                plot="timeseries")),
-    "the dynein motors: bound fractions n+, n- per segment, their power input "
+    "the dynein motors: bound fractions n+, n- and n+ - n- per segment, their power input "
     "mu_a int (n+ - n-) dDelta/dt ds and the internal dissipation it feeds (motor power = "
     "fluid + internal dissipation + dU/dt)", selectable=False)
