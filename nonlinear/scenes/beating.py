@@ -36,8 +36,9 @@ from .base import (DURATION_MAX, ConstantBase, DenseSolution, Scene, _choice, _p
 if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
 
-__all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction",
-           "linear_onset", "motor_parameters", "seeded_shape", "upward_crossings"]
+__all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction", "check_seed",
+           "linear_onset", "motor_parameters", "motor_state_from_frame", "seeded_shape",
+           "upward_crossings", "wave_direction"]
 
 STARTS = ("perturbation", "critical_mode")
 #: largest initial perturbation (rad): a perturbation, not a shape
@@ -77,6 +78,43 @@ def motor_parameters(value: object, name: str = "motors") -> MotorParameters:
         return MotorParameters(**dict(value))
     raise ValueError(f"{name} must be MotorParameters or a table of its fields, got "
                      f"{brief(value)}")
+
+
+def check_seed(value: object) -> int:
+    """A perturbation's seed: an integer in [0, 2^63) (a float with an integer value
+    accepted), else a one-line error naming it."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0 \
+            or value >= 2 ** 63:
+        raise ValueError(f"seed must be an integer in [0, 2^63), got {brief(value)}")
+    return int(value)
+
+
+def motor_state_from_frame(model: Model, result: SimulationResult, j: int,
+                           mechanical: np.ndarray) -> np.ndarray:
+    """The whole state of frame j of a stored run with motors (restart): its ``mechanical``
+    part, the basal sliding when the model has it as a coordinate (the frames'
+    ``basal_sliding``), then n+ and n- (the ``motors`` frame fields)."""
+    parts = [np.asarray(mechanical, float)]
+    if model.sliding_coordinate:
+        if result.basal_sliding is None:
+            raise ValueError("restart of a run with motors and basal sliding needs its "
+                             "frames' basal_sliding: record the 'sliding' observable")
+        parts.append(np.array([float(np.asarray(result.basal_sliding)[j])]))
+    if result.n_plus is None or result.n_minus is None:
+        raise ValueError("restart of a run with motors needs its frames' n_plus and n_minus")
+    return np.concatenate(parts + [np.asarray(result.n_plus[j], float),
+                                   np.asarray(result.n_minus[j], float)])
+
+
+def wave_direction(hat: np.ndarray) -> int:
+    """The direction of the travelling wave whose first harmonic (e^{i omega t}, omega > 0)
+    is ``hat`` at the segments, base to tip: +1 base to tip, -1 tip to base, 0 none -- the
+    sign of -int Im(conj(hat) hat') ds (midpoint rule between the segments; its sign only),
+    as :attr:`counterbend.linear.MotorMode.direction`."""
+    flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
+    return 0 if flux == 0.0 else (1 if flux < 0 else -1)
 
 
 def check_motor_friction(params: BundleParameters, motors: MotorParameters) -> None:
@@ -160,13 +198,7 @@ class Beating(Scene):
         object.__setattr__(self, "duration", _positive("duration", self.duration, DURATION_MAX))
         object.__setattr__(self, "perturbation", _positive("perturbation", self.perturbation,
                                                            PERTURBATION_MAX))
-        seed = self.seed
-        if isinstance(seed, float) and seed.is_integer():
-            seed = int(seed)
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 \
-                or seed >= 2 ** 63:
-            raise ValueError(f"seed must be an integer in [0, 2^63), got {brief(self.seed)}")
-        object.__setattr__(self, "seed", int(seed))
+        object.__setattr__(self, "seed", check_seed(self.seed))
         _choice("start", self.start, STARTS)
         object.__setattr__(self, "window", scalar("window", self.window, 0.0, 1.0,
                                                   low_open=True))
@@ -223,20 +255,8 @@ class Beating(Scene):
     def state_from_frame(self, result: SimulationResult, j: int) -> np.ndarray:
         """The state of frame j of a stored run (restart): theta, the basal sliding when it
         is a coordinate, n+, n- (the ``motors`` frame fields)."""
-        n_plus, n_minus = result.n_plus, result.n_minus
-        if n_plus is None or n_minus is None:
-            raise ValueError("restart of a beating run needs its frames' n_plus and n_minus")
-        theta = np.asarray(result.theta[j], float)
         model = self.build_model(result.params, result.N, result.segment_lengths)
-        parts = [theta]
-        if model.sliding_coordinate:
-            d0 = result.basal_sliding
-            if d0 is None:
-                raise ValueError("restart of a beating run with basal sliding needs its "
-                                 "frames' basal_sliding: record the 'sliding' observable")
-            parts.append([float(np.asarray(d0)[j])])
-        return np.concatenate(parts + [np.asarray(n_plus[j], float),
-                                       np.asarray(n_minus[j], float)])
+        return motor_state_from_frame(model, result, j, np.asarray(result.theta[j], float))
 
     def analyse(self, params: BundleParameters, model: Model,
                 sample: DenseSolution) -> dict[str, Any]:
@@ -343,8 +363,5 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
     inside = (t >= ups[0]) & (t < ups[-1])
     phase = np.exp(-1j * omega * t[inside])
     hat = phase @ theta[inside] / inside.sum()               # theta^(s_i), e^{i omega t}
-    # int Im(conj(theta^) theta^') ds, midpoint rule between the segments (its sign only)
-    flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
-    direction = 0 if flux == 0.0 else (1 if flux < 0 else -1)
     return dict(tip_amplitude=float(amps[-1]), beat_frequency=omega, beat_period=period,
-                growth_rate=growth, direction=direction)
+                growth_rate=growth, direction=wave_direction(hat))

@@ -46,11 +46,11 @@ from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, Motor
                      Motors, RFTDrag, Sliding, segment_lengths)
 from ..units import unit_string
 from ._drive import deviation
-from .beating import (PERTURBATION_MAX, check_motor_friction, motor_parameters, seeded_shape,
-                      upward_crossings)
+from .beating import (PERTURBATION_MAX, check_motor_friction, check_seed, motor_parameters,
+                      motor_state_from_frame, seeded_shape, upward_crossings, wave_direction)
 from .base import (DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
                    segment_midpoints)
-from ..parameters import BundleParameters, brief, scalar
+from ..parameters import BundleParameters, scalar
 
 if TYPE_CHECKING:                      # results are built above the scenes
     from ..result import SimulationResult
@@ -228,7 +228,7 @@ class Swimmer(Scene):
         _choice("drive", self.drive, DRIVES)
         object.__setattr__(self, "perturbation", _positive("perturbation", self.perturbation,
                                                            PERTURBATION_MAX))
-        object.__setattr__(self, "seed", _seed(self.seed))
+        object.__setattr__(self, "seed", check_seed(self.seed))
         if self.drive == "motors":
             if self.motors is None:
                 raise ValueError("motors: drive 'motors' needs the motors "
@@ -336,17 +336,7 @@ class Swimmer(Scene):
         if self.drive != "motors":
             return frame_sliding(result, j, y)
         model = self.build_model(result.params, result.N, result.segment_lengths)
-        parts = [y]
-        if model.sliding_coordinate:
-            if result.basal_sliding is None:
-                raise ValueError("restart of a motor-driven swimmer with basal sliding needs "
-                                 "its frames' basal_sliding: record the 'sliding' observable")
-            parts.append([float(np.asarray(result.basal_sliding)[j])])
-        if result.n_plus is None or result.n_minus is None:
-            raise ValueError("restart of a motor-driven swimmer needs its frames' n_plus "
-                             "and n_minus")
-        return np.concatenate(parts + [np.asarray(result.n_plus[j], float),
-                                       np.asarray(result.n_minus[j], float)])
+        return motor_state_from_frame(model, result, j, y)
 
     def undefined_results(self, output: Mapping[str, Any]) -> dict[str, str]:
         """{result: why} for results that are NaN because they have no meaning here."""
@@ -435,16 +425,6 @@ class Swimmer(Scene):
         return out
 
 
-def _seed(value: object) -> int:
-    """A seed: an integer in [0, 2^63) (a float with an integer value accepted)."""
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0 \
-            or value >= 2 ** 63:
-        raise ValueError(f"seed must be an integer in [0, 2^63), got {brief(value)}")
-    return int(value)
-
-
 def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution,
                            window: float, samples: int) -> dict[str, Any]:
     """Swimming of a motor-driven free swimmer over the whole beats in the last ``window``:
@@ -477,14 +457,13 @@ def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: Dense
     omega = 2.0 * math.pi * (ups.size - 1) / (t1 - t0)
     sb = yb[:, :model.N] - ph[:, None]
     hat = np.exp(-1j * omega * tb[:-1]) @ sb[:-1] / (tb.size - 1)
-    flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
     return dict(swimming_speed=speed, mean_velocity=velocity, heading=heading,
                 lateral_speed=float(heading[0] * velocity[1] - heading[1] * velocity[0]),
                 rotation_rate=float((ph[-1] - ph[0]) / (t1 - t0)), power=mean_power,
                 efficiency=towing * speed * speed / mean_power if mean_power > 0 else math.nan,
                 periodicity=float(np.max(np.abs(sb[-1] - sb[0]))), beat_frequency=omega,
                 beats=int(ups.size - 1), displacement=float((rc[-1] - rc[0]) @ heading),
-                direction=0 if flux == 0.0 else (1 if flux < 0 else -1))
+                direction=wave_direction(hat))
 
 
 def swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution) -> dict[str, Any]:
