@@ -3,7 +3,8 @@
 Beside ``run.h5`` the writer keeps ``run.xdmf`` (the XML description) and
 ``run.xdmf.h5`` (its heavy data: per frame the joint positions, ``(N+1, 2)``, and the
 segment angles and sliding as cell data, all float64).  The heavy data is a copy laid out
-one plain dataset per frame because every XDMF reader handles that: ParaView's
+one plain dataset per frame (and, with motors, their net bound fraction n+ - n- as
+cell data too) because every XDMF reader handles that: ParaView's
 "Xdmf3 Reader S/T" crash on HyperSlab items (the way to slice frames out of the H5MD
 ``(F, N+1, 2)`` array), meshio does not read them at all, and the legacy "XDMF Reader"
 reads float32 unless ``Precision="8"`` is given.  Both files are derived from the H5MD
@@ -28,6 +29,7 @@ import time
 import numpy as np
 
 from ._hdf5 import LIBVER, check_free_space, reserve_space
+from .fields import frame_field
 from .h5md import load
 from .observers import OutputError, Tracker
 
@@ -190,8 +192,13 @@ def _small_dataset(group, name, data):
     ds.write(h5py.h5s.ALL, h5py.h5s.ALL, data)
 
 
+#: per-segment frame fields written as cell data (when the run records them): the angles,
+#: the sliding and the motors' net bound fraction n+ - n-
+CELL_FIELDS = ("theta", "sliding", "n_difference")
+
+
 def _cell_fields(fields):
-    return [k for k in ("theta", "sliding") if k in fields]
+    return [k for k in CELL_FIELDS if k in fields]
 
 
 def _write_text(path, text):
@@ -235,7 +242,7 @@ class XDMFWriter(Tracker):
     def start(self, run):
         if "positions" not in run.observables:
             return
-        fields = ["theta"] + (["sliding"] if "sliding" in run.observables else [])
+        fields = [k for k in CELL_FIELDS if frame_field(k).group in ("theta", *run.observables)]
         self.heavy = _Heavy(self.heavy_path, run.N, _cell_fields(fields))
         stale = _leftovers(self.heavy_path)            # a killed run's (restart, overwrite)
         try:
@@ -243,8 +250,8 @@ class XDMFWriter(Tracker):
             prev = load(self.trajectory) if n else None
             self.heavy.write(prev.t[:n] if n else np.zeros(0),
                              prev.positions[:n] if n else None,
-                             {"theta": prev.theta[:n], "sliding": prev.sliding[:n]
-                              if prev.sliding is not None else None} if n else {},
+                             {k: getattr(prev, k)[:n] for k in self.heavy.cell_fields}
+                             if n else {},
                              new_part=False)
             self._write_xml()
             _remove(stale)
@@ -305,11 +312,11 @@ def write_xdmf(trajectory, folder=None):
         raise ValueError(f"{trajectory}: the run did not record positions "
                          "([output] observables), so there is no geometry to describe")
     xml_path, heavy_path = sidecar_paths(trajectory, folder)
-    heavy = _Heavy(heavy_path, res.N, _cell_fields(["theta"] + (["sliding"] if res.sliding
-                                                                 is not None else [])))
+    heavy = _Heavy(heavy_path, res.N, _cell_fields([k for k in CELL_FIELDS
+                                                    if getattr(res, k, None) is not None]))
     stale = _leftovers(heavy_path)
     try:
-        heavy.write(res.t, res.positions, {"theta": res.theta, "sliding": res.sliding},
+        heavy.write(res.t, res.positions, {k: getattr(res, k) for k in heavy.cell_fields},
                     new_part=False)
         _write_text(xml_path, heavy.xml())
         _remove(stale)

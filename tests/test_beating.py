@@ -74,6 +74,13 @@ def test_a_beating_scene_file_runs_and_its_file_restores_the_scene(tmp_path):
     body = re.sub(r"\(\s*\d+(\s*,\s*\d+)*\s*\):", " ", dump.stdout.split("DATA {")[1].split("}")[0])
     assert np.array_equal([float(x) for x in body.replace(",", " ").split()],
                           res.n_plus.ravel())
+    # ParaView's description: n+ - n- as cell data beside theta and the sliding (meshio)
+    meshio = pytest.importorskip("meshio")
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "beat.xdmf")) as reader:
+        reader.read_points_cells()
+        _, _, cells = reader.read_data(4)
+    assert set(cells) == {"theta", "sliding", "n_difference"}
+    np.testing.assert_array_equal(np.ravel(cells["n_difference"][0]), res.n_difference[4])
 
 
 @pytest.mark.parametrize("table, key, value", [
