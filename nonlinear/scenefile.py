@@ -19,6 +19,9 @@ Tables (``[scene] kind`` is the only key every file must have)::
     [motors]                 # scenes with dynein motors (beating; swimmer with drive = "motors"):
     activity = 1500.0        #   mu_a (required); duty_ratio, force_ratio, binding_time,
                              #   sliding_time (optional: MotorParameters' defaults)
+    # ... or, with [bundle.dimensional], the motors' dimensional values (the same units):
+    # [motors.dimensional]   density, stall_force, detachment_force, speed, binding_rate,
+    #                        unbinding_rate (MotorParameters.from_dimensional)
 
     [numerics]               # optional: N = 80, rtol = 1e-6, atol = 1e-8, method = "auto",
                              # error_estimate = false (true: Richardson error bars)
@@ -34,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import inspect
 import math
 import os
 import tomllib
@@ -191,9 +195,12 @@ def _scene_value(reader, where, field, value):
     return value
 
 
-def _table_value(reader, table, data, table_class):
+def _table_value(reader, table, data, table_class, params):
     """A scene's own table (``Scene.tables``) as its dataclass: numbers key by key, its
-    own checks' errors naming the key."""
+    own checks' errors naming the key; or, as ``[<table>.dimensional]``, from dimensional
+    values with the bundle's (``table_class.from_dimensional(..., bundle=params)``)."""
+    if "dimensional" in data:
+        return _dimensional_table(reader, table, data, table_class, params)
     known = [f.name for f in dataclasses.fields(table_class) if f.init]
     reader.check_keys(table, data, known)
     for f in dataclasses.fields(table_class):
@@ -205,6 +212,35 @@ def _table_value(reader, table, data, table_class):
     except (ValueError, TypeError) as exc:
         key = next((k for k in vals if str(exc).split()[0] == k), None)
         _wrap(reader, f"[{table}] {key}" if key else f"[{table}]", exc)
+
+
+def _dimensional_table(reader, table, data, table_class, params):
+    where = f"[{table}.dimensional]"
+    other = [k for k in data if k != "dimensional"]
+    if other:
+        reader.fail(f"[{table}] {other[0]}", f"give either the groups in [{table}] or the "
+                                             f"dimensional values in {where}, not both")
+    dim = data["dimensional"]
+    if not isinstance(dim, dict):
+        reader.fail(where, "expected a table")
+    make = getattr(table_class, "from_dimensional", None)
+    if make is None:
+        reader.fail(where, f"[{table}] takes no dimensional values")
+    if not params.dimensional:
+        reader.fail(where, "needs the bundle's dimensional inputs ([bundle.dimensional])")
+    known = [k for k in inspect.signature(make).parameters if k != "bundle"]
+    reader.check_keys(f"{table}.dimensional", dim, known)
+    for k in known:
+        if k not in dim:
+            reader.fail(f"{where} {k}", "missing key")
+    vals = {k: reader.number(f"{where} {k}", v) for k, v in dim.items()}
+    try:
+        return make(**vals, bundle=params)
+    except (ValueError, TypeError) as exc:
+        key = next((k for k in vals if str(exc).split()[0] == k), None)
+        name = str(exc).split()[0] if key is None and str(exc) else None
+        _wrap(reader, f"{where} {key}" if key else f"[{table}] {name}" if name in
+              [f.name for f in dataclasses.fields(table_class)] else where, exc)
 
 
 def _wrap(reader, where, exc):
@@ -340,26 +376,19 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
                 and name not in sc and name not in cls.tables:
             reader.fail(f"[scene] {name}", f"missing key (required by a {cls.kind} scene)")
     kwargs = {k: _scene_value(reader, f"[scene] {k}", fields[k], v) for k, v in sc.items()}
-    for t, table_class in cls.tables.items():
-        if t in data:
-            kwargs[t] = _table_value(reader, t, data[t], table_class)
-        elif fields[t].default is dataclasses.MISSING and \
+    for t in cls.tables:
+        if t not in data and fields[t].default is dataclasses.MISSING and \
                 fields[t].default_factory is dataclasses.MISSING:
             reader.fail(f"[{t}]", f"missing table (required by a {cls.kind} scene)")
-    try:
-        scene = cls(**kwargs)
-    except (ValueError, TypeError) as exc:
-        key = next((k for k in kwargs if str(exc).split()[0] == k), None)
-        _wrap(reader, f"[scene] {key}" if key else "[scene]", exc)
-    # -- bundle ------------------------------------------------------------
-    needs = tuple(scene.needs)
+    # -- bundle (before the scene is made: a scene's table may be dimensional) ----------
+    needs = tuple(cls.needs)
     b = dict(data.get("bundle", {}))
     dim = b.pop("dimensional", None)
     allowed_b = bundle_keys(needs)
 
     def why_not(key):
         if key in BUNDLE_KEYS:
-            return f"a {scene.kind} scene does not use {key}"
+            return f"a {cls.kind} scene does not use {key}"
         return None
 
     if dim is not None:
@@ -392,13 +421,22 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
         reader.check_keys("bundle", b, allowed_b, why_not)
         for k in allowed_b:
             if k not in OPTIONAL_BUNDLE_KEYS and k not in b:
-                reader.fail(f"[bundle] {k}", f"missing key (required by a {scene.kind} scene)")
+                reader.fail(f"[bundle] {k}", f"missing key (required by a {cls.kind} scene)")
         vals = {k: reader.number(f"[bundle] {k}", v) for k, v in b.items()}
         try:
             params = BundleParameters(**vals)
         except ValueError as exc:
             key = next((k for k in vals if str(exc).split()[0] == k), None)
             _wrap(reader, f"[bundle] {key}" if key else "[bundle]", exc)
+    # -- the scene's own tables, then the scene ----------------------------
+    for t, table_class in cls.tables.items():
+        if t in data:
+            kwargs[t] = _table_value(reader, t, data[t], table_class, params)
+    try:
+        scene = cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        key = next((k for k in kwargs if str(exc).split()[0] == k), None)
+        _wrap(reader, f"[scene] {key}" if key else "[scene]", exc)
     # -- numerics ----------------------------------------------------------
     num = dict(NUMERICS)
     given = data.get("numerics", {})

@@ -128,3 +128,26 @@ def test_the_term_api_gradient_finds_the_states_as_packing_does():
     assert g[8] == 0.0                     # the slaved index: b[6] is -1 without a model
     with pytest.raises(ValueError, match="internal states"):
         term.gradient(y[:8], base)
+
+
+def test_a_scene_file_gives_the_motors_by_their_dimensional_values():
+    """[motors.dimensional] with [bundle.dimensional]: the groups of from_dimensional;
+    errors name the key, and the table needs the bundle's dimensional inputs."""
+    from counterbend.nonlinear import BundleParameters
+    from counterbend.nonlinear.scenefile import SceneFileError, load_scene_text
+    bundle = dict(E=4e-22, a=2e-7, k=1e3, kappa_e=0.05, zeta_perp=3e-3, zeta_par=1.5e-3,
+                  L=5e-5)
+    motors = dict(density=1e9, stall_force=1e-12, detachment_force=5e-13, speed=5e-6,
+                  binding_rate=10.0, unbinding_rate=90.0)
+    text = ("[bundle.dimensional]\n" + "".join(f"{k} = {v!r}\n" for k, v in bundle.items())
+            + "[motors.dimensional]\n" + "".join(f"{k} = {v!r}\n" for k, v in motors.items())
+            + '[scene]\nkind = "beating"\nduration = 0.002\n')
+    spec = load_scene_text(text, "d.toml")
+    assert spec.scene.motors == MotorParameters.from_dimensional(
+        **motors, bundle=BundleParameters.from_dimensional(**bundle))
+    with pytest.raises(SceneFileError, match=r"\[motors.dimensional\] speed: must be"):
+        load_scene_text(text.replace("speed = 5e-06", "speed = -1.0"), "d.toml")
+    groups = text.split("[motors.dimensional]")[1]
+    with pytest.raises(SceneFileError, match=r"\[motors.dimensional\]: needs the bundle's"):
+        load_scene_text("[bundle]\nmu = 100.0\ngamma = 0.5\n[motors.dimensional]" + groups,
+                        "d.toml")
