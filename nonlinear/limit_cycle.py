@@ -41,11 +41,12 @@ from .options import (PERIODIC_TOLERANCES, Numerics, Shooting, Start, default, g
 from .parameters import BundleParameters, brief
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
+from .scenes.beating import wave_direction
 from .simulation import (MAX_BEATS, InputError, _count, check_inputs, check_warmup,
                          initial_state, scene_grid)
 from .solvers import StiffIntegrator
 
-__all__ = ["LimitCycle", "find_limit_cycle", "tip_harmonic", "wave_direction",
+__all__ = ["LimitCycle", "find_limit_cycle", "tip_harmonic",
            "STABILITY", "TRANSIENT_SAMPLES"]
 
 #: the stability flag's values
@@ -157,18 +158,6 @@ def tip_harmonic(t: ArrayLike, theta: ArrayLike, period: float) -> np.ndarray:
     th = np.asarray(theta, float)
     w = np.exp(-2j * np.pi * t / period)
     return 2.0 * (w @ th) / t.size
-
-
-def wave_direction(c: np.ndarray) -> int:
-    """+1 base to tip, -1 tip to base, 0 none, from the first-harmonic amplitudes c(s_i)
-    along the bundle: theta = |c| cos(omega t + arg c), a crest moves towards decreasing
-    phase, so the sign of sum Im(conj(c_i) c_{i+1}) (the phase advance weighted by |c|^2)
-    decides, as :attr:`counterbend.linear.hopf`'s ``direction``."""
-    flux = float(np.sum((np.conj(c[:-1]) * c[1:]).imag))
-    scale = float(np.sum(np.abs(c) ** 2))
-    if scale == 0.0 or abs(flux) <= 1e-12 * scale:
-        return 0
-    return 1 if flux < 0 else -1
 
 
 class _Flow:

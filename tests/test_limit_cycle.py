@@ -9,7 +9,8 @@ import pytest
 from counterbend.linear import hopf
 from counterbend.nonlinear import (Actuation, BundleParameters, Relaxation,
                                    find_limit_cycle)
-from counterbend.nonlinear.limit_cycle import _stability, tip_harmonic, wave_direction
+from counterbend.nonlinear.limit_cycle import _stability, tip_harmonic
+from counterbend.nonlinear.scenes.beating import wave_direction
 from counterbend.nonlinear.simulation import InputError
 from counterbend.nonlinear.terms import MotorParameters, Motors
 
