@@ -14,7 +14,8 @@ Per case (mu, gamma) (default motor groups: eta = 0.1, f* = 2, tau = c = 1e-3):
   returns), relative to the motor work, <= 1e-6 (spectral quadrature of the periodic
   integrands, motor_power and internal_dissipation from the motors' frame fields);
 * second order in N of the 1.06 cycle's period and amplitude (N = 20, 40, 80);
-* the Hopf's type from the amplitude law (classify_hopf on A^2 against mu_a).
+* the Hopf's type from the amplitude law (classify_hopf on A^2 against mu_a; at gamma = 1,
+  whose first onset does not bend, on the basal sliding's amplitude).
 
 The study: at 1.5 and 2 mu_a* over gamma in [0, 1] and mu in [10, 1000], the wave
 direction, the frequency relative to omega*, the tip amplitude and the Floquet stability of
@@ -170,10 +171,17 @@ def sliding_case(mu, gamma):
     row = dict(mu=mu, gamma=gamma, onset=onset.activity, omega=onset.frequency,
                bending=onset.bending, direction_linear=onset.direction,
                decay_098=lo.real, growth_102=hi.real, bracket_ok=bool(lo.real < 0 < hi.real))
-    c = cycles(mu, gamma, onset, 40, (1.04,), start="critical_mode")[0]
+    ratios = (1.02, 1.04, 1.06, 1.08)
+    cs = cycles(mu, gamma, onset, 40, ratios, start="critical_mode")
+    c = cs[1]
     row.update(cycle_converged=c.converged, direction=c.direction, tip_amplitude=c.amplitude,
                sliding_amplitude=c.section_amplitude, frequency_ratio=c.frequency / onset.frequency,
                stability=c.stability)
+    # its amplitude law on the basal sliding (the tip does not move)
+    h = classify_hopf([r * onset.activity for r in ratios],
+                      [d.section_amplitude if d.converged else math.nan for d in cs],
+                      onset.activity)
+    row["hopf"], row["hopf_reason"] = h.kind, h.reason
     return row
 
 
@@ -366,14 +374,14 @@ def main(argv=None):
                      f"| {md(r.get('period_order', math.nan), '.2f')}, "
                      f"{md(r.get('amplitude_order', math.nan), '.2f')} | {r.get('hopf', '-')} |")
     slines = ["| mu | gamma | mu_a* (full) | bending | max Re at 0.98 / 1.02 | cycle | tip "
-              "amplitude | basal sliding amplitude | omega/omega* | stability |",
-              "|" + "---|" * 10]
+              "amplitude | basal sliding amplitude | omega/omega* | stability | Hopf (basal "
+              "sliding's amplitude law) |", "|" + "---|" * 11]
     for r in sliding:
         slines.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['onset']:.6g} | {r['bending']} "
                       f"| {r['decay_098']:.3g} / {r['growth_102']:.3g} | "
                       f"{r['cycle_converged']} | {r['tip_amplitude']:.2e} | "
                       f"{r['sliding_amplitude']:.3g} | {r['frequency_ratio']:.4f} | "
-                      f"{r['stability']} |")
+                      f"{r['stability']} | {r['hopf']} |")
     tl = ["| mu | gamma | mu_a / mu_a* (bending) | direction (sim / linear) | omega / omega* "
           "| tip amplitude (rad) | Floquet | status |", "|" + "---|" * 8]
     for r in srows:
@@ -406,6 +414,9 @@ def main(argv=None):
             + "\n".join(dl)
             + "\n\n## The motor-driven swimmer (1.5 x the held bending onset, N = 40)\n\n"
             + "\n".join(wl)
+            + "\n\nA swimmer whose late bend stays below 1e-6 rad does not beat (its "
+            "direction is round-off's); mu = 1000 is refused by the swimmer's motor-friction "
+            "limit in its time unit (the status)."
             + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")
     print(body)
     if args.output:
