@@ -51,8 +51,11 @@ __all__ = ["LimitCycle", "find_limit_cycle", "tip_harmonic",
 
 #: the stability flag's values
 STABILITY = ("stable", "unstable", "undetermined")
-#: frames of the transient searched for the tip angle's crossings
+#: frames of the transient searched for the crossings (at most; fewer for a large state,
+#: TRANSIENT_FLOATS in all: the crossings only start Newton, 2001 frames over 60 periods
+#: are ~30 a period)
 TRANSIENT_SAMPLES = 20_001
+TRANSIENT_FLOATS = 4_000_000
 #: transients (each the scene's duration, continued from the last) before Newton gives up:
 #: near onset the cycle attracts slowly (the multiplier near 1) and Newton from a state far
 #: from it can fail
@@ -195,9 +198,10 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
     """The start of Newton: the state on the last upward crossing of the section
     coordinate (the one swinging most late in the transient) through its late mean, the
     period from the last crossings, the section value and index."""
-    t = np.linspace(0.0, t1, TRANSIENT_SAMPLES)
+    m = int(min(TRANSIENT_SAMPLES, max(2001, TRANSIENT_FLOATS // x0.size)))
+    t = np.linspace(0.0, t1, m)
     ys = flow.frames(x0, t)
-    last = ys[-TRANSIENT_SAMPLES // 4:]
+    last = ys[-m // 4:]
     swings = np.ptp(last, axis=0)
     k = int(np.argmax(swings))
     for j in np.argsort(-swings)[:20]:       # the largest that oscillates (not a drift)
@@ -206,7 +210,7 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
             k = int(j)
             break
     tip = ys[:, k]
-    late = tip[-TRANSIENT_SAMPLES // 4:]
+    late = tip[-m // 4:]
     level = float(np.mean(late))
     cross = _crossings(t, tip, level)
     if cross.size >= MIN_CROSSINGS:          # the mean over the last two periods
@@ -214,7 +218,7 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
         window = t >= t1 - 2.0 * T0
         level = float(np.mean(tip[window]))
         cross = _crossings(t, tip, level)
-    early, late_swing = float(np.ptp(tip[:TRANSIENT_SAMPLES // 4])), float(np.ptp(late))
+    early, late_swing = float(np.ptp(tip[:m // 4])), float(np.ptp(late))
     if cross.size < MIN_CROSSINGS and late_swing < 1e-3 * early:
         raise InputError("scene", f"the transient decays to a steady state (tip angle swing "
                                   f"{late_swing:.3g} rad in its last quarter against "

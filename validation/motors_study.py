@@ -118,7 +118,7 @@ def validate_case(mu, gamma, quick, N=40, Ns=NS):
     ok = [c for c in small if c.converged]
     row["cycles_converged"] = len(ok)
     if len(ok) >= 2:
-        eps = np.array([c.params and c.scene.motors.activity / onset.activity - 1 for c in ok])
+        eps = np.array([c.scene.motors.activity / onset.activity - 1 for c in ok])
         w = np.array([c.frequency for c in ok])
         fit = np.polyfit(eps, w, 1)
         row["omega_at_onset"] = float(fit[1])
