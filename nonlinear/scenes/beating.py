@@ -289,10 +289,12 @@ class Beating(Scene):
         w = float(out["beat_frequency"])
         amp = float(out["tip_amplitude"])
         grow = float(out["growth_rate"])
-        phys = ""
-        if scales and math.isfinite(w):
-            phys = f" = {w / scales['time'] / (2 * math.pi):.4g} Hz"
-        lines = [f"beat over the last {self.analysis_window:g} T (nonlinear, mu_a = "
+        phys = window = ""
+        if scales:
+            window = f" = {self.analysis_window * scales['time']:.4g} s"
+            if math.isfinite(w):
+                phys = f" = {w / scales['time'] / (2 * math.pi):.4g} Hz"
+        lines = [f"beat over the last {self.analysis_window:g} T{window} (nonlinear, mu_a = "
                  f"{self.motors.activity:g}, {n_text(result)}): tip amplitude {amp:.6g} rad, "
                  f"frequency omega = {w:.6g} /T{phys}, growth rate of the amplitude "
                  f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip)"]
