@@ -395,12 +395,14 @@ class Swimmer(Scene):
             lines.append(f"  linear theory (U ~ A^2), same parameters: U = {ul:.6g} L omega; "
                          f"relative difference = {percent(relative_difference(U, ul))}")
         net = result.net_force
+        ul_eff = float(out.get("linear_efficiency", math.nan))
+        span = "T - 2 pi" if self.motors is None else "T - the beats"
         lines += [f"rotation rate {float(out['rotation_rate']):.3g} rad omega, lateral speed "
                   f"{float(out['lateral_speed']):.3g} L omega; Lighthill efficiency "
-                  f"{float(out['efficiency']):.4g} (linear "
-                  f"{float(out.get('linear_efficiency', math.nan)):.4g}); "
-                  f"mean power {float(out['power']):.4g} E omega/L",
-                  f"periodicity of the shape max|(theta - phi)(T) - (theta - phi)(T - 2 pi)| = "
+                  f"{float(out['efficiency']):.4g}"
+                  + (f" (linear {ul_eff:.4g})" if math.isfinite(ul_eff) else "")
+                  + f"; mean power {float(out['power']):.4g} E omega/L",
+                  f"periodicity of the shape max|(theta - phi)(T) - (theta - phi)({span})| = "
                   f"{float(out['periodicity']):.2e} rad; max |net force| on the swimmer "
                   f"{float(np.max(np.abs(net))) if net is not None else math.nan:.1e} E/L^2"]
         return lines
