@@ -620,7 +620,8 @@ def _entry_points():
     from counterbend.nonlinear import scenefile, simulation
     return [nl.simulate, nl.find_periodic, nl.simulate_batch, nl.find_periodic_batch,
             nl.BundleParameters, nl.BundleParameters.from_dimensional, nl.Actuation,
-            nl.Relaxation, nl.Probe, nl.TransverseDrive, nl.Swimmer, nl.load,
+            nl.Relaxation, nl.Probe, nl.TransverseDrive, nl.Swimmer, nl.Beating,
+            nl.MotorParameters, nl.MotorParameters.from_dimensional, nl.load,
             nl.load_scene_file, scenefile.load_scene_text, nl.restart, simulation.run_scene,
             lin.actuation, lin.propulsive_force, lin.relaxation_eigenvalues, lin.relaxation_mode,
             lin.relaxation_rates, lin.relaxation_time, lin.swimming, lin.probe_shape, lin.hopf]

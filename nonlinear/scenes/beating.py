@@ -11,9 +11,9 @@ theta~(s), the motors' dn~(s) and the basal sliding, scaled to the perturbation)
 Results over the analysed window (the last ``window`` of the run): the tip angle's
 ``tip_amplitude`` (half its peak-to-peak over the last whole period) and ``beat_frequency``
 (angular, 1/T, from its upward mean crossings), ``beat_period``, the ``growth_rate`` of the
-tip amplitude per T (0 on a limit cycle, < 0 below onset), the wave ``direction`` (+1 base
-to tip, -1 tip to base, as :attr:`counterbend.linear.MotorMode.direction`) and the linear
-onset at these parameters (``linear_activity`` mu_a*, ``linear_frequency`` omega*).
+tip amplitude per T (0 on a limit cycle, < 0 below onset; without two whole beats, of
+|theta|), the wave ``direction`` (+1 base to tip, -1 tip to base, as
+:attr:`counterbend.linear.MotorMode.direction`) and the linear onset at these parameters (``linear_activity`` mu_a*, ``linear_frequency`` omega*).
 """
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ PERTURBATION_MODES = 4
 BEATING_SWEEP = {
     "tip_amplitude": "half peak-to-peak of the tip segment's angle over the last period, rad",
     "beat_frequency": "angular frequency of the beat (tip angle's mean crossings), 1/T",
-    "growth_rate": "growth rate of the tip amplitude over the window, 1/T (0: a limit cycle)",
+    "growth_rate": "growth rate of the tip amplitude over the window, 1/T (0: a limit cycle; no beat: of |theta|)",
     "direction": "wave direction: +1 base to tip, -1 tip to base, 0 none",
     "linear_activity": "the linear Hopf onset mu_a* at these parameters (counterbend.linear.hopf)",
     "linear_frequency": "the linear onset frequency omega*, 1/T",
@@ -342,7 +342,8 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
                   samples: int) -> dict[str, Any]:
     """The beat of a held bundle over the last ``window`` of the dense solution: the tip
     segment's angle at ``samples`` uniform times; its periods from the upward crossings of its mean, the
-    amplitude (half peak-to-peak) of each period, their growth rate, and the wave
+    amplitude (half peak-to-peak) of each period, their growth rate (without two whole
+    periods: the growth rate of |theta| over the window, no frequency), and the wave
     direction from the first harmonic theta^(s) over the whole periods (the sign of
     int Im(conj(theta^) theta^') ds, as the linear mode's)."""
     t = np.linspace(max(sample.t_start, sample.t_end - window), sample.t_end, int(samples))
@@ -351,8 +352,10 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
     nan = math.nan
     ups = upward_crossings(t, tip - float(np.mean(tip)))
     if ups.size < 3:                      # fewer than two whole periods: no beat measured
+        norm = np.sqrt(np.sum(theta * theta, axis=1))
+        growth = float(np.polyfit(t, np.log(norm), 1)[0]) if np.all(norm > 0) else nan
         return dict(tip_amplitude=0.5 * float(np.ptp(tip)), beat_frequency=nan,
-                    beat_period=nan, growth_rate=nan, direction=0)
+                    beat_period=nan, growth_rate=growth, direction=0)
     period = float((ups[-1] - ups[0]) / (ups.size - 1))
     amps = np.array([0.5 * float(np.ptp(tip[(t >= a) & (t <= b)]))
                      for a, b in zip(ups[:-1], ups[1:])])

@@ -65,6 +65,16 @@ class MotorParameters:
         tau = 1 / ((pi0 + eps0) T), in (0, 1e6].
     sliding_time : float, default 1e-3
         c = a / (v0 T) (v0 the zero-load speed), in [0, 1e6].
+
+    From dimensional values: :meth:`from_dimensional`; on a bundle: the ``beating`` scene
+    (:class:`~counterbend.nonlinear.Beating`) and the swimmer with ``drive="motors"``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import MotorParameters
+    >>> m = MotorParameters(1300.0)
+    >>> round(m.quiescent_fraction, 6)           # n0 = eta / (eta + (1 - eta) e^{f*})
+    0.014814
     """
 
     activity: float
