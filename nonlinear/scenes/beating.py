@@ -13,7 +13,8 @@ Results over the analysed window (the last ``window`` of the run): the tip angle
 (angular, 1/T, from its upward mean crossings), ``beat_period``, the ``growth_rate`` of the
 tip amplitude per T (0 on a limit cycle, < 0 below onset; without two whole beats, of
 |theta|), the wave ``direction`` (+1 base to tip, -1 tip to base, as
-:attr:`counterbend.linear.MotorMode.direction`) and the linear onset at these parameters (``linear_activity`` mu_a*, ``linear_frequency`` omega*).
+:attr:`counterbend.linear.MotorMode.direction`) and the linear onset at these parameters
+(``linear_activity`` mu_a*, ``linear_frequency`` omega*).
 """
 from __future__ import annotations
 
@@ -53,7 +54,8 @@ PERTURBATION_MODES = 4
 BEATING_SWEEP = {
     "tip_amplitude": "half peak-to-peak of the tip segment's angle over the last period, rad",
     "beat_frequency": "angular frequency of the beat (tip angle's mean crossings), 1/T",
-    "growth_rate": "growth rate of the tip amplitude over the window, 1/T (0: a limit cycle; no beat: of |theta|)",
+    "growth_rate": ("growth rate of the tip amplitude over the window, 1/T (0: a limit cycle; "
+                    "no beat: of |theta|)"),
     "direction": "wave direction: +1 base to tip, -1 tip to base, 0 none",
     "linear_activity": "the linear Hopf onset mu_a* at these parameters (counterbend.linear.hopf)",
     "linear_frequency": "the linear onset frequency omega*, 1/T",
