@@ -343,8 +343,8 @@ def upward_crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 def beat_analysis(model: Model, sample: DenseSolution, window: float,
                   samples: int) -> dict[str, Any]:
     """The beat of a held bundle over the last ``window`` of the dense solution: the tip
-    segment's angle at ``samples`` uniform times; its periods from the upward crossings of its mean, the
-    amplitude (half peak-to-peak) of each period, their growth rate (without two whole
+    segment's angle at ``samples`` uniform times; its periods from the upward crossings of
+    its mean, the amplitude (half peak-to-peak) of each period, their growth rate (without two whole
     periods: the growth rate of |theta| over the window, no frequency), and the wave
     direction from the first harmonic theta^(s) over the whole periods (the sign of
     int Im(conj(theta^) theta^') ds, as the linear mode's)."""

@@ -383,8 +383,8 @@ class Swimmer(Scene):
                  if self.motors is None else f"motors mu_a = {self.motors.activity:g}{moment}")
         over = "the last beat" if self.motors is None else \
             f"{int(out.get('beats', 0))} whole beats of the last half"
-        lines = [f"swimming over {over} (nonlinear, {drive}, head_radius = {self.head_radius:g} L, N = "
-                 f"{result.N}): speed along the mean heading U = {U:.6g} L omega{phys} (> 0: head "
+        lines = [f"swimming over {over} (nonlinear, {drive}, head_radius = "
+                 f"{self.head_radius:g} L, N = {result.N}): speed along the mean heading U = {U:.6g} L omega{phys} (> 0: head "
                  f"first), heading ({head[0]:.4g}, {head[1]:.4g})"]
         if "beat_frequency" in out:
             lines.append(f"  the motors' beat: omega = {float(out['beat_frequency']):.6g} "
