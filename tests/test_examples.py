@@ -76,6 +76,16 @@ def check_small_atlas(out):
     assert 0.1 < A < 0.6
 
 
+def check_self_organised_beating(out):
+    w, w_lin, tip, d, d_lin = _numbers(
+        r"beat frequency ([.\d]+) /T \(linear onset omega\* ([.\d]+) /T\), tip amplitude "
+        r"([.\d]+) rad, wave direction ([-+\d]+) \(linear ([-+\d]+);", out)
+    assert d == d_lin == -1 and 0.05 < tip < 0.2 and 0.8 < w / w_lin < 1.0   # nonlinear shift
+    U, d = _numbers(r"swimming speed U = ([-+.\de]+) L omega \(head first\), wave direction "
+                    r"([-+\d]+)", out)
+    assert U > 1e-5 and d == 1
+
+
 def check_paraview_view(out):
     assert out.startswith("skipped: ParaView") or re.search(r"\d+ frames, \d+ segments, coloured by sliding", out)
 
