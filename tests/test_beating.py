@@ -174,3 +174,16 @@ def test_from_the_critical_mode_the_scene_brackets_the_linear_onset():
     assert runs[0.98]["direction"] == runs[1.02]["direction"] == ONSET.direction
     w = [runs[f]["beat_frequency"] / ONSET.frequency for f in (0.98, 1.02)]
     assert w[1] < 1.0 < w[0] and abs(0.5 * (w[0] + w[1]) - 1.0) < 3e-3
+
+
+def test_without_a_basal_spring_the_uniform_sliding_beat_is_measured_on_the_sliding():
+    """gamma = 1: the first onset is the uniform sliding mode (hopf: bending False), theta
+    stays at round-off; the beat is measured on the basal sliding, with no direction."""
+    onset = hopf(100.0, 1.0)
+    assert not onset.bending
+    out = simulate(BundleParameters(mu=100.0, gamma=1.0),
+                   Beating(MotorParameters(1.05 * onset.activity), duration=0.01,
+                           start="critical_mode"), N=8, n_frames=3).scene_output
+    assert out["tip_amplitude"] < 1e-12 and out["basal_sliding_amplitude"] > 1e-3
+    assert out["direction"] == 0 and out["growth_rate"] > 0
+    assert abs(out["beat_frequency"] / onset.frequency - 1.0) < 0.05

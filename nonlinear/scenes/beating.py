@@ -14,7 +14,9 @@ Results over the analysed window (the last ``window`` of the run): the tip angle
 tip amplitude per T (0 on a limit cycle, < 0 below onset; without two whole beats, of
 |theta|), the wave ``direction`` (+1 base to tip, -1 tip to base, as
 :attr:`counterbend.linear.MotorMode.direction`) and the linear onset at these parameters
-(``linear_activity`` mu_a*, ``linear_frequency`` omega*).
+(``linear_activity`` mu_a*, ``linear_frequency`` omega*); the ``basal_sliding_amplitude``
+(the beat of a bundle without basal spring may be the uniform sliding mode, which does
+not bend: then it is the one measured).
 """
 from __future__ import annotations
 
@@ -47,6 +49,9 @@ PERTURBATION_MAX = 1.0
 #: samples of the analysed window (the beat's period is not known before: at ~5000/T and
 #: a window of 0.05 T, ~40 periods of ~100 samples each)
 WINDOW_SAMPLES = 4096
+#: a beat bends when max |theta| exceeds this fraction of the basal sliding's max |Delta0/a|
+#: (below it theta is round-off: the uniform sliding mode of a bundle without basal spring)
+BENDING_FLOOR = 1e-9
 #: smooth modes of the seeded perturbation: theta(s) = sum_k c_k sin((k - 1/2) pi s)
 PERTURBATION_MODES = 4
 
@@ -57,6 +62,8 @@ BEATING_SWEEP = {
     "growth_rate": ("growth rate of the tip amplitude over the window, 1/T (0: a limit cycle; "
                     "no beat: of |theta|)"),
     "direction": "wave direction: +1 base to tip, -1 tip to base, 0 none",
+    "basal_sliding_amplitude": "half peak-to-peak of the basal sliding Delta0/a over the last "
+                               "period",
     "linear_activity": "the linear Hopf onset mu_a* at these parameters (counterbend.linear.hopf)",
     "linear_frequency": "the linear onset frequency omega*, 1/T",
     "activity_ratio": "mu_a / mu_a*",
@@ -297,7 +304,8 @@ class Beating(Scene):
             if math.isfinite(w):
                 phys = f" = {w / scales['time'] / (2 * math.pi):.4g} Hz"
         lines = [f"beat over the last {self.analysis_window:g} T{window} (nonlinear, mu_a = "
-                 f"{self.motors.activity:g}, {n_text(result)}): tip amplitude {amp:.6g} rad, "
+                 f"{self.motors.activity:g}, {n_text(result)}): tip amplitude {amp:.6g} rad "
+                 f"(basal sliding {float(out['basal_sliding_amplitude']):.4g} a), "
                  f"frequency omega = {w:.6g} /T{phys}, growth rate of the amplitude "
                  f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip)"]
         if lin:
@@ -342,24 +350,32 @@ def upward_crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def beat_analysis(model: Model, sample: DenseSolution, window: float,
                   samples: int) -> dict[str, Any]:
-    """The beat of a held bundle over the last ``window`` of the dense solution: the tip
-    segment's angle at ``samples`` uniform times; its periods from the upward crossings of
-    its mean, the amplitude (half peak-to-peak) of each period, their growth rate (without two whole
-    periods: the growth rate of |theta| over the window, no frequency), and the wave
-    direction from the first harmonic theta^(s) over the whole periods (the sign of
-    int Im(conj(theta^) theta^') ds, as the linear mode's)."""
+    """The beat of a held bundle over the last ``window`` of the dense solution, from
+    ``samples`` uniform times: the tip segment's angle (or, for a beat that does not bend,
+    |theta| at round-off beside the basal sliding, as the uniform sliding mode without a
+    basal spring: the basal sliding Delta0/a); its periods from the upward crossings of its
+    mean, the amplitude (half peak-to-peak) of each period and their growth rate (without
+    two whole periods: the growth rate of |theta| over the window, no frequency); the
+    amplitudes of the tip angle and of the basal sliding over the last period; the wave
+    direction from the first harmonic theta^(s) over the whole periods
+    (:func:`wave_direction`; 0 without bending)."""
     t = np.linspace(max(sample.t_start, sample.t_end - window), sample.t_end, int(samples))
-    theta = np.asarray(sample(t), float)[:, :model.N]
+    y = np.asarray(sample(t), float)
+    theta = y[:, :model.N]
     tip = theta[:, -1]
+    d0 = y[:, model.N] if model.sliding_coordinate else np.zeros(t.size)
+    bends = float(np.max(np.abs(theta))) > BENDING_FLOOR * float(np.max(np.abs(d0)))
+    signal = tip if bends else d0
     nan = math.nan
-    ups = upward_crossings(t, tip - float(np.mean(tip)))
+    ups = upward_crossings(t, signal - float(np.mean(signal)))
     if ups.size < 3:                      # fewer than two whole periods: no beat measured
         norm = np.sqrt(np.sum(theta * theta, axis=1))
         growth = float(np.polyfit(t, np.log(norm), 1)[0]) if np.all(norm > 0) else nan
         return dict(tip_amplitude=0.5 * float(np.ptp(tip)), beat_frequency=nan,
-                    beat_period=nan, growth_rate=growth, direction=0)
+                    beat_period=nan, growth_rate=growth, direction=0,
+                    basal_sliding_amplitude=0.5 * float(np.ptp(d0)))
     period = float((ups[-1] - ups[0]) / (ups.size - 1))
-    amps = np.array([0.5 * float(np.ptp(tip[(t >= a) & (t <= b)]))
+    amps = np.array([0.5 * float(np.ptp(signal[(t >= a) & (t <= b)]))
                      for a, b in zip(ups[:-1], ups[1:])])
     mids = 0.5 * (ups[:-1] + ups[1:])
     if amps.size >= 2 and np.all(amps > 0):
@@ -368,7 +384,10 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
         growth = nan
     omega = 2.0 * math.pi / period
     inside = (t >= ups[0]) & (t < ups[-1])
+    last = (t >= ups[-2]) & (t <= ups[-1])
     phase = np.exp(-1j * omega * t[inside])
     hat = phase @ theta[inside] / inside.sum()               # theta^(s_i), e^{i omega t}
-    return dict(tip_amplitude=float(amps[-1]), beat_frequency=omega, beat_period=period,
-                growth_rate=growth, direction=wave_direction(hat))
+    return dict(tip_amplitude=0.5 * float(np.ptp(tip[last])), beat_frequency=omega,
+                beat_period=period, growth_rate=growth,
+                direction=wave_direction(hat) if bends else 0,
+                basal_sliding_amplitude=0.5 * float(np.ptp(d0[last])))
