@@ -39,8 +39,8 @@ def test_a_sperm_driven_by_its_motors_swims_head_first_with_a_base_to_tip_wave()
 
 
 def test_a_motor_swimmer_scene_file_runs(tmp_path):
-    text = (example_dir() / "motor_swimmer.toml").read_text()
-    spec = load_scene_text(text, "motor_swimmer.toml")
+    text = (example_dir() / "motor_sperm.toml").read_text()
+    spec = load_scene_text(text, "motor_sperm.toml")
     assert spec.scene.drive == "motors" and spec.scene.motors.activity == 1420.0
     small = text.replace("periods = 20", "periods = 0.5").replace("N = 40", "N = 12")
     path = tmp_path / "ms.toml"
