@@ -159,3 +159,31 @@ def test_the_beating_pictures_show_theta_sliding_and_the_motors_and_animate(tmp_
     np.testing.assert_array_equal(res.n_difference, res.n_plus - res.n_minus)
     movie, _ = animate(res, tmp_path / "beat.gif", max_frames=5)
     assert movie.exists() and movie.stat().st_size > 0
+
+
+def test_from_the_critical_mode_the_scene_brackets_the_linear_onset():
+    """Started on the linear critical mode (amplitude 1e-3), the beat decays at 0.98 mu_a*
+    and grows at 1.02 mu_a*, at the linear growth rates (about -/+60 per T, within 15 %),
+    travelling tip to base as the mode does; its frequency moves through omega* with the
+    activity, the two runs' mean within 0.3 % of omega* (N = 16: measured 0.02 %)."""
+    runs = {f: simulate(P, Beating(MotorParameters(f * ONSET.activity), duration=0.02,
+                                   start="critical_mode", perturbation=1e-3),
+                        N=16, n_frames=3, rtol=1e-8, atol=1e-12).scene_output
+            for f in (0.98, 1.02)}
+    assert -70.0 < runs[0.98]["growth_rate"] < -50.0 and 50.0 < runs[1.02]["growth_rate"] < 75.0
+    assert runs[0.98]["direction"] == runs[1.02]["direction"] == ONSET.direction
+    w = [runs[f]["beat_frequency"] / ONSET.frequency for f in (0.98, 1.02)]
+    assert w[1] < 1.0 < w[0] and abs(0.5 * (w[0] + w[1]) - 1.0) < 3e-3
+
+
+def test_without_a_basal_spring_the_uniform_sliding_beat_is_measured_on_the_sliding():
+    """gamma = 1: the first onset is the uniform sliding mode (hopf: bending False), theta
+    stays at round-off; the beat is measured on the basal sliding, with no direction."""
+    onset = hopf(100.0, 1.0)
+    assert not onset.bending
+    out = simulate(BundleParameters(mu=100.0, gamma=1.0),
+                   Beating(MotorParameters(1.05 * onset.activity), duration=0.01,
+                           start="critical_mode"), N=8, n_frames=3).scene_output
+    assert out["tip_amplitude"] < 1e-12 and out["basal_sliding_amplitude"] > 1e-3
+    assert out["direction"] == 0 and out["growth_rate"] > 0
+    assert abs(out["beat_frequency"] / onset.frequency - 1.0) < 0.05
