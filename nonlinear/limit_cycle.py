@@ -35,6 +35,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .errorbars import Estimate, coarse_levels, extrapolate
 from .model import Model
 from .options import (PERIODIC_TOLERANCES, Numerics, Shooting, Start, default, given_options,
                       option_groups)
@@ -113,6 +114,12 @@ class LimitCycle:
     section_amplitude : float
         The section coordinate's first-harmonic amplitude (the basal sliding's for the
         non-bending mode, whose tip amplitude is 0).
+    estimates : dict or None
+        With ``error_estimate=True``: ``{"period", "frequency", "amplitude"}`` ->
+        :class:`~.errorbars.Estimate` (Richardson-extrapolated ``value``, its ``error``
+        with the discretisation and time-integration parts, observed ``order``,
+        ``regime``) from the cycles at N/4, N/2, N and N/4 at tenfold tighter
+        tolerances; None without.
     """
 
     period: float
@@ -139,6 +146,7 @@ class LimitCycle:
     section: tuple[int, float]
     section_amplitude: float
     model: Optional[Model] = field(default=None, repr=False)
+    estimates: Optional[dict[str, Estimate]] = None
 
     @property
     def theta(self) -> np.ndarray:
@@ -363,6 +371,7 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
                      method: str = default(Numerics.method),
                      grid: str = default(Numerics.grid),
                      grading: Optional[float] = default(Numerics.grading),
+                     error_estimate: bool = default(Numerics.error_estimate),
                      tol: float = default(Shooting.tol),
                      maxiter: int = default(Shooting.maxiter),
                      warmup: Optional[int] = default(Shooting.warmup),
@@ -389,6 +398,10 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
         (a swimmer's cycle is periodic in its shape only).
     N, rtol, atol, method, grid, grading :
         :class:`Numerics` (default N = 80, rtol 1e-9, atol 1e-11).
+    error_estimate : bool, default False
+        Also find the cycle at N/2 and N/4 (and N/4 at tenfold tighter tolerances) from
+        their own transients: ``estimates`` of period, frequency and amplitude with
+        their discretisation error (:mod:`.errorbars`).
     tol : float, default 1e-7
         Residual of the cycle, max |phi(x, T) - x|, in (0, 1] (Newton converges
         quadratically: the last step usually lands far below).
@@ -459,8 +472,10 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
         trivial, mult, errs, align = complex(math.nan), np.empty(0, complex), np.empty(0), 0.0
         status += f"; Floquet multipliers not computed ({exc})"
     stability = _stability(mult, errs, converged, align > 0.9)
+    estimates = (_estimates(params, scene, num, st, sh, period, T, amplitude, converged)
+                 if num.error_estimate else None)
     return LimitCycle(period=T, frequency=2.0 * math.pi / T, amplitude=amplitude,
-                      tip_range=0.5 * float(np.ptp(states[:, k])),
+                      tip_range=0.5 * float(np.ptp(states[:, model.N - 1])),
                       direction=(wave_direction(c) if float(np.max(np.abs(c))) > floor
                                  else 0), trivial_multiplier=trivial,
                       multipliers=mult, multiplier_errors=errs, stability=stability,
@@ -469,7 +484,43 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
                       cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0,
                       N=int(num.N), params=params, scene=scene, section=(k, level),
                       section_amplitude=swing,
-                      model=model)
+                      model=model, estimates=estimates)
+
+
+def _estimates(params: BundleParameters, scene: Scene, num: Numerics, st: Start,
+               sh: Shooting, period: Optional[float], T: float, amplitude: float,
+               converged: bool) -> dict[str, Estimate]:
+    """Period, frequency and amplitude extrapolated in N from the coarse levels' cycles."""
+    N = int(num.N)
+    levels = coarse_levels(N, lambda n: True)
+    nan = Estimate(math.nan, math.nan, math.nan, "the cycle at N was not found", (), math.nan)
+    if not converged:
+        return {k: nan for k in ("period", "frequency", "amplitude")}
+    if not levels:
+        no = Estimate(math.nan, math.nan, math.nan, f"N = {N} is too small for coarse "
+                      f"levels", (), math.nan)
+        return {k: no for k in ("period", "frequency", "amplitude")}
+    rtol, atol = num.tolerances
+    warm = {} if period is None else dict(warmup=sh.warmup, period=period)
+
+    def at(n, tighter=1.0):
+        return find_limit_cycle(params, scene, N=n, rtol=rtol / tighter, atol=atol / tighter,
+                                method=num.method, grid=num.grid, grading=num.grading,
+                                tol=sh.tol / tighter, maxiter=sh.maxiter, multipliers=1,
+                                n_frames=129, initial=st.initial, **warm)
+
+    coarse = [at(n) for n in levels]
+    tight = at(levels[0], 10.0)
+    out = {}
+    for name, fine in (("period", T), ("frequency", 2.0 * math.pi / T),
+                       ("amplitude", amplitude)):
+        if not all(c.converged for c in coarse + [tight]):
+            out[name] = Estimate(fine, math.nan, math.nan, "a coarse level's cycle was not "
+                                 "found", (), math.nan)
+            continue
+        vals = [getattr(c, name) for c in coarse] + [fine]
+        out[name] = extrapolate(levels + [N], vals, getattr(tight, name) - vals[0])
+    return out
 
 
 def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, sh: Shooting,
@@ -498,6 +549,9 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
     if not 9 <= _count("n_frames", n_frames, 9) <= 100_000:
         raise InputError("n_frames", f"n_frames must be an integer in [9, 100000], got "
                                      f"{n_frames}")
+    if not isinstance(num.error_estimate, (bool, np.bool_)):
+        raise InputError("error_estimate", f"error_estimate must be True or False, got "
+                                           f"{brief(num.error_estimate)}")
     check_warmup(sh.warmup)
     if (sh.warmup is None) != (period is None):
         raise InputError("period", "warmup (periods of transient) and period (its guess) "

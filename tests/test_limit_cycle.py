@@ -94,7 +94,7 @@ def test_wave_direction_reads_the_phase_along_the_bundle():
 @pytest.mark.parametrize("kwargs, field", [
     (dict(multipliers=0), "multipliers"), (dict(tol=0.0), "tol"),
     (dict(period=1e-3), "period"), (dict(n_frames=3), "n_frames"),
-    (dict(maxiter=0), "maxiter")])
+    (dict(maxiter=0), "maxiter"), (dict(error_estimate="yes"), "error_estimate")])
 def test_bad_input_is_refused_in_one_line_naming_the_field(kwargs, field):
     _, scene = motor_scene(1.1)
     with pytest.raises(InputError) as exc:
@@ -185,3 +185,17 @@ def test_the_cycle_converges_at_second_order_in_N():
     for q in ([c.period for c in cs], [c.amplitude for c in cs]):
         p = math.log2(abs(q[0] - q[1]) / abs(q[1] - q[2]))
         assert 1.7 <= p <= 2.5, p
+
+
+def test_error_estimate_brackets_a_finer_cycle():
+    """error_estimate=True: period and amplitude extrapolated from N/4, N/2, N (N = 32),
+    each with an error that covers the distance to the cycle at N = 128 (itself closer to
+    the continuum by 16x)."""
+    _, scene = motor_scene(1.1)
+    c = find_limit_cycle(P, scene, N=32, error_estimate=True)
+    fine = find_limit_cycle(P, scene, N=128)
+    for name in ("period", "amplitude"):
+        e = c.estimates[name]
+        assert len(e.values) == 3 and e.values[-1] == getattr(c, name)
+        assert 0 < e.error and abs(getattr(fine, name) - e.value) <= e.error
+    assert find_limit_cycle(P, scene, N=10).estimates is None
