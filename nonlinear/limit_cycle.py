@@ -419,7 +419,8 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     n_frames : int, default 129
         Samples of the returned cycle over [0, T], in [9, 100000].
     numerics, shooting, start : option groups, optional
-        The options above grouped (Shooting's ``tol``, ``maxiter``, ``warmup``).
+        The options above grouped (Shooting's ``tol``, ``maxiter``, ``warmup``; its
+        ``solver`` is find_periodic's: the cycle is always found by Newton-GMRES).
 
     Returns
     -------

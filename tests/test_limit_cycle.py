@@ -199,3 +199,11 @@ def test_error_estimate_brackets_a_finer_cycle():
         assert len(e.values) == 3 and e.values[-1] == getattr(c, name)
         assert 0 < e.error and abs(getattr(fine, name) - e.value) <= e.error
     assert find_limit_cycle(P, scene, N=10).estimates is None
+
+
+def test_a_swimmer_is_refused():
+    from counterbend.nonlinear import Swimmer
+    sw = Swimmer(drive="motors", motors=MotorParameters(1500.0), start="perturbation")
+    with pytest.raises(InputError, match="held") as exc:
+        find_limit_cycle(BundleParameters(mu=100, gamma=0, Sp=8.3), sw, N=10)
+    assert exc.value.key == "scene" and "\n" not in str(exc.value)
