@@ -1,6 +1,7 @@
 """find_limit_cycle (nonlinear/limit_cycle.py, issue 21): an autonomous bundle's cycle with
 the period unknown, its Floquet multipliers and stability flag; classify_hopf (the
 amplitude law near onset) on synthetic branches and on the simulator."""
+import functools
 import math
 
 import numpy as np
@@ -18,9 +19,14 @@ MU, GAMMA = 100.0, 0.5
 P = BundleParameters(mu=MU, gamma=GAMMA)
 
 
+@functools.lru_cache(maxsize=None)
+def onset_here():
+    return hopf(MU, GAMMA)
+
+
 def motor_scene(ratio, periods=40.0, amplitude=0.05):
     """A held bundle with motors at ratio x the onset, from a small first mode."""
-    onset = hopf(MU, GAMMA)
+    onset = onset_here()
     return onset, Relaxation(initial=("mode", 1, amplitude),
                              duration=periods * 2 * math.pi / onset.frequency).using(
         Motors, motors=MotorParameters(ratio * onset.activity))
@@ -187,18 +193,28 @@ def test_the_cycle_converges_at_second_order_in_N():
         assert 1.7 <= p <= 2.5, p
 
 
-def test_error_estimate_brackets_a_finer_cycle():
+def test_error_estimate_extrapolates_three_levels():
     """error_estimate=True: period and amplitude extrapolated from N/4, N/2, N (N = 32),
-    each with an error that covers the distance to the cycle at N = 128 (itself closer to
-    the continuum by 16x)."""
+    the finest level's own value last, each with a positive finite error."""
+    _, scene = motor_scene(1.1)
+    c = find_limit_cycle(P, scene, N=32, error_estimate=True)
+    for name in ("period", "frequency", "amplitude"):
+        e = c.estimates[name]
+        assert len(e.values) == 3 and e.values[-1] == getattr(c, name)
+        assert 0 < e.error < math.inf and e.regime
+    assert find_limit_cycle(P, scene, N=10).estimates is None
+
+
+@pytest.mark.slow
+def test_error_estimate_brackets_a_finer_cycle():
+    """The extrapolated period and amplitude at N = 32 lie within their error of the cycle
+    at N = 128 (itself 16x closer to the continuum)."""
     _, scene = motor_scene(1.1)
     c = find_limit_cycle(P, scene, N=32, error_estimate=True)
     fine = find_limit_cycle(P, scene, N=128)
     for name in ("period", "amplitude"):
         e = c.estimates[name]
-        assert len(e.values) == 3 and e.values[-1] == getattr(c, name)
-        assert 0 < e.error and abs(getattr(fine, name) - e.value) <= e.error
-    assert find_limit_cycle(P, scene, N=10).estimates is None
+        assert abs(getattr(fine, name) - e.value) <= e.error
 
 
 def test_a_swimmer_is_refused():
