@@ -63,14 +63,17 @@ def test_inconsistent_motor_drives_are_refused_naming_the_field(kw, field):
     assert "\n" not in str(exc.value)
 
 
-@pytest.mark.filterwarnings("ignore::counterbend.nonlinear.units.ParameterWarning")
 def test_the_batch_runs_motor_swimmers_as_simulate_does():
+    """The batch records the analysis' sample times once (a dry run): the motor
+    swimmer's analysis asks for one set, and gives the very results of simulate."""
     from counterbend.nonlinear import simulate_batch
-    scenes = [Swimmer(drive="motors", motors=MotorParameters(a), start="perturbation",
-                      periods=0.3) for a in (1000.0, 1400.0)]
-    batch = simulate_batch([P, P], scenes, N=12, n_frames=3)
+    scenes = [Swimmer(drive="motors", motors=MotorParameters(f * ONSET.activity),
+                      start="perturbation", perturbation=0.05, periods=16) for f in (1.3, 1.5)]
+    batch = simulate_batch([P, P], scenes, N=36, n_frames=3)
     for res, scene in zip(batch, scenes):
-        one = simulate(P, scene, N=12, n_frames=3)
+        one = simulate(P, scene, N=36, n_frames=3)
         assert res.stats.method == one.stats.method == "CompiledBDF"
         np.testing.assert_array_equal(res.theta, one.theta)
         np.testing.assert_array_equal(res.n_plus, one.n_plus)
+        assert res.scene_output["beats"] >= 3
+        assert res.scene_output["swimming_speed"] == one.scene_output["swimming_speed"]

@@ -46,9 +46,10 @@ __all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction", 
 STARTS = ("perturbation", "critical_mode")
 #: largest initial perturbation (rad): a perturbation, not a shape
 PERTURBATION_MAX = 1.0
-#: samples of the analysed window (the beat's period is not known before: at ~5000/T and
-#: a window of 0.05 T, ~40 periods of ~100 samples each)
-WINDOW_SAMPLES = 4096
+#: samples of the analysed window per period of the linear onset (the beat's own period
+#: is within tens of % of it), and their bounds (a batch keeps every sample of every case)
+SAMPLES_PER_PERIOD = 100
+WINDOW_SAMPLES = (512, 8192)
 #: a beat bends when max |theta| exceeds this fraction of the basal sliding's max |Delta0/a|
 #: (below it theta is round-off: the uniform sliding mode of a bundle without basal spring)
 BENDING_FLOOR = 1e-9
@@ -269,8 +270,12 @@ class Beating(Scene):
 
     def analyse(self, params: BundleParameters, model: Model,
                 sample: DenseSolution) -> dict[str, Any]:
-        out = beat_analysis(model, sample, self.analysis_window, WINDOW_SAMPLES)
         onset = self.onset(params)
+        periods = (self.analysis_window * onset.frequency / (2.0 * math.pi)
+                   if onset is not None else math.inf)
+        samples = int(min(max(SAMPLES_PER_PERIOD * periods, WINDOW_SAMPLES[0]),
+                          WINDOW_SAMPLES[1]))
+        out = beat_analysis(model, sample, self.analysis_window, samples)
         out["linear_activity"] = math.nan if onset is None else float(onset.activity)
         out["linear_frequency"] = math.nan if onset is None else float(onset.frequency)
         return out

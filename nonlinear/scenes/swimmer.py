@@ -429,13 +429,16 @@ class Swimmer(Scene):
 
 def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution,
                            window: float, samples: int) -> dict[str, Any]:
-    """Swimming of a motor-driven free swimmer over the whole beats in the last ``window``:
-    its beat from the upward mean crossings of the tip's angle to the head, theta_N - phi;
-    the head centre's displacement, heading, power (the fluid's dissipation at the rates
-    of the model) and rotation over those beats (module docstring for the keys)."""
+    """Swimming of a motor-driven free swimmer over the whole beats in the last ``window``
+    (one set of ``samples`` uniform times, as a batch records them): its beat from the
+    upward mean crossings of the tip's angle to the head, theta_N - phi; the head centre's
+    displacement and the shape between the first and last crossing (linear interpolation
+    between samples), the mean heading, power (the fluid's dissipation at the model's rates,
+    trapezoid rule) and rotation over those beats (module docstring for the keys)."""
     t = np.linspace(max(sample.t_start, sample.t_end - window), sample.t_end, int(samples))
     y = np.asarray(sample(t), float)
     poses = [model.head_pose(tk, yk) for tk, yk in zip(t, y)]
+    rc = np.array([p[0] for p in poses])
     phi = np.array([p[1] for p in poses])
     shape = y[:, :model.N] - phi[:, None]
     tip = shape[:, -1]
@@ -443,29 +446,34 @@ def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: Dense
     if ups.size < 2:          # no whole beat (below the onset, or too short a run)
         return {}
     t0, t1 = float(ups[0]), float(ups[-1])
-    tb = np.linspace(t0, t1, max(64 * (ups.size - 1), 128) + 1)
-    yb = np.asarray(sample(tb), float)
-    poses = [model.head_pose(tk, yk) for tk, yk in zip(tb, yb)]
-    rc = np.array([p[0] for p in poses])
-    ph = np.array([p[1] for p in poses])
+
+    def at(values, when):     # values (M, ...) at a time between samples, linearly
+        k = int(np.clip(np.searchsorted(t, when) - 1, 0, t.size - 2))
+        w = (when - t[k]) / (t[k + 1] - t[k])
+        return (1.0 - w) * values[k] + w * values[k + 1]
+
+    inside = (t > t0) & (t < t1)
+    tb = np.concatenate([[t0], t[inside], [t1]])
+    ph = np.concatenate([[at(phi, t0)], phi[inside], [at(phi, t1)]])
+    power = np.array([model.power(tk, yk, model.rhs(tk, yk)) for tk, yk in zip(t, y)])
+    pb = np.concatenate([[at(power, t0)], power[inside], [at(power, t1)]])
     forward = -np.stack([np.cos(ph), np.sin(ph)], axis=1).mean(axis=0)
     heading = forward / np.linalg.norm(forward)
-    velocity = (rc[-1] - rc[0]) / (t1 - t0)
+    shift = at(rc, t1) - at(rc, t0)
+    velocity = shift / (t1 - t0)
     speed = float(velocity @ heading)
-    power = np.array([model.power(tk, yk, model.rhs(tk, yk)) for tk, yk in zip(tb, yb)])
-    mean_power = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(tb)) / (t1 - t0))
+    mean_power = float(np.sum(0.5 * (pb[1:] + pb[:-1]) * np.diff(tb)) / (t1 - t0))
     assert model.head is not None                      # a free-base model
     towing = (params.drag_ratio + model.head.coefficients[0]) * model.zeta_perp
     omega = 2.0 * math.pi * (ups.size - 1) / (t1 - t0)
-    sb = yb[:, :model.N] - ph[:, None]
-    hat = np.exp(-1j * omega * tb[:-1]) @ sb[:-1] / (tb.size - 1)
+    hat = np.exp(-1j * omega * t[inside]) @ shape[inside] / inside.sum()
     return dict(swimming_speed=speed, mean_velocity=velocity, heading=heading,
                 lateral_speed=float(heading[0] * velocity[1] - heading[1] * velocity[0]),
                 rotation_rate=float((ph[-1] - ph[0]) / (t1 - t0)), power=mean_power,
                 efficiency=towing * speed * speed / mean_power if mean_power > 0 else math.nan,
-                periodicity=float(np.max(np.abs(sb[-1] - sb[0]))), beat_frequency=omega,
-                beats=int(ups.size - 1), displacement=float((rc[-1] - rc[0]) @ heading),
-                direction=wave_direction(hat))
+                periodicity=float(np.max(np.abs(at(shape, t1) - at(shape, t0)))),
+                beat_frequency=omega, beats=int(ups.size - 1),
+                displacement=float(shift @ heading), direction=wave_direction(hat))
 
 
 def swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution) -> dict[str, Any]:
