@@ -223,3 +223,11 @@ def test_a_swimmer_is_refused():
     with pytest.raises(InputError, match="held") as exc:
         find_limit_cycle(BundleParameters(mu=100, gamma=0, Sp=8.3), sw, N=10)
     assert exc.value.key == "scene" and "\n" not in str(exc.value)
+
+
+def test_the_limit_cycle_route_refuses_trajectories():
+    from counterbend.nonlinear.sweep.spec import SweepFileError, load_sweep_text
+    with pytest.raises(SweepFileError, match="trajectories"):
+        load_sweep_text('base = "beating"\n[axes]\n"motors.activity" = [1150.0]\n'
+                        '[record]\ntrajectories = true\n[run]\nroute = "limit_cycle"\n',
+                        "s.toml")

@@ -335,6 +335,9 @@ def load_sweep_text(text: str, name: str, error_estimate: bool = False) -> Sweep
     traj = rec.get("trajectories", False)
     if not isinstance(traj, bool):
         r.fail("[record] trajectories", f"expected true or false, got {traj!r}")
+    if traj and route == "limit_cycle":
+        r.fail("[record] trajectories", "the limit_cycle route writes no trajectories (its "
+                                        "cases' values are the cycle's); use false")
     timeout = r.number("[run] timeout", run.get("timeout", 600.0))
     if not (math.isfinite(timeout) and timeout > 0):
         r.fail("[run] timeout", f"must be in (0, inf) seconds, got {number_text(timeout, 0)}")
