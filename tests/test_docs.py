@@ -547,7 +547,7 @@ RESULTS = os.path.join(ROOT, "validation", "results")
 def _results(name):
     with open(os.path.join(RESULTS, f"{name}.json"), encoding="utf-8") as fh:
         twin = json.load(fh)
-    return twin["data"] if "data" in twin else twin      # bench_call.json keeps its parts at the top
+    return twin["data"]
 
 
 def _bench_ms(d, N):

@@ -101,17 +101,19 @@ def _jsonable(x):
     return x
 
 
-def write_results(path, title, body, *, script, argv=None, settings=None, data=None):
+def write_results(path, title, body, *, script, argv=None, settings=None, data=None,
+                  info=None, command=None):
     """Write ``path`` (Markdown: title, stamp, settings, body) and its JSON twin.
 
     body : Markdown (tables, lines); settings : one paragraph saying what was run (the
     sizes, tolerances, repeats); data : the numbers behind the table (JSON-able), kept
-    with the machine record in ``path`` with the suffix ``.json``. The files are written
-    to a temporary name and renamed, so an interrupted run leaves the old ones whole.
-    Returns the path written.
+    with the machine record in ``path`` with the suffix ``.json``. ``info`` and ``command``
+    (default: this machine now, the script's command line) keep an earlier run's stamp
+    when its JSON twin is rendered again. The files are written to a temporary name and
+    renamed, so an interrupted run leaves the old ones whole. Returns the path written.
     """
-    info = machine()
-    command = command_line(script, argv)
+    info = machine() if info is None else info
+    command = command_line(script, argv) if command is None else command
     parts = [f"# {title}", stamp(info, command)]
     if settings:
         parts.append(settings.strip())

@@ -37,7 +37,6 @@ import io
 import json
 import os
 import pstats
-import shlex
 import statistics
 import subprocess
 import sys
@@ -48,13 +47,14 @@ import warnings
 import numpy as np
 
 from counterbend.nonlinear import Actuation, BundleParameters, simulate
-from counterbend.validation.suite import machine_info
+from counterbend.validation._record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_OUT = os.path.join(HERE, "results", "bench_call.md")
 PARAMS = dict(mu=100.0, gamma=0.0, Sp=4.0)
 AMPLITUDE = 0.4362
 
+TITLE = "The whole call: issue 22's targets"
 TARGETS = {"recording_ratio": 1.15, "fixed_beats": 4.0, "run_ratio": 2.0,
            "first_compile_cpu_s": 12.0}
 
@@ -571,43 +571,40 @@ def part_d():
 # ---------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------
-def machine():
-    """The validation suite's stamp (CPU model, cores, load, versions, commit) and what
-    this report adds: the usable cores, h5py, the short commit."""
+def run_info():
+    """What this report adds to _record's stamp: the usable cores, h5py, the load, the time."""
     import h5py
-    info = machine_info()
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count()
-    commit = (info["git_commit"] or "unknown")[:7] + ("+changes" if info["git_dirty"] else "")
-    return dict(cpu=info["cpu"] or "unknown", cores=info["cpu_count"], usable_cores=usable,
-                load=info["load_average_start"], python=info["python"], numpy=info["numpy"],
-                numba=info["numba"], h5py=h5py.__version__, commit=commit,
+    return dict(usable_cores=usable, h5py=h5py.__version__, load_start=_load(),
                 date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
+
+
+def _load():
+    return list(os.getloadavg()) if hasattr(os, "getloadavg") else None
 
 
 def _mark(value, target):
     return "meets" if value <= target else "misses"
 
 
-def command(argv):
-    """The command that reruns this report (its results file's stamp)."""
-    return " ".join(["python validation/bench_call.py", *map(shlex.quote, argv)])
+def settings_text(res):
+    """The results file's settings paragraph: the case, the clocks, the loads."""
+    m = res["run"]
+    loads = "load average " + ", then ".join(
+        f"{', '.join(f'{x:.2f}' for x in m[k])} at the {w}"
+        for k, w in (("load_start", "start"), ("load_end", "end")) if m.get(k))
+    return (f"Run at {m['date']} ({m['usable_cores']} usable cores; {loads}; h5py {m['h5py']}). "
+            "Case: actuation, mu = 100, gamma = 0, Sp = 4, A = 0.4362 rad, start linear, "
+            "rtol 1e-6, atol 1e-8, method auto (CompiledBDF); medians of alternating repeats; "
+            "CPU time (process_time, or user + system of a child process) unless marked wall.")
 
 
-def markdown(res, argv):
-    m = res["machine"]
-    L = ["# The whole call: issue 22's targets", "",
-         f"Written by `{command(argv)}` on {m['date'][:10]}.  ",
-         f"Machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable); load average "
-         f"{', '.join(f'{x:.2f}' for x in m['load_start'])} at the start, "
-         f"{', '.join(f'{x:.2f}' for x in m['load_end'])} at the end. Python {m['python']}, "
-         f"numpy {m['numpy']}, numba {m['numba']}, h5py {m['h5py']}; commit {m['commit']}.", "",
-         f"Run at {m['date']}. Case: "
-         "actuation, mu = 100, gamma = 0, Sp = 4, A = 0.4362 rad, start linear, rtol 1e-6, "
-         "atol 1e-8, method auto (CompiledBDF); medians of alternating repeats; CPU time "
-         "(process_time, or user + system of a child process) unless marked wall.", ""]
+def markdown(res):
+    """The results file's body (the tables) from the numbers of a run."""
+    L = []
     summary = []
     if "a" in res:
         for r in res["a"]:
@@ -662,7 +659,7 @@ def markdown(res, argv):
                   "spread over their callers' rows):", "",
               "| phase | CPU µs | wall µs | calls |", "|---|---|---|---|"]
         for r in sorted(ph["rows"], key=lambda r: -r["cpu_us"]):
-            wall = "" if r["wall_us"] != r["wall_us"] else f"{r['wall_us']:.0f}"
+            wall = "" if r["wall_us"] is None or r["wall_us"] != r["wall_us"] else f"{r['wall_us']:.0f}"
             L.append(f"| {r['phase']} | {r['cpu_us']:.0f} | {wall} | {r['calls']} |")
         if ph["absent"]:
             L += ["", "Not found (moved or renamed): " + ", ".join(ph["absent"])]
@@ -762,16 +759,16 @@ def main(argv=None):
                     help="only write the Markdown report of an earlier run's JSON")
     args = ap.parse_args(argv)
     if args.render:
+        # the stamp (command, machine, date) stays the earlier run's
         with open(args.render) as fh:
-            res = json.load(fh)
-        with open(args.out, "w") as fh:
-            fh.write(markdown(res, res.get("argv", [])))
-        print(f"written {args.out}")
+            twin = json.load(fh)
+        write_results(args.out, TITLE, markdown(twin["data"]), script=__file__,
+                      settings=settings_text(twin["data"]), data=twin["data"],
+                      info=twin["machine"], command=twin["command"])
         return 0
     if args.quick:
         args.repeats, args.process_repeats = 3, 3
-    res = {"machine": machine(), "argv": argv, "command": command(argv)}
-    res["machine"]["load_start"] = res["machine"].pop("load")
+    res = {"run": run_info()}
     if "a" in args.parts:
         res["a"] = part_a(args.repeats)
         print("a", json.dumps(res["a"]), flush=True)
@@ -786,13 +783,9 @@ def main(argv=None):
         res["d"] = part_d()
         print("d", json.dumps({k: v for k, v in res["d"].items()
                                if k not in ("kernels", "specialisation_list")}), flush=True)
-    res["machine"]["load_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as fh:
-        fh.write(markdown(res, argv))
-    with open(os.path.splitext(args.out)[0] + ".json", "w") as fh:
-        json.dump(res, fh, indent=1)
-    print(f"written {args.out}")
+    res["run"]["load_end"] = _load()
+    write_results(args.out, TITLE, markdown(res), script=__file__, argv=argv,
+                  settings=settings_text(res), data=res)
     return 0
 
 
