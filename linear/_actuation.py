@@ -15,6 +15,7 @@ Written ``theta = A(s) cos(t - Phi(s))``, the wave speed is ``v_p = 1/Phi'(s)``.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -336,5 +337,17 @@ def actuation(Sp: float, mu: float, gamma: float, amplitude: float=PAPER_AMPLITU
     for name, v in (("Sp", Sp_a), ("mu", mu_a), ("gamma", g_a), ("amplitude", A_a)):
         if v.ndim != 0:
             raise ValueError(f"{name} must be a scalar for actuation(); use propulsive_force for arrays")
-    w, kind, _ = _solve(Sp_a.reshape(1), mu_a.reshape(1), g_a.reshape(1))
-    return ActuationSolution(float(Sp_a), float(mu_a), float(g_a), float(A_a), w[0], int(kind[0]))
+    w, kind = _unit_weights(float(Sp_a).hex(), float(mu_a).hex(), float(g_a).hex())
+    return ActuationSolution(float(Sp_a), float(mu_a), float(g_a), float(A_a), w, kind)
+
+
+@functools.lru_cache(maxsize=256)
+def _unit_weights(Sp: str, mu: str, gamma: str) -> tuple[np.ndarray, int]:
+    """The unit-amplitude weights (read-only) and basis kind of one parameter set, kept
+    for the next call with the same parameters (a simulation's linear start, its error
+    estimate's levels and its summary solve the same system); keys are the exact floats
+    (``float.hex``: -0.0 is not 0.0)."""
+    w, kind, _ = _solve(*(np.array([float.fromhex(x)]) for x in (Sp, mu, gamma)))
+    w0 = w[0]
+    w0.setflags(write=False)
+    return w0, int(kind[0])

@@ -2,6 +2,7 @@
 and its allowed range (``gamma must be in [0, 1], got 1.5``)."""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -62,6 +63,12 @@ def check_range(value: Any, name: str, low: float | None=None, high: float | Non
     ``gamma must be in [0, 1], got 1.5``.
     """
     arr = as_float_array(value, name)
+    if arr.ndim == 0:               # one number: the verdict of the checks below, in Python
+        v = float(arr)
+        if (v == v and (allow_inf or abs(v) != math.inf)
+                and (low is None or (v > low if low_open else v >= low))
+                and (high is None or (v < high if high_open else v <= high))):
+            return arr
     lo = "(" if (low_open or low is None) else "["
     hi = ")" if (high_open or high is None) else "]"
     lo_txt = f"{low:g}" if low is not None else "-inf"

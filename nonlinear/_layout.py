@@ -87,6 +87,13 @@ def check_drag(drag) -> None:
                          f"assembly solves no other drag law")
 
 
+def _close(a, b, rtol=1e-12, atol=1e-14) -> bool:
+    """``np.allclose(a, b, rtol, atol)`` for finite values, without its overhead (it runs
+    twice per model build); an infinite or NaN value is never close."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return bool(np.all(np.abs(a - b) <= atol + rtol * np.abs(b)))
+
+
 def _harmonics(f, vector=False):
     """(a0, a1, b1) the callable/motion f declares, checked at two times; None when it
     declares none or they do not match (then Python evaluates f)."""
@@ -100,8 +107,7 @@ def _harmonics(f, vector=False):
     a0, a1, b1 = (np.asarray(v, dtype=float).reshape(2 if vector else ()) for v in decl)
     for t in _CHECK_T:
         value = f.velocity(t) if vector else f(t)
-        if not np.allclose(a0 + a1 * np.cos(t) + b1 * np.sin(t), value, rtol=1e-12,
-                           atol=1e-14):
+        if not _close(a0 + a1 * np.cos(t) + b1 * np.sin(t), value):
             raise ValueError(f"the base {'motion' if vector else 'angle'} "
                              f"{type(getattr(f, 'motion', f)).__name__} does not match its "
                              f"declared harmonics")
@@ -190,7 +196,7 @@ def pack(N: int, terms, drag, angle: AngleCondition, translation: Optional[Trans
             r0 = np.asarray(translation.position(0.0), float).reshape(2)
             for t in _CHECK_T:
                 pos = r0 + a0 * t + a1 * np.sin(t) + b1 * (1.0 - np.cos(t))
-                if not np.allclose(pos, translation.position(t), rtol=1e-12, atol=1e-14):
+                if not _close(pos, translation.position(t)):
                     raise ValueError(f"the base motion "
                                      f"{type(getattr(translation, 'motion', translation)).__name__}: "
                                      f"its position is not the integral of its velocity")

@@ -28,17 +28,26 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} ({self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``counterbend`` argument parser with every subcommand (one-line errors)."""
-    from counterbend.linear import cli as linear_cli
+#: the subcommands this module defines; the others (linear, fit, sweep) are their packages'
+OWN_COMMANDS = ("run", "scenes", "plot", "animate", "validate", "export", "repair", "figures")
 
+
+def build_parser(command: Optional[str] = None) -> argparse.ArgumentParser:
+    """The ``counterbend`` argument parser with every subcommand (one-line errors).
+
+    ``command``: the subcommand about to be parsed; when it is one of this module's
+    (OWN_COMMANDS), the linear, fit and sweep packages are not imported for their
+    parsers (``counterbend run`` loads only what it runs)."""
+    others = command not in OWN_COMMANDS
     parser = OneLineParser(
         prog="counterbend",
         description="Cross-linked filament bundles (flagella, cilia) in viscous fluid: "
                     "linear theory and nonlinear simulation.")
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    linear_cli.add_parser(sub)
+    if others:
+        from counterbend.linear import cli as linear_cli
+        linear_cli.add_parser(sub)
 
     run = sub.add_parser("run", help="run a scene file (default: the shipped actuation scene)",
                          description="Simulate the scene described by a TOML file and stream "
@@ -141,11 +150,19 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--quick", action="store_true", help="coarser grids, a few seconds")
     fig.set_defaults(handler=_figures)
 
-    from .fitting import cli as fit_cli
-    fit_cli.add_parser(sub)
-    from .sweep.cli import add_parser as add_sweep_parser
-    add_sweep_parser(sub)
+    if others:
+        from .fitting import cli as fit_cli
+        fit_cli.add_parser(sub)
+        from .sweep.cli import add_parser as add_sweep_parser
+        add_sweep_parser(sub)
     return parser
+
+
+def _command_of(argv: Optional[Sequence[str]]) -> Optional[str]:
+    """The subcommand ``argv`` names (its first word not an option; the top-level parser
+    has only --version and --help), or None."""
+    return next((a for a in (sys.argv[1:] if argv is None else argv)
+                 if not a.startswith("-")), None)
 
 
 UNIT_CHOICES = ("SI", "um-s-pN")
@@ -556,7 +573,7 @@ def _main(argv) -> int:
 
     from .stops import SignalStop
 
-    parser = build_parser()
+    parser = build_parser(_command_of(argv))
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

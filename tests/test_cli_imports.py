@@ -1,5 +1,6 @@
 """`counterbend run` imports only what the command needs (start-up time of every run):
-not the plotting, fitting or sweep machinery, nor the libraries only they use."""
+not the plotting, fitting or sweep packages, nor the libraries only they use, and no
+scipy module beyond those numba itself imports for its first compiled call."""
 import json
 import subprocess
 import sys
@@ -39,9 +40,19 @@ import json, sys
 from counterbend.nonlinear.cli import main
 code = main(sys.argv[1:])
 heavy = %r
+print(json.dumps(sorted(m for m in sys.modules if m.startswith("scipy"))))
 print(json.dumps(sorted(m for m in sys.modules if any(m == h or m.startswith(h + ".")
                                                    for h in heavy))))
 sys.exit(code)
+"""
+
+# numba's own floor: the scipy modules its import and its first compiled call load
+# (numba.np.arraymath imports scipy.linalg.cython_blas for its BLAS check)
+FLOOR = """
+import json, sys
+import numpy, h5py, numba
+numba.njit(lambda x: x + 1.0)(1.0)
+print(json.dumps(sorted(m for m in sys.modules if m.startswith("scipy"))))
 """
 
 
@@ -53,4 +64,10 @@ def test_run_imports_no_plotting_fitting_or_sweep(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "Upsilon_x" in out.stdout               # the summary ran too
-    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+    *_, scipy_modules, heavy = out.stdout.strip().splitlines()
+    assert json.loads(heavy) == []
+    floor = subprocess.run([sys.executable, "-c", FLOOR], capture_output=True, text=True,
+                           cwd=tmp_path)
+    assert floor.returncode == 0, floor.stderr
+    extra = set(json.loads(scipy_modules)) - set(json.loads(floor.stdout.strip().splitlines()[-1]))
+    assert not extra, f"counterbend run imports scipy modules numba does not: {sorted(extra)}"

@@ -119,11 +119,27 @@ def part_a(repeats):
 # ---------------------------------------------------------------------------
 # b. fixed cost per call: marginal beats, phases, profile
 # ---------------------------------------------------------------------------
+def fresh(N, beats):
+    """The call with mu moved by 1e-9 relative each time: parameters the linear theory has
+    not seen (its linear start solves the linear system anew, nothing kept applies)."""
+    count = [0]
+    scene = Actuation(amplitude=AMPLITUDE, periods=beats, start="linear")
+
+    def run():
+        count[0] += 1
+        params = BundleParameters(**dict(PARAMS, mu=PARAMS["mu"] * (1 + 1e-9 * count[0])))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return simulate(params, scene, N=N)
+    return run
+
+
 def part_b(repeats):
     t = alternate({"1 default": call(40, 1), "11 default": call(40, 11),
-                   "1 none": call(40, 1, ()), "11 none": call(40, 11, ())}, repeats)
+                   "1 none": call(40, 1, ()), "11 none": call(40, 11, ()),
+                   "1 new": fresh(40, 1), "11 new": fresh(40, 11)}, repeats)
     out = {}
-    for rec in ("default", "none"):
+    for rec in ("default", "none", "new"):
         t1, t11 = med(t[f"1 {rec}"]["cpu"]), med(t[f"11 {rec}"]["cpu"])
         marginal = (t11 - t1) / 10
         out[rec] = dict(one_beat_cpu_s=t1, eleven_beats_cpu_s=t11, marginal_beat_cpu_s=marginal,
@@ -645,9 +661,11 @@ def markdown(res):
         L += ["## b. Fixed cost per call (N = 40)", "",
               "| recording | 1 beat (ms) | 11 beats (ms) | marginal beat (ms) | 1 beat in "
               "marginal beats | 1 beat wall (ms) |", "|---|---|---|---|---|---|"]
-        for rec in ("default", "none"):
+        names = {"default": "default (101 frames, all)", "none": "observables=()",
+                 "new": "default, mu new each call (the linear start solved anew)"}
+        for rec in [k for k in names if k in b]:
             r = b[rec]
-            L.append(f"| {'default (101 frames, all)' if rec == 'default' else 'observables=()'}"
+            L.append(f"| {names[rec]}"
                      f" | {r['one_beat_cpu_s'] * 1e3:.2f} | {r['eleven_beats_cpu_s'] * 1e3:.2f} |"
                      f" {r['marginal_beat_cpu_s'] * 1e3:.3f} | {r['fixed_in_beats']:.1f} |"
                      f" {r['one_beat_wall_s'] * 1e3:.2f} |")
