@@ -120,14 +120,15 @@ def part_a(repeats):
 # b. fixed cost per call: marginal beats, phases, profile
 # ---------------------------------------------------------------------------
 def fresh(N, beats):
-    """The call with mu moved by 1e-9 relative each time: parameters the linear theory has
-    not seen (its linear start solves the linear system anew, nothing kept applies)."""
+    """The call with mu lowered by 1e-9 relative each time: parameters the linear theory
+    has not seen (its linear start solves the linear system anew, nothing kept applies);
+    lowered, because above mu = 100 the "auto" grid is graded (another model)."""
     count = [0]
     scene = Actuation(amplitude=AMPLITUDE, periods=beats, start="linear")
 
     def run():
         count[0] += 1
-        params = BundleParameters(**dict(PARAMS, mu=PARAMS["mu"] * (1 + 1e-9 * count[0])))
+        params = BundleParameters(**dict(PARAMS, mu=PARAMS["mu"] * (1 - 1e-9 * count[0])))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return simulate(params, scene, N=N)
