@@ -286,7 +286,9 @@ class DenseSample:
         times = np.atleast_1d(np.asarray(times, float))
         ends = np.array([p[1] for p in self.pieces])
         idx = np.minimum(np.searchsorted(ends, times), len(self.pieces) - 1)
-        out = np.empty((times.size, self.pieces[0][2](self.pieces[0][1]).size))
+        size = (self.y_end.size if self.y_end is not None
+                else self.pieces[0][2](self.pieces[0][1]).size)
+        out = np.empty((times.size, size))
         for j in np.unique(idx):
             sel = idx == j
             out[sel] = np.atleast_2d(self.pieces[j][2](times[sel]).T)
