@@ -315,7 +315,7 @@ def test_version_and_output_names(tmp_path, capsys):
 def test_ctrl_c_during_start_up_is_one_line(monkeypatch, capsys):
     import counterbend.nonlinear.cli as cli
 
-    def interrupted():
+    def interrupted(*args):
         raise KeyboardInterrupt
     monkeypatch.setattr(cli, "build_parser", interrupted)
     assert cli.main(["run"]) == 130
