@@ -571,17 +571,19 @@ def console_main() -> int:
 def _main(argv) -> int:
     import warnings
 
-    from .stops import SignalStop
-
     parser = build_parser(_command_of(argv))
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
     # SIGTERM (kill, batch-scheduler time limits): the run stops after its current step,
-    # finishes the trajectory file and marks it "failed: terminated (SIGTERM)"
-    args.sigterm = SignalStop(reason=TERMINATED)
-    if args.handler is _run:           # other commands: SIGTERM ends them at once (exit 143)
+    # finishes the trajectory file and marks it "failed: terminated (SIGTERM)"; other
+    # commands: SIGTERM ends them at once (exit 143), and they do not import the stop
+    # rules (which load the model and numba: the linear commands start without them)
+    args.sigterm = None
+    if args.handler is _run:
+        from .stops import SignalStop
+        args.sigterm = SignalStop(reason=TERMINATED)
         args.sigterm.install()
     try:
         with warnings.catch_warnings():    # warnings as one line each, restored afterwards
@@ -602,7 +604,8 @@ def _main(argv) -> int:
         print(f"counterbend: error: {_os_error_text(exc)}", file=sys.stderr)
         return 3
     finally:
-        args.sigterm.uninstall()
+        if args.sigterm is not None:
+            args.sigterm.uninstall()
 
 
 if __name__ == "__main__":

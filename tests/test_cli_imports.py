@@ -71,3 +71,16 @@ def test_run_imports_no_plotting_fitting_or_sweep(tmp_path):
     assert floor.returncode == 0, floor.stderr
     extra = set(json.loads(scipy_modules)) - set(json.loads(floor.stdout.strip().splitlines()[-1]))
     assert not extra, f"counterbend run imports scipy modules numba does not: {sorted(extra)}"
+
+
+def test_linear_command_imports_neither_numba_nor_scipy(tmp_path):
+    """`counterbend linear ...` is the linear theory alone: numpy, not the simulator's
+    numba kernels (their import and target set-up cost about a second), nor scipy."""
+    code = ("import json, sys\nfrom counterbend.nonlinear.cli import main\n"
+            "code = main(['linear', 'actuation', '--points', '3'])\n"
+            "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('numba', 'scipy', 'h5py'))))\nsys.exit(code)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
