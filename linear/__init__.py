@@ -25,8 +25,8 @@ __all__ += ["TransverseSolution", "probe_shape"]
 from ._swimmer import SwimmerSolution, head_drag_coefficients, swimming
 
 __all__ += ["SwimmerSolution", "head_drag_coefficients", "swimming"]
-from ._motors import (HopfOnset, MotorMode, MotorSpectrum, NoOnsetError, hopf, motor_spectrum,
-                      motor_stiffness, quiescent_fraction)
+from ._motors import (HopfOnset, MotorMode, MotorSpectrum, NoOnsetError, check_motor_rate, hopf,
+                      motor_spectrum, motor_stiffness, quiescent_fraction)
 
-__all__ += ["HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "hopf", "motor_spectrum",
-            "motor_stiffness", "quiescent_fraction"]
+__all__ += ["HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "check_motor_rate", "hopf",
+            "motor_spectrum", "motor_stiffness", "quiescent_fraction"]

@@ -22,6 +22,7 @@ Chebyshev collocation of the full system (``linear/_collocation.py``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -31,7 +32,7 @@ from numpy.typing import ArrayLike
 from . import _basis, _collocation, _effective, _quadrature
 from .checks import check_arclength, check_gamma, check_positive_int, check_scalar, number_text
 
-__all__ = ["ACTIVITY_SCAN", "DEGREE_MAX", "FORCE_RATIO_MAX", "HOPF_MU_MAX", "MOTOR_RATE_MAX", "MOTOR_RATE_MIN", "SCAN_DEGREE", "TIME_MAX",
+__all__ = ["ACTIVITY_SCAN", "check_motor_rate", "DEGREE_MAX", "FORCE_RATIO_MAX", "HOPF_MU_MAX", "MOTOR_RATE_MAX", "MOTOR_RATE_MIN", "SCAN_DEGREE", "TIME_MAX",
            "HopfOnset", "MotorMode", "MotorSpectrum", "NoOnsetError", "hopf", "motor_spectrum",
            "motor_stiffness", "quiescent_fraction"]
 
@@ -119,18 +120,32 @@ class _Motors:
         return float((mu + p) * self.tau / (2.0 * self.n0 * self.c * (self.K - self.b)))
 
 
+def check_motor_rate(duty_ratio: float, force_ratio: float, binding_time: float) -> None:
+    """The motor rate (eta + (1 - eta) e^f*)/tau in [MOTOR_RATE_MIN, MOTOR_RATE_MAX] per T
+    (the range the solvers resolve), on checked groups; ValueError naming binding_time,
+    or force_ratio when no binding_time up to TIME_MAX brings the rate into the range."""
+    eta, fstar, tau = float(duty_ratio), float(force_ratio), float(binding_time)
+    b = eta + (1.0 - eta) * math.exp(fstar)
+    if b / MOTOR_RATE_MAX > TIME_MAX:
+        top = math.log((MOTOR_RATE_MAX * TIME_MAX - eta) / (1.0 - eta))
+        raise ValueError(f"force_ratio (f*) must be at most {top:.4g} for duty_ratio {eta:g} "
+                         f"(motor rate (eta + (1 - eta) e^f*)/tau <= {MOTOR_RATE_MAX:g} per T "
+                         f"with binding_time tau <= {TIME_MAX:g}), got {fstar:g}")
+    if not MOTOR_RATE_MIN <= b / tau <= MOTOR_RATE_MAX:
+        raise ValueError(f"binding_time (tau, units T) must be in [{b / MOTOR_RATE_MAX:.6g}, "
+                         f"{min(b / MOTOR_RATE_MIN, TIME_MAX):.6g}] for duty_ratio {eta:g} and "
+                         f"force_ratio {fstar:g} (motor rate (eta + (1 - eta) e^f*)/tau in "
+                         f"[{MOTOR_RATE_MIN:g}, {MOTOR_RATE_MAX:g}] per T), got "
+                         f"{number_text(tau, b / MOTOR_RATE_MAX, b / MOTOR_RATE_MIN)}")
+
+
 def _motors(duty_ratio: float, force_ratio: float, binding_time: float, sliding_time: float) -> _Motors:
     eta = check_scalar(duty_ratio, "duty_ratio (eta)", low=0.0, high=1.0, low_open=True, high_open=True)
     fstar = check_scalar(force_ratio, "force_ratio (f*)", low=0.0, high=FORCE_RATIO_MAX)
     tau = check_scalar(binding_time, "binding_time (tau, units T)", low=0.0, high=TIME_MAX, low_open=True)
     c = check_scalar(sliding_time, "sliding_time (c, units T)", low=0.0, high=TIME_MAX)
     m = _Motors(eta, fstar, tau, c)
-    if not MOTOR_RATE_MIN <= m.b / tau <= MOTOR_RATE_MAX:
-        raise ValueError(f"binding_time (tau, units T) must be in [{m.b / MOTOR_RATE_MAX:.6g}, "
-                         f"{m.b / MOTOR_RATE_MIN:.6g}] for duty_ratio {eta:g} and force_ratio {fstar:g} "
-                         f"(motor rate (eta + (1 - eta) e^f*)/tau in [{MOTOR_RATE_MIN:g}, "
-                         f"{MOTOR_RATE_MAX:g}] per T), got "
-                         f"{number_text(tau, m.b / MOTOR_RATE_MAX, m.b / MOTOR_RATE_MIN)}")
+    check_motor_rate(eta, fstar, tau)
     return m
 
 

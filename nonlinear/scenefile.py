@@ -210,7 +210,7 @@ def _table_value(reader, table, data, table_class, params):
     try:
         return table_class(**vals)
     except (ValueError, TypeError) as exc:
-        key = next((k for k in vals if str(exc).split()[0] == k), None)
+        key = next((k for k in vals if str(exc).split()[0].rstrip(":") == k), None)
         _wrap(reader, f"[{table}] {key}" if key else f"[{table}]", exc)
 
 
@@ -237,7 +237,7 @@ def _dimensional_table(reader, table, data, table_class, params):
     try:
         return make(**vals, bundle=params)
     except (ValueError, TypeError) as exc:
-        key = next((k for k in vals if str(exc).split()[0] == k), None)
+        key = next((k for k in vals if str(exc).split()[0].rstrip(":") == k), None)
         name = str(exc).split()[0] if key is None and str(exc) else None
         _wrap(reader, f"{where} {key}" if key else f"[{table}] {name}" if name in
               [f.name for f in dataclasses.fields(table_class)] else where, exc)
@@ -246,8 +246,10 @@ def _dimensional_table(reader, table, data, table_class, params):
 def _wrap(reader, where, exc):
     msg = str(exc)
     key = where.rsplit(" ", 1)[-1]
-    if msg.startswith(key + " "):         # "[bundle] mu: mu must be ..." names mu once
-        msg = msg[len(key) + 1:]
+    for head in (key + ": ", key + " "):  # "[bundle] mu: mu must be ..." names mu once
+        if msg.startswith(head):
+            msg = msg[len(head):]
+            break
     reader.fail(where, msg)
 
 
@@ -415,7 +417,7 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
         try:
             params = BundleParameters.from_dimensional(**vals)
         except ValueError as exc:
-            key = next((k for k in vals if str(exc).split()[0] == k), None)
+            key = next((k for k in vals if str(exc).split()[0].rstrip(":") == k), None)
             _wrap(reader, f"[bundle.dimensional] {key}" if key else "[bundle.dimensional]", exc)
     else:
         reader.check_keys("bundle", b, allowed_b, why_not)
@@ -426,7 +428,7 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
         try:
             params = BundleParameters(**vals)
         except ValueError as exc:
-            key = next((k for k in vals if str(exc).split()[0] == k), None)
+            key = next((k for k in vals if str(exc).split()[0].rstrip(":") == k), None)
             _wrap(reader, f"[bundle] {key}" if key else "[bundle]", exc)
     # -- the scene's own tables, then the scene ----------------------------
     for t, table_class in cls.tables.items():

@@ -27,7 +27,6 @@ and torque on the swimmer (``/observables/net_force``, ``net_torque``: round-off
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Optional
@@ -296,10 +295,9 @@ class Swimmer(Scene):
         """The motors with their times in the run's unit 1/omega (T = Sp^4 in it)."""
         assert self.motors is not None
         check_motor_friction(params, self.motors)
-        t = params.Sp ** 4
+        t = float(params.Sp) ** 4 if params.Sp < 1e75 else math.inf
         try:
-            return dataclasses.replace(self.motors, binding_time=self.motors.binding_time * t,
-                                       sliding_time=self.motors.sliding_time * t)
+            return self.motors.in_time_unit(t)
         except ValueError as exc:
             raise ValueError(f"motors: in the swimmer's time unit 1/omega (T = Sp^4 = {t:.4g})"
                              f" {exc}") from None

@@ -10,12 +10,13 @@ simulation jumps to a large beat at onset, and one started there keeps beating b
 1. a cycle (A > ``threshold``) at an activity below the linear onset: subcritical
    (hysteresis, or the unstable branch find_limit_cycle follows below the onset);
 2. else a straight-line fit of A^2 against eps = mu_a/mu_a* - 1 on the cycles with
-   0 < eps <= ``window`` (at least 3): a slope s <= 0 is subcritical (the branch bends
+   0 < eps <= ``window`` (at least 3 activities): a slope within three standard errors of
+   0 is undetermined (no amplitude law), s < 0 beyond that subcritical (the branch bends
    back); the fit's own onset eps0 = -b/s is compared with the linear one: within
    ``onset_tolerance`` (or three standard errors of eps0), supercritical; eps0 < 0 beyond
    that (A^2 > 0 at the onset: a jump) subcritical; eps0 > 0 beyond that undetermined
    (the data do not reach the onset);
-3. fewer than 3 cycles in the window: undetermined.
+3. cycles at fewer than 3 activities in the window: undetermined.
 """
 from __future__ import annotations
 
@@ -58,11 +59,28 @@ class HopfType:
 
 def _vector(name: str, value: ArrayLike) -> np.ndarray:
     try:
-        a = np.asarray(value, dtype=float).ravel()
-    except (TypeError, ValueError):
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{name} must be an array of numbers, got {type(value).__name__}") \
             from None
-    return a
+    if a.ndim > 1:
+        raise ValueError(f"{name} must be a 1-D array of numbers, got shape {a.shape}")
+    return a.ravel()
+
+
+def _positive(name: str, value: object, what: str = "") -> float:
+    """A finite number > 0 (ValueError naming the field otherwise)."""
+    if (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_))):
+        try:
+            v = float(value)
+        except OverflowError:
+            v = math.inf
+        if math.isfinite(v) and v > 0:
+            return v
+    shown = repr(value)
+    raise ValueError(f"{name} must be a finite number > 0{what}, got "
+                     f"{shown if len(shown) <= 40 else shown[:37] + '...'}")
 
 
 def classify_hopf(activities: ArrayLike, amplitudes: ArrayLike, onset: float, *,
@@ -82,16 +100,13 @@ def classify_hopf(activities: ArrayLike, amplitudes: ArrayLike, onset: float, *,
     if a.size != A.size:
         raise ValueError(f"activities and amplitudes must have the same length, got "
                          f"{a.size} and {A.size}")
-    if not (isinstance(onset, (int, float, np.floating)) and math.isfinite(onset)
-            and onset > 0):
-        raise ValueError(f"onset must be a finite number > 0 (the linear mu_a*), got {onset!r}")
-    for name, v in (("window", window), ("threshold", threshold),
-                    ("onset_tolerance", onset_tolerance)):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    onset = _positive("onset", onset, " (the linear mu_a*)")
+    window, threshold, onset_tolerance = (
+        _positive(name, v) for name, v in (("window", window), ("threshold", threshold),
+                                           ("onset_tolerance", onset_tolerance)))
     if not np.all(np.isfinite(a)):
         raise ValueError("activities must be finite")
-    eps = a / float(onset) - 1.0
+    eps = a / onset - 1.0
     cyc = np.isfinite(A) & (A > threshold)
     nan = (math.nan, math.nan)
     below = cyc & (eps < -onset_tolerance)
@@ -102,9 +117,11 @@ def classify_hopf(activities: ArrayLike, amplitudes: ArrayLike, onset: float, *,
                         f"linear onset (hysteresis)", *nan, *nan, int(np.sum(below)))
     near = cyc & (eps > 0) & (eps <= window)
     n = int(np.sum(near))
-    if n < 3:
-        return HopfType("undetermined", f"{n} cycles with 0 < mu_a/mu_a* - 1 <= {window:g}: "
-                        f"the amplitude law needs 3", *nan, *nan, n)
+    distinct = int(np.unique(eps[near]).size)
+    if distinct < 3:           # a line through fewer activities has no error estimate
+        return HopfType("undetermined", f"{n} cycles at {distinct} activities with 0 < "
+                        f"mu_a/mu_a* - 1 <= {window:g}: the amplitude law needs 3 activities",
+                        *nan, *nan, n)
     x, y = eps[near], A[near] ** 2
     X = np.column_stack([x, np.ones_like(x)])
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
@@ -116,7 +133,11 @@ def classify_hopf(activities: ArrayLike, amplitudes: ArrayLike, onset: float, *,
     sigma2 = max(sigma2, (1e-12 * float(np.max(y))) ** 2)
     cov = sigma2 * np.linalg.inv(X.T @ X)
     ds = math.sqrt(cov[0, 0])
-    if s <= 0.0:
+    if abs(s) <= 3.0 * ds:     # flat within its error: no slope to decide from
+        return HopfType("undetermined", f"A^2 does not change with the activity beyond its "
+                        f"error (slope {s:.3g} +- {ds:.2g}): the amplitude law cannot place "
+                        f"the onset", s, ds, math.nan, math.nan, n)
+    if s < 0.0:
         return HopfType("subcritical", f"A^2 falls with the activity above the onset (slope "
                         f"{s:.3g} +- {ds:.2g}): the branch bends back", s, ds,
                         math.nan, math.nan, n)

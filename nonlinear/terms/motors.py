@@ -18,12 +18,14 @@ Quiescent state theta = 0, n+- = n0 = eta / (eta + (1 - eta) e^{f*}); its Hopf o
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
 
+from counterbend.linear import check_motor_rate
 from counterbend.linear.checks import check_scalar
 
 from .._jit import njit as kernel
@@ -46,6 +48,13 @@ ACTIVITY_MAX = MU_MAX
 #: of up to 2 mu_a c, held to the cross-links' viscosity bound (parameters.XI_MAX)
 MOTOR_FRICTION_MAX = XI_MAX
 
+#: from_dimensional: the input each group's range error names, and the group's formula
+_SOURCES = {"activity": ("density", "a L^2 density stall_force / E"),
+            "duty_ratio": ("binding_rate", "binding_rate / (binding_rate + unbinding_rate)"),
+            "force_ratio": ("detachment_force", "stall_force / detachment_force"),
+            "binding_time": ("unbinding_rate", "1 / ((binding_rate + unbinding_rate) T)"),
+            "sliding_time": ("speed", "a / (speed T)")}
+
 
 @dataclass(frozen=True)
 class MotorParameters:
@@ -62,7 +71,9 @@ class MotorParameters:
     force_ratio : float, default 2.0
         Load sensitivity f* = f0 / fc, in [0, 100].
     binding_time : float, default 1e-3
-        tau = 1 / ((pi0 + eps0) T), in (0, 1e6].
+        tau = 1 / ((pi0 + eps0) T), in (0, 1e6], with the motor rate
+        (eta + (1 - eta) e^{f*}) / tau in [0.05, 1e8] per T (as ``counterbend.linear.hopf``:
+        the rates the solvers resolve; this bounds f* by about 32).
     sliding_time : float, default 1e-3
         c = a / (v0 T) (v0 the zero-load speed), in [0, 1e6].
 
@@ -93,6 +104,8 @@ class MotorParameters:
             object.__setattr__(self, name, check_scalar(getattr(self, name), name, low=lo,
                                                         high=hi, low_open=lo_open,
                                                         high_open=hi_open))
+        # the rates the solvers resolve (and the linear onset is defined for)
+        check_motor_rate(self.duty_ratio, self.force_ratio, self.binding_time)
         if self.activity * self.sliding_time > MOTOR_FRICTION_MAX:
             raise ValueError(f"activity: the motors' friction activity * sliding_time must be "
                              f"at most {MOTOR_FRICTION_MAX:g}, got {self.activity:g} * "
@@ -154,10 +167,33 @@ class MotorParameters:
         E, a, L, zp = (float(dim[k]) for k in ("E", "a", "L", "zeta_perp"))
         T = zp * L ** 4 / E
         rate = vals["binding_rate"] + vals["unbinding_rate"]
-        return cls(activity=a * L * L * rho * vals["stall_force"] / E,
-                   duty_ratio=vals["binding_rate"] / rate,
-                   force_ratio=vals["stall_force"] / vals["detachment_force"],
-                   binding_time=1.0 / (rate * T), sliding_time=a / (vals["speed"] * T))
+        groups = dict(activity=a * L * L * rho * vals["stall_force"] / E,
+                      duty_ratio=vals["binding_rate"] / rate,
+                      force_ratio=vals["stall_force"] / vals["detachment_force"],
+                      binding_time=1.0 / (rate * T), sliding_time=a / (vals["speed"] * T))
+        try:
+            return cls(**groups)
+        except ValueError as exc:             # name the input the user gave, and the group
+            group = str(exc).split()[0].rstrip(":")
+            if group not in _SOURCES:
+                raise
+            source, formula = _SOURCES[group]
+            raise ValueError(f"{source} gives {group} = {formula} = {groups[group]:.6g}: "
+                             f"{exc}") from None
+
+    def in_time_unit(self, unit: float) -> "MotorParameters":
+        """These motors with binding_time and sliding_time in the time unit T / ``unit`` (a
+        run whose unit is not T: the swimmer's 1/omega, ``unit`` = omega T = Sp^4).  The
+        ranges above are the groups' in T, checked on construction, not again here."""
+        times = (self.binding_time * unit, self.sliding_time * unit)
+        if not all(math.isfinite(v) for v in times) or times[0] <= 0.0:
+            raise ValueError(f"binding_time, sliding_time: in the time unit T / {unit:.4g} "
+                             f"they must stay finite and binding_time > 0, got "
+                             f"{times[0]:.4g}, {times[1]:.4g}")
+        run = copy.copy(self)
+        object.__setattr__(run, "binding_time", times[0])
+        object.__setattr__(run, "sliding_time", times[1])
+        return run
 
     @property
     def quiescent_fraction(self) -> float:
