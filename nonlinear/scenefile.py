@@ -367,7 +367,9 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     for t in sorted(scene_tables):
         if t in data and t not in cls.tables:
-            reader.fail(f"[{t}]", f"a {cls.kind} scene takes no [{t}] table")
+            takers = ", ".join(sorted(k for k, c in scene_classes().items() if t in c.tables))
+            reader.fail(f"[{t}]", f"the {cls.kind} scene takes no [{t}] table (scenes that "
+                                  f"do: {takers})")
     reader.check_keys("scene", {k: v for k, v in sc.items() if k not in cls.tables},
                       tuple(f for f in fields if f not in cls.tables))
     for t in cls.tables:

@@ -632,12 +632,12 @@ class _Run:
             t_old = solver.t
             message = solver.step()
             self.n_steps += solver.steps_taken
-            if solver.status == "failed":
-                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
-            new = k + solver.recorded
+            new = k + solver.recorded        # a failed call's frames before it failed too
             if new > done:
                 self.frames.take(times[done:new], win[done - k:new - k].copy())
                 done = new
+            if solver.status == "failed":
+                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
             if window and solver.steps_taken and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
                 self.sample.add(t_old, solver.t, solver.dense_output())
             for tr in self.trackers:

@@ -2,8 +2,9 @@
 polyline file (``.vtp``) per frame.
 
 ParaView, VisIt and pyvista read this pair natively.  Each frame holds the N + 1 joints
-(z = 0) joined by N line cells, one per segment, with the segment angle ``theta`` and
-the sliding ``sliding`` (Delta/a) as cell data and the arclength ``s`` as point data.
+(z = 0) joined by N line cells, one per segment, with the segment angle ``theta``, the
+sliding ``sliding`` (Delta/a) and, in a run with motors, their bound fractions ``n_plus``,
+``n_minus`` and ``n_difference`` as cell data, and the arclength ``s`` as point data.
 Values are written as ASCII in full double precision, so no reader can misread a byte
 order, a header size or a precision.
 """
@@ -18,7 +19,11 @@ import numpy as np
 from .h5md import load
 from .observers import OutputError
 
-__all__ = ["export_vtk"]
+__all__ = ["CELL_FIELDS", "export_vtk"]
+
+#: per-segment frame fields written as cell data when the run recorded them: the angles,
+#: the sliding (Delta/a) and the motors' bound fractions n+, n- and n+ - n-
+CELL_FIELDS = ("theta", "sliding", "n_plus", "n_minus", "n_difference")
 
 
 def _numbers(a, fmt="%.17g"):
@@ -60,13 +65,12 @@ def export_vtk(trajectory: Union[str, os.PathLike[str]],
         raise ValueError(f"{trajectory}: the trajectory holds no frames")
     stem = os.path.splitext(os.path.basename(os.fspath(trajectory)))[0]
     s = res.s_joints                     # joint arclengths (graded grids too)
+    fields = {k: v for k in CELL_FIELDS if (v := getattr(res, k, None)) is not None}
     entries = []
     try:
         os.makedirs(folder, exist_ok=True)
         for i, t in enumerate(res.t):
-            cells = {"theta": res.theta[i]}
-            if res.sliding is not None:
-                cells["sliding"] = res.sliding[i]
+            cells = {k: v[i] for k, v in fields.items()}
             name = f"{stem}_{i:06d}.vtp"
             with open(os.path.join(folder, name), "w") as fh:
                 fh.write(_vtp(res.positions[i], cells, {"s": s}))

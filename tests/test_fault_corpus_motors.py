@@ -98,6 +98,9 @@ BAD_SCENES = [
      ["[motors] bogus", "unknown key", "allowed: activity"]),
     ("not-a-table", "not-table", "motors = 3\n" + MOTOR_TABLE.sub("", BEATING),
      ["[motors]", "expected a table"]),
+    ("actuation-with-motors", "no-table",
+     '[bundle]\nmu = 100.0\nSp = 4.0\n[motors]\nactivity = 1000.0\n[scene]\nkind = "actuation"\n',
+     ["[motors]", "the actuation scene takes no [motors] table", "beating, swimmer"]),
     ("start", "scene-key", _set(BEATING, "start", '"bogus"'),
      ["[scene] start", "perturbation", "critical_mode"]),
     ("perturbation", "scene-key", _set(BEATING, "perturbation", "nan"),
@@ -203,3 +206,57 @@ def test_classify_hopf_on_degenerate_branches():
 CORPUS = {
     "test_a_bad_motors_table_is_one_line_naming_the_field": lambda id_, p: p["case"][1],
 }
+
+
+# -- files of a run with motors --------------------------------------------------------
+def _beating_run(path, **kw):
+    from counterbend.nonlinear import Beating, simulate
+    return simulate(BundleParameters(mu=100.0, gamma=0.5),
+                    Beating(MotorParameters(1300.0), duration=0.004, perturbation=0.05),
+                    N=8, n_frames=21, output=path, rtol=1e-8, atol=1e-11, **kw)
+
+
+@pytest.fixture(scope="module")
+def beat(tmp_path_factory):
+    path = tmp_path_factory.mktemp("beat") / "full.h5"
+    return path, _beating_run(path)
+
+
+def test_a_failed_beating_run_keeps_its_frames_and_restarts_with_its_motor_states(
+        tmp_path, beat, capsys):
+    """The compiled loop's frames taken before a failing call were dropped (a run that
+    stalled at t = 0.0022 kept only its frame at t = 0); the restart continues from the
+    last kept frame's n+- (not the quiescent n0) and matches the uninterrupted run."""
+    from counterbend.nonlinear.h5md import load
+    from counterbend.nonlinear.simulation import SimulationFailed
+    _, full = beat
+    cut = tmp_path / "cut.h5"
+    with pytest.raises(SimulationFailed, match="steps"):
+        _beating_run(cut, max_steps=360)         # about half of the run's steps
+    kept = load(cut)
+    n = kept.t.size
+    assert kept.status.startswith("failed") and 3 <= n < full.t.size
+    np.testing.assert_array_equal(kept.n_plus, full.n_plus[:n])
+    # the precondition of the check below: the motors are far from rest at the cut
+    assert np.max(np.abs(kept.n_plus[-1] - full.n_plus[0])) > 1e-3
+    assert main(["run", "--restart", str(cut), "--quiet"]) == 0, capsys.readouterr().err
+    res = load(cut)
+    assert res.status == "complete" and res.t.size == full.t.size
+    np.testing.assert_array_equal(res.n_plus[:n], full.n_plus[:n])
+    for name in ("theta", "n_plus", "n_minus"):
+        np.testing.assert_allclose(getattr(res, name), getattr(full, name), rtol=0, atol=1e-6)
+
+
+def test_the_vtk_export_of_a_beating_run_carries_the_motor_fields(tmp_path, beat):
+    """VTK cell data had theta and sliding only; read back by the vtk wheel."""
+    vtk = pytest.importorskip("vtk")
+    from vtk.util.numpy_support import vtk_to_numpy
+    path, full = beat
+    assert main(["export", str(path), "--vtk", "-o", str(tmp_path / "v")]) == 0
+    reader = vtk.vtkXMLPolyDataReader()
+    reader.SetFileName(str(tmp_path / "v" / f"{path.stem}_000020.vtp"))
+    reader.Update()
+    cells = reader.GetOutput().GetCellData()
+    for name in ("theta", "n_plus", "n_minus", "n_difference"):
+        np.testing.assert_array_equal(vtk_to_numpy(cells.GetArray(name)),
+                                      getattr(full, name)[20])
