@@ -260,3 +260,18 @@ def test_the_vtk_export_of_a_beating_run_carries_the_motor_fields(tmp_path, beat
     for name in ("theta", "n_plus", "n_minus", "n_difference"):
         np.testing.assert_array_equal(vtk_to_numpy(cells.GetArray(name)),
                                       getattr(full, name)[20])
+
+
+def test_a_beat_too_short_to_measure_says_so_beside_its_nan_frequency(tmp_path, beat, capsys):
+    """Fewer than two periods in the window: the summary printed "frequency omega = nan /T
+    ... direction +0"; now it says they were not measured, and the file says why."""
+    import h5py
+    path, full = beat
+    assert math.isnan(full.scene_output["beat_frequency"])      # 0.002 T < 2 periods
+    with h5py.File(path, "r") as f:
+        assert "two whole periods" in f["counterbend/results/beat_frequency"].attrs["undefined"]
+    scene = tmp_path / "short.toml"
+    scene.write_text(BEATING)
+    assert main(["run", str(scene), "-o", str(tmp_path / "short.h5")]) == 0
+    out = capsys.readouterr().out
+    assert "frequency and direction not measured" in out and "nan" not in out, out

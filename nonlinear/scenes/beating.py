@@ -54,6 +54,9 @@ WINDOW_SAMPLES = 4096
 BENDING_FLOOR = 1e-9
 #: smooth modes of the seeded perturbation: theta(s) = sum_k c_k sin((k - 1/2) pi s)
 PERTURBATION_MODES = 4
+#: why a beat's frequency is NaN (stored beside it in the trajectory file)
+FEW_PERIODS = ("fewer than two whole periods in the analysis window: a longer duration or "
+               "window measures them")
 
 #: what a sweep of beating bundles records over the analysed window (name: description)
 BEATING_SWEEP = {
@@ -303,11 +306,14 @@ class Beating(Scene):
             window = f" = {self.analysis_window * scales['time']:.4g} s"
             if math.isfinite(w):
                 phys = f" = {w / scales['time'] / (2 * math.pi):.4g} Hz"
+        beat = (f"frequency omega = {w:.6g} /T{phys}, growth rate of the amplitude "
+                f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip)"
+                if math.isfinite(w) else
+                f"growth rate of |theta| {grow:.4g} /T; frequency and direction not measured "
+                f"({FEW_PERIODS})")
         lines = [f"beat over the last {self.analysis_window:g} T{window} (nonlinear, mu_a = "
                  f"{self.motors.activity:g}, {n_text(result)}): tip amplitude {amp:.6g} rad "
-                 f"(basal sliding {float(out['basal_sliding_amplitude']):.4g} a), "
-                 f"frequency omega = {w:.6g} /T{phys}, growth rate of the amplitude "
-                 f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip)"]
+                 f"(basal sliding {float(out['basal_sliding_amplitude']):.4g} a), {beat}"]
         if lin:
             lines.append(f"  linear Hopf onset: mu_a* = {lin['activity']:.6g} (mu_a/mu_a* = "
                          f"{self.motors.activity / lin['activity']:.4g}), omega* = "
@@ -318,6 +324,12 @@ class Beating(Scene):
             lines.append("  linear theory: these motors have no Hopf onset "
                          "(counterbend.linear.hopf)")
         return lines
+
+    def undefined_results(self, output: Mapping[str, Any]) -> dict[str, str]:
+        """{result: why} for results that are NaN because they were not measured."""
+        if not math.isfinite(float(output.get("beat_frequency", 0.0))):
+            return {k: FEW_PERIODS for k in ("beat_frequency", "beat_period")}
+        return {}
 
     def sweep_values(self, params: BundleParameters, result: SimulationResult,
                      want: tuple[str, ...]) -> dict[str, float]:
