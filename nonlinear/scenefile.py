@@ -247,7 +247,7 @@ def _wrap(reader, where, exc):
     msg = str(exc)
     key = where.rsplit(" ", 1)[-1]
     for head in (key + ": ", key + " "):  # "[bundle] mu: mu must be ..." names mu once
-        if msg.startswith(head):
+        if msg.startswith(head) and not msg.startswith(key + " = "):
             msg = msg[len(head):]
             break
     reader.fail(where, msg)

@@ -201,14 +201,19 @@ def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optio
             raise InputError("Sp", f"Sp (sperm number) is required by {article} {kind} scene: give "
                                    "BundleParameters(..., Sp=...) in (0, inf)")
         if params.Sp > SP_PER_SEGMENT_MAX * N:
+            need = params.Sp / SP_PER_SEGMENT_MAX        # the N it needs, if there is one
+            fix = (f"use N >= {math.ceil(need)}" if need <= N_MAX else
+                   f"Sp must be at most {SP_PER_SEGMENT_MAX * N_MAX:g} (N <= {N_MAX})")
             raise InputError("Sp", f"Sp = {params.Sp:g} with N = {N}: the penetration length "
                                    f"L/Sp is shorter than a segment (Sp/N must be <= "
-                                   f"{SP_PER_SEGMENT_MAX:g}); use N >= {math.ceil(params.Sp)}")
+                                   f"{SP_PER_SEGMENT_MAX:g}); {fix}")
         if N > SEGMENTS_PER_SP_MAX * params.Sp:
+            most = math.floor(SEGMENTS_PER_SP_MAX * params.Sp)
+            fix = (f"use N <= {most} or a larger Sp" if most >= 2 else
+                   f"Sp must be at least {2 / SEGMENTS_PER_SP_MAX:g} (N >= 2)")
             raise InputError("Sp", f"Sp = {params.Sp:g} with N = {N}: the stiffness (N/Sp)^4 "
-                                   f"exceeds 1/eps (N/Sp must be <= {SEGMENTS_PER_SP_MAX:g}); use "
-                                   f"N <= {math.floor(SEGMENTS_PER_SP_MAX * params.Sp)} or a "
-                                   "larger Sp")
+                                   f"exceeds 1/eps (N/Sp must be <= {SEGMENTS_PER_SP_MAX:g}); "
+                                   f"{fix}")
     if n_frames is not None and frame_interval is None:
         if (isinstance(n_frames, bool) or np.ndim(n_frames) != 0
                 or not isinstance(n_frames, (int, np.integer, float, np.floating))

@@ -58,6 +58,8 @@ duration = 0.001
 [numerics]
 N = 8
 """
+SPERM = BEATING.replace("gamma = 0.5", "gamma = 0.0\nSp = 8.32").replace(
+    'kind = "beating"\nduration = 0.001\n', 'kind = "swimmer"\ndrive = "motors"\nperiods = 0.1\n')
 MOTOR_TABLE = re.compile(r"\[motors\]\n(?:[a-z_]+ = .*\n)+")
 
 
@@ -101,6 +103,14 @@ BAD_SCENES = [
     ("actuation-with-motors", "no-table",
      '[bundle]\nmu = 100.0\nSp = 4.0\n[motors]\nactivity = 1000.0\n[scene]\nkind = "actuation"\n',
      ["[motors]", "the actuation scene takes no [motors] table", "beating, swimmer"]),
+    # the motor-driven swimmer's Sp: the fix named an N beyond N_MAX (a 100-digit
+    # number) or "N <= 0"
+    ("swimmer-Sp-huge", "sp", SPERM.replace("Sp = 8.32", "Sp = 1e100"),
+     ["[bundle] Sp: Sp = 1e+100", "Sp must be at most 20000"]),
+    ("swimmer-Sp-tiny", "sp", SPERM.replace("Sp = 8.32", "Sp = 1e-30"),
+     ["[bundle] Sp: Sp = 1e-30", "Sp must be at least 0.0002"]),
+    ("swimmer-no-motors", "missing", MOTOR_TABLE.sub("", SPERM),
+     ["drive 'motors' needs the motors"]),
     ("start", "scene-key", _set(BEATING, "start", '"bogus"'),
      ["[scene] start", "perturbation", "critical_mode"]),
     ("perturbation", "scene-key", _set(BEATING, "perturbation", "nan"),
