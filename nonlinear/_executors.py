@@ -232,6 +232,11 @@ class LoopSolver:
     def step_size(self):
         return None if self.t_old is None else abs(self.t - self.t_old)
 
+    @property
+    def message(self) -> str:
+        """The loop's status in words (why it failed or could not start, if it did)."""
+        return self._st.message
+
     def step(self):
         """One call of the loop; the message on failure, else None (OdeSolver.step)."""
         if self.status != "running":

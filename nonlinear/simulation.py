@@ -627,6 +627,8 @@ class _Run:
         if any(_looks_at_every_step(tr) for tr in self.trackers):
             solver.chunk_steps = 1           # a stop rule of Python's sees each step
         size = max(self.frames.block_size, FRAME_WINDOW_FLOATS // max(1, solver.n))
+        if solver.status == "failed":        # it could not start (a non-finite derivative)
+            return RunStatus.FAILED.text(f"{self.method} integration failed: {solver.message}")
         done = k                             # frames of the schedule taken
         win = self.frames.window(0)
         while solver.status == "running":

@@ -193,7 +193,7 @@ def test_classify_hopf_on_degenerate_branches():
     flat = classify_hopf(a, np.full(a.size, 1e-3), onset)
     assert flat.kind == "undetermined" and "does not change" in flat.reason
     same = classify_hopf(np.full(5, 1050.0), np.linspace(0.1, 0.2, 5), onset)
-    assert same.kind == "undetermined" and "1 activities" in same.reason
+    assert same.kind == "undetermined" and "5 cycles at 1 activity" in same.reason
     noisy = classify_hopf(a, np.sqrt(0.01 + 1e-3 * np.random.default_rng(0).random(a.size)),
                           onset)
     assert noisy.kind != "supercritical"
@@ -285,3 +285,19 @@ def test_a_beat_too_short_to_measure_says_so_beside_its_nan_frequency(tmp_path, 
     assert main(["run", str(scene), "-o", str(tmp_path / "short.h5")]) == 0
     out = capsys.readouterr().out
     assert "frequency and direction not measured" in out and "nan" not in out, out
+
+
+def test_a_run_whose_compiled_loop_cannot_start_fails_instead_of_completing(tmp_path):
+    """A loop that refused to start (a non-finite first derivative) ended in "complete",
+    exit 0, with one frame at t = 0.  The groups are forced past MotorParameters' checks
+    (f* = 100: e^{f*} / tau overflows the rates) to build such a model."""
+    from counterbend.nonlinear import Beating, simulate
+    from counterbend.nonlinear.h5md import load
+    from counterbend.nonlinear.simulation import SimulationFailed
+    motors = MotorParameters(1300.0)
+    object.__setattr__(motors, "force_ratio", 100.0)
+    out = tmp_path / "x.h5"
+    with pytest.raises(SimulationFailed, match="not finite"):
+        simulate(BundleParameters(mu=100.0, gamma=0.5), Beating(motors, duration=0.001), N=8,
+                 n_frames=5, output=out, method="CompiledBDF")
+    assert load(out).status.startswith("failed: CompiledBDF integration failed")

@@ -119,7 +119,8 @@ def classify_hopf(activities: ArrayLike, amplitudes: ArrayLike, onset: float, *,
     n = int(np.sum(near))
     distinct = int(np.unique(eps[near]).size)
     if distinct < 3:           # a line through fewer activities has no error estimate
-        return HopfType("undetermined", f"{n} cycles at {distinct} activities with 0 < "
+        return HopfType("undetermined", f"{n} cycle{'s' * (n != 1)} at {distinct} "
+                        f"activit{'ies' if distinct != 1 else 'y'} with 0 < "
                         f"mu_a/mu_a* - 1 <= {window:g}: the amplitude law needs 3 activities",
                         *nan, *nan, n)
     x, y = eps[near], A[near] ** 2
