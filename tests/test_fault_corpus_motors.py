@@ -292,7 +292,6 @@ def test_a_run_whose_compiled_loop_cannot_start_fails_instead_of_completing(tmp_
     exit 0, with one frame at t = 0.  The groups are forced past MotorParameters' checks
     (f* = 100: e^{f*} / tau overflows the rates) to build such a model."""
     from counterbend.nonlinear import Beating, simulate
-    from counterbend.nonlinear.h5md import load
     from counterbend.nonlinear.simulation import SimulationFailed
     motors = MotorParameters(1300.0)
     object.__setattr__(motors, "force_ratio", 100.0)
@@ -300,4 +299,6 @@ def test_a_run_whose_compiled_loop_cannot_start_fails_instead_of_completing(tmp_
     with pytest.raises(SimulationFailed, match="not finite"):
         simulate(BundleParameters(mu=100.0, gamma=0.5), Beating(motors, duration=0.001), N=8,
                  n_frames=5, output=out, method="CompiledBDF")
-    assert load(out).status.startswith("failed: CompiledBDF integration failed")
+    import h5py
+    with h5py.File(out, "r") as f:           # (load rebuilds the scene: it refuses f* = 100)
+        assert f["counterbend"].attrs["status"].startswith("failed: CompiledBDF integration")
