@@ -201,14 +201,19 @@ def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optio
             raise InputError("Sp", f"Sp (sperm number) is required by {article} {kind} scene: give "
                                    "BundleParameters(..., Sp=...) in (0, inf)")
         if params.Sp > SP_PER_SEGMENT_MAX * N:
+            need = params.Sp / SP_PER_SEGMENT_MAX        # the N it needs, if there is one
+            fix = (f"use N >= {math.ceil(need)}" if need <= N_MAX else
+                   f"Sp must be at most {SP_PER_SEGMENT_MAX * N_MAX:g} (N <= {N_MAX})")
             raise InputError("Sp", f"Sp = {params.Sp:g} with N = {N}: the penetration length "
                                    f"L/Sp is shorter than a segment (Sp/N must be <= "
-                                   f"{SP_PER_SEGMENT_MAX:g}); use N >= {math.ceil(params.Sp)}")
+                                   f"{SP_PER_SEGMENT_MAX:g}); {fix}")
         if N > SEGMENTS_PER_SP_MAX * params.Sp:
+            most = math.floor(SEGMENTS_PER_SP_MAX * params.Sp)
+            fix = (f"use N <= {most} or a larger Sp" if most >= 2 else
+                   f"Sp must be at least {2 / SEGMENTS_PER_SP_MAX:g} (N >= 2)")
             raise InputError("Sp", f"Sp = {params.Sp:g} with N = {N}: the stiffness (N/Sp)^4 "
-                                   f"exceeds 1/eps (N/Sp must be <= {SEGMENTS_PER_SP_MAX:g}); use "
-                                   f"N <= {math.floor(SEGMENTS_PER_SP_MAX * params.Sp)} or a "
-                                   "larger Sp")
+                                   f"exceeds 1/eps (N/Sp must be <= {SEGMENTS_PER_SP_MAX:g}); "
+                                   f"{fix}")
     if n_frames is not None and frame_interval is None:
         if (isinstance(n_frames, bool) or np.ndim(n_frames) != 0
                 or not isinstance(n_frames, (int, np.integer, float, np.floating))
@@ -622,6 +627,8 @@ class _Run:
         if any(_looks_at_every_step(tr) for tr in self.trackers):
             solver.chunk_steps = 1           # a stop rule of Python's sees each step
         size = max(self.frames.block_size, FRAME_WINDOW_FLOATS // max(1, solver.n))
+        if solver.status == "failed":        # it could not start (a non-finite derivative)
+            return RunStatus.FAILED.text(f"{self.method} integration failed: {solver.message}")
         done = k                             # frames of the schedule taken
         win = self.frames.window(0)
         while solver.status == "running":
@@ -632,12 +639,12 @@ class _Run:
             t_old = solver.t
             message = solver.step()
             self.n_steps += solver.steps_taken
-            if solver.status == "failed":
-                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
-            new = k + solver.recorded
+            new = k + solver.recorded        # a failed call's frames before it failed too
             if new > done:
                 self.frames.take(times[done:new], win[done - k:new - k].copy())
                 done = new
+            if solver.status == "failed":
+                return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
             if window and solver.steps_taken and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
                 self.sample.add(t_old, solver.t, solver.dense_output())
             for tr in self.trackers:
