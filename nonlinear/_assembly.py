@@ -247,7 +247,7 @@ def _border(theta, c, b, hgeom, band, e, f, p):
     sf = 0.0
     for i in range(n):
         sf += f[i]
-    if iu >= 0:
+    if FREE and iu >= 0:
         mh = head_block(b[0], zp, p[P_HEAD:P_HEAD + 4])
         if band:
             e[iu, 3] = -1.0
@@ -274,7 +274,7 @@ def _border(theta, c, b, hgeom, band, e, f, p):
             for i in range(2):
                 m[iu + i, iphi] += c * hgeom[i]
             m[iphi, iphi] += c * hgeom[2] + sf
-    if idd >= 0:
+    if FRICTION and idd >= 0:
         dcpl = _dcoupling(p)
         for i in range(n):
             e[idd, _theta_index(band, i)] = f[i] + c * dcpl[i]
@@ -346,16 +346,23 @@ def rates(t, y, b, g, f, p):
     balance with dU/dphi = -sum_i g_i (every term of a free base is internal: it depends
     on theta_i - phi only); with sliding friction (``f`` its resistance diagonal)
     :func:`_friction_rates`. (The internal states' rates follow: terms_state_rates.)"""
-    if p[P_FRICTION] != 0.0:
+    if FRICTION and p[P_FRICTION] != 0.0:
         return _friction_rates(t, y, b, g, f, p)
+    if FREE and p[P_I_R0] >= 0.0:
+        return _free_rates(y, b, g, p)
     n = int(p[P_N])
     h = _lengths(p)
-    if p[P_I_R0] < 0.0:
-        if y.shape[0] == n:
-            return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
-        out = np.zeros(y.shape[0])
-        out[:n] = chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5])
-        return out
+    if y.shape[0] == n:
+        return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
+    out = np.zeros(y.shape[0])
+    out[:n] = chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5])
+    return out
+
+
+def _free_rates(y, b, g, p):
+    """y' of a free base (:func:`rates`)."""
+    n = int(p[P_N])
+    h = _lengths(p)
     free = p[P_ANGLE] == ANGLE_FREE
     gt = g[:n].copy()
     g_phi = -np.sum(gt) if free else 0.0
@@ -530,7 +537,8 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     n = int(p[P_N])
     theta = y[:n]
     h, zp, zpar = _lengths(p), p[P_ZP], p[P_ZPAR]
-    f = _state_friction(f, c, js, p)
+    if STATES:
+        f = _state_friction(f, c, js, p)
     hoff = _hoff(p)
     exact = p[P_EXACT] != 0.0
     ric = np.empty((n, 6))
@@ -544,7 +552,7 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     if info != 0:
         geom = np.zeros((n, 5))
         if exact:
-            if p[P_I_R0] >= 0.0:
+            if FREE and p[P_I_R0] >= 0.0:
                 i = int(p[P_I_R0])
                 u0 = ydot[i:i + 2].copy()
                 if p[P_I_PHI] >= 0.0:
@@ -581,7 +589,7 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     if r > 0:
         _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
                           _view(work, W_OFF_CAP, r, r))
-    if k > 0 and info == 0:
+    if BORDER and k > 0 and info == 0:
         e = _view(work, W_OFF_E, k, m)
         z = _view(work, W_OFF_Z, k, m)
         mb = _border(theta, c, b, hgeom, band, e, f, p)
@@ -632,7 +640,7 @@ def newton_response(fac, bv, p):
     r = _minus_hessian(bv, work[o:o + n], ulow, work[o2:o2 + rdyn], p)
     bphi = 0.0
     bd0 = 0.0
-    if k > 0:
+    if BORDER and k > 0:
         _, iu, iphi, idd = _border_layout(p)
         if iphi >= 0:
             cpl = _coupling(p)
@@ -645,7 +653,7 @@ def newton_response(fac, bv, p):
             for i in range(n):
                 r[i] -= dcpl[i] * bd0
     sus = 0.0
-    if p[P_I_S0] >= 0.0:
+    if STATES and p[P_I_S0] >= 0.0:
         us = _state_force(bv, work, p)
         for i in range(n):
             r[i] -= us[i]
@@ -661,7 +669,7 @@ def newton_response(fac, bv, p):
         rc = r
     z = _wood_solve(ric, ab, piv, work, ulow, p, rc)
     d = z[:0]                          # no bordered unknowns: no allocation
-    if k > 0:
+    if BORDER and k > 0:
         _, iu, iphi, idd = _border_layout(p)
         m = int(work[W_M])
         e = _view(work, W_OFF_E, k, m)
@@ -704,7 +712,7 @@ def _scatter(x, z, d, c, band, work, p):
     else:
         for i in range(n):
             x[i] += c * z[i]
-    if d.shape[0] > 0:
+    if BORDER and d.shape[0] > 0:
         _, iu, iphi, idd = _border_layout(p)
         if iu >= 0:
             i = int(p[P_I_R0])
@@ -719,7 +727,7 @@ def _scatter(x, z, d, c, band, work, p):
 def _state_rows(x, bv, z, d, c, band, work, p):
     """The internal states' part of x: (b_k + c Phi_k w_i) / (1 - c D_k), w the response's
     sliding rates (module docstring)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return
     n = int(p[P_N])
     i0 = int(p[P_I_S0])
@@ -759,7 +767,7 @@ def dense_jacobian(fac, p):
         z, d = newton_response(fac, e, p)
         col[:] = 0.0
         _scatter(col, z, d, 1.0, band, work, p)
-        if p[P_I_S0] >= 0.0:        # J_nn e + Phi w: the limit c -> 0 of (x - b)/c
+        if STATES and p[P_I_S0] >= 0.0:        # J_nn e + Phi w: the limit c -> 0 of (x - b)/c
             i0 = int(p[P_I_S0])
             o = int(work[W_OFF_JNN])
             nn = ns - i0
@@ -776,17 +784,46 @@ _KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _ban
 #: and compiles it again there: a deep tree of small functions compiles slowly)
 _HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _dcoupling, _low_vector, _low_sigma,
             _dot, _theta_index, _border_layout, _inner_solve, _wood_solve, _minus_hessian,
-            newton_response, _view, base_state, rates, sliding_rates, _scatter,
+            newton_response, _view, base_state, rates, _free_rates, sliding_rates, _scatter,
             _state_friction, _state_force, _response_sliding, _state_rows)
 
 
+#: the model features compiled in (:class:`Features`); the module's own functions, run by
+#: Python, see them all
+FREE = FRICTION = STATES = BORDER = True
+
+
+class Features(tuple):
+    """(free, friction, states): what a program compiles beyond a held base without sliding
+    friction or internal states -- a free base's bordered unknowns, the sliding friction's
+    coordinate and the internal states' elimination. The assembly's branches for a feature
+    a program lacks are pruned by numba before typing (``if FRICTION:`` on a constant), so
+    its kernels are never compiled into it; the runtime test beside each one keeps every
+    program exact for any model it runs."""
+
+    def __new__(cls, free=True, friction=True, states=True):
+        return super().__new__(cls, (bool(free), bool(friction), bool(states)))
+
+    def scope(self) -> dict:
+        free, friction, states = self
+        return dict(FREE=free, FRICTION=friction, STATES=states, BORDER=free or friction)
+
+    @property
+    def tag(self) -> str:
+        return "".join(c for c, on in zip("fds", self) if on)
+
+
+ALL_FEATURES = Features()
+
+
 @functools.cache
-def _kernels():
-    """The kernels above compiled (once per process; cached on disk under names that hash
-    them and everything they call)."""
-    scope = dict(globals())
-    out = _ndf.compile_family("assemblyhelpers", _HELPERS, scope, inline=True)
-    out.update(_ndf.compile_family("assembly", _KERNEL_FUNCTIONS, scope))
+def _kernels(features=ALL_FEATURES):
+    """The kernels above compiled for ``features`` (once per process; cached on disk under
+    names that hash them, the features and everything they call)."""
+    scope = dict(globals(), **features.scope())
+    tag = features.tag
+    out = _ndf.compile_family(f"assemblyhelpers{tag}", _HELPERS, scope, inline=False)
+    out.update(_ndf.compile_family(f"assembly{tag}", _KERNEL_FUNCTIONS, scope))
     return out
 
 
@@ -922,7 +959,7 @@ def terms_base_force(t, p):
 def terms_friction(t, y, b, p):
     """The friction's resistance diagonal f_i = h_i sum_terms xi_i (the zero diagonal
     without sliding friction)."""
-    if p[P_FRICTION] == 0.0:
+    if not FRICTION or p[P_FRICTION] == 0.0:
         return _rdiag(p)
     n = int(p[P_N])
     xi = np.zeros(n)
@@ -941,7 +978,7 @@ def terms_friction(t, y, b, p):
 def terms_state_rates(t, y, b, ydot, p):
     """ydot with the internal states' rates written in (their terms' kernels, from the
     sliding rates of the mechanical solve)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return ydot
     w = sliding_rates(b, ydot, p)
     h = _lengths(p)
@@ -957,7 +994,7 @@ def terms_state_rates(t, y, b, ydot, p):
 def terms_state_jacobian(t, y, b, ydot, p):
     """The internal states' blocks (3, n_states): D (d rate / d state), Phi (d rate / d
     w of the state's segment), K (the sliding force's d F / d state) (empty without)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return np.zeros((3, 0))
     i0 = int(p[P_I_S0])
     full = np.zeros((3, y.shape[0]))
@@ -1049,10 +1086,10 @@ BASE = None      # base_state, or a Python function for a base Python must evalu
 # =========================================================================================
 # programs: the assembly bound to one term table
 # =========================================================================================
-def _python_base(angle_fn, motion):
+def _python_base(angle_fn, motion, features):
     """base_state with a prescribed angle and/or base motion evaluated by Python (the
     interpreted executor only: a callable without declared harmonics)."""
-    kernel = _kernels()["base_state"]
+    kernel = _kernels(features)["base_state"]
 
     def base(t, y, fb, p):
         b = kernel(t, y, fb, p)
@@ -1074,9 +1111,10 @@ class Program:
     ``not_compiled``: why the compiled executor cannot run it (a term class whose kernels
     are not numba functions), else None."""
 
-    def __init__(self, name, kernel_sets):
+    def __init__(self, name, kernel_sets, features=ALL_FEATURES):
         self.name = name
         self.kernel_sets = tuple(kernel_sets)
+        self.features = features
         self.codes = {id(k): i + 1 for i, k in enumerate(self.kernel_sets)}
         bad = [f"{getattr(f, '__qualname__', f)}" for k in self.kernel_sets
                for f in k.functions() if not is_jitted(f)]
@@ -1087,8 +1125,8 @@ class Program:
         self._table = None
 
     def _scope(self):
-        scope = dict(globals())
-        scope.update(_kernels())
+        scope = dict(globals(), **self.features.scope())
+        scope.update(_kernels(self.features))
         return scope
 
     def table(self, compiled):
@@ -1134,7 +1172,7 @@ class Program:
             scope.update(table)
             if angle_fn is not None or motion is not None:
                 # the model kernels as Python, their base Python's (the sums compiled)
-                scope["BASE"] = _python_base(angle_fn, motion)
+                scope["BASE"] = _python_base(angle_fn, motion, self.features)
                 scope.update({f: _ndf.copy_function(globals()[f], scope) for f in MODEL})
             glue = {f.__name__: _ndf.copy_function(f, scope)
                     for f in (rhs, factor, solve, base_of, jacobian)}
@@ -1161,25 +1199,20 @@ class Program:
 _PROGRAMS: dict = {}
 
 
-def _builtin():
-    return tuple(k for k, owner in registered_kernels()
-                 if owner.__module__.startswith("counterbend."))
-
-
-def program(kernel_sets) -> Program:
-    """The program for a model whose active terms have these TermKernels: the built-in
-    one (every term class of the package: one specialisation for every model built from
-    them) or, with term classes of the user's, the built-in chain plus theirs (named by
-    their kernels' digest)."""
-    builtin = _builtin()
-    extra = []
+def program(kernel_sets, features=ALL_FEATURES) -> Program:
+    """The program for a model whose active terms have these TermKernels and whose base
+    and terms need these :class:`Features`: its term table holds exactly those term
+    classes (in the order they were defined: a model with the same classes and features
+    shares the program), so a run compiles only the terms and the features it uses.
+    Named by the features and the digest of the kernels (a user's term class included)."""
+    order = {id(k): i for i, (k, _) in enumerate(registered_kernels())}
+    sets = []
     for k in kernel_sets:
-        if k not in builtin and k not in extra:
-            extra.append(k)
-    key = tuple(id(k) for k in builtin + tuple(extra))
+        if k not in sets:
+            sets.append(k)
+    sets.sort(key=lambda k: order.get(id(k), len(order)))
+    key = (tuple(id(k) for k in sets), tuple(features))
     if key not in _PROGRAMS:
-        name = "bundle"
-        if extra:
-            name = f"bundle{_ndf.source_digest([f for k in extra for f in k.functions()])}"
-        _PROGRAMS[key] = Program(name, builtin + tuple(extra))
+        digest = _ndf.source_digest([f for k in sets for f in k.functions()])
+        _PROGRAMS[key] = Program(f"bundle{features.tag}{digest}", sets, features)
     return _PROGRAMS[key]

@@ -95,7 +95,10 @@ class Model:
                 raise ValueError(f"the term {type(t).__name__} declares no kernels "
                                  f"(TermKernels)")
         #: the assembly for this model's term classes (:func:`._assembly.program`)
-        self.program = _assembly.program([t.kernels for t in active])
+        self.program = _assembly.program(
+            [t.kernels for t in active],
+            _assembly.Features(self.free, any(t.frictional for t in active),
+                               any(t.state_count() > 0 for t in active)))
         self._p, self.layout, self._active = pack(self.N, self.terms, drag, self.angle,
                                                   self.translation, self.program.codes)
         self._p_exact: Optional[np.ndarray] = None

@@ -560,17 +560,22 @@ def test_scene_file_and_cli_select_compiled_bdf(tmp_path, capsys):
 
 
 def test_specialisations_are_cached_and_named_by_their_kernels():
-    # the one specialisation of the built-in terms is cached on disk (no "dynamic
-    # globals" refusal), and its name carries the digest of everything it runs: editing
-    # a kernel anywhere gives a new cache entry
+    # a program's specialisation is cached on disk (no "dynamic globals" refusal), and
+    # its name carries the digest of everything it runs: editing a kernel anywhere gives a
+    # new cache entry
     model = Actuation(amplitude=0.05).build_model(BundleParameters(Sp=4), 8)
     start, advance = model.program.compiled()[3:]
     assert advance._cache.__class__.__name__ == "_FunctionCache"
-    assert advance.py_func.__name__.startswith("_bdf_advance_bundle_")
-    # every model built from the package's terms shares it: free swimmer included
+    assert advance.py_func.__name__.startswith("_bdf_advance_bundle")
+    # models with the same term classes and features share it (another size, other
+    # parameters); a free base is another program, which compiles its bordered unknowns
+    other = Actuation(amplitude=0.2).build_model(BundleParameters(Sp=6), 12)
+    assert other.program is model.program
     from counterbend.nonlinear import Swimmer
     swim = Swimmer().build_model(BundleParameters(mu=10.0, gamma=0.5, Sp=4), 8)
-    assert swim.program is model.program
+    assert swim.program is not model.program
+    assert swim.program.features == (True, False, False)
+    assert model.program.features == (False, False, False)
     code = ("import numpy as np, math; from counterbend.nonlinear import _executors as E, "
             "Actuation, BundleParameters; p = BundleParameters(Sp=4); "
             "m = Actuation(amplitude=0.05).build_model(p, 8); "
