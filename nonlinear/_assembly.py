@@ -13,7 +13,7 @@ This module states it once, as plain functions over the packed model ``p``
 * **kernels** (``cache=True`` numba, arrays in, arrays out): every O(N) loop --
   the base state, the rates (the drag's chain elimination with the base's 0, 2 or 3
   bordered unknowns), the Newton factorisation and solve, the dense Jacobian's columns;
-* **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_factor`,
+* **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_linearised`,
   :func:`model_base`), compiled per program: the sums over the model's terms
   (:data:`TERM_TABLE`: gradient, state-dependent diagonal and low-rank Hessian, base
   force) through a chain of small dispatch functions, one per registered term class,
@@ -83,7 +83,7 @@ from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
 from .terms.head import free_base_rate, head_block, head_geometry
 
 __all__ = ["KERNELS", "MODEL", "Program", "TERM_TABLE", "base_of", "dense_jacobian", "factor",
-           "jacobian", "model_base", "model_factor", "model_rhs", "newton_factor",
+           "jacobian", "model_base", "model_linearised", "model_rhs", "newton_factor",
            "newton_response", "newton_solve", "program", "rates", "rhs", "solve"]
 
 KL = KKT_BAND
@@ -163,6 +163,20 @@ def _inverse(a):
                     m[i, c] -= g * m[j, c]
                     inv[i, c] -= g * inv[j, c]
     return inv
+
+
+def _put(dst, src):
+    """dst[:] = src[:dst.shape[0]] by a loop (a slice assignment would compile numba's
+    shape-error message formatting, seconds of compile for a copy)."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+def _put2(dst, src):
+    """dst[:, :] = src of two 2-D arrays of one shape, by loops (as :func:`_put`)."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
 
 
 def _dot(a, b):
@@ -316,7 +330,7 @@ def _friction_rates(t, y, b, g, f, p):
     z = chain_newton_solve(ric, r, np.empty(n))
     zb = np.zeros((k, n))
     for j in range(k):
-        zb[j] = chain_newton_solve(ric, e[j].copy(), np.empty(n))
+        _put(zb[j], chain_newton_solve(ric, e[j].copy(), np.empty(n)))
     s = np.empty((k, k))
     for i in range(k):
         for j in range(k):
@@ -327,7 +341,7 @@ def _friction_rates(t, y, b, g, f, p):
         for i in range(n):
             z[i] -= zb[j, i] * d[j]
     out = np.zeros(y.shape[0])
-    out[:n] = z
+    _put(out[:n], z)
     if iu >= 0:
         i = int(p[P_I_R0])
         out[i] = d[iu]
@@ -355,7 +369,7 @@ def rates(t, y, b, g, f, p):
     if y.shape[0] == n:
         return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
     out = np.zeros(y.shape[0])
-    out[:n] = chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5])
+    _put(out[:n], chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5]))
     return out
 
 
@@ -369,7 +383,7 @@ def _free_rates(y, b, g, p):
     w, phidot, u0 = free_base_rate(y[:n], gt, b[0], g_phi, h, p[P_ZP], p[P_ZPAR],
                                    p[P_HEAD:P_HEAD + 4], free)
     out = np.zeros(y.shape[0])
-    out[:n] = w
+    _put(out[:n], w)
     if free:
         out[int(p[P_I_PHI])] = phidot
     i = int(p[P_I_R0])
@@ -452,7 +466,7 @@ def _woodbury_factors(ric, ab, piv, c, ulow, slow, p, w, cap):
             for i in range(n):
                 s += uk[i] * w[j, _theta_index(band, i)]
             mat[k, j] += s
-    cap[:, :] = _inverse(mat)
+    _put2(cap, _inverse(mat))
 
 
 def _wood_solve(ric, ab, piv, work, ulow, p, v):
@@ -573,15 +587,15 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k, 3 * ns)
     work = np.zeros(W_HEADER + sum(sizes))
     work[W_C], work[W_M], work[W_R], work[W_K], work[W_RDYN] = c, m, r, k, rdyn
-    work[W_HGEOM:W_HGEOM + 3] = hgeom
+    _put(work[W_HGEOM:W_HGEOM + 3], hgeom)
     pos = W_HEADER
     for slot in range(10):
         work[W_OFF_GEOM + slot] = pos
         pos += sizes[slot]
-    _view(work, W_OFF_GEOM, geom.shape[0], 5)[:, :] = geom
-    work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n] = hd
-    _view(work, W_OFF_ULOW, rdyn, n)[:, :] = ulow
-    work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn] = slow
+    _put2(_view(work, W_OFF_GEOM, geom.shape[0], 5), geom)
+    _put(work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n], hd)
+    _put2(_view(work, W_OFF_ULOW, rdyn, n), ulow)
+    _put(work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn], slow)
     o = int(work[W_OFF_JNN])
     for j in range(3):
         for i in range(ns):
@@ -594,12 +608,12 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
         z = _view(work, W_OFF_Z, k, m)
         mb = _border(theta, c, b, hgeom, band, e, f, p)
         for j in range(k):
-            z[j] = _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy())
+            _put(z[j], _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy()))
         s = np.empty((k, k))
         for i in range(k):
             for j in range(k):
                 s[i, j] = mb[i, j] - _dot(e[i], z[j])
-        _view(work, W_OFF_SINV, k, k)[:, :] = _inverse(s)
+        _put2(_view(work, W_OFF_SINV, k, k), _inverse(s))
     return (work, ric, ab, piv), info
 
 
@@ -774,18 +788,20 @@ def dense_jacobian(fac, p):
             w = _response_sliding(z, d, band, p)
             for k in range(nn):
                 col[i0 + k] = work[o + k] * e[i0 + k] + work[o + nn + k] * w[k % int(p[P_N])]
-        jac[:, j] = col
+        for i in range(ns):
+            jac[i, j] = col[i]
     return jac
 
 
 _KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _band_factor,
                      _woodbury_factors, _border, _friction_rates)
-#: the small helpers: inlined into the kernels (numba links every callee into each caller
-#: and compiles it again there: a deep tree of small functions compiles slowly)
+#: the helpers: compiled once each, not inlined (numba compiles an inlined function again
+#: at every call site: measured, inlining even the accessors of a few lines costs more
+#: compile than a kernel each; LLVM still inlines them where it pays)
 _HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _dcoupling, _low_vector, _low_sigma,
-            _dot, _theta_index, _border_layout, _inner_solve, _wood_solve, _minus_hessian,
-            newton_response, _view, base_state, rates, _free_rates, sliding_rates, _scatter,
-            _state_friction, _state_force, _response_sliding, _state_rows)
+            _dot, _theta_index, _border_layout, _view, _put, _put2, _inner_solve, _wood_solve,
+            _minus_hessian, newton_response, base_state, rates, _free_rates, sliding_rates,
+            _scatter, _state_friction, _state_force, _response_sliding, _state_rows)
 
 
 #: the model features compiled in (:class:`Features`); the module's own functions, run by
@@ -822,7 +838,7 @@ def _kernels(features=ALL_FEATURES):
     names that hash them, the features and everything they call)."""
     scope = dict(globals(), **features.scope())
     tag = features.tag
-    out = _ndf.compile_family(f"assemblyhelpers{tag}", _HELPERS, scope, inline=False)
+    out = _ndf.compile_family(f"assemblyhelpers{tag}", _HELPERS, scope)
     out.update(_ndf.compile_family(f"assembly{tag}", _KERNEL_FUNCTIONS, scope))
     return out
 
@@ -1025,10 +1041,12 @@ def model_rhs(t, y, p):
     return terms_state_rates(t, y, b, ydot, p)
 
 
-def model_factor(t, y, c, p):
-    """(factors of I - c J at (t, y), info): the Hessian the terms declare at (t, y), the
-    friction, the internal states' diagonal, the rates for the exact Jacobian's geometry
-    (and the states'), :func:`newton_factor`."""
+def model_linearised(t, y, p):
+    """What :func:`newton_factor` needs of the terms at (t, y): (b, the Hessian's diagonal,
+    its state-dependent low rank u and sigma, the friction, the internal states' blocks,
+    the rates for the exact Jacobian's geometry (and the states')). (The glue passes them
+    on: newton_factor, shared by every program, is then linked once into the loop, not
+    again into this program's kernel.)"""
     b = BASE(t, y, terms_base_force(t, p), p)
     hd = terms_stiffness(t, y, b, p)
     u, s = terms_low_rank(t, y, b, p)
@@ -1036,8 +1054,8 @@ def model_factor(t, y, c, p):
         ydot = model_rhs(t, y, p)
     else:
         ydot = y[:0]
-    return newton_factor(t, y, c, b, hd, u, s, terms_friction(t, y, b, p),
-                         terms_state_jacobian(t, y, b, ydot, p), ydot, p)
+    return (b, hd, u, s, terms_friction(t, y, b, p), terms_state_jacobian(t, y, b, ydot, p),
+            ydot)
 
 
 def model_base(t, y, p):
@@ -1046,7 +1064,7 @@ def model_base(t, y, p):
 
 
 #: the model kernels (compiled per program: one call each from the glue)
-MODEL = ("model_rhs", "model_factor", "model_base")
+MODEL = ("model_rhs", "model_linearised", "model_base")
 
 
 # =========================================================================================
@@ -1059,7 +1077,8 @@ def rhs(t, y, p):
 
 def factor(t, y, c, p):
     """(factors of I - c J at (t, y), info)."""
-    return model_factor(t, y, c, p)
+    b, hd, u, s, f, js, ydot = model_linearised(t, y, p)
+    return newton_factor(t, y, c, b, hd, u, s, f, js, ydot, p)
 
 
 def solve(fac, b, p):
