@@ -22,15 +22,18 @@ functions are cached exactly where numba would put them.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 import tempfile
+import threading
+import time
 import warnings
 
 import numba
-from numba.core import caching
+from numba.core import caching, event
 
-__all__ = ["njit", "cache_root", "choose_root", "CacheWarning"]
+__all__ = ["njit", "cache_root", "choose_root", "compile_timer", "CacheWarning", "CompileTimer"]
 
 
 class CacheWarning(UserWarning):
@@ -155,3 +158,46 @@ def njit(fn=None, *, cache: bool = True, **options):
         return dispatcher
 
     return decorate if fn is None else decorate(fn)
+
+
+class CompileTimer(event.Listener):
+    """The wall seconds this thread spends compiling numba kernels while it listens
+    (:func:`compile_timer`): numba's ``numba:compile`` events, outermost only (a compile
+    triggers its callees' inside it). Loading a kernel from the cache is no compile."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self._thread = threading.get_ident()
+        self._depth = 0
+        self._t0 = 0.0
+
+    def start(self) -> "CompileTimer":
+        """Listen from now on (until :meth:`stop`)."""
+        event.register("numba:compile", self)
+        return self
+
+    def stop(self) -> float:
+        """Stop listening; the seconds counted."""
+        event.unregister("numba:compile", self)
+        return self.seconds
+
+    def on_start(self, ev):
+        if threading.get_ident() == self._thread:
+            if self._depth == 0:
+                self._t0 = time.perf_counter()
+            self._depth += 1
+
+    def on_end(self, ev):
+        if threading.get_ident() == self._thread and self._depth > 0:
+            self._depth -= 1
+            if self._depth == 0:
+                self.seconds += time.perf_counter() - self._t0
+
+
+@contextlib.contextmanager
+def compile_timer():
+    """``with compile_timer() as timer:`` ... ``timer.seconds``: the time the block spent
+    compiling kernels (the listener is numba's, installed for the block only)."""
+    timer = CompileTimer()
+    with event.install_listener("numba:compile", timer):
+        yield timer

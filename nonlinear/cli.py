@@ -208,9 +208,9 @@ def _scenes(args) -> int:
     return 0
 
 
-def _summary(res, path, units=None):
+def _summary(res, path, units=None, compile_s=0.0):
     from .report import summary_lines
-    return "\n".join(summary_lines(res, path, units))
+    return "\n".join(summary_lines(res, path, units, compile_s=compile_s))
 
 
 def _summary_units(params, requested):
@@ -244,6 +244,7 @@ def _run(args) -> int:
 def _run_with(args, interrupt) -> int:
     import os
 
+    from ._jit import compile_timer
     from .h5md import H5MDWriter
     from .restarting import restart
     from .scenefile import DEFAULT_SCENE, load_scene_file, load_scene_text
@@ -313,9 +314,10 @@ def _run_with(args, interrupt) -> int:
                             progress=not args.quiet,
                             **spec.simulate_kwargs())
 
-    res = _guarded(out, run)
+    with compile_timer() as compiling:       # the first run after install compiles
+        res = _guarded(out, run)
     if not args.quiet:
-        print(_summary(res, out, units))
+        print(_summary(res, out, units, compiling.seconds))
     return 0
 
 

@@ -82,11 +82,14 @@ def where_text(res: SimulationResult) -> str:
     return f"nonlinear, {amp}, {n_text(res)}"
 
 
-def summary_lines(res: SimulationResult, path: str, units: Optional[str] = None) -> list[str]:
+def summary_lines(res: SimulationResult, path: str, units: Optional[str] = None,
+                  compile_s: float = 0.0) -> list[str]:
     """The lines `counterbend run` prints at the end of a run.
 
     units : None (simulator units only) or a unit system ("SI", "um-s-pN"): then every
     dimensioned number is also given in it (needs the bundle's dimensional inputs).
+    compile_s : seconds the run spent compiling numba kernels (the first run after
+    install), printed beside the solver's own time (which leaves them out).
     """
     st = res.stats
     is_driven = res.is_driven
@@ -100,7 +103,8 @@ def summary_lines(res: SimulationResult, path: str, units: Optional[str] = None)
     lines = [f"{res.status}: {res.t.size} frames to t = {t_end:.6g} (units of {tu}){phys_t} "
              f"written to {path}",
              f"solver {st.method}: {st.steps} steps, {st.nfev} RHS and {st.njev} Jacobian "
-             f"evaluations, {st.nlu} factorisations, {st.wall_s:.2f} s"]
+             f"evaluations, {st.nlu} factorisations, {st.wall_s:.2f} s"
+             + (f" (+ {compile_s:.1f} s compiling kernels, once)" if compile_s >= 0.05 else "")]
     p = res.params
     groups = f"mu = {p.mu:.6g}, gamma = {p.gamma:.6g}"
     if is_driven:

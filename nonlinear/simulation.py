@@ -31,6 +31,7 @@ from counterbend.linear.checks import number_text
 from .analysis import (PERIOD_SAMPLES, first_harmonic, period_mean_force,  # noqa: F401
                        periodic_analysis, propulsive_force, spectral_rates)
 from . import _observables  # noqa: F401  (the frame fields' compiled block forms)
+from ._jit import CompileTimer
 from .errorbars import (MIN_LEVEL_N, apply_estimate, coarse_levels, estimating_kinds,
                         supports_estimate)
 from .fields import record_block, selectable_observables
@@ -588,6 +589,8 @@ class _Run:
             self.frames.add(times[k], self.y0)
             k += 1
         wall0 = time.perf_counter()
+        # the first run after install compiles kernels here: not the solver's time
+        compiling = CompileTimer().start()
         status = RunStatus.COMPLETE.text()
         try:
             # CompiledBDF calls no BLAS (and the limit costs ~1-7 ms per run)
@@ -606,7 +609,7 @@ class _Run:
             status, self.output_error = RunStatus.FAILED.text(str(exc)), exc
         except Exception as exc:              # numerical failure inside the model or solver
             status = RunStatus.FAILED.text(f"{type(exc).__name__}: {exc}")
-        self.wall = time.perf_counter() - wall0
+        self.wall = time.perf_counter() - wall0 - compiling.stop()
         return status
 
     def _loop(self, solver, times, k, window, wall0):
