@@ -16,8 +16,9 @@ This module states it once, as plain functions over the packed model ``p``
 * **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_linearised`,
   :func:`model_base`), compiled per program: the sums over the model's terms
   (:data:`TERM_TABLE`: gradient, state-dependent diagonal and low-rank Hessian, base
-  force) through a chain of small dispatch functions, one per registered term class,
-  built from the term classes' declarations (:func:`program`), and the kernels above;
+  force) through a chain of small dispatch functions, one per term class of the program
+  (the model's own, :func:`program`), built from the term classes' declarations, and the
+  kernels above;
 * **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, a call each.
 
 CompiledBDF compiles the glue and the BDF loop for it (:func:`._ndf.specialise_kernels`);
@@ -62,6 +63,17 @@ mechanics' response, which sees the friction f_i + c h_i sum_k K_k Phi_k / (1 - 
 and the force h_i sum_k K_k b_k / (1 - c D_k) on its right-hand side: the same banded
 operator, no new fill (the states' coupling to the mechanics is exact in it, but for
 the geometry of R, as for the angles).
+
+**What compiles** (the first run after install compiles every kernel it reaches,
+``validation/bench_compile.py``). numba links a callee's whole module into each caller and
+optimises and emits it there again, so a deep tree of kernels costs its leaves once per
+ancestor, and an inlined function (``inline="always"``) is compiled again at every call
+site. Hence: a program holds only its model's term classes and :class:`Features` (the
+branches of a free base, sliding friction, internal states are pruned by numba on
+compile-time constants); the assembly's kernels are shared by every program of the same
+features; the glue calls the program's kernels and the assembly's side by side (one level
+under the loop); copies are loops (a slice assignment compiles numba's shape-error
+formatting).
 """
 from __future__ import annotations
 
@@ -90,7 +102,7 @@ KL = KKT_BAND
 
 
 # =========================================================================================
-# kernels (compiled once per process as the family "assembly", :func:`_kernels`)
+# kernels (compiled once per process and feature set as the family "assembly", :func:`_kernels`)
 # =========================================================================================
 def _lengths(p):
     """h (N,)."""

@@ -1,8 +1,8 @@
 """The executors of the model assembly: the BDF loop of :mod:`._ndf` over a model.
 
 **CompiledBDF** runs the assembly (:mod:`._assembly`) and the loop compiled
-(:meth:`._assembly.Program.compiled`: one specialisation for every model built from the
-package's term classes); **ChainBDF** runs the very same assembly and loop interpreted
+(:meth:`._assembly.Program.compiled`: one specialisation for every model with the same
+term classes and features, :func:`._assembly.program`); **ChainBDF** runs the very same assembly and loop interpreted
 by Python (the glue uncompiled, every O(N) kernel compiled), so it takes the same steps
 and also covers what has no compiled form (a term whose kernels are plain Python, a
 prescribed base given as an arbitrary callable). A model the assembly cannot run at all

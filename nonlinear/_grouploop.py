@@ -2,8 +2,8 @@
 
 The BDF loop of :mod:`._ndf` takes a problem's parameters as an array p
 (:meth:`.model.Model.packed`), so problems of the same *structure* (the same compiled
-program, the same state and parameter sizes: every scene built from the package's terms,
-held or free base, shares the program) are stacked and integrated by one compiled loop
+program -- the same term classes and features, :func:`._assembly.program` -- and the same
+state and parameter sizes) are stacked and integrated by one compiled loop
 over the stack (:func:`_group_run`, specialised to the program's start/advance kernels and
 cached like them): Python runs once per group, not once per step, frame or problem. The
 integrator takes the same steps as one run at a time (:mod:`.batch` builds on it).
