@@ -451,9 +451,10 @@ W_OFF_GEOM, W_OFF_W, W_OFF_CAP, W_OFF_HD, W_OFF_ULOW, W_OFF_SLOW, W_OFF_E, W_OFF
 W_HEADER = 18
 
 
-def _view(work, slot, rows, cols):
-    """The (rows, cols) block of ``work`` whose offset is work[slot]."""
-    o = int(work[slot])
+def _view(work, offset, rows, cols):
+    """The (rows, cols) block of ``work`` at ``offset`` (the value of its slot: the slot's
+    index, a constant, would make numba compile one specialisation per slot)."""
+    o = int(offset)
     return work[o:o + rows * cols].reshape((rows, cols))
 
 
@@ -488,8 +489,8 @@ def _wood_solve(ric, ab, piv, work, ulow, p, v):
     if r > 0:
         n = int(p[P_N])
         band = ab.shape[0] != 0
-        w = _view(work, W_OFF_W, r, int(work[W_M]))
-        cap = _view(work, W_OFF_CAP, r, r)
+        w = _view(work, work[W_OFF_W], r, int(work[W_M]))
+        cap = _view(work, work[W_OFF_CAP], r, r)
         uz = np.empty(r)
         for k in range(r):
             uk = _low_vector(p, ulow, k)
@@ -604,20 +605,20 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     for slot in range(10):
         work[W_OFF_GEOM + slot] = pos
         pos += sizes[slot]
-    _put2(_view(work, W_OFF_GEOM, geom.shape[0], 5), geom)
+    _put2(_view(work, work[W_OFF_GEOM], geom.shape[0], 5), geom)
     _put(work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n], hd)
-    _put2(_view(work, W_OFF_ULOW, rdyn, n), ulow)
+    _put2(_view(work, work[W_OFF_ULOW], rdyn, n), ulow)
     _put(work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn], slow)
     o = int(work[W_OFF_JNN])
     for j in range(3):
         for i in range(ns):
             work[o + j * ns + i] = js[j, i]
     if r > 0:
-        _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
-                          _view(work, W_OFF_CAP, r, r))
+        _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, work[W_OFF_W], r, m),
+                          _view(work, work[W_OFF_CAP], r, r))
     if BORDER and k > 0 and info == 0:
-        e = _view(work, W_OFF_E, k, m)
-        z = _view(work, W_OFF_Z, k, m)
+        e = _view(work, work[W_OFF_E], k, m)
+        z = _view(work, work[W_OFF_Z], k, m)
         mb = _border(theta, c, b, hgeom, band, e, f, p)
         for j in range(k):
             _put(z[j], _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy()))
@@ -625,7 +626,7 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
         for i in range(k):
             for j in range(k):
                 s[i, j] = mb[i, j] - _dot(e[i], z[j])
-        _put2(_view(work, W_OFF_SINV, k, k), _inverse(s))
+        _put2(_view(work, work[W_OFF_SINV], k, k), _inverse(s))
     return (work, ric, ab, piv), info
 
 
@@ -661,7 +662,7 @@ def newton_response(fac, bv, p):
     k = int(work[W_K])
     rdyn = int(work[W_RDYN])
     o = int(work[W_OFF_HD])
-    ulow = _view(work, W_OFF_ULOW, rdyn, n)
+    ulow = _view(work, work[W_OFF_ULOW], rdyn, n)
     o2 = int(work[W_OFF_SLOW])
     r = _minus_hessian(bv, work[o:o + n], ulow, work[o2:o2 + rdyn], p)
     bphi = 0.0
@@ -685,7 +686,7 @@ def newton_response(fac, bv, p):
             r[i] -= us[i]
             sus += us[i]
     if band:
-        geom = _view(work, W_OFF_GEOM, n, 5)
+        geom = _view(work, work[W_OFF_GEOM], n, 5)
         rc = np.empty(5 * n)
         for i in range(n):
             for q in range(5):
@@ -698,9 +699,9 @@ def newton_response(fac, bv, p):
     if BORDER and k > 0:
         _, iu, iphi, idd = _border_layout(p)
         m = int(work[W_M])
-        e = _view(work, W_OFF_E, k, m)
-        zb = _view(work, W_OFF_Z, k, m)
-        s_inv = _view(work, W_OFF_SINV, k, k)
+        e = _view(work, work[W_OFF_E], k, m)
+        zb = _view(work, work[W_OFF_Z], k, m)
+        s_inv = _view(work, work[W_OFF_SINV], k, k)
         d = np.zeros(k)
         rb = np.zeros(k)
         if iphi >= 0:

@@ -33,11 +33,12 @@ def _same(a, b, tol=1e-12):
 
 
 def _by_N(out):
-    """{N: problems} of the compiled groups (each group one N and one adapter)."""
+    """{N: problems} of the compiled groups (each group one N and one adapter: a program
+    of the package's assembly, one per set of term classes and features)."""
     by = {}
     for key, idx in out.groups:
         if key[0] != "one at a time":
-            assert key[0] == "bundle" and all(out[i].N == key[1] for i in idx)
+            assert key[0].startswith("bundle") and all(out[i].N == key[1] for i in idx)
             by.setdefault(key[1], []).extend(idx)
     return {n: sorted(v) for n, v in by.items()}
 
