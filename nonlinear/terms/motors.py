@@ -20,22 +20,31 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
 from counterbend.linear.checks import check_scalar
 
 from .._jit import njit as kernel
+from ..parameters import MU_MAX, XI_MAX
+from ..fields import FrameField, frame_group
 from ._core import Term, TermKernels
 
-__all__ = ["MotorParameters", "Motors", "motor_friction", "motor_gradient",
-           "motor_state_jacobian", "motor_state_rates"]
+__all__ = ["MOTOR_FIELDS", "MotorParameters", "Motors", "motor_friction", "motor_gradient",
+           "motor_power_rows", "motor_rows", "motor_state_jacobian", "motor_state_rates"]
 
 #: largest force_ratio f* (e^{f*(1 + c w)} must stay finite at the sliding rates of a beat)
 FORCE_RATIO_MAX = 100.0
 #: largest binding_time and sliding_time (units T)
 TIME_MAX = 1e6
+#: largest activity: the motors' force mu_a (n+ - n-) enters the sliding force where the
+#: cross-links' mu Delta does, so mu's bound holds (round-off of the sliding part drowns
+#: the bending part beyond it: parameters.MU_MAX)
+ACTIVITY_MAX = MU_MAX
+#: largest motor friction mu_a c: the bound motors' load dependence is a sliding friction
+#: of up to 2 mu_a c, held to the cross-links' viscosity bound (parameters.XI_MAX)
+MOTOR_FRICTION_MAX = XI_MAX
 
 
 @dataclass(frozen=True)
@@ -46,7 +55,8 @@ class MotorParameters:
     Parameters
     ----------
     activity : float
-        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), >= 0.
+        mu_a = a L^2 rho f0 / E (rho motors per length, f0 their stall force), in
+        [0, 1e11], with mu_a c <= 1e4 (the motors' friction, as the cross-links').
     duty_ratio : float, default 0.1
         eta = pi0 / (pi0 + eps0), in (0, 1).
     force_ratio : float, default 2.0
@@ -55,6 +65,16 @@ class MotorParameters:
         tau = 1 / ((pi0 + eps0) T), in (0, 1e6].
     sliding_time : float, default 1e-3
         c = a / (v0 T) (v0 the zero-load speed), in [0, 1e6].
+
+    From dimensional values: :meth:`from_dimensional`; on a bundle: the ``beating`` scene
+    (:class:`~counterbend.nonlinear.Beating`) and the swimmer with ``drive="motors"``.
+
+    Examples
+    --------
+    >>> from counterbend.nonlinear import MotorParameters
+    >>> m = MotorParameters(1300.0)
+    >>> round(m.quiescent_fraction, 6)           # n0 = eta / (eta + (1 - eta) e^{f*})
+    0.014814
     """
 
     activity: float
@@ -65,7 +85,7 @@ class MotorParameters:
 
     def __post_init__(self) -> None:
         for name, lo, hi, lo_open, hi_open in (
-                ("activity", 0.0, math.inf, False, True),
+                ("activity", 0.0, ACTIVITY_MAX, False, False),
                 ("duty_ratio", 0.0, 1.0, True, True),
                 ("force_ratio", 0.0, FORCE_RATIO_MAX, False, False),
                 ("binding_time", 0.0, TIME_MAX, True, False),
@@ -73,6 +93,71 @@ class MotorParameters:
             object.__setattr__(self, name, check_scalar(getattr(self, name), name, low=lo,
                                                         high=hi, low_open=lo_open,
                                                         high_open=hi_open))
+        if self.activity * self.sliding_time > MOTOR_FRICTION_MAX:
+            raise ValueError(f"activity: the motors' friction activity * sliding_time must be "
+                             f"at most {MOTOR_FRICTION_MAX:g}, got {self.activity:g} * "
+                             f"{self.sliding_time:g}")
+
+    @classmethod
+    def from_dimensional(cls, density: float, stall_force: float, detachment_force: float,
+                         speed: float, binding_rate: float, unbinding_rate: float,
+                         bundle: Any) -> "MotorParameters":
+        """The groups from the motors' dimensional values and the bundle's (physics.md,
+        "Dynein motors"), in the unit system of the bundle's dimensional inputs
+        (``BundleParameters.from_dimensional``: "SI" or "um-s-pN").
+
+        Parameters
+        ----------
+        density : float
+            rho, motors per length of the bundle (m^-1; um^-1), >= 0.
+        stall_force : float
+            f0, a motor's stall force (N; pN), > 0.
+        detachment_force : float
+            fc, the force scale of load-dependent detachment (N; pN), > 0.
+        speed : float
+            v0, a motor's zero-load speed (m/s; um/s), > 0.
+        binding_rate, unbinding_rate : float
+            pi0 and eps0 (s^-1), > 0.
+        bundle : BundleParameters
+            Made by ``BundleParameters.from_dimensional`` (E, a, L and zeta_perp are used:
+            time unit T = zeta_perp L^4 / E).
+
+        Returns
+        -------
+        MotorParameters
+            ``activity = a L^2 rho f0 / E``, ``duty_ratio = pi0 / (pi0 + eps0)``,
+            ``force_ratio = f0 / fc``, ``binding_time = 1 / ((pi0 + eps0) T)``,
+            ``sliding_time = a / (v0 T)``.
+
+        Examples
+        --------
+        >>> from counterbend.nonlinear import BundleParameters, MotorParameters
+        >>> bundle = BundleParameters.from_dimensional(E=4e-22, a=2e-7, k=1e3, kappa_e=1e-4,
+        ...                                            zeta_perp=3e-3, zeta_par=1.5e-3, L=5e-5)
+        >>> m = MotorParameters.from_dimensional(density=1e8, stall_force=1e-12,
+        ...     detachment_force=5e-13, speed=5e-6, binding_rate=10.0, unbinding_rate=90.0,
+        ...     bundle=bundle)
+        >>> round(m.activity), m.duty_ratio, m.force_ratio
+        (125, 0.1, 2.0)
+        """
+        dim = getattr(bundle, "dimensional", None)
+        if not dim:
+            raise ValueError("bundle must carry dimensional inputs (BundleParameters."
+                             f"from_dimensional), got {type(bundle).__name__}")
+        rho = check_scalar(density, "density", low=0.0, high=math.inf, high_open=True)
+        vals = {name: check_scalar(v, name, low=0.0, high=math.inf, low_open=True,
+                                   high_open=True)
+                for name, v in (("stall_force", stall_force),
+                                ("detachment_force", detachment_force), ("speed", speed),
+                                ("binding_rate", binding_rate),
+                                ("unbinding_rate", unbinding_rate))}
+        E, a, L, zp = (float(dim[k]) for k in ("E", "a", "L", "zeta_perp"))
+        T = zp * L ** 4 / E
+        rate = vals["binding_rate"] + vals["unbinding_rate"]
+        return cls(activity=a * L * L * rho * vals["stall_force"] / E,
+                   duty_ratio=vals["binding_rate"] / rate,
+                   force_ratio=vals["stall_force"] / vals["detachment_force"],
+                   binding_time=1.0 / (rate * T), sliding_time=a / (vals["speed"] * T))
 
     @property
     def quiescent_fraction(self) -> float:
@@ -172,3 +257,78 @@ class Motors(Term):
 
     def initial_states(self, theta: np.ndarray) -> np.ndarray:
         return np.full(2 * self.N, self.motors.quiescent_fraction)
+
+
+# ---------------------------------------------------------------------------
+# the motors' frame fields (the "motors" observable: recorded by the motor scenes)
+# ---------------------------------------------------------------------------
+@kernel(cache=True)
+def motor_power_rows(n_plus: np.ndarray, n_minus: np.ndarray, w: np.ndarray,
+                     friction: np.ndarray, h: np.ndarray, activity: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(motor power, internal dissipation) (M,) of M frames: P_m = mu_a sum_i h_i (n+ -
+    n-)_i w_i, the motors' power input (their force's active part on the sliding rates w =
+    dDelta_i/dt), and D = sum_i f_i w_i^2 (f = h_i sum xi_i, the friction diagonal: the
+    cross-links' viscosity and the bound motors' load dependence mu_a c (n+ + n-))."""
+    m, n = w.shape
+    power = np.zeros(m)
+    dissipation = np.zeros(m)
+    for k in range(m):
+        p = 0.0
+        d = 0.0
+        for i in range(n):
+            p += h[i] * (n_plus[k, i] - n_minus[k, i]) * w[k, i]
+            d += friction[k, i] * w[k, i] * w[k, i]
+        power[k] = activity * p
+        dissipation[k] = d
+    return power, dissipation
+
+
+def motor_rows(model, t: np.ndarray, states: np.ndarray,
+               rates: np.ndarray) -> dict[str, np.ndarray]:
+    """The motors' frame fields of M frames (times t (M,), states and their rates (M, n)):
+    n_plus, n_minus, n_difference = n_plus - n_minus (M, N), motor_power and
+    internal_dissipation (M,) (zeros for a model without motors)."""
+    term = model.term(Motors)
+    m, N = states.shape[0], model.N
+    if term is None:
+        zero = np.zeros((m, N))
+        return {"n_plus": zero, "n_minus": zero.copy(), "n_difference": zero.copy(),
+                "motor_power": np.zeros(m),
+                "internal_dissipation": np.zeros(m)}
+    sl = model.state_slice(term)
+    n_plus = np.ascontiguousarray(states[:, sl.start:sl.start + N])
+    n_minus = np.ascontiguousarray(states[:, sl.start + N:sl.stop])
+    w = np.empty((m, N))
+    f = np.empty((m, N))
+    for k in range(m):
+        w[k] = model.sliding_rates(float(t[k]), states[k], rates[k])
+        f[k] = model.friction_diagonal(float(t[k]), states[k])
+    power, dissipation = motor_power_rows(n_plus, n_minus, w, f, model.h,
+                                          float(term.motors.activity))
+    return {"n_plus": n_plus, "n_minus": n_minus, "n_difference": n_plus - n_minus,
+            "motor_power": power,
+            "internal_dissipation": dissipation}
+
+
+def _motor_frame(model, t, y):
+    y = np.asarray(y, float)
+    one = motor_rows(model, np.array([t], float), y[None, :], model.rhs(t, y)[None, :])
+    return {k: v[0] for k, v in one.items()}
+
+
+#: the motors' frame fields: recorded by every scene with motors (its frame_observables)
+MOTOR_FIELDS = frame_group("motors", _motor_frame, (
+    FrameField("n_plus", ("s",), "dimensionless", "bound fraction of the plus motors"),
+    FrameField("n_minus", ("s",), "dimensionless", "bound fraction of the minus motors"),
+    FrameField("n_difference", ("s",), "dimensionless",
+               "n+ − n−, the motors' net bound fraction",
+               plot="kymograph"),
+    FrameField("motor_power", (), "power", "power input of the motors",
+               plot="timeseries"),
+    FrameField("internal_dissipation", (), "power",
+               "power dissipated in the sliding (cross-link and motor friction)",
+               plot="timeseries")),
+    "the dynein motors: bound fractions n+, n- and n+ - n- per segment, their power input "
+    "mu_a int (n+ - n-) dDelta/dt ds and the internal dissipation it feeds (motor power = "
+    "fluid + internal dissipation + dU/dt)", selectable=False)
