@@ -165,7 +165,7 @@ def markdown(rows, top, label):
     lines += ["", f"Target (issue 22): the first `counterbend run` at most {TARGET_CPU_S:g} s of "
               f"CPU: **{'met' if first['cpu_s'] <= TARGET_CPU_S else 'missed'}** "
               f"({first['cpu_s']:.1f} s).", "",
-              f"The {top} costliest specialisations of `{label[first['case']]}` (exclusive CPU "
+              f"The {top} costliest specialisations of {label[first['case']]} (exclusive CPU "
               f"of each compile, LLVM's part beside; `n` specialisations of one function):", "",
               "| kernel | n | CPU s | LLVM s | compiled for |", "|---|---|---|---|---|"]
     for k in by_kernel(first["records"])[:top]:
