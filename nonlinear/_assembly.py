@@ -13,11 +13,12 @@ This module states it once, as plain functions over the packed model ``p``
 * **kernels** (``cache=True`` numba, arrays in, arrays out): every O(N) loop --
   the base state, the rates (the drag's chain elimination with the base's 0, 2 or 3
   bordered unknowns), the Newton factorisation and solve, the dense Jacobian's columns;
-* **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_factor`,
+* **model kernels** (:data:`MODEL`: :func:`model_rhs`, :func:`model_linearised`,
   :func:`model_base`), compiled per program: the sums over the model's terms
   (:data:`TERM_TABLE`: gradient, state-dependent diagonal and low-rank Hessian, base
-  force) through a chain of small dispatch functions, one per registered term class,
-  built from the term classes' declarations (:func:`program`), and the kernels above;
+  force) through a chain of small dispatch functions, one per term class of the program
+  (the model's own, :func:`program`), built from the term classes' declarations, and the
+  kernels above;
 * **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, a call each.
 
 CompiledBDF compiles the glue and the BDF loop for it (:func:`._ndf.specialise_kernels`);
@@ -62,6 +63,17 @@ mechanics' response, which sees the friction f_i + c h_i sum_k K_k Phi_k / (1 - 
 and the force h_i sum_k K_k b_k / (1 - c D_k) on its right-hand side: the same banded
 operator, no new fill (the states' coupling to the mechanics is exact in it, but for
 the geometry of R, as for the angles).
+
+**What compiles** (the first run after install compiles every kernel it reaches,
+``validation/bench_compile.py``). numba links a callee's whole module into each caller and
+optimises and emits it there again, so a deep tree of kernels costs its leaves once per
+ancestor, and an inlined function (``inline="always"``) is compiled again at every call
+site. Hence: a program holds only its model's term classes and :class:`Features` (the
+branches of a free base, sliding friction, internal states are pruned by numba on
+compile-time constants); the assembly's kernels are shared by every program of the same
+features; the glue calls the program's kernels and the assembly's side by side (one level
+under the loop); copies are loops (a slice assignment compiles numba's shape-error
+formatting).
 """
 from __future__ import annotations
 
@@ -83,14 +95,14 @@ from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
 from .terms.head import free_base_rate, head_block, head_geometry
 
 __all__ = ["KERNELS", "MODEL", "Program", "TERM_TABLE", "base_of", "dense_jacobian", "factor",
-           "jacobian", "model_base", "model_factor", "model_rhs", "newton_factor",
+           "jacobian", "model_base", "model_linearised", "model_rhs", "newton_factor",
            "newton_response", "newton_solve", "program", "rates", "rhs", "solve"]
 
 KL = KKT_BAND
 
 
 # =========================================================================================
-# kernels (compiled once per process as the family "assembly", :func:`_kernels`)
+# kernels (compiled once per process and feature set as the family "assembly", :func:`_kernels`)
 # =========================================================================================
 def _lengths(p):
     """h (N,)."""
@@ -163,6 +175,20 @@ def _inverse(a):
                     m[i, c] -= g * m[j, c]
                     inv[i, c] -= g * inv[j, c]
     return inv
+
+
+def _put(dst, src):
+    """dst[:] = src[:dst.shape[0]] by a loop (a slice assignment would compile numba's
+    shape-error message formatting, seconds of compile for a copy)."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+def _put2(dst, src):
+    """dst[:, :] = src of two 2-D arrays of one shape, by loops (as :func:`_put`)."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
 
 
 def _dot(a, b):
@@ -247,7 +273,7 @@ def _border(theta, c, b, hgeom, band, e, f, p):
     sf = 0.0
     for i in range(n):
         sf += f[i]
-    if iu >= 0:
+    if FREE and iu >= 0:
         mh = head_block(b[0], zp, p[P_HEAD:P_HEAD + 4])
         if band:
             e[iu, 3] = -1.0
@@ -274,7 +300,7 @@ def _border(theta, c, b, hgeom, band, e, f, p):
             for i in range(2):
                 m[iu + i, iphi] += c * hgeom[i]
             m[iphi, iphi] += c * hgeom[2] + sf
-    if idd >= 0:
+    if FRICTION and idd >= 0:
         dcpl = _dcoupling(p)
         for i in range(n):
             e[idd, _theta_index(band, i)] = f[i] + c * dcpl[i]
@@ -316,7 +342,7 @@ def _friction_rates(t, y, b, g, f, p):
     z = chain_newton_solve(ric, r, np.empty(n))
     zb = np.zeros((k, n))
     for j in range(k):
-        zb[j] = chain_newton_solve(ric, e[j].copy(), np.empty(n))
+        _put(zb[j], chain_newton_solve(ric, e[j].copy(), np.empty(n)))
     s = np.empty((k, k))
     for i in range(k):
         for j in range(k):
@@ -327,7 +353,7 @@ def _friction_rates(t, y, b, g, f, p):
         for i in range(n):
             z[i] -= zb[j, i] * d[j]
     out = np.zeros(y.shape[0])
-    out[:n] = z
+    _put(out[:n], z)
     if iu >= 0:
         i = int(p[P_I_R0])
         out[i] = d[iu]
@@ -346,23 +372,30 @@ def rates(t, y, b, g, f, p):
     balance with dU/dphi = -sum_i g_i (every term of a free base is internal: it depends
     on theta_i - phi only); with sliding friction (``f`` its resistance diagonal)
     :func:`_friction_rates`. (The internal states' rates follow: terms_state_rates.)"""
-    if p[P_FRICTION] != 0.0:
+    if FRICTION and p[P_FRICTION] != 0.0:
         return _friction_rates(t, y, b, g, f, p)
+    if FREE and p[P_I_R0] >= 0.0:
+        return _free_rates(y, b, g, p)
     n = int(p[P_N])
     h = _lengths(p)
-    if p[P_I_R0] < 0.0:
-        if y.shape[0] == n:
-            return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
-        out = np.zeros(y.shape[0])
-        out[:n] = chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5])
-        return out
+    if y.shape[0] == n:
+        return chain_rate(y, g, h, p[P_ZP], p[P_ZPAR], b[3:5])
+    out = np.zeros(y.shape[0])
+    _put(out[:n], chain_rate(y[:n], g[:n].copy(), h, p[P_ZP], p[P_ZPAR], b[3:5]))
+    return out
+
+
+def _free_rates(y, b, g, p):
+    """y' of a free base (:func:`rates`)."""
+    n = int(p[P_N])
+    h = _lengths(p)
     free = p[P_ANGLE] == ANGLE_FREE
     gt = g[:n].copy()
     g_phi = -np.sum(gt) if free else 0.0
     w, phidot, u0 = free_base_rate(y[:n], gt, b[0], g_phi, h, p[P_ZP], p[P_ZPAR],
                                    p[P_HEAD:P_HEAD + 4], free)
     out = np.zeros(y.shape[0])
-    out[:n] = w
+    _put(out[:n], w)
     if free:
         out[int(p[P_I_PHI])] = phidot
     i = int(p[P_I_R0])
@@ -418,9 +451,10 @@ W_OFF_GEOM, W_OFF_W, W_OFF_CAP, W_OFF_HD, W_OFF_ULOW, W_OFF_SLOW, W_OFF_E, W_OFF
 W_HEADER = 18
 
 
-def _view(work, slot, rows, cols):
-    """The (rows, cols) block of ``work`` whose offset is work[slot]."""
-    o = int(work[slot])
+def _view(work, offset, rows, cols):
+    """The (rows, cols) block of ``work`` at ``offset`` (the value of its slot: the slot's
+    index, a constant, would make numba compile one specialisation per slot)."""
+    o = int(offset)
     return work[o:o + rows * cols].reshape((rows, cols))
 
 
@@ -445,7 +479,7 @@ def _woodbury_factors(ric, ab, piv, c, ulow, slow, p, w, cap):
             for i in range(n):
                 s += uk[i] * w[j, _theta_index(band, i)]
             mat[k, j] += s
-    cap[:, :] = _inverse(mat)
+    _put2(cap, _inverse(mat))
 
 
 def _wood_solve(ric, ab, piv, work, ulow, p, v):
@@ -455,8 +489,8 @@ def _wood_solve(ric, ab, piv, work, ulow, p, v):
     if r > 0:
         n = int(p[P_N])
         band = ab.shape[0] != 0
-        w = _view(work, W_OFF_W, r, int(work[W_M]))
-        cap = _view(work, W_OFF_CAP, r, r)
+        w = _view(work, work[W_OFF_W], r, int(work[W_M]))
+        cap = _view(work, work[W_OFF_CAP], r, r)
         uz = np.empty(r)
         for k in range(r):
             uk = _low_vector(p, ulow, k)
@@ -530,7 +564,8 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     n = int(p[P_N])
     theta = y[:n]
     h, zp, zpar = _lengths(p), p[P_ZP], p[P_ZPAR]
-    f = _state_friction(f, c, js, p)
+    if STATES:
+        f = _state_friction(f, c, js, p)
     hoff = _hoff(p)
     exact = p[P_EXACT] != 0.0
     ric = np.empty((n, 6))
@@ -544,7 +579,7 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     if info != 0:
         geom = np.zeros((n, 5))
         if exact:
-            if p[P_I_R0] >= 0.0:
+            if FREE and p[P_I_R0] >= 0.0:
                 i = int(p[P_I_R0])
                 u0 = ydot[i:i + 2].copy()
                 if p[P_I_PHI] >= 0.0:
@@ -565,33 +600,33 @@ def newton_factor(t, y, c, b, hd, ulow, slow, f, js, ydot, p):
     sizes = (geom.shape[0] * 5, r * m, r * r, n, rdyn * n, rdyn, k * m, k * m, k * k, 3 * ns)
     work = np.zeros(W_HEADER + sum(sizes))
     work[W_C], work[W_M], work[W_R], work[W_K], work[W_RDYN] = c, m, r, k, rdyn
-    work[W_HGEOM:W_HGEOM + 3] = hgeom
+    _put(work[W_HGEOM:W_HGEOM + 3], hgeom)
     pos = W_HEADER
     for slot in range(10):
         work[W_OFF_GEOM + slot] = pos
         pos += sizes[slot]
-    _view(work, W_OFF_GEOM, geom.shape[0], 5)[:, :] = geom
-    work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n] = hd
-    _view(work, W_OFF_ULOW, rdyn, n)[:, :] = ulow
-    work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn] = slow
+    _put2(_view(work, work[W_OFF_GEOM], geom.shape[0], 5), geom)
+    _put(work[int(work[W_OFF_HD]):int(work[W_OFF_HD]) + n], hd)
+    _put2(_view(work, work[W_OFF_ULOW], rdyn, n), ulow)
+    _put(work[int(work[W_OFF_SLOW]):int(work[W_OFF_SLOW]) + rdyn], slow)
     o = int(work[W_OFF_JNN])
     for j in range(3):
         for i in range(ns):
             work[o + j * ns + i] = js[j, i]
     if r > 0:
-        _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, W_OFF_W, r, m),
-                          _view(work, W_OFF_CAP, r, r))
-    if k > 0 and info == 0:
-        e = _view(work, W_OFF_E, k, m)
-        z = _view(work, W_OFF_Z, k, m)
+        _woodbury_factors(ric, ab, piv, c, ulow, slow, p, _view(work, work[W_OFF_W], r, m),
+                          _view(work, work[W_OFF_CAP], r, r))
+    if BORDER and k > 0 and info == 0:
+        e = _view(work, work[W_OFF_E], k, m)
+        z = _view(work, work[W_OFF_Z], k, m)
         mb = _border(theta, c, b, hgeom, band, e, f, p)
         for j in range(k):
-            z[j] = _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy())
+            _put(z[j], _wood_solve(ric, ab, piv, work, ulow, p, e[j].copy()))
         s = np.empty((k, k))
         for i in range(k):
             for j in range(k):
                 s[i, j] = mb[i, j] - _dot(e[i], z[j])
-        _view(work, W_OFF_SINV, k, k)[:, :] = _inverse(s)
+        _put2(_view(work, work[W_OFF_SINV], k, k), _inverse(s))
     return (work, ric, ab, piv), info
 
 
@@ -627,12 +662,12 @@ def newton_response(fac, bv, p):
     k = int(work[W_K])
     rdyn = int(work[W_RDYN])
     o = int(work[W_OFF_HD])
-    ulow = _view(work, W_OFF_ULOW, rdyn, n)
+    ulow = _view(work, work[W_OFF_ULOW], rdyn, n)
     o2 = int(work[W_OFF_SLOW])
     r = _minus_hessian(bv, work[o:o + n], ulow, work[o2:o2 + rdyn], p)
     bphi = 0.0
     bd0 = 0.0
-    if k > 0:
+    if BORDER and k > 0:
         _, iu, iphi, idd = _border_layout(p)
         if iphi >= 0:
             cpl = _coupling(p)
@@ -645,13 +680,13 @@ def newton_response(fac, bv, p):
             for i in range(n):
                 r[i] -= dcpl[i] * bd0
     sus = 0.0
-    if p[P_I_S0] >= 0.0:
+    if STATES and p[P_I_S0] >= 0.0:
         us = _state_force(bv, work, p)
         for i in range(n):
             r[i] -= us[i]
             sus += us[i]
     if band:
-        geom = _view(work, W_OFF_GEOM, n, 5)
+        geom = _view(work, work[W_OFF_GEOM], n, 5)
         rc = np.empty(5 * n)
         for i in range(n):
             for q in range(5):
@@ -661,12 +696,12 @@ def newton_response(fac, bv, p):
         rc = r
     z = _wood_solve(ric, ab, piv, work, ulow, p, rc)
     d = z[:0]                          # no bordered unknowns: no allocation
-    if k > 0:
+    if BORDER and k > 0:
         _, iu, iphi, idd = _border_layout(p)
         m = int(work[W_M])
-        e = _view(work, W_OFF_E, k, m)
-        zb = _view(work, W_OFF_Z, k, m)
-        s_inv = _view(work, W_OFF_SINV, k, k)
+        e = _view(work, work[W_OFF_E], k, m)
+        zb = _view(work, work[W_OFF_Z], k, m)
+        s_inv = _view(work, work[W_OFF_SINV], k, k)
         d = np.zeros(k)
         rb = np.zeros(k)
         if iphi >= 0:
@@ -704,7 +739,7 @@ def _scatter(x, z, d, c, band, work, p):
     else:
         for i in range(n):
             x[i] += c * z[i]
-    if d.shape[0] > 0:
+    if BORDER and d.shape[0] > 0:
         _, iu, iphi, idd = _border_layout(p)
         if iu >= 0:
             i = int(p[P_I_R0])
@@ -719,7 +754,7 @@ def _scatter(x, z, d, c, band, work, p):
 def _state_rows(x, bv, z, d, c, band, work, p):
     """The internal states' part of x: (b_k + c Phi_k w_i) / (1 - c D_k), w the response's
     sliding rates (module docstring)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return
     n = int(p[P_N])
     i0 = int(p[P_I_S0])
@@ -759,34 +794,65 @@ def dense_jacobian(fac, p):
         z, d = newton_response(fac, e, p)
         col[:] = 0.0
         _scatter(col, z, d, 1.0, band, work, p)
-        if p[P_I_S0] >= 0.0:        # J_nn e + Phi w: the limit c -> 0 of (x - b)/c
+        if STATES and p[P_I_S0] >= 0.0:        # J_nn e + Phi w: the limit c -> 0 of (x - b)/c
             i0 = int(p[P_I_S0])
             o = int(work[W_OFF_JNN])
             nn = ns - i0
             w = _response_sliding(z, d, band, p)
             for k in range(nn):
                 col[i0 + k] = work[o + k] * e[i0 + k] + work[o + nn + k] * w[k % int(p[P_N])]
-        jac[:, j] = col
+        for i in range(ns):
+            jac[i, j] = col[i]
     return jac
 
 
 _KERNEL_FUNCTIONS = (newton_factor, newton_solve, dense_jacobian, _inverse, _band_factor,
                      _woodbury_factors, _border, _friction_rates)
-#: the small helpers: inlined into the kernels (numba links every callee into each caller
-#: and compiles it again there: a deep tree of small functions compiles slowly)
+#: the helpers: compiled once each, not inlined (numba compiles an inlined function again
+#: at every call site: measured, inlining even the accessors of a few lines costs more
+#: compile than a kernel each; LLVM still inlines them where it pays)
 _HELPERS = (_lengths, _hdiag0, _hoff, _coupling, _rdiag, _dcoupling, _low_vector, _low_sigma,
-            _dot, _theta_index, _border_layout, _inner_solve, _wood_solve, _minus_hessian,
-            newton_response, _view, base_state, rates, sliding_rates, _scatter,
-            _state_friction, _state_force, _response_sliding, _state_rows)
+            _dot, _theta_index, _border_layout, _view, _put, _put2, _inner_solve, _wood_solve,
+            _minus_hessian, newton_response, base_state, rates, _free_rates, sliding_rates,
+            _scatter, _state_friction, _state_force, _response_sliding, _state_rows)
+
+
+#: the model features compiled in (:class:`Features`); the module's own functions, run by
+#: Python, see them all
+FREE = FRICTION = STATES = BORDER = True
+
+
+class Features(tuple):
+    """(free, friction, states): what a program compiles beyond a held base without sliding
+    friction or internal states -- a free base's bordered unknowns, the sliding friction's
+    coordinate and the internal states' elimination. The assembly's branches for a feature
+    a program lacks are pruned by numba before typing (``if FRICTION:`` on a constant), so
+    its kernels are never compiled into it; the runtime test beside each one keeps every
+    program exact for any model it runs."""
+
+    def __new__(cls, free=True, friction=True, states=True):
+        return super().__new__(cls, (bool(free), bool(friction), bool(states)))
+
+    def scope(self) -> dict:
+        free, friction, states = self
+        return dict(FREE=free, FRICTION=friction, STATES=states, BORDER=free or friction)
+
+    @property
+    def tag(self) -> str:
+        return "".join(c for c, on in zip("fds", self) if on)
+
+
+ALL_FEATURES = Features()
 
 
 @functools.cache
-def _kernels():
-    """The kernels above compiled (once per process; cached on disk under names that hash
-    them and everything they call)."""
-    scope = dict(globals())
-    out = _ndf.compile_family("assemblyhelpers", _HELPERS, scope, inline=True)
-    out.update(_ndf.compile_family("assembly", _KERNEL_FUNCTIONS, scope))
+def _kernels(features=ALL_FEATURES):
+    """The kernels above compiled for ``features`` (once per process; cached on disk under
+    names that hash them, the features and everything they call)."""
+    scope = dict(globals(), **features.scope())
+    tag = features.tag
+    out = _ndf.compile_family(f"assemblyhelpers{tag}", _HELPERS, scope)
+    out.update(_ndf.compile_family(f"assembly{tag}", _KERNEL_FUNCTIONS, scope))
     return out
 
 
@@ -922,7 +988,7 @@ def terms_base_force(t, p):
 def terms_friction(t, y, b, p):
     """The friction's resistance diagonal f_i = h_i sum_terms xi_i (the zero diagonal
     without sliding friction)."""
-    if p[P_FRICTION] == 0.0:
+    if not FRICTION or p[P_FRICTION] == 0.0:
         return _rdiag(p)
     n = int(p[P_N])
     xi = np.zeros(n)
@@ -941,7 +1007,7 @@ def terms_friction(t, y, b, p):
 def terms_state_rates(t, y, b, ydot, p):
     """ydot with the internal states' rates written in (their terms' kernels, from the
     sliding rates of the mechanical solve)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return ydot
     w = sliding_rates(b, ydot, p)
     h = _lengths(p)
@@ -957,7 +1023,7 @@ def terms_state_rates(t, y, b, ydot, p):
 def terms_state_jacobian(t, y, b, ydot, p):
     """The internal states' blocks (3, n_states): D (d rate / d state), Phi (d rate / d
     w of the state's segment), K (the sliding force's d F / d state) (empty without)."""
-    if p[P_I_S0] < 0.0:
+    if not STATES or p[P_I_S0] < 0.0:
         return np.zeros((3, 0))
     i0 = int(p[P_I_S0])
     full = np.zeros((3, y.shape[0]))
@@ -988,10 +1054,12 @@ def model_rhs(t, y, p):
     return terms_state_rates(t, y, b, ydot, p)
 
 
-def model_factor(t, y, c, p):
-    """(factors of I - c J at (t, y), info): the Hessian the terms declare at (t, y), the
-    friction, the internal states' diagonal, the rates for the exact Jacobian's geometry
-    (and the states'), :func:`newton_factor`."""
+def model_linearised(t, y, p):
+    """What :func:`newton_factor` needs of the terms at (t, y): (b, the Hessian's diagonal,
+    its state-dependent low rank u and sigma, the friction, the internal states' blocks,
+    the rates for the exact Jacobian's geometry (and the states')). (The glue passes them
+    on: newton_factor, shared by every program, is then linked once into the loop, not
+    again into this program's kernel.)"""
     b = BASE(t, y, terms_base_force(t, p), p)
     hd = terms_stiffness(t, y, b, p)
     u, s = terms_low_rank(t, y, b, p)
@@ -999,8 +1067,8 @@ def model_factor(t, y, c, p):
         ydot = model_rhs(t, y, p)
     else:
         ydot = y[:0]
-    return newton_factor(t, y, c, b, hd, u, s, terms_friction(t, y, b, p),
-                         terms_state_jacobian(t, y, b, ydot, p), ydot, p)
+    return (b, hd, u, s, terms_friction(t, y, b, p), terms_state_jacobian(t, y, b, ydot, p),
+            ydot)
 
 
 def model_base(t, y, p):
@@ -1009,7 +1077,7 @@ def model_base(t, y, p):
 
 
 #: the model kernels (compiled per program: one call each from the glue)
-MODEL = ("model_rhs", "model_factor", "model_base")
+MODEL = ("model_rhs", "model_linearised", "model_base")
 
 
 # =========================================================================================
@@ -1022,7 +1090,8 @@ def rhs(t, y, p):
 
 def factor(t, y, c, p):
     """(factors of I - c J at (t, y), info)."""
-    return model_factor(t, y, c, p)
+    b, hd, u, s, f, js, ydot = model_linearised(t, y, p)
+    return newton_factor(t, y, c, b, hd, u, s, f, js, ydot, p)
 
 
 def solve(fac, b, p):
@@ -1049,10 +1118,10 @@ BASE = None      # base_state, or a Python function for a base Python must evalu
 # =========================================================================================
 # programs: the assembly bound to one term table
 # =========================================================================================
-def _python_base(angle_fn, motion):
+def _python_base(angle_fn, motion, features):
     """base_state with a prescribed angle and/or base motion evaluated by Python (the
     interpreted executor only: a callable without declared harmonics)."""
-    kernel = _kernels()["base_state"]
+    kernel = _kernels(features)["base_state"]
 
     def base(t, y, fb, p):
         b = kernel(t, y, fb, p)
@@ -1074,9 +1143,10 @@ class Program:
     ``not_compiled``: why the compiled executor cannot run it (a term class whose kernels
     are not numba functions), else None."""
 
-    def __init__(self, name, kernel_sets):
+    def __init__(self, name, kernel_sets, features=ALL_FEATURES):
         self.name = name
         self.kernel_sets = tuple(kernel_sets)
+        self.features = features
         self.codes = {id(k): i + 1 for i, k in enumerate(self.kernel_sets)}
         bad = [f"{getattr(f, '__qualname__', f)}" for k in self.kernel_sets
                for f in k.functions() if not is_jitted(f)]
@@ -1087,8 +1157,8 @@ class Program:
         self._table = None
 
     def _scope(self):
-        scope = dict(globals())
-        scope.update(_kernels())
+        scope = dict(globals(), **self.features.scope())
+        scope.update(_kernels(self.features))
         return scope
 
     def table(self, compiled):
@@ -1134,7 +1204,7 @@ class Program:
             scope.update(table)
             if angle_fn is not None or motion is not None:
                 # the model kernels as Python, their base Python's (the sums compiled)
-                scope["BASE"] = _python_base(angle_fn, motion)
+                scope["BASE"] = _python_base(angle_fn, motion, self.features)
                 scope.update({f: _ndf.copy_function(globals()[f], scope) for f in MODEL})
             glue = {f.__name__: _ndf.copy_function(f, scope)
                     for f in (rhs, factor, solve, base_of, jacobian)}
@@ -1161,25 +1231,20 @@ class Program:
 _PROGRAMS: dict = {}
 
 
-def _builtin():
-    return tuple(k for k, owner in registered_kernels()
-                 if owner.__module__.startswith("counterbend."))
-
-
-def program(kernel_sets) -> Program:
-    """The program for a model whose active terms have these TermKernels: the built-in
-    one (every term class of the package: one specialisation for every model built from
-    them) or, with term classes of the user's, the built-in chain plus theirs (named by
-    their kernels' digest)."""
-    builtin = _builtin()
-    extra = []
+def program(kernel_sets, features=ALL_FEATURES) -> Program:
+    """The program for a model whose active terms have these TermKernels and whose base
+    and terms need these :class:`Features`: its term table holds exactly those term
+    classes (in the order they were defined: a model with the same classes and features
+    shares the program), so a run compiles only the terms and the features it uses.
+    Named by the features and the digest of the kernels (a user's term class included)."""
+    order = {id(k): i for i, (k, _) in enumerate(registered_kernels())}
+    sets = []
     for k in kernel_sets:
-        if k not in builtin and k not in extra:
-            extra.append(k)
-    key = tuple(id(k) for k in builtin + tuple(extra))
+        if k not in sets:
+            sets.append(k)
+    sets.sort(key=lambda k: order.get(id(k), len(order)))
+    key = (tuple(id(k) for k in sets), tuple(features))
     if key not in _PROGRAMS:
-        name = "bundle"
-        if extra:
-            name = f"bundle{_ndf.source_digest([f for k in extra for f in k.functions()])}"
-        _PROGRAMS[key] = Program(name, builtin + tuple(extra))
+        digest = _ndf.source_digest([f for k in sets for f in k.functions()])
+        _PROGRAMS[key] = Program(f"bundle{features.tag}{digest}", sets, features)
     return _PROGRAMS[key]
