@@ -123,7 +123,7 @@ def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_g
     """Energy balance over a window of a growing beat (physics.md): int P_m dt = int (P_fluid
     + D_internal) dt + U(t1) - U(t0), P_m = mu_a int (n+ - n-) dDelta/dt ds the motors'
     power input (frame field motor_power), D the cross-links' and motors' friction
-    (internal_dissipation), P_fluid the model's fluid dissipation at the frames' rates, U
+    (internal_dissipation), P_fluid the fluid's (fluid_dissipation, the model's), U
     the elastic energies. Simpson's rule on 801 frames (~8 per 1e-4 T, quadrature error
     ~1e-10); at rtol 1e-9 the balance closes to 1e-7 of the motor work (measured 4e-9;
     1e-6 at rtol 1e-6: the integrator's tolerance sets it)."""
@@ -132,13 +132,14 @@ def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_g
     res = simulate(P, scene, N=10, n_frames=801, rtol=1e-9, atol=1e-11,
                    observables=("sliding", "energies"))
     model = scene.build_model(P, 10)
-    fluid = []
-    for j, t in enumerate(res.t):
-        y = scene.state_from_frame(res, j)
-        fluid.append(model.power(t, y, model.rhs(t, y)))
+    j = 400                                    # the fluid's field: the model's dissipation
+    y = scene.state_from_frame(res, j)
+    assert res.fluid_dissipation[j] == pytest.approx(model.power(res.t[j], y,
+                                                                 model.rhs(res.t[j], y)),
+                                                     rel=1e-12)
     U = res.energy_bending + res.energy_sliding + res.energy_basal
     work = simpson(res.motor_power, x=res.t)
-    spent = simpson(res.internal_dissipation + np.array(fluid), x=res.t)
+    spent = simpson(res.internal_dissipation + res.fluid_dissipation, x=res.t)
     assert work > 1.0 and U[-1] - U[0] > 0.01 * work       # the beat grows: work is stored
     assert abs(work - spent - (U[-1] - U[0])) < 1e-7 * work
 

@@ -77,3 +77,22 @@ def test_the_batch_runs_motor_swimmers_as_simulate_does():
         np.testing.assert_array_equal(res.n_plus, one.n_plus)
         assert res.scene_output["beats"] >= 3
         assert res.scene_output["swimming_speed"] == one.scene_output["swimming_speed"]
+
+
+def test_the_swimmer_spends_the_motor_work_in_the_fluid_the_head_and_the_sliding():
+    """The free swimmer's energy balance (gamma = 0.3: the basal sliding a coordinate):
+    int P_m dt = int (P_fluid + D_internal) dt + U(t1) - U(t0), P_fluid the bundle's and
+    the head's dissipation (frame field fluid_dissipation); Simpson's rule on 2401 frames over 3 periods, at rtol 1e-9:
+    within 1e-7 of the motor work (measured 3e-9; the quadrature's h^4 error dominates)."""
+    from scipy.integrate import simpson
+    p = BundleParameters(mu=100.0, gamma=0.3, Sp=P.Sp)
+    scene = Swimmer(drive="motors", motors=MotorParameters(1.3 * ONSET.activity),
+                    start="perturbation", perturbation=0.1, periods=3)
+    res = simulate(p, scene, N=16, n_frames=2401, rtol=1e-9, atol=1e-11,
+                   observables=("sliding", "energies"))
+    assert scene.build_model(p, 16).sliding_coordinate
+    U = res.energy_bending + res.energy_sliding + res.energy_basal
+    work = simpson(res.motor_power, x=res.t)
+    spent = simpson(res.internal_dissipation + res.fluid_dissipation, x=res.t)
+    assert work > 1.0
+    assert abs(work - spent - (U[-1] - U[0])) < 1e-7 * work

@@ -287,28 +287,31 @@ def motor_power_rows(n_plus: np.ndarray, n_minus: np.ndarray, w: np.ndarray,
 def motor_rows(model, t: np.ndarray, states: np.ndarray,
                rates: np.ndarray) -> dict[str, np.ndarray]:
     """The motors' frame fields of M frames (times t (M,), states and their rates (M, n)):
-    n_plus, n_minus, n_difference = n_plus - n_minus (M, N), motor_power and
-    internal_dissipation (M,) (zeros for a model without motors)."""
+    n_plus, n_minus, n_difference = n_plus - n_minus (M, N), motor_power,
+    internal_dissipation and fluid_dissipation (M,) (zeros for a model without motors):
+    motor_power = fluid + internal dissipation + dU/dt."""
     term = model.term(Motors)
     m, N = states.shape[0], model.N
     if term is None:
         zero = np.zeros((m, N))
         return {"n_plus": zero, "n_minus": zero.copy(), "n_difference": zero.copy(),
-                "motor_power": np.zeros(m),
-                "internal_dissipation": np.zeros(m)}
+                "motor_power": np.zeros(m), "internal_dissipation": np.zeros(m),
+                "fluid_dissipation": np.zeros(m)}
     sl = model.state_slice(term)
     n_plus = np.ascontiguousarray(states[:, sl.start:sl.start + N])
     n_minus = np.ascontiguousarray(states[:, sl.start + N:sl.stop])
     w = np.empty((m, N))
     f = np.empty((m, N))
+    fluid = np.empty(m)
     for k in range(m):
         w[k] = model.sliding_rates(float(t[k]), states[k], rates[k])
         f[k] = model.friction_diagonal(float(t[k]), states[k])
+        fluid[k] = model.power(float(t[k]), states[k], rates[k])
     power, dissipation = motor_power_rows(n_plus, n_minus, w, f, model.h,
                                           float(term.motors.activity))
     return {"n_plus": n_plus, "n_minus": n_minus, "n_difference": n_plus - n_minus,
-            "motor_power": power,
-            "internal_dissipation": dissipation}
+            "motor_power": power, "internal_dissipation": dissipation,
+            "fluid_dissipation": fluid}
 
 
 def _motor_frame(model, t, y):
@@ -328,7 +331,10 @@ MOTOR_FIELDS = frame_group("motors", _motor_frame, (
                plot="timeseries"),
     FrameField("internal_dissipation", (), "power",
                "power dissipated in the sliding (cross-link and motor friction)",
+               plot="timeseries"),
+    FrameField("fluid_dissipation", (), "power",
+               "power dissipated in the fluid (the bundle's and a head's drag)",
                plot="timeseries")),
     "the dynein motors: bound fractions n+, n- and n+ - n- per segment, their power input "
-    "mu_a int (n+ - n-) dDelta/dt ds and the internal dissipation it feeds (motor power = "
-    "fluid + internal dissipation + dU/dt)", selectable=False)
+    "mu_a int (n+ - n-) dDelta/dt ds, and where it goes: the internal and the fluid's "
+    "dissipation (motor power = fluid + internal dissipation + dU/dt)", selectable=False)
