@@ -35,7 +35,7 @@ N = 16 if args.quick else 40
 held = hopf(100.0, 0.5)
 beat = simulate(BundleParameters(mu=100, gamma=0.5),
                 Beating(MotorParameters(1.22 * held.activity), duration=0.05,
-                        perturbation=0.01), N=N, n_frames=1001)
+                        perturbation=0.01), N=N, n_frames=401)
 b = beat.scene_output
 print(f"held bundle (gamma = 0.5), mu_a = 1.22 mu_a* = {1.22 * held.activity:.0f}: beat "
       f"frequency {b['beat_frequency']:.0f} /T (linear onset omega* {held.frequency:.0f} /T), "
@@ -53,7 +53,7 @@ print(f"sperm (gamma = 0), mu_a = 1.3 mu_a* = {1.3 * free.activity:.0f}: swimmin
       f"U = {s['swimming_speed']:.3e} L omega ({'head first' if s['swimming_speed'] > 0 else 'tail first'}), "
       f"wave direction {s['direction']:+d} (+1: base to tip) over {s['beats']} beats")
 
-fig = plt.figure(figsize=(10, 9), constrained_layout=True)
+fig = plt.figure(figsize=(9, 8), constrained_layout=True)
 axs = fig.subplot_mosaic([["theta", "theta"], ["sliding", "sliding"], ["motors", "motors"],
                           ["tip", "swim"]], height_ratios=[1, 1, 1, 1.1])
 t_ms = beat.t
@@ -80,5 +80,5 @@ axs["swim"].set(xlabel="x / L", ylabel="y / L  (stretched)",
                 title=f"a sperm driven by its motors, last beat: U = {s['swimming_speed']:.2e} Lω")
 axs["swim"].legend(fontsize=8, loc="upper right")
 path = os.path.join(args.out, "self_organised_beating.png")
-fig.savefig(path, dpi=90)
+fig.savefig(path, dpi=80)
 print(f"wrote {path}")
