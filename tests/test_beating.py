@@ -19,7 +19,8 @@ ONSET = hopf(100.0, 0.5)
 def test_below_the_onset_the_perturbation_decays_above_it_beats_in_the_linear_direction():
     """At 0.8 mu_a* the tip amplitude decays; at 1.22 mu_a* the perturbation grows into a
     beat travelling as the critical mode does (tip to base here), at a frequency within
-    15 % of omega* (the limit cycle's nonlinear shift at 1.22 mu_a*, N = 12)."""
+    15 % of omega* (the beat's nonlinear shift at 1.22 mu_a*, N = 12: there it is already
+    modulated, quasi-periodic; a limit cycle up to about 1.15 mu_a*)."""
     below = simulate(P, Beating(MotorParameters(0.8 * ONSET.activity), duration=0.01,
                                 perturbation=1e-2), N=12, n_frames=3)
     assert below.status == "complete" and below.scene_output["growth_rate"] < 0.0
@@ -54,7 +55,7 @@ def test_a_beating_scene_file_runs_and_its_file_restores_the_scene(tmp_path):
     """The shipped beating.toml parses ([motors] table into MotorParameters);
     `counterbend run` writes a trajectory whose n+- h5dump reads and load() restores."""
     spec = load_scene_text((example_dir() / "beating.toml").read_text(), "beating.toml")
-    assert spec.scene.kind == "beating" and spec.scene.motors.activity == 1300.0
+    assert spec.scene.kind == "beating" and spec.scene.motors.activity == 1170.0
     text = (example_dir() / "beating.toml").read_text().replace("duration = 0.05",
                                                                "duration = 0.002")
     text = text.replace("N = 40", "N = 8").replace("frames = 501", "frames = 5")

@@ -5,9 +5,9 @@
 Two antagonistic motor populations between the filaments (mu = 100, duty ratio 0.1,
 f* = 2, tau = c = 1e-3 T) and nothing else: no drive. Above the Hopf onset mu_a* of
 ``counterbend.linear.hopf`` the quiescent state is unstable; a small seeded perturbation
-grows into a beat that saturates. Drawn: the held bundle (gamma = 0.5, 1.22 mu_a*) as
-kymographs of theta, the sliding and n+ - n- from rest to the beat, its tip angle, and a
-free swimmer with a head (gamma = 0, 1.3 mu_a*) over its last beats with the head's path.
+grows into a beat that saturates on a limit cycle. Drawn: the held bundle (gamma = 0.5,
+1.1 mu_a*) as kymographs of theta, the sliding and n+ - n- from rest to the beat, its tip
+angle, and a free swimmer with a head (gamma = 0, 1.3 mu_a*) over its last beats with the head's path.
 Writes self_organised_beating.png and prints the beat's frequency and wave direction
 against the linear onset's, and the swimmer's speed.
 """
@@ -34,10 +34,10 @@ N = 16 if args.quick else 40
 # the held bundle: clamped base, base point fixed, a compliant basal spring
 held = hopf(100.0, 0.5)
 beat = simulate(BundleParameters(mu=100, gamma=0.5),
-                Beating(MotorParameters(1.22 * held.activity), duration=0.05,
+                Beating(MotorParameters(1.1 * held.activity), duration=0.05,
                         perturbation=0.01), N=N, n_frames=401)
 b = beat.scene_output
-print(f"held bundle (gamma = 0.5), mu_a = 1.22 mu_a* = {1.22 * held.activity:.0f}: beat "
+print(f"held bundle (gamma = 0.5), mu_a = 1.1 mu_a* = {1.1 * held.activity:.0f}: beat "
       f"frequency {b['beat_frequency']:.0f} /T (linear onset omega* {held.frequency:.0f} /T), "
       f"tip amplitude {b['tip_amplitude']:.3f} rad, wave direction {b['direction']:+d} "
       f"(linear {held.direction:+d}; -1: tip to base), N = {N}")
@@ -65,13 +65,13 @@ for key, values, label in (("theta", beat.theta, "θ (rad)"),
                             shading="nearest", rasterized=True)
     fig.colorbar(m, ax=axs[key], label=label, pad=0.01)
     axs[key].set(ylabel="s / L")
-axs["theta"].set_title(f"held bundle, μ = 100, γ = 0.5, motors at 1.22 μ_a*: from rest to "
+axs["theta"].set_title(f"held bundle, μ = 100, γ = 0.5, motors at 1.1 μ_a*: from rest to "
                        f"the beat (ω = {b['beat_frequency']:.0f}/T, wave tip to base)",
                        loc="left", fontsize=10)
 axs["motors"].set(xlabel="t  (units of ζ⊥L⁴/E)")
 axs["tip"].plot(beat.t, beat.theta[:, -1], lw=0.8)
 axs["tip"].set(xlabel="t  (units of ζ⊥L⁴/E)", ylabel="tip angle θ_N (rad)",
-               title="the perturbation grows and saturates")
+               title="the perturbation grows onto a limit cycle")
 last = np.flatnonzero(sperm.t >= sperm.t[-1] - 2 * np.pi / s["beat_frequency"])[::4]
 for k, i in enumerate(last):
     axs["swim"].plot(*sperm.positions[i].T, color=plt.cm.plasma(k / len(last)), lw=1.2)
