@@ -19,7 +19,8 @@ ONSET = hopf(100.0, 0.5)
 def test_below_the_onset_the_perturbation_decays_above_it_beats_in_the_linear_direction():
     """At 0.8 mu_a* the tip amplitude decays; at 1.22 mu_a* the perturbation grows into a
     beat travelling as the critical mode does (tip to base here), at a frequency within
-    15 % of omega* (the limit cycle's nonlinear shift at 1.22 mu_a*, N = 12)."""
+    15 % of omega* (the beat's nonlinear shift at 1.22 mu_a*, N = 12: there it is already
+    modulated, quasi-periodic; a limit cycle up to about 1.15 mu_a*)."""
     below = simulate(P, Beating(MotorParameters(0.8 * ONSET.activity), duration=0.01,
                                 perturbation=1e-2), N=12, n_frames=3)
     assert below.status == "complete" and below.scene_output["growth_rate"] < 0.0
@@ -54,7 +55,7 @@ def test_a_beating_scene_file_runs_and_its_file_restores_the_scene(tmp_path):
     """The shipped beating.toml parses ([motors] table into MotorParameters);
     `counterbend run` writes a trajectory whose n+- h5dump reads and load() restores."""
     spec = load_scene_text((example_dir() / "beating.toml").read_text(), "beating.toml")
-    assert spec.scene.kind == "beating" and spec.scene.motors.activity == 1300.0
+    assert spec.scene.kind == "beating" and spec.scene.motors.activity == 1170.0
     text = (example_dir() / "beating.toml").read_text().replace("duration = 0.05",
                                                                "duration = 0.002")
     text = text.replace("N = 40", "N = 8").replace("frames = 501", "frames = 5")
@@ -123,7 +124,7 @@ def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_g
     """Energy balance over a window of a growing beat (physics.md): int P_m dt = int (P_fluid
     + D_internal) dt + U(t1) - U(t0), P_m = mu_a int (n+ - n-) dDelta/dt ds the motors'
     power input (frame field motor_power), D the cross-links' and motors' friction
-    (internal_dissipation), P_fluid the model's fluid dissipation at the frames' rates, U
+    (internal_dissipation), P_fluid the fluid's (fluid_dissipation, the model's), U
     the elastic energies. Simpson's rule on 801 frames (~8 per 1e-4 T, quadrature error
     ~1e-10); at rtol 1e-9 the balance closes to 1e-7 of the motor work (measured 4e-9;
     1e-6 at rtol 1e-6: the integrator's tolerance sets it)."""
@@ -132,13 +133,14 @@ def test_motor_work_is_fluid_plus_internal_dissipation_plus_the_elastic_energy_g
     res = simulate(P, scene, N=10, n_frames=801, rtol=1e-9, atol=1e-11,
                    observables=("sliding", "energies"))
     model = scene.build_model(P, 10)
-    fluid = []
-    for j, t in enumerate(res.t):
-        y = scene.state_from_frame(res, j)
-        fluid.append(model.power(t, y, model.rhs(t, y)))
+    j = 400                                    # the fluid's field: the model's dissipation
+    y = scene.state_from_frame(res, j)
+    assert res.fluid_dissipation[j] == pytest.approx(model.power(res.t[j], y,
+                                                                 model.rhs(res.t[j], y)),
+                                                     rel=1e-12)
     U = res.energy_bending + res.energy_sliding + res.energy_basal
     work = simpson(res.motor_power, x=res.t)
-    spent = simpson(res.internal_dissipation + np.array(fluid), x=res.t)
+    spent = simpson(res.internal_dissipation + res.fluid_dissipation, x=res.t)
     assert work > 1.0 and U[-1] - U[0] > 0.01 * work       # the beat grows: work is stored
     assert abs(work - spent - (U[-1] - U[0])) < 1e-7 * work
 
