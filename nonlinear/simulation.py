@@ -289,6 +289,11 @@ class DenseSample:
         size = (self.y_end.size if self.y_end is not None
                 else self.pieces[0][2](self.pieces[0][1]).size)
         out = np.empty((times.size, size))
+        if times.size > 1 and np.all(idx[1:] >= idx[:-1]):    # sorted: runs of one piece
+            cut = np.flatnonzero(idx[1:] != idx[:-1]) + 1
+            for a, b in zip(np.r_[0, cut], np.r_[cut, times.size]):
+                out[a:b] = np.atleast_2d(self.pieces[idx[a]][2](times[a:b]).T)
+            return out
         for j in np.unique(idx):
             sel = idx == j
             out[sel] = np.atleast_2d(self.pieces[j][2](times[sel]).T)

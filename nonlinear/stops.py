@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
-from .model import Model
 from .observers import RunInfo, Tracker
 
 if TYPE_CHECKING:
+    from .model import Model
     from .result import SimulationResult
 
 __all__ = ["MaxSteps", "RunStatus", "SignalStop", "StaticStop", "Step", "Stop", "TERMINATED"]

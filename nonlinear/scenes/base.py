@@ -18,9 +18,11 @@ numba kernels, defined in their script, runs compiled (``nonlinear/examples/user
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import math
+import threading
 from typing import TYPE_CHECKING, Any, ClassVar, Mapping, Optional, Protocol, Union
 
 from numpy.typing import ArrayLike
@@ -433,10 +435,89 @@ def _with_terms(root):
     return cls
 
 
+class _Uncacheable(Exception):
+    """A value the model cache cannot key exactly (a callable, an unknown object)."""
+
+
+def _exact(v: Any) -> Any:
+    """A hashable key equal only for inputs that build the same model bit for bit: types
+    kept (1 and 1.0 differ), floats by their bits (0.0 and -0.0 differ, nan keys), arrays
+    by dtype, shape and bytes, dataclasses field by field; Term classes by identity (their
+    kernels); anything else (a callable, a user object) raises _Uncacheable."""
+    t = type(v)
+    if v is None or t in (bool, int, str, np.bool_, np.int64, np.int32):
+        return (t, v)
+    if t in (float, np.float64):
+        return (t, float(v).hex())
+    if t in (tuple, list):
+        return (t, tuple(_exact(x) for x in v))
+    if t is dict:
+        return (t, tuple(sorted((k, _exact(x)) for k, x in v.items())))
+    if t is np.ndarray:
+        if v.dtype.hasobject:
+            raise _Uncacheable
+        return (t, v.dtype.str, v.shape, v.tobytes())
+    if t is TermSpecs:
+        return (t, _exact(v.specs))
+    if isinstance(v, type) and issubclass(v, Term):
+        return v
+    if dataclasses.is_dataclass(v) and t.__module__.startswith("counterbend."):
+        return (t, tuple(_exact(getattr(v, f.name)) for f in dataclasses.fields(v)))
+    raise _Uncacheable
+
+
+#: the models (and initial states) of the last few (scene, parameters, N, lengths), by
+#: exact value: a repeated call (a sweep's rerun, a one-beat call in a loop) skips the
+#: build and the linear start's evaluation (~0.25 ms each at N = 40); bounded, so it
+#: keeps at most MODEL_CACHE_SIZE models (and the Term classes of their keys) alive.
+#: Models are not changed after their build (their lazy parts, e.g. the exact-Jacobian
+#: parameters, are the same for every user); initial states are handed out as copies.
+MODEL_CACHE_SIZE = 8
+_BUILDS: "collections.OrderedDict[Any, dict]" = collections.OrderedDict()
+_BUILDS_LOCK = threading.Lock()
+
+
+def _build_key(scene: Scene, params: BundleParameters, N: int,
+               lengths: Optional[np.ndarray]) -> Optional[Any]:
+    """The cache key of a build (None: not cacheable: a scene or parameters outside
+    counterbend's own dataclasses, whose build_model may read more than its fields)."""
+    try:
+        return (_exact(scene), _exact(params), int(N),
+                None if lengths is None else _exact(np.asarray(lengths)))
+    except _Uncacheable:
+        return None
+
+
+def _cached(what: str, key: Optional[Any], build: Any) -> Any:
+    """The entry ``what`` of the build cache under ``key``, built by ``build()`` once."""
+    if key is None:
+        return build()
+    with _BUILDS_LOCK:
+        entry = _BUILDS.get(key)
+        if entry is not None:
+            _BUILDS.move_to_end(key)
+            if what in entry:
+                return entry[what]
+    value = build()
+    with _BUILDS_LOCK:
+        _BUILDS.setdefault(key, {})[what] = value
+        _BUILDS.move_to_end(key)
+        while len(_BUILDS) > MODEL_CACHE_SIZE:
+            _BUILDS.popitem(last=False)
+    return value
+
+
 def scene_model(scene: Scene, params: BundleParameters, N: int,
                 lengths: Optional[np.ndarray] = None) -> Model:
     """The scene's model on segments of ``lengths`` (None: uniform); a scene whose model
-    drops the bundle's sliding friction is refused (never other physics than asked for)."""
+    drops the bundle's sliding friction is refused (never other physics than asked for).
+    The same inputs (by exact value) return the same model object (a small cache)."""
+    return _cached("model", _build_key(scene, params, N, lengths),
+                   lambda: _build_model(scene, params, N, lengths))
+
+
+def _build_model(scene: Scene, params: BundleParameters, N: int,
+                 lengths: Optional[np.ndarray]) -> Model:
     model = scene.build_model(params, int(N), lengths=lengths)
     if getattr(params, "sliding_friction", 0.0) > 0.0 and not any(
             t.frictional for t in model.terms):
@@ -451,10 +532,13 @@ def scene_initial_state(scene: Scene, params: BundleParameters, N: int,
     mechanical part (angles [, head]), completed by the model's own coordinates and
     states (the basal sliding with sliding friction, a term's internal states:
     :meth:`~..model.Model.complete_state`)."""
-    y = scene.initial_state(params, int(N), lengths=lengths)
-    if getattr(params, "sliding_friction", 0.0) > 0.0 or getattr(scene, "extra_terms", None):
-        y = scene_model(scene, params, N, lengths).complete_state(y)
-    return y
+    def build():
+        y = scene.initial_state(params, int(N), lengths=lengths)
+        if getattr(params, "sliding_friction", 0.0) > 0.0 or getattr(scene, "extra_terms",
+                                                                      None):
+            y = scene_model(scene, params, N, lengths).complete_state(y)
+        return np.array(y, dtype=float)
+    return _cached("initial", _build_key(scene, params, N, lengths), build).copy()
 
 
 def frame_sliding(result: SimulationResult, j: int, state: np.ndarray) -> np.ndarray:
