@@ -569,7 +569,8 @@ HEADLINES = {
     "bench_nonlinear": (lambda d: [_bench_ms(d, 40), _bench_ms(d, 1000)], 2.0),
     "bench_compiled": (lambda d: [d["cold_start"]["CompiledBDF"][0]], 2.0),
     "bench_linear": (lambda d: [d["grid"]["median_s"]], 2.0),
-    "bench_call": (lambda d: [1e3 * d["a"][0]["default_cpu_s"], d["a"][0]["ratio"]], 2.0),
+    "bench_call": (lambda d: [1e3 * d["a"][0]["default_cpu_s"], d["a"][0]["ratio"],
+                              d["b"]["default"]["fixed_in_beats"]], 2.0),
 }
 
 
