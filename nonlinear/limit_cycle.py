@@ -42,7 +42,7 @@ from .options import (PERIODIC_TOLERANCES, Numerics, Shooting, Start, default, g
 from .parameters import BundleParameters, brief
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
-from .scenes.beating import wave_direction
+from .scenes.beating import travelling_index, wave_direction
 from .simulation import (MAX_BEATS, InputError, _count, check_inputs, check_warmup,
                          initial_state, scene_grid)
 from .solvers import StiffIntegrator
@@ -89,6 +89,10 @@ class LimitCycle:
         +1 a wave from base to tip, -1 tip to base, 0 none (the first harmonic's phase
         along s, as :attr:`counterbend.linear.hopf` 's ``direction``; 0 also for a cycle
         that does not bend, angles below 1e3 x max(tol, atol): the sliding mode).
+    travelling : float
+        The direction's weight in [0, 1] (:func:`~.scenes.beating.travelling_index`): 1 a
+        pure travelling wave, near 0 a standing one (its direction the sign of a nearly
+        cancelling integral); nan for a cycle that does not bend.
     trivial_multiplier : complex
         The Floquet multiplier along the flow (1 up to the numerical error).
     multipliers, multiplier_errors : arrays
@@ -127,6 +131,7 @@ class LimitCycle:
     amplitude: float
     tip_range: float
     direction: int
+    travelling: float
     trivial_multiplier: complex
     multipliers: np.ndarray
     multiplier_errors: np.ndarray
@@ -478,7 +483,9 @@ def find_limit_cycle(params: BundleParameters, scene: Scene, *,
     return LimitCycle(period=T, frequency=2.0 * math.pi / T, amplitude=amplitude,
                       tip_range=0.5 * float(np.ptp(states[:, model.N - 1])),
                       direction=(wave_direction(c) if float(np.max(np.abs(c))) > floor
-                                 else 0), trivial_multiplier=trivial,
+                                 else 0),
+                      travelling=(travelling_index(c) if float(np.max(np.abs(c))) > floor
+                                  else math.nan), trivial_multiplier=trivial,
                       multipliers=mult, multiplier_errors=errs, stability=stability,
                       converged=converged, residual=res, status=status, t=t, states=states,
                       newton_iterations=iters, integrations=flow.count,

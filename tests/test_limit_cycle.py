@@ -11,7 +11,7 @@ from counterbend.linear import hopf
 from counterbend.nonlinear import (Actuation, BundleParameters, Relaxation,
                                    find_limit_cycle)
 from counterbend.nonlinear.limit_cycle import _stability, tip_harmonic
-from counterbend.nonlinear.scenes.beating import wave_direction
+from counterbend.nonlinear.scenes.beating import travelling_index, wave_direction
 from counterbend.nonlinear.simulation import InputError
 from counterbend.nonlinear.terms import MotorParameters, Motors
 
@@ -95,6 +95,20 @@ def test_wave_direction_reads_the_phase_along_the_bundle():
     assert wave_direction(np.exp(-1j * 3 * s)) == 1        # cos(wt - 3s): base to tip
     assert wave_direction(np.exp(1j * 3 * s)) == -1
     assert wave_direction(np.ones(10, complex)) == 0       # a standing wave
+
+
+def test_the_travelling_index_tells_a_travelling_from_a_standing_wave():
+    s = np.linspace(0.0, 1.0, 40)
+    for k in (3.0, -8.0):                                   # pure travelling waves
+        hat = 0.2 * np.exp(-1j * k * s)
+        assert travelling_index(hat) == pytest.approx(1.0, abs=1e-12)
+        assert wave_direction(hat) == (1 if k > 0 else -1)
+    standing = np.sin(np.pi * s) * np.exp(0.3j)             # one phase along s
+    assert travelling_index(standing) < 1e-12
+    # counter-propagating halves (a phase falling then rising): nearly cancelling
+    phase = np.where(s < 0.5, -2.5 * s, -1.25 + 2.0 * (s - 0.5))
+    assert travelling_index(np.exp(1j * phase)) < 0.2
+    assert travelling_index(np.zeros(10, complex)) == 0.0
 
 
 @pytest.mark.parametrize("kwargs, field", [

@@ -8,8 +8,11 @@ Per case (mu, gamma) (default motor groups: eta = 0.1, f* = 2, tau = c = 1e-3):
 * onset bracket: the simulator's linearisation at rest (its exact Jacobian, N = 40) has
   every eigenvalue decaying at 0.98 mu_a* and one pair growing at 1.02 mu_a*;
 * the small limit cycle (find_limit_cycle on the beating scene at 1.02, 1.04, 1.06 mu_a*,
-  continued downwards from the largest): its frequency extrapolated linearly to the onset
-  within 0.5 % of omega*; its wave direction as hopf(...).direction;
+  continued downwards from the largest, and at 1.01 from the 1.02 one scaled by the
+  amplitude law over 150 periods): the smallest cycle's (1.01 mu_a*) frequency within
+  0.5 % of omega* (it carries the O(mu_a - mu_a*) nonlinear frequency shift), the
+  frequency of the 1.02-1.06 cycles extrapolated linearly to the onset within 0.1 %;
+  its wave direction as hopf(...).direction;
 * motor power = fluid + internal dissipation over the 1.04 mu_a* cycle (the elastic energy
   returns), relative to the motor work, <= 1e-6 (spectral quadrature of the periodic
   integrands, motor_power and internal_dissipation from the motors' frame fields);
@@ -85,6 +88,25 @@ def cycles(mu, gamma, onset, N, ratios, start="perturbation"):
     return out
 
 
+#: the smallest cycle computed (x mu_a*): its raw frequency against omega*
+SMALLEST = 1.01
+#: its transient (periods of the 1.02 cycle): near the onset the amplitude relaxes at
+#: ~2 Re(lambda) ~ 0.1 omega* / 10^2, slowly (the scene's default 60 periods left it at 1e-7)
+SMALLEST_WARMUP = 150
+
+
+def smallest_cycle(mu, gamma, onset, N, above):
+    """The cycle at SMALLEST x mu_a*, started from the cycle ``above`` (at 1.02) scaled
+    towards rest by the amplitude law A ~ sqrt(mu_a - mu_a*), over SMALLEST_WARMUP of its
+    periods."""
+    rest = above.model.complete_state(np.zeros(N))
+    eps_above = above.scene.motors.activity / onset.activity - 1
+    x = rest + math.sqrt((SMALLEST - 1) / eps_above) * (above.states[0] - rest)
+    return find_limit_cycle(BundleParameters(mu=mu, gamma=gamma),
+                            scene(mu, gamma, SMALLEST, onset), N=N, initial=x,
+                            warmup=SMALLEST_WARMUP, period=above.period)
+
+
 def balance(c):
     """(motor work, residual) over one cycle: the integral of P_m - D - P_fluid."""
     model, t, y = c.model, c.t[:-1], c.states[:-1]
@@ -103,7 +125,8 @@ def order(q):
 
 
 #: the checks' limits (issue 21)
-OMEGA_TOLERANCE = 5e-3
+OMEGA_TOLERANCE = 5e-3        # the smallest cycle's (1.01 mu_a*) raw frequency
+OMEGA_EXTRAPOLATED = 1e-3     # the cycles' frequency extrapolated linearly to the onset
 POWER_TOLERANCE = 1e-6
 
 
@@ -123,6 +146,10 @@ def validate_case(mu, gamma, quick, N=40, Ns=NS):
         fit = np.polyfit(eps, w, 1)
         row["omega_at_onset"] = float(fit[1])
         row["omega_error"] = float(fit[1] / onset.frequency - 1)
+        smallest = smallest_cycle(mu, gamma, onset, N, ok[-1])
+        row["status_smallest"] = smallest.status
+        row["omega_error_smallest"] = (smallest.frequency / onset.frequency - 1
+                                       if smallest.converged else math.nan)
         row["direction"] = int(ok[-1].direction)
         row["stability_small"] = ok[-1].stability
         h = classify_hopf([c.scene.motors.activity for c in ok], [c.amplitude for c in ok],
@@ -150,9 +177,13 @@ def failures(row):
     if not row["bracket_ok"]:
         out.append(f"{where}: onset bracket max Re {row['decay_098']:.3g} at 0.98, "
                    f"{row['growth_102']:.3g} at 1.02")
-    if not abs(row.get("omega_error", math.inf)) <= OMEGA_TOLERANCE:
-        out.append(f"{where}: frequency at onset off omega* by "
+    if not abs(row.get("omega_error", math.inf)) <= OMEGA_EXTRAPOLATED:
+        out.append(f"{where}: frequency extrapolated to the onset off omega* by "
                    f"{100 * row.get('omega_error', math.nan):.3g} %")
+    if not abs(row.get("omega_error_smallest", math.inf)) <= OMEGA_TOLERANCE:
+        out.append(f"{where}: frequency of the {SMALLEST:g} mu_a* cycle off omega* by "
+                   f"{100 * row.get('omega_error_smallest', math.nan):.3g} % "
+                   f"({row.get('status_smallest', 'not computed')})")
     if row.get("direction") != row["direction_linear"]:
         out.append(f"{where}: direction {row.get('direction')} against "
                    f"{row['direction_linear']}")
@@ -185,7 +216,23 @@ def sliding_case(mu, gamma):
     return row
 
 
-def study(quick):
+def which_cycle(c, branch):
+    """The large beat's cycle against the continued branch's row at the same activity."""
+    if branch is None or not c.converged:
+        return "found from the transient (80 periods)" if c.converged else "-"
+    if branch["branch"].startswith("off") or not math.isfinite(branch["frequency"]):
+        return "found from the transient; the continued branch has no row here"
+    w = c.frequency / hopf(c.params.mu, c.params.gamma).frequency
+    if abs(w / branch["frequency"] - 1) < 1e-3:
+        return "the continued branch's"
+    return (f"found from the transient, unverified (the continued branch: omega/omega* "
+            f"{branch['frequency']:.4f}, {branch['stability']})")
+
+
+def study(quick, diag=None):
+    """The large beats at 1.5 and 2 mu_a* (bending onset), each from the scene's 80-period
+    transient; where the bifurcation diagram continued the branch, compared with it."""
+    diag = diag or {}
     rows, shapes = [], {}
     mus = (10.0, 1000.0) if quick else STUDY_MU
     gammas = (0.0, 1.0) if quick else STUDY_GAMMA
@@ -202,7 +249,10 @@ def study(quick):
                 except Exception as exc:
                     rows.append(dict(mu=mu, gamma=gamma, ratio=ratio, status=str(exc)))
                     continue
+                on = next((p for p in diag.get((mu, gamma), ())
+                           if abs(p["ratio"] - ratio) < 1e-9), None)
                 rows.append(dict(mu=mu, gamma=gamma, ratio=ratio, status=c.status,
+                                 cycle=which_cycle(c, on), travelling=c.travelling,
                                  direction=c.direction, direction_linear=onset.direction,
                                  frequency_ratio=c.frequency / onset.frequency,
                                  amplitude=c.amplitude, stability=c.stability,
@@ -240,6 +290,8 @@ def swim_study(quick):
                                        - r.theta[r.t >= r.t[-1] / 2][:, :1])))
             rows.append(dict(mu=mu, gamma=gamma, status="complete",
                              direction=int(so.get("direction", 0)),
+                             travelling=float(so.get("travelling", math.nan)),
+                             phase_change=float(so.get("phase_change", math.nan)),
                              direction_held=onset.direction,
                              frequency_ratio=float(so.get("beat_frequency", math.nan)),
                              speed=float(so.get("swimming_speed", math.nan)),
@@ -255,23 +307,74 @@ DIAGRAM_RATIOS = tuple(np.round(np.concatenate([np.linspace(1.01, 1.1, 6),
                                                 np.linspace(1.2, 2.0, 9)]), 4))
 
 
+#: periods of the previous cycle each continuation step integrates before its Newton
+#: (short: an unstable cycle's start must stay near the branch)
+CONTINUATION_WARMUP = 6
+#: a step whose frequency moves more than this (relative; the legitimate change per 0.1 mu_a*
+#: step is <= 5 %, 12 % per --quick step) left the branch
+BRANCH_JUMP = 0.15
+
+
+def floquet_type(c):
+    """The leading multiplier's kind: a complex pair (Neimark-Sacker: a torus), real > 1
+    (fold / symmetry breaking) or real < -1 (period doubling)."""
+    if c.multipliers.size == 0:
+        return "-"
+    m = c.multipliers[0]
+    if abs(m.imag) > max(1e-6, float(c.multiplier_errors[0])):
+        return f"complex pair |m| = {abs(m):.4f}, arg {abs(np.angle(m)):.3f}"
+    return f"real {m.real:+.4f}"
+
+
 def diagram(quick):
-    """Amplitude and frequency of the cycle against mu_a / mu_a*, continued upwards
-    (each search starts on the previous cycle), with the Floquet stability."""
-    out = {}
+    """Amplitude and frequency of the cycle against mu_a / mu_a*, continued upwards by
+    natural-parameter continuation: each search starts on the previous row's converged
+    cycle (its state, CONTINUATION_WARMUP of its periods); a row whose search fails, or
+    whose frequency jumps by more than BRANCH_JUMP, is marked off the branch and the next
+    row continues from the last one on it.  With the Floquet stability, the leading
+    multiplier and where (and how) the branch loses stability."""
+    out, losses = {}, {}
     ratios = DIAGRAM_RATIOS[::3] if quick else DIAGRAM_RATIOS
     for mu, gamma in (DIAGRAM_CASES[:1] if quick else DIAGRAM_CASES):
         onset = hopf(mu, gamma)
-        pts = []
-        for c in cycles(mu, gamma, onset, 40, ratios):
+        P = BundleParameters(mu=mu, gamma=gamma)
+        pts, prev = [], None
+        for r in ratios:
+            sc = scene(mu, gamma, r, onset)
+            kw = {} if prev is None else dict(initial=prev.states[0],
+                                              warmup=CONTINUATION_WARMUP, period=prev.period)
+            try:
+                c = find_limit_cycle(P, sc, N=40, **kw)
+            except Exception as exc:             # the short transient found no oscillation
+                pts.append(dict(ratio=float(r), amplitude=math.nan, frequency=math.nan,
+                                stability="undetermined", leading="-",
+                                branch=f"off the branch ({str(exc)[:60]})"))
+                continue
+            w = c.frequency / onset.frequency
+            if not c.converged:
+                branch = "off the branch (Newton did not converge)"
+            elif prev is not None and abs(c.frequency / prev.frequency - 1) > BRANCH_JUMP:
+                branch = "off the branch (frequency jump)"
+            else:
+                branch = "continued" if prev is not None else "from the transient (first)"
             pts.append(dict(ratio=c.scene.motors.activity / onset.activity,
                             amplitude=c.amplitude if c.converged else math.nan,
-                            frequency=c.frequency / onset.frequency if c.converged
-                            else math.nan, stability=c.stability))
+                            frequency=w if c.converged else math.nan, stability=c.stability,
+                            leading=floquet_type(c), branch=branch,
+                            leading_modulus=float(abs(c.multipliers[0]))
+                            if c.multipliers.size else math.nan))
+            if branch.startswith(("continued", "from the transient")):
+                prev = c
+        on = [p for p in pts if not p["branch"].startswith("off")]
+        for a, b in zip(on[:-1], on[1:]):
+            if a["stability"] == "stable" and b["stability"] == "unstable":
+                losses[(mu, gamma)] = (a["ratio"], b["ratio"], b["leading"])
+                break
         out[(mu, gamma)] = pts
         log(f"diagram mu={mu:g} gamma={gamma:g}: " + ", ".join(
-            f"{p['ratio']:.2f} {p['stability'][0]}" for p in pts))
-    return out
+            f"{p['ratio']:.2f} {p['stability'][0]}{'' if p['branch'][0] != 'o' else '*'}"
+            for p in pts))
+    return out, losses
 
 
 def diagram_figure(path, diag):
@@ -358,16 +461,19 @@ def main(argv=None):
         log(f"case mu={mu:g} gamma={gamma:g}")
         rows.append(validate_case(mu, gamma, args.quick))
     sliding = [sliding_case(mu, g) for mu, g in SLIDING_CASES]
-    srows, shapes = study(args.quick)
+    diag, losses = diagram(args.quick)
+    srows, shapes = study(args.quick, diag)
     swim = swim_study(args.quick)
-    diag = diagram(args.quick)
-    head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega at onset vs omega* "
+    head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega of the smallest "
+            "cycle (1.01 mu_a*) vs omega* (pass: within 0.5 %) | omega of the 1.02-1.06 "
+            "cycles extrapolated to onset vs omega* (pass: within 0.1 %) "
             "| direction (sim / linear) | P_m - D - P_f over a cycle (rel.) | order in N "
-            "(period, amplitude) | Hopf |\n|" + "---|" * 10)
+            "(period, amplitude) | Hopf |\n|" + "---|" * 11)
     lines = [head]
     for r in rows:
         lines.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['onset']:.6g} | {r['omega']:.6g} "
                      f"| {r['decay_098']:.3g} / {r['growth_102']:.3g} "
+                     f"| {md(100 * r.get('omega_error_smallest', math.nan), '+.3f')} % "
                      f"| {md(100 * r.get('omega_error', math.nan), '+.3f')} % "
                      f"| {r.get('direction', '-')} / {r['direction_linear']} "
                      f"| {md(r.get('power_residual', math.nan), '.2e')} "
@@ -382,28 +488,41 @@ def main(argv=None):
                       f"{r['cycle_converged']} | {r['tip_amplitude']:.2e} | "
                       f"{r['sliding_amplitude']:.3g} | {r['frequency_ratio']:.4f} | "
                       f"{r['stability']} | {r['hopf']} |")
-    tl = ["| mu | gamma | mu_a / mu_a* (bending) | direction (sim / linear) | omega / omega* "
-          "| tip amplitude (rad) | Floquet | status |", "|" + "---|" * 8]
+    tl = ["| mu | gamma | mu_a / mu_a* (bending) | direction (sim / linear) | travelling "
+          "index | omega / omega* | tip amplitude (rad) | Floquet | status | cycle |",
+          "|" + "---|" * 10]
     for r in srows:
         tl.append(f"| {r['mu']:g} | {r['gamma']:g} | {r['ratio']:g} | "
                   f"{r.get('direction', '-')} / {r.get('direction_linear', '-')} | "
+                  f"{md(r.get('travelling', math.nan), '.2f')} | "
                   f"{md(r.get('frequency_ratio', math.nan), '.4f')} | "
                   f"{md(r.get('amplitude', math.nan))} | {r.get('stability', '-')} | "
-                  f"{r['status']} |")
-    wl = ["| mu | gamma | direction (swimmer / held linear) | omega / omega*_held | swimming "
-          "speed (L omega*) | beats analysed | max bend late (rad) | status |",
-          "|" + "---|" * 8]
+                  f"{r['status']} | {r.get('cycle', '-')} |")
+    wl = ["| mu | gamma | direction (swimmer / held linear) | travelling index | net phase "
+          "base to tip (rad) | omega / omega*_held | swimming speed (L omega*) | beats "
+          "analysed | max bend late (rad) | status |", "|" + "---|" * 10]
     for r in swim:
         wl.append(f"| {r['mu']:g} | {r['gamma']:g} | {r.get('direction', '-')} / "
-                  f"{r.get('direction_held', '-')} | {md(r.get('frequency_ratio', math.nan), '.4f')}"
+                  f"{r.get('direction_held', '-')} | {md(r.get('travelling', math.nan), '.2f')} "
+                  f"| {md(r.get('phase_change', math.nan), '+.2f')} "
+                  f"| {md(r.get('frequency_ratio', math.nan), '.4f')}"
                   f" | {md(r.get('speed', math.nan), '.3g')} | {r.get('beats', '-')} | "
                   f"{md(r.get('bend', math.nan))} | {r['status'][:80]} |")
-    dl = ["| mu | gamma | mu_a / mu_a* | amplitude (rad) | omega / omega* | Floquet |",
-          "|" + "---|" * 6]
+    dl = ["| mu | gamma | mu_a / mu_a* | amplitude (rad) | omega / omega* | Floquet | leading "
+          "multiplier | cycle |", "|" + "---|" * 8]
     for (mu, gamma), pts in sorted(diag.items()):
         for p in pts:
             dl.append(f"| {mu:g} | {gamma:g} | {p['ratio']:.3f} | {md(p['amplitude'])} | "
-                      f"{md(p['frequency'], '.4f')} | {p['stability']} |")
+                      f"{md(p['frequency'], '.4f')} | {p['stability']} | {p['leading']} | "
+                      f"{p['branch']} |")
+    loss_text = "\n".join(
+        f"* mu = {k[0]:g}, gamma = {k[1]:g}: the continued branch loses stability between "
+        f"{a:.3f} and {b:.3f} mu_a*, leading multiplier {lead}"
+        + (" (a complex pair leaves the unit circle: Neimark-Sacker, a torus; beyond it a "
+           "direct run settles on a non-periodic beat, not on this cycle)"
+           if lead.startswith("complex") else "")
+        for k, (a, b, lead) in sorted(losses.items())) or \
+        "* every continued branch stays stable over the rows"
     reasons = "\n".join(f"* mu = {r['mu']:g}, gamma = {r['gamma']:g}: {r.get('hopf', '-')}: "
                         f"{r.get('hopf_reason', '-')}" for r in rows)
     body = ("## Onset, small cycle, energy, convergence (N = 40; N study 20/40/80)\n\n"
@@ -411,10 +530,16 @@ def main(argv=None):
             + "\n\n## gamma = 1: the non-bending onset\n\n" + "\n".join(slines)
             + "\n\n## Large-amplitude beats (N = 40)\n\n" + "\n".join(tl)
             + "\n\n## Bifurcation diagram (find_limit_cycle continued upwards, N = 40)\n\n"
-            + "\n".join(dl)
+            + "\n".join(dl) + "\n\n" + loss_text
             + "\n\n## The motor-driven swimmer (1.5 x the held bending onset, N = 40)\n\n"
             + "\n".join(wl)
-            + "\n\nA swimmer whose late bend stays below 1e-6 rad does not beat (its "
+            + "\n\nThe direction is the sign of -int Im(conj(h) h') ds of the shape's first "
+            "harmonic h(s); the travelling index |int Im(conj(h) h') ds| / int |h| |h'| ds "
+            "(1 a travelling wave, 0 a standing one) is its weight: a direction of index "
+            "well below 1 is the sign of a nearly cancelling integral (a nearly standing "
+            "wave), and only says which way its net base-to-tip phase (the column; < 0: "
+            "base to tip) runs. A swimming speed > 0 is head first. "
+            "A swimmer whose late bend stays below 1e-6 rad does not beat (its "
             "direction is round-off's); mu = 1000 is refused by the swimmer's motor-friction "
             "limit in its time unit (the status)."
             + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")

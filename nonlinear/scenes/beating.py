@@ -41,7 +41,7 @@ if TYPE_CHECKING:                      # results are built above the scenes
 
 __all__ = ["BEATING_SWEEP", "Beating", "beat_analysis", "check_motor_friction", "check_seed",
            "linear_onset", "motor_parameters", "motor_state_from_frame", "seeded_shape",
-           "upward_crossings", "wave_direction"]
+           "travelling_index", "upward_crossings", "wave_direction"]
 
 STARTS = ("perturbation", "critical_mode")
 #: largest initial perturbation (rad): a perturbation, not a shape
@@ -63,6 +63,8 @@ BEATING_SWEEP = {
     "growth_rate": ("growth rate of the tip amplitude over the window, 1/T (0: a limit cycle; "
                     "no beat: of |theta|)"),
     "direction": "wave direction: +1 base to tip, -1 tip to base, 0 none",
+    "travelling": ("travelling index of the wave in [0, 1]: 1 a pure travelling wave, 0 a "
+                   "standing one (the direction's weight)"),
     "basal_sliding_amplitude": "half peak-to-peak of the basal sliding Delta0/a over the last "
                                "period",
     "linear_activity": "the linear Hopf onset mu_a* at these parameters (counterbend.linear.hopf)",
@@ -125,6 +127,20 @@ def wave_direction(hat: np.ndarray) -> int:
     as :attr:`counterbend.linear.MotorMode.direction`."""
     flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
     return 0 if flux == 0.0 else (1 if flux < 0 else -1)
+
+
+def travelling_index(hat: np.ndarray) -> float:
+    """How travelling the wave of first harmonic ``hat`` (segments, base to tip) is, in
+    [0, 1]: |int Im(conj(hat) hat') ds| / int |hat| |hat'| ds (the midpoint rule of
+    :func:`wave_direction`).  1: a pure travelling wave hat = a e^{-iks} (constant
+    modulus, the phase changing at one rate); 0: a standing wave (one phase everywhere);
+    in between a wave whose phase changes only in part or in both senses along s, where
+    :func:`wave_direction` is the sign of a nearly cancelling integral: report the two
+    together.  0 without a wave (hat = 0)."""
+    mid, d = 0.5 * (hat[:-1] + hat[1:]), np.diff(hat)
+    flux = float(np.sum((np.conj(mid) * d).imag))
+    norm = float(np.sum(np.abs(mid) * np.abs(d)))
+    return abs(flux) / norm if norm > 0.0 else 0.0
 
 
 def check_motor_friction(params: BundleParameters, motors: MotorParameters) -> None:
@@ -312,7 +328,9 @@ class Beating(Scene):
                  f"{self.motors.activity:g}, {n_text(result)}): tip amplitude {amp:.6g} rad "
                  f"(basal sliding {float(out['basal_sliding_amplitude']):.4g} a), "
                  f"frequency omega = {w:.6g} /T{phys}, growth rate of the amplitude "
-                 f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip)"]
+                 f"{grow:.4g} /T, direction {int(out['direction']):+d} (+1: base to tip; "
+                 f"travelling index {float(out.get('travelling', math.nan)):.2f}, 1 "
+                 f"travelling, 0 standing)"]
         if lin:
             lines.append(f"  linear Hopf onset: mu_a* = {lin['activity']:.6g} (mu_a/mu_a* = "
                          f"{self.motors.activity / lin['activity']:.4g}), omega* = "
@@ -363,7 +381,7 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
     two whole periods: the growth rate of |theta| over the window, no frequency); the
     amplitudes of the tip angle and of the basal sliding over the last period; the wave
     direction from the first harmonic theta^(s) over the whole periods
-    (:func:`wave_direction`; 0 without bending)."""
+    (:func:`wave_direction`; 0 without bending) and its weight (:func:`travelling_index`)."""
     t = np.linspace(max(sample.t_start, sample.t_end - window), sample.t_end, int(samples))
     y = np.asarray(sample(t), float)
     theta = y[:, :model.N]
@@ -377,7 +395,7 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
         norm = np.sqrt(np.sum(theta * theta, axis=1))
         growth = float(np.polyfit(t, np.log(norm), 1)[0]) if np.all(norm > 0) else nan
         return dict(tip_amplitude=0.5 * float(np.ptp(tip)), beat_frequency=nan,
-                    beat_period=nan, growth_rate=growth, direction=0,
+                    beat_period=nan, growth_rate=growth, direction=0, travelling=nan,
                     basal_sliding_amplitude=0.5 * float(np.ptp(d0)))
     period = float((ups[-1] - ups[0]) / (ups.size - 1))
     amps = np.array([0.5 * float(np.ptp(signal[(t >= a) & (t <= b)]))
@@ -395,4 +413,5 @@ def beat_analysis(model: Model, sample: DenseSolution, window: float,
     return dict(tip_amplitude=0.5 * float(np.ptp(tip[last])), beat_frequency=omega,
                 beat_period=period, growth_rate=growth,
                 direction=wave_direction(hat) if bends else 0,
+                travelling=travelling_index(hat) if bends else nan,
                 basal_sliding_amplitude=0.5 * float(np.ptp(d0[last])))

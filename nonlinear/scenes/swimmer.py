@@ -47,7 +47,8 @@ from ..terms import (ActiveMoment, ActiveSliding, Bending, FreeBase, Head, Motor
 from ..units import unit_string
 from ._drive import deviation
 from .beating import (PERTURBATION_MAX, check_motor_friction, check_seed, motor_parameters,
-                      motor_state_from_frame, seeded_shape, upward_crossings, wave_direction)
+                      motor_state_from_frame, seeded_shape, travelling_index, upward_crossings,
+                      wave_direction)
 from .base import (DenseSolution, PERIODS_MAX, Scene, _choice, _finite, _positive, frame_sliding,
                    segment_midpoints)
 from ..parameters import BundleParameters, scalar
@@ -167,7 +168,9 @@ class Swimmer(Scene):
     ``head_orientation`` and the ``net_force`` / ``net_torque`` on the swimmer. Driven by
     motors, over the whole beats of the last half of the run (its own frequency): the same
     and ``beat_frequency`` (omega), ``beats`` (how many), ``direction`` (of the wave along
-    the flagellum: +1 base to tip), ``displacement`` (of the head along the heading over
+    the flagellum: +1 base to tip), ``travelling`` (its weight in [0, 1]: 1 a travelling,
+    0 a standing wave; :func:`~.beating.travelling_index`), ``phase_change`` (of the
+    shape's first harmonic from base to tip, rad: < 0 a wave base to tip), ``displacement`` (of the head along the heading over
     those beats); frames add the motors' n+-, power and internal dissipation.
 
     Examples
@@ -389,7 +392,10 @@ class Swimmer(Scene):
         if "beat_frequency" in out:
             lines.append(f"  the motors' beat: omega = {float(out['beat_frequency']):.6g} "
                          f"(units of the run's 1/omega), wave direction "
-                         f"{int(out['direction']):+d} (+1: base to tip), head displacement "
+                         f"{int(out['direction']):+d} (+1: base to tip; travelling index "
+                         f"{float(out['travelling']):.2f}, 1 travelling, 0 standing; net "
+                         f"phase base to tip {float(out['phase_change']):+.3g} rad), head "
+                         f"displacement "
                          f"{float(out['displacement']):.4g} L along the heading")
         if math.isfinite(ul):
             lines.append(f"  linear theory (U ~ A^2), same parameters: U = {ul:.6g} L omega; "
@@ -473,7 +479,9 @@ def motor_swimmer_analysis(params: BundleParameters, model: Model, sample: Dense
                 efficiency=towing * speed * speed / mean_power if mean_power > 0 else math.nan,
                 periodicity=float(np.max(np.abs(at(shape, t1) - at(shape, t0)))),
                 beat_frequency=omega, beats=int(ups.size - 1),
-                displacement=float(shift @ heading), direction=wave_direction(hat))
+                displacement=float(shift @ heading), direction=wave_direction(hat),
+                travelling=travelling_index(hat),
+                phase_change=float(np.unwrap(np.angle(hat))[-1] - np.angle(hat[0])))
 
 
 def swimmer_analysis(params: BundleParameters, model: Model, sample: DenseSolution) -> dict[str, Any]:
