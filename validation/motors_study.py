@@ -333,7 +333,7 @@ def diagram(quick):
     whose frequency jumps by more than BRANCH_JUMP, is marked off the branch and the next
     row continues from the last one on it.  With the Floquet stability, the leading
     multiplier and where (and how) the branch loses stability."""
-    out, losses = {}, {}
+    out, losses, ends = {}, {}, {}
     ratios = DIAGRAM_RATIOS[::3] if quick else DIAGRAM_RATIOS
     for mu, gamma in (DIAGRAM_CASES[:1] if quick else DIAGRAM_CASES):
         onset = hopf(mu, gamma)
@@ -354,7 +354,8 @@ def diagram(quick):
             if not c.converged:
                 branch = "off the branch (Newton did not converge)"
             elif prev is not None and abs(c.frequency / prev.frequency - 1) > BRANCH_JUMP:
-                branch = "off the branch (frequency jump)"
+                branch = ("off the branch (frequency jump): another cycle, found from the "
+                          "transient, unverified")
             else:
                 branch = "continued" if prev is not None else "from the transient (first)"
             pts.append(dict(ratio=c.scene.motors.activity / onset.activity,
@@ -370,11 +371,14 @@ def diagram(quick):
             if a["stability"] == "stable" and b["stability"] == "unstable":
                 losses[(mu, gamma)] = (a["ratio"], b["ratio"], b["leading"])
                 break
+        if on and on[-1] is not pts[-1]:
+            after = pts[pts.index(on[-1]) + 1]
+            ends[(mu, gamma)] = (on[-1]["ratio"], on[-1]["leading"], after["branch"])
         out[(mu, gamma)] = pts
         log(f"diagram mu={mu:g} gamma={gamma:g}: " + ", ".join(
             f"{p['ratio']:.2f} {p['stability'][0]}{'' if p['branch'][0] != 'o' else '*'}"
             for p in pts))
-    return out, losses
+    return out, losses, ends
 
 
 def diagram_figure(path, diag):
@@ -388,10 +392,13 @@ def diagram_figure(path, diag):
         r = np.array([p["ratio"] for p in pts])
         A = np.array([p["amplitude"] for p in pts])
         w = np.array([p["frequency"] for p in pts])
-        a1.plot(r, A ** 2, "-", color=col, lw=0.8, label=f"mu={mu:g}, gamma={gamma:g}")
-        a2.plot(r, w, "-", color=col, lw=0.8)
+        on = np.array([not p["branch"].startswith("off") for p in pts])
+        a1.plot(r[on], A[on] ** 2, "-", color=col, lw=0.8, label=f"mu={mu:g}, gamma={gamma:g}")
+        a2.plot(r[on], w[on], "-", color=col, lw=0.8)
+        a1.plot(r[~on], A[~on] ** 2, "s", color="0.6", ms=4, mfc="none")
+        a2.plot(r[~on], w[~on], "s", color="0.6", ms=4, mfc="none")
         for st, m in marks.items():
-            sel = np.array([p["stability"] == st for p in pts])
+            sel = np.array([p["stability"] == st for p in pts]) & on
             a1.plot(r[sel], A[sel] ** 2, m, color=col, ms=4, mfc="none" if st != "stable"
                     else col)
             a2.plot(r[sel], w[sel], m, color=col, ms=4, mfc="none" if st != "stable" else col)
@@ -400,7 +407,8 @@ def diagram_figure(path, diag):
     a2.set_xlabel("mu_a / mu_a*")
     a2.set_ylabel("omega / omega*")
     a1.legend(fontsize=7)
-    a1.set_title("o stable, x unstable (Floquet)", fontsize=8)
+    a1.set_title("o stable, x unstable (Floquet) on the continued branch; grey: off it",
+                 fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     print(f"written {path}")
@@ -461,7 +469,7 @@ def main(argv=None):
         log(f"case mu={mu:g} gamma={gamma:g}")
         rows.append(validate_case(mu, gamma, args.quick))
     sliding = [sliding_case(mu, g) for mu, g in SLIDING_CASES]
-    diag, losses = diagram(args.quick)
+    diag, losses, ends = diagram(args.quick)
     srows, shapes = study(args.quick, diag)
     swim = swim_study(args.quick)
     head = ("| mu | gamma | mu_a* | omega* | max Re at 0.98 / 1.02 | omega of the smallest "
@@ -518,11 +526,15 @@ def main(argv=None):
     loss_text = "\n".join(
         f"* mu = {k[0]:g}, gamma = {k[1]:g}: the continued branch loses stability between "
         f"{a:.3f} and {b:.3f} mu_a*, leading multiplier {lead}"
-        + (" (a complex pair leaves the unit circle: Neimark-Sacker, a torus; beyond it a "
-           "direct run settles on a non-periodic beat, not on this cycle)"
+        + (" (a complex pair leaves the unit circle: a Neimark-Sacker, torus, bifurcation; "
+           "the non-periodic beat beyond it is not simulated here)"
            if lead.startswith("complex") else "")
         for k, (a, b, lead) in sorted(losses.items())) or \
-        "* every continued branch stays stable over the rows"
+        "* no continued branch loses stability over the rows"
+    loss_text += "".join(
+        f"\n* mu = {k[0]:g}, gamma = {k[1]:g}: the continuation stops at {r:.3f} mu_a* "
+        f"(leading multiplier there {lead}); the next row is {nxt} and the later rows "
+        f"are off the branch too" for k, (r, lead, nxt) in sorted(ends.items()))
     reasons = "\n".join(f"* mu = {r['mu']:g}, gamma = {r['gamma']:g}: {r.get('hopf', '-')}: "
                         f"{r.get('hopf_reason', '-')}" for r in rows)
     body = ("## Onset, small cycle, energy, convergence (N = 40; N study 20/40/80)\n\n"
