@@ -38,6 +38,7 @@ _EXPORTS = {
     "find_periodic_batch": "batch",
     "find_limit_cycle": "limit_cycle",
     "LimitCycle": "limit_cycle",
+    "NoCycleError": "limit_cycle",
     "BatchResult": "batch",
     "Numerics": "options",
     "Recording": "options",

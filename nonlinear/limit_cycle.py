@@ -47,8 +47,16 @@ from .simulation import (MAX_BEATS, InputError, _count, check_inputs, check_warm
                          initial_state, scene_grid)
 from .solvers import StiffIntegrator
 
-__all__ = ["LimitCycle", "find_limit_cycle", "tip_harmonic",
+__all__ = ["LimitCycle", "NoCycleError", "find_limit_cycle", "tip_harmonic",
            "STABILITY", "TRANSIENT_SAMPLES"]
+
+
+
+class NoCycleError(InputError):
+    """The scene's transient decays to its steady state: there is no cycle to find (below
+    the onset, or a stable quiescent state). A sweep records it as amplitude 0, not as a
+    failure."""
+
 
 #: the stability flag's values
 STABILITY = ("stable", "unstable", "undetermined")
@@ -233,7 +241,7 @@ def _transient(flow: _Flow, x0: np.ndarray, t1: float
         cross = _crossings(t, tip, level)
     early, late_swing = float(np.ptp(tip[:m // 4])), float(np.ptp(late))
     if cross.size < MIN_CROSSINGS and late_swing < 1e-3 * early:
-        raise InputError("scene", f"the transient decays to a steady state (tip angle swing "
+        raise NoCycleError("scene", f"the transient decays to a steady state (tip angle swing "
                                   f"{late_swing:.3g} rad in its last quarter against "
                                   f"{early:.3g} in its first): no cycle to find")
     if cross.size < MIN_CROSSINGS:

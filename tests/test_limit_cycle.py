@@ -195,6 +195,22 @@ def test_a_sweep_over_motors_activity_on_the_limit_cycle_route():
     assert "\n" not in str(exc.value)
 
 
+def test_a_sweep_case_below_the_onset_is_no_cycle_not_a_failure():
+    """Below the onset the transient decays: find_limit_cycle refuses with NoCycleError
+    (an InputError, one line), and the sweep records amplitude 0, not converged, as a
+    complete case (a bifurcation diagram's quiescent branch)."""
+    from counterbend.nonlinear import NoCycleError
+    from counterbend.nonlinear.sweep.observables import run_case
+    from counterbend.nonlinear.sweep.spec import load_sweep_text
+    spec = load_sweep_text('base = "beating"\n[axes]\n"motors.activity" = [800.0]\n'
+                           '[numerics]\nN = 10\n[scene]\nduration = 0.06\nperturbation = 0.05\n'
+                           '[run]\nroute = "limit_cycle"\n', "s.toml")
+    out = run_case(spec.payload(0))
+    assert out["amplitude"] == 0.0 and out["converged"] == 0.0
+    assert math.isnan(out["period"]) and math.isnan(out["stable"])
+    assert issubclass(NoCycleError, InputError)
+
+
 @pytest.mark.slow
 def test_the_cycle_converges_at_second_order_in_N():
     """Period and amplitude of the 1.1 mu_a* cycle at N = 20, 40, 80: the differences

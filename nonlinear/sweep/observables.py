@@ -18,7 +18,7 @@ from typing import Any, Optional, Union, cast
 
 from ..batch import METHOD, batchable, find_periodic_batch, simulate_batch
 from ..estimate import find_periodic, simulate
-from ..limit_cycle import find_limit_cycle
+from ..limit_cycle import NoCycleError, find_limit_cycle
 from ..result import PeriodicInfo, SimulationResult
 from ..scenefile import KeyReader, SceneSpec, parse_scene
 from ..scenes import Scene, scene_class, scene_classes
@@ -159,8 +159,14 @@ def _limit_cycle_case(payload: dict[str, Any], spec: SceneSpec,
     kw: dict[str, Any] = {"maxiter": payload["maxiter"]}
     if payload["tol"] is not None:
         kw["tol"] = payload["tol"]
-    c = find_limit_cycle(spec.params, spec.scene, N=spec.N, rtol=spec.rtol, atol=spec.atol,
-                         method=spec.method, grid=spec.grid, grading=spec.grading, **kw)
+    try:
+        c = find_limit_cycle(spec.params, spec.scene, N=spec.N, rtol=spec.rtol,
+                             atol=spec.atol, method=spec.method, grid=spec.grid,
+                             grading=spec.grading, **kw)
+    except NoCycleError:              # the quiescent state is stable here: no cycle, not a fault
+        none: dict[str, Union[float, str]] = dict(
+            amplitude=0.0, tip_range=0.0, converged=0.0, wall_s=time.perf_counter() - t0)
+        return {k: none.get(k, math.nan) for k in payload["observables"]}
     stable = {"stable": 1.0, "unstable": 0.0}.get(c.stability, math.nan)
     out: dict[str, Union[float, str]] = dict(
         period=c.period, frequency=c.frequency, amplitude=c.amplitude, tip_range=c.tip_range,
