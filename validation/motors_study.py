@@ -264,6 +264,10 @@ def study(quick, diag=None):
     return rows, shapes
 
 
+#: a swimmer whose late bend stays below this (rad) does not beat
+NO_BEAT = 1e-6
+
+
 def swim_study(quick):
     """The motor-driven swimmer (drive = "motors", head 0.1 L of aspect 2) at 1.5 x the
     held bundle's bending onset, 30 beats of the held omega* from a seeded perturbation
@@ -288,10 +292,14 @@ def swim_study(quick):
             so = r.scene_output
             late = float(np.max(np.abs(r.theta[r.t >= r.t[-1] / 2]
                                        - r.theta[r.t >= r.t[-1] / 2][:, :1])))
-            rows.append(dict(mu=mu, gamma=gamma, status="complete",
-                             direction=int(so.get("direction", 0)),
-                             travelling=float(so.get("travelling", math.nan)),
-                             phase_change=float(so.get("phase_change", math.nan)),
+            beats = late >= NO_BEAT              # below: no beat, its phases are round-off's
+            rows.append(dict(mu=mu, gamma=gamma, status="complete" if beats else
+                             f"complete: no beat (late bend {late:.2g} rad < {NO_BEAT:g})",
+                             direction=int(so.get("direction", 0)) if beats else "-",
+                             travelling=float(so.get("travelling", math.nan)) if beats
+                             else math.nan,
+                             phase_change=float(so.get("phase_change", math.nan)) if beats
+                             else math.nan,
                              direction_held=onset.direction,
                              frequency_ratio=float(so.get("beat_frequency", math.nan)),
                              speed=float(so.get("swimming_speed", math.nan)),
@@ -551,9 +559,8 @@ def main(argv=None):
             "well below 1 is the sign of a nearly cancelling integral (a nearly standing "
             "wave), and only says which way its net base-to-tip phase (the column; < 0: "
             "base to tip) runs. A swimming speed > 0 is head first. "
-            "A swimmer whose late bend stays below 1e-6 rad does not beat (its "
-            "direction is round-off's); mu = 1000 is refused by the swimmer's motor-friction "
-            "limit in its time unit (the status)."
+            f"A swimmer whose late bend stays below {NO_BEAT:g} rad does not beat: its "
+            "direction is not given (it would be round-off's)."
             + f"\n\nCPU time: {time.process_time() - t0:.0f} s.")
     print(body)
     if args.output:
