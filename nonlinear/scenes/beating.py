@@ -128,8 +128,14 @@ def wave_direction(hat: np.ndarray) -> int:
     is ``hat`` at the segments, base to tip: +1 base to tip, -1 tip to base, 0 none -- the
     sign of -int Im(conj(hat) hat') ds (midpoint rule between the segments; its sign only),
     as :attr:`counterbend.linear.MotorMode.direction`."""
-    flux = float(np.sum((np.conj(hat[:-1] + hat[1:]) * np.diff(hat)).imag))
+    flux = _phase_flux(hat)
     return 0 if flux == 0.0 else (1 if flux < 0 else -1)
+
+
+def _phase_flux(hat: np.ndarray) -> float:
+    """int Im(conj(hat) hat') ds by the midpoint rule between the segments (< 0: the phase
+    runs base to tip), shared by :func:`wave_direction` and :func:`travelling_index`."""
+    return float(np.sum((np.conj(0.5 * (hat[:-1] + hat[1:])) * np.diff(hat)).imag))
 
 
 def travelling_index(hat: np.ndarray) -> float:
@@ -140,10 +146,8 @@ def travelling_index(hat: np.ndarray) -> float:
     in between a wave whose phase changes only in part or in both senses along s, where
     :func:`wave_direction` is the sign of a nearly cancelling integral: report the two
     together.  0 without a wave (hat = 0)."""
-    mid, d = 0.5 * (hat[:-1] + hat[1:]), np.diff(hat)
-    flux = float(np.sum((np.conj(mid) * d).imag))
-    norm = float(np.sum(np.abs(mid) * np.abs(d)))
-    return abs(flux) / norm if norm > 0.0 else 0.0
+    norm = float(np.sum(np.abs(0.5 * (hat[:-1] + hat[1:])) * np.abs(np.diff(hat))))
+    return abs(_phase_flux(hat)) / norm if norm > 0.0 else 0.0
 
 
 def check_motor_friction(params: BundleParameters, motors: MotorParameters) -> None:

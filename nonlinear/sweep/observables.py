@@ -164,16 +164,16 @@ def _limit_cycle_case(payload: dict[str, Any], spec: SceneSpec,
                              atol=spec.atol, method=spec.method, grid=spec.grid,
                              grading=spec.grading, **kw)
     except NoCycleError:              # the quiescent state is stable here: no cycle, not a fault
-        none: dict[str, Union[float, str]] = dict(
-            amplitude=0.0, tip_range=0.0, converged=0.0, wall_s=time.perf_counter() - t0)
-        return {k: none.get(k, math.nan) for k in payload["observables"]}
-    stable = {"stable": 1.0, "unstable": 0.0}.get(c.stability, math.nan)
-    out: dict[str, Union[float, str]] = dict(
-        period=c.period, frequency=c.frequency, amplitude=c.amplitude, tip_range=c.tip_range,
-        direction=float(c.direction), stable=stable, stability_margin=c.stability_margin,
-        multiplier_error=float(max(c.multiplier_errors, default=math.nan)),
-        converged=float(c.converged), newton_iterations=float(c.newton_iterations),
-        integrations=float(c.integrations), wall_s=time.perf_counter() - t0)
+        out: dict[str, Union[float, str]] = dict(amplitude=0.0, tip_range=0.0, converged=0.0)
+    else:
+        out = dict(period=c.period, frequency=c.frequency, amplitude=c.amplitude,
+                   tip_range=c.tip_range, direction=float(c.direction),
+                   stable={"stable": 1.0, "unstable": 0.0}.get(c.stability, math.nan),
+                   stability_margin=c.stability_margin,
+                   multiplier_error=float(max(c.multiplier_errors, default=math.nan)),
+                   converged=float(c.converged), newton_iterations=float(c.newton_iterations),
+                   integrations=float(c.integrations))
+    out["wall_s"] = time.perf_counter() - t0
     return {k: out.get(k, math.nan) for k in payload["observables"]}
 
 
