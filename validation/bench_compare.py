@@ -20,6 +20,16 @@ report gives the median time per beat over the rounds (CPU time by default:
 ``bench_nonlinear.py --clock cpu``, the whole one-beat ``simulate`` call), the ratio
 new/old (< 1: new is faster), both relative errors (they must agree) and whether both sides
 did the same work (steps, nfev, njev, nlu).
+
+``--whole-call`` times what a user calls instead (issue 22's bar: six beats with the
+default recording): in each side's process, ``simulate(BundleParameters(mu=100, gamma=0,
+Sp=4), Actuation(amplitude=0.4362, periods=6, start=...), N=N)`` with every default (101
+frames, every observable), after one untimed call: from rest (the scene's default start)
+and from the linear periodic solution, each call the same (what the package may keep
+between calls applies), and from the linear solution with mu lowered by 1e-9 relative at
+each call ("new mu": nothing kept applies, the linear start is solved anew). The snippet
+uses only the public API both trees share. The report gives the median CPU time per call
+of each side and old / new, the speed-up.
 """
 import argparse
 import json
@@ -86,6 +96,73 @@ def run(side, args):
                        stdout=subprocess.DEVNULL, cwd=tmp, env=env)
         with open(out) as fh:
             return json.load(fh)
+
+
+#: the calls timed: the scene's start, and whether mu changes at every call
+VARIANTS = ("rest", "linear", "linear, new mu")
+#: run in each side's environment: argv = N beats repeats; prints one JSON line
+WHOLE_CALL = """
+import json, sys, time, warnings
+from counterbend.nonlinear import Actuation, BundleParameters, simulate
+N, beats, repeats = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+warnings.simplefilter("ignore")
+out = {}
+for variant in VARIANTS:
+    start, new_mu = variant.split(", ")[0], variant.endswith("new mu")
+    scene = Actuation(amplitude=0.4362, periods=beats, start=start)
+    times = []
+    for k in range(repeats + 1):
+        mu = 100.0 * (1 - 1e-9 * (k + 1)) if new_mu else 100.0
+        params = BundleParameters(mu=mu, gamma=0.0, Sp=4.0)
+        c0 = time.process_time()
+        res = simulate(params, scene, N=N)
+        if k:
+            times.append(time.process_time() - c0)
+    out[variant] = times
+print(json.dumps(out))
+"""
+
+
+def run_whole_call(side, N, beats, repeats):
+    python, _, env = side
+    with tempfile.TemporaryDirectory() as tmp:
+        code = f"VARIANTS = {VARIANTS!r}\n" + WHOLE_CALL
+        out = subprocess.run([python, "-c", code, str(N), str(beats), str(repeats)],
+                             capture_output=True, text=True, check=True, cwd=tmp, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def compare_whole_call(sides, Ns, beats, repeats, rounds):
+    """Median CPU time per call for each side, N and variant over alternating rounds."""
+    times = {}
+    loads = []
+    for k in range(rounds):
+        for name in (("old", "new") if k % 2 == 0 else ("new", "old")):
+            loads.append(dict(round=k, side=name, load=_load()))
+            for N in Ns:
+                r = run_whole_call(sides[name], N, beats, repeats)
+                for variant in VARIANTS:
+                    times.setdefault((N, variant), {}).setdefault(name, []).extend(r[variant])
+        print(f"round {k + 1}/{rounds} done, load {_load()}", flush=True)
+    rows = []
+    for (N, variant), t in sorted(times.items()):
+        to, tn = statistics.median(t["old"]), statistics.median(t["new"])
+        rows.append(dict(N=N, variant=variant, beats=beats, old_s=to, new_s=tn,
+                         speedup=to / tn, calls=len(t["new"])))
+    return rows, loads
+
+
+def markdown_whole_call(rows, loads):
+    L = ["| N | start | old ms | new ms | speed-up old / new | calls per side |",
+         "|---|---|---|---|---|---|"]
+    for r in rows:
+        L.append(f"| {r['N']} | {r['variant']} | {1e3 * r['old_s']:.2f} | {1e3 * r['new_s']:.2f}"
+                 f" | {r['speedup']:.2f} | {r['calls']} |")
+    one = [x["load"][0] for x in loads if x["load"]]
+    if one:
+        L += ["", f"Load average (1 min) before each run: {min(one):.2f}–{max(one):.2f} "
+                  f"(median {statistics.median(one):.2f})."]
+    return "\n".join(L)
 
 
 def key(r):
@@ -165,6 +242,10 @@ def main(argv=None):
                     help="time per beat: process CPU time (default; robust to a busy "
                          "machine) or wall clock")
     ap.add_argument("--json", help="write the comparison to this path")
+    ap.add_argument("--whole-call", action="store_true",
+                    help="time the whole six-beat call with the default recording (issue 22's "
+                         "bar) instead of bench_nonlinear's cases; --N defaults to 40 1000")
+    ap.add_argument("--beats", type=float, default=6.0, help="beats per call (--whole-call)")
     add_write_option(ap, "bench_compare")
     args = ap.parse_args(argv)
     if args.old:
@@ -175,6 +256,26 @@ def main(argv=None):
         old_side = tree_side(tree, args.old_python)
         old_name = f"commit {args.old_commit}" if args.old_commit else f"the tree {tree}"
     sides = {"old": old_side, "new": (args.new, BENCH, None)}
+    if args.whole_call:
+        Ns = [int(n) for n in (args.N if "--N" in argv else ("40", "1000"))]
+        rows, loads = compare_whole_call(sides, Ns, args.beats, args.repeats, args.rounds)
+        text = markdown_whole_call(rows, loads)
+        print(text)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(dict(rows=rows, loads=loads), fh, indent=2)
+        if args.write:
+            write_results(args.write, "The whole call against an earlier tree", text,
+                          script=__file__, argv=argv,
+                          data=dict(rows=rows, loads=loads, old=old_name),
+                          settings=f"Old: {old_name}; new: this tree. {args.rounds} rounds "
+                                   f"alternating old/new (fresh processes), each timing "
+                                   f"{args.repeats} calls per variant after one untimed call: "
+                                   f"`simulate` of the paper's actuation (mu = 100, gamma = 0, "
+                                   f"Sp = 4, A = 0.4362 rad), {args.beats:g} "
+                                   f"beats, every default (101 frames, every observable); "
+                                   f"CPU time; medians over all calls.")
+        return rows
     bench_args = ["--N", *args.N, "--method", *args.method, "--repeats", str(args.repeats),
                   "--clock", args.clock]
     rows, loads = compare(sides, bench_args, args.rounds)
