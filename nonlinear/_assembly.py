@@ -19,11 +19,14 @@ This module states it once, as plain functions over the packed model ``p``
   force) through a chain of small dispatch functions, one per term class of the program
   (the model's own, :func:`program`), built from the term classes' declarations, and the
   kernels above;
-* **glue** (:func:`rhs`, :func:`factor`, :func:`solve`): O(1) work, a call each.
+* **glue** (:func:`factor`): O(1) work, the model kernels then newton_factor.
 
-CompiledBDF compiles the glue and the BDF loop for it (:func:`._ndf.specialise_kernels`);
-ChainBDF runs the very same glue functions, uncompiled, through the interpreted loop
-(:func:`._ndf.interpreted`), calling the same compiled kernels: both take the same steps.
+A program is, for the BDF loop (:mod:`._ndf`), the problem value m = the addresses of its
+model_rhs, of the factor and newton_solve of its features and of its model_linearised and
+model_base (:meth:`Program.pointers`). CompiledBDF runs the one compiled loop of every
+program (:func:`._ndf.pointer_loop`), which calls them through m; ChainBDF runs the very
+same loop and glue, uncompiled (:func:`._ndf.interpreted`), over a tuple of the same
+compiled functions: both take the same steps.
 (The granularity is measured: a call passing arrays costs a reference count per array,
 and numba compiles each callee again into every caller, so small helpers are inlined and
 the few functions Python calls are kernels of their own.)
@@ -80,9 +83,11 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from numba import types
 from numba.extending import is_jitted
 
 from . import _ndf
+from ._jit import function_at, jit_address
 from ._layout import (ANGLE_FREE, ANGLE_PRESCRIBED, P_A0, P_A1, P_ANGLE, P_B1, P_EXACT,
                       P_FRICTION, P_HBB, P_HDB, P_HDD, P_HEAD, P_I_D0, P_I_PHI, P_I_R0,
                       P_I_S0, P_MOVING, P_N, P_NLOW, P_NSTATE, P_NTERMS, P_OFF_CPL,
@@ -94,9 +99,10 @@ from .terms.drag import (KKT_BAND, base_velocity_loads, chain_newton_factor,
                          chain_newton_solve, chain_rate, kkt_band_matrix, kkt_geometry_columns)
 from .terms.head import free_base_rate, head_block, head_geometry
 
-__all__ = ["KERNELS", "MODEL", "Program", "TERM_TABLE", "base_of", "dense_jacobian", "factor",
-           "jacobian", "model_base", "model_linearised", "model_rhs", "newton_factor",
-           "newton_response", "newton_solve", "program", "rates", "rhs", "solve"]
+__all__ = ["FACTORS", "KERNELS", "MODEL", "M_BASE", "M_FACTOR", "M_LINEARISED", "M_RHS",
+           "M_SOLVE", "Program", "TERM_TABLE", "dense_jacobian", "factor", "jacobian",
+           "model_base", "model_linearised", "model_rhs", "newton_factor", "newton_response",
+           "newton_solve", "program", "rates"]
 
 KL = KKT_BAND
 
@@ -846,6 +852,15 @@ ALL_FEATURES = Features()
 
 
 @functools.cache
+def _factor(features=ALL_FEATURES):
+    """:func:`factor` compiled for ``features`` (once per process, cached on disk): every
+    program of the features calls it through its address."""
+    scope = dict(globals(), **features.scope())
+    scope.update(_kernels(features))
+    return _ndf.compile_family(f"assemblyfactor{features.tag}", (factor,), scope)["factor"]
+
+
+@functools.cache
 def _kernels(features=ALL_FEATURES):
     """The kernels above compiled for ``features`` (once per process; cached on disk under
     names that hash them, the features and everything they call)."""
@@ -1054,21 +1069,16 @@ def model_rhs(t, y, p):
     return terms_state_rates(t, y, b, ydot, p)
 
 
-def model_linearised(t, y, p):
+def model_linearised(t, y, ydot, p):
     """What :func:`newton_factor` needs of the terms at (t, y): (b, the Hessian's diagonal,
-    its state-dependent low rank u and sigma, the friction, the internal states' blocks,
-    the rates for the exact Jacobian's geometry (and the states')). (The glue passes them
-    on: newton_factor, shared by every program, is then linked once into the loop, not
-    again into this program's kernel.)"""
+    its state-dependent low rank u and sigma, the friction, the internal states' blocks),
+    ``ydot`` the rates (the internal states' blocks need them; empty when neither they nor
+    the exact Jacobian do). (The glue :func:`factor` passes them on to newton_factor,
+    which is shared by every program of the features.)"""
     b = BASE(t, y, terms_base_force(t, p), p)
     hd = terms_stiffness(t, y, b, p)
     u, s = terms_low_rank(t, y, b, p)
-    if p[P_EXACT] != 0.0 or p[P_I_S0] >= 0.0:
-        ydot = model_rhs(t, y, p)
-    else:
-        ydot = y[:0]
-    return (b, hd, u, s, terms_friction(t, y, b, p), terms_state_jacobian(t, y, b, ydot, p),
-            ydot)
+    return (b, hd, u, s, terms_friction(t, y, b, p), terms_state_jacobian(t, y, b, ydot, p))
 
 
 def model_base(t, y, p):
@@ -1076,40 +1086,50 @@ def model_base(t, y, p):
     return BASE(t, y, terms_base_force(t, p), p)
 
 
-#: the model kernels (compiled per program: one call each from the glue)
+#: the model kernels (compiled per program, called through their addresses: M_RHS ...)
 MODEL = ("model_rhs", "model_linearised", "model_base")
 
 
 # =========================================================================================
 # the glue (O(1) work): run compiled by CompiledBDF, interpreted by ChainBDF
 # =========================================================================================
-def rhs(t, y, p):
-    """y' at (t, y)."""
-    return model_rhs(t, y, p)
+#: a program's problem value m (:mod:`._ndf`): the addresses of its rhs (model_rhs), factor
+#: (:func:`factor`, one per feature set), solve (newton_solve), then of its model kernels
+#: model_linearised and model_base (run interpreted: the functions themselves)
+M_RHS, M_FACTOR, M_SOLVE = _ndf.M_RHS, _ndf.M_FACTOR, _ndf.M_SOLVE
+M_LINEARISED, M_BASE = 3, 4
+_VEC, _MAT = types.float64[::1], types.float64[:, ::1]
+#: the Newton factors (work, ric, ab, piv) of :func:`newton_factor`
+FACTORS = types.Tuple((_VEC, _MAT, _MAT, types.int64[::1]))
+RHS_SIG, FACTOR_SIG, SOLVE_SIG = _ndf.pointer_signatures(FACTORS)
+BASE_SIG = RHS_SIG
+LINEARISED_SIG = types.Tuple((_VEC, _VEC, _MAT, _VEC, _VEC, _MAT))(types.float64, _VEC, _VEC,
+                                                                   _VEC)
+RHS_AT, LINEARISED_AT = function_at(RHS_SIG), function_at(LINEARISED_SIG)
 
 
-def factor(t, y, c, p):
-    """(factors of I - c J at (t, y), info)."""
-    b, hd, u, s, f, js, ydot = model_linearised(t, y, p)
+def factor(m, t, y, c, p):
+    """(factors of I - c J at (t, y), info): the program's model kernels (through m), then
+    the Newton operator of the features (newton_factor)."""
+    if p[P_EXACT] != 0.0 or p[P_I_S0] >= 0.0:
+        ydot = RHS_AT(m[M_RHS])(t, y, p)
+    else:
+        ydot = y[:0]
+    b, hd, u, s, f, js = LINEARISED_AT(m[M_LINEARISED])(t, y, ydot, p)
     return newton_factor(t, y, c, b, hd, u, s, f, js, ydot, p)
 
 
-def solve(fac, b, p):
-    """x = (I - c J)^{-1} b."""
-    return newton_solve(fac, b, p)
-
-
-def base_of(t, y, p):
-    """The base state b (theta_b, x_0, y_0, u_0) at (t, y) (diagnostics)."""
-    return model_base(t, y, p)
-
-
-def jacobian(t, y, p):
-    """The dense exact Jacobian (``p`` packed with the exact flag), O(N^2)."""
-    fac, info = factor(t, y, 0.0, p)
+def jacobian(m, t, y, p):
+    """The dense exact Jacobian (``p`` packed with the exact flag), O(N^2) (Python)."""
+    fac, info = m[M_FACTOR](m, t, y, 0.0, p)
     if info != 0:
         raise np.linalg.LinAlgError(f"singular chain operator (info={info})")
     return dense_jacobian(fac, p)
+
+
+def _called(f):
+    """A function itself in the place of its address (the glue run by Python)."""
+    return f
 
 
 BASE = None      # base_state, or a Python function for a base Python must evaluate
@@ -1154,6 +1174,7 @@ class Program:
                              if bad else None)
         self._interp = {}
         self._compiled = None
+        self._pointers = None
         self._table = None
 
     def _scope(self):
@@ -1194,38 +1215,65 @@ class Program:
         return fam
 
     def interpreted(self, angle_fn=None, motion=None):
-        """{rhs, factor, solve, base_of, jacobian, start, advance, terms_*}: the glue run by
-        Python (the model kernels compiled when the term kernels allow), for a base whose
-        angle/motion Python evaluates (``angle_fn``, ``motion``) or not."""
+        """{rhs, factor, solve, base_of, jacobian, start, advance, problem, terms_*}: the
+        glue run by Python (the model kernels compiled when the term kernels allow), for a
+        base whose angle/motion Python evaluates (``angle_fn``, ``motion``) or not;
+        ``problem`` the loop's problem value, a tuple of the functions (:mod:`._ndf`)."""
         key = (id(angle_fn), id(motion))
         if key not in self._interp:
             scope = self._scope()
             table = self.table(self.not_compiled is None)
             scope.update(table)
+            model = {f: table[f] for f in MODEL}
             if angle_fn is not None or motion is not None:
                 # the model kernels as Python, their base Python's (the sums compiled)
                 scope["BASE"] = _python_base(angle_fn, motion, self.features)
-                scope.update({f: _ndf.copy_function(globals()[f], scope) for f in MODEL})
-            glue = {f.__name__: _ndf.copy_function(f, scope)
-                    for f in (rhs, factor, solve, base_of, jacobian)}
-            scope.update(glue)
+                model = {f: _ndf.copy_function(globals()[f], scope) for f in MODEL}
+                scope.update(model)
+            scope.update(RHS_AT=_called, LINEARISED_AT=_called)
+            fac = _ndf.copy_function(factor, scope)
+            solve = scope["newton_solve"]
+            m = (model["model_rhs"], fac, solve, model["model_linearised"], model["model_base"])
+            start, advance = _ndf.interpreted()
+            glue = dict(rhs=m[M_RHS], factor=functools.partial(fac, m), solve=solve,
+                        base_of=m[M_BASE],
+                        jacobian=functools.partial(_ndf.copy_function(jacobian, scope), m),
+                        start=functools.partial(start, m),
+                        advance=functools.partial(advance, m), problem=m)
             glue.update({name: table[name] for name in TERM_TABLE})
-            glue["start"], glue["advance"] = _ndf.interpreted(glue["rhs"], glue["factor"],
-                                                              glue["solve"])
             glue["_keep"] = (angle_fn, motion)
             self._interp[key] = glue
         return self._interp[key]
 
     def compiled(self):
-        """(rhs, factor, solve, start, advance) compiled (cached on disk, named by the
-        digest of everything they run); ValueError when the kernels are not numba."""
+        """(rhs, factor, solve, start, advance) compiled: the program's model kernels, the
+        factor and solve of its features and the one BDF loop of every program
+        (:func:`._ndf.pointer_loop`), bound to the program's problem value
+        (:meth:`pointers`), all cached on disk; ValueError when the kernels are not
+        numba."""
         if self.not_compiled is not None:
             raise ValueError(self.not_compiled)
         if self._compiled is None:
-            scope = self._scope()
-            scope.update(self.table(True))
-            self._compiled = _ndf.specialise_kernels(self.name, rhs, factor, solve, scope)
+            table = self.table(True)
+            fac = _factor(self.features)
+            solve = _kernels(self.features)["newton_solve"]
+            m = np.array([jit_address(table["model_rhs"], RHS_SIG),
+                          jit_address(fac, FACTOR_SIG),
+                          jit_address(solve, SOLVE_SIG),
+                          jit_address(table["model_linearised"], LINEARISED_SIG),
+                          jit_address(table["model_base"], BASE_SIG)], dtype=np.int64)
+            start, advance = _ndf.pointer_loop(FACTORS)
+            self._pointers = m
+            self._compiled = (table["model_rhs"], functools.partial(fac, m), solve,
+                              functools.partial(start, m), functools.partial(advance, m))
         return self._compiled
+
+    def pointers(self):
+        """The program's problem value m: the addresses of its compiled functions (M_RHS,
+        M_FACTOR, M_SOLVE, M_LINEARISED, M_BASE), for the loops that take them
+        (:func:`._ndf.pointer_loop`, the batch's group loop, the observables' rows)."""
+        self.compiled()
+        return self._pointers
 
 
 _PROGRAMS: dict = {}

@@ -19,7 +19,7 @@ from typing import Any, Optional, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _executors, _ndf
+from . import _assembly, _executors, _ndf
 from ._jit import njit
 from .model import Model
 from .parameters import brief
@@ -34,9 +34,10 @@ _EVAL_FLOATS = 20_000_000
 
 
 # --------------------------------------------------------------------------
-def _group_run(P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, ST, CNT, D,
-               YJ, first, done):
-    """Integrate problems first.. of a stack: problem b has parameters P[b], starts at
+def _group_run(m, P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, ST, CNT,
+               D, YJ, first, done):
+    """Integrate problems first.. of a stack of one program (its problem value ``m``, the
+    addresses of its functions: :mod:`._ndf`): problem b has parameters P[b], starts at
     (T0[b], Y0[b]), ends at T1[b]; its states at TE[b, k] (sorted, +inf padded) are
     written to YE[b, k] for k >= K0[b] (those before are the caller's).  chunk > 0 takes
     the steps in chunks of chunk steps (as CompiledBDF.step does: _ndf's ST_CHUNK), 0 in
@@ -51,7 +52,7 @@ def _group_run(P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, 
     hist_D = np.empty((0, _ndf.MAX_ORDER + 1, n))
     for b in range(first, P.shape[0]):
         done[0] = b
-        START(P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
+        START(m, P[b], T0[b], Y0[b], T1[b], rtol, atol, np.inf, 0.0, ST[b], CNT[b], D[b], YJ[b])
         ST[b, _ndf.ST_REFRESH] = 1.0     # the default Jacobian refresh, as simulate's
         ST[b, _ndf.ST_CHUNK] = chunk
         if STATIC[b] > 0.0:
@@ -59,35 +60,36 @@ def _group_run(P, T0, Y0, T1, K0, STATIC, rtol, atol, max_steps, chunk, TE, YE, 
             ST[b, _ndf.ST_CHUNK] = 1.0
         CNT[b, _ndf.CNT_KEVAL] = K0[b]
         while CNT[b, _ndf.CNT_STATUS] == _ndf.RUNNING:
-            ADVANCE(P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
+            ADVANCE(m, P[b], ST[b], CNT[b], D[b], YJ[b], T1[b], max_steps, TE[b], YE[b],
                     hist_t, hist_h, hist_order, hist_D)
     done[0] = P.shape[0]
 
 
-START = ADVANCE = None          # bound to an adapter's kernels in each specialisation
+START = ADVANCE = None          # bound to the BDF loop in the specialisation
 
 
 @dataclass(frozen=True)
 class Adapter:
-    """A compiled problem family: the compiled start/advance of one assembly program
-    (:meth:`._assembly.Program.compiled`), every model of it (held or free base)."""
+    """A compiled problem family: one assembly program (its name, its problem value
+    ``m``: :meth:`._assembly.Program.pointers`), every model of it (held or free base)."""
 
     name: str
-    start: object
-    advance: object
+    m: np.ndarray = field(compare=False)
 
     def loop(self):
-        """:func:`_group_run` compiled for this adapter's kernels (cached on disk, named by
-        the digest of the loop and everything it calls)."""
-        if self.name not in _LOOPS:
-            tag = _ndf.source_digest((_group_run, self.start, self.advance))
-            scope = dict(globals(), START=self.start, ADVANCE=self.advance)
-            _LOOPS[self.name] = njit(cache=True)(_ndf.copy_function(
-                _group_run, scope, f"_group_run_{self.name}_{tag}"))
-        return _LOOPS[self.name]
+        """:func:`_group_run` compiled for the BDF loop of every program
+        (:func:`._ndf.pointer_loop`), once (cached on disk, named by the digest of the
+        loop and everything it calls)."""
+        if not _LOOPS:
+            start, advance = _ndf.pointer_loop(_assembly.FACTORS)
+            tag = _ndf.source_digest((_group_run, start, advance))
+            scope = dict(globals(), START=start, ADVANCE=advance)
+            _LOOPS.append(njit(cache=True)(_ndf.copy_function(
+                _group_run, scope, f"_group_run_{tag}")))
+        return _LOOPS[0]
 
 
-_LOOPS: dict = {}
+_LOOPS: list = []
 
 
 def adapter_for(model):
@@ -99,9 +101,8 @@ def adapter_for(model):
     if why is not None:
         return None, why
     prog = model.program
-    start, advance = prog.compiled()[3:]
-    return Adapter(prog.name, start, advance), np.ascontiguousarray(model.packed(),
-                                                                      dtype=float)
+    return Adapter(prog.name, prog.pointers()), np.ascontiguousarray(model.packed(),
+                                                                       dtype=float)
 
 
 @dataclass
@@ -209,8 +210,8 @@ def _run_stack(stack, rtol, atol, max_steps, chunk):
     wall0 = time.perf_counter()
     while first < B:
         try:
-            loop(P, T0, Y0, T1, K0, STATIC, float(rtol), float(atol), int(max_steps),
-                 int(chunk), TE, YE, ST, CNT, D, YJ, first, done)
+            loop(stack[0].adapter.m, P, T0, Y0, T1, K0, STATIC, float(rtol), float(atol),
+                 int(max_steps), int(chunk), TE, YE, ST, CNT, D, YJ, first, done)
             break
         except Exception as exc:     # a kernel raised inside one problem: the others go on
             bad = int(done[0])

@@ -31,9 +31,12 @@ import time
 import warnings
 
 import numba
-from numba.core import caching, event
+from numba import types
+from numba.core import caching, cgutils, event
+from numba.extending import intrinsic
 
-__all__ = ["njit", "cache_root", "choose_root", "compile_timer", "CacheWarning", "CompileTimer"]
+__all__ = ["njit", "cache_root", "choose_root", "compile_timer", "function_at", "jit_address",
+           "CacheWarning", "CompileTimer"]
 
 
 class CacheWarning(UserWarning):
@@ -201,3 +204,47 @@ def compile_timer():
     timer = CompileTimer()
     with event.install_listener("numba:compile", timer):
         yield timer
+
+
+# -----------------------------------------------------------------------------------------
+# kernels called through their addresses (numba's first-class functions)
+# -----------------------------------------------------------------------------------------
+def function_at(sig):
+    """An intrinsic ``at(address)`` giving the compiled function at ``address`` (an int64,
+    :func:`jit_address`) as a first-class function of signature ``sig``
+    (``numba.types.FunctionType``): ``at(m[0])(t, y, p)`` calls it with numba's own calling
+    convention, so its exceptions propagate as from a direct call.
+
+    Why: numba links a callee's whole code into every caller and optimises it there again,
+    and a dispatcher passed as an argument or bound as a global makes its caller uncacheable
+    or specialised to it. A caller that takes the addresses as data (an int64 array) is
+    compiled once for every callee of that signature, and cached on disk (a cache=True
+    caller and its callees reload in another process, ``tests/test_jit.py``). The address
+    must be a function compiled for exactly ``sig`` (:func:`jit_address` checks it) and
+    kept alive by its dispatcher."""
+    fnty = types.FunctionType(sig)
+
+    @intrinsic
+    def at(typingctx, address):
+        if not isinstance(address, types.Integer):
+            return None
+
+        def codegen(context, builder, signature, args):
+            fn = cgutils.create_struct_proxy(fnty)(context, builder)
+            void = context.get_value_type(types.voidptr)
+            fn.jit_addr = builder.inttoptr(args[0], void)
+            fn.c_addr = cgutils.get_null_value(void)
+            fn.py_addr = cgutils.get_null_value(void)
+            return fn._getvalue()
+
+        return fnty(address), codegen
+
+    return at
+
+
+def jit_address(dispatcher, sig) -> int:
+    """The address of ``dispatcher`` compiled for ``sig`` (compiled now if it is not yet,
+    or loaded from the cache), in numba's calling convention: what :func:`function_at`
+    calls. numba refuses a compiled return type other than ``sig``'s."""
+    cres = dispatcher.get_compile_result(sig)
+    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)

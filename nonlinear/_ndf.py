@@ -9,24 +9,28 @@ order selection from the error estimates of orders k - 1, k, k + 1 and dense out
 by the interpolating polynomial of the differences. scipy's licence (below) covers the
 ported parts.
 
-A problem is three functions (module-level, taking arrays, no closures over run
-parameters):
+A problem is a value ``m`` and three functions (module-level, taking arrays, no closures
+over run parameters):
 
-    rhs(t, y, p) -> ydot (n,)
-    factor(t, y, c, p) -> (fac, info)     # factorise I - c J(t, y); info != 0: singular
-    solve(fac, b, p) -> x (n,)            # x = (I - c J)^{-1} b
+    rhs(m, t, y, p) -> ydot (n,)
+    factor(m, t, y, c, p) -> (fac, info)  # factorise I - c J(t, y); info != 0: singular
+    solve(m, fac, b, p) -> x (n,)         # x = (I - c J)^{-1} b
 
 ``p`` is a float64 array of the problem's parameters; ``fac`` any tuple of arrays.
-:func:`specialise` compiles the generic loop for one problem: the kernels become the
+:func:`specialise` compiles the generic loop for three such functions: they become the
 globals RHS, FACTOR, SOLVE of a copy of :func:`_bdf_start` / :func:`_bdf_advance`,
 named after the problem and a hash of the kernels' source (:func:`source_digest`, which
 follows every function they call), cached like every kernel.
-(Passing the kernels as dispatcher *arguments* is the textbook numba way, but a
-dispatcher value that lives across basic blocks is lowered as a process address, and
-numba then refuses to cache the caller: "uses dynamic globals", i.e. a recompile of
-~1 min in every process.)  :func:`interpreted` gives the same loop run by the Python
-interpreter over plain Python problem functions (ChainBDF), every O(n) piece of a step
-still a compiled kernel: the same algorithm step for step.
+:func:`pointer_loop` is that loop for problems given by the *addresses* of their compiled
+functions (``m`` an int64 array, :func:`._jit.function_at`): one loop, compiled and cached
+once, runs every problem whose factors have the same type, where a loop specialised to a
+problem's kernels would compile them into it again for each problem (numba links every
+callee into its caller and optimises it there). (Passing the kernels as dispatcher
+*arguments* is the textbook numba way, but a dispatcher value is typed by its identity and
+lowered as a process address, and numba then refuses to cache the caller: "uses dynamic
+globals", i.e. a recompile in every process.)  :func:`interpreted` gives the same loop run
+by the Python interpreter over a problem of Python callables (ChainBDF), every O(n) piece
+of a step still a compiled kernel: the same algorithm step for step.
 
 The integrator state lives in arrays owned by the caller (``st``, ``cnt``, ``D``,
 ``yj``), so Python is touched once per call of :func:`_bdf_advance` (its specialisation), which runs until
@@ -71,14 +75,15 @@ import inspect
 import types
 
 import numpy as np
+from numba import types as nbtypes
 
-from ._jit import njit
+from ._jit import function_at, njit
 
 __all__ = ["CNT_KEVAL", "CNT_NFEV", "CNT_NJEV", "CNT_NLU", "CNT_REJECT", "CNT_SIZE", "CNT_STATUS",
            "CNT_STEPS", "FINISHED", "MAX_ORDER", "MAX_STEPS", "MESSAGES", "RUNNING", "ST_SIZE",
            "ST_CHUNK", "ST_REFRESH", "ST_STATIC", "ST_T", "STOPPED", "band_factor", "fill_frames", "band_solve", "compile_family", "copy_function",
-           "dense_eval", "history_eval", "interpreted", "source_digest", "specialise",
-           "specialise_kernels"]
+           "dense_eval", "history_eval", "interpreted", "M_FACTOR", "M_RHS", "M_SOLVE",
+           "pointer_loop", "pointer_signatures", "source_digest", "specialise"]
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -406,11 +411,11 @@ def _accept_differences(D, d, order):
             D[i, j] += D[i + 1, j]
 
 
-def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D, yj):
+def _bdf_start(m, p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D, yj):
     """Initialise the state arrays (scipy's BDF.__init__ and select_initial_step).
     first_step <= 0: chosen automatically.  Returns the status."""
     n = y0.shape[0]
-    f0 = RHS(t0, y0, p)
+    f0 = RHS(m, t0, y0, p)
     cnt[:] = 0
     cnt[CNT_NFEV] = 1
     st[ST_T] = t0
@@ -436,7 +441,7 @@ def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D,
         else:
             h0 = 0.01 * d0 / d1
         h0 = min(h0, interval)
-        f1 = RHS(t0 + h0, _step_from(y0, h0, f0), p)
+        f1 = RHS(m, t0 + h0, _step_from(y0, h0, f0), p)
         cnt[CNT_NFEV] += 1
         d2 = _difference_norm(f1, f0, scale) / h0
         if d1 <= 1e-15 and d2 <= 1e-15:
@@ -455,7 +460,7 @@ def _bdf_start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D,
     return cnt[CNT_STATUS]
 
 
-def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
+def _bdf_advance(m, p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                  hist_t, hist_h, hist_order, hist_D):
     """Step until t >= t_stop, the history buffer (length of hist_t; 0: no history) is
     full, cnt[CNT_STEPS] reaches max_steps, a static state (st[ST_STATIC] > 0: max |y'|
@@ -481,7 +486,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
     if pos == 0 or (chunk > 0 and pos >= chunk):
         # a chunk begins with a fresh factorisation (of the first step's c)
         c_lu = min(st[ST_H], st[ST_MAXSTEP], t_bound - st[ST_T]) / ALPHA[int(st[ST_ORDER])]
-        fac, info = FACTOR(t_j, yj, c_lu, p)
+        fac, info = FACTOR(m, t_j, yj, c_lu, p)
         cnt[CNT_NLU] += 1
         st[ST_CLU] = c_lu
         lu_valid = True
@@ -490,7 +495,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
     else:
         # resumed inside a chunk: the same factorisation again (not a new one: not
         # counted) and the loop's flags, as if the last call had gone on
-        fac, info = FACTOR(t_j, yj, st[ST_CLU], p)
+        fac, info = FACTOR(m, t_j, yj, st[ST_CLU], p)
         lu_valid = st[ST_LU_VALID] != 0.0
         every_step = st[ST_EVERY_STEP] != 0.0
     # scratch, reused by every step
@@ -507,7 +512,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
         if chunk > 0 and pos >= chunk:
             # the next chunk begins (ST_CHUNK): as on entry
             c_lu = min(st[ST_H], st[ST_MAXSTEP], t_bound - st[ST_T]) / ALPHA[int(st[ST_ORDER])]
-            fac, info = FACTOR(t_j, yj, c_lu, p)
+            fac, info = FACTOR(m, t_j, yj, c_lu, p)
             cnt[CNT_NLU] += 1
             st[ST_CLU] = c_lu
             lu_valid = True
@@ -563,7 +568,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                         _copy(y_predict, yj)
                         cnt[CNT_NJEV] += 1
                         current_jac = True
-                    fac, info = FACTOR(t_j, yj, c, p)
+                    fac, info = FACTOR(m, t_j, yj, c, p)
                     cnt[CNT_NLU] += 1
                     st[ST_CLU] = c
                     lu_valid = True
@@ -572,11 +577,11 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
                     _start_newton(y_new, y_predict, d)
                     dy_norm_old = -1.0
                     for k in range(NEWTON_MAXITER):
-                        f = RHS(t_new, y_new, p)
+                        f = RHS(m, t_new, y_new, p)
                         cnt[CNT_NFEV] += 1
                         if not _all_finite(f):
                             break
-                        dy = SOLVE(fac, _newton_residual(c, f, psi, d, res), p)
+                        dy = SOLVE(m, fac, _newton_residual(c, f, psi, d, res), p)
                         dy_norm = _scaled_norm(dy, scale)
                         rate = -1.0
                         if dy_norm_old >= 0.0:
@@ -666,7 +671,7 @@ def _bdf_advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
             n_hist += 1
         if t_new >= t_bound:
             cnt[CNT_STATUS] = FINISHED
-        elif static > 0.0 and _static(RHS(t_new, D[0], p), static):
+        elif static > 0.0 and _static(RHS(m, t_new, D[0], p), static):
             cnt[CNT_STATUS] = STOPPED
     cnt[CNT_CHUNK_POS] = pos
     st[ST_LU_VALID] = 1.0 if lu_valid else 0.0
@@ -783,10 +788,11 @@ def compile_family(name: str, funcs, scope: dict, compiled: bool = True,
 
 def specialise(name, rhs, factor, solve):
     """(start, advance): :func:`_bdf_start` and :func:`_bdf_advance` compiled for the
-    problem kernels rhs, factor, solve (numba dispatchers), cached on disk.
+    problem functions rhs, factor, solve (numba dispatchers, each taking the problem value
+    ``m`` first), cached on disk.
 
-    start(p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D, yj)
-    advance(p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
+    start(m, p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt, D, yj)
+    advance(m, p, st, cnt, D, yj, t_stop, max_steps, t_eval, y_eval,
             hist_t, hist_h, hist_order, hist_D)
 
     Their names carry :func:`source_digest` of the kernels (and of all they call), so an
@@ -800,19 +806,76 @@ def specialise(name, rhs, factor, solve):
     return tuple(out)
 
 
-def specialise_kernels(name, rhs, factor, solve, scope: dict):
-    """(rhs, factor, solve, start, advance) from plain Python problem functions that call
-    the kernels of ``scope`` by name: the three compiled as a family
-    (:func:`compile_family`, inlined into the loop: they are only glue), the loop for
-    them (:func:`specialise`)."""
-    fam = compile_family(name, (rhs, factor, solve), scope, inline=True)
-    kernels = (fam[rhs.__name__], fam[factor.__name__], fam[solve.__name__])
-    return kernels + specialise(name, *kernels)
+# --------------------------------------------------------------------------
+# problems given by the addresses of their functions: one loop for all of them
+# --------------------------------------------------------------------------
+#: the problem value m: the addresses (int64) of its rhs, factor and solve (a problem may
+#: keep more of its own after them, e.g. the kernels its factor calls)
+M_RHS, M_FACTOR, M_SOLVE = 0, 1, 2
 
 
-def interpreted(rhs, factor, solve):
-    """(start, advance) as :func:`specialise` gives, but run by the Python interpreter
-    with plain Python problem functions: the same algorithm, step for step; every O(n)
-    piece of the loop is still a compiled kernel."""
-    scope = dict(globals(), RHS=rhs, FACTOR=factor, SOLVE=solve)
+def _rhs_at(m, t, y, p):
+    return RHS_AT(m[M_RHS])(t, y, p)
+
+
+def _factor_at(m, t, y, c, p):
+    return FACTOR_AT(m[M_FACTOR])(m, t, y, c, p)
+
+
+def _solve_at(m, fac, b, p):
+    return SOLVE_AT(m[M_SOLVE])(fac, b, p)
+
+
+RHS_AT = FACTOR_AT = SOLVE_AT = None     # bound per factors type (pointer_loop)
+
+
+def pointer_signatures(factors):
+    """The signatures of a problem's functions called through their addresses, for
+    factors of numba type ``factors``:
+
+    rhs(t, y, p) -> y' ; factor(m, t, y, c, p) -> (factors, info) ; solve(fac, b, p) -> x
+
+    (t, c floats; y, p, b, x C-contiguous float64 vectors; m the int64 addresses)."""
+    vec = nbtypes.float64[::1]
+    return (vec(nbtypes.float64, vec, vec),
+            nbtypes.Tuple((factors, nbtypes.int64))(nbtypes.int64[::1], nbtypes.float64, vec,
+                                                nbtypes.float64, vec),
+            vec(factors, vec, vec))
+
+
+_POINTER_LOOPS: dict = {}
+
+
+def pointer_loop(factors):
+    """(start, advance) as :func:`specialise` gives, for every problem whose factors have
+    the numba type ``factors``: its functions are called through the addresses in ``m``
+    (``m[M_RHS]``, ``m[M_FACTOR]``, ``m[M_SOLVE]``, :func:`._jit.jit_address`, compiled for
+    :func:`pointer_signatures`), so the loop is compiled once (and cached) for all of them,
+    not once per problem."""
+    key = str(factors)
+    if key not in _POINTER_LOOPS:
+        rhs_sig, factor_sig, solve_sig = pointer_signatures(factors)
+        scope = dict(globals(), RHS_AT=function_at(rhs_sig), FACTOR_AT=function_at(factor_sig),
+                     SOLVE_AT=function_at(solve_sig))
+        # the name hashes the factors' type and the intrinsic (not followed by the digest)
+        tag = hashlib.sha1(key.encode() + _own_source(function_at)).hexdigest()[:8]
+        fam = compile_family(f"pointer{tag}", (_rhs_at, _factor_at, _solve_at), scope,
+                             inline=True)
+        _POINTER_LOOPS[key] = specialise(f"pointer{tag}", fam["_rhs_at"], fam["_factor_at"],
+                                         fam["_solve_at"])
+    return _POINTER_LOOPS[key]
+
+
+def _identity(f):
+    return f
+
+
+def interpreted():
+    """(start, advance) as :func:`pointer_loop` gives, but run by the Python interpreter
+    over a problem ``m`` that is a tuple of Python callables (rhs, factor, solve, ...) in
+    the places of their addresses: the same algorithm, step for step; every O(n) piece of
+    the loop is still a compiled kernel."""
+    scope = dict(globals(), RHS_AT=_identity, FACTOR_AT=_identity, SOLVE_AT=_identity)
+    glue = {f.__name__: copy_function(f, scope) for f in (_rhs_at, _factor_at, _solve_at)}
+    scope.update(RHS=glue["_rhs_at"], FACTOR=glue["_factor_at"], SOLVE=glue["_solve_at"])
     return tuple(copy_function(f, scope) for f in (_bdf_start, _bdf_advance))

@@ -39,6 +39,8 @@ from ._jit import njit as kernel
 from .fields import ENERGY_PREFIX, frame_groups, set_block, shared_block_data
 from .model import Model
 from .solvers import compiled_coverage
+from ._assembly import BASE_SIG, M_BASE, M_RHS, RHS_SIG
+from ._jit import function_at
 from ._layout import P_I_PHI, P_I_R0
 from .terms import ActiveMoment, ActiveSliding, Bending, PointLoad, Sliding, Term
 from .terms.active import active_force
@@ -337,30 +339,31 @@ def head_rows(base, r0, phidot, u0, zeta_perp, drag, bundle_force, bundle_torque
     return centre, angle, net, net_torque
 
 
-# the model's own assembly over a block: a template compiled per program
-def _base_rows(t, states, p):
+# the model's own assembly over a block, called through the program's addresses
+# (_assembly.Program.pointers): compiled once for every program
+def _base_rows(prob, t, states, p):
     """The base (theta_b, x_0, y_0, u_0x, u_0y) at each frame: the base vector's first five
     entries (terms._core.B_THETA .. B_U0Y; Delta0/a and the base rate follow them)."""
     m = states.shape[0]
     out = np.empty((m, 5))
     for k in range(m):
-        b = base_of(t[k], states[k], p)
+        b = BASE_AT(prob[M_BASE])(t[k], states[k], p)
         for j in range(5):
             out[k, j] = b[j]
     return out
 
 
-def _rate_rows(t, states, p):
+def _rate_rows(prob, t, states, p):
     """y' at each frame."""
     out = np.empty(states.shape)
     for k in range(states.shape[0]):
-        f = RATES(t[k], states[k], p)
+        f = RATES_AT(prob[M_RHS])(t[k], states[k], p)
         for j in range(states.shape[1]):
             out[k, j] = f[j]
     return out
 
 
-def _kinematic_rows(t, states, p, base, h, shifted, zeta_perp, zeta_par):
+def _kinematic_rows(prob, t, states, p, base, h, shifted, zeta_perp, zeta_par):
     """(positions (M, N + 1, 2), force (M, 2), torque (M,)) of M frames of a held base in
     one pass: per frame the tangents once, the joints, the rates y' by the model's
     assembly and the fluid's load (:func:`joint_rows` and :func:`bundle_load_rows` without
@@ -377,39 +380,32 @@ def _kinematic_rows(t, states, p, base, h, shifted, zeta_perp, zeta_par):
     for k in range(m):
         frame_tangents(states, k, c, s)
         frame_joints(c, s, h, base, shifted, r, k)
-        w = RATES(t[k], states[k], p)
+        w = RATES_AT(prob[M_RHS])(t[k], states[k], p)
         force[k, 0], force[k, 1], torque[k] = frame_load(
             c, s, w, base[k, 3], base[k, 4], r, k, h, zeta_perp, zeta_par, arm, tq)
     return r, force, torque
 
 
-RATES = base_of = None          # bound to a program's compiled glue in each family
-_FAMILIES: dict = {}
+RATES_AT, BASE_AT = function_at(RHS_SIG), function_at(BASE_SIG)
+_FAMILY: list = []
 _LOCK = threading.Lock()
 
 
 def _rows_family(model):
-    """(base_rows, rate_rows, kinematic_rows) compiled for the model's program (its glue as the model's
-    own compiled assembly), None when the compiled assembly does not cover the model."""
+    """(base_rows, rate_rows, kinematic_rows, m): the block functions (compiled once, for
+    every program) and the model's program's addresses, None when the compiled assembly
+    does not cover the model."""
     try:
         if compiled_coverage(model) is not None:
             return None
     except ValueError:
         return None
-    prog = model.program
     with _LOCK:
-        if prog.name not in _FAMILIES:
-            glue = model.glue
-            # the interpreted glue's scope: the assembly's kernels and the term table, BASE
-            # the compiled base state (a covered model declares its base's harmonics)
-            scope = dict(glue["base_of"].__globals__, RATES=prog.compiled()[0],
-                         frame_tangents=frame_tangents, frame_joints=frame_joints,
-                         frame_load=frame_load)
-            fam = _ndf.compile_family(f"{prog.name}rows", (glue["base_of"], _base_rows,
-                                                           _rate_rows, _kinematic_rows), scope)
-            _FAMILIES[prog.name] = (fam["_base_rows"], fam["_rate_rows"],
-                                    fam["_kinematic_rows"])
-        return _FAMILIES[prog.name]
+        if not _FAMILY:
+            scope = dict(globals())
+            fam = _ndf.compile_family("rows", (_base_rows, _rate_rows, _kinematic_rows), scope)
+            _FAMILY.append((fam["_base_rows"], fam["_rate_rows"], fam["_kinematic_rows"]))
+    return (*_FAMILY[0], model.program.pointers())
 
 
 # ---------------------------------------------------------------------------
@@ -448,7 +444,8 @@ class Rows:
 
     def _base(self) -> np.ndarray:
         if self._family is not None:
-            return self._family[0](self.t, self.states, self.model.packed())
+            return self._family[0](self._family[3], self.t, self.states,
+                                   self.model.packed())
         out = np.empty((self.t.size, 5))
         for k, (tk, y) in enumerate(zip(self.t, self.states)):
             b = self.model.base(float(tk), y)
@@ -457,7 +454,8 @@ class Rows:
 
     def _rates(self) -> np.ndarray:
         if self._family is not None:
-            return self._family[1](self.t, self.states, self.model.packed())
+            return self._family[1](self._family[3], self.t, self.states,
+                                   self.model.packed())
         return np.array([self.model.rhs(float(tk), y) for tk, y in zip(self.t, self.states)],
                         dtype=float).reshape(self.states.shape)
 
@@ -481,8 +479,8 @@ class Rows:
 
     def _kinematic(self):
         m = self.model
-        return self._family[2](self.t, self.states, m.packed(), self.base, m.h,
-                               self.plan.shifted, m.drag.zeta_perp, m.drag.zeta_par)
+        return self._family[2](self._family[3], self.t, self.states, m.packed(), self.base,
+                               m.h, self.plan.shifted, m.drag.zeta_perp, m.drag.zeta_par)
 
     @property
     def u0(self) -> np.ndarray:

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from numba import types
 from scipy.integrate import solve_ivp
 from scipy.linalg import lapack
 
@@ -13,7 +14,7 @@ from dense_reference import banded_newton, exact_jacobian, hessian, resistance
 
 from counterbend.nonlinear import Actuation, BundleParameters, Relaxation, simulate
 from counterbend.nonlinear import _assembly, _executors, _ndf, odesolvers
-from counterbend.nonlinear._jit import njit
+from counterbend.nonlinear._jit import jit_address, njit
 from counterbend.nonlinear.simulation import SimulationFailed
 from counterbend.nonlinear.solvers import StiffIntegrator
 
@@ -27,10 +28,10 @@ def lin_rhs(t, y, p):
 
 
 @njit(cache=True)
-def lin_factor(t, y, c, p):
+def lin_factor(m, t, y, c, p):
     n = y.shape[0]
-    m = np.eye(n) - c * p[:n * n].reshape((n, n))
-    return (np.linalg.inv(m),), 0
+    a = np.eye(n) - c * p[:n * n].reshape((n, n))
+    return (np.linalg.inv(a),), 0
 
 
 @njit(cache=True)
@@ -38,7 +39,15 @@ def lin_solve(fac, b, p):
     return fac[0] @ b
 
 
-lin_start, lin_advance = _ndf.specialise("test_linear", lin_rhs, lin_factor, lin_solve)
+# a problem of another factors type than the assembly's, run by the loop over addresses
+LIN_FACTORS = types.Tuple((types.Array(types.float64, 2, "F"),))     # LAPACK's inverse
+_sigs = _ndf.pointer_signatures(LIN_FACTORS)
+lin_start, lin_advance = _ndf.pointer_loop(LIN_FACTORS)
+
+
+def lin_problem():
+    return np.array([jit_address(f, s) for f, s in zip((lin_rhs, lin_factor, lin_solve), _sigs)],
+                    dtype=np.int64)
 
 
 def linear_problem(n=6, seed=1):
@@ -56,16 +65,17 @@ def run_linear(p, y0, t1, t_eval, rtol, atol, max_steps=10**9, max_step=np.inf,
     cnt = np.zeros(_ndf.CNT_SIZE, dtype=np.int64)
     D = np.zeros((_ndf.MAX_ORDER + 3, n))
     yj = np.zeros(n)
-    lin_start(p, 0.0, y0, t1, rtol, atol, max_step, first_step, st, cnt, D, yj)
+    m = lin_problem()
+    lin_start(m, p, 0.0, y0, t1, rtol, atol, max_step, first_step, st, cnt, D, yj)
     y_eval = np.full((t_eval.size, n), np.nan)
     k = 64
     orders = []
     while cnt[_ndf.CNT_STATUS] == _ndf.RUNNING:
-        m = lin_advance(p, st, cnt, D, yj, t1, max_steps, t_eval, y_eval, np.empty(k),
-                        np.empty(k), np.empty(k, dtype=np.int64),
-                        np.empty((k, _ndf.MAX_ORDER + 1, n)))
+        taken = lin_advance(m, p, st, cnt, D, yj, t1, max_steps, t_eval, y_eval, np.empty(k),
+                            np.empty(k), np.empty(k, dtype=np.int64),
+                            np.empty((k, _ndf.MAX_ORDER + 1, n)))
         orders.append(int(st[_ndf.ST_ORDER]))
-        if m == 0:
+        if taken == 0:
             break
     return y_eval, cnt, orders
 
@@ -115,18 +125,20 @@ def test_max_steps_stops_cleanly():
     assert np.isnan(y).all()
 
 
+# the loop specialised to three problem functions (_ndf.specialise), which take the problem
+# value m (unused here) first
 @njit(cache=True)
-def blowup_rhs(t, y, p):
+def blowup_rhs(m, t, y, p):
     return p[0] * y * y          # y' = y^2: y = 1/(1 - t), singular at t = 1
 
 
 @njit(cache=True)
-def blowup_factor(t, y, c, p):
+def blowup_factor(m, t, y, c, p):
     return (np.array([c * 2.0 * p[0] * y[0]]),), 0
 
 
 @njit(cache=True)
-def blowup_solve(fac, b, p):
+def blowup_solve(m, fac, b, p):
     return b / (1.0 - fac[0][0])
 
 
@@ -140,9 +152,10 @@ def test_step_size_underflow_fails_instead_of_hanging():
     D = np.zeros((_ndf.MAX_ORDER + 3, 1))
     yj = np.zeros(1)
     p = np.ones(1)
-    blow_start(p, 0.0, np.ones(1), 2.0, 1e-6, 1e-8, np.inf, 0.0, st, cnt, D, yj)
+    m = np.zeros(0, dtype=np.int64)
+    blow_start(m, p, 0.0, np.ones(1), 2.0, 1e-6, 1e-8, np.inf, 0.0, st, cnt, D, yj)
     none = np.zeros(0)
-    blow_advance(p, st, cnt, D, yj, 2.0, 10**6, none, np.zeros((0, 1)), none, none,
+    blow_advance(m, p, st, cnt, D, yj, 2.0, 10**6, none, np.zeros((0, 1)), none, none,
                  np.zeros(0, dtype=np.int64), np.zeros((0, 1, 1)))
     assert cnt[_ndf.CNT_STATUS] in (_ndf.TOO_SMALL_STEP, _ndf.NOT_FINITE)
     assert st[_ndf.ST_T] < 1.0
@@ -560,15 +573,16 @@ def test_scene_file_and_cli_select_compiled_bdf(tmp_path, capsys):
 
 
 def test_specialisations_are_cached_and_named_by_their_kernels():
-    # a program's specialisation is cached on disk (no "dynamic globals" refusal), and
-    # its name carries the digest of everything it runs: editing a kernel anywhere gives a
-    # new cache entry
+    # the BDF loop is one for every program (it calls a program's functions through their
+    # addresses), cached on disk (no "dynamic globals" refusal), and its name carries the
+    # digest of everything it runs: editing a kernel anywhere gives a new cache entry
     model = Actuation(amplitude=0.05).build_model(BundleParameters(Sp=4), 8)
-    start, advance = model.program.compiled()[3:]
+    start, advance = (f.func for f in model.program.compiled()[3:])
     assert advance._cache.__class__.__name__ == "_FunctionCache"
-    assert advance.py_func.__name__.startswith("_bdf_advance_bundle")
-    # models with the same term classes and features share it (another size, other
-    # parameters); a free base is another program, which compiles its bordered unknowns
+    assert advance.py_func.__name__.startswith("_bdf_advance_pointer")
+    # models with the same term classes and features share the program (another size,
+    # other parameters); a free base is another program, which compiles its bordered
+    # unknowns in its factor and solve, and runs the same loop
     other = Actuation(amplitude=0.2).build_model(BundleParameters(Sp=6), 12)
     assert other.program is model.program
     from counterbend.nonlinear import Swimmer
@@ -576,10 +590,12 @@ def test_specialisations_are_cached_and_named_by_their_kernels():
     assert swim.program is not model.program
     assert swim.program.features == (True, False, False)
     assert model.program.features == (False, False, False)
+    assert swim.program.compiled()[4].func is advance
+    assert not np.array_equal(swim.program.pointers(), model.program.pointers())
     code = ("import numpy as np, math; from counterbend.nonlinear import _executors as E, "
             "Actuation, BundleParameters; p = BundleParameters(Sp=4); "
             "m = Actuation(amplitude=0.05).build_model(p, 8); "
-            "E.integrate(m, (0, 1.0), np.zeros(8)); adv = m.program.compiled()[4]; "
+            "E.integrate(m, (0, 1.0), np.zeros(8)); adv = m.program.compiled()[4].func; "
             "print(sum(adv.stats.cache_hits.values()), sum(adv.stats.cache_misses.values()))")
     for _ in range(2):       # a second run if the first filled the cache (this test alone)
         out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
@@ -587,7 +603,7 @@ def test_specialisations_are_cached_and_named_by_their_kernels():
         if out == ["1", "0"]:
             break
     assert out == ["1", "0"], out
-    assert start.py_func.__name__ != lin_start.py_func.__name__
+    assert start.py_func.__name__ != lin_start.py_func.__name__    # another factors type
 
 
 def test_digest_follows_every_callee(tmp_path):
@@ -596,8 +612,8 @@ def test_digest_follows_every_callee(tmp_path):
     the constants they read, derived by walking them -- no hand-kept dependency list."""
     import importlib.util
     import textwrap
-    base = _ndf.source_digest((_assembly.rhs, _assembly.factor, _assembly.solve))
-    assert base == _ndf.source_digest((_assembly.rhs, _assembly.factor, _assembly.solve))
+    base = _ndf.source_digest((_assembly.model_rhs, _assembly.factor))
+    assert base == _ndf.source_digest((_assembly.model_rhs, _assembly.factor))
 
     def load(name, text):
         path = tmp_path / f"{name}.py"

@@ -188,3 +188,77 @@ def test_numba_private_api_is_used_only_in_jit():
                 if "numba.core" in text or "from numba import core" in text:
                     users.append(os.path.relpath(os.path.join(folder, f), root))
     assert users == ["_jit.py"], users
+
+
+# -- kernels called through their addresses (_jit.function_at): cached across processes --
+POINTER_MODULE = textwrap.dedent('''
+    import numpy as np
+    from numba import types
+    from counterbend.nonlinear._jit import function_at, jit_address, njit
+
+    SIG = types.float64[::1](types.float64, types.float64[::1])
+    AT = function_at(SIG)
+
+    @njit(cache=True)
+    def scale(t, y):
+        if t < 0.0:
+            raise ValueError("t must be >= 0")
+        return t * y
+
+    @njit(cache=True)
+    def shift(t, y):
+        return y + t
+
+    @njit(cache=True)
+    def caller(m, t, y):      # compiled once for any callee of SIG: it takes addresses
+        out = np.zeros(y.shape[0])
+        for k in range(m.shape[0]):
+            out += AT(m[k])(t, y)
+        return out
+
+    def problem(*fns):
+        return np.array([jit_address(f, SIG) for f in fns], dtype=np.int64)
+''')
+
+POINTER_RUN = textwrap.dedent('''
+    from numba.core import event
+    compiled = []
+    class Compiles(event.Listener):
+        def on_start(self, ev):
+            f = ev.data["dispatcher"].py_func
+            if f.__module__ == "pointers":               # not numba's own overloads
+                compiled.append(f.__name__)
+        def on_end(self, ev):
+            pass
+    event.register("numba:compile", Compiles())
+    import numpy as np
+    import pointers as P
+    y = np.arange(3.0)
+    a = P.caller(P.problem(P.scale, P.shift), 2.0, y)
+    b = P.caller(P.problem(P.shift), 2.0, y)           # another callee: no new compile
+    assert np.array_equal(a, 2.0 * y + y + 2.0) and np.array_equal(b, y + 2.0), (a, b)
+    try:
+        P.caller(P.problem(P.scale), -1.0, y)
+    except ValueError as exc:                          # the callee's exception propagates
+        assert "t must be >= 0" in str(exc)
+    else:
+        raise AssertionError("no exception")
+    print("COMPILED", sorted(set(compiled)), len(P.caller.signatures))
+''')
+
+
+def test_a_caller_of_function_addresses_is_compiled_once_and_cached(tmp_path):
+    """The loop-over-addresses design (_ndf.pointer_loop, the batch's group loop, the
+    observables' rows) rests on this: a cache=True function taking int64 addresses of
+    kernels it calls as first-class functions is compiled once for any callee of the
+    signature, and a second process loads it and the callees from the cache (numba
+    refuses to cache a caller bound to dispatchers: "dynamic globals")."""
+    (tmp_path / "pointers.py").write_text(POINTER_MODULE)
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    first = _run(POINTER_RUN, env, tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert "COMPILED ['caller', 'scale', 'shift'] 1" in first.stdout, first.stdout
+    second = _run(POINTER_RUN, env, tmp_path)
+    assert second.returncode == 0, second.stderr
+    assert "COMPILED [] 1" in second.stdout, second.stdout
+    assert first.stderr == second.stderr == "", (first.stderr, second.stderr)

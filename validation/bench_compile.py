@@ -1,7 +1,7 @@
 """The first compile after install: what a fresh process pays before its first step.
 
-    python validation/bench_compile.py [--cases run actuation swimmer ...] [--top 25]
-        [--no-warm] [--write [FILE]]
+    python validation/bench_compile.py [--cases run actuation swimmer run+probe ...]
+        [--top 25] [--no-warm] [--write [FILE]]
 
 Each case runs in a fresh process whose numba cache (``NUMBA_CACHE_DIR``, set for that
 subprocess only) is an empty temporary folder, so every kernel it needs is compiled:
@@ -11,7 +11,11 @@ subprocess only) is an empty temporary folder, so every kernel it needs is compi
 * one case per scene kind: ``simulate`` of the first shipped example scene of that kind
   (``counterbend scenes``), with the file's own settings;
 * ``all kinds``: every kind's example in one process, one after the other (what a session
-  or the test suite pays at most: kernels shared by the kinds compile once).
+  or the test suite pays at most: kernels shared by the kinds compile once);
+* ``A+B`` (e.g. ``run+probe``, ``run+swimmer``): the *marginal* cost of a second program.
+  A runs first in its own process with the empty cache, then B in a fresh process with
+  the cache A filled; the row is B's. What the test suite pays for each further program
+  (another term set, or other features) once the first has been compiled.
 
 Measured per case: the CPU time of the process (user + system, ``os.wait4``) and its wall
 time, then the same command again with the cache now filled (``warm``: imports, cache
@@ -119,11 +123,14 @@ def process(cmd, cwd, env):
 
 
 def measure(case, warm=True):
-    """One case: cold and warm process times and the cold process's compiles."""
+    """One case: cold and warm process times and the cold process's compiles (``A+B``: of
+    B, run after A has filled the cache; ``first_cpu_s`` A's CPU)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = environment(tmp)
         out = os.path.join(tmp, "compiles.json")
-        cmd = [sys.executable, "-c", CHILD, out, case]
+        *before, last = case.split("+")
+        first = [process([sys.executable, "-c", CHILD, out, c], tmp, env)[0] for c in before]
+        cmd = [sys.executable, "-c", CHILD, out, last]
         cpu, wall = process(cmd, tmp, env)
         with open(out) as fh:
             records = json.load(fh)["records"]
@@ -132,6 +139,7 @@ def measure(case, warm=True):
             cpu_w, wall_w = process(cmd, tmp, env)
     own = [r for r in records if r["kernel"].startswith("counterbend")]
     return dict(case=case, cpu_s=cpu, wall_s=wall, warm_cpu_s=cpu_w, warm_wall_s=wall_w,
+                first_cpu_s=sum(first),
                 compile_cpu_s=sum(r["cpu_s"] for r in records),
                 llvm_cpu_s=sum(r["llvm_s"] for r in records),
                 own_cpu_s=sum(r["cpu_s"] for r in own),
@@ -162,6 +170,12 @@ def markdown(rows, top, label):
                      f"{r['specialisations']} ({r['own_specialisations']}) | "
                      f"{r['load_after']:.1f} |")
     first = rows[0]
+    for r in rows:
+        if "+" in r["case"]:
+            lines += ["", f"{label[r['case']]}: {r['first_cpu_s']:.1f} s CPU for the first "
+                      f"process(es), then **{r['cpu_s']:.1f} s** for this one, of it "
+                      f"{r['compile_cpu_s']:.1f} s compiling ({r['specialisations']} "
+                      f"specialisations)."]
     lines += ["", f"Target (issue 22): the first `counterbend run` at most {TARGET_CPU_S:g} s of "
               f"CPU: **{'met' if first['cpu_s'] <= TARGET_CPU_S else 'missed'}** "
               f"({first['cpu_s']:.1f} s).", "",
@@ -187,15 +201,22 @@ def main(argv=None):
     kinds = scene_cases()
     wanted = args.cases or ["run", *kinds, "all"]
     cases, label = [], {}
-    for c in wanted:
+
+    def one(c):
         if c == "run":
-            case, text = "run", "`counterbend run` (shipped scene)"
-        elif c == "all":
-            case, text = ",".join(kinds.values()), "all kinds in one process"
-        elif c in kinds:
-            case, text = kinds[c], f"simulate {c} (`{kinds[c]}`)"
-        else:
-            ap.error(f"unknown case {c!r}: run, all or one of {', '.join(kinds)}")
+            return "run", "`counterbend run` (shipped scene)"
+        if c == "all":
+            return ",".join(kinds.values()), "all kinds in one process"
+        if c in kinds:
+            return kinds[c], f"simulate {c} (`{kinds[c]}`)"
+        ap.error(f"unknown case {c!r}: run, all, one of {', '.join(kinds)}, or A+B of them")
+
+    for c in wanted:
+        parts = [one(x) for x in c.split("+")]
+        case = "+".join(k for k, _ in parts)
+        text = parts[-1][1]
+        if len(parts) > 1:
+            text = f"then {text}, after {' and '.join(t for _, t in parts[:-1])} (marginal)"
         cases.append(case)
         label[case] = text
     rows = []
