@@ -1095,9 +1095,10 @@ MODEL = ("model_rhs", "model_linearised", "model_base")
 # =========================================================================================
 #: a program's problem value m (:mod:`._ndf`): the addresses of its rhs (model_rhs), factor
 #: (:func:`factor`, one per feature set), solve (newton_solve), then of its model kernels
-#: model_linearised and model_base (run interpreted: the functions themselves)
+#: model_linearised and model_base and of newton_factor (run interpreted: the functions
+#: themselves)
 M_RHS, M_FACTOR, M_SOLVE = _ndf.M_RHS, _ndf.M_FACTOR, _ndf.M_SOLVE
-M_LINEARISED, M_BASE = 3, 4
+M_LINEARISED, M_BASE, M_NEWTON_FACTOR = 3, 4, 5
 _VEC, _MAT = types.float64[::1], types.float64[:, ::1]
 #: the Newton factors (work, ric, ab, piv) of :func:`newton_factor`
 FACTORS = types.Tuple((_VEC, _MAT, _MAT, types.int64[::1]))
@@ -1105,18 +1106,22 @@ RHS_SIG, FACTOR_SIG, SOLVE_SIG = _ndf.pointer_signatures(FACTORS)
 BASE_SIG = RHS_SIG
 LINEARISED_SIG = types.Tuple((_VEC, _VEC, _MAT, _VEC, _VEC, _MAT))(types.float64, _VEC, _VEC,
                                                                    _VEC)
+NEWTON_FACTOR_SIG = FACTOR_SIG.return_type(types.float64, _VEC, types.float64, _VEC, _VEC,
+                                            _MAT, _VEC, _VEC, _MAT, _VEC, _VEC)
 RHS_AT, LINEARISED_AT = function_at(RHS_SIG), function_at(LINEARISED_SIG)
+NEWTON_FACTOR_AT = function_at(NEWTON_FACTOR_SIG)
 
 
 def factor(m, t, y, c, p):
-    """(factors of I - c J at (t, y), info): the program's model kernels (through m), then
-    the Newton operator of the features (newton_factor)."""
+    """(factors of I - c J at (t, y), info): the program's model kernels, then the Newton
+    operator of the features (newton_factor), each through its address in m (called,
+    not linked in: numba would optimise newton_factor's whole code again in here)."""
     if p[P_EXACT] != 0.0 or p[P_I_S0] >= 0.0:
         ydot = RHS_AT(m[M_RHS])(t, y, p)
     else:
         ydot = y[:0]
     b, hd, u, s, f, js = LINEARISED_AT(m[M_LINEARISED])(t, y, ydot, p)
-    return newton_factor(t, y, c, b, hd, u, s, f, js, ydot, p)
+    return NEWTON_FACTOR_AT(m[M_NEWTON_FACTOR])(t, y, c, b, hd, u, s, f, js, ydot, p)
 
 
 def jacobian(m, t, y, p):
@@ -1230,10 +1235,11 @@ class Program:
                 scope["BASE"] = _python_base(angle_fn, motion, self.features)
                 model = {f: _ndf.copy_function(globals()[f], scope) for f in MODEL}
                 scope.update(model)
-            scope.update(RHS_AT=_called, LINEARISED_AT=_called)
+            scope.update(RHS_AT=_called, LINEARISED_AT=_called, NEWTON_FACTOR_AT=_called)
             fac = _ndf.copy_function(factor, scope)
             solve = scope["newton_solve"]
-            m = (model["model_rhs"], fac, solve, model["model_linearised"], model["model_base"])
+            m = (model["model_rhs"], fac, solve, model["model_linearised"], model["model_base"],
+                 scope["newton_factor"])
             start, advance = _ndf.interpreted()
             glue = dict(rhs=m[M_RHS], factor=functools.partial(fac, m), solve=solve,
                         base_of=m[M_BASE],
@@ -1256,12 +1262,15 @@ class Program:
         if self._compiled is None:
             table = self.table(True)
             fac = _factor(self.features)
-            solve = _kernels(self.features)["newton_solve"]
+            kernels = _kernels(self.features)
+            solve = kernels["newton_solve"]
             m = np.array([jit_address(table["model_rhs"], RHS_SIG),
                           jit_address(fac, FACTOR_SIG),
                           jit_address(solve, SOLVE_SIG),
                           jit_address(table["model_linearised"], LINEARISED_SIG),
-                          jit_address(table["model_base"], BASE_SIG)], dtype=np.int64)
+                          jit_address(table["model_base"], BASE_SIG),
+                          jit_address(kernels["newton_factor"], NEWTON_FACTOR_SIG)],
+                         dtype=np.int64)
             start, advance = _ndf.pointer_loop(FACTORS)
             self._pointers = m
             self._compiled = (table["model_rhs"], functools.partial(fac, m), solve,
@@ -1279,12 +1288,20 @@ class Program:
 _PROGRAMS: dict = {}
 
 
+#: the feature sets compiled: none (a held base without sliding friction or internal
+#: states, the default scenes) or all (module docstring, "What compiles": the assembly of a
+#: feature set costs most of a first compile, so the other programs share one)
+PLAIN = Features(False, False, False)
+
+
 def program(kernel_sets, features=ALL_FEATURES) -> Program:
     """The program for a model whose active terms have these TermKernels and whose base
     and terms need these :class:`Features`: its term table holds exactly those term
     classes (in the order they were defined: a model with the same classes and features
-    shares the program), so a run compiles only the terms and the features it uses.
-    Named by the features and the digest of the kernels (a user's term class included)."""
+    shares the program), so a run compiles only the terms it uses; its features are
+    :data:`PLAIN` when the model needs none, else all of them. Named by the features and
+    the digest of the kernels (a user's term class included)."""
+    features = PLAIN if not any(features) else ALL_FEATURES
     order = {id(k): i for i, (k, _) in enumerate(registered_kernels())}
     sets = []
     for k in kernel_sets:

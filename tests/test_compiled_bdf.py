@@ -581,14 +581,14 @@ def test_specialisations_are_cached_and_named_by_their_kernels():
     assert advance._cache.__class__.__name__ == "_FunctionCache"
     assert advance.py_func.__name__.startswith("_bdf_advance_pointer")
     # models with the same term classes and features share the program (another size,
-    # other parameters); a free base is another program, which compiles its bordered
-    # unknowns in its factor and solve, and runs the same loop
+    # other parameters); a free base is another program, which compiles the assembly with
+    # every feature (its bordered unknowns among them), and runs the same loop
     other = Actuation(amplitude=0.2).build_model(BundleParameters(Sp=6), 12)
     assert other.program is model.program
     from counterbend.nonlinear import Swimmer
     swim = Swimmer().build_model(BundleParameters(mu=10.0, gamma=0.5, Sp=4), 8)
     assert swim.program is not model.program
-    assert swim.program.features == (True, False, False)
+    assert swim.program.features == (True, True, True)
     assert model.program.features == (False, False, False)
     assert swim.program.compiled()[4].func is advance
     assert not np.array_equal(swim.program.pointers(), model.program.pointers())

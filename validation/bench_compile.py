@@ -180,14 +180,23 @@ def markdown(rows, top, label):
               f"CPU: **{'met' if first['cpu_s'] <= TARGET_CPU_S else 'missed'}** "
               f"({first['cpu_s']:.1f} s).", "",
               f"The {top} costliest specialisations of {label[first['case']]} (exclusive CPU "
-              f"of each compile, LLVM's part beside; `n` specialisations of one function):", "",
-              "| kernel | n | CPU s | LLVM s | compiled for |", "|---|---|---|---|---|"]
-    for k in by_kernel(first["records"])[:top]:
+              f"of each compile, LLVM's part beside; `n` specialisations of one function):", ""]
+    lines += _top(first, top)
+    for r in rows[1:]:
+        if "+" in r["case"]:
+            lines += ["", f"The {top} costliest specialisations of {label[r['case']]}:", ""]
+            lines += _top(r, top)
+    return "\n".join(lines)
+
+
+def _top(row, top):
+    lines = ["| kernel | n | CPU s | LLVM s | compiled for |", "|---|---|---|---|---|"]
+    for k in by_kernel(row["records"])[:top]:
         parents = sorted(k["parents"])
         more = f" (+{len(parents) - 2})" if len(parents) > 2 else ""
         lines.append(f"| `{k['kernel']}` | {k['n']} | {k['cpu_s']:.2f} | {k['llvm_s']:.2f} | "
                      f"{', '.join(f'`{p}`' for p in parents[:2])}{more} |")
-    return "\n".join(lines)
+    return lines
 
 
 def main(argv=None):
