@@ -71,12 +71,28 @@ the geometry of R, as for the angles).
 ``validation/bench_compile.py``). numba links a callee's whole module into each caller and
 optimises and emits it there again, so a deep tree of kernels costs its leaves once per
 ancestor, and an inlined function (``inline="always"``) is compiled again at every call
-site. Hence: a program holds only its model's term classes and :class:`Features` (the
-branches of a free base, sliding friction, internal states are pruned by numba on
-compile-time constants); the assembly's kernels are shared by every program of the same
-features; the glue calls the program's kernels and the assembly's side by side (one level
-under the loop); copies are loops (a slice assignment compiles numba's shape-error
-formatting).
+site. Hence three levels, each compiled once and cached on disk:
+
+* **one for every program**: the BDF loop (:func:`._ndf.pointer_loop`), the batch's group
+  loop and the observables' block rows. They call a program's functions through their
+  addresses (the problem value m, :meth:`Program.pointers`; numba first-class functions
+  called with numba's own calling convention, :func:`._jit.function_at`, so exceptions
+  propagate), not linked in: a second program compiles none of them again. (A dispatcher
+  passed as an argument would specialise the caller to it and make it uncacheable.)
+* **one per feature set**: the assembly's kernels, :func:`factor` (which calls the model
+  kernels and newton_factor through m, so it does not re-optimise newton_factor) and
+  newton_solve. :class:`Features` prune the branches of a free base, sliding friction and
+  internal states on compile-time constants; there are two sets, none (the held scenes: a
+  user's first run compiles no free-base code) and all (every other model: its runtime
+  tests keep each one exact), since the assembly of a feature set costs most of a compile.
+* **one per program** (its term classes): the model kernels :data:`MODEL` with the term
+  table's dispatch chains inlined, and the term kernels of classes no earlier program had.
+
+Measured (``bench_compile.md``, CPU, 2 shared cores): see FIRST_RUN below. What bounds
+the first run is numba's cost per compiled function (~0.3 s each, ~150 of them, half in
+LLVM), not linking any more: an ahead-of-time built extension would remove it, at the
+price of a compiler at install time. Copies are loops (a slice assignment compiles numba's
+shape-error formatting).
 """
 from __future__ import annotations
 
