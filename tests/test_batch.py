@@ -90,6 +90,7 @@ def test_mixed_structures_are_grouped():
     assert out[3].status.startswith("stopped: static")
 
 
+@pytest.mark.slow     # the swimmers' group loop: a compile of its own; the batch runs held bundles by default
 def test_free_swimmers_run_in_the_compiled_groups_too():
     """The free base is a base condition of the one assembly: swimmers (with and without
     a head) are integrated by the same compiled group loop, equal to one at a time."""

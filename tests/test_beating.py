@@ -98,6 +98,7 @@ def test_bad_beating_scene_files_name_the_field(table, key, value):
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.slow     # the motors' group loop: a compile of its own; the batch runs held bundles by default
 def test_the_batch_runs_beating_scenes_in_one_compiled_group_as_simulate_does():
     """simulate_batch covers the beating scene (issue 22): its cases in one compiled
     group, each the very run simulate makes (frames, the motors' fields, the beat)."""

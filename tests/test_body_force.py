@@ -29,7 +29,8 @@ class Sedimenting(Relaxation):
 
 
 @pytest.mark.parametrize("graded", [False, True])
-@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (50.0, 0.5)])
+# mu = 0 (no Sliding term) is a program of its own: the slow step (tests/conftest.py)
+@pytest.mark.parametrize("mu,gamma", [pytest.param(0.0, 0.0, marks=pytest.mark.slow), (50.0, 0.5)])
 def test_body_force_gradient_hessian_jacobian(mu, gamma, graded):
     N = 11
     lengths = segment_grid(N, "graded", 500.0, 6.0) if graded else None
@@ -53,6 +54,7 @@ def test_body_force_gradient_hessian_jacobian(mu, gamma, graded):
     assert np.allclose(x, np.linalg.solve(np.eye(N) - 0.01 * J, b), rtol=1e-9)
 
 
+@pytest.mark.slow      # no cross-links: a program of its own; the body force runs by default
 @pytest.mark.parametrize("grid", ["uniform", "graded"])
 def test_sedimenting_cantilever_matches_beam_theory(grid):
     """Small weight, no cross-links: the static cantilever theta(s) = -w (1 - (1 - s)^3)/6

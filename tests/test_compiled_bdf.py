@@ -298,13 +298,16 @@ def test_chain_elimination_is_the_dense_solve_and_refuses_indefinite():
 
 def test_compressed_probe_falls_back_to_the_band_lu():
     """A strong compressive tip load makes R + c H_s indefinite for large c: the factor
-    then takes the band LU, and the solve is still (I - c J)^{-1}."""
+    then takes the band LU, and the solve is still (I - c J)^{-1}.  (Cross-linked: the
+    probe's program of the default run; a weak load keeps the chain's own factor.)"""
     from counterbend.nonlinear.model import BundleModel
     from counterbend.nonlinear.scenes.base import ConstantBase
-    m = BundleModel(10, 0.0, 0.0, 1.0, 0.5, ConstantBase(0.0), point_force=(-400.0, 0.0))
+    weak = BundleModel(10, 30.0, 0.5, 1.0, 0.5, ConstantBase(0.0), point_force=(-1.0, 0.0))
+    m = BundleModel(10, 30.0, 0.5, 1.0, 0.5, ConstantBase(0.0), point_force=(-400.0, 0.0))
     _, factor, solve = m.program.compiled()[:3]
     pp = m.packed()
     theta = np.full(10, 0.01)
+    assert factor(0.0, theta, 0.5, weak.packed())[0][2].shape[0] == 0   # the chain's
     fac, info = factor(0.0, theta, 0.5, pp)
     assert info == 0 and fac[2].shape[0] == 50          # the band factors are in use
     b = np.arange(10.0)

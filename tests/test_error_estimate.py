@@ -516,6 +516,7 @@ def test_the_driver_alone_refuses_error_estimate():
         simulation.run_periodic(PAPER, Actuation(), num, Recording(), Start(), Shooting())
 
 
+@pytest.mark.slow     # the swimmers' group loop: a compile of its own; error bars run on held scenes by default
 def test_swimmer_estimate_against_its_converged_sequence():
     """The free swimmer (second order in N too): base N = 32 (levels 8, 16, 32) against
     its own Richardson sequence N = 64, 128, 256 (validation/error_estimate.py --swimmer
@@ -574,6 +575,7 @@ def test_batch_error_estimate_and_stops_inputs():
     assert per.status == ["failed: terminated (SIGTERM)"] * 2
 
 
+@pytest.mark.slow     # the swimmers' group loop: a compile of its own; error bars run on held scenes by default
 def test_cli_swimmer_with_error_bars_prints_and_stores_them(tmp_path, capsys):
     """The swimmer was refused before; now its last-beat scalars come with error bars
     on the command line and in the file (read back by load)."""

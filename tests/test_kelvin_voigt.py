@@ -183,6 +183,7 @@ def test_a_base_angle_the_friction_cannot_carry_is_refused_in_one_line():
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.slow     # free base x friction: a program of its own; each runs by default
 def test_a_free_swimmer_with_friction_borders_the_head_and_the_basal_sliding():
     """The free head's phidot and u_0 and the basal sliding's rate bordered together: the
     exact Jacobian equals the rates' differences and the exact Newton operator inverts

@@ -63,6 +63,7 @@ def test_inconsistent_motor_drives_are_refused_naming_the_field(kw, field):
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.slow     # the motor swimmers' group loop: a compile of its own; the batch runs held bundles by default
 def test_the_batch_runs_motor_swimmers_as_simulate_does():
     """The batch records the analysis' sample times once (a dry run): the motor
     swimmer's analysis asks for one set, and gives the very results of simulate."""

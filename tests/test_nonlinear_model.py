@@ -184,7 +184,8 @@ def test_elastic_jacobian_is_exact_at_rest():
 
 @pytest.mark.parametrize("grid", GRIDS)
 @pytest.mark.parametrize("hinged", [False, True])
-@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (40.0, 0.7), (10.0, 1.0)])
+@pytest.mark.parametrize("mu,gamma", [pytest.param(0.0, 0.0, marks=pytest.mark.slow),  # a
+                                      (40.0, 0.7), (10.0, 1.0)])      # program of its own
 def test_hessian_structure_matvec_solve_and_dense_agree(mu, gamma, hinged, grid):
     """The model's Hessian declaration (tridiagonal + low rank, load included): its
     product and O(N) solve against the dense matrix it stands for."""

@@ -47,7 +47,9 @@ def test_scene_interface():
     assert np.all(s.initial_state(BundleParameters(), 7) == 0.0)
 
 
-@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (60.0, 0.0), (30.0, 0.7)])
+# mu = 0 (no Sliding term) is a program of its own: the slow step (tests/conftest.py)
+@pytest.mark.parametrize("mu,gamma", [pytest.param(0.0, 0.0, marks=pytest.mark.slow),
+                                      (60.0, 0.0), (30.0, 0.7)])
 @pytest.mark.parametrize("sp", [0.37, 0.5, 1.0])
 def test_load_gradient_hessian_and_jacobian(mu, gamma, sp):
     """grad and Hessian of U - F.r_p against finite differences of the energy
@@ -109,8 +111,8 @@ def test_potential_energy_never_increases_and_run_stops():
     assert np.all(np.diff(P) <= 1e-10 * abs(P[-1]))
 
 
-@pytest.mark.parametrize("mu,gamma,sp", [(100.0, 0.0, 0.5), (100.0, 1.0, 0.5),
-                                         (30.0, 0.5, 0.73), (0.0, 0.0, 1.0)])
+@pytest.mark.parametrize("mu,gamma,sp", [(100.0, 0.0, 0.5), (100.0, 1.0, 0.5), (30.0, 0.5, 0.73),
+                                         pytest.param(0.0, 0.0, 1.0, marks=pytest.mark.slow)])
 def test_static_balance_identity(mu, gamma, sp):
     """At the equilibrium, for every joint j:
     M_j + mu sum_{i>=j} h Delta_i = ((r_p - r_j) x F)_z before s_p, 0 beyond

@@ -29,6 +29,10 @@ from counterbend.nonlinear.terms import (ActiveMoment, ActiveSliding, BaseState,
                                          FreeBase, Head, RFTDrag, Sliding)
 
 SP = 4.0
+#: the swimmer without cross-links (mu = 0: no Sliding term) is a program of its own (its
+#: term classes, nonlinear/_assembly.py); the default run covers the free base with the
+#: cross-linked swimmer's program, the slow step runs these cases too
+NO_CROSS_LINKS = pytest.param(0.0, 1.0, marks=pytest.mark.slow)
 
 
 def _model(N, mu, gamma, radius, amplitude=30.0, k=3 * math.pi, moment=0.0):
@@ -64,7 +68,7 @@ def test_active_term_is_the_exact_segment_integral_and_its_base_moment():
 
 
 @pytest.mark.parametrize("radius", [0.1, 0.0])
-@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0), (10.0, 0.0)])
+@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), NO_CROSS_LINKS, (10.0, 0.0)])
 def test_force_and_torque_free_and_exact_jacobian_and_newton(radius, mu, gamma):
     rng = np.random.default_rng(1)
     m = _model(12, mu, gamma, radius)
@@ -110,7 +114,8 @@ def _small(mu, gamma, radius, k=3 * math.pi, theta_amp=0.005, periods=1.0):
 
 
 @pytest.mark.parametrize("radius", [0.0, 0.1])
-@pytest.mark.parametrize("mu,gamma", [(0.0, 0.0), (0.0, 1.0), (100.0, 0.0), (100.0, 1.0)])
+@pytest.mark.parametrize("mu,gamma", [pytest.param(0.0, 0.0, marks=pytest.mark.slow),
+                                      NO_CROSS_LINKS, (100.0, 0.0), (100.0, 1.0)])
 def test_converges_to_linear_theory_at_second_order(mu, gamma, radius):
     p, sc = _small(mu, gamma, radius)
     lin = sc.linear(p)
@@ -390,7 +395,7 @@ def _driven(N, mu, gamma, radius):
 
 
 @pytest.mark.parametrize("radius", [0.1, 0.0])
-@pytest.mark.parametrize("mu", [0.0, 100.0])
+@pytest.mark.parametrize("mu", [pytest.param(0.0, marks=pytest.mark.slow), 100.0])
 @pytest.mark.parametrize("gamma", [0.0, 1.0])
 def test_compiled_swimmer_takes_the_steps_of_chainbdf(radius, mu, gamma):
     p, sc, m = _driven(24, mu, gamma, radius)
@@ -430,7 +435,7 @@ def test_compiled_swimmer_records_the_chainbdf_frames(radius):
 
 
 @pytest.mark.parametrize("radius", [0.1, 0.0])
-@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0)])
+@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), NO_CROSS_LINKS])
 def test_compiled_newton_operator_is_the_finite_difference_jacobian(radius, mu, gamma):
     rng = np.random.default_rng(3)
     _, _, m = _driven(16, mu, gamma, radius)
@@ -485,7 +490,7 @@ def test_auto_runs_the_swimmer_compiled_not_on_python(monkeypatch):
 
 
 @pytest.mark.parametrize("radius", [0.1, 0.0])
-@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), (0.0, 1.0)])
+@pytest.mark.parametrize("mu,gamma", [(100.0, 0.5), NO_CROSS_LINKS])
 def test_compiled_exact_newton_operator_is_the_finite_difference_jacobian(radius, mu, gamma):
     """exact_jacobian: the KKT band with the geometry columns, bordered by the head, is
     (I - c J)^{-1} with J the finite differences of the compiled rates, off equilibrium
@@ -508,6 +513,7 @@ def test_compiled_exact_newton_operator_is_the_finite_difference_jacobian(radius
         assert np.abs(x - ref).max() < 1e-11 * np.abs(ref).max()
 
 
+@pytest.mark.slow     # the swimmers' group loop: a compile of its own; the batch runs held bundles by default
 def test_exact_jacobian_runs_take_the_same_steps_and_the_batch_runs_swimmers():
     p, sc, m = _driven(16, 100.0, 1.0, 0.1)
     y0 = sc.initial_state(p, 16)

@@ -52,6 +52,7 @@ def _mypy_tree(tmp_path):
     return tmp_path
 
 
+@pytest.mark.slow     # a fresh clone's mypy run has no cache (~20 s of CPU); CI's slow step runs it
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None, reason="mypy is not installed")
 def test_mypy_passes_on_the_package(tmp_path):
     tree = _mypy_tree(tmp_path)
