@@ -652,8 +652,10 @@ def test_a_swimmer_with_zero_drive_stores_nan_efficiency_saying_why(tmp_path):
     path = tmp_path / "s0.h5"
     with warnings.catch_warnings():
         warnings.simplefilter("error")        # numpy's "invalid value ..." would raise
+        # ChainBDF: the undriven swimmer is a program of its own (no active term), whose
+        # compiled loop the default run need not build for a check of the results
         res = simulate(BundleParameters(mu=100, gamma=0, Sp=4), Swimmer(amplitude=0.0, periods=1),
-                       N=24, n_frames=9, output=path)
+                       N=24, n_frames=9, output=path, method="ChainBDF")
         assert math.isnan(swimming(Sp=4.0, mu=100.0, gamma=0.0, amplitude=0.0,
                                    wavenumber=6.0).efficiency)
     assert math.isnan(res.scene_output["efficiency"])
