@@ -1,3 +1,19 @@
+"""What the default run compiles.
+
+A fresh clone's default run pays numba's compile of every program it reaches (a term
+set x a feature set, nonlinear/_assembly.py, "What compiles"; the batch's group loop per
+program on top): more than the tests themselves take.  So the default run keeps to the
+programs the guides' own examples need (tests/test_docs.py runs them: the held bundle
+with and without cross-links, Bending [+ Sliding]; the probe's point load; the
+cross-linked swimmer, Bending + Sliding + the active terms on a free base; the motors,
+held and swimming; the group loops of the held bundles) and one for each feature beyond
+them: the Kelvin-Voigt bundle (Bending + Sliding with friction), the body force (the
+route of a user's term) and a user's own term (tests/test_user_term.py).  A case whose
+only extra is another program of a feature the default run covers (a swimmer, probe or
+body force without cross-links, mu = 0; a free base with friction; an undriven swimmer;
+the swimmers' or the motors' group loop) carries the ``slow`` marker with the reason
+beside it, and runs in ``.ci/run``'s second step.
+"""
 import os
 import sys
 
