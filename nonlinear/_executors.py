@@ -344,9 +344,11 @@ class LoopSolver:
         if not m:
             raise RuntimeError("dense output is available after a successful step")
         if self._dense is None:
-            # copies: a kept dense output must not pin the reused buffers
-            hist_t, hist_h, hist_order, hist_D = self._hist
-            self._dense = HistoryDense(self._t_start_of_call, hist_t[:m].copy(),
-                                       hist_h[:m].copy(), hist_order[:m].copy(),
-                                       hist_D[:m].copy())
+            # copies: a kept dense output must not pin the buffers the next call reuses;
+            # after the last call (finished, stopped or failed) views do
+            last = self.status != "running"
+            hist_t, hist_h, hist_order, hist_D = (a[:m] if last else a[:m].copy()
+                                                  for a in self._hist)
+            self._dense = HistoryDense(self._t_start_of_call, hist_t, hist_h, hist_order,
+                                       hist_D)
         return self._dense

@@ -58,11 +58,26 @@ def spectral_rates(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     M = t.size - 1
     drift = (y[-1] - y[0]) / (t[-1] - t[0])
     yp = y[:-1] - np.outer(t[:-1] - t[0], drift)
-    k = np.fft.rfftfreq(M, d=1.0 / M)
-    if M % 2 == 0:
-        k[-1] = 0.0
     c = np.fft.rfft(yp, axis=0)
-    return np.fft.irfft(1j * k[:, None] * c, n=M, axis=0) + drift
+    return np.fft.irfft(_derivative_factors(M) * c, n=M, axis=0) + drift
+
+
+_FACTORS: dict[int, np.ndarray] = {}
+
+
+def _derivative_factors(M: int) -> np.ndarray:
+    """i k (M // 2 + 1, 1), the Fourier derivative's factors of M samples (the Nyquist
+    mode's set to 0), kept per M (read-only)."""
+    f = _FACTORS.get(M)
+    if f is None:
+        k = np.fft.rfftfreq(M, d=1.0 / M)
+        if M % 2 == 0:
+            k[-1] = 0.0
+        f = 1j * k[:, None]
+        f.flags.writeable = False
+        if len(_FACTORS) < 16:
+            _FACTORS[M] = f
+    return f
 
 
 def period_mean_force(model: Model, t: np.ndarray, y: np.ndarray) -> np.ndarray:

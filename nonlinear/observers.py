@@ -147,7 +147,10 @@ class FrameRecorder(Tracker):
     own arrays are freed as they come and nothing is copied again at the end (at large N
     fresh memory costs its page faults as much as the arithmetic that fills it)."""
 
-    def __init__(self) -> None:
+    def __init__(self, keep_blocks: bool = False) -> None:
+        #: keep a first block that holds the whole run as it is, not copied (only when no
+        #: other observer sees the blocks, which could change them after this one)
+        self.keep_blocks = keep_blocks
         self.count = 0
         self._capacity = 0
         self._t = np.empty(0)
@@ -158,6 +161,10 @@ class FrameRecorder(Tracker):
 
     def frames(self, block: FrameBlock) -> None:
         m = block.t.size
+        if (self.keep_blocks and not self._data and not self.count and m == self._capacity
+                and _own(block)):
+            self._t, self._data, self.count = block.t, dict(block.data), m   # whole run
+            return
         if not self._data and not self.count:
             cap = max(self._capacity, m)
             self._t = np.empty(cap)
@@ -186,6 +193,18 @@ class FrameRecorder(Tracker):
             return np.empty(0), {}
         keep = (lambda a: a[:n]) if 2 * n >= self._t.size else (lambda a: a[:n].copy())
         return keep(self._t), {k: keep(v) for k, v in self._data.items()}
+
+
+def _own(block: FrameBlock) -> bool:
+    """Whether the block's arrays can be kept as they are: each its own memory (not a
+    view of another array, none overlapping another), as the fields' block forms make
+    them (numba's arrays have their allocation, not an array, as base)."""
+    arrays = [block.t, *block.data.values()]
+    if not all(type(a) is np.ndarray and not isinstance(a.base, np.ndarray)
+               and a.flags.c_contiguous and a.flags.writeable for a in arrays):
+        return False
+    return not any(np.may_share_memory(a, b) for i, a in enumerate(arrays)
+                   for b in arrays[i + 1:])
 
 
 class ProgressBar(Tracker):

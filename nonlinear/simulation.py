@@ -43,7 +43,7 @@ from .options import BLOCK_SIZE, Numerics, Recording, Shooting, Start
 from .parameters import BundleParameters, brief
 from .result import PeriodicInfo, SimulationResult
 from .scenes import Scene
-from .scenes.base import scene_initial_state, scene_model
+from .scenes.base import scene_build, scene_initial_state, scene_model
 from .solvers import (DEFAULT_METHOD, METHODS, LoopSolver, SolverStats, StiffIntegrator,
                       blas_limit)
 from .stops import MaxSteps, RunStatus, SignalStop, StaticStop, Step
@@ -63,6 +63,11 @@ SOLVERS = ("anderson", "newton_krylov")
 
 #: ... or after this many seconds of wall time, whichever comes first (few, costly frames)
 FLUSH_SECONDS = 5.0
+#: a run whose frames no observer streams (the in-memory recorder and stop rules only)
+#: computes its frame fields in blocks of up to this many state values, not block_size
+#: frames: one block for a short run (the fields' Python cost is per block), the pending
+#: states still bounded (512 KB)
+MEMORY_BLOCK_FLOATS = 65_536
 #: the compiled loop writes the frames of up to this many floats per call (then returns to
 #: hand them over; the steps do not depend on it)
 FRAME_WINDOW_FLOATS = 1_000_000
@@ -290,6 +295,8 @@ class DenseSample:
 
     def __call__(self, times: ArrayLike) -> np.ndarray:
         times = np.atleast_1d(np.asarray(times, float))
+        if len(self.pieces) == 1:           # one call of the compiled loop: no search
+            return np.ascontiguousarray(np.atleast_2d(self.pieces[0][2](times).T))
         ends = np.array([p[1] for p in self.pieces])
         idx = np.minimum(np.searchsorted(ends, times), len(self.pieces) - 1)
         size = (self.y_end.size if self.y_end is not None
@@ -539,15 +546,14 @@ class _Run:
         self.integ = StiffIntegrator(num.method, *num.tolerances)
         self.grid = (num.grid, grid_ratio(num.grid, params.mu, num.grading))
         self.lengths = scene_grid(scene, params, self.N, num.grid, num.grading)
-        self.model = scene_model(scene, params, self.N, self.lengths)
+        self.model, self.y0 = scene_build(scene, params, self.N, self.lengths,
+                                          initial=st.initial is None)
         self.method = self.integ.resolved_method(self.model)
         t0, self.t1 = scene.t_span
         self.times = frame_schedule((t0, self.t1), rec.n_frames, rec.frame_interval)
         self.t_start = _real("t_start", t0 if st.t_start is None else st.t_start,
                              -math.inf, math.inf)
-        if st.initial is None:
-            self.y0 = scene_initial_state(scene, params, self.N, self.lengths)
-        else:
+        if st.initial is not None:
             self.y0 = initial_state(st.initial, self.model.state_size, self.N)
         if not (t0 <= self.t_start < self.t1):
             raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got "
@@ -561,11 +567,12 @@ class _Run:
             trackers.append(XDMFWriter(rec.output, overwrite=rec.overwrite))
         if rec.progress:
             trackers.append(ProgressBar())
-        self.recorder = FrameRecorder()
         self.max_steps = num.max_steps
         rules = [MaxSteps(num.max_steps)]
         if scene.stop_tolerance is not None:
             rules.append(StaticStop(scene.stop_tolerance))
+        streamed = any(_streams_frames(tr) for tr in (*trackers, *rules))
+        self.recorder = FrameRecorder(keep_blocks=not streamed)
         self.trackers = [self.recorder, *trackers, *rules]
         info = RunInfo(params=params, scene=scene, N=self.N, method=self.method,
                        rtol=self.integ.rtol, atol=self.integ.atol, t_span=(t0, self.t1),
@@ -585,8 +592,11 @@ class _Run:
                         pass
                 raise
         self.output_error = None
-        self.frames = _Frames(self.trackers, self.model, self.observables, rec.block_size,
-                              self.model.state_size)
+        n = self.model.state_size
+        block = rec.block_size
+        if not streamed:
+            block = max(block, MEMORY_BLOCK_FLOATS // max(1, n))
+        self.frames = _Frames(self.trackers, self.model, self.observables, block, n)
         self.sample = DenseSample(self.t_start, self.t1, False)
         self.solver = None
         self.n_steps = 0
@@ -760,6 +770,12 @@ class _Run:
         if errors:
             raise SimulationFailed("; ".join(errors), res)
         return res
+
+
+def _streams_frames(tracker):
+    """A tracker that sees the frames as they come in blocks of block_size (a writer, a
+    user's observer), not only the in-memory recorder or a stop rule."""
+    return type(tracker) is not FrameRecorder and type(tracker).frames is not Tracker.frames
 
 
 def _looks_at_every_step(tracker):

@@ -147,6 +147,9 @@ def part_b(repeats):
                         fixed_in_beats=t1 / marginal,
                         one_beat_wall_s=med(t[f"1 {rec}"]["wall"]),
                         eleven_beats_wall_s=med(t[f"11 {rec}"]["wall"]))
+    # the integrator's steps: the first beat's start transient against a marginal beat
+    s1, s11 = (call(40, b)().stats.steps for b in (1, 11))
+    out["steps"] = dict(one_beat=s1, eleven_beats=s11, marginal=(s11 - s1) / 10)
     out["phases"] = phases(call(40, 1), max(repeats, 15))
     out["profile"] = profile_text(call(40, 1), 30)
     return out
@@ -166,10 +169,10 @@ PHASES = [
      "counterbend.nonlinear.simulation", "_Run.__init__"),
     ("model build: grid", "counterbend.nonlinear.simulation", "scene_grid"),
     ("model build: grid ratio", "counterbend.nonlinear.simulation", "grid_ratio"),
-    ("model build: scene model", "counterbend.nonlinear.simulation", "scene_model"),
+    ("model build and linear start (scene_build: the cached model, the start's copy)",
+     "counterbend.nonlinear.simulation", "scene_build"),
     ("model build: method resolution", "counterbend.nonlinear.solvers",
      "StiffIntegrator.resolved_method"),
-    ("linear start: initial state", "counterbend.nonlinear.simulation", "scene_initial_state"),
     ("recording set-up: frame schedule", "counterbend.nonlinear.simulation", "frame_schedule"),
     ("loop: integrate rest (Python loop, progress, checks)", "counterbend.nonlinear.simulation",
      "_Run.integrate"),
@@ -358,6 +361,38 @@ def one(x):
 """
 FLOOR = "import numpy, h5py, numba, sys; sys.path.insert(0, sys.argv[1]); import floor_kernel; floor_kernel.one(1.0)"
 
+#: the floor by term: a fresh process's CPU time at each stage of numba's first call,
+#: the import numba's BLAS check makes (numba.np.arraymath -> scipy.linalg.cython_blas ->
+#: scipy.linalg -> scipy._lib._array_api, whose vendored array_api_compat clones numpy:
+#: every lazy numpy submodule, numpy.f2py with charset_normalizer, numpy.testing with
+#: unittest, ...) split from the rest of numba's registries (importing them first in the
+#: same order costs what the import chain costs, nothing more)
+FLOOR_STAGES = r"""
+import json, sys, time
+t = time.process_time
+m = [("interpreter start-up", t())]
+import numpy, h5py, numba
+m.append(("import numpy, h5py, numba", t()))
+import numpy.f2py
+m.append(("numba's BLAS check: numpy.f2py (numpy's lazy submodule; charset_normalizer)", t()))
+import numpy.testing
+m.append(("numba's BLAS check: numpy.testing (unittest)", t()))
+import numpy.ma, numpy.ctypeslib, numpy.polynomial, numpy.random, numpy.rec, numpy.char
+m.append(("numba's BLAS check: numpy.ma, numpy.ctypeslib and the other lazy submodules", t()))
+import scipy.linalg.cython_blas
+m.append(("numba's BLAS check: scipy.linalg itself", t()))
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh()
+m.append(("numba's target set-up, the rest (its registries: numba.np, typed, ...)", t()))
+sys.path.insert(0, sys.argv[2])
+import floor_kernel
+floor_kernel.one(1.0)
+m.append(("one cached kernel loaded and called", t()))
+steps = [dict(stage=b, cpu_s=y - x) for (_, x), (b, y) in zip(m, m[1:])]
+steps[0:0] = [dict(stage=m[0][0], cpu_s=m[0][1])]
+json.dump(steps, open(sys.argv[1], "w"))
+"""
+
 #: a fresh `counterbend run` with the CPU time read at its stages (no profiler: its
 #: overhead would distort the imports), kernel cache loads timed by a wrapper
 PHASED_RUN = r"""
@@ -405,8 +440,8 @@ RUN_PHASES = [
     ("XDMF writer: frames", "counterbend.nonlinear.xdmf", "XDMFWriter.frames"),
     ("XDMF writer: finish", "counterbend.nonlinear.xdmf", "XDMFWriter.finish"),
     ("simulate: set-up (_Run.__init__ rest)", "counterbend.nonlinear.simulation", "_Run.__init__"),
-    ("simulate: model build", "counterbend.nonlinear.simulation", "scene_model"),
-    ("simulate: linear start", "counterbend.nonlinear.simulation", "scene_initial_state"),
+    ("simulate: model build and linear start", "counterbend.nonlinear.simulation",
+     "scene_build"),
     ("simulate: integrate rest (loop, steps)", "counterbend.nonlinear.simulation",
      "_Run.integrate"),
     ("simulate: recording (observe)", "counterbend.nonlinear.simulation", "observe"),
@@ -484,21 +519,27 @@ def part_c(repeats, baseline=None):
             for name in (names if r % 2 == 0 else names[::-1]):
                 cpu, wall, _ = _process(*kinds[name][:1], tmp, kinds[name][1])
                 times[name].append((cpu, wall))
-        stages = []
+        stages, floor = [], []
         for _ in range(3):
             out = os.path.join(tmp, "stages.json")
             _process([sys.executable, "-c", PHASED_RUN, out], tmp, env)
             with open(out) as fh:
                 stages.append(json.load(fh))
+            _process([sys.executable, "-c", FLOOR_STAGES, out, tmp], tmp, env)
+            with open(out) as fh:
+                floor.append(json.load(fh))
     cpu = {k: med([c for c, _ in v]) for k, v in times.items()}
     wall = {k: med([w for _, w in v]) for k, v in times.items()}
     steps = [dict(stage=st["stage"], cpu_s=med([s["steps"][i]["cpu_s"] for s in stages]))
              for i, st in enumerate(stages[0]["steps"])]
+    floor_steps = [dict(stage=st["stage"], cpu_s=med([f[i]["cpu_s"] for f in floor]))
+                   for i, st in enumerate(floor[0])]
     warm = warm_run_phases()
     return dict(repeats=repeats, cpu_s=cpu, wall_s=wall, ratio_cpu=cpu["run"] / cpu["bare"],
                 warm=warm,
                 ratio_wall=wall["run"] / wall["bare"], floor_ratio=cpu["floor"] / cpu["bare"],
                 command="counterbend run --force", stages=steps, baseline=baseline,
+                floor_stages=floor_steps,
                 cache_loads=stages[0]["cache_loads"],
                 cache_load_s=med([s["cache_load_s"] for s in stages]))
 
@@ -671,6 +712,12 @@ def markdown(res):
                      f" {r['marginal_beat_cpu_s'] * 1e3:.3f} | {r['fixed_in_beats']:.1f} |"
                      f" {r['one_beat_wall_s'] * 1e3:.2f} |")
         ph = b["phases"]
+        if "steps" in b:
+            st = b["steps"]
+            L += ["", f"Integrator steps (defaults): {st['one_beat']} in a one-beat call, "
+                      f"{st['eleven_beats']} in 11 beats, {st['marginal']:.1f} per marginal "
+                      f"beat: the first beat's start transient from the linear start is "
+                      f"{st['one_beat'] - st['marginal']:.0f} steps."]
         L += ["", f"Phases of one one-beat call with the defaults (exclusive times, medians of "
                   f"{ph['repeats']} calls; whole call {ph['total_cpu_us'] / 1e3:.2f} ms CPU, "
                   f"{ph['total_wall_us'] / 1e3:.2f} ms wall with the timers: "
@@ -704,8 +751,23 @@ def markdown(res):
         for st in c["stages"]:
             L.append(f"| {st['stage']} | {st['cpu_s'] * 1e3:.0f} |")
         L += [f"| (in the run: {c['cache_loads']} kernel specialisations loaded from the cache) "
-              f"| {c['cache_load_s'] * 1e3:.0f} |", "",
-              f"The same command called again in one process (kernels loaded), exclusive CPU "
+              f"| {c['cache_load_s'] * 1e3:.0f} |", ""]
+        if c.get("floor_stages"):
+            fl = c["floor_stages"]
+            bare = sum(f["cpu_s"] for f in fl[:2])
+            L += ["numba's floor by term (a fresh process importing numpy, h5py, numba and "
+                  "calling one cached kernel, CPU at each stage, medians of 3; numba's "
+                  "target set-up runs at the first cached or compiled call of any kernel, "
+                  "and imports numba.np.arraymath, whose BLAS check imports "
+                  "scipy.linalg.cython_blas, hence scipy.linalg and, through scipy's "
+                  "vendored array_api_compat cloning numpy, every lazy numpy submodule):",
+                  "", "| stage | CPU ms | cumulative / bare |", "|---|---|---|"]
+            acc = 0.0
+            for f in fl:
+                acc += f["cpu_s"]
+                L.append(f"| {f['stage']} | {f['cpu_s'] * 1e3:.0f} | {acc / bare:.2f} |")
+            L.append("")
+        L += [f"The same command called again in one process (kernels loaded), exclusive CPU "
               f"per phase, medians of {c['warm']['repeats']}:", "",
               "| phase | CPU ms | calls |", "|---|---|---|"]
         for r in sorted(c["warm"]["rows"], key=lambda r: -r["cpu_ms"]):

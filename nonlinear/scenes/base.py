@@ -37,7 +37,8 @@ if TYPE_CHECKING:          # results are built above the scenes (they hold one)
     from ..result import SimulationResult
 
 __all__ = ["BaseAngle", "ConstantBase", "CosineBase", "DenseSolution", "Scene", "TermSpecs",
-           "frame_sliding", "scene_class", "scene_classes", "scene_initial_state", "scene_model",
+           "frame_sliding", "scene_build", "scene_class", "scene_classes", "scene_initial_state",
+           "scene_model",
            "segment_midpoints"]
 
 _REGISTRY: dict = {}
@@ -532,13 +533,28 @@ def scene_initial_state(scene: Scene, params: BundleParameters, N: int,
     mechanical part (angles [, head]), completed by the model's own coordinates and
     states (the basal sliding with sliding friction, a term's internal states:
     :meth:`~..model.Model.complete_state`)."""
+    return _initial_state(scene, params, N, lengths, _build_key(scene, params, N, lengths))
+
+
+def _initial_state(scene, params, N, lengths, key):
     def build():
         y = scene.initial_state(params, int(N), lengths=lengths)
         if getattr(params, "sliding_friction", 0.0) > 0.0 or getattr(scene, "extra_terms",
                                                                       None):
-            y = scene_model(scene, params, N, lengths).complete_state(y)
+            y = _cached("model", key, lambda: _build_model(scene, params, N, lengths)
+                        ).complete_state(y)
         return np.array(y, dtype=float)
-    return _cached("initial", _build_key(scene, params, N, lengths), build).copy()
+    return _cached("initial", key, build).copy()
+
+
+def scene_build(scene: Scene, params: BundleParameters, N: int,
+                lengths: Optional[np.ndarray] = None, initial: bool = True
+                ) -> tuple[Model, Optional[np.ndarray]]:
+    """(:func:`scene_model`, :func:`scene_initial_state`) of one run, the cache key made
+    once; the state is None unless ``initial``."""
+    key = _build_key(scene, params, N, lengths)
+    model = _cached("model", key, lambda: _build_model(scene, params, N, lengths))
+    return model, (_initial_state(scene, params, N, lengths, key) if initial else None)
 
 
 def frame_sliding(result: SimulationResult, j: int, state: np.ndarray) -> np.ndarray:
