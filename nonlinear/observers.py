@@ -199,12 +199,16 @@ def _own(block: FrameBlock) -> bool:
     """Whether the block's arrays can be kept as they are: each its own memory (not a
     view of another array, none overlapping another), as the fields' block forms make
     them (numba's arrays have their allocation, not an array, as base)."""
-    arrays = [block.t, *block.data.values()]
-    if not all(type(a) is np.ndarray and not isinstance(a.base, np.ndarray)
-               and a.flags.c_contiguous and a.flags.writeable for a in arrays):
-        return False
-    return not any(np.may_share_memory(a, b) for i, a in enumerate(arrays)
-                   for b in arrays[i + 1:])
+    owners = set()
+    for a in (block.t, *block.data.values()):
+        if (type(a) is not np.ndarray or isinstance(a.base, np.ndarray)
+                or not (a.flags.c_contiguous and a.flags.writeable)):
+            return False
+        owner = id(a) if a.base is None else id(a.base)     # one allocation, one array
+        if owner in owners:
+            return False
+        owners.add(owner)
+    return True
 
 
 class ProgressBar(Tracker):

@@ -836,6 +836,8 @@ def main(argv=None):
                     help="part c also runs the tree in DIR/counterbend/{linear,nonlinear} "
                          "(from PYTHONPATH), e.g. an earlier commit's git archive")
     ap.add_argument("--out", default=DEFAULT_OUT, help="Markdown report (JSON beside it)")
+    ap.add_argument("--write", action="store_true",
+                    help="accepted as by the other scripts: the report is always written")
     ap.add_argument("--render", metavar="JSON",
                     help="only write the Markdown report of an earlier run's JSON")
     args = ap.parse_args(argv)
