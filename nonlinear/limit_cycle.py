@@ -43,7 +43,7 @@ from .parameters import BundleParameters, brief
 from .scenes import Scene
 from .scenes.base import scene_initial_state, scene_model
 from .scenes.beating import travelling_index, wave_direction
-from .simulation import (MAX_BEATS, InputError, _count, check_inputs, check_warmup,
+from .simulation import (MAX_BEATS, InputError, check_count, check_inputs,
                          initial_state, scene_grid)
 from .solvers import StiffIntegrator
 
@@ -556,19 +556,14 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
     if not (isinstance(sh.tol, (int, float, np.floating)) and not isinstance(sh.tol, bool)
             and 0.0 < sh.tol <= 1.0):
         raise InputError("tol", f"tol must be a number in (0, 1] rad, got {brief(sh.tol)}")
-    if _count("maxiter", sh.maxiter, 1) > MAX_BEATS:
-        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got "
-                                    f"{sh.maxiter}")
-    if _count("multipliers", multipliers, 1) > MULTIPLIERS_MAX:
-        raise InputError("multipliers", f"multipliers must be an integer in [1, "
-                                        f"{MULTIPLIERS_MAX}], got {multipliers}")
-    if not 9 <= _count("n_frames", n_frames, 9) <= 100_000:
-        raise InputError("n_frames", f"n_frames must be an integer in [9, 100000], got "
-                                     f"{n_frames}")
+    check_count("maxiter", sh.maxiter, 1, MAX_BEATS)
+    check_count("multipliers", multipliers, 1, MULTIPLIERS_MAX)
+    check_count("n_frames", n_frames, 9, 100_000)
     if not isinstance(num.error_estimate, (bool, np.bool_)):
         raise InputError("error_estimate", f"error_estimate must be True or False, got "
                                            f"{brief(num.error_estimate)}")
-    check_warmup(sh.warmup)
+    if sh.warmup is not None:                 # periods of the transient: at least one
+        check_count("warmup", sh.warmup, 1, MAX_BEATS, " periods")
     if (sh.warmup is None) != (period is None):
         raise InputError("period", "warmup (periods of transient) and period (its guess) "
                                    "go together: give both or neither")
@@ -580,6 +575,14 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
         if getattr(st, key) is not None:
             raise InputError(key, f"find_limit_cycle starts its transient at t = 0: {key} "
                                   f"is simulate's, got {brief(getattr(st, key))}")
+    # the transient's length before the model is built (building it costs seconds)
+    t1 = (float(scene.t_span[1]) - float(scene.t_span[0]) if period is None
+          else float(sh.warmup or 0) * float(period))
+    if not 0.0 < t1 < math.inf:              # warmup x period overflows
+        raise InputError("period", f"warmup x period must be finite (the transient's "
+                                   f"length), got {sh.warmup} x {period:g}"
+                         if period is not None else
+                         f"the scene's duration must be finite and > 0, got {t1:g}")
     N = int(num.N)
     lengths = scene_grid(scene, params, N, num.grid, num.grading)
     model = scene_model(scene, params, N, lengths)
@@ -588,9 +591,5 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
                                   f"scene swims (its cycle is periodic in shape only)")
     x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
           else initial_state(st.initial, model.state_size, N))
-    t1 = (float(scene.t_span[1]) - float(scene.t_span[0]) if period is None
-          else float(sh.warmup or 0) * float(period))
-    if not t1 > 0.0:
-        raise InputError("warmup", f"warmup must be an integer >= 1 period, got {sh.warmup}")
     return model, np.asarray(x0, float), t1
 

@@ -143,10 +143,12 @@ def _real(key, value, low, high, low_open=False):
     return v
 
 
-def _count(key, value, low):
-    """An integer >= low."""
-    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))) or value < low:
-        raise InputError(key, f"{key} must be an integer >= {low}, got {brief(value)}")
+def _count(key, value, low, high=None, unit=""):
+    """An integer in [low, high] (>= low without ``high``); the message names the range."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low
+            or (high is not None and value > high)):
+        allowed = f">= {low}" if high is None else f"in [{low}, {high:g}]"
+        raise InputError(key, f"{key} must be an integer {allowed}{unit}, got {brief(value)}")
     return int(value)
 
 
@@ -399,10 +401,7 @@ check_real, check_count, check_observables = _real, _count, _check_observables
 
 def check_max_steps(max_steps: int) -> int:
     """An integer in [1, 1e12] (the compiled loop counts steps in 64 bits)."""
-    if _count("max_steps", max_steps, 1) > MAX_STEPS_LIMIT:
-        raise InputError("max_steps", f"max_steps must be an integer in [1, {MAX_STEPS_LIMIT:g}], "
-                                      f"got {brief(max_steps)}")
-    return int(max_steps)
+    return _count("max_steps", max_steps, 1, MAX_STEPS_LIMIT)
 
 
 def initial_state(initial: ArrayLike, size: int, N: int) -> np.ndarray:
@@ -843,9 +842,7 @@ def check_periodic_inputs(params: BundleParameters, scene: Scene, num: Numerics,
     check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
                  rec.frame_interval, num.grid, num.grading)
     _real("tol", shooting.tol, 0.0, 1.0, low_open=True)
-    if _count("maxiter", shooting.maxiter, 1) > MAX_BEATS:
-        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got "
-                                    f"{shooting.maxiter}")
+    _count("maxiter", shooting.maxiter, 1, MAX_BEATS)
     check_warmup(shooting.warmup)
     for key in ("t_start", "restart_of"):
         if getattr(st, key) is not None:
@@ -857,8 +854,8 @@ def check_periodic_inputs(params: BundleParameters, scene: Scene, num: Numerics,
 
 def check_warmup(warmup: Optional[int]) -> None:
     """None (the default) or an integer number of beats in [0, MAX_BEATS]."""
-    if warmup is not None and _count("warmup", warmup, 0) > MAX_BEATS:
-        raise InputError("warmup", f"warmup must be an integer in [0, {MAX_BEATS}] beats, got {warmup}")
+    if warmup is not None:
+        _count("warmup", warmup, 0, MAX_BEATS, " beats")
 
 
 def default_warmup(scene: Scene, initial: Optional[ArrayLike]) -> int:

@@ -196,7 +196,7 @@ def test_integrate_batch_equals_the_single_compiled_call(monkeypatch):
     (simulate_batch, dict(bundles=BUNDLES[0], scenes=DRIVE, observables=("bogus",)),
      None, "observables must be a subset"),
     (simulate_batch, dict(bundles=BUNDLES[0], scenes=DRIVE, max_steps=0), "max_steps",
-     "max_steps must be an integer >= 1"),
+     "max_steps must be an integer in [1, 1e+12]"),
     (find_periodic_batch, dict(bundles=BUNDLES[0], scenes=[DRIVE, Relaxation()]), "scenes",
      "problem 1: find_periodic needs a periodically driven scene"),
     (find_periodic_batch, dict(bundles=BUNDLES[0], scenes=DRIVE, tol=0.0), "tol",

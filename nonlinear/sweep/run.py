@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 import itertools
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -156,15 +157,37 @@ class DaskBackend:
 
 
 class SweepProgress:
-    """One status line on a terminal: cases done of total, failures, elapsed, ETA."""
+    """One status line on a terminal: cases done of total, failures, elapsed, ETA.
+
+    Between cases the line is redrawn every ``tick`` seconds by a thread (:meth:`start`),
+    so a sweep whose first case takes minutes (a limit cycle) shows its clock running."""
 
     def __init__(self, total: int, already: int, stream: Optional[TextIO] = None,
-                 force: bool = False, width: int = 28, interval: float = 0.25):
+                 force: bool = False, width: int = 28, interval: float = 0.25,
+                 tick: float = 1.0):
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = force or (hasattr(self.stream, "isatty") and self.stream.isatty())
         self.total, self.already, self.width, self.interval = total, already, width, interval
         self.t0 = time.monotonic()
         self._last = -math.inf
+        self.tick = tick
+        self._counts = (already, 0)
+        self._lock = threading.Lock()
+        self._ended = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+
+    def start(self) -> None:
+        """Redraw the line every ``tick`` seconds until the final update."""
+        if self.enabled and self._thread is None:
+            self._thread = threading.Thread(target=self._ticking, name="sweep-progress",
+                                            daemon=True)
+            self._thread.start()
+
+    def _ticking(self) -> None:
+        while not self._ended.wait(self.tick):
+            with self._lock:
+                if not self._ended.is_set():
+                    self._draw(*self._counts, final=False)
 
     def line(self, done: int, failed: int) -> str:
         """The progress line: a bar, cases done and failed, the rate and what is left."""
@@ -178,8 +201,15 @@ class SweepProgress:
 
     def update(self, done: int, failed: int, final: bool = False) -> None:
         """Redraw the line if ``interval`` has passed (``final``: always, and end it)."""
-        if not self.enabled or (not final and time.monotonic() - self._last < self.interval):
-            return
+        with self._lock:
+            self._counts = (done, failed)
+            if final:
+                self._ended.set()
+            if not self.enabled or (not final and time.monotonic() - self._last < self.interval):
+                return
+            self._draw(done, failed, final)
+
+    def _draw(self, done: int, failed: int, final: bool) -> None:
         self._last = time.monotonic()
         self.stream.write(self.line(done, failed) + ("\n" if final else ""))
         self.stream.flush()
@@ -312,9 +342,15 @@ def _run_locked(spec, output, workers, scheduler, resume, force, retry_failed, p
     bar = SweepProgress(spec.n_cases, done + failed, force=progress == "force") if progress else None
     if bar:                              # at once, before the first write
         bar.update(done + failed, failed)
-    if traj_dir and todo.size:
-        os.makedirs(traj_dir, exist_ok=True)
-    store.write()
+        bar.start()                      # the clock runs while the file is first written
+    try:
+        if traj_dir and todo.size:
+            os.makedirs(traj_dir, exist_ok=True)
+        store.write()
+    except BaseException:
+        if bar:
+            bar.update(done + failed, failed, final=True)
+        raise
     own = backend is None
     t0 = time.monotonic()
     aborted = True

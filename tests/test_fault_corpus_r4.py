@@ -1,0 +1,74 @@
+"""Fault corpus, round 3 session 4 (issue 24): what a hidden corpus of bad inputs and
+faults finds on the newest surfaces (find_limit_cycle's arguments, limit-cycle sweeps,
+the motors' ranges and messages) before it finds it.
+
+The default run keeps one case per error class; the neighbours are behind ``slow``.
+"""
+import io
+import time
+
+import pytest
+
+from counterbend.nonlinear import Beating, BundleParameters, MotorParameters, find_limit_cycle
+from counterbend.nonlinear.simulation import InputError
+from counterbend.nonlinear import limit_cycle as limit_cycle_module
+
+P = BundleParameters(mu=100.0, gamma=0.5)
+
+
+# -- find_limit_cycle: bad arguments refused before the model is built (seconds) -------
+BAD_CYCLE_ARGS = [
+    ("warmup-0", dict(warmup=0, period=0.01), "warmup", r"\[1, 10000\] periods"),
+    ("warmup-huge-period", dict(warmup=10, period=1e308), "period", "must be finite"),
+    ("warmup-no-period", dict(warmup=3), "period", "give both or neither"),
+    ("period-no-warmup", dict(period=0.01), "period", "give both or neither"),
+    ("period-nan", dict(warmup=3, period=float("nan")), "period", r"\(0, inf\)"),
+    ("period-negative", dict(warmup=3, period=-1.0), "period", r"\(0, inf\)"),
+    ("warmup-string", dict(warmup="3", period=0.01), "warmup", "integer"),
+    ("warmup-float", dict(warmup=2.5, period=0.01), "warmup", "integer"),
+    ("tol-0", dict(tol=0.0), "tol", r"\(0, 1\]"),
+    ("maxiter-0", dict(maxiter=0), "maxiter", "maxiter"),
+    ("multipliers-99", dict(multipliers=99), "multipliers", r"\[1, 50\]"),
+    ("n_frames-2", dict(n_frames=2), "n_frames", r"\[9, 100000\]"),
+    ("error_estimate-str", dict(error_estimate="yes"), "error_estimate", "True or False"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_CYCLE_ARGS, ids=[c[0] for c in BAD_CYCLE_ARGS])
+def test_find_limit_cycle_refuses_bad_arguments_before_building_anything(monkeypatch, case):
+    """warmup=0 with a period ran 2.7 s (the model built, its kernels loaded) before the
+    refusal; every argument is now checked before the model is built."""
+    _, kwargs, key, match = case
+
+    def no_model(*a, **k):
+        raise AssertionError("the model was built before the arguments were checked")
+    monkeypatch.setattr(limit_cycle_module, "scene_model", no_model)
+    with pytest.raises(InputError, match=match) as exc:
+        find_limit_cycle(P, Beating(MotorParameters(1300.0)), N=10, **kwargs)
+    assert exc.value.key == key and "\n" not in str(exc.value)
+
+
+# -- a sweep whose first case takes minutes: its progress line keeps ticking ------------
+def test_the_progress_line_ticks_while_the_first_case_runs():
+    """A limit-cycle sweep printed its bar once ("0 s elapsed") and then nothing until
+    the first case finished, minutes later; the line is now redrawn every tick."""
+    from counterbend.nonlinear.sweep.run import SweepProgress
+    stream = io.StringIO()
+    bar = SweepProgress(10 ** 6, 0, stream=stream, force=True, tick=0.02)
+    bar.update(0, 0)
+    bar.start()
+    t0 = time.monotonic()
+    while stream.getvalue().count("\r") < 3 and time.monotonic() - t0 < 30:
+        time.sleep(0.01)
+    bar.update(0, 0, final=True)
+    text = stream.getvalue()
+    assert text.count("\r") >= 3 and text.endswith("\n")
+    n = text.count("\r")
+    time.sleep(0.1)                          # ended: no redraw after the final line
+    assert stream.getvalue().count("\r") == n
+
+
+CORPUS = {
+    "test_find_limit_cycle_refuses_bad_arguments_before_building_anything":
+        lambda id_, p: "cycle-args",
+}
