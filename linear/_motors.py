@@ -120,6 +120,10 @@ class _Motors:
         return float((mu + p) * self.tau / (2.0 * self.n0 * self.c * (self.K - self.b)))
 
 
+#: the motor rate b / tau in the fields' names (the messages name fields as the user writes them)
+MOTOR_RATE = "motor rate (duty_ratio + (1 - duty_ratio) e^force_ratio) / binding_time"
+
+
 def check_motor_rate(duty_ratio: float, force_ratio: float, binding_time: float) -> None:
     """The motor rate (eta + (1 - eta) e^f*)/tau in [MOTOR_RATE_MIN, MOTOR_RATE_MAX] per T
     (the range the solvers resolve), on checked groups; ValueError naming binding_time,
@@ -128,22 +132,22 @@ def check_motor_rate(duty_ratio: float, force_ratio: float, binding_time: float)
     b = eta + (1.0 - eta) * math.exp(fstar)
     if b / MOTOR_RATE_MAX > TIME_MAX:
         top = math.log((MOTOR_RATE_MAX * TIME_MAX - eta) / (1.0 - eta))
-        raise ValueError(f"force_ratio (f*) must be at most {top:.4g} for duty_ratio {eta:g} "
-                         f"(motor rate (eta + (1 - eta) e^f*)/tau <= {MOTOR_RATE_MAX:g} per T "
-                         f"with binding_time tau <= {TIME_MAX:g}), got {fstar:g}")
+        raise ValueError(f"force_ratio must be at most {top:.4g} for duty_ratio {eta:g} (the "
+                         f"{MOTOR_RATE} must be <= {MOTOR_RATE_MAX:g} per T with binding_time "
+                         f"<= {TIME_MAX:g}), got {fstar:g}")
     if not MOTOR_RATE_MIN <= b / tau <= MOTOR_RATE_MAX:
-        raise ValueError(f"binding_time (tau, units T) must be in [{b / MOTOR_RATE_MAX:.6g}, "
-                         f"{min(b / MOTOR_RATE_MIN, TIME_MAX):.6g}] for duty_ratio {eta:g} and "
-                         f"force_ratio {fstar:g} (motor rate (eta + (1 - eta) e^f*)/tau in "
+        raise ValueError(f"binding_time must be in [{b / MOTOR_RATE_MAX:.6g}, "
+                         f"{min(b / MOTOR_RATE_MIN, TIME_MAX):.6g}] (units T) for duty_ratio "
+                         f"{eta:g} and force_ratio {fstar:g} (the {MOTOR_RATE} in "
                          f"[{MOTOR_RATE_MIN:g}, {MOTOR_RATE_MAX:g}] per T), got "
                          f"{number_text(tau, b / MOTOR_RATE_MAX, b / MOTOR_RATE_MIN)}")
 
 
 def _motors(duty_ratio: float, force_ratio: float, binding_time: float, sliding_time: float) -> _Motors:
-    eta = check_scalar(duty_ratio, "duty_ratio (eta)", low=0.0, high=1.0, low_open=True, high_open=True)
-    fstar = check_scalar(force_ratio, "force_ratio (f*)", low=0.0, high=FORCE_RATIO_MAX)
-    tau = check_scalar(binding_time, "binding_time (tau, units T)", low=0.0, high=TIME_MAX, low_open=True)
-    c = check_scalar(sliding_time, "sliding_time (c, units T)", low=0.0, high=TIME_MAX)
+    eta = check_scalar(duty_ratio, "duty_ratio", low=0.0, high=1.0, low_open=True, high_open=True)
+    fstar = check_scalar(force_ratio, "force_ratio", low=0.0, high=FORCE_RATIO_MAX)
+    tau = check_scalar(binding_time, "binding_time", low=0.0, high=TIME_MAX, low_open=True)
+    c = check_scalar(sliding_time, "sliding_time", low=0.0, high=TIME_MAX)
     m = _Motors(eta, fstar, tau, c)
     check_motor_rate(eta, fstar, tau)
     return m
@@ -155,7 +159,7 @@ def _mu_gamma(mu: float, gamma: float) -> tuple[float, float]:
 
 
 def _activity(activity: float) -> float:
-    return check_scalar(activity, "activity (mu_a)", low=0.0, high=1e30)
+    return check_scalar(activity, "activity", low=0.0, high=1e30)
 
 
 def quiescent_fraction(duty_ratio: float=0.1, force_ratio: float=2.0) -> float:
@@ -786,7 +790,7 @@ def _scan(mu, gamma, motors, lower, bending_only, N):
             break
         a *= ratio
         if a > ACTIVITY_SCAN * lower:
-            raise NoOnsetError(f"no Hopf onset found for activity (mu_a) up to {samples[-1][0]:.6g}")
+            raise NoOnsetError(f"no Hopf onset found for activity up to {samples[-1][0]:.6g}")
     while hi > lo * (1.0 + 1e-7):           # narrow: crowded modes cross close together
         mid = np.sqrt(lo * hi)
         g_mid, g_all = _growth(mu, gamma, motors, mid, bending_only, N)

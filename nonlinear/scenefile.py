@@ -501,6 +501,9 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
     except InputError as exc:
         where = {"Sp": "[bundle.dimensional] omega" if dim is not None else "[bundle] Sp",
                  "n_frames": "[output] frames", "frame_interval": "[output] interval"}
+        if "." in exc.key:                # a scene table's field: "motors.activity: ..."
+            table, key = exc.key.split(".", 1)
+            _wrap(reader, f"[{table}] {key}", str(exc)[len(exc.key) + 2:])
         _wrap(reader, where.get(exc.key, f"[numerics] {exc.key}"), exc)
     if num["error_estimate"]:
         try:

@@ -197,6 +197,10 @@ def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optio
         scene.check_resolution(params, N)
     except ValueError as exc:
         raise InputError("N", str(exc)) from None
+    try:                                  # the scene's fields against the bundle
+        scene.check_bundle(params)
+    except ValueError as exc:
+        raise InputError(str(exc).split(": ", 1)[0], str(exc)) from None
     if "Sp" in getattr(scene, "needs", ()):
         kind = getattr(scene, "kind", type(scene).__name__)
         if not params.has_Sp:
@@ -670,6 +674,9 @@ class _Run:
             self.n_steps += 1
             if solver.status == "failed":
                 return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
+            if not np.isfinite(solver.y).all():    # LSODA steps on through NaN
+                return RunStatus.FAILED.text(f"{self.method} integration failed: the state "
+                                             f"is not finite at t = {solver.t:.6g}")
             dense = solver.dense_output()
             if window and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
                 self.sample.add(t_old, solver.t, dense)

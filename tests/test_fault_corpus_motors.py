@@ -290,15 +290,16 @@ def test_a_beat_too_short_to_measure_says_so_beside_its_nan_frequency(tmp_path, 
 def test_a_run_whose_compiled_loop_cannot_start_fails_instead_of_completing(tmp_path):
     """A loop that refused to start (a non-finite first derivative) ended in "complete",
     exit 0, with one frame at t = 0.  The groups are forced past MotorParameters' checks
-    (f* = 100: e^{f*} / tau overflows the rates) to build such a model."""
+    (f* = 700: e^{f*} / tau overflows the rates) to build such a model."""
     from counterbend.nonlinear import Beating, simulate
     from counterbend.nonlinear.simulation import SimulationFailed
     motors = MotorParameters(1300.0)
-    object.__setattr__(motors, "force_ratio", 100.0)
+    object.__setattr__(motors, "force_ratio", 700.0)
     out = tmp_path / "x.h5"
     with pytest.raises(SimulationFailed, match="not finite"):
-        simulate(BundleParameters(mu=100.0, gamma=0.5), Beating(motors, duration=0.001), N=8,
+        # (gamma = 0: with a compliant base a friction at rest of e^-700 is refused first)
+        simulate(BundleParameters(mu=100.0, gamma=0.0), Beating(motors, duration=0.001), N=8,
                  n_frames=5, output=out, method="CompiledBDF")
     import h5py
-    with h5py.File(out, "r") as f:           # (load rebuilds the scene: it refuses f* = 100)
+    with h5py.File(out, "r") as f:           # (load rebuilds the scene: it refuses f* = 700)
         assert f["counterbend"].attrs["status"].startswith("failed: CompiledBDF integration")

@@ -7,6 +7,7 @@ The default run keeps one case per error class; the neighbours are behind ``slow
 import io
 import time
 
+import numpy as np
 import pytest
 
 from counterbend.nonlinear import Beating, BundleParameters, MotorParameters, find_limit_cycle
@@ -68,7 +69,86 @@ def test_the_progress_line_ticks_while_the_first_case_runs():
     assert stream.getvalue().count("\r") == n
 
 
+
+
+# -- the motors' friction at rest holds a compliant base's sliding ----------------------
+BEATING = """[bundle]
+mu = 100.0
+gamma = 0.5
+[motors]
+activity = 1300.0
+duty_ratio = 0.1
+force_ratio = 2.0
+binding_time = 1e-3
+sliding_time = 1e-3
+[scene]
+kind = "beating"
+duration = 0.001
+perturbation = 0.01
+[numerics]
+N = 8
+[output]
+frames = 3
+"""
+FRICTION = [
+    # a ZeroDivisionError (exit 3), "the right-hand side is not finite" (exit 3) and
+    # "step size less than spacing" after seconds; now one line before anything runs
+    ("sliding_time-1e-300", "sliding_time = 1e-3", "sliding_time = 1e-300"),
+    ("activity-1e-300", "activity = 1300.0", "activity = 1e-300"),
+    ("duty_ratio-1e-300", "duty_ratio = 0.1", "duty_ratio = 1e-300"),
+    ("sliding_time-0", "sliding_time = 1e-3", "sliding_time = 0.0"),
+    ("swimmer", "sliding_time = 1e-3", "sliding_time = 1e-30"),
+]
+
+
+@pytest.mark.parametrize("case", FRICTION, ids=[c[0] for c in FRICTION])
+def test_a_basal_sliding_without_friction_is_refused_in_one_line(tmp_path, capsys, case):
+    from counterbend.nonlinear.cli import main
+    name, old, new = case
+    text = BEATING.replace(old, new)
+    if name == "swimmer":
+        text = text.replace("gamma = 0.5", "gamma = 0.5\nSp = 8.32").replace(
+            'kind = "beating"\nduration = 0.001\n',
+            'kind = "swimmer"\ndrive = "motors"\nperiods = 0.1\nstart = "perturbation"\n')
+    path = tmp_path / "beat.toml"
+    path.write_text(text)
+    rc = main(["run", str(path), "-o", str(tmp_path / "beat.h5"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    for needle in (str(path), "[motors] activity", "friction at rest", ">= max(mu, 1) / 1e+20"):
+        assert needle in err[0], (needle, err[0])
+    assert not (tmp_path / "beat.h5").exists()
+
+
+def test_a_run_whose_automatic_first_step_overflows_starts_from_a_small_step():
+    """force_ratio 15, binding_time 40 (in range, the quiescent state stable): the first
+    step's explicit probe overflowed the motor rates, the step became 0 and the compiled
+    loop divided by it (ZeroDivisionError, exit 3); the run now starts and decays."""
+    from counterbend.nonlinear import simulate
+    m = MotorParameters(1300.0, force_ratio=15.0, binding_time=40.0)
+    res = simulate(P, Beating(m, duration=0.001, perturbation=0.01), N=8, n_frames=3,
+                   method="CompiledBDF")
+    assert res.status == "complete"
+    assert np.max(np.abs(res.theta[-1])) < np.max(np.abs(res.theta[0]))
+
+
+def test_a_scipy_run_that_steps_into_nan_fails_instead_of_completing():
+    """LSODA stepped on through a non-finite state and the run said "complete" with NaN
+    frames; any run now either completes with finite frames or fails saying so."""
+    from counterbend.nonlinear import simulate
+    from counterbend.nonlinear.simulation import SimulationFailed
+    m = MotorParameters(1300.0, force_ratio=20.0, binding_time=5.0)
+    try:
+        res = simulate(P, Beating(m, duration=0.001, perturbation=0.01), N=8, n_frames=3,
+                       method="LSODA")
+    except SimulationFailed as exc:
+        assert "not finite" in str(exc) or "integration failed" in str(exc)
+        return
+    assert res.status == "complete" and np.isfinite(res.theta).all()
+
+
 CORPUS = {
     "test_find_limit_cycle_refuses_bad_arguments_before_building_anything":
         lambda id_, p: "cycle-args",
+    "test_a_basal_sliding_without_friction_is_refused_in_one_line": lambda id_, p: "friction",
 }

@@ -243,14 +243,14 @@ def test_no_onset_is_said_in_one_line():
 
 
 @pytest.mark.parametrize("kwargs,field", [
-    (dict(duty_ratio=1.0), r"duty_ratio \(eta\) must be in \(0, 1\)"),
-    (dict(duty_ratio=0.0), r"duty_ratio \(eta\) must be in \(0, 1\)"),
-    (dict(force_ratio=-1.0), r"force_ratio \(f\*\) must be in \[0, 100\]"),
-    (dict(force_ratio=800.0), r"force_ratio \(f\*\) must be in \[0, 100\]"),
-    (dict(binding_time=-1e-3), r"binding_time \(tau, units T\) must be in \(0, 1e\+06\]"),
-    (dict(binding_time=1e-12), r"binding_time \(tau, units T\) must be in \[6.75015e-08, 135.003\] for"),
-    (dict(binding_time=1e3), r"motor rate \(eta \+ \(1 - eta\) e\^f\*\)/tau in \[0.05, 1e\+08\] per T"),
-    (dict(sliding_time=-1.0), r"sliding_time \(c, units T\) must be in \[0, 1e\+06\]"),
+    (dict(duty_ratio=1.0), r"duty_ratio must be in \(0, 1\)"),
+    (dict(duty_ratio=0.0), r"duty_ratio must be in \(0, 1\)"),
+    (dict(force_ratio=-1.0), r"force_ratio must be in \[0, 100\]"),
+    (dict(force_ratio=800.0), r"force_ratio must be in \[0, 100\]"),
+    (dict(binding_time=-1e-3), r"binding_time must be in \(0, 1e\+06\]"),
+    (dict(binding_time=1e-12), r"binding_time must be in \[6.75015e-08, 135.003\] \(units T\) for"),
+    (dict(binding_time=1e3), r"motor rate \(duty_ratio \+ \(1 - duty_ratio\) e\^force_ratio\) / binding_time in \[0.05, 1e\+08\] per T"),
+    (dict(sliding_time=-1.0), r"sliding_time must be in \[0, 1e\+06\]"),
     (dict(mu=-1.0), r"mu \(sliding resistance\) must be in \[0, 1e\+06\]"),
     (dict(gamma=1.5), r"gamma \(basal compliance\) must be in \[0, 1\]"),
     (dict(mu=float("nan")), r"mu \(sliding resistance\) must be finite"),
@@ -263,7 +263,7 @@ def test_bad_motor_parameters(kwargs, field):
 
 
 def test_motor_spectrum_bad_activity():
-    with pytest.raises(ValueError, match=r"activity \(mu_a\) must be in"):
+    with pytest.raises(ValueError, match=r"activity must be in"):
         motor_spectrum(100.0, 0.0, -1.0)
 
 

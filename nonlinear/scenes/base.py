@@ -248,6 +248,10 @@ class Scene:
     def check_resolution(self, params: BundleParameters, N: int) -> None:
         """ValueError (naming N) when N segments cannot resolve the scene (default: any N)."""
 
+    def check_bundle(self, params: BundleParameters) -> None:
+        """ValueError when the scene's own fields do not fit the bundle (default: none);
+        its message begins with the field, "table.key: " (a scene file's [table] key)."""
+
     def state_from_frame(self, result: SimulationResult, j: int) -> np.ndarray:
         """The integrated state at frame j of a stored run (restart): its angles (and the
         basal sliding, a coordinate with sliding friction: :func:`frame_sliding`)."""

@@ -150,15 +150,30 @@ def travelling_index(hat: np.ndarray) -> float:
     return abs(_phase_flux(hat)) / norm if norm > 0.0 else 0.0
 
 
+#: largest relaxation rate max(mu, 1) / xi0 (per T) of a basal sliding held only by the
+#: motors' friction at rest xi0 = 2 mu_a c n0: measured at mu = 100, a rate of 1e22 runs
+#: and 1e27 fails (the Newton matrix loses the other rates' digits; a friction that
+#: underflows divides by zero), so 1e20 with a margin
+BASAL_RATE_MAX = 1e20
+
+
 def check_motor_friction(params: BundleParameters, motors: MotorParameters) -> None:
     """The motors' states need the basal sliding a coordinate (some friction) or pinned
-    (gamma = 0): a one-line error naming the field otherwise."""
-    if params.gamma > 0.0 and motors.activity * motors.sliding_time == 0.0 and \
-            params.sliding_friction == 0.0:
-        raise ValueError(f"motors.activity: with a compliant base (gamma = {params.gamma:g} > 0) "
-                         f"the motors need activity * sliding_time > 0 (their friction makes "
-                         f"the basal sliding a coordinate) or sliding_friction > 0, got "
-                         f"activity {motors.activity:g}, sliding_time {motors.sliding_time:g}")
+    (gamma = 0): with a compliant base and no sliding_friction, the motors' friction at
+    rest xi0 = 2 activity sliding_time n0 is the basal sliding's only friction, and its
+    relaxation rate max(mu, 1) / xi0 must stay <= BASAL_RATE_MAX per T; a one-line error
+    naming the fields otherwise."""
+    if params.gamma > 0.0 and params.sliding_friction == 0.0:
+        xi0 = 2.0 * motors.activity * motors.sliding_time * motors.quiescent_fraction
+        floor = max(float(params.mu), 1.0) / BASAL_RATE_MAX
+        if not xi0 >= floor:
+            raise ValueError(
+                f"motors.activity: with a compliant base (gamma = {params.gamma:g} > 0) and "
+                f"no sliding_friction the motors' friction at rest 2 activity sliding_time n0 "
+                f"(the basal sliding's only friction) must be >= max(mu, 1) / "
+                f"{BASAL_RATE_MAX:g} = {floor:.3g}, got {xi0:.3g} (activity "
+                f"{motors.activity:g}, sliding_time {motors.sliding_time:g}, n0 "
+                f"{motors.quiescent_fraction:.3g}); or set sliding_friction > 0")
 
 
 @functools.lru_cache(maxsize=64)
@@ -248,6 +263,9 @@ class Beating(Scene):
     def t_span(self) -> tuple[float, float]:
         """(0, duration), time in zeta_perp L^4/E."""
         return (0.0, self.duration)
+
+    def check_bundle(self, params: BundleParameters) -> None:
+        check_motor_friction(params, self.motors)
 
     def build_model(self, params: BundleParameters, N: int,
                     lengths: Optional[np.ndarray] = None) -> Model:

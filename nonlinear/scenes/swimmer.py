@@ -259,6 +259,10 @@ class Swimmer(Scene):
         """The head's fields, and the motors' with drive "motors"."""
         return ("head", "motors") if self.drive == "motors" else ("head",)
 
+    def check_bundle(self, params: BundleParameters) -> None:
+        if self.drive == "motors" and self.motors is not None:
+            check_motor_friction(params, self.motors)
+
     def check_resolution(self, params: BundleParameters, N: int) -> None:
         if self.drive == "motors":
             return
