@@ -590,6 +590,6 @@ def _checked(params: BundleParameters, scene: Scene, num: Numerics, st: Start, s
         raise InputError("scene", f"find_limit_cycle needs a held bundle: the {scene.kind} "
                                   f"scene swims (its cycle is periodic in shape only)")
     x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
-          else initial_state(st.initial, model.state_size, N))
+          else initial_state(st.initial, model.state_size, N, model.state_parts))
     return model, np.asarray(x0, float), t1
 

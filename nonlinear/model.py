@@ -124,6 +124,22 @@ class Model:
         """Length of the integrated state: theta (N) [, phi, x_0, y_0 of a free base]."""
         return int(self._p[P_NSTATE])
 
+    @property
+    def state_parts(self) -> str:
+        """The parts of the integrated state, in order, in words (for messages)."""
+        n = self.state_size
+        mech = int(self._p[P_I_D0]) if self.sliding_coordinate else (
+            int(self._p[P_I_S0]) if self._p[P_I_S0] >= 0.0 else n)
+        parts = [f"{self.N} angles"]
+        if mech > self.N:
+            parts.append("phi, x_0, y_0 of the free base")
+        if self.sliding_coordinate:
+            parts.append("the basal sliding Delta0/a")
+        for term in self._active:
+            if term.state_count():
+                parts.append(f"{term.state_count()} {type(term).__name__} states")
+        return ", ".join(parts)
+
     def _state(self, y) -> np.ndarray:
         y = np.ascontiguousarray(y, dtype=float)
         if y.shape != (self.state_size,):

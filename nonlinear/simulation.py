@@ -408,15 +408,17 @@ def check_max_steps(max_steps: int) -> int:
     return _count("max_steps", max_steps, 1, MAX_STEPS_LIMIT)
 
 
-def initial_state(initial: ArrayLike, size: int, N: int) -> np.ndarray:
-    """A given start state as ``size`` finite floats (ValueError naming ``initial``)."""
+def initial_state(initial: ArrayLike, size: int, N: int, parts: str = "") -> np.ndarray:
+    """A given start state as ``size`` finite floats (ValueError naming ``initial``;
+    ``parts``: the state's parts in words, :attr:`.model.Model.state_parts`)."""
     try:
         y0 = np.asarray(initial, dtype=float)
     except (TypeError, ValueError, OverflowError):
         y0 = np.empty(0)
     if y0.shape != (size,) or not np.all(np.isfinite(y0)):
-        what = "angles" if size == N else "state values (angles, head)"
-        raise InputError("initial", f"initial must be {size} finite {what}")
+        what = "angles" if size == N else f"state values ({parts or 'angles, head'})"
+        raise InputError("initial", f"initial must be {size} finite {what}, got "
+                                    f"{brief(initial)}")
     return y0
 
 
@@ -551,7 +553,8 @@ class _Run:
         if st.initial is None:
             self.y0 = scene_initial_state(scene, params, self.N, self.lengths)
         else:
-            self.y0 = initial_state(st.initial, self.model.state_size, self.N)
+            self.y0 = initial_state(st.initial, self.model.state_size, self.N,
+                                    self.model.state_parts)
         if not (t0 <= self.t_start < self.t1):
             raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got "
                              f"{number_text(self.t_start, t0, self.t1)}")
@@ -813,7 +816,7 @@ def run_periodic(params: BundleParameters, scene: Scene, num: Numerics, rec: Rec
     lengths = scene_grid(scene, params, N, num.grid, num.grading)
     model = scene_model(scene, params, N, lengths)   # one model and integrator for every beat
     x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
-          else initial_state(st.initial, model.state_size, N))
+          else initial_state(st.initial, model.state_size, N, model.state_parts))
     wall0 = time.perf_counter()
     warmup = default_warmup(scene, st.initial) if shooting.warmup is None else shooting.warmup
     integ = StiffIntegrator(num.method, *num.tolerances)

@@ -147,6 +147,19 @@ def test_a_scipy_run_that_steps_into_nan_fails_instead_of_completing():
     assert res.status == "complete" and np.isfinite(res.theta).all()
 
 
+
+
+def test_a_wrong_initial_state_is_described_by_its_parts():
+    """A beating scene's initial of the wrong size said "state values (angles, head)": it
+    has no head; the message lists the parts (angles, basal sliding, motor states)."""
+    from counterbend.nonlinear import simulate
+    with pytest.raises(InputError, match=r"initial must be 31 finite state values \(10 "
+                       r"angles, the basal sliding Delta0/a, 20 Motors states\), got") as exc:
+        simulate(P, Beating(MotorParameters(1300.0), duration=0.001), N=10,
+                 initial=np.zeros(3))
+    assert exc.value.key == "initial"
+
+
 CORPUS = {
     "test_find_limit_cycle_refuses_bad_arguments_before_building_anything":
         lambda id_, p: "cycle-args",
