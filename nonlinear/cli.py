@@ -442,12 +442,14 @@ def _repair(args) -> int:
     _nonempty(args.trajectory, "trajectory")
     check_outputs(trajectory_outputs(args.trajectory)[1:], {args.trajectory: "the trajectory"},
                   "repair")
+    from .h5md import load
+    # a file that is no trajectory is refused before anything is said or changed
+    has_positions = load(args.trajectory).positions is not None
     if repair(args.trajectory):
         print(f"{args.trajectory}: repaired (every frame kept); HDF5 tools can open it again")
     else:
         print(f"{args.trajectory}: nothing to repair")
-    from .h5md import load
-    if load(args.trajectory).positions is not None:
+    if has_positions:
         print(write_xdmf(args.trajectory))
     return 0
 

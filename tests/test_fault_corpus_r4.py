@@ -160,6 +160,24 @@ def test_a_wrong_initial_state_is_described_by_its_parts():
     assert exc.value.key == "initial"
 
 
+
+
+def test_repair_of_a_file_that_is_no_trajectory_says_one_thing(tmp_path, capsys):
+    """It printed "nothing to repair" and then refused the file (exit 2): now only the
+    refusal, and the file is not changed."""
+    import h5py
+    from counterbend.nonlinear.cli import main
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as f:
+        f["x"] = [1.0]
+    before = path.read_bytes()
+    assert main(["repair", str(path)]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and len(out.err.strip().splitlines()) == 1
+    assert "not a counterbend trajectory" in out.err
+    assert path.read_bytes() == before
+
+
 CORPUS = {
     "test_find_limit_cycle_refuses_bad_arguments_before_building_anything":
         lambda id_, p: "cycle-args",
