@@ -503,7 +503,16 @@ def parse_scene(data, reader, text=""):   # untyped: TOML values are checked key
                  "n_frames": "[output] frames", "frame_interval": "[output] interval"}
         if "." in exc.key:                # a scene table's field: "motors.activity: ..."
             table, key = exc.key.split(".", 1)
-            _wrap(reader, f"[{table}] {key}", str(exc)[len(exc.key) + 2:])
+            msg = str(exc)[len(exc.key) + 2:]
+            given = data.get(table)
+            if isinstance(given, dict) and isinstance(given.get("dimensional"), dict):
+                # the groups came from [table.dimensional]: name the input the user gave
+                cls = getattr(scene, "tables", {}).get(table)
+                source = getattr(cls, "dimensional_sources", {}).get(key)
+                if source:
+                    _wrap(reader, f"[{table}.dimensional] {source[0]}",
+                          f"gives {key} = {source[1]}: {msg}")
+            _wrap(reader, f"[{table}] {key}", msg)
         _wrap(reader, where.get(exc.key, f"[numerics] {exc.key}"), exc)
     if num["error_estimate"]:
         try:

@@ -90,6 +90,27 @@ N = 8
 [output]
 frames = 3
 """
+DIMENSIONAL = """[bundle.dimensional]
+E = 4e-22
+a = 2e-7
+k = 1e3
+kappa_e = 1e-4
+zeta_perp = 3e-3
+zeta_par = 1.5e-3
+L = 5e-5
+[motors.dimensional]
+density = 1e8
+stall_force = 1e-12
+detachment_force = 5e-13
+speed = 5e-6
+binding_rate = 10.0
+unbinding_rate = 90.0
+[scene]
+kind = "beating"
+duration = 0.001
+[numerics]
+N = 8
+"""
 FRICTION = [
     # a ZeroDivisionError (exit 3), "the right-hand side is not finite" (exit 3) and
     # "step size less than spacing" after seconds; now one line before anything runs
@@ -98,6 +119,7 @@ FRICTION = [
     ("duty_ratio-1e-300", "duty_ratio = 0.1", "duty_ratio = 1e-300"),
     ("sliding_time-0", "sliding_time = 1e-3", "sliding_time = 0.0"),
     ("swimmer", "sliding_time = 1e-3", "sliding_time = 1e-30"),
+    ("dimensional", "", ""),
 ]
 
 
@@ -106,6 +128,10 @@ def test_a_basal_sliding_without_friction_is_refused_in_one_line(tmp_path, capsy
     from counterbend.nonlinear.cli import main
     name, old, new = case
     text = BEATING.replace(old, new)
+    needles = ["[motors] activity"]
+    if name == "dimensional":           # the input the user gave is named
+        text = DIMENSIONAL.replace("density = 1e8", "density = 0.0")
+        needles = ["[motors.dimensional] density", "gives activity = "]
     if name == "swimmer":
         text = text.replace("gamma = 0.5", "gamma = 0.5\nSp = 8.32").replace(
             'kind = "beating"\nduration = 0.001\n',
@@ -115,7 +141,7 @@ def test_a_basal_sliding_without_friction_is_refused_in_one_line(tmp_path, capsy
     rc = main(["run", str(path), "-o", str(tmp_path / "beat.h5"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1, err
-    for needle in (str(path), "[motors] activity", "friction at rest", ">= max(mu, 1) / 1e+20"):
+    for needle in [str(path), *needles, "friction at rest", ">= max(mu, 1) / 1e+20"]:
         assert needle in err[0], (needle, err[0])
     assert not (tmp_path / "beat.h5").exists()
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, ClassVar, Mapping, Optional
 
 import numpy as np
 
@@ -87,6 +87,9 @@ class MotorParameters:
     >>> round(m.quiescent_fraction, 6)           # n0 = eta / (eta + (1 - eta) e^{f*})
     0.014814
     """
+
+    #: from_dimensional: the input behind each group, and the group's formula (messages)
+    dimensional_sources: ClassVar[Mapping[str, tuple[str, str]]] = _SOURCES
 
     activity: float
     duty_ratio: float = 0.1
