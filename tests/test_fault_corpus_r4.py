@@ -204,8 +204,31 @@ def test_repair_of_a_file_that_is_no_trajectory_says_one_thing(tmp_path, capsys)
     assert path.read_bytes() == before
 
 
+
+
+RUN_TABLE = [
+    # accepted up front, then every case failed in find_periodic / find_limit_cycle
+    ("tol-5", "tol = 5.0", "[run] tol", "(0, 1] rad"),
+    ("maxiter-1e5", "maxiter = 100000", "[run] maxiter", "[1, 10000]"),
+    ("maxiter-0", "maxiter = 0", "[run] maxiter", "[1, 10000]"),
+]
+
+
+@pytest.mark.parametrize("case", RUN_TABLE, ids=[c[0] for c in RUN_TABLE])
+def test_a_sweeps_shooting_options_have_the_solvers_ranges(case):
+    from counterbend.nonlinear.sweep.spec import SweepFileError, load_sweep_text
+    _, line, where, allowed = case
+    text = ('base = "beating"\n[axes]\n"motors.activity" = [1150.0]\n[numerics]\nN = 8\n'
+            f'[run]\nroute = "limit_cycle"\n{line}\n')
+    with pytest.raises(SweepFileError) as exc:
+        load_sweep_text(text, "s.toml")
+    msg = str(exc.value)
+    assert "\n" not in msg and where in msg and allowed in msg, msg
+
+
 CORPUS = {
     "test_find_limit_cycle_refuses_bad_arguments_before_building_anything":
         lambda id_, p: "cycle-args",
     "test_a_basal_sliding_without_friction_is_refused_in_one_line": lambda id_, p: "friction",
+    "test_a_sweeps_shooting_options_have_the_solvers_ranges": lambda id_, p: "run-table",
 }

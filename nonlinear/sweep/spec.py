@@ -61,6 +61,7 @@ from counterbend.linear.checks import number_text
 from ..scenefile import (bundle_keys, DIMENSIONAL_KEYS, NUMERICS, SceneFileError, KeyReader,
                          examples, parse_scene, read_input_text)
 from ..scenes import scene_class, scene_classes
+from ..simulation import MAX_BEATS
 from .observables import observables_for
 
 TOP_KEYS = ("base", "scene", "axes", "zip", "sample", "bundle", "numerics", "record", "run")
@@ -349,11 +350,12 @@ def load_sweep_text(text: str, name: str, error_estimate: bool = False) -> Sweep
     tol = run.get("tol")
     if tol is not None:
         tol = r.number("[run] tol", tol)
-        if not (math.isfinite(tol) and tol > 0):
-            r.fail("[run] tol", f"must be in (0, inf), got {number_text(tol, 0)}")
+        # the shooting's and the limit cycle's residual (rad), as find_periodic's
+        if not (math.isfinite(tol) and 0 < tol <= 1):
+            r.fail("[run] tol", f"must be in (0, 1] rad, got {number_text(tol, 0, 1)}")
     maxiter = r.number("[run] maxiter", run.get("maxiter", 50), integer=True)
-    if maxiter < 1:
-        r.fail("[run] maxiter", f"must be an integer >= 1, got {maxiter}")
+    if not 1 <= maxiter <= MAX_BEATS:
+        r.fail("[run] maxiter", f"must be an integer in [1, {MAX_BEATS}], got {maxiter}")
     spec = SweepSpec(path=r.path, text=text, base_name=base_name, base_text=base_text,
                      base_data=base_data, kind=kind, factors=factors, observables=obs,
                      trajectories=traj, timeout=float(timeout),
