@@ -72,45 +72,9 @@ def test_the_progress_line_ticks_while_the_first_case_runs():
 
 
 # -- the motors' friction at rest holds a compliant base's sliding ----------------------
-BEATING = """[bundle]
-mu = 100.0
-gamma = 0.5
-[motors]
-activity = 1300.0
-duty_ratio = 0.1
-force_ratio = 2.0
-binding_time = 1e-3
-sliding_time = 1e-3
-[scene]
-kind = "beating"
-duration = 0.001
-perturbation = 0.01
-[numerics]
-N = 8
-[output]
-frames = 3
-"""
-DIMENSIONAL = """[bundle.dimensional]
-E = 4e-22
-a = 2e-7
-k = 1e3
-kappa_e = 1e-4
-zeta_perp = 3e-3
-zeta_par = 1.5e-3
-L = 5e-5
-[motors.dimensional]
-density = 1e8
-stall_force = 1e-12
-detachment_force = 5e-13
-speed = 5e-6
-binding_rate = 10.0
-unbinding_rate = 90.0
-[scene]
-kind = "beating"
-duration = 0.001
-[numerics]
-N = 8
-"""
+# the motors corpus's scenes (a beating scene, its dimensional form, the motor-driven sperm)
+from test_fault_corpus_motors import BEATING, DIMENSIONAL, SPERM  # noqa: E402
+
 FRICTION = [
     # a ZeroDivisionError (exit 3), "the right-hand side is not finite" (exit 3) and
     # "step size less than spacing" after seconds; now one line before anything runs
@@ -132,10 +96,9 @@ def test_a_basal_sliding_without_friction_is_refused_in_one_line(tmp_path, capsy
     if name == "dimensional":           # the input the user gave is named
         text = DIMENSIONAL.replace("density = 1e8", "density = 0.0")
         needles = ["[motors.dimensional] density", "gives activity = "]
-    if name == "swimmer":
-        text = text.replace("gamma = 0.5", "gamma = 0.5\nSp = 8.32").replace(
-            'kind = "beating"\nduration = 0.001\n',
-            'kind = "swimmer"\ndrive = "motors"\nperiods = 0.1\nstart = "perturbation"\n')
+    if name == "swimmer":                # (SPERM's base is held, gamma = 0: make it compliant)
+        text = SPERM.replace(old, new).replace("gamma = 0.0", "gamma = 0.5").replace(
+            "N = 8", "N = 12")
     path = tmp_path / "beat.toml"
     path.write_text(text)
     rc = main(["run", str(path), "-o", str(tmp_path / "beat.h5"), "--quiet"])
