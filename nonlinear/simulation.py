@@ -148,10 +148,12 @@ def _real(key, value, low, high, low_open=False):
     return v
 
 
-def _count(key, value, low):
-    """An integer >= low."""
-    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))) or value < low:
-        raise InputError(key, f"{key} must be an integer >= {low}, got {brief(value)}")
+def _count(key, value, low, high=None, unit=""):
+    """An integer in [low, high] (>= low without ``high``); the message names the range."""
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low
+            or (high is not None and value > high)):
+        allowed = f">= {low}" if high is None else f"in [{low}, {high:g}]"
+        raise InputError(key, f"{key} must be an integer {allowed}{unit}, got {brief(value)}")
     return int(value)
 
 
@@ -200,6 +202,10 @@ def check_inputs(params: BundleParameters, scene: Scene, N: int, n_frames: Optio
         scene.check_resolution(params, N)
     except ValueError as exc:
         raise InputError("N", str(exc)) from None
+    try:                                  # the scene's fields against the bundle
+        scene.check_bundle(params)
+    except ValueError as exc:
+        raise InputError(str(exc).split(": ", 1)[0], str(exc)) from None
     if "Sp" in getattr(scene, "needs", ()):
         kind = getattr(scene, "kind", type(scene).__name__)
         if not params.has_Sp:
@@ -406,21 +412,20 @@ check_real, check_count, check_observables = _real, _count, _check_observables
 
 def check_max_steps(max_steps: int) -> int:
     """An integer in [1, 1e12] (the compiled loop counts steps in 64 bits)."""
-    if _count("max_steps", max_steps, 1) > MAX_STEPS_LIMIT:
-        raise InputError("max_steps", f"max_steps must be an integer in [1, {MAX_STEPS_LIMIT:g}], "
-                                      f"got {brief(max_steps)}")
-    return int(max_steps)
+    return _count("max_steps", max_steps, 1, MAX_STEPS_LIMIT)
 
 
-def initial_state(initial: ArrayLike, size: int, N: int) -> np.ndarray:
-    """A given start state as ``size`` finite floats (ValueError naming ``initial``)."""
+def initial_state(initial: ArrayLike, size: int, N: int, parts: str = "") -> np.ndarray:
+    """A given start state as ``size`` finite floats (ValueError naming ``initial``;
+    ``parts``: the state's parts in words, :attr:`.model.Model.state_parts`)."""
     try:
         y0 = np.asarray(initial, dtype=float)
     except (TypeError, ValueError, OverflowError):
         y0 = np.empty(0)
     if y0.shape != (size,) or not np.all(np.isfinite(y0)):
-        what = "angles" if size == N else "state values (angles, head)"
-        raise InputError("initial", f"initial must be {size} finite {what}")
+        what = "angles" if size == N else f"state values ({parts or 'angles, head'})"
+        raise InputError("initial", f"initial must be {size} finite {what}, got "
+                                    f"{brief(initial)}")
     return y0
 
 
@@ -554,7 +559,8 @@ class _Run:
         self.t_start = _real("t_start", t0 if st.t_start is None else st.t_start,
                              -math.inf, math.inf)
         if st.initial is not None:
-            self.y0 = initial_state(st.initial, self.model.state_size, self.N)
+            self.y0 = initial_state(st.initial, self.model.state_size, self.N,
+                                    self.model.state_parts)
         if not (t0 <= self.t_start < self.t1):
             raise ValueError(f"t_start must be in [{t0:g}, {self.t1:g}), got "
                              f"{number_text(self.t_start, t0, self.t1)}")
@@ -681,6 +687,9 @@ class _Run:
             self.n_steps += 1
             if solver.status == "failed":
                 return RunStatus.FAILED.text(f"{self.method} integration failed: {message}")
+            if not np.isfinite(solver.y).all():    # LSODA steps on through NaN
+                return RunStatus.FAILED.text(f"{self.method} integration failed: the state "
+                                             f"is not finite at t = {solver.t:.6g}")
             dense = solver.dense_output()
             if window and solver.t >= t1 - window * (1 + 1e-9) - 1e-12:
                 self.sample.add(t_old, solver.t, dense)
@@ -823,7 +832,7 @@ def run_periodic(params: BundleParameters, scene: Scene, num: Numerics, rec: Rec
     lengths = scene_grid(scene, params, N, num.grid, num.grading)
     model = scene_model(scene, params, N, lengths)   # one model and integrator for every beat
     x0 = (scene_initial_state(scene, params, N, lengths) if st.initial is None
-          else initial_state(st.initial, model.state_size, N))
+          else initial_state(st.initial, model.state_size, N, model.state_parts))
     wall0 = time.perf_counter()
     warmup = default_warmup(scene, st.initial) if shooting.warmup is None else shooting.warmup
     integ = StiffIntegrator(num.method, *num.tolerances)
@@ -859,9 +868,7 @@ def check_periodic_inputs(params: BundleParameters, scene: Scene, num: Numerics,
     check_inputs(params, scene, num.N, rec.n_frames, num.rtol, num.atol, num.method,
                  rec.frame_interval, num.grid, num.grading)
     _real("tol", shooting.tol, 0.0, 1.0, low_open=True)
-    if _count("maxiter", shooting.maxiter, 1) > MAX_BEATS:
-        raise InputError("maxiter", f"maxiter must be an integer in [1, {MAX_BEATS}], got "
-                                    f"{shooting.maxiter}")
+    _count("maxiter", shooting.maxiter, 1, MAX_BEATS)
     check_warmup(shooting.warmup)
     for key in ("t_start", "restart_of"):
         if getattr(st, key) is not None:
@@ -873,8 +880,8 @@ def check_periodic_inputs(params: BundleParameters, scene: Scene, num: Numerics,
 
 def check_warmup(warmup: Optional[int]) -> None:
     """None (the default) or an integer number of beats in [0, MAX_BEATS]."""
-    if warmup is not None and _count("warmup", warmup, 0) > MAX_BEATS:
-        raise InputError("warmup", f"warmup must be an integer in [0, {MAX_BEATS}] beats, got {warmup}")
+    if warmup is not None:
+        _count("warmup", warmup, 0, MAX_BEATS, " beats")
 
 
 def default_warmup(scene: Scene, initial: Optional[ArrayLike]) -> int:
