@@ -346,6 +346,11 @@ def markdown(ref_rows, peers, cases, args):
                  f"{1e3 * c['cpu_s_per_beat_linear']:.3g} ({c['error_linear_call']:.1e}) | "
                  f"{1e3 * c['cpu_s_per_beat_rest']:.3g} ({c['error_rest_call']:.1e}) | "
                  f"{1e3 * c['cpu_s_per_beat_loop']:.3g} | {1e3 * c['loop_wall_s_per_beat']:.3g} |")
+    decay = math.exp(-2 * math.pi * 1.875104 ** 4 / args.Sp ** 4)
+    L += ["", f"From rest, {args.beats} beats do not reach the periodic state (the slowest mode "
+              f"decays by {decay:.2f} per beat at Sp = {args.Sp:g}): that column is the cost per "
+              "beat of a start-up and its error the transient's. The matched error is the "
+              "periodic one."]
     L += ["", "**At matched error** (the cheapest counterbend case with an error at most "
               "PyElastica's), PyElastica / counterbend CPU per beat: (a) PyElastica's whole run "
               "(set-up and every beat) against counterbend's whole call, (b) loop against loop:",
