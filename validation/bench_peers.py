@@ -364,6 +364,18 @@ def markdown(ref_rows, peers, cases, args):
             continue
         L.append(f"| {r['base']}, {r['inertia']:g}, {r['radius']:g} | {r['error']:.2e} | {c['N']}, {c['rtol']:g} | {c['error']:.2e} | "
                  f"{r['ratio_linear']:.0f}× | {r['ratio_rest']:.0f}× | {r['ratio_loop']:.0f}× |")
+    hit = [r for r in peers if r.get("matched") is not None]
+    if hit:
+        L += ["", f"Over the {len(hit)} PyElastica configurations: (a) "
+                  f"{min(r['ratio_linear'] for r in hit):.0f}–{max(r['ratio_linear'] for r in hit):.0f}× "
+                  f"(from the linear start), (b) {min(r['ratio_loop'] for r in hit):.0f}–"
+                  f"{max(r['ratio_loop'] for r in hit):.0f}×."]
+        for base in dict.fromkeys(r["base"] for r in hit):
+            best = min((r for r in hit if r["base"] == base), key=lambda r: r["cpu_s_per_beat"])
+            L.append(f"PyElastica's cheapest run with the {base} base: m ω/ζ⊥ = {best['inertia']:g}, "
+                     f"r = {best['radius']:g}, error {best['error']:.2e}, "
+                     f"{best['cpu_s_per_beat']:.2f} s per beat: (a) {best['ratio_linear']:.0f}×, "
+                     f"(b) {best['ratio_loop']:.0f}×.")
     L += ["", "Filament (the Octave N-link code of the outside benchmark) is not run: Octave is "
               "not installed here."]
     return "\n".join(L)
