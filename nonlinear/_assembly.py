@@ -88,11 +88,16 @@ site. Hence three levels, each compiled once and cached on disk:
 * **one per program** (its term classes): the model kernels :data:`MODEL` with the term
   table's dispatch chains inlined, and the term kernels of classes no earlier program had.
 
-Measured (``bench_compile.md``, CPU, 2 shared cores): see FIRST_RUN below. What bounds
-the first run is numba's cost per compiled function (~0.3 s each, ~150 of them, half in
-LLVM), not linking any more: an ahead-of-time built extension would remove it, at the
-price of a compiler at install time. Copies are loops (a slice assignment compiles numba's
-shape-error formatting).
+Measured (``python validation/bench_compile.py --cases run swimmer run+probe run+swimmer``,
+CPU s, empty cache, load 7-11; the tree before this design, 0e05e09, by the same script
+with its package first on PYTHONPATH): the first ``counterbend run`` 47.6 (was 46.1), the
+motor swimmer 64.1 (70.8); a second program after ``counterbend run``: the probe (other
+term classes) 11.7 (24.6), the motor swimmer (every feature) 43.4 (63.0). A first run is
+not smaller: it compiles each function once either way, and what bounds it now is numba's
+cost per compiled function (~0.3 s each for ~150, half of it LLVM), not linking. Going
+below would take fewer, larger kernels (inlining costs more: measured) or an
+ahead-of-time built extension (a compiler at install time). Copies are loops (a slice
+assignment compiles numba's shape-error formatting).
 """
 from __future__ import annotations
 

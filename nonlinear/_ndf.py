@@ -838,8 +838,8 @@ def pointer_signatures(factors):
     (t, c floats; y, p, b, x C-contiguous float64 vectors; m the int64 addresses)."""
     vec = nbtypes.float64[::1]
     return (vec(nbtypes.float64, vec, vec),
-            nbtypes.Tuple((factors, nbtypes.int64))(nbtypes.int64[::1], nbtypes.float64, vec,
-                                                nbtypes.float64, vec),
+            nbtypes.Tuple((factors, nbtypes.int64))(nbtypes.int64[::1], nbtypes.float64,
+                                                    vec, nbtypes.float64, vec),
             vec(factors, vec, vec))
 
 
