@@ -19,7 +19,6 @@ and ``ChainBDF``, as ``scipy.integrate.OdeSolver`` subclasses of it for
 """
 from __future__ import annotations
 
-import math
 from typing import Optional
 
 import numpy as np
@@ -41,10 +40,6 @@ def chunk_steps_for(n: int) -> int:
     return int(max(16, min(512, HISTORY_FLOATS // (6 * n))))
 
 
-#: the first step when the automatic choice fails (its probe's derivative not finite)
-FALLBACK_FIRST_STEP = 1e-9
-
-
 class _State:
     """The integrator state arrays of one run."""
 
@@ -60,14 +55,6 @@ class _State:
         self.yj = np.zeros(y0.size)
         start(p, float(t0), y0, float(t_bound), float(rtol), float(atol), float(max_step),
               float(first_step), self.st, self.cnt, self.D, self.yj)
-        h = self.st[_ndf.ST_H]
-        if self.status == _ndf.RUNNING and not (h > 0.0 and math.isfinite(h)):
-            # the automatic first step's explicit probe y0 + h0 f0 left the model's range
-            # (a stiff fast mode overshot: motor rates e^{f*(1 + c w)} overflowed), which
-            # made it 0: start from a small step instead; the controller grows it
-            first = min(FALLBACK_FIRST_STEP, float(t_bound) - float(t0), float(max_step))
-            start(p, float(t0), y0, float(t_bound), float(rtol), float(atol),
-                  float(max_step), first, self.st, self.cnt, self.D, self.yj)
         self.st[_ndf.ST_REFRESH] = 1.0 if refresh else 0.0
 
     @property

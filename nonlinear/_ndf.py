@@ -86,6 +86,8 @@ __all__ = ["CNT_KEVAL", "CNT_NFEV", "CNT_NJEV", "CNT_NLU", "CNT_REJECT", "CNT_SI
            "pointer_loop", "pointer_signatures", "source_digest", "specialise"]
 
 MAX_ORDER = 5
+#: the first step when the automatic choice fails (its probe's derivative not finite)
+FALLBACK_FIRST_STEP = 1e-9
 NEWTON_MAXITER = 4
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
@@ -449,6 +451,10 @@ def _bdf_start(m, p, t0, y0, t_bound, rtol, atol, max_step, first_step, st, cnt,
         else:
             h1 = (0.01 / max(d1, d2)) ** 0.5
         h_abs = min(100.0 * h0, h1, interval, max_step)
+        if not h_abs > 0.0:
+            # the probe's derivative is not finite (rates that overflow off the initial
+            # state): a small first step, which the error control then grows
+            h_abs = min(FALLBACK_FIRST_STEP, interval, max_step)
     st[ST_H] = h_abs
     st[ST_ORDER] = 1.0
     st[ST_NEQ] = 0.0

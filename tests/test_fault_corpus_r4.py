@@ -121,6 +121,18 @@ def test_a_run_whose_automatic_first_step_overflows_starts_from_a_small_step():
     assert np.max(np.abs(res.theta[-1])) < np.max(np.abs(res.theta[0]))
 
 
+def test_the_batch_starts_a_run_whose_first_step_overflows_from_a_small_step_too():
+    """The same case in simulate_batch's compiled group loop, which starts its runs in
+    the loop itself (_ndf._bdf_start): it completes and equals simulate's run."""
+    from counterbend.nonlinear import simulate, simulate_batch
+    m = MotorParameters(1300.0, force_ratio=15.0, binding_time=40.0)
+    scene = Beating(m, duration=0.001, perturbation=0.01)
+    one = simulate(P, scene, N=8, n_frames=3, method="CompiledBDF")
+    (res,) = simulate_batch(P, [scene], N=8, n_frames=3, method="CompiledBDF")
+    assert res.status == "complete"
+    assert np.array_equal(res.theta, one.theta)
+
+
 def test_a_scipy_run_that_steps_into_nan_fails_instead_of_completing():
     """LSODA stepped on through a non-finite state and the run said "complete" with NaN
     frames; any run now either completes with finite frames or fails saying so."""
