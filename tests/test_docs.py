@@ -569,6 +569,10 @@ HEADLINES = {
     "bench_nonlinear": (lambda d: [_bench_ms(d, 40), _bench_ms(d, 1000)], 2.0),
     "bench_compiled": (lambda d: [d["cold_start"]["CompiledBDF"][0]], 2.0),
     "bench_linear": (lambda d: [d["grid"]["median_s"]], 2.0),
+    "bench_peers": (lambda d: [min(r["ratio_linear"] for r in d["pyelastica"]
+                                   if r.get("matched")),
+                               min(r["ratio_loop"] for r in d["pyelastica"]
+                                   if r.get("matched"))], 2.0),
     "bench_call": (lambda d: [1e3 * d["a"][0]["default_cpu_s"], d["a"][0]["ratio"],
                               d["b"]["default"]["fixed_in_beats"]], 2.0),
 }
