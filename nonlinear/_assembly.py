@@ -1153,11 +1153,6 @@ def jacobian(m, t, y, p):
     return dense_jacobian(fac, p)
 
 
-def _called(f):
-    """A function itself in the place of its address (the glue run by Python)."""
-    return f
-
-
 BASE = None      # base_state, or a Python function for a base Python must evaluate
 
 
@@ -1256,7 +1251,8 @@ class Program:
                 scope["BASE"] = _python_base(angle_fn, motion, self.features)
                 model = {f: _ndf.copy_function(globals()[f], scope) for f in MODEL}
                 scope.update(model)
-            scope.update(RHS_AT=_called, LINEARISED_AT=_called, NEWTON_FACTOR_AT=_called)
+            scope.update(RHS_AT=_ndf.python_at, LINEARISED_AT=_ndf.python_at,
+                         NEWTON_FACTOR_AT=_ndf.python_at)
             fac = _ndf.copy_function(factor, scope)
             solve = scope["newton_solve"]
             m = (model["model_rhs"], fac, solve, model["model_linearised"], model["model_base"],

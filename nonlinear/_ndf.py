@@ -83,7 +83,7 @@ __all__ = ["CNT_KEVAL", "CNT_NFEV", "CNT_NJEV", "CNT_NLU", "CNT_REJECT", "CNT_SI
            "CNT_STEPS", "FINISHED", "MAX_ORDER", "MAX_STEPS", "MESSAGES", "RUNNING", "ST_SIZE",
            "ST_CHUNK", "ST_REFRESH", "ST_STATIC", "ST_T", "STOPPED", "band_factor", "fill_frames", "band_solve", "compile_family", "copy_function",
            "dense_eval", "history_eval", "interpreted", "M_FACTOR", "M_RHS", "M_SOLVE",
-           "pointer_loop", "pointer_signatures", "source_digest", "specialise"]
+           "pointer_loop", "pointer_signatures", "python_at", "source_digest", "specialise"]
 
 MAX_ORDER = 5
 #: the first step when the automatic choice fails (its probe's derivative not finite)
@@ -872,7 +872,9 @@ def pointer_loop(factors):
     return _POINTER_LOOPS[key]
 
 
-def _identity(f):
+def python_at(f):
+    """The interpreted stand-in for a function called at its address
+    (:func:`._jit.function_at`): the problem value holds the callable itself."""
     return f
 
 
@@ -881,7 +883,7 @@ def interpreted():
     over a problem ``m`` that is a tuple of Python callables (rhs, factor, solve, ...) in
     the places of their addresses: the same algorithm, step for step; every O(n) piece of
     the loop is still a compiled kernel."""
-    scope = dict(globals(), RHS_AT=_identity, FACTOR_AT=_identity, SOLVE_AT=_identity)
+    scope = dict(globals(), RHS_AT=python_at, FACTOR_AT=python_at, SOLVE_AT=python_at)
     glue = {f.__name__: copy_function(f, scope) for f in (_rhs_at, _factor_at, _solve_at)}
     scope.update(RHS=glue["_rhs_at"], FACTOR=glue["_factor_at"], SOLVE=glue["_solve_at"])
     return tuple(copy_function(f, scope) for f in (_bdf_start, _bdf_advance))

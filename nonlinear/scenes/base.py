@@ -517,8 +517,12 @@ def scene_model(scene: Scene, params: BundleParameters, N: int,
     """The scene's model on segments of ``lengths`` (None: uniform); a scene whose model
     drops the bundle's sliding friction is refused (never other physics than asked for).
     The same inputs (by exact value) return the same model object (a small cache)."""
-    return _cached("model", _build_key(scene, params, N, lengths),
-                   lambda: _build_model(scene, params, N, lengths))
+    return _model(scene, params, N, lengths, _build_key(scene, params, N, lengths))
+
+
+def _model(scene, params, N, lengths, key):
+    """The model of the build cache's ``key`` (:func:`_build_key` of these inputs)."""
+    return _cached("model", key, lambda: _build_model(scene, params, N, lengths))
 
 
 def _build_model(scene: Scene, params: BundleParameters, N: int,
@@ -545,8 +549,7 @@ def _initial_state(scene, params, N, lengths, key):
         y = scene.initial_state(params, int(N), lengths=lengths)
         if getattr(params, "sliding_friction", 0.0) > 0.0 or getattr(scene, "extra_terms",
                                                                       None):
-            y = _cached("model", key, lambda: _build_model(scene, params, N, lengths)
-                        ).complete_state(y)
+            y = _model(scene, params, N, lengths, key).complete_state(y)
         return np.array(y, dtype=float)
     return _cached("initial", key, build).copy()
 
@@ -557,7 +560,7 @@ def scene_build(scene: Scene, params: BundleParameters, N: int,
     """(:func:`scene_model`, :func:`scene_initial_state`) of one run, the cache key made
     once; the state is None unless ``initial``."""
     key = _build_key(scene, params, N, lengths)
-    model = _cached("model", key, lambda: _build_model(scene, params, N, lengths))
+    model = _model(scene, params, N, lengths, key)
     return model, (_initial_state(scene, params, N, lengths, key) if initial else None)
 
 
